@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.22)
+project(regimemap VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O3")
+option(REGIMEMAP_NATIVE "Tune for the build machine (-march=native)" ON)
+add_compile_options(-Wall -Wextra)
+if(REGIMEMAP_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+# engine version: 0.1.0+<git sha>, recorded with every result
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE GIT_SHA OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT GIT_SHA)
+  set(GIT_SHA "nogit")
+endif()
+set(REGIMEMAP_VERSION "${PROJECT_VERSION}+${GIT_SHA}")
+
+find_package(OpenMP REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(OpenSSL REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(GTest REQUIRED)
+
+# engine/: pure computation
+add_library(regimemap_engine STATIC
+  engine/params.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
+  engine/run.cpp)
+target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
+target_compile_definitions(regimemap_engine PRIVATE REGIMEMAP_VERSION="${REGIMEMAP_VERSION}")
+target_link_libraries(regimemap_engine PUBLIC OpenMP::OpenMP_CXX)
+
+# schema/: canonical parameters, keys, request validation
+add_library(regimemap_schema STATIC schema/canonical.cpp)
+target_link_libraries(regimemap_schema PUBLIC regimemap_engine nlohmann_json::nlohmann_json
+                      OpenSSL::Crypto)
+
+# io/: run files (HDF5 + XDMF) and summary JSON
+add_library(regimemap_io STATIC io/summary_json.cpp io/run_file.cpp)
+target_include_directories(regimemap_io PUBLIC ${HDF5_INCLUDE_DIRS})
+target_link_libraries(regimemap_io PUBLIC regimemap_schema ${HDF5_C_LIBRARIES})
+
+# bench/: throughput measurement behind `regimemap bench`
+add_library(regimemap_bench STATIC bench/shear_bench.cpp)
+target_link_libraries(regimemap_bench PUBLIC regimemap_engine nlohmann_json::nlohmann_json)
+
+add_executable(regimemap cli/main.cpp cli/point_command.cpp cli/bench_command.cpp)
+target_link_libraries(regimemap PRIVATE regimemap_io regimemap_bench CLI11::CLI11)
+set_target_properties(regimemap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,33 @@
+// regimemap bench: steady-shear throughput; JSON lines on stdout, a table on stderr.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "bench/shear_bench.hpp"
+#include "cli/commands.hpp"
+
+namespace regimemap::cli {
+
+void add_bench_command(CLI::App& app) {
+  auto o = std::make_shared<bench::BenchOptions>();
+  CLI::App* c = app.add_subcommand("bench", "measure ns per particle-step of steady shear");
+  c->add_option("--particles", o->particles, "particle counts (default 1000 8000)")->delimiter(',');
+  c->add_option("--threads", o->threads, "thread counts (default 1 2)")->delimiter(',');
+  c->add_option("--law", o->laws, "laws (default linear hertz)")->delimiter(',');
+  c->add_option("--nu", o->nu, "solid fractions (default 0.6 0.5)")->delimiter(',');
+  c->add_option("--kstar", o->kstar, "stiffness (default 1e5)");
+  c->add_option("--steps", o->steps, "timed steps per case (default 4000)");
+  c->callback([o]() {
+    std::fprintf(stderr, "%-40s %10s %12s %10s %8s\n", "case", "ns/p-step", "p-steps/s",
+                 "steps/nbr", "RSS MB");
+    bench::run_bench(*o, [](const nlohmann::json& j) {
+      std::cout << j.dump() << std::endl;
+      std::fprintf(stderr, "%-40s %10.1f %12.3g %10.0f %8.1f\n",
+                   j["case"].get<std::string>().c_str(), j["ns_per_particle_step"].get<double>(),
+                   j["particle_steps_per_second"].get<double>(),
+                   j["steps_per_neighbor_build"].get<double>(), j["peak_rss_mb"].get<double>());
+    });
+  });
+}
+
+}  // namespace regimemap::cli

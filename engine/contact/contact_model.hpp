@@ -1,0 +1,103 @@
+// A contact model is four slots, each a small sub-model chosen by name (the composition of
+// LAMMPS pair granular): normal x damping x tangential x friction. The composition is a
+// template, so the force loop is compiled once per combination with no per-contact virtual
+// call; engine/contact/registry.hpp turns run-time names into one of these types.
+#pragma once
+#include <cmath>
+
+#include "engine/contact/normal_state.hpp"
+#include "engine/vec3.hpp"
+
+namespace regimemap::engine::contact {
+
+// Per-contact memory kept across steps and neighbour-list rebuilds.
+struct ContactHistory {
+  Vec3 xi;              // tangential spring displacement (in the current tangent plane)
+  double t_start = -1;  // contact start time (interpolated); < 0 when not in contact
+  double v_impact = 0;  // normal approach speed at first touch (for t_c / T_bc)
+};
+
+struct PairForce {
+  Vec3 force;          // total contact force on i (minus on j)
+  Vec3 ft;             // its tangential part (for torques)
+  double fn;           // total normal force (positive repulsive)
+  bool sliding;        // Coulomb limit reached this step
+};
+
+template <class Normal, class Damping, class Tangential, class Friction>
+struct ContactModel {
+  Normal normal;
+  Damping damping;
+  Tangential tangential;
+  Friction friction;
+
+  // delta > 0 overlap, n unit normal from j to i, vrel velocity of i's contact point relative
+  // to j's (at the half step), m_eff reduced mass; first_step when the contact began within
+  // this step; dvn_half_step the normal velocity gained over the coming half step, so the
+  // dashpot sees the velocity at the force's own time (its lag otherwise costs O(dt) in eps).
+  PairForce evaluate(double delta, Vec3 n, Vec3 vrel, double m_eff, double dt, ContactHistory& h,
+                     bool first_step, double dvn_half_step) const {
+    const double vn_half = dot(vrel, n);
+    const double vn = vn_half + dvn_half_step;  // < 0 while approaching
+    const NormalState ns = normal.evaluate(delta);
+    const double sqrt_mk = std::sqrt(m_eff * normal.k);
+    // Where the contact opens or closes within a step, the force is not smooth in time: the
+    // dashpot force jumps (n = 1) or rises steeply, and the spring force has a kink. Velocity
+    // Verlet treats a step's force as acting over [t - dt/2, t + dt/2]; in those steps use the
+    // impulse over the part of that window (plus any overhang) the contact really occupies,
+    // with delta linear in time there, divided by dt. This removes O(dt) errors in restitution
+    // (4% at eps = 0.3, dt = T_bc/50) and the systematic energy drift of elastic contacts.
+    double f_elastic = ns.f_elastic;
+    double s = damping.scale(ns);
+    // delta(t + s) = delta(t) - vn(t) s to first order about the force's time t
+    const double speed = std::abs(vn);
+    double window = -1;
+    if (first_step && vn < 0)
+      window = std::min(delta / speed, dt) + 0.5 * dt;  // opened tau_in before t
+    else if (vn > 0 && delta < vn * dt)
+      window = delta / speed + 0.5 * dt;  // closes tau_out after t
+    if (window > 0) {
+      // int_0^L (v s)^p ds / dt = v^p L^(p+1) / ((p+1) dt)
+      auto mean_power = [&](double p) {
+        return p == 0.0 ? window / dt
+                        : std::pow(speed, p) * std::pow(window, p + 1.0) / ((p + 1.0) * dt);
+      };
+      // the spring force has a kink only for n <= 1; for n > 1 it is smooth enough that
+      // plain Verlet (which conserves a shadow energy) does better than the correction
+      if (normal.exponent() <= 1.0) f_elastic = normal.k * mean_power(normal.exponent());
+      s = mean_power(damping.beta);
+    }
+    const double fn = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
+
+    // Rotate the stored spring into the current tangent plane, keeping its length, so a
+    // rolling pair does not turn tangential history into a spurious normal force.
+    Vec3 xi = h.xi;
+    const double xn = dot(xi, n);
+    if (xn != 0.0) {
+      const double old2 = norm2(xi);
+      xi -= xn * n;
+      const double new2 = norm2(xi);
+      if (new2 > 0.0) xi = std::sqrt(old2 / new2) * xi;
+    }
+    const Vec3 vt = vrel - vn_half * n;  // midpoint velocity: second-order spring increment
+    xi += dt * vt;
+    const double kt = tangential.stiffness(ns);
+    Vec3 ft = (-kt) * xi;
+    const double limit = friction.limit(fn, ns);
+    const double ft2 = norm2(ft);
+    bool sliding = false;
+    if (ft2 > limit * limit) {
+      // slider: cap the force and shorten the spring to match it
+      const double s = ft2 > 0 ? limit / std::sqrt(ft2) : 0.0;
+      ft = s * ft;
+      xi = kt > 0 ? (-1.0 / kt) * ft : Vec3{};
+      sliding = true;
+    }
+    h.xi = xi;
+    return {fn * n + ft, ft, fn, sliding};
+  }
+
+  double elastic_energy(double delta) const { return normal.energy(delta); }
+};
+
+}  // namespace regimemap::engine::contact

@@ -1,0 +1,16 @@
+// Constant-coefficient dashpot F_d = alpha sqrt(m_eff k_n) d(delta)/dt. Exact restitution eps
+// for the linear spring (alpha = 2 zeta); with n != 1 it would make eps depend on impact speed,
+// so the registry only pairs it with the linear law.
+#pragma once
+#include "engine/contact/normal_state.hpp"
+
+namespace regimemap::engine::contact {
+
+struct DampingLinear {
+  static constexpr const char* name = "linear";
+  double alpha = 0;
+  double beta = 0;  // overlap exponent of the coefficient
+  double scale(const NormalState&) const { return 1.0; }
+};
+
+}  // namespace regimemap::engine::contact

@@ -1,0 +1,201 @@
+#include "engine/neighbor_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace regimemap::engine {
+namespace {
+
+double max_cut_radius(const Particles& p) {
+  double r = 0;
+  for (double c : p.cut_radius) r = std::max(r, c);
+  return r;
+}
+
+// Builds per-i pair lists with fn(i, emit) over chunks in parallel and concatenates them in
+// i order, so the list (and everything downstream) does not depend on thread timing.
+template <class Fn>
+void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nbr,
+               std::vector<std::uint8_t>& image, Fn&& fn) {
+  std::vector<std::vector<int>> tj(threads);
+  std::vector<std::vector<std::uint8_t>> ti(threads);
+  std::vector<int> count(n, 0);
+  std::vector<int> chunk_begin(threads + 1);
+  for (int t = 0; t <= threads; ++t) chunk_begin[t] = static_cast<int>((long)n * t / threads);
+#pragma omp parallel num_threads(threads)
+  {
+    int t = 0;
+#ifdef _OPENMP
+    t = omp_get_thread_num();
+#endif
+    for (int i = chunk_begin[t]; i < chunk_begin[t + 1]; ++i) {
+      const std::size_t before = tj[t].size();
+      fn(i, [&](int j, int code) {
+        tj[t].push_back(j);
+        ti[t].push_back(static_cast<std::uint8_t>(code));
+      });
+      count[i] = static_cast<int>(tj[t].size() - before);
+    }
+  }
+  start.assign(n + 1, 0);
+  for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
+  nbr.resize(start[n]);
+  image.resize(start[n]);
+  std::size_t off = 0;
+  for (int t = 0; t < threads; ++t) {
+    std::copy(tj[t].begin(), tj[t].end(), nbr.begin() + off);
+    std::copy(ti[t].begin(), ti[t].end(), image.begin() + off);
+    off += tj[t].size();
+  }
+}
+
+}  // namespace
+
+void NeighborList::all_pairs(const Particles& p, const ShearBox& box, double skin,
+                             std::vector<int>& start, std::vector<int>& nbr,
+                             std::vector<std::uint8_t>& image) {
+  const int n = static_cast<int>(p.size());
+  build_csr(n, 1, start, nbr, image, [&](int i, auto emit) {
+    for (int j = i + 1; j < n; ++j) {
+      const double rc = p.cut_radius[i] + p.cut_radius[j] + skin;
+      for (int code = 0; code < 27; ++code) {
+        const Vec3 s = box.image_shift(image_nx(code), image_ny(code), image_nz(code));
+        if (norm2(p.pos[i] - p.pos[j] - s) < rc * rc) emit(j, code);
+      }
+    }
+  });
+}
+
+void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) {
+  const int n = static_cast<int>(p.size());
+  skin_ = skin;
+  cut_max_ = 2 * max_cut_radius(p) + skin;
+
+  // The lattice with tilt - lx is the same lattice; keep |tilt| <= lx/2 so cells stay thick.
+  box.tilt -= box.lx * std::round(box.tilt / box.lx);
+
+  s_ref_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    Vec3 s = box.to_fractional(p.pos[i]);
+    const int mx = static_cast<int>(std::floor(s.x + 0.5));
+    const int my = static_cast<int>(std::floor(s.y + 0.5));
+    const int mz = static_cast<int>(std::floor(s.z + 0.5));
+    if (mx | my | mz) {
+      p.pos[i] -= box.image_shift(mx, my, mz);
+      p.vel[i].x -= box.image_velocity_x(my);  // Lees-Edwards: the image moves with its layer
+      s = box.to_fractional(p.pos[i]);
+    }
+    s_ref_[i] = s;
+  }
+  box_ref_ = box;
+
+  // Old list, kept to carry contact history over to the new one.
+  std::vector<int> old_start;
+  std::vector<int> old_nbr;
+  std::vector<contact::ContactHistory> old_hist;
+  old_start.swap(start);
+  old_nbr.swap(nbr);
+  old_hist.swap(hist);
+
+  const int ncx = static_cast<int>(std::floor(box.width_x() / cut_max_));
+  const int ncy = static_cast<int>(std::floor(box.width_y() / cut_max_));
+  const int ncz = static_cast<int>(std::floor(box.width_z() / cut_max_));
+  brute_force_used = ncx < 3 || ncy < 3 || ncz < 3;
+  if (brute_force_used) {
+    all_pairs(p, box, skin, start, nbr, image);
+  } else {
+    const int ncell = ncx * ncy * ncz;
+    auto cell_of = [&](const Vec3& s) {
+      const int cx = std::min(ncx - 1, std::max(0, static_cast<int>((s.x + 0.5) * ncx)));
+      const int cy = std::min(ncy - 1, std::max(0, static_cast<int>((s.y + 0.5) * ncy)));
+      const int cz = std::min(ncz - 1, std::max(0, static_cast<int>((s.z + 0.5) * ncz)));
+      return (cx * ncy + cy) * ncz + cz;
+    };
+    cell_start_.assign(ncell + 1, 0);
+    std::vector<int> cell_idx(n);
+    for (int i = 0; i < n; ++i) {
+      cell_idx[i] = cell_of(s_ref_[i]);
+      ++cell_start_[cell_idx[i] + 1];
+    }
+    for (int c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+    cell_items_.resize(n);
+    {
+      std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+      for (int i = 0; i < n; ++i) cell_items_[fill[cell_idx[i]]++] = i;
+    }
+    build_csr(n, threads, start, nbr, image, [&](int i, auto emit) {
+      const int c = cell_idx[i];
+      const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
+      const Vec3 xi = p.pos[i];
+      const double ri = p.cut_radius[i] + skin;
+      for (int dx = -1; dx <= 1; ++dx) {
+        int ox = cx + dx, nx = 0;
+        if (ox < 0) ox += ncx, nx = -1;
+        else if (ox >= ncx) ox -= ncx, nx = 1;
+        for (int dy = -1; dy <= 1; ++dy) {
+          int oy = cy + dy, ny = 0;
+          if (oy < 0) oy += ncy, ny = -1;
+          else if (oy >= ncy) oy -= ncy, ny = 1;
+          for (int dz = -1; dz <= 1; ++dz) {
+            int oz = cz + dz, nz = 0;
+            if (oz < 0) oz += ncz, nz = -1;
+            else if (oz >= ncz) oz -= ncz, nz = 1;
+            const int oc = (ox * ncy + oy) * ncz + oz;
+            const Vec3 sh = box.image_shift(nx, ny, nz);
+            const int code = image_code(nx, ny, nz);
+            for (int q = cell_start_[oc]; q < cell_start_[oc + 1]; ++q) {
+              const int j = cell_items_[q];
+              if (j <= i) continue;
+              const double rc = ri + p.cut_radius[j];
+              if (norm2(xi - p.pos[j] - sh) < rc * rc) emit(j, code);
+            }
+          }
+        }
+      }
+    });
+  }
+
+  // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
+  hist.assign(nbr.size(), contact::ContactHistory{});
+  if (!old_start.empty()) {
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int i = 0; i < n; ++i) {
+      for (int k = start[i]; k < start[i + 1]; ++k) {
+        for (int q = old_start[i]; q < old_start[i + 1]; ++q) {
+          if (old_nbr[q] == nbr[k]) {
+            hist[k] = old_hist[q];
+            break;
+          }
+        }
+      }
+    }
+  }
+  ++builds;
+}
+
+bool NeighborList::needs_rebuild(const Particles& p, const ShearBox& box, int threads) const {
+  if (start.empty()) return true;
+  const int n = static_cast<int>(p.size());
+  // Deformation of the cell since the build: E = h h_ref^-1 - I (h upper triangular).
+  const double exx = box.lx / box_ref_.lx - 1.0;
+  const double eyy = box.ly / box_ref_.ly - 1.0;
+  const double ezz = box.lz / box_ref_.lz - 1.0;
+  const double exy = (box.tilt - box_ref_.tilt * box.lx / box_ref_.lx) / box_ref_.ly;
+  const double strain = std::sqrt(exx * exx + eyy * eyy + ezz * ezz + exy * exy);
+  const double budget = skin_ - strain * cut_max_;
+  if (budget <= 0) return true;
+  // Largest displacement relative to the affine motion of the cell.
+  double dmax2 = 0;
+#pragma omp parallel for num_threads(threads) reduction(max : dmax2) schedule(static)
+  for (int i = 0; i < n; ++i) {
+    const Vec3 d = p.pos[i] - box.from_fractional(s_ref_[i]);
+    dmax2 = std::max(dmax2, norm2(d));
+  }
+  return 2.0 * std::sqrt(dmax2) >= budget;
+}
+
+}  // namespace regimemap::engine

@@ -1,0 +1,41 @@
+// Verlet list (half: j > i) built from cell lists in the sheared cell's fractional
+// coordinates. Each entry stores the lattice image of j it refers to, so the list stays valid
+// while the Lees-Edwards offset grows; it is rebuilt only when particles have moved, relative
+// to the affine shear flow, or the cell has deformed, by more than the skin allows.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "engine/contact/contact_model.hpp"
+#include "engine/particles.hpp"
+#include "engine/shear_box.hpp"
+
+namespace regimemap::engine {
+
+class NeighborList {
+ public:
+  std::vector<int> start;         // CSR offsets, size N+1
+  std::vector<int> nbr;           // j of each pair
+  std::vector<std::uint8_t> image;  // image code of j (shear_box.hpp)
+  std::vector<contact::ContactHistory> hist;
+  long builds = 0;
+  bool brute_force_used = false;
+
+  // Wraps particles into the primary cell (applying the Lees-Edwards velocity jump), remaps
+  // the tilt into [-lx/2, lx/2], builds the list, and carries contact history over.
+  void build(Particles& p, ShearBox& box, double skin, int threads);
+  // True once a pair outside the list could have come within contact range.
+  bool needs_rebuild(const Particles& p, const ShearBox& box, int threads) const;
+  // Slow all-pairs reference (the test oracle for the cell search).
+  static void all_pairs(const Particles& p, const ShearBox& box, double skin,
+                        std::vector<int>& start, std::vector<int>& nbr,
+                        std::vector<std::uint8_t>& image);
+
+ private:
+  std::vector<Vec3> s_ref_;  // fractional coordinates at the last build
+  ShearBox box_ref_;
+  double skin_ = 0, cut_max_ = 0;
+  std::vector<int> cell_start_, cell_items_;
+};
+
+}  // namespace regimemap::engine

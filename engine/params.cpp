@@ -1,0 +1,62 @@
+#include "engine/params.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace regimemap::engine {
+namespace {
+
+std::string num(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// open/closed interval check with a message of the form "nu must be in (0, 0.74), got 0.8"
+void check(const std::string& field, double v, double lo, bool lo_open, double hi, bool hi_open) {
+  const bool ok = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  if (ok) return;
+  std::string range = std::string(lo_open ? "(" : "[") + num(lo) + ", " +
+                      (std::isinf(hi) ? "inf" : num(hi)) + (hi_open ? ")" : "]");
+  throw ParamError(field, field + " must be in " + range + ", got " + num(v));
+}
+
+}  // namespace
+
+double law_exponent(const RunParams& p) {
+  if (p.law == "linear") return 1.0;
+  if (p.law == "hertz") return 1.5;
+  return p.exponent;
+}
+
+void validate(const RunParams& p) {
+  const double inf = INFINITY;
+  if (p.mode == Mode::volume) check("nu", p.nu, 0.0, true, 0.74, true);
+  if (p.mode == Mode::stress) check("tstar", p.tstar, 0.0, true, 0.05, false);
+  check("kstar", p.kstar, 0.0, true, inf, true);
+  check("mu", p.mu, 0.0, false, inf, true);
+  check("eps", p.eps, 0.0, true, 1.0, false);
+  if (p.law != "linear" && p.law != "hertz" && p.law != "power")
+    throw ParamError("law", "law must be one of linear, hertz, power; got '" + p.law + "'");
+  if (p.law == "power") check("exponent", p.exponent, 0.0, true, inf, true);
+  check("kt_ratio", p.kt_ratio, 0.0, true, 10.0, false);
+  if (p.particles < 50 || p.particles > 2000000)
+    throw ParamError("particles",
+                     "particles must be in [50, 2000000], got " + std::to_string(p.particles));
+  check("polydispersity", p.polydispersity, 0.0, false, 0.5, true);
+  check("target_se", p.target_se, 0.0, true, 1.0, true);
+  check("max_strain", p.max_strain, 0.0, true, 1e5, false);
+  check("dt_fraction", p.dt_fraction, 0.0, true, 0.02, false);
+  check("growth_strain", p.growth_strain, 0.0, false, 1e3, false);
+  check("block_strain", p.block_strain, 0.0, true, 1e3, false);
+  if (p.min_blocks < 4 || p.min_blocks > 1000)
+    throw ParamError("min_blocks", "min_blocks must be in [4, 1000], got " +
+                                       std::to_string(p.min_blocks));
+  check("skin", p.skin, 0.0, true, 1.0, false);
+  check("overlap_mean_limit", p.overlap_mean_limit, 0.0, true, 1.0, false);
+  check("overlap_max_limit", p.overlap_max_limit, 0.0, true, 1.0, false);
+  if (p.threads < 1 || p.threads > 1024)
+    throw ParamError("threads", "threads must be in [1, 1024], got " + std::to_string(p.threads));
+}
+
+}  // namespace regimemap::engine

@@ -1,0 +1,107 @@
+// One steady simple-shear run at a point: start-up, shear to steady state, statistics.
+#pragma once
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "engine/measurement.hpp"
+#include "engine/params.hpp"
+#include "engine/particles.hpp"
+#include "engine/shear_box.hpp"
+
+namespace regimemap::engine {
+
+// Stress components in the summary's convention: diagonal compressive positive; xy is the
+// x-force per area on planes of constant y, positive when it resists u = gamma y x.
+struct StressComponents {
+  double xx = 0, yy = 0, zz = 0, xy = 0, yx = 0;
+};
+
+struct RunSummary {
+  RunParams params;
+  std::string engine_version;
+  std::string status = "failed";  // converged | strain_limit | failed
+  std::string reason;
+  double strain = 0;            // shear strain of the shear phase
+  double transient_strain = 0;  // discarded start of the shear phase
+  long steps = 0;               // all steps, start-up included
+  StressComponents stress, stress_se, stress_contact, stress_streaming;
+  double stress_elastic_scaled_yy = 0, stress_elastic_scaled_xy = 0;
+  double stress_inertial_scaled_yy = 0, stress_inertial_scaled_xy = 0;
+  double stress_ratio = 0, stress_ratio_se = 0;
+  double nu = 0, nu_se = 0;
+  double inertial_number = 0;
+  double coordination = 0, coordination_se = 0;
+  double contact_time_ratio = 0;  // mean t_c / T_bc of contacts that ended in the window
+  long contact_events = 0;
+  double granular_temperature = 0;
+  double overlap_mean = 0, overlap_max = 0;
+  double sliding_fraction = 0;
+  // numerics
+  double exponent = 1, damping_alpha = 0;
+  double dt = 0, binary_collision_time = 0;
+  long neighbor_builds = 0;
+  double steps_per_neighbor_build = 0;
+  int steady_blocks = 0;
+  double box_lx = 0, box_ly = 0, box_lz = 0;
+  double wall_seconds = 0, particle_steps_per_second = 0;
+  int threads = 1;
+};
+
+// Per-sample time series, one named column each (the HDF5 /timeseries group).
+struct TimeSeries {
+  std::vector<std::pair<std::string, std::vector<double>>> columns;
+  std::vector<double>& column(const std::string& name);
+  const std::vector<double>* find(const std::string& name) const;
+  std::size_t rows() const { return columns.empty() ? 0 : columns.front().second.size(); }
+  int steady_start_row = 0;  // first row of the steady-state window
+};
+
+struct Snapshot {
+  std::vector<Vec3> pos, vel, omega;
+  std::vector<double> diameter;
+  std::vector<int> id;
+  ShearBox box;
+  double time = 0;
+};
+
+struct RunResult {
+  RunSummary summary;
+  TimeSeries series;
+  Snapshot final_state;
+};
+
+struct Progress {
+  std::string phase;  // "start-up" or "shear"
+  double strain = 0, max_strain = 0;
+  double rel_se_yy = -1, rel_se_xy = -1;  // < 0 until estimable
+  long steps = 0;
+};
+
+struct RunHooks {
+  // Called about every block; return false to stop the run (it ends as failed, "cancelled").
+  std::function<bool(const Progress&)> progress;
+  // Called at every sample of the shear phase with the live state (tests, diagnostics).
+  std::function<void(const Particles&, const ShearBox&, const Sample&)> on_sample;
+};
+
+// Runs the point. Throws ParamError for invalid parameters; numerical trouble during the run
+// ends it with status "failed" and a reason, never an exception or a hang.
+RunResult run_point(const RunParams& params, const RunHooks& hooks = {});
+
+// Wall time of steady shear steps after start-up and a warm-up strain (for bench/).
+struct SteadyShearTiming {
+  long steps = 0;
+  double seconds = 0, ns_per_particle_step = 0;
+  double steps_per_neighbor_build = 0, pairs_per_particle = 0, coordination = 0, dt = 0;
+  int threads = 1;
+};
+// One start-up, then `steps` timed steps for each thread count in turn.
+std::vector<SteadyShearTiming> time_steady_shear(const RunParams& params, double warmup_strain,
+                                                 long steps, const std::vector<int>& threads);
+
+// "0.1.0+<git sha>", fixed at build time.
+std::string engine_version();
+
+}  // namespace regimemap::engine

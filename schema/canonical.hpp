@@ -1,0 +1,22 @@
+// Canonical form of run parameters and the content key that names a run everywhere (cache,
+// queue, files): SHA-256 of the canonical JSON plus the engine version.
+#pragma once
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "engine/params.hpp"
+
+namespace regimemap::schema {
+
+// Every parameter that changes results, with defaults filled in and names resolved; the
+// thread count is left out (results are statistically equivalent across thread counts).
+nlohmann::json canonical_params(const engine::RunParams& p);
+std::string canonical_params_string(const engine::RunParams& p);  // compact, sorted keys
+std::string run_key(const engine::RunParams& p, const std::string& engine_version);
+std::string sha256_hex(const std::string& data);
+
+// Parses a JSON object of run parameters (names as in canonical_params); unknown fields and
+// out-of-range values throw engine::ParamError naming the field.
+engine::RunParams params_from_json(const nlohmann::json& j);
+
+}  // namespace regimemap::schema

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# The CLI contract: valid input prints one JSON summary and exits 0; bad input prints one
+# line naming the parameter and its range and exits 2; --out writes an HDF5 file that h5py
+# reads with the documented layout. Usage: cli_contract.sh path/to/regimemap tests_dir
+set -u
+bin=$1
+here=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail=0
+py=/usr/bin/python3  # Debian's python3, which has python3-h5py
+check_bad() {  # expected-field args...
+  local field=$1; shift
+  "$bin" point "$@" >"$tmp/out" 2>"$tmp/err"
+  local rc=$?
+  if [[ $rc -ne 2 ]]; then echo "FAIL: $* -> exit $rc (want 2)"; fail=1; return; fi
+  if [[ $(wc -l <"$tmp/err") -ne 1 ]]; then echo "FAIL: $*: error not one line:"; cat "$tmp/err"; fail=1; fi
+  if ! grep -q -- "$field" "$tmp/err"; then echo "FAIL: $*: error does not name $field:"; cat "$tmp/err"; fail=1; fi
+  if [[ -s "$tmp/out" ]]; then echo "FAIL: $*: printed on stdout"; fail=1; fi
+}
+base=(--mode volume --kstar 1e4 --mu 0.5 --eps 0.7)
+check_bad nu "${base[@]}" --nu 0.74
+check_bad nu "${base[@]}" --nu 0
+check_bad nu "${base[@]}" --nu abc
+check_bad kstar --mode volume --nu 0.5 --kstar -1 --mu 0.5 --eps 0.7
+check_bad mu --mode volume --nu 0.5 --kstar 1e4 --mu -0.2 --eps 0.7
+check_bad eps --mode volume --nu 0.5 --kstar 1e4 --mu 0.5 --eps 1.5
+check_bad exponent "${base[@]}" --nu 0.5 --law power --exponent 0
+check_bad particles "${base[@]}" --nu 0.5 --particles 10
+check_bad colour "${base[@]}" --nu 0.5 --colour red
+check_bad law "${base[@]}" --nu 0.5 --law spring
+
+# a small valid run, with the HDF5 file
+"$bin" point --mode volume --nu 0.55 --kstar 1e4 --mu 0.5 --eps 0.7 --particles 200 \
+  --max-strain 4 --growth-strain 1 --threads 2 --quiet --out "$tmp/run.h5" >"$tmp/sum.json"
+rc=$?
+if [[ $rc -ne 0 ]]; then echo "FAIL: valid point exited $rc"; fail=1; fi
+"$py" - "$tmp/sum.json" <<'PY' || fail=1
+import json, sys
+s = json.load(open(sys.argv[1]))
+need = ["engine_version", "key", "params", "status", "reason", "strain", "transient_strain",
+        "steps", "stress", "stress_se", "stress_contact", "stress_streaming",
+        "stress_elastic_scaled", "stress_inertial_scaled", "stress_ratio", "stress_ratio_se",
+        "nu", "nu_se", "inertial_number", "coordination", "contact_time_ratio",
+        "granular_temperature", "overlap_mean", "overlap_max", "sliding_fraction",
+        "wall_seconds", "particle_steps_per_second", "threads"]
+missing = [k for k in need if k not in s]
+assert not missing, f"summary lacks {missing}"
+assert s["status"] in ("converged", "strain_limit"), s["status"]
+assert s["stress"]["yy"] > 0 and s["stress"]["xy"] > 0, "compressive-positive, shear-resisting"
+assert len(s["key"]) == 64 and s["params"]["seed"] == 1
+tot = s["stress"]["yy"]; parts = s["stress_contact"]["yy"] + s["stress_streaming"]["yy"]
+assert abs(tot - parts) <= 1e-9 * abs(tot), "contact + streaming = total"
+PY
+"$py" "$here/check_run_file.py" "$tmp/run.h5" || { echo "FAIL: h5py check"; fail=1; }
+[[ -f "$tmp/run.h5.xdmf" ]] || { echo "FAIL: no XDMF sidecar"; fail=1; }
+if [[ $fail -eq 0 ]]; then echo "cli contract: all checks passed"; fi
+exit $fail

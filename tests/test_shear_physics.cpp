@@ -1,0 +1,116 @@
+// Steady simple shear against published scalings (Campbell 2002, J. Fluid Mech. 465) and an
+// independent DEM code. Small N keeps these to minutes; label "physics".
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "engine/run.hpp"
+#include "io/summary_json.hpp"
+
+using namespace regimemap::engine;
+
+namespace {
+
+RunParams point(double nu, double kstar, int n = 500) {
+  RunParams p;
+  p.nu = nu;
+  p.kstar = kstar;
+  p.mu = 0.5;
+  p.eps = 0.7;
+  p.particles = n;
+  p.threads = 2;
+  p.max_strain = 60;
+  return p;
+}
+
+// Runs shared between tests (each point is run once per test binary).
+const RunSummary& run(double nu, double kstar, int n = 500) {
+  static std::map<std::tuple<double, double, int>, RunSummary> cache;
+  auto key = std::make_tuple(nu, kstar, n);
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    it = cache.emplace(key, run_point(point(nu, kstar, n)).summary).first;
+    const RunSummary& s = it->second;
+    std::printf("nu %.2f k* %.0e N %d: %s, strain %.0f, tau_yy %.4g +- %.2g, tau_xy %.4g, Z %.2f, "
+                "t_c/T_bc %.2f, %.0f s\n",
+                nu, kstar, n, s.status.c_str(), s.strain, s.stress.yy, s.stress_se.yy,
+                s.stress.xy, s.coordination, s.contact_time_ratio, s.wall_seconds);
+  }
+  EXPECT_NE(it->second.status, "failed") << it->second.reason;
+  return it->second;
+}
+
+}  // namespace
+
+TEST(ShearPhysics, BagnoldScalingInRigidInertialLimit) {
+  // nu = 0.5: stresses scale with rho d^2 gamma^2 and stop depending on k* once particles
+  // are stiff: tau_yy/(rho d^2 gamma^2) within 10% between k* = 1e6 and 1e7.
+  const double a = run(0.5, 1e6).stress.yy, b = run(0.5, 1e7).stress.yy;
+  EXPECT_LT(std::abs(a / b - 1.0), 0.10) << a << " vs " << b;
+}
+
+TEST(ShearPhysics, QuasiStaticStressScalesWithStiffness) {
+  // nu = 0.62: a jammed, elastic-quasistatic flow; tau d/k is set by the overlaps and is
+  // nearly independent of k* (within 15% between 1e6 and 1e7). At nu = 0.5 the flow is
+  // inertial, tau is independent of k, so tau d/k falls by about a factor 10.
+  const double q6 = run(0.62, 1e6).stress.yy / 1e6, q7 = run(0.62, 1e7).stress.yy / 1e7;
+  EXPECT_LT(std::abs(q6 / q7 - 1.0), 0.15) << q6 << " vs " << q7;
+  const double i6 = run(0.5, 1e6).stress.yy / 1e6, i7 = run(0.5, 1e7).stress.yy / 1e7;
+  EXPECT_GT(i6 / i7, 8.0);
+  EXPECT_LT(i6 / i7, 12.0);
+}
+
+TEST(ShearPhysics, ContactStatisticsSeparateRegimes) {
+  // Rigid inertial flow at nu = 0.5 is nearly collisional (t_c/T_bc close to 1, few contacts)
+  // while the quasi-static flow at 0.62 holds enduring contacts (Campbell 2002, fig. 7).
+  const RunSummary& gas = run(0.5, 1e7);
+  const RunSummary& solid = run(0.62, 1e6);
+  EXPECT_LT(gas.contact_time_ratio, 2.0);
+  EXPECT_GT(solid.contact_time_ratio, 10.0);
+  EXPECT_LT(gas.coordination, 1.0);
+  EXPECT_GT(solid.coordination, 4.0);
+}
+
+TEST(ShearPhysics, AgreesWithPeerCode) {
+  // ../shared/reference/peer_linear.json: LAMMPS gran/hooke/history at identical parameters.
+  const char* env = std::getenv("REGIMEMAP_REFERENCE");
+  const std::string path = env ? env : REGIMEMAP_REFERENCE;
+  std::ifstream in(path);
+  ASSERT_TRUE(in) << "cannot read " << path;
+  const nlohmann::json ref = nlohmann::json::parse(in);
+  const auto& rp = ref["params"];
+  const auto& rr = ref["result"];
+  RunParams p = point(rp["nu"], rp["kstar"], 2000);
+  p.kt_ratio = rp["kt_ratio"];
+  const RunSummary s = run_point(p).summary;
+  ASSERT_NE(s.status, "failed") << s.reason;
+  const double k = p.kstar;
+  const double yy = s.stress.yy / k, xy = s.stress.xy / k;
+  const double se_yy = std::hypot(s.stress_se.yy / k, rr["stress_yy_over_kn_se"].get<double>());
+  const double se_xy = std::hypot(s.stress_se.xy / k, rr["stress_xy_over_kn_se"].get<double>());
+  const double ref_yy = rr["stress_yy_over_kn"], ref_xy = rr["stress_xy_over_kn"];
+  std::printf("peer: tau_yy/k %.5g (ref %.5g), tau_xy/k %.5g (ref %.5g), Z %.3f (ref %.3f)\n", yy,
+              ref_yy, xy, ref_xy, s.coordination, rr["coordination"].get<double>());
+  EXPECT_LT(std::abs(yy - ref_yy), 0.05 * ref_yy + 3 * se_yy);
+  EXPECT_LT(std::abs(xy - ref_xy), 0.05 * ref_xy + 3 * se_xy);
+}
+
+TEST(ShearPhysics, SameSeedAndThreadsGiveIdenticalSummaries) {
+  RunParams p = point(0.55, 1e4, 200);
+  p.max_strain = 3;
+  p.growth_strain = 1;
+  p.min_blocks = 4;
+  auto strip = [](RunSummary s) {  // timing fields are the only ones allowed to differ
+    s.wall_seconds = s.particle_steps_per_second = 0;
+    return regimemap::io::summary_to_json(s, "").dump();
+  };
+  const std::string a = strip(run_point(p).summary), b = strip(run_point(p).summary);
+  EXPECT_EQ(a, b);
+  RunParams q = p;
+  q.seed = 2;
+  EXPECT_NE(a, strip(run_point(q).summary)) << "a different seed must change the run";
+}
