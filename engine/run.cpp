@@ -481,8 +481,15 @@ std::vector<SteadyShearTiming> time_steady_shear(const RunParams& prm, double wa
   });
 }
 
-RunResult run_point(const RunParams& prm, const RunHooks& hooks) {
-  validate(prm);
+// OpenMP's per-step synchronisation costs more than it saves below ~1500 particles a thread.
+static int effective_threads(const RunParams& p) {
+  return std::max(1, std::min(p.threads, p.particles / 1500));
+}
+
+RunResult run_point(const RunParams& params, const RunHooks& hooks) {
+  validate(params);
+  RunParams prm = params;
+  prm.threads = effective_threads(params);
   const double n = law_exponent(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, n);
   const contact::ContactSpec spec = resolve_contact(prm, alpha);

@@ -23,7 +23,7 @@ RunParams point(double nu, double kstar, int n = 500) {
   p.eps = 0.7;
   p.particles = n;
   p.threads = 2;
-  p.max_strain = 60;
+  p.max_strain = 40;
   return p;
 }
 
