@@ -40,8 +40,7 @@ void add_point_command(CLI::App& app) {
     if (!*quiet && tty) std::fprintf(stderr, "\n");
     const std::string key = schema::run_key(p, r.summary.engine_version);
     const nlohmann::json j = io::summary_to_json(r.summary, key);
-    if (!out->empty())
-      io::write_run_file(*out, r, j.dump(), schema::canonical_params_string(p));
+    if (!out->empty()) io::write_run_file(*out, r, j.dump(), schema::canonical_params_string(p));
     std::cout << j.dump(2) << std::endl;
     if (r.summary.status == "failed") throw CLI::RuntimeError(3);
   });

@@ -15,9 +15,9 @@ struct Sample {
   double coordination = 0;       // 2 contacts / N
   double overlap_mean = 0;       // mean overlap / d over contacts
   double overlap_max = 0;
-  double sliding_fraction = 0;   // contacts at the Coulomb limit / contacts
+  double sliding_fraction = 0;      // contacts at the Coulomb limit / contacts
   double granular_temperature = 0;  // sum m |c|^2 / (3 sum m)
-  double kinetic_energy = 0;     // lab frame, translational
+  double kinetic_energy = 0;        // lab frame, translational
   double rotational_energy = 0;
   double elastic_energy = 0;
   long contacts = 0;

@@ -105,6 +105,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
   const int ncy = static_cast<int>(std::floor(box.width_y() / cut_max_));
   const int ncz = static_cast<int>(std::floor(box.width_z() / cut_max_));
   brute_force_used = ncx < 3 || ncy < 3 || ncz < 3;
+  remap_.clear();
   if (brute_force_used) {
     all_pairs(p, box, skin, start, nbr, image);
   } else {
@@ -127,6 +128,22 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
       std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
       for (int i = 0; i < n; ++i) cell_items_[fill[cell_idx[i]]++] = i;
     }
+    // Spatial sort: particles of one cell become neighbours in memory.
+    std::vector<int> order;  // new index -> old index
+    if (n >= sort_min_particles) {
+      order = cell_items_;
+      p.permute(order);
+      std::vector<Vec3> s_old = s_ref_;
+      std::vector<int> c_old = cell_idx;
+      for (int k = 0; k < n; ++k) {
+        s_ref_[k] = s_old[order[k]];
+        cell_idx[k] = c_old[order[k]];
+      }
+      for (int k = 0; k < n; ++k) cell_items_[k] = k;
+      remap_.assign(order.begin(), order.end());
+    } else {
+      remap_.clear();
+    }
     build_csr(n, threads, start, nbr, image, [&](int i, auto emit) {
       const int c = cell_idx[i];
       const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
@@ -134,16 +151,22 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
       const double ri = p.cut_radius[i] + skin;
       for (int dx = -1; dx <= 1; ++dx) {
         int ox = cx + dx, nx = 0;
-        if (ox < 0) ox += ncx, nx = -1;
-        else if (ox >= ncx) ox -= ncx, nx = 1;
+        if (ox < 0)
+          ox += ncx, nx = -1;
+        else if (ox >= ncx)
+          ox -= ncx, nx = 1;
         for (int dy = -1; dy <= 1; ++dy) {
           int oy = cy + dy, ny = 0;
-          if (oy < 0) oy += ncy, ny = -1;
-          else if (oy >= ncy) oy -= ncy, ny = 1;
+          if (oy < 0)
+            oy += ncy, ny = -1;
+          else if (oy >= ncy)
+            oy -= ncy, ny = 1;
           for (int dz = -1; dz <= 1; ++dz) {
             int oz = cz + dz, nz = 0;
-            if (oz < 0) oz += ncz, nz = -1;
-            else if (oz >= ncz) oz -= ncz, nz = 1;
+            if (oz < 0)
+              oz += ncz, nz = -1;
+            else if (oz >= ncz)
+              oz -= ncz, nz = 1;
             const int oc = (ox * ncy + oy) * ncz + oz;
             const Vec3 sh = box.image_shift(nx, ny, nz);
             const int code = image_code(nx, ny, nz);
@@ -160,13 +183,21 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
   }
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
+  // Old pairs are stored under the smaller old index.
   hist.assign(nbr.size(), contact::ContactHistory{});
   if (!old_start.empty()) {
+    const bool sorted = !remap_.empty() && !brute_force_used;
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (int i = 0; i < n; ++i) {
       for (int k = start[i]; k < start[i + 1]; ++k) {
-        for (int q = old_start[i]; q < old_start[i + 1]; ++q) {
-          if (old_nbr[q] == nbr[k]) {
+        int oi = i, oj = nbr[k];
+        if (sorted) {
+          oi = remap_[i];
+          oj = remap_[nbr[k]];
+          if (oi > oj) std::swap(oi, oj);
+        }
+        for (int q = old_start[oi]; q < old_start[oi + 1]; ++q) {
+          if (old_nbr[q] == oj) {
             hist[k] = old_hist[q];
             break;
           }

@@ -14,12 +14,15 @@ namespace regimemap::engine {
 
 class NeighborList {
  public:
-  std::vector<int> start;         // CSR offsets, size N+1
-  std::vector<int> nbr;           // j of each pair
+  std::vector<int> start;           // CSR offsets, size N+1
+  std::vector<int> nbr;             // j of each pair
   std::vector<std::uint8_t> image;  // image code of j (shear_box.hpp)
   std::vector<contact::ContactHistory> hist;
   long builds = 0;
   bool brute_force_used = false;
+  // Reorder particles by cell at each build (memory locality) when there are at least this
+  // many; history follows. Small systems keep their order (tests address particles by index).
+  int sort_min_particles = 1024;
 
   // Wraps particles into the primary cell (applying the Lees-Edwards velocity jump), remaps
   // the tilt into [-lx/2, lx/2], builds the list, and carries contact history over.
@@ -36,6 +39,7 @@ class NeighborList {
   ShearBox box_ref_;
   double skin_ = 0, cut_max_ = 0;
   std::vector<int> cell_start_, cell_items_;
+  std::vector<int> remap_;  // new index -> old index of the last build's sort (empty: none)
 };
 
 }  // namespace regimemap::engine

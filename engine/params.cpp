@@ -50,8 +50,8 @@ void validate(const RunParams& p) {
   check("growth_strain", p.growth_strain, 0.0, false, 1e3, false);
   check("block_strain", p.block_strain, 0.0, true, 1e3, false);
   if (p.min_blocks < 4 || p.min_blocks > 1000)
-    throw ParamError("min_blocks", "min_blocks must be in [4, 1000], got " +
-                                       std::to_string(p.min_blocks));
+    throw ParamError("min_blocks",
+                     "min_blocks must be in [4, 1000], got " + std::to_string(p.min_blocks));
   check("skin", p.skin, 0.0, true, 1.0, false);
   check("overlap_mean_limit", p.overlap_mean_limit, 0.0, true, 1.0, false);
   check("overlap_max_limit", p.overlap_max_limit, 0.0, true, 1.0, false);

@@ -10,15 +10,16 @@ enum class Mode { volume, stress };
 
 struct RunParams {
   Mode mode = Mode::volume;
-  double nu = 0.6;      // solid fraction (volume mode)
-  double tstar = 0.0;   // tau0 d^(2-n) / k_n (stress mode)
-  double kstar = 1e5;   // k_n / (rho d^(4-n) gamma^2); equals k_n in simulation units
-  double mu = 0.5;      // surface friction coefficient
-  double eps = 0.7;     // normal restitution coefficient
-  std::string law = "linear";   // normal sub-model: linear | hertz | power
-  double exponent = 1.0;        // n in F_n = k_n delta^n (fixed by law except for power)
-  std::string damping = "";     // linear | tsuji ("" = linear for n = 1, tsuji otherwise)
-  std::string tangential = "";  // linear_history | mindlin ("" = linear_history for n = 1, else mindlin)
+  double nu = 0.6;             // solid fraction (volume mode)
+  double tstar = 0.0;          // tau0 d^(2-n) / k_n (stress mode)
+  double kstar = 1e5;          // k_n / (rho d^(4-n) gamma^2); equals k_n in simulation units
+  double mu = 0.5;             // surface friction coefficient
+  double eps = 0.7;            // normal restitution coefficient
+  std::string law = "linear";  // normal sub-model: linear | hertz | power
+  double exponent = 1.0;       // n in F_n = k_n delta^n (fixed by law except for power)
+  std::string damping = "";    // linear | tsuji ("" = linear for n = 1, tsuji otherwise)
+  std::string tangential =
+      "";  // linear_history | mindlin ("" = linear_history for n = 1, else mindlin)
   std::string friction = "coulomb";
   double kt_ratio = 2.0 / 7.0;  // kappa: tangential / normal (secant) stiffness
   int particles = 1000;
@@ -27,11 +28,11 @@ struct RunParams {
   double target_se = 0.03;    // relative standard error target for tau_yy and tau_xy
   double max_strain = 200.0;  // strain limit of the shear phase
   // Numerical settings (part of the canonical parameters: they change results).
-  double dt_fraction = 0.02;    // time step / binary collision time (<= 1/50)
-  double growth_strain = 3.0;   // strain over which particles grow to their final size
-  double block_strain = 1.0;    // batch-means block length (strain)
-  int min_blocks = 8;           // steady-state blocks needed before convergence is judged
-  double skin = 0.1;            // Verlet skin / d
+  double dt_fraction = 0.02;         // time step / binary collision time (<= 1/50)
+  double growth_strain = 3.0;        // strain over which particles grow to their final size
+  double block_strain = 1.0;         // batch-means block length (strain)
+  int min_blocks = 8;                // steady-state blocks needed before convergence is judged
+  double skin = 0.1;                 // Verlet skin / d
   double overlap_mean_limit = 0.05;  // failure bound on mean overlap / d
   double overlap_max_limit = 0.25;   // failure bound on max overlap / d
   // Execution (not part of the canonical key: results are statistically equivalent).

@@ -9,8 +9,9 @@ namespace regimemap::engine {
 
 struct Particles {
   std::vector<Vec3> pos, vel, omega, force, torque;
-  std::vector<double> radius;       // current radius (grows during start-up)
-  std::vector<double> cut_radius;   // radius used for neighbour search (final radius)
+  std::vector<Vec3> accel;         // F/m of the last force evaluation
+  std::vector<double> radius;      // current radius (grows during start-up)
+  std::vector<double> cut_radius;  // radius used for neighbour search (final radius)
   std::vector<double> mass, inv_mass, inv_inertia;
   std::vector<int> id;
 
@@ -21,12 +22,22 @@ struct Particles {
     omega.assign(n, {});
     force.assign(n, {});
     torque.assign(n, {});
+    accel.assign(n, {});
     radius.assign(n, 0.5);
     cut_radius.assign(n, 0.5);
     mass.assign(n, 0);
     inv_mass.assign(n, 0);
     inv_inertia.assign(n, 0);
     id.assign(n, 0);
+  }
+  // Reorders every per-particle array: new slot k holds old particle order[k].
+  void permute(const std::vector<int>& order) {
+    auto apply = [&](auto& v) {
+      auto old = v;
+      for (std::size_t k = 0; k < order.size(); ++k) v[k] = old[order[k]];
+    };
+    apply(pos), apply(vel), apply(omega), apply(force), apply(torque), apply(accel);
+    apply(radius), apply(cut_radius), apply(mass), apply(inv_mass), apply(inv_inertia), apply(id);
   }
   // Solid spheres of density rho: m = rho pi d^3 / 6, I = m d^2 / 10.
   void set_sphere(std::size_t i, double r, double rho = 1.0) {

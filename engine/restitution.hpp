@@ -8,9 +8,9 @@
 namespace regimemap::engine {
 
 struct DimensionlessCollision {
-  double restitution;    // -x'(t_end)
-  double duration;       // t_end in units of tau = (m v^(1-n) / k)^(1/(n+1))
-  double max_overlap;    // in units of v tau
+  double restitution;  // -x'(t_end)
+  double duration;     // t_end in units of tau = (m v^(1-n) / k)^(1/(n+1))
+  double max_overlap;  // in units of v tau
 };
 
 // Integrates the dimensionless collision for given alpha and n.

@@ -17,7 +17,9 @@
 
 namespace regimemap::engine {
 
-std::string engine_version() { return REGIMEMAP_VERSION; }
+std::string engine_version() {
+  return REGIMEMAP_VERSION;
+}
 
 std::vector<double>& TimeSeries::column(const std::string& name) {
   for (auto& c : columns)
@@ -36,21 +38,56 @@ namespace {
 
 // Quantities recorded per sample; the block statistics and the time series share this list.
 enum Q {
-  kStrain, kTime,
-  kXX, kYY, kZZ, kXY, kYX,                // total
-  kCXX, kCYY, kCZZ, kCXY, kCYX,           // contact
-  kSXX, kSYY, kSZZ, kSXY, kSYX,           // streaming
-  kZ, kT, kOverlapMean, kOverlapMax, kSliding, kRatioSum, kEvents, kCount
+  kStrain,
+  kTime,
+  kXX,
+  kYY,
+  kZZ,
+  kXY,
+  kYX,  // total
+  kCXX,
+  kCYY,
+  kCZZ,
+  kCXY,
+  kCYX,  // contact
+  kSXX,
+  kSYY,
+  kSZZ,
+  kSXY,
+  kSYX,  // streaming
+  kZ,
+  kT,
+  kOverlapMean,
+  kOverlapMax,
+  kSliding,
+  kRatioSum,
+  kEvents,
+  kCount
 };
-const char* kNames[kCount] = {
-    "strain", "time",
-    "stress_xx", "stress_yy", "stress_zz", "stress_xy", "stress_yx",
-    "stress_contact_xx", "stress_contact_yy", "stress_contact_zz", "stress_contact_xy",
-    "stress_contact_yx",
-    "stress_streaming_xx", "stress_streaming_yy", "stress_streaming_zz", "stress_streaming_xy",
-    "stress_streaming_yx",
-    "coordination", "granular_temperature", "overlap_mean", "overlap_max", "sliding_fraction",
-    "contact_time_ratio_sum", "contact_events"};
+const char* kNames[kCount] = {"strain",
+                              "time",
+                              "stress_xx",
+                              "stress_yy",
+                              "stress_zz",
+                              "stress_xy",
+                              "stress_yx",
+                              "stress_contact_xx",
+                              "stress_contact_yy",
+                              "stress_contact_zz",
+                              "stress_contact_xy",
+                              "stress_contact_yx",
+                              "stress_streaming_xx",
+                              "stress_streaming_yy",
+                              "stress_streaming_zz",
+                              "stress_streaming_xy",
+                              "stress_streaming_yx",
+                              "coordination",
+                              "granular_temperature",
+                              "overlap_mean",
+                              "overlap_max",
+                              "sliding_fraction",
+                              "contact_time_ratio_sum",
+                              "contact_events"};
 
 // Pressure tensor -> summary components (shear components change sign: they resist shear).
 void put_components(const Tensor3& p, double* out) {
@@ -108,8 +145,8 @@ Start random_start(const RunParams& prm, double skin) {
   const double l = std::cbrt(vsolid / prm.nu);
   const double dmax = *std::max_element(d.begin(), d.end());
   if (l <= 2.0 * (dmax + skin) * 1.12)
-    throw ParamError("particles", "particles must be more for nu=" + fmt(prm.nu) +
-                                      ": box edge " + fmt(l) + " d is too small for the neighbour search");
+    throw ParamError("particles", "particles must be more for nu=" + fmt(prm.nu) + ": box edge " +
+                                      fmt(l) + " d is too small for the neighbour search");
   Start st;
   st.box.lx = st.box.ly = st.box.lz = l;
   st.box.tilt = 0;
@@ -135,7 +172,8 @@ Start random_start(const RunParams& prm, double skin) {
       for (int dx = -1; dx <= 1 && ok; ++dx)
         for (int dy = -1; dy <= 1 && ok; ++dy)
           for (int dz = -1; dz <= 1 && ok; ++dz) {
-            const int c = (((cx + dx + nc) % nc) * nc + (cy + dy + nc) % nc) * nc + (cz + dz + nc) % nc;
+            const int c =
+                (((cx + dx + nc) % nc) * nc + (cy + dy + nc) % nc) * nc + (cz + dz + nc) % nc;
             for (int j : grid[c]) {
               Vec3 r = x - p.pos[j];
               r.x -= l * std::round(r.x / l);
@@ -208,8 +246,7 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
                      tbc, false};
   ShearSimulation<Model>& sim = out.sim;
   const long growth_steps =
-      st.growth_from < 1.0 ? static_cast<long>(std::ceil(prm.growth_strain / (gamma * set.dt)))
-                           : 0;
+      st.growth_from < 1.0 ? static_cast<long>(std::ceil(prm.growth_strain / (gamma * set.dt))) : 0;
   const long report_every = std::max(1L, growth_steps / 20);
   for (long s = 0; s < growth_steps; ++s) {
     const double g = st.growth_from + (1.0 - st.growth_from) * double(s + 1) / growth_steps;
@@ -232,8 +269,8 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
 }
 
 template <class Model>
-RunResult run_with_model(const Model& model, const RunParams& prm,
-                         const contact::ContactSpec& spec, const RunHooks& hooks) {
+RunResult run_with_model(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
+                         const RunHooks& hooks) {
   const auto wall0 = std::chrono::steady_clock::now();
   RunResult res;
   RunSummary& sm = res.summary;
@@ -263,13 +300,21 @@ RunResult run_with_model(const Model& model, const RunParams& prm,
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
     sm.particle_steps_per_second =
         sm.wall_seconds > 0 ? double(n) * sim.steps / sm.wall_seconds : 0;
+    // snapshot in particle-id order (the engine reorders particles by cell)
     Snapshot& snap = res.final_state;
-    snap.pos = sim.p.pos;
-    snap.vel = sim.p.vel;
-    snap.omega = sim.p.omega;
-    snap.id = sim.p.id;
+    snap.pos.resize(n);
+    snap.vel.resize(n);
+    snap.omega.resize(n);
+    snap.id.resize(n);
     snap.diameter.resize(n);
-    for (int i = 0; i < n; ++i) snap.diameter[i] = 2 * sim.p.radius[i];
+    for (int i = 0; i < n; ++i) {
+      const int k = sim.p.id[i];
+      snap.pos[k] = sim.p.pos[i];
+      snap.vel[k] = sim.p.vel[i];
+      snap.omega[k] = sim.p.omega[i];
+      snap.id[k] = k;
+      snap.diameter[k] = 2 * sim.p.radius[i];
+    }
     snap.box = sim.box;
     snap.time = sim.time;
     return res;
@@ -322,11 +367,11 @@ RunResult run_with_model(const Model& model, const RunParams& prm,
                                   fmt(100 * s.overlap_mean, 2) + "% of d, max " +
                                   fmt(100 * s.overlap_max, 2) + "% (limits " +
                                   fmt(100 * prm.overlap_mean_limit, 2) + "%, " +
-                                  fmt(100 * prm.overlap_max_limit, 2) +
-                                  "%); raise k* or lower nu");
+                                  fmt(100 * prm.overlap_max_limit, 2) + "%); raise k* or lower nu");
     const double vmax = gamma * sim.box.ly;
     if (s.granular_temperature > 100.0 * vmax * vmax)
-      return finish("failed", "energy runaway: granular temperature " + fmt(s.granular_temperature) +
+      return finish("failed", "energy runaway: granular temperature " +
+                                  fmt(s.granular_temperature) +
                                   " exceeds 100 (gamma L_y)^2; lower dt_fraction");
 
     for (int q = 0; q < kCount; ++q) acc[q] += rec[q];
@@ -403,7 +448,8 @@ RunResult run_with_model(const Model& model, const RunParams& prm,
     sm.coordination_se = se_of(kZ);
     sm.granular_temperature = mean_of(kT);
     sm.overlap_mean = mean_of(kOverlapMean);
-    sm.overlap_max = *std::max_element(blocks[kOverlapMax].begin() + trunc, blocks[kOverlapMax].end());
+    sm.overlap_max =
+        *std::max_element(blocks[kOverlapMax].begin() + trunc, blocks[kOverlapMax].end());
     sm.sliding_fraction = mean_of(kSliding);
     double rsum = 0, ev = 0;
     for (int b = trunc; b < m; ++b) {
@@ -440,8 +486,7 @@ std::vector<SteadyShearTiming> time_with_model(const Model& model, const RunPara
                                                const std::vector<int>& threads) {
   Started<Model> su = start_up(model, prm, spec, {});
   ShearSimulation<Model>& sim = su.sim;
-  const long warm =
-      static_cast<long>(std::ceil(warmup_strain / (sim.box.shear_rate * sim.set.dt)));
+  const long warm = static_cast<long>(std::ceil(warmup_strain / (sim.box.shear_rate * sim.set.dt)));
   for (long s = 0; s < warm; ++s) sim.step();
   std::vector<SteadyShearTiming> out;
   for (int nt : threads) {
@@ -452,8 +497,7 @@ std::vector<SteadyShearTiming> time_with_model(const Model& model, const RunPara
     const long builds0 = sim.nl.builds;
     const auto t0 = std::chrono::steady_clock::now();
     for (long s = 0; s < steps; ++s) sim.step();
-    const double sec =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     SteadyShearTiming t;
     t.threads = nt;
     t.steps = steps;

@@ -20,9 +20,7 @@ struct ShearBox {
     return {(r.x - tilt * sy) / lx, sy, r.z / lz};
   }
   Vec3 from_fractional(Vec3 s) const { return {s.x * lx + s.y * tilt, s.y * ly, s.z * lz}; }
-  Vec3 image_shift(int nx, int ny, int nz) const {
-    return {nx * lx + ny * tilt, ny * ly, nz * lz};
-  }
+  Vec3 image_shift(int nx, int ny, int nz) const { return {nx * lx + ny * tilt, ny * ly, nz * lz}; }
   // Velocity of the ny-th image relative to the original (the Lees-Edwards velocity jump).
   double image_velocity_x(int ny) const { return ny * shear_rate * ly; }
   // Distance between opposite faces, the room a neighbour cell has along each lattice vector.
@@ -34,9 +32,17 @@ struct ShearBox {
 };
 
 // Image offsets are coded 0..26 as (nx+1)*9 + (ny+1)*3 + (nz+1).
-inline int image_code(int nx, int ny, int nz) { return (nx + 1) * 9 + (ny + 1) * 3 + (nz + 1); }
-inline int image_nx(int code) { return code / 9 - 1; }
-inline int image_ny(int code) { return (code / 3) % 3 - 1; }
-inline int image_nz(int code) { return code % 3 - 1; }
+inline int image_code(int nx, int ny, int nz) {
+  return (nx + 1) * 9 + (ny + 1) * 3 + (nz + 1);
+}
+inline int image_nx(int code) {
+  return code / 9 - 1;
+}
+inline int image_ny(int code) {
+  return (code / 3) % 3 - 1;
+}
+inline int image_nz(int code) {
+  return code % 3 - 1;
+}
 
 }  // namespace regimemap::engine

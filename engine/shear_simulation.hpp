@@ -42,7 +42,8 @@ class ShearSimulation {
     set.threads = t;
     buffers_.resize(t);
     acc_.resize(t);
-    accel_.assign(p.size(), Vec3{});
+    uniform_mass_ =
+        std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
     nl.build(p, box, set.skin, t);
     compute_forces<false>();
   }
@@ -74,8 +75,8 @@ class ShearSimulation {
     std::vector<Vec3> force, torque;
   };
   std::vector<Buffers> buffers_;
-  std::vector<Vec3> accel_;  // F/m of the last force evaluation
   std::vector<Accumulators> acc_;
+  bool uniform_mass_ = false;
   double contact_ratio_sum_ = 0;
   long contact_events_ = 0;
 
@@ -96,8 +97,8 @@ class ShearSimulation {
     compute_forces<Measure>();
 #pragma omp parallel for num_threads(set.threads) schedule(static)
     for (int i = 0; i < n; ++i) {
-      accel_[i] = p.inv_mass[i] * p.force[i];
-      p.vel[i] += h * accel_[i];
+      p.accel[i] = p.inv_mass[i] * p.force[i];
+      p.vel[i] += h * p.accel[i];
       p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
     }
     if constexpr (Measure) fill_sample(*out);
@@ -119,12 +120,15 @@ class ShearSimulation {
     const Vec3* omg = p.omega.data();
     const double* rad = p.radius.data();
     const double* mass = p.mass.data();
-    const Vec3* acc = accel_.data();
+    const Vec3* acc = p.accel.data();
     const int* start = nl.start.data();
     const int* nbr = nl.nbr.data();
     const std::uint8_t* img = nl.image.data();
     contact::ContactHistory* hist = nl.hist.data();
     const double now = time;
+    // equal masses (monodisperse): one reduced mass for all pairs, no sqrt per contact
+    const bool uniform = uniform_mass_;
+    const double sqrt_mk_uniform = std::sqrt(model.normal.k * 0.5 * (n ? mass[0] : 0.0));
 
 #pragma omp parallel num_threads(nt)
     {
@@ -178,7 +182,8 @@ class ShearSimulation {
           Vec3 vj = vel[j];
           vj.x += vshift[c];
           const Vec3 vrel = vi - vj - cross(ri * wi + rad[j] * omg[j], nrm);
-          const double m_eff = mi * mass[j] / (mi + mass[j]);
+          const double sqrt_mk =
+              uniform ? sqrt_mk_uniform : std::sqrt(model.normal.k * mi * mass[j] / (mi + mass[j]));
           const bool first = hk.t_start < 0;
           if (first) {
             const double approach = std::max(-dot(vrel, nrm), 1e-12);
@@ -188,7 +193,7 @@ class ShearSimulation {
           }
           const double dvn = 0.5 * dt * dot(acc[i] - acc[j], nrm);
           const contact::PairForce pf =
-              model.evaluate(delta, nrm, vrel, m_eff, dt, hk, first, dvn);
+              model.evaluate(delta, nrm, vrel, sqrt_mk, dt, hk, first, dvn);
           F[i] += pf.force;
           F[j] -= pf.force;
           const Vec3 nxf = cross(nrm, pf.ft);

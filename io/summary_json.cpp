@@ -13,7 +13,9 @@ json components(const engine::StressComponents& c) {
   return {{"xx", c.xx}, {"yy", c.yy}, {"zz", c.zz}, {"xy", c.xy}, {"yx", c.yx}};
 }
 // JSON has no NaN or infinity: such values become null.
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json number(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
 }  // namespace
 
 json summary_to_json(const engine::RunSummary& s, const std::string& key) {
@@ -30,7 +32,8 @@ json summary_to_json(const engine::RunSummary& s, const std::string& key) {
   j["stress_se"] = components(s.stress_se);
   j["stress_contact"] = components(s.stress_contact);
   j["stress_streaming"] = components(s.stress_streaming);
-  j["stress_elastic_scaled"] = {{"yy", s.stress_elastic_scaled_yy}, {"xy", s.stress_elastic_scaled_xy}};
+  j["stress_elastic_scaled"] = {{"yy", s.stress_elastic_scaled_yy},
+                                {"xy", s.stress_elastic_scaled_xy}};
   j["stress_inertial_scaled"] = {{"yy", s.stress_inertial_scaled_yy},
                                  {"xy", s.stress_inertial_scaled_xy}};
   j["stress_ratio"] = number(s.stress_ratio);

@@ -45,7 +45,9 @@ json canonical_params(const RunParams& p) {
   return j;
 }
 
-std::string canonical_params_string(const RunParams& p) { return canonical_params(p).dump(); }
+std::string canonical_params_string(const RunParams& p) {
+  return canonical_params(p).dump();
+}
 
 std::string sha256_hex(const std::string& data) {
   unsigned char md[EVP_MAX_MD_SIZE];
@@ -89,14 +91,33 @@ long long get_integer(const json& j, const char* field) {
 
 RunParams params_from_json(const json& j) {
   if (!j.is_object()) throw ParamError("body", "request body must be a JSON object");
-  static const std::set<std::string> known = {
-      "mode", "nu", "tstar", "kstar", "mu", "eps", "law", "exponent", "damping", "tangential",
-      "friction", "kt_ratio", "particles", "polydispersity", "seed", "target_se", "max_strain",
-      "dt_fraction", "growth_strain", "block_strain", "min_blocks", "skin", "overlap_mean_limit",
-      "overlap_max_limit", "threads"};
+  static const std::set<std::string> known = {"mode",
+                                              "nu",
+                                              "tstar",
+                                              "kstar",
+                                              "mu",
+                                              "eps",
+                                              "law",
+                                              "exponent",
+                                              "damping",
+                                              "tangential",
+                                              "friction",
+                                              "kt_ratio",
+                                              "particles",
+                                              "polydispersity",
+                                              "seed",
+                                              "target_se",
+                                              "max_strain",
+                                              "dt_fraction",
+                                              "growth_strain",
+                                              "block_strain",
+                                              "min_blocks",
+                                              "skin",
+                                              "overlap_mean_limit",
+                                              "overlap_max_limit",
+                                              "threads"};
   for (auto it = j.begin(); it != j.end(); ++it)
-    if (!known.count(it.key()))
-      throw ParamError(it.key(), "unknown field '" + it.key() + "'");
+    if (!known.count(it.key())) throw ParamError(it.key(), "unknown field '" + it.key() + "'");
   RunParams p;
   const std::string mode = j.contains("mode") ? get_string(j, "mode") : "volume";
   if (mode == "volume") {

@@ -11,10 +11,10 @@ using namespace regimemap::test;
 namespace {
 
 struct Outcome {
-  Vec3 vrel_before, vrel_after;      // relative centre velocity, i minus j
+  Vec3 vrel_before, vrel_after;          // relative centre velocity, i minus j
   Vec3 vcontact_before, vcontact_after;  // relative contact-point velocity
-  double duration = 0;                 // from interpolated overlap sign changes
-  double engine_ratio = 0;             // engine's t_c / T_bc for the event
+  double duration = 0;                   // from interpolated overlap sign changes
+  double engine_ratio = 0;               // engine's t_c / T_bc for the event
   long events = 0;
   double tbc = 0;
 };
@@ -79,27 +79,29 @@ TEST_P(HeadOn, RestitutionAndDurationOverHundredfoldSpeedRange) {
   const std::string law = GetParam();
   for (double eps : {0.3, 0.7, 0.9, 0.99}) {
     const contact::ContactSpec spec = spec_for(law, 1e5, eps, 0.0);
-    for (double v0 : {0.1, 1.0, 10.0}) for (double phase : {0.0, 0.013, 0.031}) {
-      const Outcome o = collide(spec, v0, 0.0, phase);
-      const double e = -o.vrel_after.x / o.vrel_before.x;
-      EXPECT_NEAR(e, eps, 0.01 * eps) << law << " eps " << eps << " v0 " << v0 << " phase " << phase;
-      const double m_eff = 0.5 * (M_PI / 6.0);
-      double analytic;
-      if (law == "linear") {
-        // damped oscillator: t_c = pi / sqrt(k/m - (c/2m)^2), c = alpha sqrt(m k)
-        const double w0 = std::sqrt(spec.k / m_eff), zeta = 0.5 * spec.alpha;
-        analytic = M_PI / (w0 * std::sqrt(1.0 - zeta * zeta));
-      } else if (eps == 0.99) {
-        // Hertz: t_c = 2.87 (m*^2/(R* E*^2 v))^(1/5), k = (4/3) E* sqrt(R*), R* = 1/4
-        const double rstar = 0.25, estar = 0.75 * spec.k / std::sqrt(rstar);
-        analytic = 2.87 * std::pow(m_eff * m_eff / (rstar * estar * estar * v0), 0.2);
-      } else {
-        analytic = o.tbc;  // damped Hertz: the integrated self-similar collision
+    for (double v0 : {0.1, 1.0, 10.0})
+      for (double phase : {0.0, 0.013, 0.031}) {
+        const Outcome o = collide(spec, v0, 0.0, phase);
+        const double e = -o.vrel_after.x / o.vrel_before.x;
+        EXPECT_NEAR(e, eps, 0.01 * eps)
+            << law << " eps " << eps << " v0 " << v0 << " phase " << phase;
+        const double m_eff = 0.5 * (M_PI / 6.0);
+        double analytic;
+        if (law == "linear") {
+          // damped oscillator: t_c = pi / sqrt(k/m - (c/2m)^2), c = alpha sqrt(m k)
+          const double w0 = std::sqrt(spec.k / m_eff), zeta = 0.5 * spec.alpha;
+          analytic = M_PI / (w0 * std::sqrt(1.0 - zeta * zeta));
+        } else if (eps == 0.99) {
+          // Hertz: t_c = 2.87 (m*^2/(R* E*^2 v))^(1/5), k = (4/3) E* sqrt(R*), R* = 1/4
+          const double rstar = 0.25, estar = 0.75 * spec.k / std::sqrt(rstar);
+          analytic = 2.87 * std::pow(m_eff * m_eff / (rstar * estar * estar * v0), 0.2);
+        } else {
+          analytic = o.tbc;  // damped Hertz: the integrated self-similar collision
+        }
+        EXPECT_NEAR(o.duration, analytic, 0.02 * analytic) << law << " eps " << eps << " v0 " << v0;
+        ASSERT_EQ(o.events, 1);
+        EXPECT_NEAR(o.engine_ratio, 1.0, 0.02) << "engine contact_time_ratio";
       }
-      EXPECT_NEAR(o.duration, analytic, 0.02 * analytic) << law << " eps " << eps << " v0 " << v0;
-      ASSERT_EQ(o.events, 1);
-      EXPECT_NEAR(o.engine_ratio, 1.0, 0.02) << "engine contact_time_ratio";
-    }
   }
 }
 
@@ -114,11 +116,13 @@ TEST(Oblique, SlidingImpulseIsCoulombLimit) {
   const contact::ContactSpec spec = spec_for("linear", k, eps, mu);
   const Outcome o = collide(spec, v0, vt);
   const double m = M_PI / 6.0, m_eff = 0.5 * m;
-  const double w0 = std::sqrt(k / m_eff), zeta = 0.5 * spec.alpha, wd = w0 * std::sqrt(1 - zeta * zeta);
+  const double w0 = std::sqrt(k / m_eff), zeta = 0.5 * spec.alpha,
+               wd = w0 * std::sqrt(1 - zeta * zeta);
   double min_rate = 0;
   for (int s = 0; s <= 100000; ++s) {
     const double t = M_PI / wd * s / 100000.0;
-    const double rate = v0 * std::exp(-zeta * w0 * t) * (std::cos(wd * t) - zeta * w0 / wd * std::sin(wd * t));
+    const double rate =
+        v0 * std::exp(-zeta * w0 * t) * (std::cos(wd * t) - zeta * w0 / wd * std::sin(wd * t));
     min_rate = std::min(min_rate, rate);
   }
   const double jt = mu * m_eff * (v0 - min_rate);

@@ -64,5 +64,9 @@ void check_drift(const std::string& law) {
 
 }  // namespace
 
-TEST(Energy, LinearElasticFrictionlessConservesEnergy) { check_drift("linear"); }
-TEST(Energy, HertzElasticFrictionlessConservesEnergy) { check_drift("hertz"); }
+TEST(Energy, LinearElasticFrictionlessConservesEnergy) {
+  check_drift("linear");
+}
+TEST(Energy, HertzElasticFrictionlessConservesEnergy) {
+  check_drift("hertz");
+}

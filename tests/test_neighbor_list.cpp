@@ -15,8 +15,8 @@ using namespace regimemap::engine;
 namespace {
 
 std::set<std::tuple<int, int, int>> pairs_of(const std::vector<int>& start,
-                                              const std::vector<int>& nbr,
-                                              const std::vector<std::uint8_t>& image) {
+                                             const std::vector<int>& nbr,
+                                             const std::vector<std::uint8_t>& image) {
   std::set<std::tuple<int, int, int>> s;
   for (std::size_t i = 0; i + 1 < start.size(); ++i)
     for (int k = start[i]; k < start[i + 1]; ++k) s.insert({int(i), nbr[k], image[k]});
@@ -77,34 +77,49 @@ TEST(NeighborList, AffineShearAloneNeedsNoRebuildUntilSkinIsUsed) {
   }
 }
 
-TEST(NeighborList, HistoryFollowsPairsAcrossRebuildsAndWraps) {
+class HistoryCarry : public ::testing::TestWithParam<bool> {};
+
+TEST_P(HistoryCarry, HistoryFollowsPairsAcrossRebuildsWrapsAndSorts) {
+  const bool sort = GetParam();
   ShearBox box;
   box.lx = box.ly = box.lz = 8.0;
   Particles p = random_gas(300, 8.0, 9);
+  for (std::size_t i = 0; i < p.size(); ++i) p.id[i] = int(i);
   // a particle beyond the +y face (as between rebuilds) and a partner across the boundary
   p.pos[0] = {0.2, 4.05, 0.1};
   p.pos[1] = {0.2, 3.3, 0.1};
   NeighborList nl;
+  nl.sort_min_particles = sort ? 0 : 1 << 30;
   nl.build(p, box, 0.1, 1);
-  p.pos[0] = {0.2, 4.05, 0.1};  // the build wrapped it; put it back outside
-  p.vel[0] = {};
+  auto slot_of = [&](int id) {
+    return int(std::find(p.id.begin(), p.id.end(), id) - p.id.begin());
+  };
+  p.pos[slot_of(0)] = {0.2, 4.05, 0.1};  // the build wrapped it; put it back outside
+  p.vel[slot_of(0)] = {};
+  // mark each pair's history with a value keyed by the particles' ids
   std::map<std::pair<int, int>, double> mark;
   for (std::size_t i = 0; i + 1 < nl.start.size(); ++i)
     for (int k = nl.start[i]; k < nl.start[i + 1]; ++k) {
+      const auto key = std::minmax(p.id[i], p.id[nl.nbr[k]]);
       nl.hist[k].xi = {1.0 + k, 0, 0};
-      mark[{int(i), nl.nbr[k]}] = 1.0 + k;
+      mark[key] = 1.0 + k;
     }
   ASSERT_TRUE(mark.count({0, 1}));
   box.tilt += 0.01;
   nl.build(p, box, 0.1, 1);
-  EXPECT_LT(p.pos[0].y, 0.0) << "wrapped through the +y face";
-  EXPECT_NEAR(p.vel[0].x, -box.shear_rate * box.ly, 1e-12) << "Lees-Edwards velocity jump";
+  EXPECT_LT(p.pos[slot_of(0)].y, 0.0) << "wrapped through the +y face";
+  EXPECT_NEAR(p.vel[slot_of(0)].x, -box.shear_rate * box.ly, 1e-12) << "Lees-Edwards jump";
   int carried = 0;
   for (std::size_t i = 0; i + 1 < nl.start.size(); ++i)
     for (int k = nl.start[i]; k < nl.start[i + 1]; ++k) {
-      auto it = mark.find({int(i), nl.nbr[k]});
+      auto it = mark.find(std::minmax(p.id[i], p.id[nl.nbr[k]]));
       EXPECT_EQ(nl.hist[k].xi.x, it == mark.end() ? 0.0 : it->second);
       carried += it != mark.end();
     }
   EXPECT_GT(carried, 0.9 * mark.size());
+  if (sort) {
+    EXPECT_NE(p.id[0], 0) << "sorting really reordered the particles";
+  }
 }
+
+INSTANTIATE_TEST_SUITE_P(Sorting, HistoryCarry, ::testing::Bool());

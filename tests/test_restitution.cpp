@@ -44,8 +44,7 @@ TEST(Restitution, CommonHertzFormsCompared) {
 TEST(Restitution, HertzElasticDurationMatchesHertzTheory) {
   // t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) with k = (4/3) E* sqrt(R*): in units of
   // tau = (m v^(-1/2) / k)^(2/5) that is 2.87 (16/9)^(1/5) = 3.2199 (Johnson 1985).
-  EXPECT_NEAR(dimensionless_collision(0.0, 1.5).duration, 2.868 * std::pow(16.0 / 9.0, 0.2),
-              2e-3);
+  EXPECT_NEAR(dimensionless_collision(0.0, 1.5).duration, 2.868 * std::pow(16.0 / 9.0, 0.2), 2e-3);
 }
 
 TEST(Restitution, RejectsOutOfRange) {

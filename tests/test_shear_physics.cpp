@@ -35,10 +35,11 @@ const RunSummary& run(double nu, double kstar, int n = 500) {
   if (it == cache.end()) {
     it = cache.emplace(key, run_point(point(nu, kstar, n)).summary).first;
     const RunSummary& s = it->second;
-    std::printf("nu %.2f k* %.0e N %d: %s, strain %.0f, tau_yy %.4g +- %.2g, tau_xy %.4g, Z %.2f, "
-                "t_c/T_bc %.2f, %.0f s\n",
-                nu, kstar, n, s.status.c_str(), s.strain, s.stress.yy, s.stress_se.yy,
-                s.stress.xy, s.coordination, s.contact_time_ratio, s.wall_seconds);
+    std::printf(
+        "nu %.2f k* %.0e N %d: %s, strain %.0f, tau_yy %.4g +- %.2g, tau_xy %.4g, Z %.2f, "
+        "t_c/T_bc %.2f, %.0f s\n",
+        nu, kstar, n, s.status.c_str(), s.strain, s.stress.yy, s.stress_se.yy, s.stress.xy,
+        s.coordination, s.contact_time_ratio, s.wall_seconds);
   }
   EXPECT_NE(it->second.status, "failed") << it->second.reason;
   return it->second;

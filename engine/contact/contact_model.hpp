@@ -18,10 +18,10 @@ struct ContactHistory {
 };
 
 struct PairForce {
-  Vec3 force;          // total contact force on i (minus on j)
-  Vec3 ft;             // its tangential part (for torques)
-  double fn;           // total normal force (positive repulsive)
-  bool sliding;        // Coulomb limit reached this step
+  Vec3 force;    // total contact force on i (minus on j)
+  Vec3 ft;       // its tangential part (for torques)
+  double fn;     // total normal force (positive repulsive)
+  bool sliding;  // Coulomb limit reached this step
 };
 
 template <class Normal, class Damping, class Tangential, class Friction>
@@ -32,15 +32,15 @@ struct ContactModel {
   Friction friction;
 
   // delta > 0 overlap, n unit normal from j to i, vrel velocity of i's contact point relative
-  // to j's (at the half step), m_eff reduced mass; first_step when the contact began within
-  // this step; dvn_half_step the normal velocity gained over the coming half step, so the
-  // dashpot sees the velocity at the force's own time (its lag otherwise costs O(dt) in eps).
-  PairForce evaluate(double delta, Vec3 n, Vec3 vrel, double m_eff, double dt, ContactHistory& h,
+  // to j's (at the half step), sqrt_mk = sqrt(m_eff k_n) with m_eff the reduced mass; first_step
+  // when the contact began within this step; dvn_half_step the normal velocity gained over the
+  // coming half step, so the dashpot sees the velocity at the force's own time (its lag otherwise
+  // costs O(dt) in eps).
+  PairForce evaluate(double delta, Vec3 n, Vec3 vrel, double sqrt_mk, double dt, ContactHistory& h,
                      bool first_step, double dvn_half_step) const {
     const double vn_half = dot(vrel, n);
     const double vn = vn_half + dvn_half_step;  // < 0 while approaching
     const NormalState ns = normal.evaluate(delta);
-    const double sqrt_mk = std::sqrt(m_eff * normal.k);
     // Where the contact opens or closes within a step, the force is not smooth in time: the
     // dashpot force jumps (n = 1) or rises steeply, and the spring force has a kink. Velocity
     // Verlet treats a step's force as acting over [t - dt/2, t + dt/2]; in those steps use the
@@ -70,14 +70,15 @@ struct ContactModel {
     const double fn = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
 
     // Rotate the stored spring into the current tangent plane, keeping its length, so a
-    // rolling pair does not turn tangential history into a spurious normal force.
+    // rolling pair does not turn tangential history into a spurious normal force. The normal
+    // turns by a tiny angle per step, so the length correction sqrt(old2/new2) is taken to
+    // second order, 1 + xn^2/(2 old2), saving a sqrt in the hot loop.
     Vec3 xi = h.xi;
     const double xn = dot(xi, n);
-    if (xn != 0.0) {
-      const double old2 = norm2(xi);
+    const double old2 = norm2(xi);
+    if (old2 > 0.0) {
       xi -= xn * n;
-      const double new2 = norm2(xi);
-      if (new2 > 0.0) xi = std::sqrt(old2 / new2) * xi;
+      xi = (1.0 + 0.5 * xn * xn / old2) * xi;
     }
     const Vec3 vt = vrel - vn_half * n;  // midpoint velocity: second-order spring increment
     xi += dt * vt;
@@ -87,10 +88,10 @@ struct ContactModel {
     const double ft2 = norm2(ft);
     bool sliding = false;
     if (ft2 > limit * limit) {
-      // slider: cap the force and shorten the spring to match it
-      const double s = ft2 > 0 ? limit / std::sqrt(ft2) : 0.0;
+      // slider: cap the force and shorten the spring to match it (ft = -kt xi, so both scale)
+      const double s = limit / std::sqrt(ft2);
       ft = s * ft;
-      xi = kt > 0 ? (-1.0 / kt) * ft : Vec3{};
+      xi = s * xi;
       sliding = true;
     }
     h.xi = xi;

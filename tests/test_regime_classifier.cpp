@@ -1,0 +1,336 @@
+// The regime classifier on constructed run summaries (DESIGN section 4): slopes of the elastic
+// stress scaling near 0, -1/2 and -1 (Campbell 2002), the uncertain band, one-sided ends, failed
+// neighbours, and the controlled-stress rule.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "regime/classifier.hpp"
+
+using namespace regimemap;
+using namespace regimemap::regime;
+using engine::RunSummary;
+
+namespace {
+
+const double kR = std::sqrt(10.0);
+
+// A converged volume-mode run whose elastic-scaled stress follows tau^ = 0.01 K^^slope, with
+// relative s.e. rel on tau_yy; n is the contact-law exponent.
+RunSummary run(double kstar, double slope, double rel = 0.01, double tcr = 1.1, double n = 1.0,
+               double nu = 0.55) {
+  RunSummary s;
+  s.params.nu = nu;
+  s.params.kstar = kstar;
+  if (n != 1.0) {
+    s.params.law = "power";
+    s.params.exponent = n;
+  }
+  s.exponent = n;
+  s.status = "converged";
+  s.engine_version = "test";
+  const double khat = std::pow(kstar, 1.0 / n);
+  s.stress_elastic_scaled_yy = 0.01 * std::pow(khat, slope);
+  s.stress.yy = kstar * std::pow(s.stress_elastic_scaled_yy, n);  // tau = k tau^^n (d = 1)
+  s.stress_se.yy = rel * s.stress.yy;
+  s.contact_time_ratio = tcr;
+  s.coordination = tcr < 1.5 ? 0.3 : 4.5;
+  s.contact_events = 1000;
+  return s;
+}
+
+struct Three {
+  RunSummary lo, c, hi;
+  Neighbourhood n() const { return {&lo, &c, &hi}; }
+};
+
+Three around(double kstar, double slope, double rel = 0.01, double tcr = 1.1, double n = 1.0) {
+  return {run(kstar / kR, slope, rel, tcr, n), run(kstar, slope, rel, tcr, n),
+          run(kstar * kR, slope, rel, tcr, n)};
+}
+
+}  // namespace
+
+TEST(RegimeClassifier, WeightedSlopeOfALineAndItsError) {
+  const Slope s = weighted_slope({0, 1, 2}, {1, 0, -1}, {0.1, 0.1, 0.1});
+  EXPECT_NEAR(s.value, -1.0, 1e-12);
+  // equal sigmas: se = sigma / sqrt(sum (x - xbar)^2) = 0.1 / sqrt(2)
+  EXPECT_NEAR(s.se, 0.1 / std::sqrt(2.0), 1e-12);
+  const Slope two = weighted_slope({0, 2}, {0, 1}, {0.3, 0.4});
+  EXPECT_NEAR(two.value, 0.5, 1e-12);
+  EXPECT_NEAR(two.se, 0.5 / 2.0, 1e-12);  // hypot(0.3, 0.4) / dx
+  EXPECT_THROW(weighted_slope({1}, {1}, {1}), std::invalid_argument);
+  EXPECT_THROW(weighted_slope({1, 1}, {1, 2}, {1, 1}), std::invalid_argument);
+}
+
+TEST(RegimeClassifier, ConfidenceIsTheNormalMassOnTheEstimatesSide) {
+  EXPECT_NEAR(confidence_from_z(0), 0.0, 1e-12);
+  EXPECT_NEAR(confidence_from_z(1), 0.6827, 1e-4);
+  EXPECT_NEAR(confidence_from_z(2), 0.9545, 1e-4);
+  EXPECT_NEAR(confidence_from_z(INFINITY), 1.0, 1e-12);
+}
+
+TEST(RegimeClassifier, SlopeNearMinusOneIsInertial) {
+  for (double s : {-1.05, -1.0, -0.95}) {
+    const Three t = around(1e6, s, 0.01, 1.1);
+    const Classification c = classify_volume(t.n());
+    EXPECT_EQ(c.regime, Regime::inertial_collisional) << s << ": " << c.reason;
+    EXPECT_NEAR(c.evidence.slope, s, 1e-9);
+    EXPECT_EQ(c.evidence.method, "three_point");
+    EXPECT_GT(c.confidence, 0.99);
+    EXPECT_TRUE(c.candidates.empty());
+  }
+  // slope -1 with s.e. 0.05 (rel. s.e. 0.08 per run: se = 0.08 / (ln sqrt10 * sqrt 2))
+  const Three t = around(1e6, -1.0, 0.0814);
+  const Classification c = classify_volume(t.n());
+  EXPECT_NEAR(c.evidence.slope_se, 0.05, 0.001);
+  EXPECT_EQ(c.regime, Regime::inertial_collisional);
+  // the same slope with enduring contacts is non-collisional
+  const Three nc = around(1e6, -1.0, 0.01, 3.0);
+  EXPECT_EQ(classify_volume(nc.n()).regime, Regime::inertial_noncollisional);
+}
+
+TEST(RegimeClassifier, SlopeZeroIsQuasistaticAndMinusHalfElasticInertial) {
+  const Three q = around(1e6, 0.0, 0.01, 100);
+  const Classification cq = classify_volume(q.n());
+  EXPECT_EQ(cq.regime, Regime::elastic_quasistatic) << cq.reason;
+  EXPECT_GT(cq.confidence, 0.99);
+  const Three e = around(1e4, -0.5, 0.01, 8);
+  const Classification ce = classify_volume(e.n());
+  EXPECT_EQ(ce.regime, Regime::elastic_inertial) << ce.reason;
+  EXPECT_NEAR(ce.evidence.slope, -0.5, 1e-9);
+}
+
+TEST(RegimeClassifier, HertzContactsClassifyOnTheirOwnScaling) {
+  // n = 3/2: tau^ = (tau/k)^(2/3) against K^ = k*^(2/3). Both logarithms carry the 1/n, so
+  // the slope is d ln tau / d ln k* - 1 for any n: rate-independent (Bagnold) stress gives -1,
+  // stress proportional to k gives 0, and the s.e. (se_yy / (n tau_yy) over ln k*/n) too.
+  const Three t = around(1e6, -1.0, 0.01, 1.1, 1.5);
+  const Classification c = classify_volume(t.n());
+  EXPECT_EQ(c.regime, Regime::inertial_collisional) << c.reason;
+  EXPECT_NEAR(c.evidence.slope, -1.0, 1e-9);
+  const Three q = around(1e6, 0.0, 0.01, 50, 1.5);
+  EXPECT_EQ(classify_volume(q.n()).regime, Regime::elastic_quasistatic);
+}
+
+TEST(RegimeClassifier, InsideTheErrorBandIsUncertainWithBothCandidates) {
+  Thresholds th;  // quasistatic above -0.15
+  // slope -0.17 +- 0.05: the threshold is 0.4 s.e. away
+  Three t = around(1e5, -0.17, 0.0814, 10);
+  Classification c = classify_volume(t.n(), th);
+  EXPECT_EQ(c.regime, Regime::uncertain) << c.reason;
+  ASSERT_EQ(c.candidates.size(), 2u);
+  EXPECT_EQ(c.candidates[0], Regime::elastic_inertial);  // the side the estimate is on
+  EXPECT_EQ(c.candidates[1], Regime::elastic_quasistatic);
+  EXPECT_EQ(c.best, Regime::elastic_inertial);
+  EXPECT_LT(c.confidence, 0.69);
+  // the same slope measured precisely is decided
+  t = around(1e5, -0.17, 0.002, 10);
+  EXPECT_EQ(classify_volume(t.n(), th).regime, Regime::elastic_inertial);
+  // near the inertial threshold the inertial candidate is already split by t_c/T_bc
+  t = around(1e5, -0.73, 0.0814, 1.1);
+  c = classify_volume(t.n(), th);
+  EXPECT_EQ(c.regime, Regime::uncertain);
+  ASSERT_EQ(c.candidates.size(), 2u);
+  EXPECT_EQ(c.candidates[0], Regime::elastic_inertial);
+  EXPECT_EQ(c.candidates[1], Regime::inertial_collisional);
+  // t_c/T_bc at the split threshold: inertial for sure, split uncertain
+  t = around(1e6, -1.0, 0.01, 1.52);
+  c = classify_volume(t.n(), th);
+  EXPECT_EQ(c.regime, Regime::uncertain) << c.reason;
+  ASSERT_EQ(c.candidates.size(), 2u);
+  EXPECT_EQ(c.candidates[0], Regime::inertial_noncollisional);
+  EXPECT_EQ(c.candidates[1], Regime::inertial_collisional);
+}
+
+TEST(RegimeClassifier, MapEndsUseOneSidedSlopes) {
+  const Three t = around(1e5, -0.5);
+  Classification lo_end = classify_volume({nullptr, &t.c, &t.hi});
+  EXPECT_EQ(lo_end.evidence.method, "two_point_upper");
+  EXPECT_NEAR(lo_end.evidence.slope, -0.5, 1e-9);
+  // two runs of rel. s.e. 0.01: se = hypot(0.01, 0.01) / ln sqrt10
+  EXPECT_NEAR(lo_end.evidence.slope_se, std::hypot(0.01, 0.01) / std::log(kR), 1e-9);
+  EXPECT_EQ(lo_end.regime, Regime::elastic_inertial);
+  EXPECT_EQ(lo_end.evidence.runs.size(), 2u);
+  Classification hi_end = classify_volume({&t.lo, &t.c, nullptr});
+  EXPECT_EQ(hi_end.evidence.method, "two_point_lower");
+  EXPECT_EQ(hi_end.regime, Regime::elastic_inertial);
+  // a lone run cannot be classified
+  Classification alone = classify_volume({nullptr, &t.c, nullptr});
+  EXPECT_EQ(alone.regime, Regime::failed);
+  EXPECT_NE(alone.reason.find("no usable neighbour"), std::string::npos) << alone.reason;
+}
+
+TEST(RegimeClassifier, AFailedNeighbourLeavesAOneSidedSlope) {
+  Three t = around(1e3, 0.0, 0.01, 50);
+  t.lo.status = "failed";
+  t.lo.reason = "k* too small for nu=0.62: mean overlap 7.1% of d";
+  const Classification c = classify_volume(t.n());
+  EXPECT_EQ(c.regime, Regime::elastic_quasistatic) << c.reason;
+  EXPECT_EQ(c.evidence.method, "two_point_upper");
+  ASSERT_EQ(c.evidence.runs.size(), 3u);
+  const RunUse& lower = c.evidence.runs[0];
+  EXPECT_EQ(lower.role, "lower");
+  EXPECT_FALSE(lower.used);
+  EXPECT_EQ(lower.status, "failed");
+  EXPECT_NE(lower.reason.find("mean overlap"), std::string::npos);
+  ASSERT_FALSE(c.evidence.notes.empty());
+  EXPECT_NE(c.evidence.notes[0].find("not used"), std::string::npos);
+  // both neighbours failed: the point fails, naming them
+  t.hi.status = "failed";
+  t.hi.reason = "energy runaway";
+  const Classification f = classify_volume(t.n());
+  EXPECT_EQ(f.regime, Regime::failed);
+  EXPECT_NE(f.reason.find("mean overlap"), std::string::npos) << f.reason;
+  EXPECT_NE(f.reason.find("energy runaway"), std::string::npos) << f.reason;
+}
+
+TEST(RegimeClassifier, AFailedCentreRunFailsThePointWithItsReason) {
+  Three t = around(1e3, -0.5);
+  t.c.status = "failed";
+  t.c.reason = "k* too small for nu=0.6: raise k* or lower nu";
+  const Classification c = classify_volume(t.n());
+  EXPECT_EQ(c.regime, Regime::failed);
+  EXPECT_EQ(c.best, Regime::failed);
+  EXPECT_EQ(c.confidence, 0.0);
+  EXPECT_NE(c.reason.find("raise k*"), std::string::npos) << c.reason;
+}
+
+TEST(RegimeClassifier, EvidenceNamesTheRunsAndCentreStatistics) {
+  const Three t = around(1e6, -1.0, 0.01, 1.1);
+  const Classification c = classify_volume(t.n());
+  ASSERT_EQ(c.evidence.runs.size(), 3u);
+  EXPECT_EQ(c.evidence.runs[1].role, "center");
+  EXPECT_DOUBLE_EQ(c.evidence.runs[1].kstar, 1e6);
+  EXPECT_EQ(c.evidence.runs[1].key.size(), 64u);
+  EXPECT_NE(c.evidence.runs[0].key, c.evidence.runs[1].key);
+  EXPECT_TRUE(c.evidence.runs[2].used);
+  EXPECT_DOUBLE_EQ(c.evidence.contact_time_ratio, 1.1);
+  EXPECT_DOUBLE_EQ(c.evidence.coordination, 0.3);
+  EXPECT_DOUBLE_EQ(c.kstar, 1e6);
+  EXPECT_DOUBLE_EQ(c.nu, 0.55);
+}
+
+TEST(RegimeClassifier, ThresholdsAreParameters) {
+  const Three t = around(1e4, -0.3, 0.002, 8);
+  EXPECT_EQ(classify_volume(t.n()).regime, Regime::elastic_inertial);
+  Thresholds loose;
+  loose.quasistatic_slope = -0.4;
+  EXPECT_EQ(classify_volume(t.n(), loose).regime, Regime::elastic_quasistatic);
+  Thresholds split;
+  split.collisional_contact_time_ratio = 10;
+  const Three in = around(1e6, -1.0, 0.01, 3.0);
+  EXPECT_EQ(classify_volume(in.n(), split).regime, Regime::inertial_collisional);
+}
+
+namespace {
+
+// A stress-mode run: nu = nu0 + a ln k* + b ln t*, stress ratio = mu0 + m ln k*.
+RunSummary stress_run(double tstar, double kstar, double a, double b, double m, double inum = 0.1,
+                      double tcr = 5.0) {
+  RunSummary s;
+  s.params.mode = engine::Mode::stress;
+  s.params.tstar = tstar;
+  s.params.kstar = kstar;
+  s.status = "converged";
+  s.engine_version = "test";
+  s.nu = 0.58 + a * std::log(kstar / 1e5) + b * std::log(tstar / 1e-3);
+  s.nu_se = 0.001;
+  s.stress_ratio = 0.35 + m * std::log(kstar / 1e5);
+  s.stress_ratio_se = 0.003;
+  s.inertial_number = inum;
+  s.contact_time_ratio = tcr;
+  s.coordination = 4;
+  s.stress.yy = tstar * kstar;
+  s.stress_se.yy = 0.01 * s.stress.yy;
+  return s;
+}
+
+struct StressFive {
+  RunSummary lo, c, hi, tlo, thi;
+  Neighbourhood n(bool with_t = true) const {
+    Neighbourhood x{&lo, &c, &hi};
+    if (with_t) {
+      x.tstar_lower = &tlo;
+      x.tstar_upper = &thi;
+    }
+    return x;
+  }
+};
+
+StressFive stress_around(double a, double b, double m, double inum = 0.1, double tcr = 5.0) {
+  const double t = 1e-3, k = 1e5;
+  return {stress_run(t, k / kR, a, b, m, inum, tcr), stress_run(t, k, a, b, m, inum, tcr),
+          stress_run(t, k * kR, a, b, m, inum, tcr), stress_run(t / kR, k, a, b, m, inum, tcr),
+          stress_run(t * kR, k, a, b, m, inum, tcr)};
+}
+
+}  // namespace
+
+TEST(RegimeClassifierStress, FlatNuAndStressRatioIsQuasistatic) {
+  const StressFive f = stress_around(0.0, 0.02, 0.0);
+  const Classification c = classify_stress(f.n());
+  EXPECT_EQ(c.regime, Regime::elastic_quasistatic) << c.reason;
+  EXPECT_NEAR(c.evidence.nu_sensitivity, 0.0, 1e-9);
+  EXPECT_EQ(c.evidence.method, "three_point");
+  EXPECT_EQ(c.evidence.runs.size(), 5u);
+  EXPECT_DOUBLE_EQ(c.tstar, 1e-3);
+}
+
+TEST(RegimeClassifierStress, ImpliedSlopeSplitsRateDependentFlows) {
+  // along constant nu: s = -(d nu/d ln k*)/(d nu/d ln t*)
+  const StressFive in = stress_around(0.02, 0.02, -0.02, 0.1, 1.1);
+  Classification c = classify_stress(in.n());
+  EXPECT_EQ(c.regime, Regime::inertial_collisional) << c.reason;
+  EXPECT_TRUE(c.evidence.has_slope);
+  EXPECT_NEAR(c.evidence.slope, -1.0, 1e-9);
+  const StressFive ei = stress_around(0.01, 0.02, -0.02, 0.5, 5.0);  // I would say inertial
+  c = classify_stress(ei.n());
+  EXPECT_EQ(c.regime, Regime::elastic_inertial) << c.reason;
+  EXPECT_NEAR(c.evidence.slope, -0.5, 1e-9);
+}
+
+TEST(RegimeClassifierStress, WithoutTstarNeighboursTheInertialNumberDecides) {
+  const StressFive f = stress_around(0.02, 0.02, 0.0, 0.6, 3.0);
+  Classification c = classify_stress(f.n(false));
+  EXPECT_EQ(c.regime, Regime::inertial_noncollisional) << c.reason;
+  EXPECT_FALSE(c.evidence.has_slope);
+  const StressFive g = stress_around(0.02, 0.02, 0.0, 0.05, 3.0);
+  c = classify_stress(g.n(false));
+  EXPECT_EQ(c.regime, Regime::elastic_inertial) << c.reason;
+  // the stress ratio alone can show rate dependence
+  const StressFive h = stress_around(0.0, 0.02, 0.05, 0.05, 3.0);
+  EXPECT_EQ(classify_stress(h.n(false)).regime, Regime::elastic_inertial);
+}
+
+TEST(RegimeClassifierStress, SensitivityInsideTheBandIsUncertain) {
+  Thresholds th;  // flat below |d nu/d ln k*| = 0.005; s.e. of the sensitivity ~ 0.0006
+  const StressFive f = stress_around(0.0053, 0.02, 0.0, 0.05, 5.0);
+  const Classification c = classify_stress(f.n(), th);
+  EXPECT_EQ(c.regime, Regime::uncertain) << c.reason;
+  ASSERT_EQ(c.candidates.size(), 2u);
+  EXPECT_EQ(c.candidates[1], Regime::elastic_quasistatic);
+}
+
+TEST(RegimeClassifierStress, FailedRunsAreReported) {
+  StressFive f = stress_around(0.0, 0.02, 0.0);
+  f.c.status = "failed";
+  f.c.reason = "cell height diverged";
+  const Classification c = classify_stress(f.n());
+  EXPECT_EQ(c.regime, Regime::failed);
+  EXPECT_NE(c.reason.find("cell height diverged"), std::string::npos);
+  f = stress_around(0.0, 0.02, 0.0);
+  f.tlo.status = f.thi.status = "failed";
+  const Classification d = classify_stress(f.n());
+  EXPECT_EQ(d.regime, Regime::elastic_quasistatic) << d.reason;  // t* only splits rate-dependent
+}
+
+TEST(RegimeNames, RoundTripAndFamily) {
+  for (Regime r :
+       {Regime::elastic_quasistatic, Regime::elastic_inertial, Regime::inertial_collisional,
+        Regime::inertial_noncollisional, Regime::uncertain, Regime::failed})
+    EXPECT_EQ(regime_from_name(regime_name(r)), r);
+  EXPECT_FALSE(regime_from_name("gas").has_value());
+  EXPECT_STREQ(regime_family(Regime::inertial_noncollisional), "inertial");
+  EXPECT_STREQ(regime_family(Regime::elastic_inertial), "elastic_inertial");
+}

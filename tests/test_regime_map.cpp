@@ -1,0 +1,508 @@
+// Flow maps on constructed summaries: the runs a map needs, assembly, boundary placement,
+// JSON/CSV shapes, the summary read back from JSON, and the run cache (with a fake engine).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include "io/summary_json.hpp"
+#include "regime/flow_map.hpp"
+#include "regime/regime_json.hpp"
+#include "regime/run_batch.hpp"
+#include "schema/canonical.hpp"
+
+using namespace regimemap;
+using namespace regimemap::regime;
+using engine::RunParams;
+using engine::RunSummary;
+
+namespace {
+
+MapSpec spec(std::vector<double> nus, double kmin, double kmax, int count) {
+  MapSpec s;
+  s.values = std::move(nus);
+  s.kstar_min = kmin;
+  s.kstar_max = kmax;
+  s.kstar_count = count;
+  s.base.mu = 0.5;
+  s.base.eps = 0.7;
+  s.base.particles = 200;
+  return s;
+}
+
+// A synthetic material: local slope 0 for nu >= 0.6 and k* >= 1e4, -1/2 below 1e4; -1 for
+// nu < 0.6 (piecewise power laws, continuous at k* = 1e4).
+RunSummary synthetic(const RunParams& p) {
+  RunSummary s;
+  s.params = p;
+  s.engine_version = engine::engine_version();
+  s.status = "converged";
+  s.exponent = 1;
+  const double k = p.kstar;
+  double tau_hat;
+  if (p.nu >= 0.6)
+    tau_hat = k >= 1e4 ? 0.02 : 0.02 * std::pow(k / 1e4, -0.5);
+  else
+    tau_hat = 0.01 * std::pow(k / 1e4, -1.0);
+  s.stress_elastic_scaled_yy = tau_hat;
+  s.stress.yy = tau_hat * k;
+  s.stress_se.yy = 0.01 * s.stress.yy;
+  s.stress_elastic_scaled_xy = 0.4 * tau_hat;
+  s.stress_inertial_scaled_yy = s.stress.yy;
+  s.contact_time_ratio = p.nu >= 0.6 ? 20.0 : 1.1;
+  s.coordination = p.nu >= 0.6 ? 5.0 : 0.3;
+  s.nu = p.nu;
+  s.contact_events = 100;
+  return s;
+}
+
+std::vector<RunSummary> run_all(const MapPlan& plan) {
+  std::vector<RunSummary> out;
+  for (const RunParams& p : plan.runs) out.push_back(synthetic(p));
+  return out;
+}
+
+Classification with(Regime r, double slope, double tcr = 5.0) {
+  Classification c;
+  c.regime = c.best = r;
+  c.evidence.has_slope = true;
+  c.evidence.slope = slope;
+  c.evidence.slope_se = 0.01;
+  c.evidence.contact_time_ratio = tcr;
+  return c;
+}
+
+// A map with hand-set classifications (rows nu, columns k*).
+FlowMap hand_map(const std::vector<double>& nus, const std::vector<double>& ks,
+                 const std::vector<std::vector<Classification>>& cls) {
+  FlowMap m;
+  m.spec.values = nus;
+  m.values = nus;
+  m.kstars = ks;
+  for (std::size_t i = 0; i < nus.size(); ++i)
+    for (std::size_t j = 0; j < ks.size(); ++j) {
+      MapPoint p;
+      p.row = i;
+      p.column = j;
+      p.value = nus[i];
+      p.kstar = ks[j];
+      p.classification = cls[i][j];
+      m.points.push_back(p);
+    }
+  return m;
+}
+
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> f;
+  std::string cur;
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char ch = line[i];
+    if (quoted) {
+      if (ch == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        cur += '"';
+        ++i;
+      } else if (ch == '"') {
+        quoted = false;
+      } else {
+        cur += ch;
+      }
+    } else if (ch == '"') {
+      quoted = true;
+    } else if (ch == ',') {
+      f.push_back(cur);
+      cur.clear();
+    } else {
+      cur += ch;
+    }
+  }
+  f.push_back(cur);
+  return f;
+}
+
+}  // namespace
+
+TEST(FlowMapPlan, ARowOfMPointsCostsMRuns) {
+  const MapSpec s = spec({0.6, 0.5}, 1e3, 1e5, 3);
+  const MapPlan plan = plan_map(s);
+  ASSERT_EQ(plan.values, (std::vector<double>{0.5, 0.6}));  // rows sorted
+  ASSERT_EQ(plan.kstars.size(), 3u);
+  EXPECT_DOUBLE_EQ(plan.kstars[0], 1e3);
+  EXPECT_NEAR(plan.kstars[1], 1e4, 1e-8);
+  EXPECT_DOUBLE_EQ(plan.kstars[2], 1e5);
+  ASSERT_EQ(plan.runs.size(), 6u);
+  EXPECT_DOUBLE_EQ(plan.runs[plan.run_index(1, 2)].nu, 0.6);
+  EXPECT_DOUBLE_EQ(plan.runs[plan.run_index(1, 2)].kstar, 1e5);
+  EXPECT_DOUBLE_EQ(plan.runs[plan.run_index(0, 0)].mu, 0.5);
+  // a single column adds k*/r and k* r
+  MapSpec one = spec({0.55}, 1e4, 1e4, 1);
+  const MapPlan p1 = plan_map(one);
+  ASSERT_EQ(p1.runs.size(), 3u);
+  EXPECT_TRUE(p1.extended);
+  EXPECT_NEAR(p1.runs[0].kstar, 1e4 / std::sqrt(10.0), 1e-6);
+  EXPECT_NEAR(p1.runs[2].kstar, 1e4 * std::sqrt(10.0), 1e-6);
+}
+
+TEST(FlowMapPlan, InvalidSpecsNameTheField) {
+  auto field = [](const MapSpec& s) {
+    try {
+      plan_map(s);
+    } catch (const engine::ParamError& e) {
+      return e.field;
+    }
+    return std::string("none");
+  };
+  EXPECT_EQ(field(spec({0.5, 0.8}, 1e3, 1e5, 3)), "nu");
+  EXPECT_EQ(field(spec({}, 1e3, 1e5, 3)), "nu");
+  EXPECT_EQ(field(spec({0.5}, 1e5, 1e3, 3)), "kstar");
+  EXPECT_EQ(field(spec({0.5}, -1, 1e3, 3)), "kstar");
+  EXPECT_EQ(field(spec({0.5}, 1e3, 1e5, 0)), "kstar");
+  EXPECT_EQ(field(spec({0.5}, 1e3, 1e5, 1)), "kstar");
+  MapSpec bad = spec({0.5}, 1e3, 1e5, 3);
+  bad.base.mu = -1;
+  EXPECT_EQ(field(bad), "mu");
+  MapSpec st = spec({0.1}, 1e3, 1e5, 3);
+  st.mode = engine::Mode::stress;
+  EXPECT_EQ(field(st), "tstar");
+  EXPECT_EQ(field(spec({0.5}, 1e3, 1e5, 3)), "none");
+}
+
+TEST(FlowMap, AssemblesClassesAndUsesOneSidedEnds) {
+  const MapSpec s = spec({0.5, 0.62}, 1e3, 1e6, 4);
+  const MapPlan plan = plan_map(s);
+  const FlowMap m = assemble_map(s, plan, run_all(plan));
+  ASSERT_EQ(m.points.size(), 8u);
+  for (std::size_t j = 0; j < 4; ++j)
+    EXPECT_EQ(m.at(0, j).classification.regime, Regime::inertial_collisional) << j;
+  EXPECT_EQ(m.at(1, 0).classification.regime, Regime::elastic_inertial);
+  EXPECT_EQ(m.at(1, 2).classification.regime, Regime::elastic_quasistatic);
+  EXPECT_EQ(m.at(1, 3).classification.regime, Regime::elastic_quasistatic);
+  EXPECT_EQ(m.at(0, 0).classification.evidence.method, "two_point_upper");
+  EXPECT_EQ(m.at(0, 1).classification.evidence.method, "three_point");
+  EXPECT_EQ(m.at(0, 3).classification.evidence.method, "two_point_lower");
+  EXPECT_NEAR(m.at(0, 0).classification.evidence.slope, -1.0, 1e-9);
+  EXPECT_NEAR(m.at(1, 3).classification.evidence.slope, 0.0, 1e-9);
+  EXPECT_THROW(assemble_map(s, plan, {}), std::invalid_argument);
+}
+
+TEST(FlowMap, AFailedRunFailsItsPointAndTheMapCompletes) {
+  const MapSpec s = spec({0.5, 0.62}, 1e3, 1e6, 4);
+  const MapPlan plan = plan_map(s);
+  std::vector<RunSummary> sums = run_all(plan);
+  RunSummary& bad = sums[plan.run_index(1, 0)];
+  bad.status = "failed";
+  bad.reason = "k* too small for nu=0.62: mean overlap 9% of d";
+  const FlowMap m = assemble_map(s, plan, sums);
+  EXPECT_EQ(m.at(1, 0).classification.regime, Regime::failed);
+  EXPECT_NE(m.at(1, 0).classification.reason.find("mean overlap"), std::string::npos);
+  EXPECT_EQ(m.at(1, 1).classification.evidence.method, "two_point_upper");  // one-sided
+  EXPECT_NE(m.at(1, 1).classification.regime, Regime::failed);
+  // no boundary touches the failed point: the (0,0)-(1,0) edge has no crossing
+  for (const Boundary& b : m.boundaries)
+    for (const auto& line : b.polylines)
+      for (const MapCoordinate& c : line)
+        EXPECT_FALSE(std::abs(c[0] - 0.56) < 1e-9 && std::abs(c[1] - 1e3) < 1e-6);
+}
+
+TEST(FlowMapBoundaries, InterpolateTheSlopeToTheThresholdAlongKstar) {
+  const Thresholds t;  // quasistatic -0.15, inertial -0.75
+  // quasistatic (s = -0.05) next to elastic-inertial (s = -0.45): -0.15 is 1/4 of the way
+  EXPECT_NEAR(boundary_fraction(with(Regime::elastic_quasistatic, -0.05),
+                                with(Regime::elastic_inertial, -0.45), t),
+              0.25, 1e-12);
+  // elastic-inertial (-0.55) to inertial (-0.95): -0.75 half way
+  EXPECT_NEAR(boundary_fraction(with(Regime::elastic_inertial, -0.55),
+                                with(Regime::inertial_collisional, -0.95), t),
+              0.5, 1e-12);
+  // quasistatic straight to inertial: the midpoint of the thresholds, -0.45
+  EXPECT_NEAR(boundary_fraction(with(Regime::elastic_quasistatic, 0.0),
+                                with(Regime::inertial_collisional, -0.9), t),
+              0.5, 1e-12);
+  // inertial split: ln t_c/T_bc interpolated to ln 1.5
+  EXPECT_NEAR(boundary_fraction(with(Regime::inertial_collisional, -1, 1.0),
+                                with(Regime::inertial_noncollisional, -1, 2.25), t),
+              0.5, 1e-12);
+  // values that do not bracket the threshold: the midpoint
+  EXPECT_NEAR(boundary_fraction(with(Regime::elastic_quasistatic, -0.3),
+                                with(Regime::elastic_inertial, -0.4), t),
+              0.5, 1e-12);
+}
+
+TEST(FlowMapBoundaries, PolylinesJoinCrossingsCellByCell) {
+  // rows nu 0.5, 0.6; columns k* 1e3, 1e4:
+  //   0.6: elastic_inertial (-0.45) | quasistatic (-0.05)
+  //   0.5: elastic_inertial (-0.5)  | elastic_inertial (-0.4)
+  FlowMap m =
+      hand_map({0.5, 0.6}, {1e3, 1e4},
+               {{with(Regime::elastic_inertial, -0.5), with(Regime::elastic_inertial, -0.4)},
+                {with(Regime::elastic_inertial, -0.45), with(Regime::elastic_quasistatic, -0.05)}});
+  std::vector<Boundary> b = find_boundaries(m);
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_EQ(b[0].a, Regime::elastic_quasistatic);
+  EXPECT_EQ(b[0].b, Regime::elastic_inertial);
+  ASSERT_EQ(b[0].polylines.size(), 1u);
+  const auto& line = b[0].polylines[0];
+  ASSERT_EQ(line.size(), 2u);
+  // along k* at nu = 0.6: s goes -0.45 -> -0.05, reaching -0.15 3/4 of the way: k* = 10^3.75
+  // along nu at k* = 1e4: the midpoint nu = 0.55
+  std::map<double, double> pts;
+  for (const MapCoordinate& c : line) pts[c[0]] = c[1];
+  ASSERT_EQ(pts.count(0.6), 1u);
+  EXPECT_NEAR(std::log10(pts[0.6]), 3.75, 1e-9);
+  ASSERT_EQ(pts.count(0.55), 1u);
+  EXPECT_NEAR(pts[0.55], 1e4, 1e-6);
+
+  // three regimes in one cell meet at the cell centre
+  m = hand_map({0.5, 0.6}, {1e3, 1e4},
+               {{with(Regime::inertial_collisional, -1.0), with(Regime::inertial_collisional, -1)},
+                {with(Regime::elastic_inertial, -0.45), with(Regime::elastic_quasistatic, -0.05)}});
+  b = find_boundaries(m);
+  ASSERT_EQ(b.size(), 3u);
+  for (const Boundary& x : b) {
+    ASSERT_EQ(x.polylines.size(), 1u);
+    ASSERT_EQ(x.polylines[0].size(), 2u);
+    bool centre = false;
+    for (const MapCoordinate& c : x.polylines[0])
+      centre = centre || (std::abs(c[0] - 0.55) < 1e-12 && std::abs(c[1] - std::sqrt(1e7)) < 1e-6);
+    EXPECT_TRUE(centre) << regime_name(x.a) << "/" << regime_name(x.b);
+  }
+
+  // a failed corner: crossings next to it vanish, the rest stay as single points
+  Classification failed;
+  m = hand_map({0.5, 0.6}, {1e3, 1e4},
+               {{failed, with(Regime::elastic_inertial, -0.4)},
+                {with(Regime::elastic_inertial, -0.45), with(Regime::elastic_quasistatic, -0.05)}});
+  b = find_boundaries(m);
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_EQ(b[0].polylines.size(), 2u);
+  for (const auto& l : b[0].polylines) EXPECT_EQ(l.size(), 1u);
+}
+
+TEST(FlowMapBoundaries, SyntheticMapHasAQuasistaticBoundaryAtTheRightPlace) {
+  const MapSpec s = spec({0.5, 0.62}, 1e2, 1e6, 5);
+  const MapPlan plan = plan_map(s);
+  const FlowMap m = assemble_map(s, plan, run_all(plan));
+  bool found = false;
+  for (const Boundary& b : m.boundaries)
+    if (b.a == Regime::elastic_quasistatic && b.b == Regime::elastic_inertial)
+      for (const auto& l : b.polylines)
+        for (const MapCoordinate& c : l)
+          if (c[0] == 0.62) {
+            // slopes: 1e3 three-point -0.5, 1e4 three-point -0.25, 1e5 0: -0.15 at 10^4.4
+            EXPECT_NEAR(std::log10(c[1]), 4.4, 1e-9);
+            found = true;
+          }
+  EXPECT_TRUE(found);
+}
+
+TEST(RegimeJson, ClassificationAndMapShapes) {
+  const MapSpec s = spec({0.5, 0.62}, 1e3, 1e6, 4);
+  const MapPlan plan = plan_map(s);
+  const FlowMap m = assemble_map(s, plan, run_all(plan));
+  const nlohmann::json j = map_to_json(m);
+  for (const char* k : {"spec", "values", "kstars", "points", "boundaries"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["spec"]["mode"], "volume");
+  EXPECT_EQ(j["spec"]["kstar"]["count"], 4);
+  EXPECT_EQ(j["spec"]["params"]["mu"], 0.5);
+  EXPECT_FALSE(j["spec"]["params"].contains("nu"));
+  EXPECT_EQ(j["spec"]["thresholds"]["quasistatic_slope"], -0.15);
+  ASSERT_EQ(j["points"].size(), 8u);
+  const nlohmann::json& p = j["points"][1];
+  for (const char* k : {"mode", "nu", "kstar", "regime", "family", "candidates", "confidence",
+                        "reason", "evidence", "row", "column"})
+    EXPECT_TRUE(p.contains(k)) << k;
+  const nlohmann::json& e = p["evidence"];
+  for (const char* k : {"method", "slope", "slope_se", "contact_time_ratio", "coordination",
+                        "stress_elastic_scaled", "stress_inertial_scaled", "runs", "notes"})
+    EXPECT_TRUE(e.contains(k)) << k;
+  ASSERT_EQ(e["runs"].size(), 3u);
+  EXPECT_EQ(e["runs"][1]["role"], "center");
+  EXPECT_EQ(e["runs"][1]["key"].get<std::string>().size(), 64u);
+  EXPECT_EQ(p["regime"], "inertial_collisional");
+  EXPECT_EQ(p["family"], "inertial");
+  ASSERT_FALSE(j["boundaries"].empty());
+  const nlohmann::json& b = j["boundaries"][0];
+  EXPECT_EQ(b["regimes"].size(), 2u);
+  ASSERT_FALSE(b["polylines"].empty());
+  EXPECT_EQ(b["polylines"][0][0].size(), 2u);  // [nu, kstar]
+  // not-finite numbers become null
+  Classification c = with(Regime::elastic_inertial, NAN);
+  EXPECT_TRUE(classification_to_json(c)["evidence"]["slope"].is_null());
+  c.evidence.has_slope = false;
+  c.evidence.slope = -0.5;
+  EXPECT_TRUE(classification_to_json(c)["evidence"]["slope"].is_null());
+}
+
+TEST(RegimeJson, CsvHasOneRowPerPointAndTheDocumentedColumns) {
+  const MapSpec s = spec({0.5, 0.62}, 1e3, 1e6, 4);
+  const MapPlan plan = plan_map(s);
+  std::vector<RunSummary> sums = run_all(plan);
+  sums[plan.run_index(1, 0)].status = "failed";
+  sums[plan.run_index(1, 0)].reason = "overlap, \"too large\"";
+  const FlowMap m = assemble_map(s, plan, sums);
+  std::istringstream in(map_to_csv(m));
+  std::string line;
+  std::getline(in, line);
+  const std::vector<std::string> head = csv_fields(line);
+  const std::vector<std::string> want = {"nu",
+                                         "kstar",
+                                         "regime",
+                                         "candidates",
+                                         "confidence",
+                                         "slope",
+                                         "slope_se",
+                                         "stress_elastic_scaled_yy",
+                                         "stress_elastic_scaled_xy",
+                                         "stress_inertial_scaled_yy",
+                                         "stress_inertial_scaled_xy",
+                                         "contact_time_ratio",
+                                         "coordination",
+                                         "key_lower",
+                                         "key",
+                                         "key_upper",
+                                         "reason"};
+  EXPECT_EQ(head, want);
+  int rows = 0;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> f = csv_fields(line);
+    ASSERT_EQ(f.size(), head.size()) << line;
+    EXPECT_EQ(f[13].size() + f[15].size() > 0, true) << line;  // a neighbour key
+    EXPECT_EQ(f[14].size(), 64u);
+    if (rows == 4) {  // row 1, column 0: the failed one
+      EXPECT_EQ(f[2], "failed");
+      EXPECT_NE(f[16].find("\"too large\""), std::string::npos) << f[16];
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 8);
+}
+
+TEST(RegimeJson, SummaryRoundTripsThroughItsJson) {
+  RunParams p;
+  p.nu = 0.58;
+  p.kstar = 3.16227766e5;
+  p.law = "hertz";
+  p.particles = 300;
+  RunSummary s = synthetic(p);
+  s.exponent = 1.5;
+  s.stress_ratio = NAN;  // written as null
+  s.reason = "strain limit";
+  s.status = "strain_limit";
+  s.threads = 1;
+  const std::string key = schema::run_key(p, s.engine_version);
+  const nlohmann::json j = io::summary_to_json(s, key);
+  const RunSummary r = summary_from_json(nlohmann::json::parse(j.dump()));
+  EXPECT_EQ(schema::run_key(r.params, r.engine_version), key);
+  EXPECT_EQ(r.status, "strain_limit");
+  EXPECT_DOUBLE_EQ(r.stress.yy, s.stress.yy);
+  EXPECT_DOUBLE_EQ(r.stress_se.yy, s.stress_se.yy);
+  EXPECT_DOUBLE_EQ(r.stress_elastic_scaled_yy, s.stress_elastic_scaled_yy);
+  EXPECT_DOUBLE_EQ(r.contact_time_ratio, s.contact_time_ratio);
+  EXPECT_DOUBLE_EQ(r.exponent, 1.5);
+  EXPECT_TRUE(std::isnan(r.stress_ratio));
+  EXPECT_EQ(io::summary_to_json(r, key).dump(), j.dump());
+  EXPECT_THROW(summary_from_json(nlohmann::json::object()), std::runtime_error);
+}
+
+namespace {
+
+struct TempDir {
+  std::filesystem::path path;
+  TempDir() {
+    path = std::filesystem::temp_directory_path() /
+           ("regime_cache_test_" + std::to_string(::getpid()) + "_" +
+            std::to_string(reinterpret_cast<std::uintptr_t>(this)));
+    std::filesystem::remove_all(path);
+  }
+  ~TempDir() { std::filesystem::remove_all(path); }
+};
+
+}  // namespace
+
+TEST(RunBatch, CachesRunsByKeyAndReusesThem) {
+  TempDir dir;
+  const MapPlan plan = plan_map(spec({0.5, 0.62}, 1e3, 1e6, 4));
+  std::vector<RunParams> runs = plan.runs;
+  runs.push_back(runs[0]);  // a duplicate runs once
+  RunParams failing = runs[1];
+  failing.kstar = 10;
+  runs.push_back(failing);
+  std::atomic<int> calls{0};
+  BatchOptions o;
+  o.cache_dir = dir.path.string();
+  o.jobs = 3;
+  o.runner = [&](const RunParams& p, const engine::RunHooks& h) {
+    ++calls;
+    if (h.progress) h.progress({"shear", 1.0, p.max_strain, 0.1, 0.1, 10});
+    RunSummary s = synthetic(p);
+    if (p.kstar == 10) {
+      s.status = "failed";
+      s.reason = "k* too small";
+    }
+    return s;
+  };
+  std::vector<BatchProgress> seen;
+  o.progress = [&](const BatchProgress& p) { seen.push_back(p); };
+  const BatchResult a = run_batch(runs, o);
+  EXPECT_EQ(calls.load(), 9);
+  EXPECT_EQ(a.distinct, 9u);
+  EXPECT_EQ(a.executed, 9u);
+  EXPECT_EQ(a.cached, 0u);
+  EXPECT_EQ(a.failed, 1u);
+  ASSERT_EQ(a.summaries.size(), runs.size());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    EXPECT_DOUBLE_EQ(a.summaries[i].params.kstar, runs[i].kstar) << i;
+    EXPECT_EQ(a.keys[i], schema::run_key(runs[i], engine::engine_version()));
+    EXPECT_TRUE(std::filesystem::exists(cache_path(o.cache_dir, a.keys[i])));
+  }
+  ASSERT_FALSE(seen.empty());
+  EXPECT_EQ(seen.back().done, 9u);
+  EXPECT_EQ(seen.back().total, 9u);
+
+  const BatchResult b = run_batch(runs, o);  // everything from the cache
+  EXPECT_EQ(calls.load(), 9);
+  EXPECT_EQ(b.executed, 0u);
+  EXPECT_EQ(b.cached, 9u);
+  EXPECT_EQ(b.failed, 1u);
+  EXPECT_EQ(b.summaries.back().status, "failed");
+  EXPECT_EQ(b.summaries.back().reason, "k* too small");
+  for (std::size_t i = 0; i < runs.size(); ++i)
+    EXPECT_DOUBLE_EQ(b.summaries[i].stress.yy, a.summaries[i].stress.yy);
+
+  // cancelled runs and engine exceptions are not cached
+  BatchOptions c = o;
+  c.runner = [&](const RunParams& p, const engine::RunHooks&) -> RunSummary {
+    ++calls;
+    if (p.kstar == 20) throw std::runtime_error("boom");
+    RunSummary s = synthetic(p);
+    s.status = "failed";
+    s.reason = "cancelled";
+    return s;
+  };
+  RunParams q = runs[0], r = runs[0];
+  q.kstar = 20;
+  r.kstar = 30;
+  const BatchResult d = run_batch({q, r}, c);
+  EXPECT_EQ(d.failed, 2u);
+  EXPECT_NE(d.summaries[0].reason.find("boom"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(cache_path(o.cache_dir, d.keys[0])));
+  EXPECT_FALSE(std::filesystem::exists(cache_path(o.cache_dir, d.keys[1])));
+}
+
+TEST(RunBatch, InvalidRunsAreRejectedBeforeAnyStarts) {
+  RunParams p;
+  p.nu = 0.9;
+  int calls = 0;
+  BatchOptions o;
+  o.runner = [&](const RunParams& q, const engine::RunHooks&) {
+    ++calls;
+    return synthetic(q);
+  };
+  EXPECT_THROW(run_batch({RunParams{}, p}, o), engine::ParamError);
+  EXPECT_EQ(calls, 0);
+}
