@@ -21,6 +21,8 @@ struct Sample {
   double rotational_energy = 0;
   double elastic_energy = 0;
   long contacts = 0;
+  double nu = 0;      // solid fraction
+  double box_ly = 0;  // cell height (changes under controlled stress)
   // contact-end events since the previous sample
   double contact_time_ratio_sum = 0;  // sum of t_c / T_bc
   long contact_events = 0;

@@ -32,7 +32,16 @@ double law_exponent(const RunParams& p) {
 void validate(const RunParams& p) {
   const double inf = INFINITY;
   if (p.mode == Mode::volume) check("nu", p.nu, 0.0, true, 0.74, true);
-  if (p.mode == Mode::stress) check("tstar", p.tstar, 0.0, true, 0.05, false);
+  if (p.mode == Mode::stress) {
+    // mean overlap ~ (pi t* / (Z nu))^(1/n) with Z nu ~ 3.6: keep it inside the overlap bound
+    const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
+    const double tmax = 1.15 * std::pow(p.overlap_mean_limit, n);
+    if (!(std::isfinite(p.tstar) && p.tstar > 0 && p.tstar <= tmax))
+      throw ParamError("tstar", "tstar must be in (0, " + num(tmax) + "] for law " + p.law +
+                                    " (larger t* gives mean overlaps beyond " +
+                                    num(100 * p.overlap_mean_limit) + "% of d), got " +
+                                    num(p.tstar));
+  }
   check("kstar", p.kstar, 0.0, true, inf, true);
   check("mu", p.mu, 0.0, false, inf, true);
   check("eps", p.eps, 0.0, true, 1.0, false);

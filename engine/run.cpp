@@ -60,6 +60,8 @@ enum Q {
   kOverlapMean,
   kOverlapMax,
   kSliding,
+  kNu,
+  kLy,
   kRatioSum,
   kEvents,
   kCount
@@ -86,6 +88,8 @@ const char* kNames[kCount] = {"strain",
                               "overlap_mean",
                               "overlap_max",
                               "sliding_fraction",
+    "nu",
+    "box_ly",
                               "contact_time_ratio_sum",
                               "contact_events"};
 
@@ -142,43 +146,57 @@ Start random_start(const RunParams& prm, double skin) {
     x *= n / dsum;  // mean diameter exactly 1
     vsolid += M_PI / 6.0 * x * x * x;
   }
-  const double l = std::cbrt(vsolid / prm.nu);
+  // Volume mode: cubic cell at nu, particles grown from nu0 = min(nu, 0.25). Stress mode: a
+  // loose packing (nu0 = 0.3) of full-size spheres in a cell that becomes about cubic near
+  // nu = 0.58 as the applied load compacts it.
+  const bool stress = prm.mode == Mode::stress;
+  const double nu0 = stress ? 0.3 : std::min(prm.nu, 0.25);
+  const double lc = std::cbrt(vsolid / (stress ? 0.58 : prm.nu));
+  const double lx = lc, lz = lc, ly = stress ? vsolid / (nu0 * lc * lc) : lc;
+  const double l = std::min(lx, ly);
   const double dmax = *std::max_element(d.begin(), d.end());
-  if (l <= 2.0 * (dmax + skin) * 1.12)
-    throw ParamError("particles", "particles must be more for nu=" + fmt(prm.nu) + ": box edge " +
-                                      fmt(l) + " d is too small for the neighbour search");
+  const double final_ly_min = stress ? vsolid / (0.74 * lc * lc) : ly;
+  if (std::min(l, final_ly_min) <= 2.0 * (dmax + skin) * 1.12)
+    throw ParamError("particles", "particles must be more for " +
+                                      std::string(stress ? "stress mode" : "nu=" + fmt(prm.nu)) +
+                                      ": cell edge " + fmt(std::min(l, final_ly_min)) +
+                                      " d is too small for the neighbour search");
   Start st;
-  st.box.lx = st.box.ly = st.box.lz = l;
+  st.box.lx = lx;
+  st.box.ly = ly;
+  st.box.lz = lz;
   st.box.tilt = 0;
   st.box.shear_rate = 1.0;
-  const double nu0 = std::min(prm.nu, 0.25);
-  st.growth_from = std::cbrt(nu0 / prm.nu);
+  st.growth_from = stress ? 1.0 : std::cbrt(nu0 / prm.nu);
   Particles& p = st.particles;
   p.resize(n);
   // random sequential addition on a coarse grid
-  const int nc = std::max(1, static_cast<int>(l / (dmax * st.growth_from)));
-  std::vector<std::vector<int>> grid(nc * nc * nc);
-  auto cell = [&](double v) {
-    int c = static_cast<int>((v / l + 0.5) * nc);
-    return std::min(nc - 1, std::max(0, c));
+  const double edge[3] = {lx, ly, lz};
+  int nc[3];
+  for (int a = 0; a < 3; ++a) nc[a] = std::max(1, static_cast<int>(edge[a] / (dmax * st.growth_from)));
+  std::vector<std::vector<int>> grid(nc[0] * nc[1] * nc[2]);
+  auto cell = [&](double v, int a) {
+    int c = static_cast<int>((v / edge[a] + 0.5) * nc[a]);
+    return std::min(nc[a] - 1, std::max(0, c));
   };
   for (int i = 0; i < n; ++i) {
     const double ri = 0.5 * d[i] * st.growth_from;
     bool placed = false;
     for (int attempt = 0; attempt < 100000 && !placed; ++attempt) {
-      const Vec3 x{(rng.uniform() - 0.5) * l, (rng.uniform() - 0.5) * l, (rng.uniform() - 0.5) * l};
-      const int cx = cell(x.x), cy = cell(x.y), cz = cell(x.z);
+      const Vec3 x{(rng.uniform() - 0.5) * lx, (rng.uniform() - 0.5) * ly,
+                   (rng.uniform() - 0.5) * lz};
+      const int cx = cell(x.x, 0), cy = cell(x.y, 1), cz = cell(x.z, 2);
       bool ok = true;
       for (int dx = -1; dx <= 1 && ok; ++dx)
         for (int dy = -1; dy <= 1 && ok; ++dy)
           for (int dz = -1; dz <= 1 && ok; ++dz) {
-            const int c =
-                (((cx + dx + nc) % nc) * nc + (cy + dy + nc) % nc) * nc + (cz + dz + nc) % nc;
+            const int c = (((cx + dx + nc[0]) % nc[0]) * nc[1] + (cy + dy + nc[1]) % nc[1]) * nc[2] +
+                          (cz + dz + nc[2]) % nc[2];
             for (int j : grid[c]) {
               Vec3 r = x - p.pos[j];
-              r.x -= l * std::round(r.x / l);
-              r.y -= l * std::round(r.y / l);
-              r.z -= l * std::round(r.z / l);
+              r.x -= lx * std::round(r.x / lx);
+              r.y -= ly * std::round(r.y / ly);
+              r.z -= lz * std::round(r.z / lz);
               const double rc = ri + p.radius[j];
               if (norm2(r) < rc * rc) {
                 ok = false;
@@ -189,7 +207,7 @@ Start random_start(const RunParams& prm, double skin) {
       if (ok) {
         p.pos[i] = x;
         p.radius[i] = ri;
-        grid[(cx * nc + cy) * nc + cz].push_back(i);
+        grid[(cx * nc[1] + cy) * nc[2] + cz].push_back(i);
         placed = true;
       }
     }
@@ -237,6 +255,11 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   set.skin = prm.skin;
   set.threads = prm.threads;
   set.collision_time_dimensionless = dc.duration;
+  if (prm.mode == Mode::stress) {
+    set.stress.enabled = true;
+    set.stress.tau0 = prm.tstar * spec.k;  // tau0 = t* k_n / d^(2-n), d = 1
+    set.stress.relax_time_min = 50.0 * tbc;
+  }
   std::vector<double> final_radius(st.particles.cut_radius);
 
   // frictionless growth under shear (friction would jam the packing below nu)
@@ -282,6 +305,7 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   sm.nu = prm.nu;
   const int n = prm.particles;
 
+  const bool stress = prm.mode == Mode::stress;
   Started<Model> su = start_up(model, prm, spec, hooks);
   ShearSimulation<Model>& sim = su.sim;
   const double gamma = sim.box.shear_rate;
@@ -351,6 +375,8 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     rec[kOverlapMean] = s.overlap_mean;
     rec[kOverlapMax] = s.overlap_max;
     rec[kSliding] = s.sliding_fraction;
+    rec[kNu] = s.nu;
+    rec[kLy] = s.box_ly;
     rec[kRatioSum] = s.contact_time_ratio_sum;
     rec[kEvents] = double(s.contact_events);
     for (int q = 0; q < kCount; ++q) rows[q].push_back(rec[q]);
@@ -363,11 +389,16 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
       return finish("failed", "simulation diverged (non-finite stress) at strain " + fmt(s.strain) +
                                   "; lower dt_fraction or raise k*");
     if (s.overlap_mean > prm.overlap_mean_limit || s.overlap_max > prm.overlap_max_limit)
-      return finish("failed", "k* too small for nu=" + fmt(prm.nu) + ": mean overlap " +
+      return finish("failed", (stress ? "t* too large (t*=" + fmt(prm.tstar) + ")"
+                                      : "k* too small for nu=" + fmt(prm.nu)) +
+                                  ": mean overlap " +
                                   fmt(100 * s.overlap_mean, 2) + "% of d, max " +
                                   fmt(100 * s.overlap_max, 2) + "% (limits " +
                                   fmt(100 * prm.overlap_mean_limit, 2) + "%, " +
                                   fmt(100 * prm.overlap_max_limit, 2) + "%); raise k* or lower nu");
+    if (stress && (s.nu > 0.74 || s.nu < 0.02))
+      return finish("failed", "cannot hold tau0 (t*=" + fmt(prm.tstar) + "): solid fraction " +
+                                  fmt(s.nu) + (s.nu > 0.74 ? "; lower t*" : "; raise t*"));
     const double vmax = gamma * sim.box.ly;
     if (s.granular_temperature > 100.0 * vmax * vmax)
       return finish("failed", "energy runaway: granular temperature " +
@@ -391,13 +422,18 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     block_first_row.push_back(static_cast<int>(rows[0].size()));
     const int m = nblocks + 1;
     trunc = std::max(mser_truncation(blocks[kYY]), mser_truncation(blocks[kXY]));
+    if (stress) trunc = std::max(trunc, mser_truncation(blocks[kNu]));
     const bool enough = m - trunc >= prm.min_blocks;
-    double rel_yy = -1, rel_xy = -1;
+    double rel_yy = -1, rel_xy = -1, rel_nu = 0;
     if (enough) {
       est_yy = batch_means(blocks[kYY], trunc);
       est_xy = batch_means(blocks[kXY], trunc);
       rel_yy = est_yy.se / std::abs(est_yy.mean);
       rel_xy = est_xy.se / std::abs(est_xy.mean);
+      if (stress) {
+        const BatchEstimate e = batch_means(blocks[kNu], trunc);
+        rel_nu = e.se / e.mean;
+      }
     }
     if (hooks.progress) {
       Progress pr;
@@ -409,7 +445,8 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
       pr.steps = sim.steps;
       if (!hooks.progress(pr)) return finish("failed", "cancelled");
     }
-    const bool converged = enough && rel_yy <= prm.target_se && rel_xy <= prm.target_se;
+    const bool converged =
+        enough && rel_yy <= prm.target_se && rel_xy <= prm.target_se && rel_nu <= prm.target_se;
     const bool limit = s.strain >= prm.max_strain - 1e-9;
     if (!converged && !limit) continue;
 
@@ -451,6 +488,14 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     sm.overlap_max =
         *std::max_element(blocks[kOverlapMax].begin() + trunc, blocks[kOverlapMax].end());
     sm.sliding_fraction = mean_of(kSliding);
+    sm.nu = mean_of(kNu);
+    sm.nu_se = stress ? se_of(kNu) : 0.0;
+    sm.box_ly = mean_of(kLy);
+    if (stress) {
+      const double tau0 = sim.set.stress.tau0;
+      sm.stress_control_ratio = sm.stress.yy / tau0;
+      sm.stress_control_ratio_se = sm.stress_se.yy / tau0;
+    }
     double rsum = 0, ev = 0;
     for (int b = trunc; b < m; ++b) {
       rsum += blocks[kRatioSum][b];
@@ -472,6 +517,11 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     ts.column("contact_events") = rows[kEvents];
     ts.steady_start_row = block_first_row[trunc];
     const bool ok = converged;
+    if (stress && std::abs(sm.stress_control_ratio - 1.0) >
+                      std::max(0.05, 3.0 * sm.stress_control_ratio_se))
+      return finish("failed", "could not hold tau0: mean tau_yy/tau0 = " +
+                                  fmt(sm.stress_control_ratio) + " +- " +
+                                  fmt(sm.stress_control_ratio_se));
     return finish(ok ? "converged" : "strain_limit",
                   ok ? "relative standard errors of tau_yy and tau_xy below " + fmt(prm.target_se)
                      : "strain limit " + fmt(prm.max_strain) + " reached; relative s.e. tau_yy " +

@@ -31,6 +31,7 @@ struct RunSummary {
   double stress_inertial_scaled_yy = 0, stress_inertial_scaled_xy = 0;
   double stress_ratio = 0, stress_ratio_se = 0;
   double nu = 0, nu_se = 0;
+  double stress_control_ratio = 0, stress_control_ratio_se = 0;  // mean tau_yy / tau0 (stress mode)
   double inertial_number = 0;
   double coordination = 0, coordination_se = 0;
   double contact_time_ratio = 0;  // mean t_c / T_bc of contacts that ended in the window

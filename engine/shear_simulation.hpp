@@ -18,11 +18,20 @@
 
 namespace regimemap::engine {
 
+// Controlled stress: L_y follows tau_yy - tau0 (see update_stress_control).
+struct StressControl {
+  bool enabled = false;
+  double tau0 = 0;             // target tau_yy (simulation units)
+  double relax_time_min = 0;   // lower bound of the box response time (a multiple of T_bc)
+  double max_rate = 0.2;       // cap on |d ln L_y/dt| / gamma while far from the target
+};
+
 struct SimulationSettings {
   double dt = 1e-4;
   double skin = 0.1;
   int threads = 1;
   double collision_time_dimensionless = M_PI;  // T~(n, alpha): T_bc = T~ (m v^(1-n)/k)^(1/(n+1))
+  StressControl stress;
 };
 
 template <class Model>
@@ -35,6 +44,8 @@ class ShearSimulation {
   SimulationSettings set;
   double time = 0;
   long steps = 0;
+  double dilation_rate = 0;  // d ln L_y / dt applied by the stress control
+  double tau_yy_now = 0;     // instantaneous tau_yy seen by the stress control
 
   ShearSimulation(Model m, Particles parts, ShearBox b, SimulationSettings s)
       : model(m), p(std::move(parts)), box(b), set(s) {
@@ -42,6 +53,7 @@ class ShearSimulation {
     set.threads = t;
     buffers_.resize(t);
     acc_.resize(t);
+    for (std::size_t i = 0; i < p.size(); ++i) solid_volume_ += p.mass[i];  // rho = 1
     uniform_mass_ =
         std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
     nl.build(p, box, set.skin, t);
@@ -69,6 +81,7 @@ class ShearSimulation {
     Tensor3 virial{};
     long contacts = 0, sliding = 0, events = 0;
     double overlap_sum = 0, overlap_max = 0, elastic = 0, ratio_sum = 0;
+    double virial_yy = 0, stiffness_yy = 0;  // for the stress control
     char pad[64];  // keep threads' accumulators on separate cache lines
   };
   struct Buffers {
@@ -77,6 +90,8 @@ class ShearSimulation {
   std::vector<Buffers> buffers_;
   std::vector<Accumulators> acc_;
   bool uniform_mass_ = false;
+  double solid_volume_ = 0;
+  double k_smooth_ = 0;  // smoothed compression stiffness (stress control)
   double contact_ratio_sum_ = 0;
   long contact_events_ = 0;
 
@@ -84,23 +99,30 @@ class ShearSimulation {
   void advance(Sample* out) {
     const int n = static_cast<int>(p.size());
     const double dt = set.dt, h = 0.5 * set.dt;
+    // controlled stress: affine rescaling of y about the cell centre with the box
+    const double fy = set.stress.enabled ? std::exp(dilation_rate * dt) : 1.0;
 #pragma omp parallel for num_threads(set.threads) schedule(static)
     for (int i = 0; i < n; ++i) {
       p.vel[i] += (h * p.inv_mass[i]) * p.force[i];
       p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
       p.pos[i] += dt * p.vel[i];
+      p.pos[i].y *= fy;
     }
-    box.tilt += dt * box.shear_rate * box.ly;
+    box.tilt += dt * box.shear_rate * box.ly;  // Lees-Edwards offset grows at gamma L_y
+    box.ly *= fy;
     time += dt;
     ++steps;
     if (nl.needs_rebuild(p, box, set.threads)) nl.build(p, box, set.skin, set.threads);
     compute_forces<Measure>();
-#pragma omp parallel for num_threads(set.threads) schedule(static)
+    double kin_yy = 0;
+#pragma omp parallel for num_threads(set.threads) schedule(static) reduction(+ : kin_yy)
     for (int i = 0; i < n; ++i) {
       p.accel[i] = p.inv_mass[i] * p.force[i];
       p.vel[i] += h * p.accel[i];
       p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
+      kin_yy += p.mass[i] * p.vel[i].y * p.vel[i].y;
     }
+    if (set.stress.enabled) update_stress_control(kin_yy);
     if constexpr (Measure) fill_sample(*out);
   }
 
@@ -128,6 +150,7 @@ class ShearSimulation {
     const double now = time;
     // equal masses (monodisperse): one reduced mass for all pairs, no sqrt per contact
     const bool uniform = uniform_mass_;
+    const bool control = set.stress.enabled;
     const double sqrt_mk_uniform = std::sqrt(model.normal.k * 0.5 * (n ? mass[0] : 0.0));
 
 #pragma omp parallel num_threads(nt)
@@ -196,6 +219,16 @@ class ShearSimulation {
               model.evaluate(delta, nrm, vrel, sqrt_mk, dt, hk, first, dvn);
           F[i] += pf.force;
           F[j] -= pf.force;
+          if (control) {
+            a.virial_yy += d.y * pf.force.y;
+            // affine (Born) stiffness against uniaxial strain in y, k' d_y^4 / r^2, of the
+            // contacts that outlive the control's response time: a collision's stiffness is
+            // gone before the control acts, so a gas resists only with its ~3 tau_yy
+            if (now - hk.t_start > set.stress.relax_time_min) {
+              const double dy2 = d.y * d.y;
+              a.stiffness_yy += pf.k_tangent * dy2 * dy2 / r2;
+            }
+          }
           const Vec3 nxf = cross(nrm, pf.ft);
           T[i] -= ri * nxf;
           T[j] -= rad[j] * nxf;
@@ -233,6 +266,30 @@ class ShearSimulation {
     }
   }
 
+  // First-order feedback on ln L_y: d ln L_y/dt = (tau_yy - tau0) / (K t_r). K estimates the
+  // packing's resistance to uniaxial compression (affine stiffness of enduring contacts plus
+  // ~3 tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever the
+  // stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r =
+  // relax_time_min (50 T_bc): the rescaling is affine, so the whole cell feels the change at
+  // once and no wave transit limits the response. K is smoothed over 5 t_r: a gain that
+  // fluctuated with the stress would bias the mean stress away from tau0 (zero mean of
+  // (tau - tau0)/K is not zero mean of tau - tau0); it follows sudden stiffening
+  // (K_now > 8 K_smooth) at once so the loop stays stable while the packing forms.
+  void update_stress_control(double kin_yy) {
+    const double vol = box.volume();
+    double vir = 0, stiff = 0;
+    for (const auto& a : acc_) vir += a.virial_yy, stiff += a.stiffness_yy;
+    tau_yy_now = (vir + kin_yy) / vol;
+    // kinetic/collisional part ~3 tau0 (the target, not the fluctuating stress: see above)
+    const double k_now = stiff / vol + 3.0 * set.stress.tau0;
+    const double t_r = set.stress.relax_time_min;
+    if (k_smooth_ <= 0) k_smooth_ = k_now;
+    k_smooth_ += (k_now - k_smooth_) * std::min(1.0, set.dt / (5.0 * t_r));
+    const double k_used = std::max(k_smooth_, 0.125 * k_now);
+    const double cap = set.stress.max_rate * std::abs(box.shear_rate);
+    dilation_rate = std::clamp((tau_yy_now - set.stress.tau0) / (k_used * t_r), -cap, cap);
+  }
+
   void fill_sample(Sample& s) {
     const int n = static_cast<int>(p.size());
     const double inv_v = 1.0 / box.volume();
@@ -241,6 +298,7 @@ class ShearSimulation {
     Accumulators tot{};
     for (const auto& a : acc_) {
       for (int u = 0; u < 9; ++u) tot.virial[u] += a.virial[u];
+      tot.virial_yy += a.virial_yy;
       tot.contacts += a.contacts;
       tot.sliding += a.sliding;
       tot.overlap_sum += a.overlap_sum;
@@ -272,6 +330,8 @@ class ShearSimulation {
     s.kinetic_energy = ke;
     s.rotational_energy = re;
     s.elastic_energy = tot.elastic;
+    s.nu = solid_volume_ * inv_v;
+    s.box_ly = box.ly;
     s.contact_time_ratio_sum = contact_ratio_sum_;
     s.contact_events = contact_events_;
     contact_ratio_sum_ = 0;

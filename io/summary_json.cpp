@@ -40,6 +40,10 @@ json summary_to_json(const engine::RunSummary& s, const std::string& key) {
   j["stress_ratio_se"] = number(s.stress_ratio_se);
   j["nu"] = s.nu;
   j["nu_se"] = s.nu_se;
+  if (s.params.mode == engine::Mode::stress)
+    j["stress_control"] = {{"tau_yy_over_tau0", s.stress_control_ratio},
+                           {"tau_yy_over_tau0_se", s.stress_control_ratio_se},
+                           {"tau0", s.params.tstar * s.params.kstar}};
   j["inertial_number"] = number(s.inertial_number);
   j["coordination"] = s.coordination;
   j["coordination_se"] = s.coordination_se;

@@ -22,6 +22,7 @@ struct PairForce {
   Vec3 ft;       // its tangential part (for torques)
   double fn;     // total normal force (positive repulsive)
   bool sliding;  // Coulomb limit reached this step
+  double k_tangent;  // d F_elastic / d delta = n k_n delta^(n-1)
 };
 
 template <class Normal, class Damping, class Tangential, class Friction>
@@ -95,7 +96,7 @@ struct ContactModel {
       sliding = true;
     }
     h.xi = xi;
-    return {fn * n + ft, ft, fn, sliding};
+    return {fn * n + ft, ft, fn, sliding, normal.exponent() * ns.k_secant};
   }
 
   double elastic_energy(double delta) const { return normal.energy(delta); }

@@ -1,0 +1,104 @@
+// Controlled-stress shear (Campbell 2005, J. Fluid Mech. 539): the cell height follows
+// tau_yy - tau0; checks of the control itself and of the published trends. One process so the
+// runs are shared; label "physics" (the critical-state check at k* up to 1e9 is "long").
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+
+#include "engine/run.hpp"
+
+using namespace regimemap::engine;
+
+namespace {
+
+const RunSummary& stress_run(double tstar, double kstar, int n = 500) {
+  static std::map<std::tuple<double, double, int>, RunSummary> cache;
+  const auto key = std::make_tuple(tstar, kstar, n);
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    RunParams p;
+    p.mode = Mode::stress;
+    p.tstar = tstar;
+    p.kstar = kstar;
+    p.mu = 0.5;
+    p.eps = 0.7;
+    p.particles = n;
+    p.max_strain = 40;
+    it = cache.emplace(key, run_point(p).summary).first;
+    const RunSummary& s = it->second;
+    std::printf("t* %.0e k* %.0e: %s, strain %.0f (transient %.0f), nu %.4f +- %.4f, "
+                "mu %.4f +- %.4f, I %.3f, tau_yy/tau0 %.4f +- %.4f, %.0f s\n",
+                tstar, kstar, s.status.c_str(), s.strain, s.transient_strain, s.nu, s.nu_se,
+                s.stress_ratio, s.stress_ratio_se, s.inertial_number, s.stress_control_ratio,
+                s.stress_control_ratio_se, s.wall_seconds);
+  }
+  EXPECT_NE(it->second.status, "failed") << it->second.reason;
+  return it->second;
+}
+
+}  // namespace
+
+TEST(StressControl, MeanNormalStressEqualsTarget) {
+  for (auto [tstar, kstar] : {std::pair{1e-5, 1e6}, std::pair{1e-3, 1e5}}) {
+    const RunSummary& s = stress_run(tstar, kstar);
+    const double dev = std::abs(s.stress_control_ratio - 1.0);
+    EXPECT_LT(dev, 0.02) << "t* " << tstar;
+    EXPECT_LT(dev, 3.0 * s.stress_control_ratio_se) << "t* " << tstar;
+  }
+}
+
+TEST(StressControl, InertialNumberRaisesFrictionAndDilates) {
+  // at fixed t* = 1e-3, lower k* means higher I = 1/sqrt(t* k*): nu falls, tau_xy/tau_yy rises
+  double last_nu = 1, last_mu = 0, last_i = 0;
+  for (double kstar : {1e5, 1e4, 1e3}) {
+    const RunSummary& s = stress_run(1e-3, kstar);
+    EXPECT_GT(s.inertial_number, last_i);
+    EXPECT_LT(s.nu, last_nu) << "k* " << kstar;
+    EXPECT_GT(s.stress_ratio, last_mu) << "k* " << kstar;
+    last_nu = s.nu, last_mu = s.stress_ratio, last_i = s.inertial_number;
+  }
+}
+
+TEST(StressControl, SofterParticlesCompactAtFixedInertialNumber) {
+  // I = 0.1 both: t* k* = 100. Raising t* (softer) raises nu by particle compliance.
+  const RunSummary& stiff = stress_run(1e-3, 1e5);
+  const RunSummary& soft = stress_run(1e-2, 1e4);
+  EXPECT_NEAR(stiff.inertial_number, soft.inertial_number, 0.01);
+  EXPECT_GT(soft.nu - stiff.nu, 3.0 * std::hypot(soft.nu_se, stiff.nu_se));
+}
+
+TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
+  const RunSummary& s = stress_run(1e-3, 1e5);
+  RunParams v;
+  v.nu = s.nu;
+  v.kstar = 1e5;
+  v.mu = 0.5;
+  v.eps = 0.7;
+  v.particles = 500;
+  v.max_strain = 40;
+  const RunSummary r = run_point(v).summary;
+  const double tau0 = 1e-3 * 1e5;
+  std::printf("volume run at nu %.4f: tau_yy %.4g +- %.2g (tau0 %.4g)\n", v.nu, r.stress.yy,
+              r.stress_se.yy, tau0);
+  EXPECT_NEAR(r.stress.yy / tau0, 1.0, 0.10);
+}
+
+TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
+  // Quasi-static side (I = 0.03 and 0.01 at t* = 1e-5): nu and tau_xy/tau_yy no longer depend
+  // on k*; values in the range published for frictional spheres with mu = 0.5.
+  if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
+  const RunSummary& a = stress_run(1e-5, 1e8, 250);
+  const RunSummary& b = stress_run(1e-5, 1e9, 250);
+  EXPECT_LT(std::abs(a.nu - b.nu), 3.0 * std::hypot(a.nu_se, b.nu_se) + 1e-3);
+  EXPECT_LT(std::abs(a.stress_ratio - b.stress_ratio),
+            3.0 * std::hypot(a.stress_ratio_se, b.stress_ratio_se));
+  for (const RunSummary* s : {&a, &b}) {
+    EXPECT_GT(s->nu, 0.57);
+    EXPECT_LT(s->nu, 0.60);
+    EXPECT_GT(s->stress_ratio, 0.30);
+    EXPECT_LT(s->stress_ratio, 0.45);
+  }
+}
