@@ -32,14 +32,24 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     p.mu = o.mu;
     p.eps = o.eps;
     p.threads = o.threads.front();
-    const auto timings = engine::time_steady_shear(p, o.warmup_strain, o.steps, o.threads);
+    if (o.tstar > 0) {
+      p.mode = engine::Mode::stress;
+      p.tstar = o.tstar;
+    }
+    // a stress-controlled cell first compacts from nu = 0.3 (about 5 strain units)
+    const double warm = o.tstar > 0 ? std::max(o.warmup_strain, 6.0) : o.warmup_strain;
+    const auto timings = engine::time_steady_shear(p, warm, o.steps, o.threads);
     for (const auto& t : timings) {
       nlohmann::json j;
-      j["case"] = c.law + "/" + c.tangential + " nu=" + std::to_string(c.nu).substr(0, 4) +
+      const std::string where = o.tstar > 0 ? " t*=" + std::to_string(o.tstar).substr(0, 7)
+                                             : " nu=" + std::to_string(c.nu).substr(0, 4);
+      j["case"] = c.law + "/" + c.tangential + where +
                   " N=" + std::to_string(c.particles) + " T=" + std::to_string(t.threads);
       j["law"] = c.law;
       j["tangential"] = c.tangential;
-      j["nu"] = c.nu;
+      j["mode"] = o.tstar > 0 ? "stress" : "volume";
+      if (o.tstar > 0) j["tstar"] = o.tstar;
+      else j["nu"] = c.nu;
       j["kstar"] = o.kstar;
       j["particles"] = c.particles;
       j["threads"] = t.threads;

@@ -17,6 +17,7 @@ void add_bench_command(CLI::App& app) {
   c->add_option("--nu", o->nu, "solid fractions (default 0.6 0.5)")->delimiter(',');
   c->add_option("--kstar", o->kstar, "stiffness (default 1e5)");
   c->add_option("--steps", o->steps, "timed steps per case (default 4000)");
+  c->add_option("--tstar", o->tstar, "controlled-stress cases at this t* instead of fixed nu");
   c->callback([o]() {
     std::fprintf(stderr, "%-40s %10s %12s %10s %8s\n", "case", "ns/p-step", "p-steps/s",
                  "steps/nbr", "RSS MB");
