@@ -29,6 +29,11 @@ check_bad exponent "${base[@]}" --nu 0.5 --law power --exponent 0
 check_bad particles "${base[@]}" --nu 0.5 --particles 10
 check_bad colour "${base[@]}" --nu 0.5 --colour red
 check_bad law "${base[@]}" --nu 0.5 --law spring
+check_bad tstar --mode stress --tstar 0 --kstar 1e4 --mu 0.5 --eps 0.7
+check_bad tstar --mode stress --tstar 0.1 --kstar 1e4 --mu 0.5 --eps 0.7
+check_bad tstar --mode stress --tstar nan --kstar 1e4 --mu 0.5 --eps 0.7
+check_bad tstar --mode stress --kstar 1e4 --mu 0.5 --eps 0.7
+check_bad mode --mode fluid --nu 0.5 --kstar 1e4 --mu 0.5 --eps 0.7
 
 # a small valid run, with the HDF5 file
 "$bin" point --mode volume --nu 0.55 --kstar 1e4 --mu 0.5 --eps 0.7 --particles 200 \
