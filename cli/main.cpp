@@ -10,6 +10,10 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   regimemap::cli::add_point_command(app);
   regimemap::cli::add_bench_command(app);
+  regimemap::cli::add_classify_command(app);
+  regimemap::cli::add_map_command(app);
+  regimemap::cli::add_serve_command(app);
+  regimemap::cli::add_worker_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

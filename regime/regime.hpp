@@ -24,7 +24,9 @@ std::optional<Regime> regime_from_name(const std::string& name);
 const char* regime_family(Regime r);
 
 // True for the four physical regimes (not uncertain, not failed).
-inline bool is_physical(Regime r) { return r != Regime::uncertain && r != Regime::failed; }
+inline bool is_physical(Regime r) {
+  return r != Regime::uncertain && r != Regime::failed;
+}
 inline bool is_inertial(Regime r) {
   return r == Regime::inertial_collisional || r == Regime::inertial_noncollisional;
 }

@@ -132,7 +132,10 @@ TEST(FlowMapPlan, ARowOfMPointsCostsMRuns) {
   ASSERT_EQ(plan.values, (std::vector<double>{0.5, 0.6}));  // rows sorted
   ASSERT_EQ(plan.kstars.size(), 3u);
   EXPECT_DOUBLE_EQ(plan.kstars[0], 1e3);
-  EXPECT_NEAR(plan.kstars[1], 1e4, 1e-8);
+  EXPECT_EQ(plan.kstars[1], 1e4);  // snapped: the same key as a run asked for at 1e4
+  // a column and a classify neighbour reached by different arithmetic coincide
+  EXPECT_EQ(plan_map(spec({0.5}, 1e3, 1e4, 3)).kstars[1], snap(1e3 * std::sqrt(10.0)));
+  EXPECT_EQ(plan_map(spec({0.5}, 1e3, 1e7, 9)).kstars[1], snap(1e4 / std::sqrt(10.0)));
   EXPECT_DOUBLE_EQ(plan.kstars[2], 1e5);
   ASSERT_EQ(plan.runs.size(), 6u);
   EXPECT_DOUBLE_EQ(plan.runs[plan.run_index(1, 2)].nu, 0.6);

@@ -4,11 +4,14 @@
 // nu and large k*, inertial at low nu, elastic-inertial between them as k* falls at high nu.
 //
 // Every run: linear contacts, mu = 0.5, eps = 0.7, max_strain 12, growth_strain 2, min_blocks 6,
-// one thread per run, all runs of the file in one parallel batch. The numbers quoted below were
-// measured with N = 300 (classification points) and N = 200 (map); each test prints its own.
+// one thread per run, all runs of the file in one parallel batch. N = 200 for the two k* = 1e6
+// points (their k* r = 3.2e6 neighbours are the costliest runs, and their classes are far from
+// any threshold), N = 300 for the rest. The numbers quoted below were measured so (engine of
+// 2026-12-14); each test prints its own.
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <thread>
 
 #include "regime/classifier.hpp"
@@ -44,18 +47,20 @@ RunParams at(double nu, double kstar, int particles = 300) {
   return p;
 }
 
-// The coarse map of test 3: 3 nu x 5 k* (1e3 .. 1e6, a factor 10^0.75 apart), N = 200.
+// The coarse map of test 3: 3 nu x 5 k* (1e2 .. 1e6, a decade apart), N = 300 (at N = 200
+// the nu = 0.6 row is quasistatic down to k* = 1e3: the small box jams more easily).
 MapSpec coarse_map() {
   MapSpec s;
   s.values = {0.5, 0.58, 0.6};
-  s.kstar_min = 1e3;
+  s.kstar_min = 1e2;
   s.kstar_max = 1e6;
   s.kstar_count = 5;
-  s.base = base(200);
+  s.base = base(300);
   return s;
 }
 
-const double kPoints[3][2] = {{0.5, 1e6}, {0.62, 1e6}, {0.6, 1e3}};
+// nu, k*, N of the three classified points
+const double kPoints[3][3] = {{0.5, 1e6, 200}, {0.62, 1e6, 200}, {0.6, 1e3, 300}};
 
 struct Batch {
   std::vector<RunSummary> points;  // 3 points x (k*/r, k*, k* r)
@@ -69,12 +74,15 @@ const Batch& batch() {
     Batch out;
     std::vector<RunParams> runs;
     for (const auto& pt : kPoints)
-      for (double f : {1 / kR, 1.0, kR}) runs.push_back(at(pt[0], pt[1] * f));
+      for (double f : {1 / kR, 1.0, kR})
+        runs.push_back(at(pt[0], snap(pt[1] * f), static_cast<int>(pt[2])));
     const MapSpec spec = coarse_map();
     out.plan = plan_map(spec);
     runs.insert(runs.end(), out.plan.runs.begin(), out.plan.runs.end());
     BatchOptions o;
     o.jobs = std::max(2u, std::thread::hardware_concurrency());
+    // a cache directory only for development (tests must run the engine)
+    if (const char* dir = std::getenv("REGIMEMAP_TEST_CACHE")) o.cache_dir = dir;
     const BatchResult r = run_batch(runs, o);
     std::printf("%zu runs in %.1f s with %d jobs\n", r.distinct, r.wall_seconds, o.jobs);
     out.points.assign(r.summaries.begin(), r.summaries.begin() + 9);
@@ -100,9 +108,10 @@ Classification classify_point(int i) {
 }  // namespace
 
 TEST(RegimePhysics, DiluteFlowAtLowSolidFractionIsInertialCollisional) {
-  // nu = 0.5, k* = 1e6: stress independent of the stiffness (Bagnold): measured slope -0.93 +-
-  // 0.02 (k* 3.2e5 -> 3.2e6). Collisional, not non-collisional: t_c/T_bc = 1.10 (a contact
-  // lasts one binary collision time) and Z = 0.12 (almost no particle has a lasting contact).
+  // nu = 0.5, k* = 1e6: stress independent of the stiffness (Bagnold): measured slope -1.00 +-
+  // 0.02 (k* 3.2e5 .. 3.2e6; -0.97 +- 0.04 in another realisation, -1.03 +- 0.01 at N = 300).
+  // Collisional, not non-collisional: t_c/T_bc = 1.11-1.12 (a contact lasts one binary
+  // collision time) and Z = 0.14 (almost no particle has a lasting contact).
   const Classification c = classify_point(0);
   EXPECT_EQ(c.regime, Regime::inertial_collisional) << c.reason;
   EXPECT_LT(c.evidence.slope, -0.75);
@@ -111,8 +120,8 @@ TEST(RegimePhysics, DiluteFlowAtLowSolidFractionIsInertialCollisional) {
 }
 
 TEST(RegimePhysics, DenseFlowAtHighSolidFractionIsElasticQuasistatic) {
-  // nu = 0.62, k* = 1e6: tau d/k independent of k*: slope +0.01..+0.02 +- 0.02, enduring
-  // contacts (t_c/T_bc = 130, Z = 5.7).
+  // nu = 0.62, k* = 1e6: tau d/k independent of k*: slope -0.035 +- 0.013 (+0.02 +- 0.01 in
+  // another realisation; N = 300: -0.00 +- 0.01), enduring contacts (t_c/T_bc = 140-155, Z = 5.7).
   const Classification c = classify_point(1);
   EXPECT_EQ(c.regime, Regime::elastic_quasistatic) << c.reason;
   EXPECT_GT(c.evidence.contact_time_ratio, 10);
@@ -120,13 +129,13 @@ TEST(RegimePhysics, DenseFlowAtHighSolidFractionIsElasticQuasistatic) {
 }
 
 TEST(RegimePhysics, SoftDenseFlowIsElasticInertial) {
-  // nu = 0.6, k* = 1e3: elastic-inertial, not inertial-noncollisional. The slope is -0.25 +-
-  // 0.02 (N = 300; -0.23 +- 0.014 at N = 500): the stress depends on the stiffness and on the
-  // shear rate, and is 25 s.e. from the inertial threshold -0.75, so it is not an inertial flow
-  // (whose stress would not depend on k at all) whatever its contact durations. Contacts endure
-  // (t_c/T_bc = 5.3, Z = 4.7: a force-chain network, not binary collisions), as in Campbell's
-  // elastic-inertial regime. At this nu the slope never goes below -0.3 (k* = 1e2 .. 3e3),
-  // and rises to -0.1..0 above k* = 1e4 (quasistatic).
+  // nu = 0.6, k* = 1e3: elastic-inertial, not inertial-noncollisional. The slope is -0.22 +-
+  // 0.01 (k* 316 .. 3162; -0.20 in another realisation, -0.23 +- 0.014 at N = 500): the stress
+  // depends on the stiffness and on the shear rate, and is 50 s.e. from the inertial threshold
+  // -0.75, so it is not an inertial flow (whose stress would not depend on k at all) whatever its
+  // contact durations. Contacts endure (t_c/T_bc = 5.2, Z = 4.7: a force-chain network, not binary
+  // collisions), as in Campbell's elastic-inertial regime. At this nu the slope never goes below
+  // -0.3 (k* = 1e2 .. 3e3) and rises to -0.14 .. 0 from k* = 1e4 up (quasistatic).
   const Classification c = classify_point(2);
   EXPECT_EQ(c.regime, Regime::elastic_inertial) << c.reason;
   EXPECT_GT(c.evidence.contact_time_ratio, 2);
@@ -150,8 +159,11 @@ TEST(RegimePhysics, CoarseMapHasCampbellsStructure) {
     for (std::size_t j = 0; j < cols; ++j)
       EXPECT_NE(m.at(i, j).classification.regime, Regime::failed)
           << m.values[i] << " " << m.kstars[j] << ": " << m.at(i, j).classification.reason;
-  // inertial at low nu, at every k*
-  for (std::size_t j = 0; j < cols; ++j) EXPECT_EQ(family(0, j), "inertial") << m.kstars[j];
+  // inertial at low nu from k* = 1e3 up. At k* = 1e2 the softest nu = 0.5 flow measured
+  // slope -0.72 (k* 1e2 -> 1e3), i.e. at the elastic-inertial | inertial threshold: Campbell's
+  // elastic-inertial regime reaches down in nu as k* falls, so either class is accepted there.
+  for (std::size_t j = 1; j < cols; ++j) EXPECT_EQ(family(0, j), "inertial") << m.kstars[j];
+  EXPECT_NE(family(0, 0), "elastic_quasistatic");
   // quasistatic only at the highest nu, and there at the largest k*
   for (std::size_t i = 0; i + 1 < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j)
@@ -163,7 +175,9 @@ TEST(RegimePhysics, CoarseMapHasCampbellsStructure) {
   bool left_quasistatic = false;
   for (std::size_t j = cols; j-- > 0;) {
     if (family(rows - 1, j) != "elastic_quasistatic") left_quasistatic = true;
-    if (left_quasistatic) EXPECT_NE(family(rows - 1, j), "elastic_quasistatic") << m.kstars[j];
+    if (left_quasistatic) {
+      EXPECT_NE(family(rows - 1, j), "elastic_quasistatic") << m.kstars[j];
+    }
   }
   // no quasistatic point at lower nu than an inertial point at the same k*
   for (std::size_t j = 0; j < cols; ++j)

@@ -1,0 +1,45 @@
+// regimemap serve: the HTTP server with its SQLite queue and cache and its local workers.
+#include <memory>
+
+#include "cli/commands.hpp"
+#include "server/serve.hpp"
+
+namespace regimemap::cli {
+
+void add_serve_command(CLI::App& app) {
+  auto o = std::make_shared<server::ServeOptions>();
+  CLI::App* c = app.add_subcommand(
+      "serve", "HTTP server: queue and cache regime-map runs, run them in worker processes");
+  c->add_option("--host", o->host, "address to bind (default 127.0.0.1: loopback only)");
+  c->add_option("--port", o->port, "TCP port; 0 picks a free one (default 8080)")
+      ->check(CLI::Range(0, 65535));
+  c->add_option("--db", o->db, "SQLite database (default data/regimemap.sqlite)");
+  c->add_option("--results", o->results, "folder for HDF5 run files (default data/runs)");
+  c->add_option("--workers", o->workers, "local worker processes (default: one per core)")
+      ->check(CLI::Range(0, 1024));
+  c->add_option("--token-file", o->token_file,
+                "file holding the bearer token that write and worker endpoints then require");
+  c->add_option("--web", o->web, "folder served at / (default: the source tree's web/)");
+  c->add_option("--lease-seconds", o->lease_seconds,
+                "lease length; a worker silent this long loses its run (default 30)")
+      ->check(CLI::Range(0.2, 86400.0));
+  c->add_option("--retry-backoff", o->retry_backoff_seconds,
+                "seconds before the first retry of a failed run, doubling after (default 5)")
+      ->check(CLI::Range(0.0, 86400.0));
+  c->add_option("--threads", o->threads, "network threads (default 2)")->check(CLI::Range(1, 64));
+  c->add_option("--worker-threads", o->worker_threads, "engine threads per worker (default 1)")
+      ->check(CLI::Range(1, 1024));
+  c->add_option("--max-body-kib", o->max_body_kib, "largest JSON request body (default 64)")
+      ->check(CLI::Range(1, 1 << 20));
+  c->add_option("--max-upload-mib", o->max_upload_mib, "largest run file upload (default 1024)")
+      ->check(CLI::Range(1, 1 << 20));
+  c->add_option("--shutdown-grace", o->shutdown_grace_seconds,
+                "seconds workers get to stop on SIGTERM before SIGKILL (default 10)")
+      ->check(CLI::Range(0.0, 3600.0));
+  c->callback([o]() {
+    const int rc = server::run_serve(*o);
+    if (rc != 0) throw CLI::RuntimeError(rc);
+  });
+}
+
+}  // namespace regimemap::cli

@@ -1,0 +1,39 @@
+# regime/: flow-regime classification and flow maps (issue 4).
+#   regimemap_regime         pure computation: classifier, map plan/assembly/boundaries, JSON/CSV
+#   regimemap_regime_runner  runs a batch of runs on a thread pool with a local summary cache
+add_library(regimemap_regime STATIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/regime.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/classifier.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/flow_map.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/regime_json.cpp)
+target_link_libraries(regimemap_regime PUBLIC regimemap_schema)
+
+add_library(regimemap_regime_runner STATIC ${CMAKE_CURRENT_SOURCE_DIR}/run_batch.cpp)
+target_link_libraries(regimemap_regime_runner PUBLIC regimemap_regime regimemap_io)
+
+# `regimemap classify` and `regimemap map`
+target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/classify_command.cpp
+                                 ${CMAKE_SOURCE_DIR}/cli/map_command.cpp)
+target_link_libraries(regimemap PRIVATE regimemap_regime_runner)
+
+include(GoogleTest)
+
+# Classifier, map and cache on constructed summaries: seconds, label "unit".
+add_executable(regimemap_regime_tests
+  ${CMAKE_SOURCE_DIR}/tests/test_regime_classifier.cpp
+  ${CMAKE_SOURCE_DIR}/tests/test_regime_map.cpp)
+target_link_libraries(regimemap_regime_tests PRIVATE regimemap_regime_runner GTest::gtest
+                      GTest::gtest_main)
+gtest_discover_tests(regimemap_regime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+# Classification of real runs (small N, short runs): one process so runs are shared; "physics".
+add_executable(regimemap_regime_physics_tests ${CMAKE_SOURCE_DIR}/tests/test_regime_physics.cpp)
+target_link_libraries(regimemap_regime_physics_tests PRIVATE regimemap_regime_runner GTest::gtest
+                      GTest::gtest_main)
+add_test(NAME regime_physics COMMAND regimemap_regime_physics_tests)
+set_tests_properties(regime_physics PROPERTIES LABELS physics TIMEOUT 900)
+
+# `regimemap map` on a tiny grid: files, failed points, cache reuse; label "cli".
+add_test(NAME regime_map_cli
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tests/regime/map_cli.sh $<TARGET_FILE:regimemap>)
+set_tests_properties(regime_map_cli PROPERTIES LABELS cli TIMEOUT 600)

@@ -1,0 +1,295 @@
+#include "regime/regime_json.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "schema/canonical.hpp"
+
+namespace regimemap::regime {
+
+using engine::Mode;
+using nlohmann::json;
+
+namespace {
+
+// JSON has no NaN or infinity: such values become null.
+json number(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+
+const char* mode_name(Mode m) {
+  return m == Mode::volume ? "volume" : "stress";
+}
+
+json run_use_to_json(const RunUse& u, Mode mode) {
+  json j = {
+      {"role", u.role}, {"kstar", u.kstar}, {"key", u.key}, {"status", u.status}, {"used", u.used}};
+  if (mode == Mode::stress) j["tstar"] = u.tstar;
+  if (!u.reason.empty()) j["reason"] = u.reason;
+  return j;
+}
+
+}  // namespace
+
+json classification_to_json(const Classification& c) {
+  json j;
+  j["mode"] = mode_name(c.mode);
+  if (c.mode == Mode::volume)
+    j["nu"] = c.nu;
+  else
+    j["tstar"] = c.tstar;
+  j["kstar"] = c.kstar;
+  j["regime"] = regime_name(c.regime);
+  j["family"] = regime_family(c.best);
+  json cand = json::array();
+  for (Regime r : c.candidates) cand.push_back(regime_name(r));
+  j["candidates"] = cand;
+  j["confidence"] = number(c.confidence);
+  j["reason"] = c.reason;
+  const Evidence& e = c.evidence;
+  json ev;
+  ev["method"] = e.method;
+  ev["slope"] = e.has_slope ? number(e.slope) : json(nullptr);
+  ev["slope_se"] = e.has_slope ? number(e.slope_se) : json(nullptr);
+  if (c.mode == Mode::stress) {
+    ev["nu_sensitivity"] = number(e.nu_sensitivity);
+    ev["nu_sensitivity_se"] = number(e.nu_sensitivity_se);
+    ev["stress_ratio_sensitivity"] = number(e.stress_ratio_sensitivity);
+    ev["stress_ratio_sensitivity_se"] = number(e.stress_ratio_sensitivity_se);
+    ev["method_tstar"] = e.method_tstar;
+    ev["nu_tstar_sensitivity"] = number(e.nu_tstar_sensitivity);
+    ev["nu_tstar_sensitivity_se"] = number(e.nu_tstar_sensitivity_se);
+  }
+  ev["contact_time_ratio"] = number(e.contact_time_ratio);
+  ev["coordination"] = number(e.coordination);
+  ev["inertial_number"] = number(e.inertial_number);
+  ev["nu"] = number(e.nu);
+  ev["stress_ratio"] = number(e.stress_ratio);
+  ev["stress_elastic_scaled"] = {{"yy", number(e.stress_elastic_scaled_yy)},
+                                 {"xy", number(e.stress_elastic_scaled_xy)}};
+  ev["stress_inertial_scaled"] = {{"yy", number(e.stress_inertial_scaled_yy)},
+                                  {"xy", number(e.stress_inertial_scaled_xy)}};
+  json runs = json::array();
+  for (const RunUse& u : e.runs) runs.push_back(run_use_to_json(u, c.mode));
+  ev["runs"] = runs;
+  ev["notes"] = e.notes;
+  j["evidence"] = ev;
+  return j;
+}
+
+json thresholds_to_json(const Thresholds& t) {
+  return {{"quasistatic_slope", t.quasistatic_slope},
+          {"inertial_slope", t.inertial_slope},
+          {"collisional_contact_time_ratio", t.collisional_contact_time_ratio},
+          {"relative_band", t.relative_band},
+          {"nu_sensitivity", t.nu_sensitivity},
+          {"stress_ratio_sensitivity", t.stress_ratio_sensitivity},
+          {"inertial_number", t.inertial_number},
+          {"uncertain_se", t.uncertain_se},
+          {"min_relative_se", t.min_relative_se}};
+}
+
+json map_spec_to_json(const MapSpec& s) {
+  json j;
+  j["mode"] = mode_name(s.mode);
+  j[s.mode == Mode::volume ? "nu" : "tstar"] = s.values;
+  j["kstar"] = {{"min", s.kstar_min}, {"max", s.kstar_max}, {"count", s.kstar_count}};
+  if (s.kstar_count == 1) j["ratio"] = s.ratio;
+  engine::RunParams p = s.base;
+  p.mode = s.mode;
+  json params = schema::canonical_params(p);
+  for (const char* k : {"mode", "nu", "tstar", "kstar"}) params.erase(k);
+  j["params"] = params;
+  j["thresholds"] = thresholds_to_json(s.thresholds);
+  return j;
+}
+
+json map_to_json(const FlowMap& m) {
+  json j;
+  j["spec"] = map_spec_to_json(m.spec);
+  j["values"] = m.values;
+  j["kstars"] = m.kstars;
+  json pts = json::array();
+  for (const MapPoint& p : m.points) {
+    json q = classification_to_json(p.classification);
+    q["row"] = p.row;
+    q["column"] = p.column;
+    pts.push_back(std::move(q));
+  }
+  j["points"] = pts;
+  json bs = json::array();
+  for (const Boundary& b : m.boundaries) {
+    json lines = json::array();
+    for (const auto& line : b.polylines) {
+      json l = json::array();
+      for (const MapCoordinate& c : line) l.push_back({c[0], c[1]});
+      lines.push_back(l);
+    }
+    bs.push_back({{"regimes", {regime_name(b.a), regime_name(b.b)}}, {"polylines", lines}});
+  }
+  j["boundaries"] = bs;
+  return j;
+}
+
+namespace {
+
+std::string csv_number(double v) {
+  if (!std::isfinite(v)) return "";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+std::string csv_text(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string q(1, '"');
+  for (char ch : s) {
+    if (ch == '"') q += '"';
+    q += (ch == '\n' || ch == '\r') ? ' ' : ch;
+  }
+  q += '"';
+  return q;
+}
+
+std::string key_of(const Evidence& e, const char* role) {
+  for (const RunUse& u : e.runs)
+    if (u.role == role) return u.key;
+  return "";
+}
+
+}  // namespace
+
+std::string map_to_csv(const FlowMap& m) {
+  const bool stress = m.spec.mode == Mode::stress;
+  std::string out = stress ? "tstar" : "nu";
+  out += ",kstar,regime,candidates,confidence,slope,slope_se";
+  if (stress)
+    out +=
+        ",nu_measured,nu_sensitivity,nu_sensitivity_se,stress_ratio,stress_ratio_sensitivity,"
+        "stress_ratio_sensitivity_se,inertial_number";
+  out +=
+      ",stress_elastic_scaled_yy,stress_elastic_scaled_xy,stress_inertial_scaled_yy,"
+      "stress_inertial_scaled_xy,contact_time_ratio,coordination,key_lower,key,key_upper,"
+      "reason\n";
+  for (const MapPoint& p : m.points) {
+    const Classification& c = p.classification;
+    const Evidence& e = c.evidence;
+    std::string cand;
+    for (Regime r : c.candidates) {
+      if (!cand.empty()) cand += '|';
+      cand += regime_name(r);
+    }
+    std::vector<std::string> f = {csv_number(p.value),
+                                  csv_number(p.kstar),
+                                  regime_name(c.regime),
+                                  cand,
+                                  csv_number(c.confidence),
+                                  e.has_slope ? csv_number(e.slope) : "",
+                                  e.has_slope ? csv_number(e.slope_se) : ""};
+    if (stress)
+      for (double v :
+           {e.nu, e.nu_sensitivity, e.nu_sensitivity_se, e.stress_ratio, e.stress_ratio_sensitivity,
+            e.stress_ratio_sensitivity_se, e.inertial_number})
+        f.push_back(csv_number(v));
+    for (double v :
+         {e.stress_elastic_scaled_yy, e.stress_elastic_scaled_xy, e.stress_inertial_scaled_yy,
+          e.stress_inertial_scaled_xy, e.contact_time_ratio, e.coordination})
+      f.push_back(csv_number(v));
+    f.push_back(key_of(e, "lower"));
+    f.push_back(key_of(e, "center"));
+    f.push_back(key_of(e, "upper"));
+    f.push_back(csv_text(c.reason));
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      if (i) out += ',';
+      out += f[i];
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+namespace {
+
+double get(const json& j, const char* k, double dflt = 0.0) {
+  if (!j.contains(k) || j.at(k).is_null()) return dflt;
+  if (!j.at(k).is_number())
+    throw std::runtime_error(std::string("summary field ") + k + " is not a number");
+  return j.at(k).get<double>();
+}
+
+engine::StressComponents components(const json& j, const char* k) {
+  engine::StressComponents c;
+  if (!j.contains(k)) return c;
+  const json& s = j.at(k);
+  c.xx = get(s, "xx");
+  c.yy = get(s, "yy");
+  c.zz = get(s, "zz");
+  c.xy = get(s, "xy");
+  c.yx = get(s, "yx");
+  return c;
+}
+
+}  // namespace
+
+engine::RunSummary summary_from_json(const json& j) {
+  if (!j.is_object() || !j.contains("params") || !j.contains("status"))
+    throw std::runtime_error("not a run summary (needs params and status)");
+  engine::RunSummary s;
+  s.params = schema::params_from_json(j.at("params"));
+  s.engine_version = j.value("engine_version", "");
+  s.status = j.at("status").get<std::string>();
+  s.reason = j.value("reason", "");
+  s.strain = get(j, "strain");
+  s.transient_strain = get(j, "transient_strain");
+  s.steps = static_cast<long>(get(j, "steps"));
+  s.stress = components(j, "stress");
+  s.stress_se = components(j, "stress_se");
+  s.stress_contact = components(j, "stress_contact");
+  s.stress_streaming = components(j, "stress_streaming");
+  if (j.contains("stress_elastic_scaled")) {
+    s.stress_elastic_scaled_yy = get(j["stress_elastic_scaled"], "yy");
+    s.stress_elastic_scaled_xy = get(j["stress_elastic_scaled"], "xy");
+  }
+  if (j.contains("stress_inertial_scaled")) {
+    s.stress_inertial_scaled_yy = get(j["stress_inertial_scaled"], "yy");
+    s.stress_inertial_scaled_xy = get(j["stress_inertial_scaled"], "xy");
+  }
+  s.stress_ratio = get(j, "stress_ratio", NAN);
+  s.stress_ratio_se = get(j, "stress_ratio_se", NAN);
+  s.nu = get(j, "nu");
+  s.nu_se = get(j, "nu_se");
+  s.inertial_number = get(j, "inertial_number", NAN);
+  s.coordination = get(j, "coordination");
+  s.coordination_se = get(j, "coordination_se");
+  s.contact_time_ratio = get(j, "contact_time_ratio");
+  s.contact_events = static_cast<long>(get(j, "contact_events"));
+  s.granular_temperature = get(j, "granular_temperature");
+  s.overlap_mean = get(j, "overlap_mean");
+  s.overlap_max = get(j, "overlap_max");
+  s.sliding_fraction = get(j, "sliding_fraction");
+  if (j.contains("numerics")) {
+    const json& n = j["numerics"];
+    s.exponent = get(n, "exponent", engine::law_exponent(s.params));
+    s.damping_alpha = get(n, "damping_alpha");
+    s.dt = get(n, "dt");
+    s.binary_collision_time = get(n, "binary_collision_time");
+    s.neighbor_builds = static_cast<long>(get(n, "neighbor_builds"));
+    s.steps_per_neighbor_build = get(n, "steps_per_neighbor_build");
+    s.steady_blocks = static_cast<int>(get(n, "steady_blocks"));
+    if (n.contains("box") && n["box"].is_array() && n["box"].size() == 3) {
+      s.box_lx = n["box"][0].get<double>();
+      s.box_ly = n["box"][1].get<double>();
+      s.box_lz = n["box"][2].get<double>();
+    }
+  } else {
+    s.exponent = engine::law_exponent(s.params);
+  }
+  s.wall_seconds = get(j, "wall_seconds");
+  s.particle_steps_per_second = get(j, "particle_steps_per_second");
+  s.threads = static_cast<int>(get(j, "threads", 1));
+  s.params.threads = s.threads;
+  return s;
+}
+
+}  // namespace regimemap::regime

@@ -1,0 +1,38 @@
+// JSON and CSV forms of classifications and flow maps (strings and JSON values; no files), and
+// the run summary read back from its JSON (DESIGN section 9) so cached runs can be classified.
+#pragma once
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "engine/run.hpp"
+#include "regime/classifier.hpp"
+#include "regime/flow_map.hpp"
+
+namespace regimemap::regime {
+
+// {"mode", "nu" | "tstar", "kstar", "regime", "family", "candidates", "confidence", "reason",
+//  "evidence": {method, slope, slope_se, contact_time_ratio, coordination, ..., runs: [...],
+//  notes: [...]}}. Numbers that are not finite become null.
+nlohmann::json classification_to_json(const Classification& c);
+
+nlohmann::json thresholds_to_json(const Thresholds& t);
+
+// {"mode", "nu" | "tstar", "kstar": {min, max, count}, "ratio", "params": canonical base
+//  parameters without the row/column ones, "thresholds"}
+nlohmann::json map_spec_to_json(const MapSpec& s);
+
+// {"spec", "values", "kstars", "points": [classification + row/column], "boundaries":
+//  [{"regimes": [a, b], "polylines": [[[nu, kstar], ...], ...]}]}
+nlohmann::json map_to_json(const FlowMap& m);
+
+// One header line and one row per point: the row coordinate (nu or tstar), kstar, regime,
+// candidates (a|b), confidence, slope, slope_se (stress mode adds nu and the sensitivities),
+// the scaled stresses, contact_time_ratio, coordination, the run keys (lower, center, upper)
+// and the reason.
+std::string map_to_csv(const FlowMap& m);
+
+// The run summary from its JSON (io::summary_to_json's output). Throws std::runtime_error or
+// engine::ParamError on a malformed document.
+engine::RunSummary summary_from_json(const nlohmann::json& j);
+
+}  // namespace regimemap::regime

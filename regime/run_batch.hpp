@@ -1,0 +1,51 @@
+// Runs the runs a classification or map needs, J at a time on a thread pool (each run with its
+// own thread count, normally 1), reusing a local cache directory of run summaries:
+// <cache>/<key>.json with key = schema::run_key(params, engine_version), the same key the server's
+// cache uses. Finished runs are cached, failed ones too (the engine is deterministic, so a rerun
+// fails the same way) unless they were cancelled or the engine threw.
+// This is the I/O side of the regime layer (library regimemap_regime_runner); the classifier and
+// map assembly in regimemap_regime stay pure.
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "engine/run.hpp"
+
+namespace regimemap::regime {
+
+struct BatchProgress {
+  std::size_t done = 0, total = 0;  // distinct runs
+  std::size_t executed = 0, cached = 0, failed = 0;
+  double elapsed_seconds = 0;
+  double eta_seconds = -1;    // < 0 until estimable
+  bool run_finished = false;  // this report follows a finished (or cache-read) run
+};
+
+using Runner = std::function<engine::RunSummary(const engine::RunParams&, const engine::RunHooks&)>;
+
+struct BatchOptions {
+  std::string cache_dir;  // empty: no cache
+  int jobs = 1;           // concurrent runs
+  // Called after every finished run and about twice a second while runs progress; calls are
+  // serialised (never concurrent) but come from the worker threads.
+  std::function<void(const BatchProgress&)> progress;
+  Runner runner;  // empty: engine::run_point
+};
+
+struct BatchResult {
+  std::vector<engine::RunSummary> summaries;  // one per requested run, in order
+  std::vector<std::string> keys;
+  std::size_t distinct = 0, executed = 0, cached = 0, failed = 0;
+  double wall_seconds = 0;
+};
+
+// Throws engine::ParamError for an invalid run (all are validated before any starts) and
+// std::runtime_error when the cache directory cannot be created.
+BatchResult run_batch(const std::vector<engine::RunParams>& runs, const BatchOptions& options);
+
+// The cache file of a key, and reading one (nullopt-like: false when absent or unreadable).
+std::string cache_path(const std::string& cache_dir, const std::string& key);
+bool read_cached(const std::string& cache_dir, const std::string& key, engine::RunSummary& out);
+
+}  // namespace regimemap::regime

@@ -1,0 +1,985 @@
+#include "schema/store.hpp"
+
+#include <openssl/rand.h>
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <set>
+#include <utility>
+
+#include "schema/canonical.hpp"
+
+// The numbered SQL files of schema/migrations, compiled in by server/embed.cmake.
+namespace regimemap::embedded {
+std::vector<std::pair<std::string, std::string>> migration_files();
+}
+
+namespace regimemap::schema {
+
+using nlohmann::json;
+
+const char* outcome_name(Outcome o) {
+  switch (o) {
+    case Outcome::ok:
+      return "ok";
+    case Outcome::duplicate:
+      return "duplicate";
+    case Outcome::stale:
+      return "stale";
+    case Outcome::not_found:
+      return "not_found";
+  }
+  return "?";
+}
+
+std::string point_key(const std::vector<RunSpec>& runs) {
+  std::vector<std::string> parts;
+  for (const RunSpec& r : runs) parts.push_back(r.role + " " + r.key);
+  std::sort(parts.begin(), parts.end());
+  std::string text = "point";
+  for (const std::string& p : parts) text += "\n" + p;
+  return sha256_hex(text);
+}
+
+std::string point_status(int total, int done, int failed, int running, int cancelled,
+                         bool classified) {
+  if (classified) return "done";
+  if (failed > 0) return "failed";
+  if (cancelled > 0) return "cancelled";
+  if (total > 0 && done == total) return "done";
+  if (running > 0 || done > 0) return "running";
+  return "queued";
+}
+
+namespace {
+
+// A prepared statement borrowed from the cache; reset (and unbound) when it goes out of scope,
+// so no statement stays active across a COMMIT.
+class Query {
+ public:
+  Query(sqlite3* db, sqlite3_stmt* s) : db_(db), s_(s) {}
+  Query(const Query&) = delete;
+  Query& operator=(const Query&) = delete;
+  ~Query() {
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
+  Query& bind(int i, const std::string& v) {
+    check(sqlite3_bind_text(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT));
+    return *this;
+  }
+  Query& bind(int i, const char* v) { return bind(i, std::string(v)); }
+  Query& bind(int i, double v) {
+    check(sqlite3_bind_double(s_, i, v));
+    return *this;
+  }
+  Query& bind(int i, long long v) {
+    check(sqlite3_bind_int64(s_, i, v));
+    return *this;
+  }
+  Query& bind(int i, int v) { return bind(i, static_cast<long long>(v)); }
+  Query& bind_null(int i) {
+    check(sqlite3_bind_null(s_, i));
+    return *this;
+  }
+  Query& bind_opt(int i, const std::optional<double>& v) { return v ? bind(i, *v) : bind_null(i); }
+  // true: a row is ready; false: done.
+  bool step() {
+    const int rc = sqlite3_step(s_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw StoreError(std::string("sqlite: ") + sqlite3_errmsg(db_) + " in: " + sqlite3_sql(s_));
+  }
+  void run() {
+    while (step()) {
+    }
+  }
+  bool is_null(int c) { return sqlite3_column_type(s_, c) == SQLITE_NULL; }
+  std::string text(int c) {
+    const unsigned char* t = sqlite3_column_text(s_, c);
+    return t ? std::string(reinterpret_cast<const char*>(t), sqlite3_column_bytes(s_, c))
+             : std::string();
+  }
+  double real(int c) { return sqlite3_column_double(s_, c); }
+  long long integer(int c) { return sqlite3_column_int64(s_, c); }
+  std::optional<double> opt_real(int c) {
+    return is_null(c) ? std::nullopt : std::optional<double>(real(c));
+  }
+  json json_or_null(int c) { return is_null(c) ? json(nullptr) : json::parse(text(c)); }
+
+ private:
+  void check(int rc) {
+    if (rc != SQLITE_OK) throw StoreError(std::string("sqlite bind: ") + sqlite3_errmsg(db_));
+  }
+  sqlite3* db_;
+  sqlite3_stmt* s_;
+};
+
+double system_now() {
+  using namespace std::chrono;
+  return duration<double>(system_clock::now().time_since_epoch()).count();
+}
+
+std::string random_token() {
+  unsigned char b[16];
+  if (RAND_bytes(b, sizeof b) != 1) throw StoreError("RAND_bytes failed");
+  std::string hex;
+  char h[3];
+  for (unsigned char c : b) {
+    std::snprintf(h, sizeof h, "%02x", c);
+    hex += h;
+  }
+  return hex;
+}
+
+int migration_number(const std::string& name) {
+  // "001_init.sql" -> 1
+  std::size_t i = 0;
+  int n = 0;
+  while (i < name.size() && name[i] >= '0' && name[i] <= '9') n = n * 10 + (name[i++] - '0');
+  if (i == 0 || i >= name.size() || name[i] != '_')
+    throw StoreError("migration file name must start with a number and '_': " + name);
+  return n;
+}
+
+}  // namespace
+
+struct Store::Impl {
+  Options opt;
+  sqlite3* db = nullptr;
+  std::map<std::string, sqlite3_stmt*> cache;
+
+  ~Impl() {
+    for (auto& [sql, s] : cache) sqlite3_finalize(s);
+    if (db) sqlite3_close(db);
+  }
+
+  double now() const { return opt.clock ? opt.clock() : system_now(); }
+
+  void exec(const std::string& sql) {
+    char* err = nullptr;
+    if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+      std::string m = err ? err : sqlite3_errmsg(db);
+      sqlite3_free(err);
+      throw StoreError("sqlite: " + m);
+    }
+  }
+
+  Query q(const char* sql) {
+    auto it = cache.find(sql);
+    if (it == cache.end()) {
+      sqlite3_stmt* s = nullptr;
+      if (sqlite3_prepare_v3(db, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr) != SQLITE_OK)
+        throw StoreError(std::string("sqlite prepare: ") + sqlite3_errmsg(db) + " in: " + sql);
+      it = cache.emplace(sql, s).first;
+    }
+    return Query(db, it->second);
+  }
+
+  // One write transaction: BEGIN IMMEDIATE takes the write lock up front (no upgrade deadlock).
+  class Txn {
+   public:
+    explicit Txn(Impl& i) : i_(i) { i_.exec("BEGIN IMMEDIATE"); }
+    ~Txn() {
+      if (!done_) sqlite3_exec(i_.db, "ROLLBACK", nullptr, nullptr, nullptr);
+    }
+    void commit() {
+      i_.exec("COMMIT");
+      done_ = true;
+    }
+
+   private:
+    Impl& i_;
+    bool done_ = false;
+  };
+
+  void event(const std::string& key, const char* ev, const std::string& token,
+             const std::string& owner, const std::string& detail) {
+    auto s =
+        q("INSERT INTO run_events (run_key, event, token, owner, detail, at) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
+    s.bind(1, key).bind(2, ev);
+    token.empty() ? s.bind_null(3) : s.bind(3, token);
+    owner.empty() ? s.bind_null(4) : s.bind(4, owner);
+    detail.empty() ? s.bind_null(5) : s.bind(5, detail);
+    s.bind(6, now()).run();
+  }
+
+  void migrate() {
+    auto files = embedded::migration_files();
+    std::sort(files.begin(), files.end());
+    int latest = 0;
+    for (auto& f : files) latest = std::max(latest, migration_number(f.first));
+    for (auto& [name, sql] : files) {
+      const int n = migration_number(name);
+      Txn t(*this);
+      const int v = user_version();
+      if (v > latest)
+        throw StoreError("database " + opt.path + " has schema version " + std::to_string(v) +
+                         ", newer than this build (" + std::to_string(latest) + ")");
+      if (v >= n) continue;
+      exec(sql);
+      exec("PRAGMA user_version = " + std::to_string(n));
+      t.commit();
+    }
+  }
+
+  int user_version() {
+    auto s = q("PRAGMA user_version");
+    return s.step() ? static_cast<int>(s.integer(0)) : 0;
+  }
+
+  long queued_count() {
+    auto s = q("SELECT count(*) FROM runs WHERE status = 'queued'");
+    s.step();
+    return static_cast<long>(s.integer(0));
+  }
+
+  std::optional<std::string> run_status(const std::string& key) {
+    auto s = q("SELECT status FROM runs WHERE key = ?1");
+    s.bind(1, key);
+    if (!s.step()) return std::nullopt;
+    return s.text(0);
+  }
+
+  // Throws QueueFull when adding the new runs among these would exceed max_queued.
+  void check_capacity(const std::vector<const RunSpec*>& runs) {
+    std::set<std::string> fresh;
+    for (const RunSpec* r : runs) {
+      auto st = run_status(r->key);
+      if (!st || *st == "cancelled") fresh.insert(r->key);
+    }
+    if (fresh.empty()) return;
+    const long queued = queued_count();
+    if (queued + static_cast<long>(fresh.size()) > opt.max_queued)
+      throw QueueFull("the queue holds " + std::to_string(queued) + " runs (limit " +
+                      std::to_string(opt.max_queued) + "); try again later");
+  }
+
+  enum class Enq { created, joined, cached };
+
+  Enq enqueue(const RunSpec& r, Priority prio) {
+    const int p = static_cast<int>(prio);
+    const double t = now();
+    std::string status;
+    long long cur_prio = 0;
+    {
+      auto s = q("SELECT status, priority FROM runs WHERE key = ?1");
+      s.bind(1, r.key);
+      if (s.step()) {
+        status = s.text(0);
+        cur_prio = s.integer(1);
+      }
+    }
+    if (status.empty()) {
+      q("INSERT INTO runs (key, params, engine_version, status, priority, max_attempts, "
+        "created_at, updated_at) VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?6, ?6)")
+          .bind(1, r.key)
+          .bind(2, r.params_json)
+          .bind(3, opt.engine_version)
+          .bind(4, p)
+          .bind(5, opt.max_attempts)
+          .bind(6, t)
+          .run();
+      event(r.key, "enqueued", "", "", "priority " + std::to_string(p));
+      return Enq::created;
+    }
+    if (status == "cancelled") {
+      q("UPDATE runs SET status = 'queued', attempts = 0, not_before = 0, error = NULL, "
+        "lease_token = NULL, lease_expires = NULL, progress = NULL, priority = ?2, "
+        "updated_at = ?3 WHERE key = ?1")
+          .bind(1, r.key)
+          .bind(2, p)
+          .bind(3, t)
+          .run();
+      event(r.key, "requeued", "", "", "requested again after cancellation");
+      return Enq::created;
+    }
+    if ((status == "queued" || status == "running") && cur_prio < p)
+      q("UPDATE runs SET priority = ?2, updated_at = ?3 WHERE key = ?1")
+          .bind(1, r.key)
+          .bind(2, p)
+          .bind(3, t)
+          .run();
+    return status == "done" || status == "failed" ? Enq::cached : Enq::joined;
+  }
+
+  // The point row for spec, created if new (with its point_runs); returns {id, created}.
+  std::pair<long long, bool> upsert_point(const PointSpec& spec, bool interactive) {
+    {
+      auto s = q("SELECT id FROM points WHERE key = ?1");
+      s.bind(1, spec.key);
+      if (s.step()) {
+        const long long id = s.integer(0);
+        if (interactive)
+          q("UPDATE points SET interactive = 1 WHERE id = ?1 AND interactive = 0")
+              .bind(1, id)
+              .run();
+        return {id, false};
+      }
+    }
+    std::string centre;
+    for (const RunSpec& r : spec.runs)
+      if (r.role == "center") centre = r.key;
+    if (centre.empty()) throw std::invalid_argument("point " + spec.key + " has no center run");
+    q("INSERT INTO points (key, mode, params, centre_run, kstar, interactive, created_at) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)")
+        .bind(1, spec.key)
+        .bind(2, spec.mode)
+        .bind(3, spec.params_json)
+        .bind(4, centre)
+        .bind(5, spec.kstar)
+        .bind(6, interactive ? 1 : 0)
+        .bind(7, now())
+        .run();
+    const long long id = sqlite3_last_insert_rowid(db);
+    for (const RunSpec& r : spec.runs)
+      q("INSERT OR IGNORE INTO point_runs (point_id, run_key, kstar, role) "
+        "VALUES (?1, ?2, ?3, ?4)")
+          .bind(1, id)
+          .bind(2, r.key)
+          .bind(3, r.kstar)
+          .bind(4, r.role)
+          .run();
+    return {id, true};
+  }
+
+  std::vector<RunState> point_runs(long long id) {
+    std::vector<RunState> out;
+    auto s =
+        q("SELECT pr.run_key, pr.role, pr.kstar, r.status, r.attempts, r.progress, r.error "
+          "FROM point_runs pr JOIN runs r ON r.key = pr.run_key "
+          "WHERE pr.point_id = ?1 ORDER BY pr.kstar");
+    s.bind(1, id);
+    while (s.step()) {
+      RunState r;
+      r.key = s.text(0);
+      r.role = s.text(1);
+      r.kstar = s.real(2);
+      r.status = s.text(3);
+      r.attempts = static_cast<int>(s.integer(4));
+      r.progress = s.json_or_null(5);
+      r.error = s.text(6);
+      out.push_back(std::move(r));
+    }
+    return out;
+  }
+
+  std::optional<PointRecord> point_where(const char* sql, const std::function<void(Query&)>& b) {
+    PointRecord p;
+    {
+      auto s = q(sql);
+      b(s);
+      if (!s.step()) return std::nullopt;
+      p.id = s.integer(0);
+      p.key = s.text(1);
+      p.mode = s.text(2);
+      p.params = json::parse(s.text(3));
+      p.kstar = s.real(4);
+      p.interactive = s.integer(5) != 0;
+      p.classified = !s.is_null(6);
+      p.regime = s.text(6);
+      p.confidence = s.opt_real(7);
+      p.evidence = s.json_or_null(8);
+    }
+    p.runs = point_runs(p.id);
+    int done = 0, failed = 0, running = 0, cancelled = 0;
+    for (const RunState& r : p.runs) {
+      done += r.status == "done";
+      running += r.status == "running";
+      cancelled += r.status == "cancelled";
+      if (r.status == "failed") {
+        if (!failed) p.error = r.error;
+        ++failed;
+      }
+    }
+    p.status = point_status(static_cast<int>(p.runs.size()), done, failed, running, cancelled,
+                            p.classified);
+    return p;
+  }
+
+  static constexpr const char* kPointColumns =
+      "SELECT id, key, mode, params, kstar, interactive, regime, confidence, evidence "
+      "FROM points ";
+
+  std::optional<PointRecord> point_by_id(long long id) {
+    static const std::string sql = std::string(kPointColumns) + "WHERE id = ?1";
+    return point_where(sql.c_str(), [&](Query& s) { s.bind(1, id); });
+  }
+  std::optional<PointRecord> point_by_key(const std::string& key) {
+    static const std::string sql = std::string(kPointColumns) + "WHERE key = ?1";
+    return point_where(sql.c_str(), [&](Query& s) { s.bind(1, key); });
+  }
+
+  // Classifies the point if all its runs are done and it is not classified yet.
+  void maybe_classify(long long id) {
+    if (!opt.classify) return;
+    std::string mode;
+    {
+      auto s = q("SELECT mode, regime FROM points WHERE id = ?1");
+      s.bind(1, id);
+      if (!s.step() || !s.is_null(1)) return;
+      mode = s.text(0);
+    }
+    std::vector<ClassifyRun> runs;
+    {
+      auto s =
+          q("SELECT pr.run_key, pr.role, pr.kstar, r.status, r.summary "
+            "FROM point_runs pr JOIN runs r ON r.key = pr.run_key "
+            "WHERE pr.point_id = ?1 ORDER BY pr.kstar");
+      s.bind(1, id);
+      while (s.step()) {
+        if (s.text(3) != "done") return;
+        runs.push_back({s.text(0), s.text(1), s.real(2), s.json_or_null(4)});
+      }
+    }
+    Classification c;
+    try {
+      c = opt.classify(mode, runs);
+    } catch (const std::exception& e) {
+      c.regime = "failed";
+      c.confidence.reset();
+      c.evidence = {{"error", std::string("classification failed: ") + e.what()}};
+    }
+    q("UPDATE points SET regime = ?2, confidence = ?3, evidence = ?4, classified_at = ?5 "
+      "WHERE id = ?1")
+        .bind(1, id)
+        .bind(2, c.regime)
+        .bind_opt(3, c.confidence)
+        .bind(4, c.evidence.dump())
+        .bind(5, now())
+        .run();
+  }
+
+  double backoff(int attempts) const {
+    const double b = opt.backoff_seconds * std::pow(2.0, std::max(0, attempts - 1));
+    return std::min(b, opt.backoff_max_seconds);
+  }
+
+  // After a failed attempt: back to the queue after the back-off, or failed for good.
+  FailResult retry_or_fail(const std::string& key, int attempts, int max_attempts,
+                           const std::string& token, const std::string& owner,
+                           const std::string& reason) {
+    const double t = now();
+    FailResult r;
+    r.outcome = Outcome::ok;
+    if (attempts >= max_attempts) {
+      q("UPDATE runs SET status = 'failed', error = ?2, lease_expires = NULL, finished_at = ?3, "
+        "updated_at = ?3 WHERE key = ?1")
+          .bind(1, key)
+          .bind(2, reason)
+          .bind(3, t)
+          .run();
+      event(key, "failed", token, owner,
+            "after " + std::to_string(attempts) + " attempts: " + reason);
+      r.status = "failed";
+    } else {
+      r.retry_at = t + backoff(attempts);
+      q("UPDATE runs SET status = 'queued', error = ?2, lease_token = NULL, lease_expires = NULL, "
+        "not_before = ?3, updated_at = ?4 WHERE key = ?1")
+          .bind(1, key)
+          .bind(2, reason)
+          .bind(3, r.retry_at)
+          .bind(4, t)
+          .run();
+      event(key, "retry", token, owner, reason);
+      r.status = "queued";
+    }
+    return r;
+  }
+
+  int reap_locked() {
+    struct Expired {
+      std::string key, token, owner;
+      int attempts, max_attempts;
+    };
+    std::vector<Expired> ex;
+    {
+      auto s =
+          q("SELECT key, lease_token, lease_owner, attempts, max_attempts FROM runs "
+            "WHERE status = 'running' AND lease_expires < ?1");
+      s.bind(1, now());
+      while (s.step())
+        ex.push_back({s.text(0), s.text(1), s.text(2), static_cast<int>(s.integer(3)),
+                      static_cast<int>(s.integer(4))});
+    }
+    for (const Expired& e : ex) {
+      event(e.key, "expired", e.token, e.owner, "");
+      retry_or_fail(e.key, e.attempts, e.max_attempts, e.token, e.owner,
+                    "lease expired: worker " + e.owner + " stopped heartbeating");
+    }
+    return static_cast<int>(ex.size());
+  }
+
+  // Looks up status and token of a run for a token-checked change.
+  struct Held {
+    bool found = false;
+    std::string status, token, owner;
+    int attempts = 0, max_attempts = 0;
+  };
+  Held held(const std::string& key) {
+    Held h;
+    auto s =
+        q("SELECT status, lease_token, lease_owner, attempts, max_attempts FROM runs "
+          "WHERE key = ?1");
+    s.bind(1, key);
+    if (!s.step()) return h;
+    h.found = true;
+    h.status = s.text(0);
+    h.token = s.text(1);
+    h.owner = s.text(2);
+    h.attempts = static_cast<int>(s.integer(3));
+    h.max_attempts = static_cast<int>(s.integer(4));
+    return h;
+  }
+
+  void release_locked(const std::string& key, const std::string& token, const std::string& owner,
+                      const std::string& why) {
+    q("UPDATE runs SET status = 'queued', attempts = max(0, attempts - 1), not_before = 0, "
+      "lease_token = NULL, lease_expires = NULL, updated_at = ?2 WHERE key = ?1")
+        .bind(1, key)
+        .bind(2, now())
+        .run();
+    event(key, "released", token, owner, why);
+  }
+};
+
+Store::Store(Options o) : impl_(std::make_unique<Impl>()) {
+  Impl& i = *impl_;
+  i.opt = std::move(o);
+  if (i.opt.max_attempts < 1) throw std::invalid_argument("max_attempts must be >= 1");
+  const std::filesystem::path parent = std::filesystem::path(i.opt.path).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent);
+  if (sqlite3_open_v2(i.opt.path.c_str(), &i.db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                      nullptr) != SQLITE_OK) {
+    const std::string m = i.db ? sqlite3_errmsg(i.db) : "out of memory";
+    throw StoreError("cannot open database " + i.opt.path + ": " + m);
+  }
+  sqlite3_busy_timeout(i.db, i.opt.busy_timeout_ms);
+  {
+    auto s = i.q("PRAGMA journal_mode = WAL");
+    if (!s.step() || s.text(0) != "wal")
+      throw StoreError("database " + i.opt.path + " cannot use WAL mode");
+  }
+  i.exec("PRAGMA synchronous = FULL");
+  i.exec("PRAGMA foreign_keys = ON");
+  i.migrate();
+}
+
+Store::~Store() = default;
+
+double Store::now() const {
+  return impl_->now();
+}
+int Store::schema_version() {
+  return impl_->user_version();
+}
+std::string Store::journal_mode() {
+  auto s = impl_->q("PRAGMA journal_mode");
+  return s.step() ? s.text(0) : "";
+}
+
+SubmitResult Store::submit_point(const PointSpec& spec, Priority priority) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  std::vector<const RunSpec*> runs;
+  for (const RunSpec& r : spec.runs) runs.push_back(&r);
+  i.check_capacity(runs);
+  SubmitResult res;
+  for (const RunSpec& r : spec.runs) {
+    switch (i.enqueue(r, priority)) {
+      case Impl::Enq::created:
+        ++res.runs_created;
+        break;
+      case Impl::Enq::joined:
+        ++res.runs_joined;
+        break;
+      case Impl::Enq::cached:
+        ++res.runs_cached;
+        break;
+    }
+  }
+  auto [id, created] = i.upsert_point(spec, priority == Priority::point);
+  res.point_created = created;
+  i.maybe_classify(id);
+  res.point = *i.point_by_id(id);
+  t.commit();
+  return res;
+}
+
+std::optional<PointRecord> Store::point(long long id) {
+  return impl_->point_by_id(id);
+}
+std::optional<PointRecord> Store::point_by_key(const std::string& key) {
+  return impl_->point_by_key(key);
+}
+std::optional<PointRecord> Store::classified_point(const std::string& key) {
+  Impl& i = *impl_;
+  {
+    auto s = i.q("SELECT regime FROM points WHERE key = ?1");
+    s.bind(1, key);
+    if (!s.step() || s.is_null(0)) return std::nullopt;
+  }
+  return i.point_by_key(key);
+}
+
+long long Store::create_map(const MapSpec& spec) {
+  Impl& i = *impl_;
+  if (spec.points.size() != spec.axis_values.size() * spec.kstar_values.size())
+    throw std::invalid_argument("map points do not fill the grid");
+  Impl::Txn t(i);
+  std::vector<const RunSpec*> runs;
+  for (const PointSpec& p : spec.points)
+    for (const RunSpec& r : p.runs) runs.push_back(&r);
+  i.check_capacity(runs);
+  i.q("INSERT INTO maps (request, mode, axis, axis_values, kstar_values, created_at) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
+      .bind(1, spec.request_json)
+      .bind(2, spec.mode)
+      .bind(3, spec.axis)
+      .bind(4, json(spec.axis_values).dump())
+      .bind(5, json(spec.kstar_values).dump())
+      .bind(6, i.now())
+      .run();
+  const long long map_id = sqlite3_last_insert_rowid(i.db);
+  const std::size_t cols = spec.kstar_values.size();
+  for (std::size_t k = 0; k < spec.points.size(); ++k) {
+    const PointSpec& p = spec.points[k];
+    for (const RunSpec& r : p.runs) i.enqueue(r, Priority::map);
+    const long long pid = i.upsert_point(p, false).first;
+    i.q("INSERT INTO map_points (map_id, grid_row, grid_col, point_id) VALUES (?1, ?2, ?3, ?4)")
+        .bind(1, map_id)
+        .bind(2, static_cast<long long>(k / cols))
+        .bind(3, static_cast<long long>(k % cols))
+        .bind(4, pid)
+        .run();
+    i.maybe_classify(pid);
+  }
+  t.commit();
+  return map_id;
+}
+
+std::optional<MapRecord> Store::map(long long id) {
+  Impl& i = *impl_;
+  MapRecord m;
+  {
+    auto s =
+        i.q("SELECT id, request, mode, axis, axis_values, kstar_values, cancelled_at "
+            "FROM maps WHERE id = ?1");
+    s.bind(1, id);
+    if (!s.step()) return std::nullopt;
+    m.id = s.integer(0);
+    m.request = json::parse(s.text(1));
+    m.mode = s.text(2);
+    m.axis = s.text(3);
+    m.axis_values = json::parse(s.text(4)).get<std::vector<double>>();
+    m.kstar_values = json::parse(s.text(5)).get<std::vector<double>>();
+    m.cancelled = !s.is_null(6);
+  }
+  {
+    auto s =
+        i.q("SELECT mp.grid_row, mp.grid_col, p.id, p.regime, p.confidence, p.evidence, count(*), "
+            "sum(r.status = 'done'), sum(r.status = 'failed'), sum(r.status = 'running'), "
+            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END) "
+            "FROM map_points mp JOIN points p ON p.id = mp.point_id "
+            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
+            "WHERE mp.map_id = ?1 GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2");
+    s.bind(1, id);
+    while (s.step()) {
+      MapPointState p;
+      p.row = static_cast<int>(s.integer(0));
+      p.col = static_cast<int>(s.integer(1));
+      p.point_id = s.integer(2);
+      const bool classified = !s.is_null(3);
+      p.regime = s.text(3);
+      p.confidence = s.opt_real(4);
+      p.evidence = s.json_or_null(5);
+      p.runs_total = static_cast<int>(s.integer(6));
+      p.runs_done = static_cast<int>(s.integer(7));
+      p.status =
+          point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(8)),
+                       static_cast<int>(s.integer(9)), static_cast<int>(s.integer(10)), classified);
+      p.error = s.text(11);
+      m.points.push_back(std::move(p));
+    }
+  }
+  {
+    auto s =
+        i.q("SELECT count(*), coalesce(sum(status = 'done'), 0), "
+            "coalesce(sum(status = 'failed'), 0) FROM runs WHERE key IN "
+            "(SELECT pr.run_key FROM map_points mp JOIN point_runs pr "
+            "ON pr.point_id = mp.point_id WHERE mp.map_id = ?1)");
+    s.bind(1, id);
+    s.step();
+    m.runs_total = static_cast<int>(s.integer(0));
+    m.runs_done = static_cast<int>(s.integer(1));
+    m.runs_failed = static_cast<int>(s.integer(2));
+  }
+  if (m.cancelled) {
+    m.status = "cancelled";
+  } else {
+    int done = 0, failed = 0, active = 0;
+    for (const MapPointState& p : m.points) {
+      done += p.status == "done";
+      failed += p.status == "failed" || p.status == "cancelled";
+      active += p.status == "running" || (p.status == "queued" && p.runs_done > 0);
+    }
+    const int n = static_cast<int>(m.points.size());
+    if (done + failed == n)
+      m.status = failed ? "failed" : "done";
+    else
+      m.status = active || done || failed ? "running" : "queued";
+  }
+  return m;
+}
+
+CancelResult Store::cancel_map(long long id) {
+  Impl& i = *impl_;
+  CancelResult res;
+  Impl::Txn t(i);
+  {
+    auto s = i.q("SELECT cancelled_at FROM maps WHERE id = ?1");
+    s.bind(1, id);
+    if (!s.step()) return res;
+    res.found = true;
+    res.already = !s.is_null(0);
+  }
+  if (res.already) return res;
+  const double now = i.now();
+  i.q("UPDATE maps SET cancelled_at = ?2 WHERE id = ?1").bind(1, id).bind(2, now).run();
+  // the map's unfinished runs that no interactive point and no live map needs
+  std::vector<std::pair<std::string, std::string>> victims;  // key, token
+  {
+    auto s =
+        i.q("SELECT DISTINCT r.key, r.lease_token FROM map_points mp "
+            "JOIN point_runs pr ON pr.point_id = mp.point_id JOIN runs r ON r.key = pr.run_key "
+            "WHERE mp.map_id = ?1 AND r.status IN ('queued', 'running') AND NOT EXISTS ("
+            "  SELECT 1 FROM point_runs pr2 JOIN points p2 ON p2.id = pr2.point_id "
+            "  WHERE pr2.run_key = r.key AND (p2.interactive = 1 OR EXISTS ("
+            "    SELECT 1 FROM map_points mp2 JOIN maps m2 ON m2.id = mp2.map_id "
+            "    WHERE mp2.point_id = p2.id AND m2.cancelled_at IS NULL)))");
+    s.bind(1, id);
+    while (s.step()) victims.emplace_back(s.text(0), s.text(1));
+  }
+  for (auto& [key, token] : victims) {
+    i.q("UPDATE runs SET status = 'cancelled', lease_expires = NULL, updated_at = ?2 "
+        "WHERE key = ?1")
+        .bind(1, key)
+        .bind(2, now)
+        .run();
+    i.event(key, "cancelled", token, "", "map " + std::to_string(id) + " cancelled");
+  }
+  res.runs_cancelled = static_cast<int>(victims.size());
+  t.commit();
+  return res;
+}
+
+std::optional<RunRecord> Store::run(const std::string& key) {
+  auto s = impl_->q(
+      "SELECT key, status, params, engine_version, error, lease_owner, h5_path, attempts, "
+      "max_attempts, priority, progress, summary, created_at, started_at, finished_at, "
+      "not_before FROM runs WHERE key = ?1");
+  s.bind(1, key);
+  if (!s.step()) return std::nullopt;
+  RunRecord r;
+  r.key = s.text(0);
+  r.status = s.text(1);
+  r.params_json = s.text(2);
+  r.engine_version = s.text(3);
+  r.error = s.text(4);
+  r.lease_owner = s.text(5);
+  r.h5_path = s.text(6);
+  r.attempts = static_cast<int>(s.integer(7));
+  r.max_attempts = static_cast<int>(s.integer(8));
+  r.priority = static_cast<int>(s.integer(9));
+  r.progress = s.json_or_null(10);
+  r.summary = s.json_or_null(11);
+  r.created_at = s.real(12);
+  r.started_at = s.real(13);
+  r.finished_at = s.real(14);
+  r.not_before = s.real(15);
+  return r;
+}
+
+std::optional<Lease> Store::lease(const std::string& owner, double lease_seconds,
+                                  const std::string& engine_version) {
+  Impl& i = *impl_;
+  if (lease_seconds <= 0) lease_seconds = i.opt.lease_seconds;
+  Impl::Txn t(i);
+  i.reap_locked();
+  const double now = i.now();
+  Lease l;
+  l.token = random_token();
+  l.expires = now + lease_seconds;
+  {
+    // The claim: one statement picks the run, takes the lease and counts the attempt.
+    auto s = i.q(
+        "UPDATE runs SET status = 'running', attempts = attempts + 1, lease_token = ?1, "
+        "lease_owner = ?2, lease_expires = ?3, started_at = ?4, updated_at = ?4, progress = NULL "
+        "WHERE key = (SELECT key FROM runs WHERE status = 'queued' AND not_before <= ?4 "
+        "AND (?5 = '' OR engine_version = ?5) ORDER BY priority DESC, rowid LIMIT 1) "
+        "RETURNING key, params, attempts, engine_version");
+    s.bind(1, l.token).bind(2, owner).bind(3, l.expires).bind(4, now).bind(5, engine_version);
+    if (s.step()) {
+      l.key = s.text(0);
+      l.params_json = s.text(1);
+      l.attempt = static_cast<int>(s.integer(2));
+      l.engine_version = s.text(3);
+      s.run();
+    }
+  }
+  if (l.key.empty()) {
+    t.commit();  // the reaper's changes
+    return std::nullopt;
+  }
+  i.event(l.key, "leased", l.token, owner, "attempt " + std::to_string(l.attempt));
+  t.commit();
+  return l;
+}
+
+bool Store::lease_valid(const std::string& key, const std::string& token) {
+  auto h = impl_->held(key);
+  return h.found && h.status == "running" && h.token == token;
+}
+
+Outcome Store::heartbeat(const std::string& key, const std::string& token, const json& progress,
+                         double lease_seconds) {
+  Impl& i = *impl_;
+  if (lease_seconds <= 0) lease_seconds = i.opt.lease_seconds;
+  const double now = i.now();
+  i.q("UPDATE runs SET lease_expires = ?3, progress = ?4, updated_at = ?5 "
+      "WHERE key = ?1 AND lease_token = ?2 AND status = 'running'")
+      .bind(1, key)
+      .bind(2, token)
+      .bind(3, now + lease_seconds)
+      .bind(4, progress.dump())
+      .bind(5, now)
+      .run();
+  if (sqlite3_changes(i.db) == 1) return Outcome::ok;
+  return i.held(key).found ? Outcome::stale : Outcome::not_found;
+}
+
+Outcome Store::complete(const std::string& key, const std::string& token, const json& summary,
+                        const std::string& h5_path, const std::function<void()>& before_commit) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  const Impl::Held h = i.held(key);
+  if (!h.found) return Outcome::not_found;
+  if (h.status == "done" && h.token == token) return Outcome::duplicate;
+  if (h.status != "running" || h.token != token) {
+    i.event(key, "stale", token, "", "complete refused: run is " + h.status);
+    t.commit();
+    return Outcome::stale;
+  }
+  if (before_commit) before_commit();
+  const double now = i.now();
+  const json progress = {{"phase", "done"},
+                         {"strain", summary.value("strain", json(nullptr))},
+                         {"status", summary.value("status", json(nullptr))}};
+  i.q("UPDATE runs SET status = 'done', summary = ?2, h5_path = ?3, error = NULL, "
+      "lease_expires = NULL, progress = ?5, finished_at = ?4, updated_at = ?4 WHERE key = ?1")
+      .bind(1, key)
+      .bind(2, summary.dump())
+      .bind(3, h5_path)
+      .bind(4, now)
+      .bind(5, progress.dump())
+      .run();
+  i.event(key, "completed", token, h.owner, "");
+  std::vector<long long> points;
+  {
+    auto s = i.q("SELECT point_id FROM point_runs WHERE run_key = ?1");
+    s.bind(1, key);
+    while (s.step()) points.push_back(s.integer(0));
+  }
+  for (long long p : points) i.maybe_classify(p);
+  t.commit();
+  return Outcome::ok;
+}
+
+FailResult Store::fail(const std::string& key, const std::string& token,
+                       const std::string& reason) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  const Impl::Held h = i.held(key);
+  FailResult r;
+  if (!h.found) {
+    r.outcome = Outcome::not_found;
+    return r;
+  }
+  if (h.status != "running" || h.token != token) {
+    i.event(key, "stale", token, "", "fail refused: run is " + h.status);
+    t.commit();
+    r.outcome = Outcome::stale;
+    return r;
+  }
+  r = i.retry_or_fail(key, h.attempts, h.max_attempts, token, h.owner, reason);
+  t.commit();
+  return r;
+}
+
+Outcome Store::release(const std::string& key, const std::string& token) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  const Impl::Held h = i.held(key);
+  if (!h.found) return Outcome::not_found;
+  if (h.status != "running" || h.token != token) return Outcome::stale;
+  i.release_locked(key, token, h.owner, "released by the worker");
+  t.commit();
+  return Outcome::ok;
+}
+
+int Store::release_owned_by(const std::string& owner_prefix) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  std::vector<std::pair<std::string, std::string>> held;  // key, token
+  std::vector<std::string> owners;
+  {
+    auto s =
+        i.q("SELECT key, lease_token, lease_owner FROM runs WHERE status = 'running' "
+            "AND substr(lease_owner, 1, length(?1)) = ?1");
+    s.bind(1, owner_prefix);
+    while (s.step()) {
+      held.emplace_back(s.text(0), s.text(1));
+      owners.push_back(s.text(2));
+    }
+  }
+  for (std::size_t k = 0; k < held.size(); ++k)
+    i.release_locked(held[k].first, held[k].second, owners[k], "worker stopped with the server");
+  t.commit();
+  return static_cast<int>(held.size());
+}
+
+int Store::reap() {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  const int n = i.reap_locked();
+  t.commit();
+  return n;
+}
+
+std::map<std::string, long> Store::run_counts() {
+  std::map<std::string, long> c{
+      {"queued", 0}, {"running", 0}, {"done", 0}, {"failed", 0}, {"cancelled", 0}};
+  auto s = impl_->q("SELECT status, count(*) FROM runs GROUP BY status");
+  while (s.step()) c[s.text(0)] = static_cast<long>(s.integer(1));
+  return c;
+}
+
+long Store::count_events(const std::string& run_key, const std::string& event) {
+  auto s = impl_->q("SELECT count(*) FROM run_events WHERE run_key = ?1 AND event = ?2");
+  s.bind(1, run_key).bind(2, event);
+  s.step();
+  return static_cast<long>(s.integer(0));
+}
+
+long Store::active_lease_owners() {
+  auto s = impl_->q("SELECT count(DISTINCT lease_owner) FROM runs WHERE status = 'running'");
+  s.step();
+  return static_cast<long>(s.integer(0));
+}
+
+}  // namespace regimemap::schema

@@ -1,0 +1,239 @@
+// Point and map requests turned into runs (server/requests.*) and point classification through
+// the regime library (server/classify_point.*): pure functions, no server.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "engine/params.hpp"
+#include "io/summary_json.hpp"
+#include "schema/canonical.hpp"
+#include "server/classify_point.hpp"
+#include "server/requests.hpp"
+
+using nlohmann::json;
+using namespace regimemap;
+using server::map_from_request;
+using server::point_from_request;
+
+namespace {
+// "w" + std::to_string(i) without GCC 12's false -Wrestrict warning (PR 105329)
+std::string cat(const char* prefix, int i) {
+  std::string s(prefix);
+  s += std::to_string(i);
+  return s;
+}
+const json kPoint = {{"mode", "volume"}, {"nu", 0.55}, {"kstar", 1000}, {"mu", 0.5}, {"eps", 0.7}};
+
+std::string field_of(const json& body, bool map = false) {
+  try {
+    if (map)
+      map_from_request(body, "v");
+    else
+      point_from_request(body, "v");
+  } catch (const engine::ParamError& e) {
+    return e.field;
+  } catch (const server::ApiError& e) {
+    return "api:" + e.field;
+  }
+  return "";
+}
+}  // namespace
+
+TEST(PointRequest, NeedsRunsAtKstarOverRootTenKstarAndKstarTimesRootTen) {
+  const schema::PointSpec p = point_from_request(kPoint, "v1");
+  ASSERT_EQ(p.runs.size(), 3u);
+  EXPECT_EQ(p.runs[0].role, "lower");
+  EXPECT_EQ(p.runs[1].role, "center");
+  EXPECT_EQ(p.runs[2].role, "upper");
+  EXPECT_NEAR(p.runs[0].kstar, 1000 / std::sqrt(10.0), 1e-6);
+  EXPECT_DOUBLE_EQ(p.runs[1].kstar, 1000);
+  EXPECT_NEAR(p.runs[2].kstar, 1000 * std::sqrt(10.0), 1e-6);
+  // keys are the canonical run keys; params round-trip to the same key (what workers check)
+  for (const auto& r : p.runs) {
+    const engine::RunParams q = schema::params_from_json(json::parse(r.params_json));
+    EXPECT_EQ(schema::run_key(q, "v1"), r.key);
+  }
+  EXPECT_EQ(point_from_request(kPoint, "v1").key, p.key);
+  json other = kPoint;
+  other["mu"] = 0.4;
+  EXPECT_NE(point_from_request(other, "v1").key, p.key);
+  EXPECT_NE(point_from_request(kPoint, "v2").runs[1].key, p.runs[1].key);
+  json threads = kPoint;
+  threads["threads"] = 4;  // execution setting: same runs
+  EXPECT_EQ(point_from_request(threads, "v1").key, p.key);
+}
+
+TEST(PointRequest, ErrorsNameTheField) {
+  json j = kPoint;
+  j["nu"] = 0.8;
+  EXPECT_EQ(field_of(j), "nu");
+  j = kPoint;
+  j.erase("mu");
+  EXPECT_EQ(field_of(j), "mu");
+  j = kPoint;
+  j["particles"] = 1e12;
+  EXPECT_EQ(field_of(j), "particles");
+  j = kPoint;
+  j["seed"] = 1e30;
+  EXPECT_EQ(field_of(j), "seed");
+  j = kPoint;
+  j["kstar"] = INFINITY;  // JSON text cannot say it, but a caller's json object can
+  EXPECT_EQ(field_of(j), "kstar");
+  j = kPoint;
+  j["colour"] = "red";
+  EXPECT_EQ(field_of(j), "colour");
+  EXPECT_EQ(field_of(json::array({1, 2})), "body");
+}
+
+TEST(MapRequest, GridPointsUseTheirNeighboursAlongKstar) {
+  const json body = {{"mode", "volume"},
+                     {"nu", {0.5, 0.6}},
+                     {"kstar", {{"min", 1e3}, {"max", 1e5}, {"count", 5}}},
+                     {"mu", 0.5},
+                     {"eps", 0.7}};
+  const schema::MapSpec m = map_from_request(body, "v1");
+  ASSERT_EQ(m.points.size(), 10u);
+  ASSERT_EQ(m.kstar_values.size(), 5u);
+  EXPECT_DOUBLE_EQ(m.kstar_values[0], 1e3);
+  EXPECT_DOUBLE_EQ(m.kstar_values[2], 1e4);
+  EXPECT_DOUBLE_EQ(m.kstar_values[4], 1e5);
+  EXPECT_EQ(m.points[0].runs.size(), 2u);  // one-sided at the ends
+  EXPECT_EQ(m.points[2].runs.size(), 3u);
+  EXPECT_EQ(m.points[4].runs.size(), 2u);
+  std::set<std::string> runs;
+  for (const auto& p : m.points)
+    for (const auto& r : p.runs) runs.insert(r.key);
+  EXPECT_EQ(runs.size(), 10u);  // a row of m points costs m runs
+  // the interactive point at a grid k* shares the map's runs (rounded neighbours)
+  json pt = {{"nu", 0.5}, {"kstar", 1e4}, {"mu", 0.5}, {"eps", 0.7}};
+  const schema::PointSpec p = point_from_request(pt, "v1");
+  for (const auto& r : p.runs) EXPECT_TRUE(runs.count(r.key)) << r.kstar;
+  EXPECT_EQ(p.key, m.points[2].key);
+}
+
+TEST(MapRequest, ErrorsNameTheField) {
+  const json base = {{"nu", {0.5, 0.6}},
+                     {"kstar", {{"min", 1e3}, {"max", 1e5}, {"count", 3}}},
+                     {"mu", 0.5},
+                     {"eps", 0.7}};
+  json j = base;
+  j["nu"] = {0.5, 0.9};
+  EXPECT_EQ(field_of(j, true), "nu[1]");
+  j = base;
+  j["nu"] = {0.5, "x"};
+  EXPECT_EQ(field_of(j, true), "nu[1]");
+  j = base;
+  j["nu"] = json::array();
+  EXPECT_EQ(field_of(j, true), "nu");
+  j = base;
+  j["kstar"]["count"] = 1;
+  EXPECT_EQ(field_of(j, true), "kstar.count");
+  j = base;
+  j["kstar"]["count"] = 2.5;
+  EXPECT_EQ(field_of(j, true), "kstar.count");
+  j = base;
+  j["kstar"]["max"] = 10;
+  EXPECT_EQ(field_of(j, true), "kstar.max");
+  j = base;
+  j["kstar"]["step"] = 10;
+  EXPECT_EQ(field_of(j, true), "kstar.step");
+  j = base;
+  j["kstar"] = 1000;
+  EXPECT_EQ(field_of(j, true), "kstar");
+  j = base;
+  j["tstar"] = {0.01};
+  EXPECT_EQ(field_of(j, true), "tstar");
+  j = base;
+  j["eps"] = 2;
+  EXPECT_EQ(field_of(j, true), "eps");
+  server::MapLimits small;
+  small.max_points = 5;
+  try {
+    map_from_request(base, "v", small);  // 2 x 3 points
+    ADD_FAILURE() << "a map over the point limit was accepted";
+  } catch (const server::ApiError& e) {
+    EXPECT_EQ(e.status, 422);
+    EXPECT_EQ(e.field, "kstar.count");
+  }
+}
+
+const std::set<std::string> kRegimes = {"elastic_quasistatic", "elastic_inertial",
+                                        "inertial_collisional", "inertial_noncollisional",
+                                        "uncertain"};
+
+// A converged volume-mode run summary (as stored) with tau^ = 0.3 k*^slope and 1% s.e. on tau_yy.
+json volume_summary(double kstar, double slope) {
+  engine::RunSummary s;
+  s.params.nu = 0.55;
+  s.params.kstar = kstar;
+  s.exponent = 1.0;
+  s.status = "converged";
+  s.engine_version = "test";
+  s.stress_elastic_scaled_yy = 0.3 * std::pow(kstar, slope);
+  s.stress.yy = kstar * s.stress_elastic_scaled_yy;
+  s.stress_se.yy = 0.01 * s.stress.yy;
+  s.contact_time_ratio = 1.1;
+  s.coordination = 0.3;
+  s.contact_events = 1000;
+  return io::summary_to_json(s, "k");
+}
+
+TEST(ClassifyPoint, SlopeOfElasticStressAgainstStiffness) {
+  // tau^ proportional to K^(-1/2): the elastic-inertial slope
+  std::vector<schema::ClassifyRun> runs;
+  const char* roles[] = {"lower", "center", "upper"};
+  for (int i = 0; i < 3; ++i) {
+    const double k = 1e3 * std::pow(10.0, 0.5 * i);
+    runs.push_back({cat("k", i), roles[i], k, volume_summary(k, -0.5)});
+  }
+  const schema::Classification c = server::classify_point("volume", runs);
+  EXPECT_TRUE(kRegimes.count(c.regime)) << c.regime;
+  EXPECT_EQ(c.regime, "elastic_inertial") << c.evidence.dump();
+  ASSERT_TRUE(c.confidence);
+  EXPECT_GT(*c.confidence, 0.9);
+  EXPECT_LE(*c.confidence, 1.0);
+  EXPECT_FALSE(c.evidence.contains("candidates"));  // only when uncertain
+  EXPECT_EQ(c.evidence["method"], "three_point");
+  ASSERT_TRUE(c.evidence["slope"].is_number());
+  ASSERT_TRUE(c.evidence["slope_se"].is_number());
+  EXPECT_NEAR(c.evidence["slope"].get<double>(), -0.5, 1e-9);
+  // se: sigma(ln tau^) = 0.01 at each of x = ln k spaced by ln(10)/2
+  EXPECT_NEAR(c.evidence["slope_se"].get<double>(), 0.01 / (std::log(10.0) / 2) / std::sqrt(2.0),
+              1e-9);
+  EXPECT_DOUBLE_EQ(c.evidence["contact_time_ratio"].get<double>(), 1.1);
+  // the API's view: candidates and reason lifted out of the stored evidence
+  json point;
+  const json ev = server::split_evidence(c.evidence, point);
+  EXPECT_EQ(point["candidates"], json::array());
+  EXPECT_TRUE(point["reason"].is_string());
+  EXPECT_FALSE(ev.contains("reason"));
+  runs.pop_back();
+  EXPECT_EQ(server::classify_point("volume", runs).evidence["method"], "two_point_lower");
+}
+
+TEST(ClassifyPoint, QuasistaticBagnoldAndUncertain) {
+  auto classify = [](double slope) {
+    std::vector<schema::ClassifyRun> runs;
+    const char* roles[] = {"lower", "center", "upper"};
+    for (int i = 0; i < 3; ++i) {
+      const double k = 1e4 * std::pow(10.0, 0.5 * i);
+      runs.push_back({cat("k", i), roles[i], k, volume_summary(k, slope)});
+    }
+    return server::classify_point("volume", runs);
+  };
+  EXPECT_EQ(classify(0.0).regime, "elastic_quasistatic");
+  EXPECT_EQ(classify(-1.0).regime, "inertial_collisional");
+  // on the quasistatic threshold: uncertain between the two neighbouring regimes
+  const schema::Classification u = classify(-0.15);
+  EXPECT_EQ(u.regime, "uncertain") << u.evidence.dump();
+  ASSERT_TRUE(u.confidence);
+  ASSERT_TRUE(u.evidence.contains("candidates")) << u.evidence.dump();
+  EXPECT_EQ(u.evidence["candidates"].size(), 2u);
+  for (const json& r : u.evidence["candidates"]) EXPECT_TRUE(kRegimes.count(r.get<std::string>()));
+  // no centre: failed, no confidence
+  std::vector<schema::ClassifyRun> none = {{"k0", "lower", 1e3, volume_summary(1e3, 0.0)}};
+  const schema::Classification f = server::classify_point("volume", none);
+  EXPECT_EQ(f.regime, "failed");
+  EXPECT_FALSE(f.confidence);
+}

@@ -1,0 +1,791 @@
+// `regimemap serve` as users run it (issue 5): real server and worker processes, a real SQLite
+// file, real HTTP on loopback. Runs are tiny (100 particles, strain 2-3) so the suite stays
+// short; where a run must last long enough to be interrupted, the workers sleep in their
+// progress hook (REGIMEMAP_TEST_PROGRESS_DELAY_MS) instead of computing more.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sqlite3.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
+#include "server/requests.hpp"
+#include "worker/http_client.hpp"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using regimemap::worker::HttpClient;
+using regimemap::worker::HttpResponse;
+using regimemap::worker::parse_url;
+using namespace std::chrono_literals;
+
+namespace {
+
+// The regimes a classified point may report (regime::regime_name, not failed).
+const std::set<std::string> kRegimes = {"elastic_quasistatic", "elastic_inertial",
+                                        "inertial_collisional", "inertial_noncollisional",
+                                        "uncertain"};
+
+// Orphaned workers of a killed server are re-parented to this process, which reaps them.
+[[maybe_unused]] const bool kSubreaper = [] {
+  prctl(PR_SET_CHILD_SUBREAPER, 1);
+  return true;
+}();
+
+void reap_orphans() {
+  while (waitpid(-1, nullptr, WNOHANG) > 0) {
+  }
+}
+
+bool process_alive(pid_t pid) {
+  reap_orphans();
+  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(f, line)) return false;
+  const auto close = line.rfind(')');
+  return close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'Z';
+}
+
+std::vector<pid_t> children_of(pid_t parent) {
+  std::vector<pid_t> out;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream f(e.path() / "stat");
+    std::string line;
+    if (!std::getline(f, line)) continue;
+    const auto close = line.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(line.substr(close + 2));
+    char state;
+    int ppid;
+    rest >> state >> ppid;
+    if (ppid == parent && state != 'Z') out.push_back(std::stoi(name));
+  }
+  return out;
+}
+
+bool eventually(const std::function<bool()>& f, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (f()) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return f();
+}
+
+json tiny_point(double nu, double kstar = 1000, double max_strain = 2) {
+  return {
+      {"mode", "volume"}, {"nu", nu},         {"kstar", kstar},           {"mu", 0.5},
+      {"eps", 0.7},       {"particles", 100}, {"max_strain", max_strain}, {"growth_strain", 0.5},
+      {"min_blocks", 4}};
+}
+
+long long sql_int(const fs::path& db, const std::string& sql) {
+  sqlite3* d = nullptr;
+  if (sqlite3_open_v2(db.c_str(), &d, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return -1;
+  sqlite3_busy_timeout(d, 5000);
+  sqlite3_stmt* s = nullptr;
+  long long n = -1;
+  if (sqlite3_prepare_v2(d, sql.c_str(), -1, &s, nullptr) == SQLITE_OK &&
+      sqlite3_step(s) == SQLITE_ROW)
+    n = sqlite3_column_int64(s, 0);
+  sqlite3_finalize(s);
+  sqlite3_close(d);
+  return n;
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream f(p);
+  std::ostringstream o;
+  o << f.rdbuf();
+  return o.str();
+}
+
+// One `regimemap serve` process in its own folder.
+class Server {
+ public:
+  explicit Server(const std::string& name) {
+    dir_ =
+        fs::temp_directory_path() / ("regimemap-service-" + std::to_string(getpid()) + "-" + name);
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "web");
+  }
+  ~Server() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (out_ >= 0) close(out_);
+    for (pid_t w : old_workers_) kill(w, SIGKILL);
+    reap_orphans();
+    if (!::testing::Test::HasFailure()) {
+      std::error_code ec;
+      fs::remove_all(dir_, ec);
+    } else {
+      std::fprintf(stderr, "server log (%s):\n%s\n", log().c_str(), read_text(log()).c_str());
+    }
+  }
+
+  void start(const std::vector<std::string>& extra, const std::vector<std::string>& env = {}) {
+    std::vector<std::string> args = {
+        REGIMEMAP_EXE,      "serve",     "--port",           "0",     "--db",
+        db().string(),      "--results", results().string(), "--web", (dir_ / "web").string(),
+        "--shutdown-grace", "5"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::vector<std::string> envs;
+    for (char** e = environ; *e; ++e) envs.emplace_back(*e);
+    envs.insert(envs.end(), env.begin(), env.end());
+    std::vector<char*> envp;
+    for (auto& e : envs) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    int fds[2];
+    ASSERT_EQ(pipe(fds), 0);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+    posix_spawn_file_actions_addclose(&fa, fds[0]);
+    posix_spawn_file_actions_addclose(&fa, fds[1]);
+    posix_spawn_file_actions_addopen(&fa, 2, log().c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    const int rc = posix_spawn(&pid_, argv[0], &fa, nullptr, argv.data(), envp.data());
+    posix_spawn_file_actions_destroy(&fa);
+    close(fds[1]);
+    ASSERT_EQ(rc, 0) << "cannot start " << REGIMEMAP_EXE;
+    out_ = fds[0];
+    // wait for "listening on http://127.0.0.1:PORT"
+    std::string text;
+    const auto end = std::chrono::steady_clock::now() + 30s;
+    while (text.find('\n') == std::string::npos && std::chrono::steady_clock::now() < end) {
+      pollfd p{out_, POLLIN, 0};
+      if (poll(&p, 1, 100) > 0) {
+        char buf[512];
+        const ssize_t n = read(out_, buf, sizeof buf);
+        if (n <= 0) break;
+        text.append(buf, static_cast<std::size_t>(n));
+      }
+    }
+    const auto at = text.find("http://127.0.0.1:");
+    ASSERT_NE(at, std::string::npos) << "server did not start: " << text << read_text(log());
+    port_ = std::stoi(text.substr(at + 17));
+    url_ = "http://127.0.0.1:" + std::to_string(port_);
+  }
+
+  // SIGTERM and wait; returns the exit status (or -1 if it had to be killed).
+  int stop(double seconds = 20) {
+    if (pid_ <= 0) return -1;
+    kill(pid_, SIGTERM);
+    int st = 0;
+    const bool exited = eventually([&] { return waitpid(pid_, &st, WNOHANG) == pid_; }, seconds);
+    if (!exited) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, &st, 0);
+    }
+    pid_ = -1;
+    close(out_);
+    out_ = -1;
+    return exited && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
+
+  void kill9() {
+    old_workers_ = workers();
+    kill(pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+    close(out_);
+    out_ = -1;
+  }
+
+  std::vector<pid_t> workers() const { return pid_ > 0 ? children_of(pid_) : old_workers_; }
+  const std::vector<pid_t>& old_workers() const { return old_workers_; }
+  bool running() {
+    int st;
+    return pid_ > 0 && waitpid(pid_, &st, WNOHANG) == 0;
+  }
+  HttpClient client(const std::string& token = "") const {
+    return HttpClient(parse_url(url_), token, 10s);
+  }
+  fs::path dir() const { return dir_; }
+  fs::path db() const { return dir_ / "db.sqlite"; }
+  fs::path results() const { return dir_ / "runs"; }
+  fs::path log() const { return dir_ / "server.log"; }
+  const std::string& url() const { return url_; }
+
+ private:
+  fs::path dir_;
+  pid_t pid_ = -1;
+  int out_ = -1;
+  int port_ = 0;
+  std::string url_;
+  std::vector<pid_t> old_workers_;
+};
+
+json get_json(HttpClient& c, const std::string& target) {
+  const HttpResponse r = c.get(target);
+  EXPECT_EQ(r.status, 200) << target << ": " << r.body;
+  return r.json();
+}
+
+// Polls GET target until its "status" is one of the given ones.
+json wait_status(HttpClient& c, const std::string& target, std::set<std::string> want,
+                 double seconds) {
+  json j;
+  eventually(
+      [&] {
+        j = c.get(target).json();
+        return j.is_object() && want.count(j.value("status", ""));
+      },
+      seconds);
+  return j;
+}
+
+}  // namespace
+
+TEST(Service, EndToEndPointThenCacheHit) {
+  Server s("e2e");
+  s.start({"--workers", "2"});
+  HttpClient c = s.client();
+  const json health = get_json(c, "/api/v1/health");
+  EXPECT_EQ(health["status"], "ok");
+  EXPECT_EQ(health["engine_version"], regimemap::engine::engine_version());
+
+  HttpResponse r = c.post("/api/v1/points", tiny_point(0.55));
+  ASSERT_EQ(r.status, 202) << r.body;
+  const json accepted = r.json();
+  ASSERT_EQ(accepted["runs"].size(), 3u);
+  EXPECT_EQ(r.headers["location"], "/api/v1/points/" + std::to_string(accepted["id"].get<int>()));
+  const std::string target = "/api/v1/points/" + std::to_string(accepted["id"].get<int>());
+  const json done = wait_status(c, target, {"done", "failed"}, 90);
+  ASSERT_EQ(done["status"], "done") << done.dump();
+  EXPECT_TRUE(kRegimes.count(done["regime"].get<std::string>())) << done.dump();
+  EXPECT_TRUE(done["confidence"].is_number()) << done.dump();
+  EXPECT_TRUE(done["candidates"].is_array()) << done.dump();
+  if (done["regime"] == "uncertain") EXPECT_EQ(done["candidates"].size(), 2u);
+  EXPECT_TRUE(done["evidence"]["slope"].is_number()) << done.dump();
+  EXPECT_TRUE(done["evidence"]["slope_se"].is_number()) << done.dump();
+  EXPECT_EQ(done["evidence"]["method"], "three_point");
+  for (const json& run : done["runs"]) EXPECT_EQ(run["status"], "done");
+  EXPECT_EQ(get_json(c, "/api/v1/health")["workers"], 2);
+
+  // the run summary and its HDF5 file
+  const std::string key = done["runs"][1]["key"];
+  const json run = get_json(c, "/api/v1/runs/" + key);
+  EXPECT_EQ(run["status"], "done");
+  EXPECT_EQ(run["attempts"], 1);
+  EXPECT_EQ(run["summary"]["key"], key);
+  EXPECT_TRUE(run["summary"]["stress"]["yy"].is_number());
+  const HttpResponse h5 = c.get("/api/v1/runs/" + key + "/h5");
+  ASSERT_EQ(h5.status, 200);
+  EXPECT_EQ(h5.headers.at("content-type"), "application/x-hdf5");
+  ASSERT_GT(h5.body.size(), 8u);
+  EXPECT_EQ(h5.body.substr(0, 4), "\x89HDF");
+  const fs::path copy = s.dir() / "copy.h5";
+  std::ofstream(copy, std::ios::binary) << h5.body;
+  const regimemap::io::RunFileContents f = regimemap::io::read_run_file(copy.string());
+  EXPECT_EQ(json::parse(f.summary_json)["key"], key);
+  EXPECT_EQ(f.particles, 100);
+  const HttpResponse xdmf = c.get("/api/v1/runs/" + key + "/xdmf");
+  EXPECT_EQ(xdmf.status, 200);
+  EXPECT_NE(xdmf.body.find("Xdmf"), std::string::npos);
+
+  // the same point again: answered from the cache, nothing new queued
+  const long long runs_before = sql_int(s.db(), "SELECT count(*) FROM runs");
+  HttpClient fresh = s.client();
+  const auto t0 = std::chrono::steady_clock::now();
+  r = fresh.post("/api/v1/points", tiny_point(0.55));
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_LT(ms, 50.0);
+  EXPECT_EQ(r.json()["cached"], true);
+  EXPECT_EQ(r.json()["id"], accepted["id"]);
+  EXPECT_EQ(r.json()["regime"], done["regime"]);
+  EXPECT_TRUE(kRegimes.count(r.json()["regime"].get<std::string>()));
+  EXPECT_EQ(r.json()["confidence"], done["confidence"]);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), runs_before);
+  EXPECT_EQ(runs_before, 3);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), 3);
+
+  const std::string metrics = c.get("/metrics").body;
+  EXPECT_NE(metrics.find("regimemap_point_cache_hits_total 1"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("regimemap_runs{state=\"done\"} 3"), std::string::npos);
+  EXPECT_NE(metrics.find("regimemap_workers 2"), std::string::npos);
+  EXPECT_NE(metrics.find("regimemap_http_request_duration_seconds_bucket{le=\"+Inf\"}"),
+            std::string::npos);
+  const json api = get_json(c, "/api/v1/openapi.json");
+  EXPECT_EQ(api["openapi"].get<std::string>().substr(0, 2), "3.");
+  EXPECT_TRUE(api["paths"].contains("/api/v1/points"));
+  // static files: web/index.html is served when it exists, a JSON 404 otherwise
+  EXPECT_EQ(c.get("/").status, 404);
+  std::ofstream(s.dir() / "web" / "index.html") << "<!doctype html><title>regimemap</title>";
+  const HttpResponse page = c.get("/");
+  EXPECT_EQ(page.status, 200);
+  EXPECT_EQ(page.headers.at("content-type"), "text/html; charset=utf-8");
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
+  Server s("badinput");
+  s.start({"--workers", "0"});
+  const std::string valid = std::string(64, 'a');
+  const std::string token = std::string(32, 'b');
+  auto point = [](std::function<void(json&)> change) {
+    json j = tiny_point(0.55);
+    change(j);
+    return j.dump();
+  };
+  const std::string map_ok =
+      R"("kstar": {"min": 1000, "max": 100000, "count": 3}, "mu": 0.5, "eps": 0.7)";
+  std::string nested(20000, '[');
+  nested += std::string(20000, ']');
+  json many_rows = json::parse("{" + map_ok + "}");
+  many_rows["nu"] = json::array();
+  for (int i = 0; i < 60; ++i) many_rows["nu"].push_back(0.3 + 0.001 * i);
+  struct Case {
+    std::string method, target, body;
+    int status;
+    std::string field;
+    std::vector<std::pair<std::string, std::string>> headers = {};
+  };
+  const std::vector<Case> cases = {
+      {"POST", "/api/v1/points", "", 400, "body"},
+      {"POST", "/api/v1/points", "{", 400, "body"},
+      {"POST", "/api/v1/points", "[1, 2]", 400, "body"},
+      {"POST", "/api/v1/points", "null", 400, "body"},
+      {"POST", "/api/v1/points", nested, 400, "body"},
+      {"POST", "/api/v1/points", "{\"nu\": \"\xff\xfe\"}", 400, "body"},
+      {"POST", "/api/v1/points", R"({"nu": NaN, "kstar": 1000, "mu": 0.5, "eps": 0.7})", 400,
+       "body"},
+      {"POST", "/api/v1/points", R"({"nu": 1e999, "kstar": 1000, "mu": 0.5, "eps": 0.7})", 400,
+       "body"},
+      {"POST", "/api/v1/points", point([](json& j) { j["nu"] = "0.5"; }), 400, "nu"},
+      {"POST", "/api/v1/points", point([](json& j) { j["nu"] = -0.1; }), 400, "nu"},
+      {"POST", "/api/v1/points", point([](json& j) { j["nu"] = 0.74; }), 400, "nu"},
+      {"POST", "/api/v1/points", point([](json& j) { j.erase("nu"); }), 400, "nu"},
+      {"POST", "/api/v1/points", point([](json& j) { j.erase("kstar"); }), 400, "kstar"},
+      {"POST", "/api/v1/points", point([](json& j) { j.erase("mu"); }), 400, "mu"},
+      {"POST", "/api/v1/points", point([](json& j) { j.erase("eps"); }), 400, "eps"},
+      {"POST", "/api/v1/points", point([](json& j) { j["kstar"] = 0; }), 400, "kstar"},
+      {"POST", "/api/v1/points", point([](json& j) { j["kstar"] = -5; }), 400, "kstar"},
+      {"POST", "/api/v1/points", point([](json& j) { j["kstar"] = json::array({1}); }), 400,
+       "kstar"},
+      {"POST", "/api/v1/points", point([](json& j) { j["eps"] = 1.5; }), 400, "eps"},
+      {"POST", "/api/v1/points", point([](json& j) { j["mu"] = -1; }), 400, "mu"},
+      {"POST", "/api/v1/points", point([](json& j) { j["law"] = "quadratic"; }), 400, "law"},
+      {"POST", "/api/v1/points", point([](json& j) { j["law"] = 3; }), 400, "law"},
+      {"POST", "/api/v1/points", point([](json& j) {
+         j["law"] = "power";
+         j["exponent"] = 0;
+       }),
+       400, "exponent"},
+      {"POST", "/api/v1/points", point([](json& j) { j["particles"] = 10; }), 400, "particles"},
+      {"POST", "/api/v1/points", point([](json& j) { j["particles"] = 2.5; }), 400, "particles"},
+      {"POST", "/api/v1/points", point([](json& j) { j["particles"] = 1e12; }), 400, "particles"},
+      {"POST", "/api/v1/points", point([](json& j) { j["seed"] = -1; }), 400, "seed"},
+      {"POST", "/api/v1/points", point([](json& j) { j["colour"] = "red"; }), 400, "colour"},
+      {"POST", "/api/v1/points", point([](json& j) { j["mode"] = "fluid"; }), 400, "mode"},
+      {"POST", "/api/v1/points", point([](json& j) { j["mode"] = "stress"; }), 400, "tstar"},
+      {"POST", "/api/v1/points", point([](json& j) {
+         j["mode"] = "stress";
+         j["tstar"] = 0.5;
+       }),
+       400, "tstar"},
+      {"POST", "/api/v1/points", "{\"pad\": \"" + std::string(1 << 20, 'x') + "\"}", 413, "body"},
+      {"POST", "/api/v1/points", "{}", 431, "header", {{"X-Junk", std::string(20000, 'j')}}},
+      {"PUT", "/api/v1/points", "{}", 405, "method"},
+      {"GET", "/api/v1/points", "", 405, "method"},
+      {"GET", "/api/v1/points/abc", "", 400, "id"},
+      {"GET", "/api/v1/points/-1", "", 400, "id"},
+      {"GET", "/api/v1/points/99999", "", 404, "id"},
+      {"GET", "/api/v1/runs/../../etc/passwd", "", 404, "path"},
+      {"GET", "/api/v1/runs/%2e%2e%2f%2e%2e%2fetc%2fpasswd", "", 400, "key"},
+      {"GET", "/api/v1/runs/ABC", "", 400, "key"},
+      {"GET", "/api/v1/runs/" + std::string(64, 'A'), "", 400, "key"},
+      {"GET", "/api/v1/runs/" + valid + "%00", "", 400, "key"},
+      {"GET", "/api/v1/runs/" + valid, "", 404, "key"},
+      {"GET", "/api/v1/runs/" + valid + "/h5", "", 404, "key"},
+      {"GET", "/api/v1/runs/" + valid + "/passwd", "", 404, "path"},
+      {"GET", "/api/v1/maps/0", "", 400, "id"},
+      {"GET", "/api/v1/maps/1?format=xml", "", 400, "format"},
+      {"DELETE", "/api/v1/maps/12345", "", 404, "id"},
+      {"POST", "/api/v1/maps", R"({"nu": [0.5, 0.9], )" + map_ok + "}", 400, "nu[1]"},
+      {"POST", "/api/v1/maps", R"({"nu": 0.5, )" + map_ok + "}", 400, "nu"},
+      {"POST", "/api/v1/maps",
+       R"({"nu": [0.5], "kstar": {"min": 1000, "max": 100000, "count": 1}, "mu": 0.5, "eps": 0.7})",
+       400, "kstar.count"},
+      {"POST", "/api/v1/maps", R"({"nu": [0.5], "kstar": "big", "mu": 0.5, "eps": 0.7})", 400,
+       "kstar"},
+      {"POST", "/api/v1/maps", many_rows.dump(), 400, "nu"},
+      {"POST", "/api/v1/worker/lease", "{}", 400, "worker"},
+      {"POST", "/api/v1/worker/lease", R"({"worker": "w", "engine_version": "0.0.0"})", 409,
+       "engine_version"},
+      {"POST", "/api/v1/worker/heartbeat", R"({"key": "x", "token": "y"})", 400, "key"},
+      {"POST", "/api/v1/worker/complete", R"({"key": ")" + valid + R"(", "token": "zz"})", 400,
+       "token"},
+      {"POST", "/api/v1/worker/fail",
+       R"({"key": ")" + valid + R"(", "token": ")" + token + R"(", "reason": "x"})", 404, "key"},
+      {"PUT", "/api/v1/worker/runs/" + valid + "/h5", "\x89HDF\r\n\x1a\n", 400, "X-Lease-Token"},
+      {"PUT",
+       "/api/v1/worker/runs/" + valid + "/h5",
+       "not hdf5",
+       400,
+       "body",
+       {{"X-Lease-Token", token}}},
+      {"GET", "/../../etc/passwd", "", 400, "path"},
+      {"GET", "/%2e%2e/%2e%2e/etc/passwd", "", 400, "path"},
+      {"GET", "/nothing-here.js", "", 404, "path"},
+  };
+  ASSERT_GE(cases.size(), 30u);
+  for (const Case& k : cases) {
+    HttpClient c = s.client();
+    const std::string what =
+        k.method + " " + k.target.substr(0, 80) + " [" + k.body.substr(0, 60) + "]";
+    HttpResponse r;
+    try {
+      r = c.request(k.method, k.target, k.body, "application/json", k.headers);
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << what << " -> " << e.what();
+      continue;
+    }
+    EXPECT_EQ(r.status, k.status) << what << " -> " << r.body;
+    const json j = r.json();
+    ASSERT_TRUE(j.is_object()) << what << " -> not JSON: " << r.body.substr(0, 200);
+    EXPECT_EQ(j.value("field", ""), k.field) << what << " -> " << r.body;
+    EXPECT_TRUE(j.contains("error") && j.contains("detail")) << what;
+  }
+  HttpClient c = s.client();
+  EXPECT_EQ(c.get("/api/v1/health").status, 200);  // still serving
+  EXPECT_TRUE(s.running());
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 0);
+}
+
+TEST(Service, TokenFileGuardsWritesAndWorkerEndpoints) {
+  Server s("auth");
+  const fs::path tf = s.dir() / "token";
+  std::ofstream(tf) << "s3cret-token\n";
+  s.start({"--workers", "1", "--token-file", tf.string()});
+  HttpClient anon = s.client(), wrong = s.client("nope"), ok = s.client("s3cret-token");
+  const std::string body = tiny_point(0.5).dump();
+  HttpResponse r = anon.request("POST", "/api/v1/points", body, "application/json");
+  EXPECT_EQ(r.status, 401);
+  EXPECT_EQ(r.json()["field"], "Authorization");
+  EXPECT_EQ(wrong.request("POST", "/api/v1/points", body, "application/json").status, 401);
+  EXPECT_EQ(anon.post("/api/v1/worker/lease", {{"worker", "intruder"}}).status, 401);
+  EXPECT_EQ(anon.request("DELETE", "/api/v1/maps/1").status, 401);
+  EXPECT_EQ(anon.get("/api/v1/health").status, 200);  // reads stay open
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 0);
+  r = ok.request("POST", "/api/v1/points", body, "application/json");
+  ASSERT_EQ(r.status, 202) << r.body;
+  // the supervised worker got the token from the server and can do the runs
+  const json done = wait_status(anon, "/api/v1/points/" + std::to_string(r.json()["id"].get<int>()),
+                                {"done", "failed"}, 90);
+  EXPECT_EQ(done["status"], "done") << done.dump();
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, StaleLeaseCannotCompleteAfterReLease) {
+  Server s("stale");
+  s.start({"--workers", "0", "--lease-seconds", "1", "--retry-backoff", "0"});
+  HttpClient c = s.client();
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  const std::string ev = regimemap::engine::engine_version();
+  const json a = c.post("/api/v1/worker/lease", {{"worker", "A"}, {"engine_version", ev}}).json();
+  const std::string key = a["key"], ta = a["token"];
+  std::this_thread::sleep_for(1500ms);  // A is silent: its lease expires
+  json b;
+  ASSERT_TRUE(eventually(
+      [&] {
+        const HttpResponse r = c.post("/api/v1/worker/lease", {{"worker", "B"}});
+        if (r.status == 200) b = r.json();
+        return r.status == 200 && b["key"] == key;
+      },
+      10));
+  EXPECT_EQ(b["attempt"], 2);
+  const std::string tb = b["token"];
+  const std::string hdf = std::string("\x89HDF\r\n\x1a\n", 8) + "payload";
+  const json summary = {{"key", key}, {"status", "converged"}};
+  EXPECT_EQ(c.post("/api/v1/worker/heartbeat", {{"key", key}, {"token", ta}}).status, 409);
+  EXPECT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", hdf, "application/x-hdf5",
+                      {{"X-Lease-Token", ta}})
+                .status,
+            409);
+  HttpResponse r =
+      c.post("/api/v1/worker/complete", {{"key", key}, {"token", ta}, {"summary", summary}});
+  EXPECT_EQ(r.status, 409) << r.body;
+  EXPECT_EQ(r.json()["error"], "lease_lost");
+  EXPECT_EQ(c.post("/api/v1/worker/fail", {{"key", key}, {"token", ta}, {"reason", "late"}}).status,
+            409);
+  // B, the holder, completes; completing again is idempotent; A stays refused
+  r = c.post("/api/v1/worker/complete", {{"key", key}, {"token", tb}, {"summary", summary}});
+  EXPECT_EQ(r.status, 409) << "completion without the uploaded file must be refused";
+  EXPECT_EQ(r.json()["field"], "h5");
+  ASSERT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", hdf, "application/x-hdf5",
+                      {{"X-Lease-Token", tb}})
+                .status,
+            200);
+  r = c.post("/api/v1/worker/complete", {{"key", key}, {"token", tb}, {"summary", summary}});
+  EXPECT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.json()["duplicate"], false);
+  r = c.post("/api/v1/worker/complete", {{"key", key}, {"token", tb}, {"summary", summary}});
+  EXPECT_EQ(r.status, 200);
+  EXPECT_EQ(r.json()["duplicate"], true);
+  EXPECT_EQ(
+      c.post("/api/v1/worker/complete", {{"key", key}, {"token", ta}, {"summary", summary}}).status,
+      409);
+  const json run = get_json(c, "/api/v1/runs/" + key);
+  EXPECT_EQ(run["status"], "done");
+  EXPECT_EQ(run["attempts"], 2);
+  EXPECT_EQ(c.get("/api/v1/runs/" + key + "/h5").body, hdf);
+  const std::string q =
+      "SELECT count(*) FROM run_events WHERE run_key = '" + key + "' AND event = ";
+  EXPECT_EQ(sql_int(s.db(), q + "'completed'"), 1);
+  EXPECT_EQ(sql_int(s.db(), q + "'expired'"), 1);
+  EXPECT_GE(sql_int(s.db(), q + "'stale'"), 2);
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, PoisonRunFailsAfterThreeAttemptsWithoutBlockingTheQueue) {
+  Server s("poison");
+  s.start({"--workers", "1", "--retry-backoff", "0.2"});
+  HttpClient c = s.client();
+  json bad = tiny_point(0.55);
+  bad["overlap_mean_limit"] = 1e-9;  // every run of this point stops at once: overlap too large
+  HttpResponse r = c.post("/api/v1/points", bad);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const int bad_id = r.json()["id"];
+  r = c.post("/api/v1/points", tiny_point(0.5));
+  ASSERT_EQ(r.status, 202) << r.body;
+  const int good_id = r.json()["id"];
+  const json good =
+      wait_status(c, "/api/v1/points/" + std::to_string(good_id), {"done", "failed"}, 90);
+  EXPECT_EQ(good["status"], "done") << good.dump();
+  const json failed =
+      wait_status(c, "/api/v1/points/" + std::to_string(bad_id), {"done", "failed"}, 90);
+  ASSERT_EQ(failed["status"], "failed") << failed.dump();
+  EXPECT_NE(failed.value("reason", "").find("overlap"), std::string::npos) << failed.dump();
+  // the point failed with its first failed run; the others get their three attempts too
+  json runs;
+  EXPECT_TRUE(eventually(
+      [&] {
+        runs = c.get("/api/v1/points/" + std::to_string(bad_id)).json()["runs"];
+        return std::all_of(runs.begin(), runs.end(),
+                           [](const json& r) { return r["status"] == "failed"; });
+      },
+      60))
+      << runs.dump();
+  for (const json& run : runs) {
+    EXPECT_EQ(run["status"], "failed");
+    EXPECT_EQ(run["attempts"], 3);
+    EXPECT_NE(run.value("error", "").find("overlap"), std::string::npos);
+  }
+  // a failed point is a cached answer too
+  r = c.post("/api/v1/points", bad);
+  EXPECT_EQ(r.status, 200);
+  EXPECT_EQ(r.json()["status"], "failed");
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, KilledWorkerRunIsReLeasedAfterExpiryAndCompletesOnce) {
+  Server s("killworker");
+  s.start({"--workers", "1", "--lease-seconds", "2", "--retry-backoff", "0.2"},
+          {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=150"});
+  HttpClient c = s.client();
+  HttpResponse r = c.post("/api/v1/points", tiny_point(0.55, 1000, 3));
+  ASSERT_EQ(r.status, 202);
+  const std::string target = "/api/v1/points/" + std::to_string(r.json()["id"].get<int>());
+  std::string victim;
+  ASSERT_TRUE(eventually(
+      [&] {
+        const json point = c.get(target).json();
+        for (const json& run : point["runs"])
+          if (run["status"] == "running" && !run["progress"].is_null()) victim = run["key"];
+        return !victim.empty();
+      },
+      30));
+  const std::vector<pid_t> workers = s.workers();
+  ASSERT_EQ(workers.size(), 1u);
+  kill(workers[0], SIGKILL);
+  const json done = wait_status(c, target, {"done", "failed"}, 120);
+  ASSERT_EQ(done["status"], "done") << done.dump();
+  const json run = get_json(c, "/api/v1/runs/" + victim);
+  EXPECT_EQ(run["attempts"], 2);
+  const std::string q =
+      "SELECT count(*) FROM run_events WHERE run_key = '" + victim + "' AND event = ";
+  EXPECT_EQ(sql_int(s.db(), q + "'completed'"), 1);
+  EXPECT_EQ(sql_int(s.db(), q + "'expired'"), 1);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), 3);
+  const std::vector<pid_t> now = s.workers();
+  ASSERT_EQ(now.size(), 1u);  // restarted
+  EXPECT_NE(now[0], workers[0]);
+  EXPECT_NE(c.get("/metrics").body.find("regimemap_worker_restarts_total 1"), std::string::npos);
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, KilledServerRestartsOnSameDatabaseAndFinishesTheMapExactlyOnce) {
+  Server s("killserver");
+  const std::vector<std::string> args = {"--workers", "2", "--lease-seconds", "3"};
+  s.start(args, {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=100"});
+  HttpClient c = s.client();
+  const json map = {{"mode", "volume"},
+                    {"nu", {0.55, 0.6}},
+                    {"kstar", {{"min", 1000}, {"max", 10000}, {"count", 3}}},
+                    {"mu", 0.5},
+                    {"eps", 0.7},
+                    {"particles", 100},
+                    {"max_strain", 2},
+                    {"growth_strain", 0.5},
+                    {"min_blocks", 4}};
+  HttpResponse r = c.post("/api/v1/maps", map);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const int id = r.json()["id"];
+  EXPECT_EQ(r.json()["points"], 6);
+  EXPECT_EQ(r.json()["runs"], 6);
+  const std::string target = "/api/v1/maps/" + std::to_string(id);
+  ASSERT_TRUE(eventually(
+      [&] {
+        const json m = c.get(target).json();
+        return m["progress"]["runs_done"].get<int>() >= 1 &&
+               sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'running'") >= 1;
+      },
+      60));
+  s.kill9();
+  // the workers die with their server (PR_SET_PDEATHSIG)
+  for (pid_t w : s.old_workers())
+    EXPECT_TRUE(eventually([&] { return !process_alive(w); }, 15)) << "orphan worker " << w;
+  const long long interrupted =
+      sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'running'");
+
+  s.start(args);  // same folder, same database; no delay now
+  HttpClient c2 = s.client();
+  const json m = wait_status(c2, target, {"done", "failed", "cancelled"}, 120);
+  ASSERT_EQ(m["status"], "done") << m.dump();
+  EXPECT_EQ(m["points"].size(), 6u);
+  for (const json& p : m["points"]) EXPECT_EQ(p["status"], "done");
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM maps"), 1);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM map_points"), 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM points"), 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), 6);
+  EXPECT_EQ(sql_int(s.db(),
+                    "SELECT count(DISTINCT run_key) FROM run_events "
+                    "WHERE event = 'completed'"),
+            6);
+  // the dead server's leases were handed back at start-up, not left to expire
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'released'"),
+            interrupted);
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(s.results())) files += e.path().extension() == ".h5";
+  EXPECT_EQ(files, 6);
+  const std::string csv = c2.get(target + "?format=csv").body;
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7) << csv;
+  EXPECT_EQ(csv.substr(0, 19), "row,col,nu,kstar,po");
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, SigtermReturnsRunningRunsToTheQueue) {
+  Server s("sigterm");
+  s.start({"--workers", "1"}, {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=150"});
+  HttpClient c = s.client();
+  HttpResponse r = c.post("/api/v1/points", tiny_point(0.6, 1000, 3));
+  ASSERT_EQ(r.status, 202);
+  ASSERT_TRUE(eventually(
+      [&] { return sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'running'") == 1; },
+      30));
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(s.stop(), 0);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 8s);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'running'"), 0);
+  EXPECT_EQ(sql_int(s.db(),
+                    "SELECT count(*) FROM runs WHERE status = 'queued' AND attempts = 0 "
+                    "AND key IN (SELECT run_key FROM run_events WHERE event = 'released')"),
+            1);
+  s.start({"--workers", "1"});
+  HttpClient c2 = s.client();
+  const json done = wait_status(c2, "/api/v1/points/1", {"done", "failed"}, 90);
+  EXPECT_EQ(done["status"], "done") << done.dump();
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, ConcurrentOverlappingMapsQueueEachRunOnce) {
+  Server s("concurrent");
+  s.start({"--workers", "0"});
+  std::vector<json> maps;
+  for (int i = 0; i < 8; ++i)
+    maps.push_back({{"nu", i % 2 ? json{0.5, 0.55} : json{0.55, 0.6}},
+                    {"kstar", {{"min", 1000}, {"max", 100000}, {"count", i % 3 ? 3 : 5}}},
+                    {"mu", 0.5},
+                    {"eps", 0.7},
+                    {"particles", 100},
+                    {"max_strain", 2}});
+  std::set<std::string> expected;
+  for (const json& m : maps)
+    for (const auto& p :
+         regimemap::server::map_from_request(m, regimemap::engine::engine_version()).points)
+      for (const auto& run : p.runs) expected.insert(run.key);
+  std::atomic<int> ready{0}, accepted{0};
+  std::vector<std::thread> clients;
+  for (int i = 0; i < 8; ++i)
+    clients.emplace_back([&, i] {
+      HttpClient c = s.client();
+      c.get("/api/v1/health");  // connected before the race starts
+      ++ready;
+      while (ready.load() < 8) std::this_thread::yield();
+      if (c.post("/api/v1/maps", maps[i]).status == 202) ++accepted;
+    });
+  for (auto& t : clients) t.join();
+  EXPECT_EQ(accepted.load(), 8);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM maps"), 8);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), static_cast<long long>(expected.size()));
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'enqueued'"),
+            static_cast<long long>(expected.size()));
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'queued'"),
+            static_cast<long long>(expected.size()));
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(Service, DeletingAMapCancelsOnlyRunsNoOtherRequestNeeds) {
+  Server s("cancel");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  const json map = {{"nu", {0.5}},
+                    {"kstar", {{"min", 1000}, {"max", 100000}, {"count", 3}}},
+                    {"mu", 0.5},
+                    {"eps", 0.7},
+                    {"particles", 100}};
+  const auto spec = regimemap::server::map_from_request(map, regimemap::engine::engine_version());
+  HttpResponse r = c.post("/api/v1/maps", map);
+  ASSERT_EQ(r.status, 202);
+  const int id = r.json()["id"];
+  json point = {{"nu", 0.5}, {"kstar", 100000}, {"mu", 0.5}, {"eps", 0.7}, {"particles", 100}};
+  ASSERT_EQ(c.post("/api/v1/points", point).status, 202);  // shares the k* = 1e5 run
+  r = c.request("DELETE", "/api/v1/maps/" + std::to_string(id));
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.json()["runs_cancelled"], 2);
+  const std::string shared = spec.points[2].runs[1].key;  // centre of the last column
+  EXPECT_EQ(get_json(c, "/api/v1/runs/" + shared)["status"], "queued");
+  EXPECT_EQ(get_json(c, "/api/v1/runs/" + spec.points[0].runs[0].key)["status"], "cancelled");
+  EXPECT_EQ(get_json(c, "/api/v1/maps/" + std::to_string(id))["status"], "cancelled");
+  r = c.request("DELETE", "/api/v1/maps/" + std::to_string(id));
+  EXPECT_EQ(r.json()["already_cancelled"], true);
+  EXPECT_EQ(s.stop(), 0);
+}

@@ -1,0 +1,446 @@
+// The SQLite queue's promises (issue 5), checked against a real database file on disk with a
+// controllable clock: keyed enqueue, exclusive leases with tokens, stale results refused,
+// expiry, retries with back-off, poison runs, priorities, map cancellation, classification.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include "schema/canonical.hpp"
+#include "schema/store.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace regimemap::schema;
+
+namespace {
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() /
+           ("regimemap-store-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+std::string fake_key(const std::string& s) {
+  return sha256_hex(s);
+}
+
+// "w" + std::to_string(i) without GCC 12's false -Wrestrict warning (PR 105329)
+std::string cat(const char* prefix, int i) {
+  std::string s(prefix);
+  s += std::to_string(i);
+  return s;
+}
+
+RunSpec run(const std::string& name, double kstar, const std::string& role) {
+  return {fake_key(name), json({{"name", name}, {"kstar", kstar}}).dump(), kstar, role};
+}
+
+PointSpec point(const std::string& a, const std::string& b, const std::string& c) {
+  PointSpec p;
+  p.runs = {run(a, 1, "lower"), run(b, 10, "center"), run(c, 100, "upper")};
+  p.key = point_key(p.runs);
+  p.mode = "volume";
+  p.params_json = "{}";
+  p.kstar = 10;
+  return p;
+}
+
+json summary_for(const std::string& key, double tau_hat) {
+  return {{"key", key},
+          {"status", "converged"},
+          {"stress", {{"yy", 1.0}}},
+          {"stress_se", {{"yy", 0.01}}},
+          {"stress_elastic_scaled", {{"yy", tau_hat}}},
+          {"params", {{"exponent", 1.0}}}};
+}
+
+struct Fixture : ::testing::Test {
+  TempDir dir;
+  double t = 1000.0;
+  std::atomic<int> classified{0};
+
+  Store::Options options() {
+    Store::Options o;
+    o.path = (dir.path / "q.sqlite").string();
+    o.lease_seconds = 10;
+    o.backoff_seconds = 5;
+    o.clock = [this]() { return t; };
+    o.engine_version = "test";
+    o.classify = [this](const std::string&, const std::vector<ClassifyRun>& runs) {
+      ++classified;
+      Classification c;
+      c.regime = "test_regime";
+      c.confidence = 0.9;
+      c.evidence = {{"runs", runs.size()}};
+      return c;
+    };
+    return o;
+  }
+};
+
+using StoreTest = Fixture;
+
+long long count(const std::string& db, const std::string& sql) {
+  sqlite3* d = nullptr;
+  sqlite3_open_v2(db.c_str(), &d, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* s = nullptr;
+  sqlite3_prepare_v2(d, sql.c_str(), -1, &s, nullptr);
+  long long n = -1;
+  if (s && sqlite3_step(s) == SQLITE_ROW) n = sqlite3_column_int64(s, 0);
+  sqlite3_finalize(s);
+  sqlite3_close(d);
+  return n;
+}
+
+}  // namespace
+
+TEST_F(StoreTest, MigrationsRunOnceInWalMode) {
+  {
+    Store s(options());
+    EXPECT_EQ(s.schema_version(), 1);
+    EXPECT_EQ(s.journal_mode(), "wal");
+    s.submit_point(point("a", "b", "c"), Priority::point);
+  }
+  Store again(options());  // reopening does not re-apply (tables exist) and keeps the data
+  EXPECT_EQ(again.schema_version(), 1);
+  EXPECT_EQ(again.run_counts()["queued"], 3);
+}
+
+TEST_F(StoreTest, RefusesDatabaseFromNewerBuild) {
+  { Store s(options()); }
+  sqlite3* d = nullptr;
+  sqlite3_open((dir.path / "q.sqlite").c_str(), &d);
+  sqlite3_exec(d, "PRAGMA user_version = 99", nullptr, nullptr, nullptr);
+  sqlite3_close(d);
+  EXPECT_THROW(Store s(options()), StoreError);
+}
+
+TEST_F(StoreTest, EnqueueIsKeyedNeverDuplicated) {
+  Store s(options());
+  const SubmitResult a = s.submit_point(point("a", "b", "c"), Priority::point);
+  EXPECT_TRUE(a.point_created);
+  EXPECT_EQ(a.runs_created, 3);
+  EXPECT_EQ(a.point.status, "queued");
+  const SubmitResult b = s.submit_point(point("a", "b", "c"), Priority::point);
+  EXPECT_FALSE(b.point_created);
+  EXPECT_EQ(b.point.id, a.point.id);
+  EXPECT_EQ(b.runs_created, 0);
+  EXPECT_EQ(b.runs_joined, 3);
+  // a neighbouring point shares two runs
+  const SubmitResult c = s.submit_point(point("b", "c", "d"), Priority::point);
+  EXPECT_EQ(c.runs_created, 1);
+  EXPECT_EQ(c.runs_joined, 2);
+  EXPECT_EQ(s.run_counts()["queued"], 4);
+  const std::string db = (dir.path / "q.sqlite").string();
+  EXPECT_EQ(count(db, "SELECT count(*) FROM runs"), 4);
+  EXPECT_EQ(count(db, "SELECT count(*) FROM run_events WHERE event = 'enqueued'"), 4);
+}
+
+TEST_F(StoreTest, LeaseIsExclusiveAndCountsTheAttempt) {
+  Store s(options());
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  std::set<std::string> keys, tokens;
+  for (int i = 0; i < 3; ++i) {
+    auto l = s.lease(cat("w", i));
+    ASSERT_TRUE(l);
+    EXPECT_EQ(l->attempt, 1);
+    EXPECT_EQ(l->expires, t + 10);
+    keys.insert(l->key);
+    tokens.insert(l->token);
+  }
+  EXPECT_EQ(keys.size(), 3u);
+  EXPECT_EQ(tokens.size(), 3u);
+  EXPECT_FALSE(s.lease("w9"));
+  EXPECT_EQ(s.run_counts()["running"], 3);
+  EXPECT_EQ(s.active_lease_owners(), 3);
+}
+
+TEST_F(StoreTest, InteractivePointsLeaseBeforeMapRuns) {
+  Store s(options());
+  MapSpec m;
+  m.request_json = "{}";
+  m.mode = "volume";
+  m.axis = "nu";
+  m.axis_values = {0.5};
+  m.kstar_values = {1};
+  PointSpec mp;
+  mp.runs = {run("m1", 1, "center")};
+  mp.key = point_key(mp.runs);
+  mp.mode = "volume";
+  mp.params_json = "{}";
+  m.points = {mp};
+  s.create_map(m);  // queued first, lower priority
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  std::set<std::string> first;
+  for (int i = 0; i < 3; ++i) first.insert(s.lease("w")->key);
+  EXPECT_FALSE(first.count(fake_key("m1")));
+  EXPECT_EQ(s.lease("w")->key, fake_key("m1"));
+  // a point joining a queued map run raises its priority
+  Store::Options o = options();
+  TempDir other;
+  o.path = (other.path / "q2.sqlite").string();
+  Store s2(o);
+  s2.create_map(m);
+  PointSpec later;
+  later.runs = {run("x", 1, "lower"), run("m1", 10, "center")};
+  later.key = point_key(later.runs);
+  later.mode = "volume";
+  later.params_json = "{}";
+  s2.submit_point(later, Priority::point);
+  EXPECT_EQ(s2.run(fake_key("m1"))->priority, 10);
+}
+
+TEST_F(StoreTest, StaleTokenCannotHeartbeatCompleteOrFail) {
+  Store s(options());
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  const Lease a = *s.lease("A");
+  EXPECT_EQ(s.heartbeat(a.key, a.token, {{"strain", 1}}), Outcome::ok);
+  t += 11;  // A goes silent past its lease
+  EXPECT_EQ(s.reap(), 1);
+  EXPECT_EQ(s.run(a.key)->status, "queued");
+  t += 5;  // past the back-off
+  std::optional<Lease> b;
+  while (!b || b->key != a.key) b = s.lease("B");
+  EXPECT_EQ(b->attempt, 2);
+  EXPECT_NE(b->token, a.token);
+  EXPECT_EQ(s.heartbeat(a.key, a.token, {}), Outcome::stale);
+  EXPECT_EQ(s.complete(a.key, a.token, summary_for(a.key, 1), "a.h5"), Outcome::stale);
+  EXPECT_EQ(s.fail(a.key, a.token, "late").outcome, Outcome::stale);
+  EXPECT_EQ(s.release(a.key, a.token), Outcome::stale);
+  EXPECT_EQ(s.run(a.key)->status, "running");  // untouched: B still holds it
+  bool moved = false;
+  EXPECT_EQ(s.complete(a.key, b->token, summary_for(a.key, 1), "b.h5", [&] { moved = true; }),
+            Outcome::ok);
+  EXPECT_TRUE(moved);
+  EXPECT_EQ(s.run(a.key)->h5_path, "b.h5");
+  // completing again with the same token is a no-op success; the stale token stays refused
+  EXPECT_EQ(s.complete(a.key, b->token, summary_for(a.key, 2), "other.h5"), Outcome::duplicate);
+  EXPECT_EQ(s.complete(a.key, a.token, summary_for(a.key, 3), "a.h5"), Outcome::stale);
+  EXPECT_EQ(s.run(a.key)->h5_path, "b.h5");
+  EXPECT_EQ(s.count_events(a.key, "completed"), 1);
+  EXPECT_EQ(s.complete(fake_key("nope"), b->token, summary_for("x", 1), "x"), Outcome::not_found);
+}
+
+TEST_F(StoreTest, FailedCompletionHookChangesNothing) {
+  Store s(options());
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  const Lease l = *s.lease("A");
+  EXPECT_THROW(s.complete(l.key, l.token, summary_for(l.key, 1), "x.h5",
+                          [] { throw std::runtime_error("disk full"); }),
+               std::runtime_error);
+  EXPECT_EQ(s.run(l.key)->status, "running");
+  EXPECT_EQ(s.complete(l.key, l.token, summary_for(l.key, 1), "x.h5"), Outcome::ok);
+}
+
+TEST_F(StoreTest, PoisonRunFailsAfterThreeAttemptsWithBackoffAndDoesNotBlock) {
+  Store s(options());
+  PointSpec p;
+  p.runs = {run("poison", 1, "center")};
+  p.key = point_key(p.runs);
+  p.mode = "volume";
+  p.params_json = "{}";
+  s.submit_point(p, Priority::point);
+  PointSpec q;
+  q.runs = {run("good", 1, "center")};
+  q.key = point_key(q.runs);
+  q.mode = "volume";
+  q.params_json = "{}";
+  const double backoffs[] = {5, 10};
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    auto l = s.lease("w");
+    ASSERT_TRUE(l);
+    ASSERT_EQ(l->key, fake_key("poison"));
+    EXPECT_EQ(l->attempt, attempt);
+    const FailResult f = s.fail(l->key, l->token, "blew up #" + std::to_string(attempt));
+    EXPECT_EQ(f.outcome, Outcome::ok);
+    if (attempt < 3) {
+      EXPECT_EQ(f.status, "queued");
+      EXPECT_DOUBLE_EQ(f.retry_at, t + backoffs[attempt - 1]);
+      if (attempt == 1) {
+        // during the back-off other work goes ahead
+        s.submit_point(q, Priority::point);
+        auto g = s.lease("w2");
+        ASSERT_TRUE(g);
+        EXPECT_EQ(g->key, fake_key("good"));
+        EXPECT_EQ(s.complete(g->key, g->token, summary_for(g->key, 1), "g.h5"), Outcome::ok);
+      }
+      EXPECT_FALSE(s.lease("w"));  // not before the back-off
+      t += backoffs[attempt - 1];
+    } else {
+      EXPECT_EQ(f.status, "failed");
+    }
+  }
+  const RunRecord r = *s.run(fake_key("poison"));
+  EXPECT_EQ(r.status, "failed");
+  EXPECT_EQ(r.attempts, 3);
+  EXPECT_EQ(r.error, "blew up #3");
+  EXPECT_EQ(s.point_by_key(p.key)->status, "failed");
+  EXPECT_EQ(s.point_by_key(p.key)->error, "blew up #3");
+  EXPECT_FALSE(s.lease("w"));
+}
+
+TEST_F(StoreTest, ExpiredLeasesCountAsAttempts) {
+  Store s(options());
+  PointSpec p;
+  p.runs = {run("lost", 1, "center")};
+  p.key = point_key(p.runs);
+  p.mode = "volume";
+  p.params_json = "{}";
+  s.submit_point(p, Priority::point);
+  for (int i = 0; i < 3; ++i) {
+    auto l = s.lease("crashy");
+    ASSERT_TRUE(l) << i;
+    t += 10.5;  // no heartbeat: the lease expires
+    EXPECT_EQ(s.reap(), 1);
+    t += 5 * (1 << i);  // wait out the back-off
+  }
+  const RunRecord r = *s.run(fake_key("lost"));
+  EXPECT_EQ(r.status, "failed");
+  EXPECT_EQ(r.attempts, 3);
+  EXPECT_NE(r.error.find("lease expired"), std::string::npos);
+  EXPECT_EQ(s.count_events(r.key, "expired"), 3);
+}
+
+TEST_F(StoreTest, ReleaseReturnsTheRunWithoutCountingTheAttempt) {
+  Store s(options());
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  const Lease l = *s.lease("local/h/1/0");
+  EXPECT_EQ(s.release(l.key, l.token), Outcome::ok);
+  EXPECT_EQ(s.run(l.key)->attempts, 0);
+  EXPECT_EQ(s.run(l.key)->status, "queued");
+  s.lease("local/h/1/0");
+  s.lease("local/h/1/1");
+  s.lease("remote:7");
+  EXPECT_EQ(s.release_owned_by("local/h/"), 2);
+  EXPECT_EQ(s.run_counts()["running"], 1);
+  EXPECT_EQ(s.run_counts()["queued"], 2);
+}
+
+TEST_F(StoreTest, PointIsClassifiedOnceWhenItsLastRunCompletes) {
+  Store s(options());
+  const SubmitResult sub = s.submit_point(point("a", "b", "c"), Priority::point);
+  for (int i = 0; i < 3; ++i) {
+    auto l = s.lease("w");
+    EXPECT_EQ(s.point(sub.point.id)->status, "running");
+    s.complete(l->key, l->token, summary_for(l->key, 1), l->key + ".h5");
+    EXPECT_EQ(classified.load(), i == 2 ? 1 : 0);
+  }
+  const PointRecord p = *s.point(sub.point.id);
+  EXPECT_EQ(p.status, "done");
+  EXPECT_EQ(p.regime, "test_regime");
+  EXPECT_DOUBLE_EQ(*p.confidence, 0.9);
+  EXPECT_EQ(p.evidence["runs"], 3);
+  // asking again is answered from the cache
+  EXPECT_TRUE(s.classified_point(p.key));
+  const SubmitResult again = s.submit_point(point("a", "b", "c"), Priority::point);
+  EXPECT_EQ(again.runs_cached, 3);
+  EXPECT_EQ(classified.load(), 1);
+  // a new point whose runs are all cached is classified at submission
+  PointSpec two;
+  two.runs = {run("a", 1, "lower"), run("b", 10, "center")};
+  two.key = point_key(two.runs);
+  two.mode = "volume";
+  two.params_json = "{}";
+  EXPECT_EQ(s.submit_point(two, Priority::point).point.status, "done");
+  EXPECT_EQ(classified.load(), 2);
+}
+
+TEST_F(StoreTest, CancelMapCancelsOnlyRunsNoOneElseNeeds) {
+  Store s(options());
+  auto make_map = [&](std::vector<std::string> names) {
+    MapSpec m;
+    m.request_json = "{}";
+    m.mode = "volume";
+    m.axis = "nu";
+    m.axis_values = {0.5};
+    for (std::size_t c = 0; c < names.size(); ++c) m.kstar_values.push_back(double(c + 1));
+    for (std::size_t c = 0; c < names.size(); ++c) {
+      PointSpec p;
+      if (c > 0) p.runs.push_back(run(names[c - 1], double(c), "lower"));
+      p.runs.push_back(run(names[c], double(c + 1), "center"));
+      if (c + 1 < names.size()) p.runs.push_back(run(names[c + 1], double(c + 2), "upper"));
+      p.key = point_key(p.runs);
+      p.mode = "volume";
+      p.params_json = "{}";
+      m.points.push_back(p);
+    }
+    return m;
+  };
+  const long long a = s.create_map(make_map({"r1", "r2", "r3", "r4"}));
+  const long long b = s.create_map(make_map({"r4", "r5"}));
+  s.submit_point(point("r0", "r1", "r9"), Priority::point);  // interactive, needs r1
+  const Lease running = *s.lease("w");                       // an interactive run (priority)
+  (void)running;
+  EXPECT_EQ(s.map(a)->status, "running");  // r1 is running
+  const CancelResult c = s.cancel_map(a);
+  EXPECT_TRUE(c.found);
+  EXPECT_EQ(c.runs_cancelled, 2);  // r2, r3 (r1: the point; r4: map b)
+  EXPECT_EQ(s.run(fake_key("r2"))->status, "cancelled");
+  EXPECT_EQ(s.run(fake_key("r3"))->status, "cancelled");
+  EXPECT_NE(s.run(fake_key("r1"))->status, "cancelled");
+  EXPECT_EQ(s.run(fake_key("r4"))->status, "queued");
+  EXPECT_EQ(s.map(a)->status, "cancelled");
+  EXPECT_NE(s.map(b)->status, "cancelled");
+  EXPECT_TRUE(s.cancel_map(a).already);
+  EXPECT_FALSE(s.cancel_map(999).found);
+  // a cancelled run is revived by a request that needs it
+  PointSpec p;
+  p.runs = {run("r2", 2, "center")};
+  p.key = point_key(p.runs);
+  p.mode = "volume";
+  p.params_json = "{}";
+  EXPECT_EQ(s.submit_point(p, Priority::point).runs_created, 1);
+  EXPECT_EQ(s.run(fake_key("r2"))->status, "queued");
+  // leases of cancelled runs are gone
+  const CancelResult cb = s.cancel_map(b);
+  EXPECT_EQ(cb.runs_cancelled, 2);
+}
+
+TEST_F(StoreTest, QueueLimitRejectsWholeRequests) {
+  Store::Options o = options();
+  o.max_queued = 4;
+  Store s(o);
+  s.submit_point(point("a", "b", "c"), Priority::point);
+  EXPECT_THROW(s.submit_point(point("d", "e", "f"), Priority::point), QueueFull);
+  EXPECT_EQ(s.run_counts()["queued"], 3);  // nothing of the refused request was kept
+  EXPECT_NO_THROW(s.submit_point(point("b", "c", "d"), Priority::point));  // one new run fits
+}
+
+TEST_F(StoreTest, ConcurrentConnectionsNeverLeaseTheSameRun) {
+  {
+    Store s(options());
+    for (int i = 0; i < 20; ++i)
+      s.submit_point(point(cat("a", i), cat("b", i), cat("c", i)), Priority::point);
+  }
+  std::mutex mu;
+  std::vector<std::string> leased;
+  std::vector<std::thread> th;
+  for (int w = 0; w < 4; ++w)
+    th.emplace_back([&, w]() {
+      Store::Options o = options();
+      o.clock = {};  // real time: four connections on one file
+      Store s(o);
+      while (auto l = s.lease(cat("w", w))) {
+        std::lock_guard<std::mutex> g(mu);
+        leased.push_back(l->key);
+      }
+    });
+  for (auto& x : th) x.join();
+  std::set<std::string> distinct(leased.begin(), leased.end());
+  EXPECT_EQ(leased.size(), 60u);
+  EXPECT_EQ(distinct.size(), 60u);
+}
