@@ -1,0 +1,38 @@
+# server/: the regime-map service (issue 5): `regimemap serve`, its HTTP API and the SQLite queue
+# and cache (schema/store.*, defined here because only the server links it). worker/ adds the
+# worker, the HTTP client and the service tests.
+find_package(Threads REQUIRED)
+find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)  # header-only: Asio, Beast
+
+# Text files compiled into the program (SQL migrations, the OpenAPI document).
+set(REGIMEMAP_EMBED_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake)
+function(regimemap_embed out symbol)
+  string(REPLACE ";" "|" joined "${ARGN}")
+  add_custom_command(OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${out} -DSYMBOL=${symbol} "-DFILES=${joined}"
+            -P ${REGIMEMAP_EMBED_SCRIPT}
+    DEPENDS ${ARGN} ${REGIMEMAP_EMBED_SCRIPT}
+    COMMENT "Embedding ${symbol}" VERBATIM)
+endfunction()
+
+# schema/store: the queue and cache; migrations from schema/migrations/NNN_name.sql
+file(GLOB REGIMEMAP_MIGRATIONS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/schema/migrations/*.sql)
+list(SORT REGIMEMAP_MIGRATIONS)
+regimemap_embed(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp migration_files
+                ${REGIMEMAP_MIGRATIONS})
+add_library(regimemap_store STATIC ${CMAKE_SOURCE_DIR}/schema/store.cpp
+            ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp)
+target_link_libraries(regimemap_store PUBLIC regimemap_schema SQLite::SQLite3)
+
+regimemap_embed(${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp openapi_files
+                ${CMAKE_CURRENT_SOURCE_DIR}/openapi.json)
+add_library(regimemap_server STATIC
+  api.cpp classify_point.cpp db_thread.cpp http_server.cpp metrics.cpp requests.cpp serve.cpp
+  supervisor.cpp ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp)
+target_link_libraries(regimemap_server PUBLIC regimemap_store regimemap_regime Boost::headers
+                      Threads::Threads)
+target_compile_definitions(regimemap_server PRIVATE
+  REGIMEMAP_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
+
+target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/serve_command.cpp)
+target_link_libraries(regimemap PRIVATE regimemap_server)

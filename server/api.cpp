@@ -1,0 +1,868 @@
+#include "server/api.hpp"
+
+#include <openssl/crypto.h>
+
+#include <boost/asio/this_coro.hpp>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "engine/params.hpp"
+#include "schema/store.hpp"
+#include "server/classify_point.hpp"
+
+namespace regimemap::embedded {
+std::vector<std::pair<std::string, std::string>> openapi_files();
+}
+
+namespace regimemap::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using schema::Store;
+
+namespace {
+
+constexpr const char* kApi = "/api/v1/";
+
+bool is_hex(const std::string& s, std::size_t n) {
+  if (s.size() != n) return false;
+  for (char c : s)
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  return true;
+}
+
+StringResponse json_response(unsigned version, bool keep_alive, int status, const json& j) {
+  StringResponse res{static_cast<http::status>(status), version};
+  res.set(http::field::content_type, "application/json");
+  res.set(http::field::cache_control, "no-store");
+  res.keep_alive(keep_alive);
+  // invalid UTF-8 (echoed from a bad request) is replaced, never a throw
+  res.body() = j.dump(-1, ' ', false, json::error_handler_t::replace);
+  res.prepare_payload();
+  return res;
+}
+
+StringResponse cached_json(const Request& req, const std::string& body) {
+  StringResponse res{http::status::ok, req.version()};
+  res.set(http::field::content_type, "application/json");
+  res.set(http::field::cache_control, "no-store");
+  res.keep_alive(req.keep_alive());
+  res.body() = body;
+  res.prepare_payload();
+  return res;
+}
+
+std::string dump(const json& j) {
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
+StringResponse json_ok(const Request& req, int status, const json& j) {
+  return json_response(req.version(), req.keep_alive(), status, j);
+}
+
+StringResponse text_response(const Request& req, int status, const std::string& type,
+                             std::string body) {
+  StringResponse res{static_cast<http::status>(status), req.version()};
+  res.set(http::field::content_type, type);
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(body);
+  res.prepare_payload();
+  return res;
+}
+
+json parse_body(const Request& req) {
+  if (req.body().empty())
+    throw ApiError(400, "bad_json", "body", "the request body is empty; send a JSON object");
+  json j;
+  try {
+    j = json::parse(req.body());
+  } catch (const json::exception& e) {
+    // e.g. "parse error at line 1, column 8: syntax error ... invalid literal"
+    std::string what = e.what();
+    const auto cut = what.find("] ");
+    throw ApiError(400, "bad_json", "body",
+                   "the request body is not valid JSON: " +
+                       (cut == std::string::npos ? what : what.substr(cut + 2)));
+  }
+  if (!j.is_object()) throw ApiError(400, "bad_request", "body", "send a JSON object");
+  return j;
+}
+
+std::string string_field(const json& j, const char* f, std::size_t max_len = 256,
+                         bool required = true) {
+  if (!j.contains(f)) {
+    if (!required) return "";
+    throw ApiError(400, "missing_field", f, std::string(f) + " is required");
+  }
+  if (!j[f].is_string())
+    throw ApiError(400, "invalid_parameter", f, std::string(f) + " must be a string");
+  std::string s = j[f].get<std::string>();
+  if (s.size() > max_len)
+    throw ApiError(400, "invalid_parameter", f,
+                   std::string(f) + " is longer than " + std::to_string(max_len) + " bytes");
+  return s;
+}
+
+void check_key(const std::string& key, const char* field = "key") {
+  if (!valid_run_key(key))
+    throw ApiError(400, "invalid_parameter", field,
+                   std::string(field) + " must be a run key: 64 lowercase hex digits");
+}
+void check_token(const std::string& token, const char* field = "token") {
+  if (!is_hex(token, 32))
+    throw ApiError(400, "invalid_parameter", field,
+                   std::string(field) + " must be a lease token: 32 lowercase hex digits");
+}
+
+long long parse_id(const std::string& s) {
+  if (s.empty() || s.size() > 15 || s.find_first_not_of("0123456789") != std::string::npos ||
+      s[0] == '0')
+    throw ApiError(400, "invalid_parameter", "id",
+                   "id must be a positive integer, got '" + s + "'");
+  return std::stoll(s);
+}
+
+json progress_json(const json& p) {
+  return p.is_null() ? json(nullptr) : p;
+}
+
+json point_json(const schema::PointRecord& p) {
+  json runs = json::array();
+  for (const auto& r : p.runs) {
+    json jr = {{"key", r.key},           {"role", r.role},
+               {"kstar", r.kstar},       {"status", r.status},
+               {"attempts", r.attempts}, {"progress", progress_json(r.progress)}};
+    if (!r.error.empty()) jr["error"] = r.error;
+    runs.push_back(jr);
+  }
+  json j = {{"id", p.id},       {"status", p.status}, {"mode", p.mode},
+            {"kstar", p.kstar}, {"params", p.params}, {"runs", runs}};
+  if (p.mode == "volume" && p.params.contains("nu")) j["nu"] = p.params["nu"];
+  if (p.mode == "stress" && p.params.contains("tstar")) j["tstar"] = p.params["tstar"];
+  j["regime"] = p.classified ? json(p.regime) : json(nullptr);
+  j["confidence"] = p.confidence ? json(*p.confidence) : json(nullptr);
+  json evidence = split_evidence(p.evidence, j);  // also sets candidates (and reason)
+  j["evidence"] = std::move(evidence);
+  if (!p.error.empty()) j["reason"] = p.error;
+  return j;
+}
+
+json map_json(const schema::MapRecord& m) {
+  json pts = json::array();
+  std::map<std::pair<int, int>, const schema::MapPointState*> at;
+  for (const auto& p : m.points) {
+    at[{p.row, p.col}] = &p;
+    json jp = {{"row", p.row},
+               {"col", p.col},
+               {m.axis, m.axis_values.at(p.row)},
+               {"kstar", m.kstar_values.at(p.col)},
+               {"id", p.point_id},
+               {"status", p.status},
+               {"regime", p.status == "done" && !p.regime.empty() ? json(p.regime) : json(nullptr)},
+               {"confidence", p.confidence ? json(*p.confidence) : json(nullptr)},
+               {"runs_done", p.runs_done},
+               {"runs_total", p.runs_total}};
+    json evidence = split_evidence(p.evidence, jp);  // also sets candidates (and reason)
+    jp["evidence"] = std::move(evidence);
+    if (!p.error.empty()) jp["reason"] = p.error;
+    pts.push_back(jp);
+  }
+  // boundaries: between grid neighbours whose classifications differ
+  json bounds = json::array();
+  for (const auto& p : m.points) {
+    if (p.regime.empty()) continue;
+    for (auto [dr, dc] : {std::pair{0, 1}, std::pair{1, 0}}) {
+      auto it = at.find({p.row + dr, p.col + dc});
+      if (it == at.end() || it->second->regime.empty() || it->second->regime == p.regime) continue;
+      bounds.push_back({{"between", {{p.row, p.col}, {p.row + dr, p.col + dc}}},
+                        {"regimes", {p.regime, it->second->regime}}});
+    }
+  }
+  return {
+      {"id", m.id},
+      {"status", m.status},
+      {"mode", m.mode},
+      {"axis", m.axis},
+      {"rows", m.axis_values},
+      {"kstar", m.kstar_values},
+      {"request", m.request},
+      {"progress",
+       {{"runs_total", m.runs_total}, {"runs_done", m.runs_done}, {"runs_failed", m.runs_failed}}},
+      {"points", pts},
+      {"boundaries", bounds}};
+}
+
+std::string csv_number(const json& j) {
+  if (!j.is_number()) return "";
+  std::ostringstream o;
+  o.precision(12);
+  o << j.get<double>();
+  return o.str();
+}
+
+std::string map_csv(const schema::MapRecord& m) {
+  std::ostringstream o;
+  o.precision(12);
+  o << "row,col," << m.axis
+    << ",kstar,point_id,status,regime,confidence,slope,slope_se,contact_time_ratio\n";
+  for (const auto& p : m.points) {
+    const json& e = p.evidence;
+    auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
+    o << p.row << ',' << p.col << ',' << m.axis_values.at(p.row) << ',' << m.kstar_values.at(p.col)
+      << ',' << p.point_id << ',' << p.status << ',' << (p.status == "done" ? p.regime : "") << ','
+      << (p.confidence ? csv_number(*p.confidence) : "") << ',' << ev("slope") << ','
+      << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
+  }
+  return o.str();
+}
+
+json run_json(const schema::RunRecord& r) {
+  json j = {{"key", r.key},
+            {"status", r.status},
+            {"attempts", r.attempts},
+            {"max_attempts", r.max_attempts},
+            {"priority", r.priority},
+            {"engine_version", r.engine_version},
+            {"params", json::parse(r.params_json)},
+            {"progress", progress_json(r.progress)},
+            {"summary", r.summary}};
+  if (!r.error.empty()) j[r.status == "done" ? "last_error" : "error"] = r.error;
+  if (r.status == "done") {
+    j["files"] = {{"h5", std::string(kApi) + "runs/" + r.key + "/h5"},
+                  {"xdmf", std::string(kApi) + "runs/" + r.key + "/xdmf"}};
+  }
+  return j;
+}
+
+const char* content_type_for(const fs::path& p) {
+  const std::string e = p.extension().string();
+  if (e == ".html" || e == ".htm") return "text/html; charset=utf-8";
+  if (e == ".js" || e == ".mjs") return "text/javascript; charset=utf-8";
+  if (e == ".css") return "text/css; charset=utf-8";
+  if (e == ".json" || e == ".map") return "application/json";
+  if (e == ".svg") return "image/svg+xml";
+  if (e == ".png") return "image/png";
+  if (e == ".ico") return "image/x-icon";
+  if (e == ".wasm") return "application/wasm";
+  if (e == ".txt" || e == ".csv") return "text/plain; charset=utf-8";
+  return "application/octet-stream";
+}
+
+// %XX decoding for static paths; nullopt for malformed escapes or NUL.
+std::optional<std::string> percent_decode(const std::string& s) {
+  std::string out;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s[i] != '%') {
+      out += s[i];
+      continue;
+    }
+    if (i + 2 >= s.size()) return std::nullopt;
+    auto hex = [](char c) -> int {
+      if (c >= '0' && c <= '9') return c - '0';
+      if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+      if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+      return -1;
+    };
+    const int a = hex(s[i + 1]), b = hex(s[i + 2]);
+    if (a < 0 || b < 0) return std::nullopt;
+    const char c = static_cast<char>(a * 16 + b);
+    if (c == '\0') return std::nullopt;
+    out += c;
+    i += 2;
+  }
+  return out;
+}
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> segs;
+  std::size_t i = 1;
+  while (i <= path.size()) {
+    const std::size_t j = path.find('/', i);
+    segs.push_back(path.substr(i, j == std::string::npos ? std::string::npos : j - i));
+    if (j == std::string::npos) break;
+    i = j + 1;
+  }
+  return segs;
+}
+
+std::map<std::string, std::string> parse_query(const std::string& q) {
+  std::map<std::string, std::string> out;
+  std::size_t i = 0;
+  while (i < q.size()) {
+    std::size_t j = q.find('&', i);
+    if (j == std::string::npos) j = q.size();
+    const std::string kv = q.substr(i, j - i);
+    const std::size_t eq = kv.find('=');
+    out[kv.substr(0, eq)] = eq == std::string::npos ? "" : kv.substr(eq + 1);
+    i = j + 1;
+  }
+  return out;
+}
+
+void write_file_atomically(const fs::path& path, const std::string& bytes) {
+  const fs::path tmp = path.string() + ".part";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    f.flush();
+    if (!f) throw std::runtime_error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+struct ApiRoute {
+  std::vector<std::string> segs;  // after /api/v1/
+};
+
+}  // namespace
+
+bool valid_run_key(const std::string& s) {
+  return is_hex(s, 64);
+}
+
+std::optional<std::string> ResponseCache::get(const std::string& key) const {
+  std::shared_lock<std::shared_mutex> l(mu_);
+  auto it = map_.find(key);
+  if (it == map_.end()) return std::nullopt;
+  return it->second;
+}
+
+void ResponseCache::put(const std::string& key, std::string body) {
+  std::unique_lock<std::shared_mutex> l(mu_);
+  if (map_.size() >= max_) map_.clear();
+  map_[key] = std::move(body);
+}
+
+Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive)
+    : cfg_(std::move(c)),
+      db_(db),
+      metrics_(m),
+      workers_alive_(std::move(workers_alive)),
+      started_(std::chrono::steady_clock::now()) {}
+
+StringResponse Api::error(unsigned version, bool keep_alive, int status, const std::string& code,
+                          const std::string& field, const std::string& detail) {
+  json j = {
+      {"error", code}, {"field", field.empty() ? json(nullptr) : json(field)}, {"detail", detail}};
+  StringResponse r = json_response(version, keep_alive, status, j);
+  if (status == 401) r.set(http::field::www_authenticate, "Bearer");
+  if (status == 429) r.set(http::field::retry_after, "30");
+  return r;
+}
+
+bool Api::needs_auth(http::verb method, const std::string& path) const {
+  if (cfg_.token.empty()) return false;
+  if (path.rfind(std::string(kApi) + "worker/", 0) == 0) return true;
+  return method != http::verb::get && method != http::verb::head;
+}
+
+std::optional<StringResponse> Api::precheck(const http::request_header<>& h) const {
+  const std::string target(h.target());
+  const std::string path = target.substr(0, target.find('?'));
+  if (needs_auth(h.method(), path)) {
+    const std::string auth(h[http::field::authorization]);
+    const std::string want = "Bearer " + cfg_.token;
+    const bool ok =
+        auth.size() == want.size() && CRYPTO_memcmp(auth.data(), want.data(), want.size()) == 0;
+    if (!ok)
+      return error(h.version(), false, 401, "unauthorized", "Authorization",
+                   auth.empty() ? "this endpoint needs Authorization: Bearer <token>"
+                                : "the bearer token is not valid");
+  }
+  const auto len = h.find(http::field::content_length);
+  if (len != h.end()) {
+    const std::string v(len->value());
+    const std::size_t limit = body_limit(h);
+    if (v.size() > 18 || std::stoull("0" + v) > limit)
+      return error(h.version(), false, 413, "body_too_large", "body",
+                   "the request body exceeds " + std::to_string(limit) + " bytes");
+  }
+  return std::nullopt;
+}
+
+std::size_t Api::body_limit(const http::request_header<>& h) const {
+  const std::string target(h.target());
+  if (h.method() == http::verb::put && target.rfind(std::string(kApi) + "worker/runs/", 0) == 0)
+    return cfg_.upload_limit;
+  return cfg_.body_limit;
+}
+
+fs::path Api::staging(const std::string& key, const std::string& token,
+                      const std::string& kind) const {
+  return cfg_.results_dir / ".staging" / (key + "-" + token + "." + kind);
+}
+
+// Note on coroutines: GCC 12 destroys non-trivial temporaries of a co_await expression twice
+// (a lambda with captured strings passed to DbThread::run, a std::string made for a const&
+// parameter). Every awaitable with such arguments is therefore built in its own statement
+// ("auto task = db_.run(...); co_await std::move(task);").
+
+boost::asio::awaitable<Reply> Api::handle(Request req) {
+  const unsigned v = req.version();
+  const bool ka = req.keep_alive();
+  // errors are built outside the catch blocks: no co_await inside a handler
+  int status = 0;
+  std::string code, field, detail;
+  try {
+    co_return co_await route(req);
+  } catch (const ApiError& e) {
+    status = e.status;
+    code = e.code;
+    field = e.field;
+    detail = e.what();
+  } catch (const engine::ParamError& e) {
+    status = 400;
+    code = "invalid_parameter";
+    field = e.field;
+    detail = e.what();
+  } catch (const schema::QueueFull& e) {
+    status = 429;
+    code = "queue_full";
+    detail = e.what();
+  } catch (const json::exception& e) {
+    status = 400;
+    code = "bad_request";
+    field = "body";
+    detail = e.what();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "regimemap serve: internal error on %s: %s\n",
+                 std::string(req.target()).c_str(), e.what());
+    status = 500;
+    code = "internal";
+    detail = e.what();
+  }
+  co_return error(v, ka, status, code, field, detail);
+}
+
+boost::asio::awaitable<Reply> Api::route(Request& req) {
+  const std::string target(req.target());
+  const std::size_t qpos = target.find('?');
+  const std::string path = target.substr(0, qpos);
+  const auto query = qpos == std::string::npos ? std::map<std::string, std::string>{}
+                                               : parse_query(target.substr(qpos + 1));
+  const http::verb m = req.method();
+  auto allow = [&](std::initializer_list<http::verb> ok, const char* allowed) {
+    for (http::verb x : ok)
+      if (x == m) return;
+    throw ApiError(405, "method_not_allowed", "method",
+                   std::string(req.method_string()) + " is not allowed here; allowed: " + allowed);
+  };
+  if (path.empty() || path[0] != '/')
+    throw ApiError(400, "bad_request", "path", "the request target must be an absolute path");
+
+  if (path == "/metrics") {
+    allow({http::verb::get}, "GET");
+    co_return co_await metrics(req);
+  }
+  if (path.rfind(kApi, 0) == 0) {
+    const std::vector<std::string> s = split_path(path.substr(std::string(kApi).size() - 1));
+    const std::size_t n = s.size();
+    const std::string head = n ? s[0] : "";
+    if (n == 1 && head == "health") {
+      allow({http::verb::get}, "GET");
+      co_return co_await health(req);
+    }
+    if (n == 1 && head == "openapi.json") {
+      allow({http::verb::get}, "GET");
+      static const std::string doc = [] {
+        for (auto& [name, text] : embedded::openapi_files())
+          if (name == "openapi.json") return text;
+        return std::string("{}");
+      }();
+      co_return text_response(req, 200, "application/json", doc);
+    }
+    if (head == "points" && n == 1) {
+      allow({http::verb::post}, "POST");
+      co_return co_await post_point(req);
+    }
+    if (head == "points" && n == 2) {
+      allow({http::verb::get}, "GET");
+      co_return co_await get_point(req, s[1]);
+    }
+    if (head == "maps" && n == 1) {
+      allow({http::verb::post}, "POST");
+      co_return co_await post_map(req);
+    }
+    if (head == "maps" && n == 2) {
+      allow({http::verb::get, http::verb::delete_}, "GET, DELETE");
+      if (m == http::verb::delete_) co_return co_await delete_map(req, s[1]);
+      auto f = query.find("format");
+      const std::string format = f == query.end() ? "json" : f->second;
+      co_return co_await get_map(req, s[1], format);
+    }
+    if (head == "runs" && n == 2) {
+      allow({http::verb::get}, "GET");
+      co_return co_await get_run(req, s[1]);
+    }
+    if (head == "runs" && n == 3 && (s[2] == "h5" || s[2] == "xdmf")) {
+      allow({http::verb::get}, "GET");
+      co_return co_await get_run_file(req, s[1], s[2]);
+    }
+    if (head == "worker" && n == 2) {
+      allow({http::verb::post}, "POST");
+      if (s[1] == "lease") co_return co_await worker_lease(req);
+      if (s[1] == "heartbeat") co_return co_await worker_heartbeat(req);
+      if (s[1] == "complete") co_return co_await worker_complete(req);
+      if (s[1] == "fail") co_return co_await worker_fail(req);
+      if (s[1] == "release") co_return co_await worker_release(req);
+    }
+    if (head == "worker" && n == 4 && s[1] == "runs" && (s[3] == "h5" || s[3] == "xdmf")) {
+      allow({http::verb::put}, "PUT");
+      co_return co_await worker_upload(req, s[2], s[3]);
+    }
+    throw ApiError(404, "not_found", "path", "no such endpoint: " + path);
+  }
+  allow({http::verb::get}, "GET");
+  co_return static_file(req, path);
+}
+
+// ---- points and maps ---------------------------------------------------------------------
+
+boost::asio::awaitable<Reply> Api::post_point(Request& req) {
+  const json body = parse_body(req);
+  schema::PointSpec spec = point_from_request(body, cfg_.engine_version);
+  if (auto hit = cache_.get("pk:" + spec.key)) {  // classified before: no database at all
+    ++metrics_.point_cache_hits;
+    metrics_.run_cache_hits += static_cast<long>(spec.runs.size());
+    co_return cached_json(req, *hit);
+  }
+  struct Out {
+    schema::PointRecord point;
+    bool fast = false;
+    schema::SubmitResult sub;
+  };
+  auto task1 = db_.run([spec = std::move(spec)](Store& s) {
+    Out o;
+    if (auto p = s.classified_point(spec.key)) {  // read-only cache path
+      o.point = std::move(*p);
+      o.fast = true;
+      return o;
+    }
+    o.sub = s.submit_point(spec, schema::Priority::point);
+    o.point = o.sub.point;
+    return o;
+  });
+  Out out = co_await std::move(task1);
+  if (out.fast) {
+    metrics_.run_cache_hits += static_cast<long>(out.point.runs.size());
+  } else {
+    metrics_.runs_enqueued += out.sub.runs_created;
+    metrics_.runs_joined += out.sub.runs_joined;
+    metrics_.run_cache_hits += out.sub.runs_cached;
+  }
+  json j = point_json(out.point);
+  if (out.point.classified) {
+    j["cached"] = true;
+    cache_.put("pk:" + out.point.key, dump(j));
+  }
+  const bool terminal = out.point.status == "done" || out.point.status == "failed";
+  if (terminal) {
+    if (out.fast || out.sub.runs_created + out.sub.runs_joined == 0) ++metrics_.point_cache_hits;
+    j["cached"] = out.fast || (out.sub.runs_created == 0 && out.sub.runs_joined == 0);
+    co_return json_ok(req, 200, j);
+  }
+  StringResponse r = json_ok(req, 202, j);
+  r.set(http::field::location, std::string(kApi) + "points/" + std::to_string(out.point.id));
+  co_return r;
+}
+
+boost::asio::awaitable<Reply> Api::get_point(Request& req, const std::string& ids) {
+  const long long id = parse_id(ids);
+  if (auto hit = cache_.get("pid:" + ids)) co_return cached_json(req, *hit);
+  auto task2 = db_.run([id](Store& s) { return s.point(id); });
+  auto p = co_await std::move(task2);
+  if (!p) throw ApiError(404, "not_found", "id", "no point with id " + ids);
+  const json j = point_json(*p);
+  if (p->classified) cache_.put("pid:" + ids, dump(j));
+  co_return json_ok(req, 200, j);
+}
+
+boost::asio::awaitable<Reply> Api::post_map(Request& req) {
+  const json body = parse_body(req);
+  schema::MapSpec spec = map_from_request(body, cfg_.engine_version, cfg_.map_limits);
+  const std::size_t npoints = spec.points.size();
+  auto task3 = db_.run([spec = std::move(spec)](Store& s) {
+    const long long id = s.create_map(spec);
+    return s.map(id);
+  });
+  auto m = co_await std::move(task3);
+  json j = {{"id", m->id},
+            {"status", m->status},
+            {"points", npoints},
+            {"runs", m->runs_total},
+            {"runs_done", m->runs_done}};
+  StringResponse r = json_ok(req, 202, j);
+  r.set(http::field::location, std::string(kApi) + "maps/" + std::to_string(m->id));
+  co_return r;
+}
+
+boost::asio::awaitable<Reply> Api::get_map(Request& req, const std::string& ids,
+                                           const std::string& format) {
+  const long long id = parse_id(ids);
+  if (format != "json" && format != "csv")
+    throw ApiError(400, "invalid_parameter", "format", "format must be json or csv");
+  auto task4 = db_.run([id](Store& s) { return s.map(id); });
+  auto m = co_await std::move(task4);
+  if (!m) throw ApiError(404, "not_found", "id", "no map with id " + ids);
+  if (format == "csv") co_return text_response(req, 200, "text/csv; charset=utf-8", map_csv(*m));
+  co_return json_ok(req, 200, map_json(*m));
+}
+
+boost::asio::awaitable<Reply> Api::delete_map(Request& req, const std::string& ids) {
+  const long long id = parse_id(ids);
+  auto task5 = db_.run([id](Store& s) { return s.cancel_map(id); });
+  auto c = co_await std::move(task5);
+  if (!c.found) throw ApiError(404, "not_found", "id", "no map with id " + ids);
+  co_return json_ok(req, 200,
+                    {{"id", id},
+                     {"status", "cancelled"},
+                     {"already_cancelled", c.already},
+                     {"runs_cancelled", c.runs_cancelled}});
+}
+
+// ---- runs ----------------------------------------------------------------------------------
+
+boost::asio::awaitable<Reply> Api::get_run(Request& req, const std::string& key) {
+  check_key(key);
+  if (auto hit = cache_.get("run:" + key)) co_return cached_json(req, *hit);
+  auto task6 = db_.run([key](Store& s) { return s.run(key); });
+  auto r = co_await std::move(task6);
+  if (!r) throw ApiError(404, "not_found", "key", "no run with key " + key);
+  const json j = run_json(*r);
+  if (r->status == "done") cache_.put("run:" + key, dump(j));
+  co_return json_ok(req, 200, j);
+}
+
+boost::asio::awaitable<Reply> Api::get_run_file(Request& req, const std::string& key,
+                                                const std::string& kind) {
+  check_key(key);
+  auto task7 = db_.run([key](Store& s) { return s.run(key); });
+  auto r = co_await std::move(task7);
+  if (!r) throw ApiError(404, "not_found", "key", "no run with key " + key);
+  if (r->status != "done" || r->h5_path.empty())
+    throw ApiError(404, "not_found", "key", "run " + key + " is " + r->status + "; no file yet");
+  const fs::path p = cfg_.results_dir / (kind == "h5" ? r->h5_path : r->h5_path + ".xdmf");
+  http::file_body::value_type file;
+  boost::beast::error_code ec;
+  file.open(p.c_str(), boost::beast::file_mode::scan, ec);
+  if (ec)
+    throw ApiError(404, "not_found", "key", "the " + kind + " file of run " + key + " is missing");
+  FileResponse res{http::status::ok, req.version()};
+  res.set(http::field::content_type, kind == "h5" ? "application/x-hdf5" : "application/xml");
+  res.set(http::field::content_disposition,
+          "attachment; filename=\"" + key + (kind == "h5" ? ".h5" : ".h5.xdmf") + "\"");
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(file);
+  res.prepare_payload();
+  co_return res;
+}
+
+// ---- worker endpoints ----------------------------------------------------------------------
+
+boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
+  const json body = parse_body(req);
+  const std::string worker = string_field(body, "worker", 200);
+  if (worker.empty() || worker.find_first_of("\r\n\t") != std::string::npos)
+    throw ApiError(400, "invalid_parameter", "worker", "worker must be a non-empty printable id");
+  const std::string ev = string_field(body, "engine_version", 200, false);
+  if (!ev.empty() && ev != cfg_.engine_version)
+    throw ApiError(409, "engine_version_mismatch", "engine_version",
+                   "this server queues runs for engine " + cfg_.engine_version + ", not " + ev);
+  const double secs = cfg_.lease_seconds;
+  const std::string version = cfg_.engine_version;
+  auto task8 =
+      db_.run([worker, secs, version](Store& s) { return s.lease(worker, secs, version); });
+  auto l = co_await std::move(task8);
+  if (!l) {
+    StringResponse r{http::status::no_content, req.version()};
+    r.keep_alive(req.keep_alive());
+    r.prepare_payload();
+    co_return r;
+  }
+  ++metrics_.leases;
+  co_return json_ok(req, 200,
+                    {{"key", l->key},
+                     {"token", l->token},
+                     {"params", json::parse(l->params_json)},
+                     {"engine_version", l->engine_version},
+                     {"attempt", l->attempt},
+                     {"lease_seconds", secs},
+                     {"heartbeat_seconds", std::min(5.0, secs / 3)}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_heartbeat(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  json progress = body.contains("progress") ? body["progress"] : json(nullptr);
+  if (!progress.is_null() && !progress.is_object())
+    throw ApiError(400, "invalid_parameter", "progress", "progress must be an object");
+  const double secs = cfg_.lease_seconds;
+  auto task9 = db_.run(
+      [key, token, progress, secs](Store& s) { return s.heartbeat(key, token, progress, secs); });
+  auto o = co_await std::move(task9);
+  if (o == schema::Outcome::not_found) throw ApiError(404, "not_found", "key", "no such run");
+  if (o == schema::Outcome::stale)
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone; stop the run");
+  co_return json_ok(req, 200, {{"ok", true}, {"lease_seconds", secs}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_upload(Request& req, const std::string& key,
+                                                 const std::string& kind) {
+  check_key(key);
+  const std::string token(req["X-Lease-Token"]);
+  check_token(token, "X-Lease-Token");
+  if (kind == "h5" && req.body().compare(0, 8, "\x89HDF\r\n\x1a\n") != 0)
+    throw ApiError(400, "invalid_parameter", "body", "the body is not an HDF5 file");
+  auto task10 = db_.run([key, token](Store& s) { return s.lease_valid(key, token); });
+  const bool valid = co_await std::move(task10);
+  if (!valid) throw ApiError(409, "lease_lost", "X-Lease-Token", "the lease on this run is gone");
+  fs::create_directories(cfg_.results_dir / ".staging");
+  write_file_atomically(staging(key, token, kind), req.body());
+  co_return json_ok(req, 200, {{"stored", req.body().size()}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  if (!body.contains("summary") || !body["summary"].is_object())
+    throw ApiError(400, "invalid_parameter", "summary", "summary must be the run summary object");
+  const json& summary = body["summary"];
+  if (summary.value("key", std::string()) != key)
+    throw ApiError(400, "invalid_parameter", "summary.key", "summary.key must equal key");
+  const std::string st = summary.value("status", std::string());
+  if (st != "converged" && st != "strain_limit")
+    throw ApiError(400, "invalid_parameter", "summary.status",
+                   "summary.status must be converged or strain_limit; report failures to "
+                   "/api/v1/worker/fail");
+  const fs::path h5 = staging(key, token, "h5"), xdmf = staging(key, token, "xdmf");
+  const fs::path final_h5 = cfg_.results_dir / (key + ".h5");
+  auto task11 = db_.run([=](Store& s) {
+    if (s.lease_valid(key, token) && !fs::exists(h5))
+      throw ApiError(409, "missing_upload", "h5",
+                     "upload the HDF5 file (PUT /api/v1/worker/runs/{key}/h5) before completing");
+    return s.complete(key, token, summary, key + ".h5", [&]() {
+      fs::rename(h5, final_h5);
+      if (fs::exists(xdmf)) fs::rename(xdmf, final_h5.string() + ".xdmf");
+    });
+  });
+  auto o = co_await std::move(task11);
+  std::error_code ec;
+  fs::remove(h5, ec);
+  fs::remove(xdmf, ec);
+  switch (o) {
+    case schema::Outcome::ok:
+      ++metrics_.completions;
+      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
+    case schema::Outcome::duplicate:
+      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});
+    case schema::Outcome::stale:
+      ++metrics_.stale_results;
+      throw ApiError(409, "lease_lost", "token",
+                     "the lease on this run is gone; the result was discarded");
+    case schema::Outcome::not_found:
+      break;
+  }
+  throw ApiError(404, "not_found", "key", "no such run");
+}
+
+boost::asio::awaitable<Reply> Api::worker_fail(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  std::string reason = string_field(body, "reason", 64 * 1024);
+  if (reason.empty()) reason = "no reason given";
+  if (reason.size() > 4000) reason = reason.substr(0, 4000) + "...";
+  auto task12 = db_.run([=](Store& s) { return s.fail(key, token, reason); });
+  auto r = co_await std::move(task12);
+  if (r.outcome == schema::Outcome::not_found)
+    throw ApiError(404, "not_found", "key", "no such run");
+  if (r.outcome == schema::Outcome::stale) {
+    ++metrics_.stale_results;
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone");
+  }
+  ++metrics_.failures;
+  json j = {{"status", r.status}};
+  if (r.status == "queued") j["retry_at"] = r.retry_at;
+  co_return json_ok(req, 200, j);
+}
+
+boost::asio::awaitable<Reply> Api::worker_release(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  auto task13 = db_.run([=](Store& s) { return s.release(key, token); });
+  auto o = co_await std::move(task13);
+  if (o == schema::Outcome::not_found) throw ApiError(404, "not_found", "key", "no such run");
+  if (o == schema::Outcome::stale)
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone");
+  co_return json_ok(req, 200, {{"status", "queued"}});
+}
+
+// ---- health, metrics, static files ---------------------------------------------------------
+
+boost::asio::awaitable<Reply> Api::health(Request& req) {
+  auto task14 = db_.run([](Store& s) { return s.run_counts(); });
+  auto counts = co_await std::move(task14);
+  const double up =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  co_return json_ok(req, 200,
+                    {{"status", "ok"},
+                     {"engine_version", cfg_.engine_version},
+                     {"workers", workers_alive_ ? workers_alive_() : 0},
+                     {"runs", counts},
+                     {"uptime_seconds", up}});
+}
+
+boost::asio::awaitable<Reply> Api::metrics(Request& req) {
+  auto task15 = db_.run([](Store& s) {
+    Metrics::Gauges x;
+    x.runs_by_state = s.run_counts();
+    x.lease_owners = s.active_lease_owners();
+    return x;
+  });
+  Metrics::Gauges g = co_await std::move(task15);
+  g.workers = workers_alive_ ? workers_alive_() : 0;
+  g.uptime_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  co_return text_response(req, 200, "text/plain; version=0.0.4; charset=utf-8", metrics_.render(g));
+}
+
+Reply Api::static_file(Request& req, const std::string& raw) {
+  auto not_found = [&]() -> Reply {
+    return error(req.version(), req.keep_alive(), 404, "not_found", "path", "no such file: " + raw);
+  };
+  if (cfg_.web_dir.empty()) return not_found();
+  auto decoded = percent_decode(raw);
+  if (!decoded || decoded->find('\\') != std::string::npos)
+    throw ApiError(400, "bad_request", "path", "malformed path");
+  std::string rel = decoded->substr(1);
+  for (const std::string& seg : split_path(*decoded))
+    if (seg == ".." || seg == ".")
+      throw ApiError(400, "bad_request", "path", "path segments . and .. are not allowed");
+  if (rel.empty() || rel.back() == '/') rel += "index.html";
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(cfg_.web_dir, ec);
+  const fs::path p = fs::weakly_canonical(root / rel, ec);
+  if (ec) return not_found();
+  const std::string ps = p.string(), rs = root.string() + "/";
+  if (ps.compare(0, rs.size(), rs) != 0 || !fs::is_regular_file(p, ec)) return not_found();
+  http::file_body::value_type file;
+  boost::beast::error_code bec;
+  file.open(p.c_str(), boost::beast::file_mode::scan, bec);
+  if (bec) return not_found();
+  FileResponse res{http::status::ok, req.version()};
+  res.set(http::field::content_type, content_type_for(p));
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(file);
+  res.prepare_payload();
+  return res;
+}
+
+}  // namespace regimemap::server

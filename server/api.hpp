@@ -1,0 +1,106 @@
+// The HTTP API of `regimemap serve` (routes, validation, JSON errors); see openapi.json.
+// Handlers run on the network threads and hand every SQLite access to the DbThread.
+#pragma once
+#include <boost/asio/awaitable.hpp>
+#include <boost/beast/http.hpp>
+#include <chrono>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <shared_mutex>
+#include <string>
+#include <unordered_map>
+#include <variant>
+
+#include "server/db_thread.hpp"
+#include "server/metrics.hpp"
+#include "server/requests.hpp"
+
+namespace regimemap::server {
+
+namespace http = boost::beast::http;
+
+using Request = http::request<http::string_body>;
+using StringResponse = http::response<http::string_body>;
+using FileResponse = http::response<http::file_body>;
+using Reply = std::variant<StringResponse, FileResponse>;
+
+struct ApiConfig {
+  std::filesystem::path results_dir;  // <key>.h5 and <key>.h5.xdmf; uploads in .staging/
+  std::filesystem::path web_dir;      // static files at /; empty: none
+  std::string token;                  // empty: no authentication
+  double lease_seconds = 30;
+  std::string engine_version;
+  std::size_t body_limit = 64 * 1024;               // JSON requests
+  std::size_t upload_limit = std::size_t(1) << 30;  // PUT of run files by workers
+  MapLimits map_limits;
+};
+
+// Finished answers never change (a classified point, a done run): their JSON is kept in memory
+// so repeated questions skip the DB thread. Bounded: cleared when full.
+class ResponseCache {
+ public:
+  explicit ResponseCache(std::size_t max_entries = 100000) : max_(max_entries) {}
+  std::optional<std::string> get(const std::string& key) const;
+  void put(const std::string& key, std::string body);
+
+ private:
+  mutable std::shared_mutex mu_;
+  std::unordered_map<std::string, std::string> map_;
+  std::size_t max_;
+};
+
+class Api {
+ public:
+  Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive);
+
+  // After the header: a response to send at once (401, 413) before reading the body, or none.
+  std::optional<StringResponse> precheck(const http::request_header<>& h) const;
+  // Body size limit for this request (uploads get the larger one).
+  std::size_t body_limit(const http::request_header<>& h) const;
+  // Never throws: errors become JSON {error, field, detail} responses.
+  boost::asio::awaitable<Reply> handle(Request req);
+
+  // A JSON error response in the API's shape.
+  static StringResponse error(unsigned version, bool keep_alive, int status,
+                              const std::string& code, const std::string& field,
+                              const std::string& detail);
+
+ private:
+  boost::asio::awaitable<Reply> route(Request& req);
+  boost::asio::awaitable<Reply> post_point(Request& req);
+  boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
+  boost::asio::awaitable<Reply> post_map(Request& req);
+  boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id,
+                                        const std::string& format);
+  boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
+  boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
+  boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,
+                                             const std::string& kind);
+  boost::asio::awaitable<Reply> worker_lease(Request& req);
+  boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
+  boost::asio::awaitable<Reply> worker_upload(Request& req, const std::string& key,
+                                              const std::string& kind);
+  boost::asio::awaitable<Reply> worker_complete(Request& req);
+  boost::asio::awaitable<Reply> worker_fail(Request& req);
+  boost::asio::awaitable<Reply> worker_release(Request& req);
+  boost::asio::awaitable<Reply> health(Request& req);
+  boost::asio::awaitable<Reply> metrics(Request& req);
+  Reply static_file(Request& req, const std::string& path);
+
+  bool needs_auth(http::verb method, const std::string& path) const;
+  std::filesystem::path staging(const std::string& key, const std::string& token,
+                                const std::string& kind) const;
+
+  ApiConfig cfg_;
+  DbThread& db_;
+  Metrics& metrics_;
+  std::function<int()> workers_alive_;
+  std::chrono::steady_clock::time_point started_;
+  ResponseCache cache_;
+};
+
+// True for a run key as the API accepts it: 64 lowercase hex digits.
+bool valid_run_key(const std::string& s);
+
+}  // namespace regimemap::server

@@ -1,0 +1,85 @@
+#include "server/classify_point.hpp"
+
+#include <map>
+#include <memory>
+#include <stdexcept>
+
+#include "regime/classifier.hpp"
+#include "regime/regime_json.hpp"
+
+namespace regimemap::server {
+
+using nlohmann::json;
+
+SlopeFit weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
+                        const std::vector<double>& sigma) {
+  const regime::Slope s = regime::weighted_slope(x, y, sigma);
+  return {s.value, s.se};
+}
+
+schema::Classification classify_point(const std::string& mode,
+                                      const std::vector<schema::ClassifyRun>& runs) {
+  if (mode != "volume" && mode != "stress")
+    throw std::invalid_argument("unknown mode \"" + mode + "\"");
+  // Summaries by role; a malformed stored summary counts as a missing run (noted).
+  std::map<std::string, engine::RunSummary> by_role;
+  std::vector<std::string> notes;
+  for (const auto& r : runs) {
+    try {
+      by_role[r.role] = regime::summary_from_json(r.summary);
+    } catch (const std::exception& e) {
+      notes.push_back("run " + r.key + " (" + r.role + "): unreadable summary: " + e.what());
+    }
+  }
+  auto at = [&](const char* role) -> const engine::RunSummary* {
+    auto it = by_role.find(role);
+    return it == by_role.end() ? nullptr : &it->second;
+  };
+  schema::Classification out;
+  if (!at("center")) {
+    out.regime = regime::regime_name(regime::Regime::failed);
+    notes.push_back("no usable centre run");
+    out.evidence = {{"method", "none"}, {"notes", notes}, {"reason", "no usable centre run"}};
+    return out;
+  }
+  regime::Neighbourhood n;
+  n.lower = at("lower");
+  n.center = at("center");
+  n.upper = at("upper");
+  if (mode == "stress") {
+    n.tstar_lower = at("tstar_lower");
+    n.tstar_upper = at("tstar_upper");
+  }
+  const regime::Classification c =
+      mode == "volume" ? regime::classify_volume(n) : regime::classify_stress(n);
+  const json j = regime::classification_to_json(c);
+  out.regime = j.at("regime").get<std::string>();
+  if (c.regime != regime::Regime::failed && j.at("confidence").is_number())
+    out.confidence = j.at("confidence").get<double>();
+  out.evidence = j.at("evidence");
+  if (!notes.empty()) {
+    json& en = out.evidence["notes"];
+    if (!en.is_array()) en = json::array();
+    for (const auto& s : notes) en.push_back(s);
+  }
+  if (!j.at("candidates").empty()) out.evidence["candidates"] = j.at("candidates");
+  if (!j.at("reason").get<std::string>().empty()) out.evidence["reason"] = j.at("reason");
+  return out;
+}
+
+json split_evidence(const json& stored, json& out) {
+  out["candidates"] = json::array();
+  if (!stored.is_object()) return stored;
+  json ev = stored;
+  if (ev.contains("candidates")) {
+    out["candidates"] = ev["candidates"];
+    ev.erase("candidates");
+  }
+  if (ev.contains("reason")) {
+    if (ev["reason"].is_string()) out["reason"] = ev["reason"];
+    ev.erase("reason");
+  }
+  return ev;
+}
+
+}  // namespace regimemap::server

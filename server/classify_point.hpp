@@ -1,0 +1,38 @@
+// Classification of a point from its runs, as the server stores it.
+//
+// classify_point() converts the stored run summaries (JSON) to engine::RunSummary, fills a
+// regime::Neighbourhood by role ("lower", "center", "upper", and in stress mode optionally
+// "tstar_lower", "tstar_upper") and calls regime::classify_volume / classify_stress
+// (regime/classifier.hpp). The result is regime::classification_to_json's: regime and
+// confidence (null when failed) go to their columns; the stored evidence is the library's
+// evidence object plus, when present, "candidates" (uncertain: the two candidate regimes, the
+// more likely first) and "reason" (the decision in words, or why it failed), which the API
+// lifts to the top level of a point (see split_evidence()).
+#pragma once
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "schema/store.hpp"
+
+namespace regimemap::server {
+
+// The one place the server classifies a point (schema::Store calls it through its Classifier
+// when the last of a point's runs completes).
+schema::Classification classify_point(const std::string& mode,
+                                      const std::vector<schema::ClassifyRun>& runs);
+
+// Splits stored evidence into the library's evidence and the top-level "candidates" and
+// "reason" that classify_point() keeps with it. Adds "candidates" (always an array) and
+// "reason" (when stored) to out and returns the evidence without them.
+nlohmann::json split_evidence(const nlohmann::json& stored, nlohmann::json& out);
+
+// Weighted least-squares slope of y against x with s.e. sigma (>= 2 points, distinct x);
+// regime::weighted_slope.
+struct SlopeFit {
+  double value = 0, se = 0;
+};
+SlopeFit weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
+                        const std::vector<double>& sigma);
+
+}  // namespace regimemap::server

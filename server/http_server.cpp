@@ -1,0 +1,181 @@
+#include "server/http_server.hpp"
+
+#include <boost/asio/as_tuple.hpp>
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/use_awaitable.hpp>
+#include <boost/beast/core/flat_buffer.hpp>
+#include <boost/beast/core/string.hpp>
+#include <boost/beast/http.hpp>
+#include <cstdio>
+
+namespace regimemap::server {
+
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+using tcp = asio::ip::tcp;
+using asio::use_awaitable;
+constexpr auto tuple_awaitable = asio::as_tuple(asio::use_awaitable);
+
+namespace {
+
+void log_exception(const char* what, std::exception_ptr e) {
+  if (!e) return;
+  try {
+    std::rethrow_exception(e);
+  } catch (const std::exception& x) {
+    std::fprintf(stderr, "regimemap serve: %s: %s\n", what, x.what());
+  }
+}
+
+bool is_parse_error(const beast::error_code& ec) {
+  return ec.category() == beast::http::make_error_code(beast::http::error::bad_target).category() &&
+         ec != beast::http::error::end_of_stream && ec != beast::http::error::partial_message;
+}
+
+int reply_status(const Reply& r) {
+  return std::visit([](const auto& m) { return static_cast<int>(m.result_int()); }, r);
+}
+
+}  // namespace
+
+HttpServer::HttpServer(asio::io_context& ioc, const tcp::endpoint& ep, Api& api, Metrics& metrics,
+                       HttpLimits limits)
+    : ioc_(ioc), acceptor_(asio::make_strand(ioc)), api_(api), metrics_(metrics), limits_(limits) {
+  acceptor_.open(ep.protocol());
+  acceptor_.set_option(asio::socket_base::reuse_address(true));
+  acceptor_.bind(ep);
+  acceptor_.listen(asio::socket_base::max_listen_connections);
+}
+
+unsigned short HttpServer::port() const {
+  return acceptor_.local_endpoint().port();
+}
+tcp::endpoint HttpServer::endpoint() const {
+  return acceptor_.local_endpoint();
+}
+
+void HttpServer::start() {
+  asio::co_spawn(acceptor_.get_executor(), accept_loop(),
+                 [](std::exception_ptr e) { log_exception("accept loop", e); });
+}
+
+void HttpServer::stop_accepting() {
+  asio::post(acceptor_.get_executor(), [this]() {
+    beast::error_code ec;
+    acceptor_.close(ec);
+  });
+}
+
+asio::awaitable<void> HttpServer::accept_loop() {
+  for (;;) {
+    auto strand = asio::make_strand(ioc_);  // not a temporary of the co_await (see api.cpp)
+    auto [ec, socket] = co_await acceptor_.async_accept(strand, tuple_awaitable);
+    if (ec == asio::error::operation_aborted || !acceptor_.is_open()) co_return;
+    if (ec) {
+      // e.g. out of descriptors: wait a little instead of spinning
+      asio::steady_timer t(acceptor_.get_executor(), std::chrono::milliseconds(50));
+      co_await t.async_wait(tuple_awaitable);
+      continue;
+    }
+    auto ex = socket.get_executor();
+    asio::co_spawn(ex, session(std::move(socket)),
+                   [](std::exception_ptr e) { log_exception("session", e); });
+  }
+}
+
+// After an error answered before the body was read: stop sending, then read and discard what
+// the client is still sending for a moment, so the kernel does not reset the connection and
+// destroy the response before the client reads it.
+asio::awaitable<void> HttpServer::linger(beast::tcp_stream& stream) {
+  beast::error_code ec;
+  stream.socket().shutdown(tcp::socket::shutdown_send, ec);
+  stream.expires_after(std::chrono::seconds(2));
+  std::vector<char> sink(64 * 1024);
+  std::size_t total = 0;
+  while (total < (std::size_t(64) << 20)) {
+    auto [rec, n] = co_await stream.async_read_some(asio::buffer(sink), tuple_awaitable);
+    if (rec) break;
+    total += n;
+  }
+  stream.socket().close(ec);
+}
+
+asio::awaitable<void> HttpServer::session(tcp::socket socket) {
+  beast::tcp_stream stream(std::move(socket));
+  beast::flat_buffer buffer;
+  for (int served = 0; served < limits_.max_requests_per_connection; ++served) {
+    stream.expires_after(served == 0 ? limits_.read_timeout : limits_.idle_timeout);
+    http::request_parser<http::empty_body> hp;
+    hp.header_limit(static_cast<std::uint32_t>(limits_.header_limit));
+    hp.body_limit(boost::none);  // the real limit is set per request once the header is read
+    auto [ec, n] = co_await http::async_read_header(stream, buffer, hp, tuple_awaitable);
+    if (ec) {
+      if (ec == http::error::header_limit || is_parse_error(ec)) {
+        const bool big = ec == http::error::header_limit;
+        auto res = Api::error(11, false, big ? 431 : 400, big ? "header_too_large" : "bad_request",
+                              "header", big ? "the request header is too large" : ec.message());
+        stream.expires_after(limits_.read_timeout);
+        co_await http::async_write(stream, res, tuple_awaitable);
+        metrics_.observe_request(big ? 431 : 400, 0);
+        co_await linger(stream);
+      }
+      co_return;  // end of stream, timeout, reset
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    auto seconds = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    };
+    stream.expires_after(limits_.read_timeout);
+    if (auto early = api_.precheck(hp.get())) {
+      const int st = static_cast<int>(early->result_int());
+      co_await http::async_write(stream, *early, tuple_awaitable);
+      metrics_.observe_request(st, seconds());
+      co_await linger(stream);
+      co_return;
+    }
+    if (beast::iequals(hp.get()[http::field::expect], "100-continue")) {
+      http::response<http::empty_body> cont{http::status::continue_, hp.get().version()};
+      auto [cec, cn] = co_await http::async_write(stream, cont, tuple_awaitable);
+      if (cec) co_return;
+    }
+    http::request_parser<http::string_body> p(std::move(hp));
+    p.body_limit(api_.body_limit(p.get()));
+    std::tie(ec, n) = co_await http::async_read(stream, buffer, p, tuple_awaitable);
+    if (ec) {
+      if (ec == http::error::body_limit || is_parse_error(ec)) {
+        const bool big = ec == http::error::body_limit;
+        auto res = Api::error(
+            p.get().version(), false, big ? 413 : 400, big ? "body_too_large" : "bad_request",
+            "body",
+            big ? "the request body exceeds " + std::to_string(api_.body_limit(p.get())) + " bytes"
+                : ec.message());
+        co_await http::async_write(stream, res, tuple_awaitable);
+        metrics_.observe_request(big ? 413 : 400, seconds());
+        co_await linger(stream);
+      }
+      co_return;
+    }
+    Request req = p.release();
+    const bool keep_alive = req.keep_alive();
+    auto handled = api_.handle(std::move(req));  // own statement: see the note in api.cpp
+    Reply reply = co_await std::move(handled);
+    const int status = reply_status(reply);
+    bool eof = false;
+    auto [wec, wn] = co_await std::visit(
+        [&](auto& m) {
+          m.keep_alive(keep_alive && m.keep_alive());
+          eof = m.need_eof();
+          return http::async_write(stream, m, tuple_awaitable);
+        },
+        reply);
+    metrics_.observe_request(status, seconds());
+    if (wec || eof) break;
+  }
+  beast::error_code ec;
+  stream.socket().shutdown(tcp::socket::shutdown_send, ec);
+}
+
+}  // namespace regimemap::server

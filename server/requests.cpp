@@ -1,0 +1,200 @@
+#include "server/requests.hpp"
+
+#include <climits>
+#include <cmath>
+#include <cstdio>
+
+#include "engine/params.hpp"
+#include "schema/canonical.hpp"
+
+namespace regimemap::server {
+
+using engine::ParamError;
+using nlohmann::json;
+
+double round_sig12(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.12g", v);
+  return std::strtod(b, nullptr);
+}
+
+namespace {
+
+void check_numbers_in(const json& j, const std::string& where) {
+  if (j.is_number_float() && !std::isfinite(j.get<double>()))
+    throw ParamError(where, where + " must be a finite number");
+  if (j.is_object())
+    for (auto it = j.begin(); it != j.end(); ++it)
+      check_numbers_in(it.value(), where.empty() ? it.key() : where + "." + it.key());
+  if (j.is_array())
+    for (std::size_t i = 0; i < j.size(); ++i)
+      check_numbers_in(j[i], where + "[" + std::to_string(i) + "]");
+}
+
+schema::RunSpec run_spec(const engine::RunParams& p, const std::string& role,
+                         const std::string& version) {
+  return {schema::run_key(p, version), schema::canonical_params_string(p), p.kstar, role};
+}
+
+std::string mode_of(const engine::RunParams& p) {
+  return p.mode == engine::Mode::volume ? "volume" : "stress";
+}
+
+// A point whose runs are the given parameter sets (centre at index c).
+schema::PointSpec point_of(const std::vector<engine::RunParams>& ps, std::size_t c,
+                           const std::vector<std::string>& roles, const std::string& version) {
+  schema::PointSpec s;
+  for (std::size_t i = 0; i < ps.size(); ++i) s.runs.push_back(run_spec(ps[i], roles[i], version));
+  s.key = schema::point_key(s.runs);
+  s.mode = mode_of(ps[c]);
+  s.params_json = schema::canonical_params_string(ps[c]);
+  s.kstar = ps[c].kstar;
+  return s;
+}
+
+}  // namespace
+
+void check_request_numbers(const json& body) {
+  check_numbers_in(body, "");
+  if (!body.is_object()) return;
+  for (const char* f : {"particles", "min_blocks", "threads"}) {
+    if (!body.contains(f) || !body[f].is_number()) continue;
+    const double v = body[f].get<double>();
+    if (v < INT_MIN || v > INT_MAX)
+      throw ParamError(f, std::string(f) + " is out of range, got " + body[f].dump());
+  }
+  if (body.contains("seed") && body["seed"].is_number_float()) {
+    const double v = body["seed"].get<double>();
+    if (v < 0 || v >= 9.2e18)
+      throw ParamError("seed", "seed must be in [0, 2^63), got " + body["seed"].dump());
+  }
+}
+
+schema::PointSpec point_from_request(const json& body, const std::string& version) {
+  check_request_numbers(body);
+  const engine::RunParams p = schema::params_from_json(body);
+  engine::RunParams lo = p, hi = p;
+  lo.kstar = round_sig12(p.kstar / kNeighbourRatio);
+  hi.kstar = round_sig12(p.kstar * kNeighbourRatio);
+  engine::validate(lo);
+  engine::validate(hi);
+  return point_of({lo, p, hi}, 1, {"lower", "center", "upper"}, version);
+}
+
+schema::MapSpec map_from_request(const json& body, const std::string& version,
+                                 const MapLimits& limits) {
+  if (!body.is_object()) throw ParamError("body", "request body must be a JSON object");
+  check_request_numbers(body);
+  std::string mode = "volume";
+  if (body.contains("mode")) {
+    if (!body["mode"].is_string())
+      throw ParamError("mode", "mode must be a string, got " + body["mode"].dump());
+    mode = body["mode"].get<std::string>();
+  }
+  if (mode != "volume" && mode != "stress")
+    throw ParamError("mode", "mode must be volume or stress, got '" + mode + "'");
+  const std::string axis = mode == "volume" ? "nu" : "tstar";
+  const std::string other = mode == "volume" ? "tstar" : "nu";
+  if (body.contains(other))
+    throw ParamError(other, other + " is not used in " + mode + " mode; give " + axis + ": [...]");
+  if (!body.contains(axis))
+    throw ParamError(axis, axis + " is required in " + mode + " mode: an array of values");
+  const json& av = body[axis];
+  if (!av.is_array() || av.empty())
+    throw ParamError(axis, axis + " must be a non-empty array of numbers, got " + av.dump());
+  if (static_cast<int>(av.size()) > limits.max_rows)
+    throw ParamError(axis, axis + " has " + std::to_string(av.size()) + " values; at most " +
+                               std::to_string(limits.max_rows));
+  for (std::size_t i = 0; i < av.size(); ++i)
+    if (!av[i].is_number())
+      throw ParamError(axis + "[" + std::to_string(i) + "]",
+                       axis + "[" + std::to_string(i) + "] must be a number, got " + av[i].dump());
+
+  if (!body.contains("kstar")) throw ParamError("kstar", "kstar is required: {min, max, count}");
+  const json& ks = body["kstar"];
+  if (!ks.is_object())
+    throw ParamError("kstar", "kstar must be an object {min, max, count}, got " + ks.dump());
+  for (auto it = ks.begin(); it != ks.end(); ++it)
+    if (it.key() != "min" && it.key() != "max" && it.key() != "count")
+      throw ParamError("kstar." + it.key(), "unknown field 'kstar." + it.key() + "'");
+  for (const char* f : {"min", "max", "count"}) {
+    if (!ks.contains(f))
+      throw ParamError(std::string("kstar.") + f, std::string("kstar.") + f + " is required");
+    if (!ks[f].is_number())
+      throw ParamError(std::string("kstar.") + f,
+                       std::string("kstar.") + f + " must be a number, got " + ks[f].dump());
+  }
+  const double kmin = ks["min"].get<double>(), kmax = ks["max"].get<double>();
+  const double cnt = ks["count"].get<double>();
+  if (!(kmin > 0)) throw ParamError("kstar.min", "kstar.min must be > 0, got " + ks["min"].dump());
+  if (!(kmax > kmin))
+    throw ParamError("kstar.max",
+                     "kstar.max must be greater than kstar.min, got " + ks["max"].dump());
+  if (cnt != std::floor(cnt) || cnt < 2 || cnt > limits.max_cols)
+    throw ParamError("kstar.count", "kstar.count must be an integer in [2, " +
+                                        std::to_string(limits.max_cols) + "], got " +
+                                        ks["count"].dump());
+  const int cols = static_cast<int>(cnt);
+  const int rows = static_cast<int>(av.size());
+  if (rows * cols > limits.max_points)
+    throw ApiError(422, "map_too_large", "kstar.count",
+                   "the map has " + std::to_string(rows * cols) + " points; at most " +
+                       std::to_string(limits.max_points));
+
+  schema::MapSpec m;
+  m.mode = mode;
+  m.axis = axis;
+  for (int c = 0; c < cols; ++c)
+    m.kstar_values.push_back(
+        c == 0          ? kmin
+        : c == cols - 1 ? kmax
+                        : round_sig12(kmin * std::pow(kmax / kmin, double(c) / (cols - 1))));
+  for (const json& v : av) m.axis_values.push_back(v.get<double>());
+
+  // every grid point's parameters, validated like a point request
+  json base = body;
+  base.erase(axis);
+  base.erase("kstar");
+  std::vector<std::vector<engine::RunParams>> grid(rows);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      json j = base;
+      j[axis] = m.axis_values[r];
+      j["kstar"] = m.kstar_values[c];
+      try {
+        grid[r].push_back(schema::params_from_json(j));
+      } catch (const ParamError& e) {
+        if (e.field == axis)
+          throw ParamError(axis + "[" + std::to_string(r) + "]",
+                           axis + "[" + std::to_string(r) + "]: " + e.what());
+        if (e.field == "kstar") throw ParamError("kstar", std::string("kstar: ") + e.what());
+        throw;
+      }
+    }
+  }
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      std::vector<engine::RunParams> ps;
+      std::vector<std::string> roles;
+      std::size_t centre = 0;
+      if (c > 0) {
+        ps.push_back(grid[r][c - 1]);
+        roles.push_back("lower");
+      }
+      centre = ps.size();
+      ps.push_back(grid[r][c]);
+      roles.push_back("center");
+      if (c + 1 < cols) {
+        ps.push_back(grid[r][c + 1]);
+        roles.push_back("upper");
+      }
+      m.points.push_back(point_of(ps, centre, roles, version));
+    }
+  }
+  json accepted = body;
+  accepted["mode"] = mode;
+  m.request_json = accepted.dump();
+  return m;
+}
+
+}  // namespace regimemap::server

@@ -1,0 +1,42 @@
+// Point and map requests (JSON) turned into the runs they need. Pure functions: no I/O.
+#pragma once
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "schema/store.hpp"
+
+namespace regimemap::server {
+
+// A client error: HTTP status, short code, the offending field and what is wrong.
+struct ApiError : std::runtime_error {
+  int status;
+  std::string code, field;
+  ApiError(int s, std::string c, std::string f, const std::string& detail)
+      : std::runtime_error(detail), status(s), code(std::move(c)), field(std::move(f)) {}
+};
+
+// Neighbour ratio in k* of an interactive point (DESIGN section 1: r = sqrt 10).
+inline constexpr double kNeighbourRatio = 3.1622776601683795;
+
+struct MapLimits {
+  int max_rows = 50, max_cols = 50, max_points = 2500;
+};
+
+// Rejects what params_from_json should never see: non-finite numbers anywhere, and integer
+// fields whose value does not fit an int (they would wrap). Throws engine::ParamError.
+void check_request_numbers(const nlohmann::json& body);
+
+// POST /api/v1/points: runs at k*/r, k*, k* r. Throws engine::ParamError naming the field.
+schema::PointSpec point_from_request(const nlohmann::json& body, const std::string& engine_version);
+
+// POST /api/v1/maps: {mode, nu: [...] | tstar: [...], kstar: {min, max, count}, mu, eps, ...};
+// along k* each point uses its grid neighbours (one-sided at the ends). Throws engine::ParamError
+// naming the field (nu[2], kstar.count, ...) or ApiError 422 for a grid over the limits.
+schema::MapSpec map_from_request(const nlohmann::json& body, const std::string& engine_version,
+                                 const MapLimits& limits = {});
+
+// Rounds to 12 significant digits, so grids and neighbours computed differently share runs.
+double round_sig12(double v);
+
+}  // namespace regimemap::server

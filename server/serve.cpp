@@ -1,0 +1,175 @@
+#include "server/serve.hpp"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/detached.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/strand.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "engine/run.hpp"
+#include "server/api.hpp"
+#include "server/classify_point.hpp"
+#include "server/db_thread.hpp"
+#include "server/http_server.hpp"
+#include "server/supervisor.hpp"
+
+#ifndef REGIMEMAP_DEFAULT_WEB_DIR
+#define REGIMEMAP_DEFAULT_WEB_DIR "web"
+#endif
+
+namespace regimemap::server {
+
+namespace asio = boost::asio;
+namespace fs = std::filesystem;
+
+std::string default_web_dir() {
+  return REGIMEMAP_DEFAULT_WEB_DIR;
+}
+
+std::string read_token_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error("cannot read token file " + path);
+  std::string line;
+  std::getline(f, line);
+  const auto b = line.find_first_not_of(" \t\r\n");
+  const auto e = line.find_last_not_of(" \t\r\n");
+  if (b == std::string::npos) throw std::runtime_error("token file " + path + " is empty");
+  return line.substr(b, e - b + 1);
+}
+
+namespace {
+
+std::string hostname() {
+  char h[256] = {0};
+  if (gethostname(h, sizeof h - 1) != 0) return "localhost";
+  return h;
+}
+
+}  // namespace
+
+int run_serve(const ServeOptions& o) {
+  signal(SIGPIPE, SIG_IGN);
+  const std::string token = o.token_file.empty() ? "" : read_token_file(o.token_file);
+  const std::string version = engine::engine_version();
+  fs::create_directories(fs::path(o.results) / ".staging");
+  // local workers' scratch files: none of those workers is alive now
+  fs::remove_all(fs::path(o.results) / ".scratch");
+  // uploads of workers that never completed (older than a day) are garbage
+  for (const auto& e : fs::directory_iterator(fs::path(o.results) / ".staging")) {
+    std::error_code ec;
+    const auto age = fs::file_time_type::clock::now() - fs::last_write_time(e.path(), ec);
+    if (!ec && age > std::chrono::hours(24)) fs::remove(e.path(), ec);
+  }
+  const int nworkers = o.workers >= 0
+                           ? o.workers
+                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+
+  schema::Store::Options so;
+  so.path = o.db;
+  so.lease_seconds = o.lease_seconds;
+  so.backoff_seconds = o.retry_backoff_seconds;
+  so.engine_version = version;
+  so.classify = classify_point;
+  DbThread db([so]() { return std::make_unique<schema::Store>(so); });
+
+  // local workers of an earlier server on this host died with it (PR_SET_PDEATHSIG): give their
+  // runs back now instead of waiting for the leases to expire
+  const std::string local_prefix = "local/" + hostname() + "/";
+  const std::string my_prefix = local_prefix + std::to_string(getpid()) + "/";
+  const int orphans = db.call([&](schema::Store& s) { return s.release_owned_by(local_prefix); });
+  if (orphans)
+    std::fprintf(stderr, "regimemap serve: returned %d runs of a previous server to the queue\n",
+                 orphans);
+  const auto reap_every = std::chrono::milliseconds(
+      static_cast<long>(std::clamp(o.lease_seconds * 250.0, 100.0, 1000.0)));
+  db.every(reap_every, [](schema::Store& s) { s.reap(); });
+
+  asio::io_context ioc(std::max(1, o.threads));
+  Metrics metrics;
+  ApiConfig ac;
+  ac.results_dir = o.results;
+  ac.web_dir = o.web.empty() ? default_web_dir() : o.web;
+  ac.token = token;
+  ac.lease_seconds = o.lease_seconds;
+  ac.engine_version = version;
+  ac.body_limit = o.max_body_kib * 1024;
+  ac.upload_limit = o.max_upload_mib * 1024 * 1024;
+
+  auto sup_strand = asio::make_strand(ioc);
+  std::unique_ptr<Supervisor> sup;
+  Api api(ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; });
+  const asio::ip::tcp::endpoint ep(asio::ip::make_address(o.host),
+                                   static_cast<unsigned short>(o.port));
+  HttpServer http(ioc, ep, api, metrics, HttpLimits{});
+  const auto bound = http.endpoint();
+  std::string url_host = bound.address().to_string();
+  if (bound.address().is_unspecified()) url_host = bound.address().is_v6() ? "::1" : "127.0.0.1";
+  if (bound.address().is_v6()) url_host = "[" + url_host + "]";
+  const std::string url = "http://" + url_host + ":" + std::to_string(bound.port());
+
+  Supervisor::Options sopt;
+  sopt.count = nworkers;
+  sopt.argv = [url, my_prefix, o](int slot) {
+    // loopback polling is cheap: an idle local worker asks every 0.5 s at most
+    return std::vector<std::string>{
+        "regimemap",  "worker",
+        "--server",   url,
+        "--id",       my_prefix + std::to_string(slot),
+        "--threads",  std::to_string(std::max(1, o.worker_threads)),
+        "--max-poll", "0.5",
+        "--scratch",  (fs::path(o.results) / ".scratch" / std::to_string(slot)).string()};
+  };
+
+  if (!token.empty()) sopt.env.push_back("REGIMEMAP_TOKEN=" + token);
+  sopt.on_restart = [&metrics]() { ++metrics.worker_restarts; };
+  sup = std::make_unique<Supervisor>(sup_strand, sopt);
+
+  http.start();
+  std::printf("regimemap serve: listening on %s (db %s, results %s, %d workers)\n", url.c_str(),
+              o.db.c_str(), o.results.c_str(), nworkers);
+  std::fflush(stdout);
+  asio::post(sup_strand, [&]() { sup->start(); });
+
+  asio::signal_set signals(ioc, SIGINT, SIGTERM);
+  signals.async_wait([&](const boost::system::error_code& ec, int sig) {
+    if (ec) return;
+    std::fprintf(stderr, "regimemap serve: signal %d: stopping workers, then the server\n", sig);
+    asio::co_spawn(
+        sup_strand,
+        [&]() -> asio::awaitable<void> {
+          co_await sup->stop(
+              std::chrono::milliseconds(static_cast<long>(o.shutdown_grace_seconds * 1000)));
+          http.stop_accepting();
+          auto release = db.run([&](schema::Store& s) { return s.release_owned_by(my_prefix); });
+          const int n = co_await std::move(release);
+          if (n) std::fprintf(stderr, "regimemap serve: returned %d runs to the queue\n", n);
+          ioc.stop();
+        },
+        [&ioc](std::exception_ptr e) {
+          if (e) {
+            try {
+              std::rethrow_exception(e);
+            } catch (const std::exception& x) {
+              std::fprintf(stderr, "regimemap serve: shutdown: %s\n", x.what());
+            }
+          }
+          ioc.stop();
+        });
+  });
+
+  std::vector<std::thread> pool;
+  for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back([&ioc]() { ioc.run(); });
+  ioc.run();
+  for (auto& t : pool) t.join();
+  sup.reset();
+  std::fprintf(stderr, "regimemap serve: stopped\n");
+  return 0;
+}
+
+}  // namespace regimemap::server

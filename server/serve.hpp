@@ -1,0 +1,33 @@
+// `regimemap serve`: the HTTP server, its DB thread and its supervised local workers.
+#pragma once
+#include <string>
+
+namespace regimemap::server {
+
+struct ServeOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;  // 0: any free port (printed on stdout)
+  std::string db = "data/regimemap.sqlite";
+  std::string results = "data/runs";
+  int workers = -1;  // -1: one per core
+  std::string token_file;
+  std::string web;  // static files at /; default: the source tree's web/
+  double lease_seconds = 30;
+  double retry_backoff_seconds = 5;
+  int threads = 2;         // network threads
+  int worker_threads = 1;  // engine threads per local worker
+  std::size_t max_body_kib = 64;
+  std::size_t max_upload_mib = 1024;
+  double shutdown_grace_seconds = 10;
+};
+
+// Runs until SIGTERM or SIGINT; returns the process exit status.
+int run_serve(const ServeOptions& o);
+
+// The web/ folder of the source tree this build came from.
+std::string default_web_dir();
+
+// Reads a token file: the first line, trimmed; throws std::runtime_error if missing or empty.
+std::string read_token_file(const std::string& path);
+
+}  // namespace regimemap::server

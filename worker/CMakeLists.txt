@@ -1,0 +1,35 @@
+# worker/: `regimemap worker` and the HTTP client it shares with the service tests (issue 5).
+find_package(Threads REQUIRED)
+find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)
+
+add_library(regimemap_http_client STATIC http_client.cpp)
+target_include_directories(regimemap_http_client PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(regimemap_http_client PUBLIC Boost::headers nlohmann_json::nlohmann_json
+                      Threads::Threads)
+
+add_library(regimemap_worker STATIC worker.cpp)
+target_link_libraries(regimemap_worker PUBLIC regimemap_http_client regimemap_io)
+
+target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/worker_command.cpp)
+target_link_libraries(regimemap PRIVATE regimemap_worker)
+
+# Service tests (label "service"): the store against a real SQLite file, and `regimemap serve`
+# with real worker processes over loopback HTTP. Tiny runs; the whole label takes ~2 minutes.
+if(TARGET regimemap_server)
+  include(GoogleTest)
+  add_executable(regimemap_service_tests
+    ${CMAKE_SOURCE_DIR}/tests/server/test_store.cpp
+    ${CMAKE_SOURCE_DIR}/tests/server/test_requests.cpp
+    ${CMAKE_SOURCE_DIR}/tests/server/test_service.cpp)
+  target_link_libraries(regimemap_service_tests PRIVATE regimemap_server regimemap_http_client
+                        regimemap_io GTest::gtest GTest::gtest_main)
+  target_compile_definitions(regimemap_service_tests PRIVATE
+    REGIMEMAP_EXE="$<TARGET_FILE:regimemap>")
+  add_dependencies(regimemap_service_tests regimemap)
+  gtest_discover_tests(regimemap_service_tests DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS service TIMEOUT 300)
+endif()
+
+# Load generator for server/bench_service.sh (a benchmark, not a test).
+add_executable(regimemap_service_load ${CMAKE_SOURCE_DIR}/tests/server/service_load.cpp)
+target_link_libraries(regimemap_service_load PRIVATE regimemap_http_client)
