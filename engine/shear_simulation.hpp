@@ -21,9 +21,9 @@ namespace regimemap::engine {
 // Controlled stress: L_y follows tau_yy - tau0 (see update_stress_control).
 struct StressControl {
   bool enabled = false;
-  double tau0 = 0;             // target tau_yy (simulation units)
-  double relax_time_min = 0;   // lower bound of the box response time (a multiple of T_bc)
-  double max_rate = 0.2;       // cap on |d ln L_y/dt| / gamma while far from the target
+  double tau0 = 0;            // target tau_yy (simulation units)
+  double relax_time_min = 0;  // lower bound of the box response time (a multiple of T_bc)
+  double max_rate = 0.2;      // cap on |d ln L_y/dt| / gamma while far from the target
 };
 
 struct SimulationSettings {
@@ -82,7 +82,7 @@ class ShearSimulation {
     long contacts = 0, sliding = 0, events = 0;
     double overlap_sum = 0, overlap_max = 0, elastic = 0, ratio_sum = 0;
     double virial_yy = 0, stiffness_yy = 0;  // for the stress control
-    char pad[64];  // keep threads' accumulators on separate cache lines
+    char pad[64];                            // keep threads' accumulators on separate cache lines
   };
   struct Buffers {
     std::vector<Vec3> force, torque;
@@ -268,13 +268,14 @@ class ShearSimulation {
 
   // First-order feedback on ln L_y: d ln L_y/dt = (tau_yy - tau0) / (K t_r). K estimates the
   // packing's resistance to uniaxial compression (affine stiffness of enduring contacts plus
-  // ~3 tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever the
-  // stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r =
+  // ~3 tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever
+  // the stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r =
   // relax_time_min (50 T_bc): the rescaling is affine, so the whole cell feels the change at
-  // once and no wave transit limits the response. K is smoothed over 5 t_r: a gain that
-  // fluctuated with the stress would bias the mean stress away from tau0 (zero mean of
-  // (tau - tau0)/K is not zero mean of tau - tau0); it follows sudden stiffening
-  // (K_now > 8 K_smooth) at once so the loop stays stable while the packing forms.
+  // once and no wave transit limits the response. K is smoothed over the longer of 5 t_r and one
+  // strain unit (stress fluctuations of dense flows live on strain scales): a gain that fluctuated
+  // with the stress would bias the mean stress away from tau0 (zero mean of (tau - tau0)/K is not
+  // zero mean of tau - tau0); it follows sudden stiffening (K_now > 8 K_smooth) at once so the loop
+  // stays stable while the packing forms.
   void update_stress_control(double kin_yy) {
     const double vol = box.volume();
     double vir = 0, stiff = 0;
@@ -284,7 +285,8 @@ class ShearSimulation {
     const double k_now = stiff / vol + 3.0 * set.stress.tau0;
     const double t_r = set.stress.relax_time_min;
     if (k_smooth_ <= 0) k_smooth_ = k_now;
-    k_smooth_ += (k_now - k_smooth_) * std::min(1.0, set.dt / (5.0 * t_r));
+    const double t_smooth = std::max(5.0 * t_r, 1.0 / std::abs(box.shear_rate));
+    k_smooth_ += (k_now - k_smooth_) * std::min(1.0, set.dt / t_smooth);
     const double k_used = std::max(k_smooth_, 0.125 * k_now);
     const double cap = set.stress.max_rate * std::abs(box.shear_rate);
     dilation_rate = std::clamp((tau_yy_now - set.stress.tau0) / (k_used * t_r), -cap, cap);
