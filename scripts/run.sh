@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# The main job: installs what is missing, builds, runs one steady-shear point at the default
-# (nu = 0.58, k* = 1e5, mu = 0.5, eps = 0.7, linear law), prints its summary JSON and writes
-# data/point.h5. Extra arguments go to `regimemap point` and replace the defaults.
+# The main job: installs what is missing, builds, and runs the regime-map service on
+# http://127.0.0.1:8080 with an embedded SQLite database (data/regimemap.sqlite), HDF5 run
+# files under data/runs and one local worker process per core. Extra arguments go to
+# `regimemap serve` (e.g. --port 9000 --workers 1). Stop it with Ctrl-C (SIGINT): running runs
+# are handed back to the queue and resume at the next start.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh
 mkdir -p data
-if [[ $# -eq 0 ]]; then
-  set -- --mode volume --nu 0.58 --kstar 1e5 --mu 0.5 --eps 0.7 --particles 1000 --out data/point.h5
-fi
-exec build/regimemap point "$@"
+exec build/regimemap serve --host 127.0.0.1 --port 8080 --db data/regimemap.sqlite \
+  --results data/runs "$@"
