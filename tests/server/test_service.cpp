@@ -279,7 +279,9 @@ TEST(Service, EndToEndPointThenCacheHit) {
   EXPECT_TRUE(kRegimes.count(done["regime"].get<std::string>())) << done.dump();
   EXPECT_TRUE(done["confidence"].is_number()) << done.dump();
   EXPECT_TRUE(done["candidates"].is_array()) << done.dump();
-  if (done["regime"] == "uncertain") EXPECT_EQ(done["candidates"].size(), 2u);
+  if (done["regime"] == "uncertain") {
+    EXPECT_EQ(done["candidates"].size(), 2u);
+  }
   EXPECT_TRUE(done["evidence"]["slope"].is_number()) << done.dump();
   EXPECT_TRUE(done["evidence"]["slope_se"].is_number()) << done.dump();
   EXPECT_EQ(done["evidence"]["method"], "three_point");
