@@ -2,6 +2,7 @@
 
 #include <openssl/evp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <set>
@@ -82,6 +83,9 @@ std::string get_string(const json& j, const char* field) {
 }
 long long get_integer(const json& j, const char* field) {
   const json& v = j.at(field);
+  // reject before converting: a double beyond 2^53 (or 1e30) has no exact integer value
+  if (v.is_number_float() && !(std::abs(v.get<double>()) < 9.0e15))
+    throw ParamError(field, std::string(field) + " must be an integer below 9e15, got " + v.dump());
   if (!v.is_number_integer() && !(v.is_number() && v.get<double>() == std::floor(v.get<double>())))
     throw ParamError(field, std::string(field) + " must be an integer, got " + v.dump());
   return v.get<long long>();
@@ -149,7 +153,12 @@ RunParams params_from_json(const json& j) {
   str("tangential", p.tangential);
   str("friction", p.friction);
   num("kt_ratio", p.kt_ratio);
-  if (j.contains("particles")) p.particles = static_cast<int>(get_integer(j, "particles"));
+  if (j.contains("particles")) {
+    const long long n = get_integer(j, "particles");
+    if (n < 50 || n > 2000000)
+      throw ParamError("particles", "particles must be in [50, 2000000], got " + std::to_string(n));
+    p.particles = static_cast<int>(n);
+  }
   num("polydispersity", p.polydispersity);
   if (j.contains("seed")) {
     const long long s = get_integer(j, "seed");
@@ -161,11 +170,15 @@ RunParams params_from_json(const json& j) {
   num("dt_fraction", p.dt_fraction);
   num("growth_strain", p.growth_strain);
   num("block_strain", p.block_strain);
-  if (j.contains("min_blocks")) p.min_blocks = static_cast<int>(get_integer(j, "min_blocks"));
+  if (j.contains("min_blocks")) {
+    const long long m = get_integer(j, "min_blocks");
+    p.min_blocks = static_cast<int>(std::clamp(m, -1LL, 100000LL));  // validate() names the range
+  }
   num("skin", p.skin);
   num("overlap_mean_limit", p.overlap_mean_limit);
   num("overlap_max_limit", p.overlap_max_limit);
-  if (j.contains("threads")) p.threads = static_cast<int>(get_integer(j, "threads"));
+  if (j.contains("threads"))
+    p.threads = static_cast<int>(std::clamp(get_integer(j, "threads"), -1LL, 100000LL));
   engine::validate(p);
   return p;
 }

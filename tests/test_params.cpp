@@ -68,4 +68,8 @@ TEST(Params, JsonRequestsValidated) {
   EXPECT_EQ(field_of(R"({"nu":0.5,"kstar":1e5,"mu":0.5})"), "eps");
   EXPECT_EQ(field_of(R"({"nu":0.5,"kstar":1e5,"mu":0.5,"eps":0.7,"colour":1})"), "colour");
   EXPECT_EQ(field_of(R"({"mode":"fluid","nu":0.5,"kstar":1e5,"mu":0.5,"eps":0.7})"), "mode");
+  EXPECT_EQ(field_of(R"({"nu":0.5,"kstar":1e5,"mu":0.5,"eps":0.7,"particles":1e12})"), "particles");
+  EXPECT_EQ(field_of(R"({"nu":0.5,"kstar":1e5,"mu":0.5,"eps":0.7,"seed":1e30})"), "seed");
+  EXPECT_EQ(field_of(R"({"nu":0.5,"kstar":1e5,"mu":0.5,"eps":0.7,"particles":4294967346})"),
+            "particles");
 }
