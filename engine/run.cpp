@@ -88,8 +88,8 @@ const char* kNames[kCount] = {"strain",
                               "overlap_mean",
                               "overlap_max",
                               "sliding_fraction",
-    "nu",
-    "box_ly",
+                              "nu",
+                              "box_ly",
                               "contact_time_ratio_sum",
                               "contact_events"};
 
@@ -173,7 +173,8 @@ Start random_start(const RunParams& prm, double skin) {
   // random sequential addition on a coarse grid
   const double edge[3] = {lx, ly, lz};
   int nc[3];
-  for (int a = 0; a < 3; ++a) nc[a] = std::max(1, static_cast<int>(edge[a] / (dmax * st.growth_from)));
+  for (int a = 0; a < 3; ++a)
+    nc[a] = std::max(1, static_cast<int>(edge[a] / (dmax * st.growth_from)));
   std::vector<std::vector<int>> grid(nc[0] * nc[1] * nc[2]);
   auto cell = [&](double v, int a) {
     int c = static_cast<int>((v / edge[a] + 0.5) * nc[a]);
@@ -190,8 +191,9 @@ Start random_start(const RunParams& prm, double skin) {
       for (int dx = -1; dx <= 1 && ok; ++dx)
         for (int dy = -1; dy <= 1 && ok; ++dy)
           for (int dz = -1; dz <= 1 && ok; ++dz) {
-            const int c = (((cx + dx + nc[0]) % nc[0]) * nc[1] + (cy + dy + nc[1]) % nc[1]) * nc[2] +
-                          (cz + dz + nc[2]) % nc[2];
+            const int c =
+                (((cx + dx + nc[0]) % nc[0]) * nc[1] + (cy + dy + nc[1]) % nc[1]) * nc[2] +
+                (cz + dz + nc[2]) % nc[2];
             for (int j : grid[c]) {
               Vec3 r = x - p.pos[j];
               r.x -= lx * std::round(r.x / lx);
@@ -355,7 +357,6 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   std::vector<std::vector<double>> rows(kCount);
   std::vector<int> block_first_row{0};
   int trunc = 0;
-  BatchEstimate est_yy, est_xy;
 
   for (;;) {
     for (long k = 1; k < sample_every; ++k) sim.step();
@@ -391,9 +392,8 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     if (s.overlap_mean > prm.overlap_mean_limit || s.overlap_max > prm.overlap_max_limit)
       return finish("failed", (stress ? "t* too large (t*=" + fmt(prm.tstar) + ")"
                                       : "k* too small for nu=" + fmt(prm.nu)) +
-                                  ": mean overlap " +
-                                  fmt(100 * s.overlap_mean, 2) + "% of d, max " +
-                                  fmt(100 * s.overlap_max, 2) + "% (limits " +
+                                  ": mean overlap " + fmt(100 * s.overlap_mean, 2) +
+                                  "% of d, max " + fmt(100 * s.overlap_max, 2) + "% (limits " +
                                   fmt(100 * prm.overlap_mean_limit, 2) + "%, " +
                                   fmt(100 * prm.overlap_max_limit, 2) + "%); raise k* or lower nu");
     if (stress && (s.nu > 0.74 || s.nu < 0.02))
@@ -426,8 +426,8 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     const bool enough = m - trunc >= prm.min_blocks;
     double rel_yy = -1, rel_xy = -1, rel_nu = 0;
     if (enough) {
-      est_yy = batch_means(blocks[kYY], trunc);
-      est_xy = batch_means(blocks[kXY], trunc);
+      const BatchEstimate est_yy = batch_means(blocks[kYY], trunc);
+      const BatchEstimate est_xy = batch_means(blocks[kXY], trunc);
       rel_yy = est_yy.se / std::abs(est_yy.mean);
       rel_xy = est_xy.se / std::abs(est_xy.mean);
       if (stress) {
@@ -517,11 +517,11 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     ts.column("contact_events") = rows[kEvents];
     ts.steady_start_row = block_first_row[trunc];
     const bool ok = converged;
-    if (stress && std::abs(sm.stress_control_ratio - 1.0) >
-                      std::max(0.05, 3.0 * sm.stress_control_ratio_se))
-      return finish("failed", "could not hold tau0: mean tau_yy/tau0 = " +
-                                  fmt(sm.stress_control_ratio) + " +- " +
-                                  fmt(sm.stress_control_ratio_se));
+    if (stress &&
+        std::abs(sm.stress_control_ratio - 1.0) > std::max(0.05, 3.0 * sm.stress_control_ratio_se))
+      return finish("failed",
+                    "could not hold tau0: mean tau_yy/tau0 = " + fmt(sm.stress_control_ratio) +
+                        " +- " + fmt(sm.stress_control_ratio_se));
     return finish(ok ? "converged" : "strain_limit",
                   ok ? "relative standard errors of tau_yy and tau_xy below " + fmt(prm.target_se)
                      : "strain limit " + fmt(prm.max_strain) + " reached; relative s.e. tau_yy " +

@@ -300,7 +300,6 @@ class ShearSimulation {
     Accumulators tot{};
     for (const auto& a : acc_) {
       for (int u = 0; u < 9; ++u) tot.virial[u] += a.virial[u];
-      tot.virial_yy += a.virial_yy;
       tot.contacts += a.contacts;
       tot.sliding += a.sliding;
       tot.overlap_sum += a.overlap_sum;
