@@ -33,7 +33,7 @@ find_package(GTest REQUIRED)
 # engine/: pure computation
 add_library(regimemap_engine STATIC
   engine/params.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
-  engine/run.cpp)
+  engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp)
 target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(regimemap_engine PRIVATE REGIMEMAP_VERSION="${REGIMEMAP_VERSION}")
 target_link_libraries(regimemap_engine PUBLIC OpenMP::OpenMP_CXX)

@@ -26,6 +26,16 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
   c->add_option("--damping", p.damping, "linear | tsuji (default: linear for n = 1, else tsuji)");
   c->add_option("--tangential", p.tangential,
                 "linear_history | mindlin (default: linear_history for n = 1, else mindlin)");
+  c->add_option("--friction", p.friction, "friction law: coulomb | load_dependent");
+  c->add_option("--friction-alpha", p.friction_alpha,
+                "load_dependent: mu = mu (F_n/F_ref)^(alpha-1), alpha in (0, 2]");
+  c->add_option("--friction-fref", p.friction_fref,
+                "load_dependent: reference force F_ref/(k_n d^n), (0, 1]");
+  c->add_option("--cohesion", p.cohesion, "adhesion: none | constant");
+  c->add_option("--cohesion-force", p.cohesion_force,
+                "constant: pull-off force F_c/(k_n d^n), [0, 0.05^n]");
+  c->add_option("--rolling", p.rolling, "rolling resistance: none | constant_torque");
+  c->add_option("--rolling-mu", p.rolling_mu, "constant_torque: M_r = mu_r R* F_n, [0, 1]");
   c->add_option("--kt-ratio", p.kt_ratio, "tangential/normal stiffness kappa, (0, 10]");
   c->add_option("--particles", p.particles, "number of spheres, >= 50");
   c->add_option("--polydispersity", p.polydispersity,

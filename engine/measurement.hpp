@@ -15,6 +15,7 @@ struct Sample {
   double coordination = 0;       // 2 contacts / N
   double overlap_mean = 0;       // mean overlap / d over contacts
   double overlap_max = 0;
+  double contact_force_mean = 0;    // mean repulsive normal load per contact
   double sliding_fraction = 0;      // contacts at the Coulomb limit / contacts
   double granular_temperature = 0;  // sum m |c|^2 / (3 sum m)
   double kinetic_energy = 0;        // lab frame, translational

@@ -48,6 +48,21 @@ void validate(const RunParams& p) {
   if (p.law != "linear" && p.law != "hertz" && p.law != "power")
     throw ParamError("law", "law must be one of linear, hertz, power; got '" + p.law + "'");
   if (p.law == "power") check("exponent", p.exponent, 0.0, true, inf, true);
+  if (p.friction != "coulomb" && p.friction != "load_dependent")
+    throw ParamError("friction",
+                     "friction must be coulomb or load_dependent; got '" + p.friction + "'");
+  check("friction_alpha", p.friction_alpha, 0.0, true, 2.0, false);
+  check("friction_fref", p.friction_fref, 0.0, true, 1.0, false);
+  if (p.cohesion != "none" && p.cohesion != "constant")
+    throw ParamError("cohesion", "cohesion must be none or constant; got '" + p.cohesion + "'");
+  {
+    // the adhesive equilibrium overlap (F_c/k_n)^(1/n) must sit inside the overlap bound
+    const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
+    check("cohesion_force", p.cohesion_force, 0.0, false, std::pow(p.overlap_mean_limit, n), false);
+  }
+  if (p.rolling != "none" && p.rolling != "constant_torque")
+    throw ParamError("rolling", "rolling must be none or constant_torque; got '" + p.rolling + "'");
+  check("rolling_mu", p.rolling_mu, 0.0, false, 1.0, false);
   check("kt_ratio", p.kt_ratio, 0.0, true, 10.0, false);
   if (p.particles < 50 || p.particles > 2000000)
     throw ParamError("particles",

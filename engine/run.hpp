@@ -39,6 +39,7 @@ struct RunSummary {
   double granular_temperature = 0;
   double overlap_mean = 0, overlap_max = 0;
   double sliding_fraction = 0;
+  double contact_force_mean = 0;  // mean repulsive normal load per contact (simulation units)
   // numerics
   double exponent = 1, damping_alpha = 0;
   double dt = 0, binary_collision_time = 0;

@@ -80,7 +80,7 @@ class ShearSimulation {
   struct Accumulators {
     Tensor3 virial{};
     long contacts = 0, sliding = 0, events = 0;
-    double overlap_sum = 0, overlap_max = 0, elastic = 0, ratio_sum = 0;
+    double overlap_sum = 0, overlap_max = 0, elastic = 0, ratio_sum = 0, load_sum = 0;
     double virial_yy = 0, stiffness_yy = 0;  // for the stress control
     char pad[64];                            // keep threads' accumulators on separate cache lines
   };
@@ -142,6 +142,7 @@ class ShearSimulation {
     const Vec3* omg = p.omega.data();
     const double* rad = p.radius.data();
     const double* mass = p.mass.data();
+    const double* inv_inertia = p.inv_inertia.data();
     const Vec3* acc = p.accel.data();
     const int* start = nl.start.data();
     const int* nbr = nl.nbr.data();
@@ -232,6 +233,13 @@ class ShearSimulation {
           const Vec3 nxf = cross(nrm, pf.ft);
           T[i] -= ri * nxf;
           T[j] -= rad[j] * nxf;
+          if constexpr (Model::has_rolling) {
+            const double r_eff = ri * rad[j] / (ri + rad[j]);
+            const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
+            const Vec3 m = model.rolling.torque(wi - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
+            T[i] += m;
+            T[j] -= m;
+          }
           if constexpr (Measure) {
             const double da[3] = {d.x, d.y, d.z};
             const double fb[3] = {pf.force.x, pf.force.y, pf.force.z};
@@ -240,6 +248,7 @@ class ShearSimulation {
             ++a.contacts;
             if (pf.sliding) ++a.sliding;
             a.overlap_sum += delta;
+            a.load_sum += pf.fn_load;
             a.overlap_max = std::max(a.overlap_max, delta);
             a.elastic += model.elastic_energy(delta);
           }
@@ -303,6 +312,7 @@ class ShearSimulation {
       tot.contacts += a.contacts;
       tot.sliding += a.sliding;
       tot.overlap_sum += a.overlap_sum;
+      tot.load_sum += a.load_sum;
       tot.overlap_max = std::max(tot.overlap_max, a.overlap_max);
       tot.elastic += a.elastic;
     }
@@ -326,6 +336,7 @@ class ShearSimulation {
     // overlaps reported relative to the mean diameter (= 1 in simulation units)
     s.overlap_mean = tot.contacts ? tot.overlap_sum / tot.contacts : 0.0;
     s.overlap_max = tot.overlap_max;
+    s.contact_force_mean = tot.contacts ? tot.load_sum / tot.contacts : 0.0;
     s.sliding_fraction = tot.contacts ? double(tot.sliding) / tot.contacts : 0.0;
     s.granular_temperature = mc2 / (3.0 * msum);
     s.kinetic_energy = ke;

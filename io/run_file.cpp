@@ -310,6 +310,12 @@ void write_parameters(const Context& c, hid_t file, const engine::RunParams& p,
   attr_string(c, id, "damping", p.damping);
   attr_string(c, id, "tangential", p.tangential);
   attr_string(c, id, "friction", p.friction);
+  attr_scalar(c, id, "friction_alpha", p.friction_alpha);
+  attr_scalar(c, id, "friction_fref", p.friction_fref);
+  attr_string(c, id, "cohesion", p.cohesion);
+  attr_scalar(c, id, "cohesion_force", p.cohesion_force);
+  attr_string(c, id, "rolling", p.rolling);
+  attr_scalar(c, id, "rolling_mu", p.rolling_mu);
   attr_scalar(c, id, "kt_ratio", p.kt_ratio);
   attr_scalar(c, id, "particles", p.particles);
   attr_scalar(c, id, "polydispersity", p.polydispersity);
@@ -361,6 +367,7 @@ void write_summary(const Context& c, hid_t file, const engine::RunSummary& s,
   dataset_scalar(c, id, "overlap_mean", s.overlap_mean);
   dataset_scalar(c, id, "overlap_max", s.overlap_max);
   dataset_scalar(c, id, "sliding_fraction", s.sliding_fraction);
+  dataset_scalar(c, id, "contact_force_mean", s.contact_force_mean);
   dataset_scalar(c, id, "strain", s.strain);
   dataset_scalar(c, id, "transient_strain", s.transient_strain);
   dataset_scalar(c, id, "steps", static_cast<std::int64_t>(s.steps));

@@ -53,6 +53,7 @@ json summary_to_json(const engine::RunSummary& s, const std::string& key) {
   j["overlap_mean"] = s.overlap_mean;
   j["overlap_max"] = s.overlap_max;
   j["sliding_fraction"] = s.sliding_fraction;
+  j["contact_force_mean"] = s.contact_force_mean;
   j["numerics"] = {{"exponent", s.exponent},
                    {"damping_alpha", s.damping_alpha},
                    {"dt", s.dt},

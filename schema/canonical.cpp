@@ -30,6 +30,12 @@ json canonical_params(const RunParams& p) {
   j["damping"] = !p.damping.empty() ? p.damping : (linear ? "linear" : "tsuji");
   j["tangential"] = !p.tangential.empty() ? p.tangential : (linear ? "linear_history" : "mindlin");
   j["friction"] = p.friction;
+  j["friction_alpha"] = p.friction_alpha;
+  j["friction_fref"] = p.friction_fref;
+  j["cohesion"] = p.cohesion;
+  j["cohesion_force"] = p.cohesion_force;
+  j["rolling"] = p.rolling;
+  j["rolling_mu"] = p.rolling_mu;
   j["kt_ratio"] = p.kt_ratio;
   j["particles"] = p.particles;
   j["polydispersity"] = p.polydispersity;
@@ -106,6 +112,12 @@ RunParams params_from_json(const json& j) {
                                               "damping",
                                               "tangential",
                                               "friction",
+                                              "friction_alpha",
+                                              "friction_fref",
+                                              "cohesion",
+                                              "cohesion_force",
+                                              "rolling",
+                                              "rolling_mu",
                                               "kt_ratio",
                                               "particles",
                                               "polydispersity",
@@ -152,6 +164,12 @@ RunParams params_from_json(const json& j) {
   str("damping", p.damping);
   str("tangential", p.tangential);
   str("friction", p.friction);
+  num("friction_alpha", p.friction_alpha);
+  num("friction_fref", p.friction_fref);
+  str("cohesion", p.cohesion);
+  num("cohesion_force", p.cohesion_force);
+  str("rolling", p.rolling);
+  num("rolling_mu", p.rolling_mu);
   num("kt_ratio", p.kt_ratio);
   if (j.contains("particles")) {
     const long long n = get_integer(j, "particles");

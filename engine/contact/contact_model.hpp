@@ -1,11 +1,14 @@
-// A contact model is four slots, each a small sub-model chosen by name (the composition of
-// LAMMPS pair granular): normal x damping x tangential x friction. The composition is a
-// template, so the force loop is compiled once per combination with no per-contact virtual
-// call; engine/contact/registry.hpp turns run-time names into one of these types.
+// A contact model is six slots, each a small sub-model chosen by name (the composition of
+// LAMMPS pair granular): normal x damping x tangential x friction x cohesion x rolling. The
+// composition is a template, so the force loop is compiled once per combination with no
+// per-contact virtual call and the "none" slots compile to nothing;
+// engine/contact/registry.hpp turns run-time names into one of these types.
 #pragma once
 #include <cmath>
 
+#include "engine/contact/cohesion_none.hpp"
 #include "engine/contact/normal_state.hpp"
+#include "engine/contact/rolling_none.hpp"
 #include "engine/vec3.hpp"
 
 namespace regimemap::engine::contact {
@@ -18,19 +21,34 @@ struct ContactHistory {
 };
 
 struct PairForce {
-  Vec3 force;    // total contact force on i (minus on j)
-  Vec3 ft;       // its tangential part (for torques)
-  double fn;     // total normal force (positive repulsive)
-  bool sliding;  // Coulomb limit reached this step
+  Vec3 force;        // total contact force on i (minus on j)
+  Vec3 ft;           // its tangential part (for torques)
+  double fn;         // total normal force (positive repulsive; adhesion makes it negative)
+  double fn_load;    // repulsive load (elastic + dashpot): what friction and rolling act on
+  bool sliding;      // Coulomb limit reached this step
   double k_tangent;  // d F_elastic / d delta = n k_n delta^(n-1)
 };
 
-template <class Normal, class Damping, class Tangential, class Friction>
+template <class Normal, class Damping, class Tangential, class Friction,
+          class Cohesion = CohesionNone, class Rolling = RollingNone>
 struct ContactModel {
   Normal normal;
   Damping damping;
   Tangential tangential;
   Friction friction;
+  Cohesion cohesion{};
+  Rolling rolling{};
+  static constexpr bool has_rolling = Rolling::active;
+
+  // The model the start-up grows particles with: no friction, adhesion or rolling resistance,
+  // which would jam or cluster the packing before it reaches its target density.
+  ContactModel for_growth() const {
+    ContactModel m = *this;
+    m.friction.mu = 0.0;
+    m.cohesion.switch_off();
+    m.rolling.switch_off();
+    return m;
+  }
 
   // delta > 0 overlap, n unit normal from j to i, vrel velocity of i's contact point relative
   // to j's (at the half step), sqrt_mk = sqrt(m_eff k_n) with m_eff the reduced mass; first_step
@@ -68,7 +86,10 @@ struct ContactModel {
       if (normal.exponent() <= 1.0) f_elastic = normal.k * mean_power(normal.exponent());
       s = mean_power(damping.beta);
     }
-    const double fn = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
+    const double fn_load = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
+    double fn = fn_load;
+    if constexpr (Cohesion::active)  // a step function of delta: same window weighting
+      fn -= cohesion.pull_off() * (window > 0 ? window / dt : 1.0);
 
     // Rotate the stored spring into the current tangent plane, keeping its length, so a
     // rolling pair does not turn tangential history into a spurious normal force. The normal
@@ -85,7 +106,7 @@ struct ContactModel {
     xi += dt * vt;
     const double kt = tangential.stiffness(ns);
     Vec3 ft = (-kt) * xi;
-    const double limit = friction.limit(fn, ns);
+    const double limit = friction.limit(fn_load, ns);
     const double ft2 = norm2(ft);
     bool sliding = false;
     if (ft2 > limit * limit) {
@@ -96,7 +117,7 @@ struct ContactModel {
       sliding = true;
     }
     h.xi = xi;
-    return {fn * n + ft, ft, fn, sliding, normal.exponent() * ns.k_secant};
+    return {fn * n + ft, ft, fn, fn_load, sliding, normal.exponent() * ns.k_secant};
   }
 
   double elastic_energy(double delta) const { return normal.energy(delta); }

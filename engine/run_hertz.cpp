@@ -1,0 +1,15 @@
+// Run loop instantiations for the hertz normal law (see run_impl.hpp).
+#include "engine/run_impl.hpp"
+
+namespace regimemap::engine::detail {
+
+RunResult run_hertz(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h) {
+  return run_normal(contact::NormalHertz{s.k}, p, s, h);
+}
+
+std::vector<SteadyShearTiming> time_hertz(const RunParams& p, const contact::ContactSpec& s,
+                                          double warmup, long steps, const std::vector<int>& t) {
+  return time_normal(contact::NormalHertz{s.k}, p, s, warmup, steps, t);
+}
+
+}  // namespace regimemap::engine::detail

@@ -1,0 +1,450 @@
+// Internal to engine/run*.cpp: the run loop as templates over the compiled contact model,
+// instantiated per normal law in run_linear.cpp, run_hertz.cpp and run_power.cpp so the build
+// compiles the force-loop variants in parallel.
+#pragma once
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "engine/contact/registry.hpp"
+#include "engine/restitution.hpp"
+#include "engine/run.hpp"
+#include "engine/shear_simulation.hpp"
+#include "engine/steady_state.hpp"
+
+namespace regimemap::engine::detail {
+
+// Quantities recorded per sample; the block statistics and the time series share this list.
+enum Q {
+  kStrain,
+  kTime,
+  kXX,
+  kYY,
+  kZZ,
+  kXY,
+  kYX,  // total
+  kCXX,
+  kCYY,
+  kCZZ,
+  kCXY,
+  kCYX,  // contact
+  kSXX,
+  kSYY,
+  kSZZ,
+  kSXY,
+  kSYX,  // streaming
+  kZ,
+  kT,
+  kOverlapMean,
+  kOverlapMax,
+  kContactForce,
+  kSliding,
+  kNu,
+  kLy,
+  kRatioSum,
+  kEvents,
+  kCount
+};
+inline const char* const kNames[kCount] = {"strain",
+                                           "time",
+                                           "stress_xx",
+                                           "stress_yy",
+                                           "stress_zz",
+                                           "stress_xy",
+                                           "stress_yx",
+                                           "stress_contact_xx",
+                                           "stress_contact_yy",
+                                           "stress_contact_zz",
+                                           "stress_contact_xy",
+                                           "stress_contact_yx",
+                                           "stress_streaming_xx",
+                                           "stress_streaming_yy",
+                                           "stress_streaming_zz",
+                                           "stress_streaming_xy",
+                                           "stress_streaming_yx",
+                                           "coordination",
+                                           "granular_temperature",
+                                           "overlap_mean",
+                                           "overlap_max",
+                                           "contact_force_mean",
+                                           "sliding_fraction",
+                                           "nu",
+                                           "box_ly",
+                                           "contact_time_ratio_sum",
+                                           "contact_events"};
+
+// Pressure tensor -> summary components (shear components change sign: they resist shear).
+void put_components(const Tensor3& p, double* out);
+std::string fmt(double v, int prec = 3);
+
+struct Start {
+  Particles particles;
+  ShearBox box;
+  double growth_from = 1.0;  // initial radius scale
+};
+// Random non-overlapping placement at a low solid fraction in the final box; the particles
+// then grow to full size while sheared.
+Start random_start(const RunParams& prm, double skin);
+
+// A simulation after the start-up (growth to full size while sheared) and the facts about it.
+template <class Model>
+struct Started {
+  ShearSimulation<Model> sim;
+  double tbc;
+  bool cancelled;
+};
+
+template <class Model>
+Started<Model> start_up(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
+                        const RunHooks& hooks) {
+  Start st = random_start(prm, prm.skin);
+  const int n = prm.particles;
+  double mmin = INFINITY;
+  for (double m : st.particles.mass) mmin = std::min(mmin, m);
+  const double gamma = st.box.shear_rate;
+  // binary collision at the shear velocity over one diameter, between the two lightest spheres
+  const DimensionlessCollision dc = dimensionless_collision(spec.alpha, spec.exponent);
+  const double tbc =
+      binary_collision_time(spec.k, spec.exponent, spec.alpha, 0.5 * mmin, gamma * 1.0);
+  SimulationSettings set;
+  set.dt = prm.dt_fraction * tbc;
+  set.skin = prm.skin;
+  set.threads = prm.threads;
+  set.collision_time_dimensionless = dc.duration;
+  if (prm.mode == Mode::stress) {
+    set.stress.enabled = true;
+    set.stress.tau0 = prm.tstar * spec.k;  // tau0 = t* k_n / d^(2-n), d = 1
+    set.stress.relax_time_min = 50.0 * tbc;
+  }
+  std::vector<double> final_radius(st.particles.cut_radius);
+
+  // frictionless growth under shear (friction would jam the packing below nu)
+  const Model growth_model = model.for_growth();
+  Started<Model> out{ShearSimulation<Model>(growth_model, std::move(st.particles), st.box, set),
+                     tbc, false};
+  ShearSimulation<Model>& sim = out.sim;
+  const long growth_steps =
+      st.growth_from < 1.0 ? static_cast<long>(std::ceil(prm.growth_strain / (gamma * set.dt))) : 0;
+  const long report_every = std::max(1L, growth_steps / 20);
+  for (long s = 0; s < growth_steps; ++s) {
+    const double g = st.growth_from + (1.0 - st.growth_from) * double(s + 1) / growth_steps;
+    for (int i = 0; i < n; ++i) sim.p.radius[i] = g * final_radius[i];
+    sim.step();
+    if (hooks.progress && (s + 1) % report_every == 0) {
+      Progress pr;
+      pr.phase = "start-up";
+      pr.strain = gamma * sim.time;
+      pr.max_strain = prm.growth_strain;
+      pr.steps = sim.steps;
+      if (!hooks.progress(pr)) {
+        out.cancelled = true;
+        break;
+      }
+    }
+  }
+  sim.model = model;
+  return out;
+}
+
+template <class Model>
+RunResult run_with_model(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
+                         const RunHooks& hooks) {
+  const auto wall0 = std::chrono::steady_clock::now();
+  RunResult res;
+  RunSummary& sm = res.summary;
+  sm.params = prm;
+  sm.engine_version = engine_version();
+  sm.threads = prm.threads;
+  sm.exponent = spec.exponent;
+  sm.damping_alpha = spec.alpha;
+  sm.nu = prm.nu;
+  const int n = prm.particles;
+
+  const bool stress = prm.mode == Mode::stress;
+  Started<Model> su = start_up(model, prm, spec, hooks);
+  ShearSimulation<Model>& sim = su.sim;
+  const double gamma = sim.box.shear_rate;
+  sm.dt = sim.set.dt;
+  sm.binary_collision_time = su.tbc;
+  sm.box_lx = sim.box.lx;
+  sm.box_ly = sim.box.ly;
+  sm.box_lz = sim.box.lz;
+  auto finish = [&](const std::string& status, const std::string& reason) {
+    sm.status = status;
+    sm.reason = reason;
+    sm.steps = sim.steps;
+    sm.neighbor_builds = sim.nl.builds;
+    sm.steps_per_neighbor_build = sim.nl.builds ? double(sim.steps) / sim.nl.builds : 0;
+    sm.wall_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    sm.particle_steps_per_second =
+        sm.wall_seconds > 0 ? double(n) * sim.steps / sm.wall_seconds : 0;
+    // snapshot in particle-id order (the engine reorders particles by cell)
+    Snapshot& snap = res.final_state;
+    snap.pos.resize(n);
+    snap.vel.resize(n);
+    snap.omega.resize(n);
+    snap.id.resize(n);
+    snap.diameter.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const int k = sim.p.id[i];
+      snap.pos[k] = sim.p.pos[i];
+      snap.vel[k] = sim.p.vel[i];
+      snap.omega[k] = sim.p.omega[i];
+      snap.id[k] = k;
+      snap.diameter[k] = 2 * sim.p.radius[i];
+    }
+    snap.box = sim.box;
+    snap.time = sim.time;
+    return res;
+  };
+  if (su.cancelled) return finish("failed", "cancelled");
+
+  // shear phase
+  const double t0 = sim.time;
+  const long sample_every = std::max(1L, std::lround(0.01 / (gamma * sim.set.dt)));
+  std::vector<std::vector<double>> blocks(kCount);  // block means
+  std::vector<double> acc(kCount, 0.0);
+  double block_max_overlap = 0;
+  long in_block = 0;
+  std::vector<std::vector<double>> rows(kCount);
+  std::vector<int> block_first_row{0};
+  int trunc = 0;
+
+  for (;;) {
+    for (long k = 1; k < sample_every; ++k) sim.step();
+    Sample s;
+    sim.step_measured(s);
+    s.strain = gamma * (sim.time - t0);
+    double rec[kCount];
+    rec[kStrain] = s.strain;
+    rec[kTime] = s.time;
+    Tensor3 tot;
+    for (int u = 0; u < 9; ++u) tot[u] = s.pressure_contact[u] + s.pressure_streaming[u];
+    put_components(tot, rec + kXX);
+    put_components(s.pressure_contact, rec + kCXX);
+    put_components(s.pressure_streaming, rec + kSXX);
+    rec[kZ] = s.coordination;
+    rec[kT] = s.granular_temperature;
+    rec[kOverlapMean] = s.overlap_mean;
+    rec[kOverlapMax] = s.overlap_max;
+    rec[kContactForce] = s.contact_force_mean;
+    rec[kSliding] = s.sliding_fraction;
+    rec[kNu] = s.nu;
+    rec[kLy] = s.box_ly;
+    rec[kRatioSum] = s.contact_time_ratio_sum;
+    rec[kEvents] = double(s.contact_events);
+    for (int q = 0; q < kCount; ++q) rows[q].push_back(rec[q]);
+    if (hooks.on_sample) hooks.on_sample(sim.p, sim.box, s);
+
+    // failures a user can act on
+    bool finite = true;
+    for (int q = kXX; q <= kSYX; ++q) finite = finite && std::isfinite(rec[q]);
+    if (!finite || !std::isfinite(s.granular_temperature))
+      return finish("failed", "simulation diverged (non-finite stress) at strain " + fmt(s.strain) +
+                                  "; lower dt_fraction or raise k*");
+    if (s.overlap_mean > prm.overlap_mean_limit || s.overlap_max > prm.overlap_max_limit)
+      return finish("failed", (stress ? "t* too large (t*=" + fmt(prm.tstar) + ")"
+                                      : "k* too small for nu=" + fmt(prm.nu)) +
+                                  ": mean overlap " + fmt(100 * s.overlap_mean, 2) +
+                                  "% of d, max " + fmt(100 * s.overlap_max, 2) + "% (limits " +
+                                  fmt(100 * prm.overlap_mean_limit, 2) + "%, " +
+                                  fmt(100 * prm.overlap_max_limit, 2) + "%); raise k* or lower nu");
+    if (stress && (s.nu > 0.74 || s.nu < 0.02))
+      return finish("failed", "cannot hold tau0 (t*=" + fmt(prm.tstar) + "): solid fraction " +
+                                  fmt(s.nu) + (s.nu > 0.74 ? "; lower t*" : "; raise t*"));
+    const double vmax = gamma * sim.box.ly;
+    if (s.granular_temperature > 100.0 * vmax * vmax)
+      return finish("failed", "energy runaway: granular temperature " +
+                                  fmt(s.granular_temperature) +
+                                  " exceeds 100 (gamma L_y)^2; lower dt_fraction");
+
+    for (int q = 0; q < kCount; ++q) acc[q] += rec[q];
+    block_max_overlap = std::max(block_max_overlap, s.overlap_max);
+    ++in_block;
+    const int nblocks = static_cast<int>(blocks[0].size());
+    if (s.strain + 1e-9 < (nblocks + 1) * prm.block_strain) continue;
+
+    // close a block
+    for (int q = 0; q < kCount; ++q) blocks[q].push_back(acc[q] / in_block);
+    blocks[kOverlapMax].back() = block_max_overlap;
+    blocks[kRatioSum].back() = acc[kRatioSum];  // sums, not means, for event statistics
+    blocks[kEvents].back() = acc[kEvents];
+    std::fill(acc.begin(), acc.end(), 0.0);
+    block_max_overlap = 0;
+    in_block = 0;
+    block_first_row.push_back(static_cast<int>(rows[0].size()));
+    const int m = nblocks + 1;
+    trunc = std::max(mser_truncation(blocks[kYY]), mser_truncation(blocks[kXY]));
+    if (stress) trunc = std::max(trunc, mser_truncation(blocks[kNu]));
+    const bool enough = m - trunc >= prm.min_blocks;
+    double rel_yy = -1, rel_xy = -1, rel_nu = 0;
+    if (enough) {
+      const BatchEstimate est_yy = batch_means(blocks[kYY], trunc);
+      const BatchEstimate est_xy = batch_means(blocks[kXY], trunc);
+      rel_yy = est_yy.se / std::abs(est_yy.mean);
+      rel_xy = est_xy.se / std::abs(est_xy.mean);
+      if (stress) {
+        const BatchEstimate e = batch_means(blocks[kNu], trunc);
+        rel_nu = e.se / e.mean;
+      }
+    }
+    if (hooks.progress) {
+      Progress pr;
+      pr.phase = "shear";
+      pr.strain = s.strain;
+      pr.max_strain = prm.max_strain;
+      pr.rel_se_yy = rel_yy;
+      pr.rel_se_xy = rel_xy;
+      pr.steps = sim.steps;
+      if (!hooks.progress(pr)) return finish("failed", "cancelled");
+    }
+    const bool converged =
+        enough && rel_yy <= prm.target_se && rel_xy <= prm.target_se && rel_nu <= prm.target_se;
+    const bool limit = s.strain >= prm.max_strain - 1e-9;
+    if (!converged && !limit) continue;
+
+    // steady-state statistics over blocks [trunc, m)
+    sm.strain = s.strain;
+    sm.transient_strain = trunc * prm.block_strain;
+    sm.steady_blocks = m - trunc;
+    auto mean_of = [&](int q) { return batch_means(blocks[q], trunc).mean; };
+    auto se_of = [&](int q) { return batch_means(blocks[q], trunc).se; };
+    auto fill = [&](StressComponents& c, int q0, StressComponents* se) {
+      double* v = &c.xx;
+      for (int u = 0; u < 5; ++u) v[u] = mean_of(q0 + u);
+      if (se) {
+        double* e = &se->xx;
+        for (int u = 0; u < 5; ++u) e[u] = se_of(q0 + u);
+      }
+    };
+    fill(sm.stress, kXX, &sm.stress_se);
+    fill(sm.stress_contact, kCXX, nullptr);
+    fill(sm.stress_streaming, kSXX, nullptr);
+    const double kn = spec.k, ninv = 1.0 / spec.exponent;
+    auto elastic_scaled = [&](double tau) {  // (tau d^(2-n)/k_n)^(1/n), sign kept
+      return std::copysign(std::pow(std::abs(tau) / kn, ninv), tau);
+    };
+    sm.stress_elastic_scaled_yy = elastic_scaled(sm.stress.yy);
+    sm.stress_elastic_scaled_xy = elastic_scaled(sm.stress.xy);
+    sm.stress_inertial_scaled_yy = sm.stress.yy;  // rho = d = gamma = 1
+    sm.stress_inertial_scaled_xy = sm.stress.xy;
+    std::vector<double> ratio(m);
+    for (int b = 0; b < m; ++b) ratio[b] = blocks[kXY][b] / blocks[kYY][b];
+    const BatchEstimate er = batch_means(ratio, trunc);
+    sm.stress_ratio = sm.stress.xy / sm.stress.yy;
+    sm.stress_ratio_se = er.se;
+    sm.inertial_number = sm.stress.yy > 0 ? gamma / std::sqrt(sm.stress.yy) : INFINITY;
+    sm.coordination = mean_of(kZ);
+    sm.coordination_se = se_of(kZ);
+    sm.granular_temperature = mean_of(kT);
+    sm.overlap_mean = mean_of(kOverlapMean);
+    sm.overlap_max =
+        *std::max_element(blocks[kOverlapMax].begin() + trunc, blocks[kOverlapMax].end());
+    sm.sliding_fraction = mean_of(kSliding);
+    sm.contact_force_mean = mean_of(kContactForce);
+    sm.nu = mean_of(kNu);
+    sm.nu_se = stress ? se_of(kNu) : 0.0;
+    sm.box_ly = mean_of(kLy);
+    if (stress) {
+      const double tau0 = sim.set.stress.tau0;
+      sm.stress_control_ratio = sm.stress.yy / tau0;
+      sm.stress_control_ratio_se = sm.stress_se.yy / tau0;
+    }
+    double rsum = 0, ev = 0;
+    for (int b = trunc; b < m; ++b) {
+      rsum += blocks[kRatioSum][b];
+      ev += blocks[kEvents][b];
+    }
+    sm.contact_time_ratio = ev > 0 ? rsum / ev : 0.0;
+    sm.contact_events = static_cast<long>(ev);
+
+    // time series, with the per-sample contact-time ratio in place of the raw sums
+    TimeSeries& ts = res.series;
+    for (int q = 0; q < kCount; ++q) {
+      if (q == kRatioSum || q == kEvents) continue;
+      ts.column(kNames[q]) = rows[q];
+    }
+    std::vector<double>& ctr = ts.column("contact_time_ratio");
+    ctr.resize(rows[0].size());
+    for (std::size_t r = 0; r < ctr.size(); ++r)
+      ctr[r] = rows[kEvents][r] > 0 ? rows[kRatioSum][r] / rows[kEvents][r] : NAN;
+    ts.column("contact_events") = rows[kEvents];
+    ts.steady_start_row = block_first_row[trunc];
+    const bool ok = converged;
+    if (stress &&
+        std::abs(sm.stress_control_ratio - 1.0) > std::max(0.05, 3.0 * sm.stress_control_ratio_se))
+      return finish("failed",
+                    "could not hold tau0: mean tau_yy/tau0 = " + fmt(sm.stress_control_ratio) +
+                        " +- " + fmt(sm.stress_control_ratio_se));
+    return finish(ok ? "converged" : "strain_limit",
+                  ok ? "relative standard errors of tau_yy and tau_xy below " + fmt(prm.target_se)
+                     : "strain limit " + fmt(prm.max_strain) + " reached; relative s.e. tau_yy " +
+                           fmt(rel_yy) + ", tau_xy " + fmt(rel_xy));
+  }
+}
+
+template <class Model>
+std::vector<SteadyShearTiming> time_with_model(const Model& model, const RunParams& prm,
+                                               const contact::ContactSpec& spec,
+                                               double warmup_strain, long steps,
+                                               const std::vector<int>& threads) {
+  Started<Model> su = start_up(model, prm, spec, {});
+  ShearSimulation<Model>& sim = su.sim;
+  const long warm = static_cast<long>(std::ceil(warmup_strain / (sim.box.shear_rate * sim.set.dt)));
+  for (long s = 0; s < warm; ++s) sim.step();
+  std::vector<SteadyShearTiming> out;
+  for (int nt : threads) {
+    sim.set_threads(nt);
+    Sample smp;
+    sim.step_measured(smp);
+    for (long s = 0; s < steps / 10; ++s) sim.step();  // settle caches and thread pool
+    const long builds0 = sim.nl.builds;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (long s = 0; s < steps; ++s) sim.step();
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    SteadyShearTiming t;
+    t.threads = nt;
+    t.steps = steps;
+    t.seconds = sec;
+    t.ns_per_particle_step = 1e9 * sec / (double(steps) * prm.particles);
+    t.steps_per_neighbor_build =
+        sim.nl.builds > builds0 ? double(steps) / (sim.nl.builds - builds0) : double(steps);
+    t.coordination = smp.coordination;
+    t.pairs_per_particle = double(sim.nl.nbr.size()) / prm.particles;
+    t.dt = sim.set.dt;
+    out.push_back(t);
+  }
+  return out;
+}
+
+// Runs (or times) with the damping, tangential, friction, cohesion and rolling slots resolved
+// for one normal law.
+template <class Normal>
+RunResult run_normal(const Normal& normal, const RunParams& prm, const contact::ContactSpec& spec,
+                     const RunHooks& hooks) {
+  return contact::detail::pick_damping(
+      spec, normal, [&](const auto& model) { return run_with_model(model, prm, spec, hooks); });
+}
+template <class Normal>
+std::vector<SteadyShearTiming> time_normal(const Normal& normal, const RunParams& prm,
+                                           const contact::ContactSpec& spec, double warmup_strain,
+                                           long steps, const std::vector<int>& threads) {
+  return contact::detail::pick_damping(spec, normal, [&](const auto& model) {
+    return time_with_model(model, prm, spec, warmup_strain, steps, threads);
+  });
+}
+
+RunResult run_linear(const RunParams&, const contact::ContactSpec&, const RunHooks&);
+RunResult run_hertz(const RunParams&, const contact::ContactSpec&, const RunHooks&);
+RunResult run_power(const RunParams&, const contact::ContactSpec&, const RunHooks&);
+std::vector<SteadyShearTiming> time_linear(const RunParams&, const contact::ContactSpec&, double,
+                                           long, const std::vector<int>&);
+std::vector<SteadyShearTiming> time_hertz(const RunParams&, const contact::ContactSpec&, double,
+                                          long, const std::vector<int>&);
+std::vector<SteadyShearTiming> time_power(const RunParams&, const contact::ContactSpec&, double,
+                                          long, const std::vector<int>&);
+
+}  // namespace regimemap::engine::detail

@@ -1,0 +1,15 @@
+// Run loop instantiations for the power normal law (see run_impl.hpp).
+#include "engine/run_impl.hpp"
+
+namespace regimemap::engine::detail {
+
+RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h) {
+  return run_normal(contact::NormalPower{s.k, s.exponent}, p, s, h);
+}
+
+std::vector<SteadyShearTiming> time_power(const RunParams& p, const contact::ContactSpec& s,
+                                          double warmup, long steps, const std::vector<int>& t) {
+  return time_normal(contact::NormalPower{s.k, s.exponent}, p, s, warmup, steps, t);
+}
+
+}  // namespace regimemap::engine::detail
