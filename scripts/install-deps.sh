@@ -22,3 +22,9 @@ if ((${#missing[@]})); then
   $SUDO apt-get update -qq >/dev/null
   $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+# The browser test's driver (playwright-core, pinned in tests/web/package-lock.json); it uses
+# Debian's chromium above, so npm downloads no browser.
+if [[ "${1:-}" == "--test" && ! -d "$(dirname "$0")/../tests/web/node_modules/playwright-core" ]]; then
+  echo "installing: tests/web node modules (npm ci)" >&2
+  (cd "$(dirname "$0")/../tests/web" && npm ci --no-audit --no-fund --silent)
+fi

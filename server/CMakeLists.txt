@@ -29,8 +29,9 @@ regimemap_embed(${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp openapi_files
 add_library(regimemap_server STATIC
   api.cpp classify_point.cpp db_thread.cpp http_server.cpp metrics.cpp requests.cpp serve.cpp
   supervisor.cpp ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp)
-target_link_libraries(regimemap_server PUBLIC regimemap_store regimemap_regime Boost::headers
-                      Threads::Threads)
+# io: GET /api/v1/runs/{key}/timeseries reads the run files back (the page plots them)
+target_link_libraries(regimemap_server PUBLIC regimemap_store regimemap_regime regimemap_io
+                      Boost::headers Threads::Threads)
 target_compile_definitions(regimemap_server PRIVATE
   REGIMEMAP_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
 

@@ -2,12 +2,17 @@
 
 #include <openssl/crypto.h>
 
+#include <algorithm>
 #include <boost/asio/this_coro.hpp>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include "engine/params.hpp"
+#include "io/run_file.hpp"
+#include "regime/flow_map.hpp"
 #include "schema/store.hpp"
 #include "server/classify_point.hpp"
 
@@ -148,6 +153,73 @@ json point_json(const schema::PointRecord& p) {
   return j;
 }
 
+// The classification find_boundaries needs (best regime, separating evidence) from a map
+// point as stored. Points not done count as failed: they have no crossings yet.
+regime::Classification stored_classification(const schema::MapPointState& p, engine::Mode mode) {
+  regime::Classification c;
+  c.mode = mode;
+  auto r = p.status == "done" ? regime::regime_from_name(p.regime) : std::nullopt;
+  c.best = r.value_or(regime::Regime::failed);
+  const json& e = p.evidence;
+  if (!e.is_object()) return c;
+  if (c.best == regime::Regime::uncertain) {
+    const json cand = e.value("candidates", json::array());
+    auto first = cand.is_array() && !cand.empty() && cand[0].is_string()
+                     ? regime::regime_from_name(cand[0].get<std::string>())
+                     : std::nullopt;
+    c.best = first.value_or(regime::Regime::failed);
+  }
+  auto num = [&](const char* f) { return e.contains(f) && e[f].is_number(); };
+  c.evidence.has_slope = num("slope");
+  if (c.evidence.has_slope) c.evidence.slope = e["slope"].get<double>();
+  if (num("contact_time_ratio")) c.evidence.contact_time_ratio = e["contact_time_ratio"];
+  if (num("nu_sensitivity")) c.evidence.nu_sensitivity = e["nu_sensitivity"];
+  return c;
+}
+
+// Regime boundaries as polylines of [row value, k*], placed exactly as `regimemap map` places
+// them (regime::find_boundaries), so the page draws lines rather than guessing between cells.
+json boundary_lines(const schema::MapRecord& m) {
+  const std::size_t rows = m.axis_values.size(), cols = m.kstar_values.size();
+  if (m.points.size() != rows * cols) return json::array();
+  // find_boundaries joins neighbouring rows: give it the rows in increasing order
+  std::vector<std::size_t> order(rows), rank(rows);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return m.axis_values[a] < m.axis_values[b];
+  });
+  regime::FlowMap fm;
+  fm.spec.mode = m.mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
+  for (std::size_t i = 0; i < rows; ++i) {
+    rank[order[i]] = i;
+    fm.values.push_back(m.axis_values[order[i]]);
+  }
+  fm.kstars = m.kstar_values;
+  fm.points.resize(rows * cols);
+  for (const auto& p : m.points) {
+    const auto row = static_cast<std::size_t>(p.row), col = static_cast<std::size_t>(p.col);
+    if (row >= rows || col >= cols) return json::array();
+    regime::MapPoint& q = fm.points[rank[row] * cols + col];
+    q.row = rank[row];
+    q.column = col;
+    q.value = m.axis_values[row];
+    q.kstar = m.kstar_values[col];
+    q.classification = stored_classification(p, fm.spec.mode);
+  }
+  json out = json::array();
+  for (const regime::Boundary& b : regime::find_boundaries(fm)) {
+    json lines = json::array();
+    for (const auto& line : b.polylines) {
+      json l = json::array();
+      for (const auto& c : line) l.push_back({c[0], c[1]});
+      lines.push_back(std::move(l));
+    }
+    out.push_back({{"regimes", {regime::regime_name(b.a), regime::regime_name(b.b)}},
+                   {"polylines", std::move(lines)}});
+  }
+  return out;
+}
+
 json map_json(const schema::MapRecord& m) {
   json pts = json::array();
   std::map<std::pair<int, int>, const schema::MapPointState*> at;
@@ -190,7 +262,48 @@ json map_json(const schema::MapRecord& m) {
       {"progress",
        {{"runs_total", m.runs_total}, {"runs_done", m.runs_done}, {"runs_failed", m.runs_failed}}},
       {"points", pts},
-      {"boundaries", bounds}};
+      {"boundaries", bounds},
+      {"boundary_lines", boundary_lines(m)}};
+}
+
+// One entry of GET /api/v1/maps: the map without its points.
+json map_list_entry(const schema::MapRecord& m) {
+  int done = 0, finished = 0;
+  for (const auto& p : m.points) {
+    done += p.status == "done";
+    finished += p.status == "done" || p.status == "failed" || p.status == "cancelled";
+  }
+  return {{"id", m.id},
+          {"status", m.status},
+          {"mode", m.mode},
+          {"axis", m.axis},
+          {"rows", m.axis_values},
+          {"kstar", m.kstar_values},
+          {"request", m.request},
+          {"progress",
+           {{"runs_total", m.runs_total},
+            {"runs_done", m.runs_done},
+            {"runs_failed", m.runs_failed},
+            {"points_total", m.points.size()},
+            {"points_done", done},
+            {"points_finished", finished}}}};
+}
+
+// A positive integer query parameter in [lo, hi], or fallback when absent.
+long query_count(const std::map<std::string, std::string>& q, const char* name, long fallback,
+                 long lo, long hi) {
+  auto it = q.find(name);
+  if (it == q.end()) return fallback;
+  const std::string& v = it->second;
+  const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (v.empty() || v.size() > 9 || v.find_first_not_of("0123456789") != std::string::npos)
+    throw ApiError(400, "invalid_parameter", name,
+                   std::string(name) + " must be an integer in " + range + ", got '" + v + "'");
+  const long n = std::stol(v);
+  if (n < lo || n > hi)
+    throw ApiError(400, "invalid_parameter", name,
+                   std::string(name) + " must be an integer in " + range + ", got " + v);
+  return n;
 }
 
 std::string csv_number(const json& j) {
@@ -481,7 +594,8 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
       co_return co_await get_point(req, s[1]);
     }
     if (head == "maps" && n == 1) {
-      allow({http::verb::post}, "POST");
+      allow({http::verb::get, http::verb::post}, "GET, POST");
+      if (m == http::verb::get) co_return co_await list_maps(req, query);
       co_return co_await post_map(req);
     }
     if (head == "maps" && n == 2) {
@@ -494,6 +608,10 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
     if (head == "runs" && n == 2) {
       allow({http::verb::get}, "GET");
       co_return co_await get_run(req, s[1]);
+    }
+    if (head == "runs" && n == 3 && s[2] == "timeseries") {
+      allow({http::verb::get}, "GET");
+      co_return co_await get_run_timeseries(req, s[1], query);
     }
     if (head == "runs" && n == 3 && (s[2] == "h5" || s[2] == "xdmf")) {
       allow({http::verb::get}, "GET");
@@ -609,6 +727,30 @@ boost::asio::awaitable<Reply> Api::get_map(Request& req, const std::string& ids,
   co_return json_ok(req, 200, map_json(*m));
 }
 
+boost::asio::awaitable<Reply> Api::list_maps(Request& req,
+                                             const std::map<std::string, std::string>& q) {
+  const long limit = query_count(q, "limit", 50, 1, 500);
+  auto task = db_.run([limit](Store& s) {
+    // Map ids are 1, 2, ... without gaps (maps are cancelled, never deleted), so the newest is
+    // found by doubling then bisecting on existence: O(log n) look-ups, not one per map.
+    long long hi = 1;
+    while (s.map(hi)) hi *= 2;
+    long long lo = hi / 2;  // exists (or 0), hi does not
+    while (hi - lo > 1) {
+      const long long mid = lo + (hi - lo) / 2;
+      (s.map(mid) ? lo : hi) = mid;
+    }
+    std::vector<schema::MapRecord> out;
+    for (long long id = lo; id >= 1 && static_cast<long>(out.size()) < limit; --id)
+      if (auto m = s.map(id)) out.push_back(std::move(*m));
+    return std::make_pair(lo, std::move(out));
+  });
+  auto [total, maps] = co_await std::move(task);
+  json list = json::array();
+  for (const auto& m : maps) list.push_back(map_list_entry(m));
+  co_return json_ok(req, 200, {{"maps", std::move(list)}, {"total", total}});
+}
+
 boost::asio::awaitable<Reply> Api::delete_map(Request& req, const std::string& ids) {
   const long long id = parse_id(ids);
   auto task5 = db_.run([id](Store& s) { return s.cancel_map(id); });
@@ -656,6 +798,72 @@ boost::asio::awaitable<Reply> Api::get_run_file(Request& req, const std::string&
   res.body() = std::move(file);
   res.prepare_payload();
   co_return res;
+}
+
+// The stress time series of a done run, read from its HDF5 file, with the steady-state window
+// the summary's means come from ([transient_strain, strain]). Long series are thinned to at
+// most max_points rows by keeping every stride-th row (and the last), never averaged.
+boost::asio::awaitable<Reply> Api::get_run_timeseries(Request& req, const std::string& key,
+                                                      const std::map<std::string, std::string>& q) {
+  check_key(key);
+  const long max_points = query_count(q, "max_points", 2000, 10, 1000000);
+  auto task = db_.run([key](Store& s) { return s.run(key); });
+  auto r = co_await std::move(task);
+  if (!r) throw ApiError(404, "not_found", "key", "no run with key " + key);
+  if (r->status != "done" || r->h5_path.empty())
+    throw ApiError(404, "not_found", "key",
+                   "run " + key + " is " + r->status + "; its time series exists once it is done");
+  io::RunFileContents f;
+  try {
+    f = io::read_run_file((cfg_.results_dir / r->h5_path).string());
+  } catch (const std::exception& e) {
+    throw ApiError(404, "not_found", "key",
+                   "the HDF5 file of run " + key + " cannot be read: " + e.what());
+  }
+  const std::vector<double>& strain = f.series["strain"];
+  const std::size_t n = strain.size();
+  const std::size_t stride = n > static_cast<std::size_t>(max_points)
+                                 ? (n + static_cast<std::size_t>(max_points) - 2) /
+                                       static_cast<std::size_t>(max_points - 1)
+                                 : 1;
+  std::vector<std::size_t> rows;
+  for (std::size_t i = 0; i < n; i += stride) rows.push_back(i);
+  if (n && rows.back() != n - 1) rows.push_back(n - 1);
+  auto pick = [&](const std::vector<double>& v) {
+    json a = json::array();
+    for (std::size_t i : rows)
+      a.push_back(i < v.size() && std::isfinite(v[i]) ? json(v[i]) : json(nullptr));
+    return a;
+  };
+  json series = json::object();
+  for (const char* name : {"stress_yy", "stress_xy", "stress_xx", "stress_zz", "nu", "coordination",
+                           "contact_time_ratio"})
+    if (f.series.count(name)) series[name] = pick(f.series[name]);
+  const json& sm = r->summary;
+  const double end = n ? strain.back() : 0.0;
+  const double start =
+      sm.contains("transient_strain") && sm["transient_strain"].is_number()
+          ? sm["transient_strain"].get<double>()
+          : (f.steady_start_row < static_cast<int>(n) ? strain[f.steady_start_row] : end);
+  json steady = {
+      {"start_strain", start},
+      {"end_strain", sm.contains("strain") && sm["strain"].is_number() ? sm["strain"] : json(end)},
+      {"start_row", f.steady_start_row}};
+  for (const char* c : {"yy", "xy"}) {
+    if (sm.contains("stress") && sm["stress"].contains(c))
+      steady["mean"][std::string("stress_") + c] = sm["stress"][c];
+    if (sm.contains("stress_se") && sm["stress_se"].contains(c))
+      steady["se"][std::string("stress_") + c] = sm["stress_se"][c];
+  }
+  const json j = {{"key", key},
+                  {"source", "h5"},
+                  {"rows", n},
+                  {"stride", stride},
+                  {"strain", pick(strain)},
+                  {"series", std::move(series)},
+                  {"steady", std::move(steady)}};
+  // not kept in cache_: a series is ~100x a summary, and reading it back costs milliseconds
+  co_return json_ok(req, 200, j);
 }
 
 // ---- worker endpoints ----------------------------------------------------------------------

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <optional>
 #include <shared_mutex>
 #include <string>
@@ -71,12 +72,16 @@ class Api {
   boost::asio::awaitable<Reply> post_point(Request& req);
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> post_map(Request& req);
+  boost::asio::awaitable<Reply> list_maps(Request& req,
+                                          const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id,
                                         const std::string& format);
   boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,
                                              const std::string& kind);
+  boost::asio::awaitable<Reply> get_run_timeseries(Request& req, const std::string& key,
+                                                   const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> worker_lease(Request& req);
   boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
   boost::asio::awaitable<Reply> worker_upload(Request& req, const std::string& key,

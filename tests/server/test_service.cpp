@@ -791,3 +791,134 @@ TEST(Service, DeletingAMapCancelsOnlyRunsNoOtherRequestNeeds) {
   EXPECT_EQ(r.json()["already_cancelled"], true);
   EXPECT_EQ(s.stop(), 0);
 }
+
+// The read-only endpoints the web page uses (issue 6): the list of maps with progress, a map's
+// boundary polylines, and a run's stress time series read back from its HDF5 file.
+TEST(Service, MapListBoundaryLinesAndRunTimeSeriesForThePage) {
+  Server s("webapi");
+  s.start({"--workers", "2"});
+  HttpClient c = s.client();
+  json list = get_json(c, "/api/v1/maps");
+  EXPECT_EQ(list["total"], 0);
+  EXPECT_TRUE(list["maps"].is_array() && list["maps"].empty()) << list.dump();
+
+  json a = {{"nu", {0.6, 0.5}},  // rows not sorted: the boundaries must still join neighbours
+            {"kstar", {{"min", 1000}, {"max", 10000}, {"count", 3}}},
+            {"mu", 0.5},
+            {"eps", 0.7},
+            {"particles", 100},
+            {"max_strain", 2},
+            {"growth_strain", 0.5},
+            {"min_blocks", 4}};
+  json b = a;
+  b["nu"] = {0.55};
+  b["kstar"]["count"] = 2;
+  ASSERT_EQ(c.post("/api/v1/maps", a).status, 202);
+  ASSERT_EQ(c.post("/api/v1/maps", b).status, 202);
+
+  list = get_json(c, "/api/v1/maps");
+  EXPECT_EQ(list["total"], 2);
+  ASSERT_EQ(list["maps"].size(), 2u);
+  EXPECT_EQ(list["maps"][0]["id"], 2);  // newest first
+  EXPECT_EQ(list["maps"][1]["id"], 1);
+  EXPECT_EQ(list["maps"][1]["rows"], json({0.6, 0.5}));
+  EXPECT_EQ(list["maps"][1]["progress"]["points_total"], 6);
+  EXPECT_EQ(list["maps"][0]["progress"]["points_total"], 2);
+  EXPECT_EQ(list["maps"][1]["request"]["mu"], 0.5);
+  EXPECT_FALSE(list["maps"][0].contains("points"));  // the list stays small
+  const json one = get_json(c, "/api/v1/maps?limit=1");
+  ASSERT_EQ(one["maps"].size(), 1u);
+  EXPECT_EQ(one["maps"][0]["id"], 2);
+  EXPECT_EQ(one["total"], 2);
+  for (const char* bad : {"0", "abc", "501", ""}) {
+    const HttpResponse r = c.get(std::string("/api/v1/maps?limit=") + bad);
+    EXPECT_EQ(r.status, 400) << bad;
+    EXPECT_EQ(r.json()["field"], "limit") << r.body;
+  }
+
+  const json m = wait_status(c, "/api/v1/maps/1", {"done", "failed", "cancelled"}, 120);
+  ASSERT_EQ(m["status"], "done") << m.dump();
+  list = get_json(c, "/api/v1/maps");
+  const json& e1 = list["maps"][1];
+  EXPECT_EQ(e1["status"], "done");
+  EXPECT_EQ(e1["progress"]["points_done"], 6);
+  EXPECT_EQ(e1["progress"]["runs_done"], e1["progress"]["runs_total"]);
+
+  // boundary_lines: present exactly where grid neighbours' (most likely) regimes differ, inside
+  // the grid, each point [nu, kstar]
+  std::map<std::pair<int, int>, std::string> best;
+  for (const json& p : m["points"]) {
+    ASSERT_EQ(p["status"], "done") << p.dump();
+    const std::string r = p["regime"];
+    best[{p["row"], p["col"]}] = r == "uncertain" ? p["candidates"][0].get<std::string>() : r;
+  }
+  bool differ = false;
+  for (const auto& [rc, r] : best)
+    for (auto [dr, dc] : {std::pair{0, 1}, std::pair{1, 0}}) {
+      auto it = best.find({rc.first + dr, rc.second + dc});
+      differ |= it != best.end() && it->second != r;
+    }
+  ASSERT_TRUE(m["boundary_lines"].is_array()) << m.dump();
+  EXPECT_EQ(!m["boundary_lines"].empty(), differ) << m.dump();
+  for (const json& bl : m["boundary_lines"]) {
+    ASSERT_EQ(bl["regimes"].size(), 2u);
+    EXPECT_NE(bl["regimes"][0], bl["regimes"][1]);
+    for (const json& line : bl["polylines"])
+      for (const json& pt : line) {
+        EXPECT_GE(pt[0].get<double>(), 0.5 - 1e-12);
+        EXPECT_LE(pt[0].get<double>(), 0.6 + 1e-12);
+        EXPECT_GE(pt[1].get<double>(), 1000 * (1 - 1e-9));
+        EXPECT_LE(pt[1].get<double>(), 10000 * (1 + 1e-9));
+      }
+  }
+
+  // the time series of a done run equals its HDF5 file; the steady window is the summary's
+  const json point =
+      get_json(c, "/api/v1/points/" + std::to_string(m["points"][1]["id"].get<int>()));
+  std::string key;
+  for (const json& r : point["runs"])
+    if (r["role"] == "center") key = r["key"];
+  ASSERT_FALSE(key.empty()) << point.dump();
+  const json run = get_json(c, "/api/v1/runs/" + key);
+  const auto f = regimemap::io::read_run_file((s.results() / (key + ".h5")).string());
+  const std::vector<double>& strain = f.series.at("strain");
+  json ts = get_json(c, "/api/v1/runs/" + key + "/timeseries");
+  EXPECT_EQ(ts["key"], key);
+  EXPECT_EQ(ts["source"], "h5");
+  EXPECT_EQ(ts["rows"], strain.size());
+  EXPECT_EQ(ts["stride"], 1);
+  ASSERT_EQ(ts["strain"].size(), strain.size());
+  ASSERT_EQ(ts["series"]["stress_yy"].size(), strain.size());
+  const std::vector<double>& yy = f.series.at("stress_yy");
+  for (std::size_t i = 0; i < yy.size(); i += 37)
+    EXPECT_DOUBLE_EQ(ts["series"]["stress_yy"][i], yy[i]);
+  EXPECT_TRUE(ts["series"].contains("stress_xy"));
+  EXPECT_EQ(ts["steady"]["start_strain"], run["summary"]["transient_strain"]);
+  EXPECT_EQ(ts["steady"]["end_strain"], run["summary"]["strain"]);
+  EXPECT_EQ(ts["steady"]["start_row"], f.steady_start_row);
+  EXPECT_EQ(ts["steady"]["mean"]["stress_yy"], run["summary"]["stress"]["yy"]);
+  EXPECT_EQ(ts["steady"]["se"]["stress_xy"], run["summary"]["stress_se"]["xy"]);
+
+  ts = get_json(c, "/api/v1/runs/" + key + "/timeseries?max_points=10");
+  ASSERT_LE(ts["strain"].size(), 10u);
+  EXPECT_GT(ts["stride"].get<int>(), 1);
+  EXPECT_DOUBLE_EQ(ts["strain"][0], strain.front());
+  EXPECT_DOUBLE_EQ(ts["strain"].back(), strain.back());  // the end of the run is kept
+  EXPECT_DOUBLE_EQ(ts["strain"][1], strain[ts["stride"].get<std::size_t>()]);  // rows, not means
+
+  struct Bad {
+    std::string target;
+    int status;
+    std::string field;
+  };
+  for (const Bad& k :
+       std::vector<Bad>{{"/api/v1/runs/" + key + "/timeseries?max_points=5", 400, "max_points"},
+                        {"/api/v1/runs/" + std::string(64, 'a') + "/timeseries", 404, "key"},
+                        {"/api/v1/runs/ABC/timeseries", 400, "key"}}) {
+    const HttpResponse r = c.get(k.target);
+    EXPECT_EQ(r.status, k.status) << k.target << " -> " << r.body;
+    EXPECT_EQ(r.json()["field"], k.field) << r.body;
+  }
+  EXPECT_EQ(c.request("POST", "/api/v1/runs/" + key + "/timeseries", "{}").status, 405);
+  EXPECT_EQ(s.stop(), 0);
+}

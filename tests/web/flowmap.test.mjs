@@ -1,0 +1,328 @@
+// The flow-map page (issue 6) in headless Chromium against a real `regimemap serve` on loopback
+// with two real worker processes. Runs are tiny (100 particles, strain 4); the workers sleep
+// 60 ms in each progress report (REGIMEMAP_TEST_PROGRESS_DELAY_MS, the service tests' hook) so a
+// run lasts about a second and the page can be watched going from queued to done.
+//
+//   node flowmap.test.mjs --exe build/regimemap --web web --artifacts DIR [--chromium PATH]
+//
+// Every request the browser makes to anything but this server fails the test. Screenshots,
+// the downloads and the server log go to DIR.
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import fs from "node:fs";
+import os from "node:os";
+import path from "node:path";
+import { chromium } from "playwright-core";
+
+const arg = (name, fallback) => {
+  const i = process.argv.indexOf(`--${name}`);
+  return i > 0 ? process.argv[i + 1] : fallback;
+};
+const EXE = arg("exe");
+const WEB = arg("web");
+const ART = arg("artifacts", path.join(os.tmpdir(), "regimemap-web-artifacts"));
+const CHROMIUM = arg("chromium", process.env.CHROMIUM ?? "/usr/bin/chromium");
+if (!EXE || !WEB) {
+  console.error("usage: node flowmap.test.mjs --exe REGIMEMAP --web WEB_DIR --artifacts DIR");
+  process.exit(2);
+}
+fs.mkdirSync(ART, { recursive: true });
+for (const f of fs.readdirSync(ART)) fs.rmSync(path.join(ART, f), { force: true, recursive: true });
+
+const t0 = Date.now();
+const log = (msg) => console.log(`[${((Date.now() - t0) / 1000).toFixed(1)} s] ${msg}`);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+// The palette of the four physical regimes (web/regimes.js): a done marker is one of these, or
+// white (hollow: uncertain), or black (failed).
+const PALETTE = ["#0072B2", "#009E73", "#E69F00", "#D55E00"].map((c) => c.toLowerCase());
+const CSV_HEADER = "row,col,nu,kstar,point_id,status,regime,confidence,slope,slope_se,contact_time_ratio";
+const TINY = { particles: "100", max_strain: "4", growth_strain: "0.5", min_blocks: "4" };
+
+// ---- the server ------------------------------------------------------------------------------
+
+const dir = fs.mkdtempSync(path.join(os.tmpdir(), "regimemap-web-"));
+const server = spawn(EXE, ["serve", "--port", "0", "--db", path.join(dir, "db.sqlite"), "--results",
+  path.join(dir, "runs"), "--web", WEB, "--workers", "2", "--shutdown-grace", "2"], {
+  env: { ...process.env, REGIMEMAP_TEST_PROGRESS_DELAY_MS: "60" },
+  stdio: ["ignore", "pipe", fs.openSync(path.join(ART, "server.log"), "w")],
+});
+const base = await new Promise((resolve, reject) => {
+  let text = "";
+  const timer = setTimeout(() => reject(new Error(`server did not start: ${text}`)), 30000);
+  server.stdout.on("data", (d) => {
+    text += d;
+    const m = /listening on (http:\/\/127\.0\.0\.1:\d+)/.exec(text);
+    if (m) {
+      clearTimeout(timer);
+      resolve(m[1]);
+    }
+  });
+  server.on("exit", (code) => reject(new Error(`server exited (${code}): ${text}`)));
+});
+log(`server at ${base}`);
+
+const apiGet = async (p) => {
+  const r = await fetch(base + p);
+  assert.equal(r.status, 200, `GET ${p}: ${r.status}`);
+  return r.json();
+};
+const apiPost = async (p, body) => {
+  const r = await fetch(base + p, { method: "POST", body: JSON.stringify(body), headers: { "Content-Type": "application/json" } });
+  return { status: r.status, json: await r.json() };
+};
+
+// The page formats numbers with 3 significant digits and a true minus (web/format.js num()).
+const num3 = (v) => Number(v.toPrecision(3)).toString().replace("-", "−");
+
+// ---- the browser -----------------------------------------------------------------------------
+
+const browser = await chromium.launch({ executablePath: CHROMIUM, headless: true, args: ["--no-sandbox"] });
+const context = await browser.newContext({ viewport: { width: 1280, height: 800 }, acceptDownloads: true });
+const external = [];
+const origin = new URL(base).origin;
+await context.route("**/*", (route) => {
+  const url = route.request().url();
+  if (new URL(url).origin === origin) return route.continue();
+  external.push(url);
+  return route.abort("blockedbyclient");
+});
+// The page's CSP would stop an external load before the network (and the route above) sees
+// it: count its violations as attempts too.
+await context.addInitScript(() => {
+  window.__blocked = [];
+  document.addEventListener("securitypolicyviolation", (e) => window.__blocked.push(e.blockedURI));
+});
+const page = await context.newPage();
+const pageErrors = [];
+page.on("pageerror", (e) => pageErrors.push(String(e)));
+const shot = async (name, opts = {}) => {
+  await page.screenshot({ path: path.join(ART, name), ...opts });
+  log(`screenshot ${name}`);
+};
+
+async function fill(fields) {
+  for (const [name, value] of Object.entries(fields)) await page.fill(`[name="${name}"]`, value);
+}
+
+let failed = false;
+try {
+  // ---- load ----
+  await page.goto(base + "/");
+  await page.waitForSelector("#legend li:nth-child(9)");
+  assert.match(await page.textContent(".empty-note"), /No map yet/);
+  await page.evaluate(() => { window.__sameDocument = true; });
+  // every form control has a label
+  const unlabelled = await page.$$eval("#request-form input, #request-form select",
+    (els) => els.filter((e) => e.labels.length === 0).map((e) => e.name));
+  assert.deepEqual(unlabelled, [], "form controls without a label");
+  log("page loaded");
+
+  // ---- a bad value shows the server's message next to the field ----
+  await page.click("summary");  // More run settings
+  await fill({ values: "0.5, 0.9", kmin: "1e3", kmax: "1e4", kcount: "3", mu: "0.5", eps: "0.7", ...TINY });
+  await page.press('[name="values"]', "Enter");  // keyboard submit
+  await page.waitForFunction(() => document.querySelector("#error-values").textContent !== "");
+  const request = (over = {}) => ({
+    mode: "volume", nu: [0.5, 0.6], kstar: { min: 1000, max: 10000, count: 3 }, mu: 0.5, eps: 0.7,
+    particles: 100, max_strain: 4, growth_strain: 0.5, min_blocks: 4, law: "linear", ...over,
+  });
+  let direct = await apiPost("/api/v1/maps", request({ nu: [0.5, 0.9] }));
+  assert.equal(direct.status, 400);
+  assert.equal(direct.json.field, "nu[1]");
+  assert.equal(await page.textContent("#error-values"), direct.json.detail);
+  assert.equal(await page.getAttribute('[name="values"]', "aria-invalid"), "true");
+  assert.equal(await page.evaluate(() => document.activeElement.name), "values");
+  await shot("form-error-1280.png");
+
+  await fill({ values: "0.5, 0.6", mu: "-1" });
+  await page.click('button[type="submit"]');
+  await page.waitForFunction(() => document.querySelector("#error-mu").textContent !== "");
+  direct = await apiPost("/api/v1/maps", request({ mu: -1 }));
+  assert.equal(direct.status, 400);
+  assert.equal(direct.json.field, "mu");
+  assert.equal(await page.textContent("#error-mu"), direct.json.detail);
+  assert.equal(await page.textContent("#error-values"), "", "the fixed field's message is cleared");
+  assert.equal((await apiGet("/api/v1/maps")).total, 0, "no map was created by the bad requests");
+  log(`field errors shown: "${direct.json.detail}"`);
+
+  // ---- a tiny map: markers appear, then change state and colour as runs finish ----
+  await page.evaluate(() => {
+    // what each marker looked like over time, sampled every 50 ms
+    window.__seen = {};
+    window.__sample = () => {
+      for (const m of document.querySelectorAll("path.marker")) {
+        const k = m.dataset.key, s = `${m.dataset.status}|${m.getAttribute("fill")}`;
+        const list = (window.__seen[k] ??= []);
+        if (list[list.length - 1] !== s) list.push(s);
+      }
+    };
+    setInterval(window.__sample, 50);
+  });
+  await fill({ mu: "0.5" });
+  await page.click('button[type="submit"]');
+  await page.waitForFunction(() => document.querySelectorAll("path.marker").length === 6, null, { timeout: 15000 });
+  log("6 markers on the map");
+  await page.waitForFunction(() => {
+    const s = [...document.querySelectorAll("path.marker")].map((m) => m.dataset.status);
+    return s.includes("done") && s.some((x) => x !== "done");
+  }, null, { timeout: 60000 });
+  await shot("map-running-1280.png");
+  await page.waitForFunction(() => [...document.querySelectorAll("path.marker")].every((m) => m.dataset.status === "done"),
+    null, { timeout: 90000 });
+  log("all markers done");
+  const seen = await page.evaluate(() => {
+    window.__sample();
+    return window.__seen;
+  });
+  assert.equal(Object.keys(seen).length, 6);
+  let sawRunning = 0;
+  for (const [key, states] of Object.entries(seen)) {
+    const [firstStatus, firstFill] = states[0].split("|");
+    const [lastStatus, lastFill] = states[states.length - 1].split("|");
+    assert.ok(firstStatus === "queued" || firstStatus === "running", `${key} first seen ${states[0]}`);
+    assert.equal(lastStatus, "done", `${key}: ${states}`);
+    assert.notEqual(firstFill, lastFill, `${key} changed colour: ${states}`);
+    assert.ok(PALETTE.includes(lastFill.toLowerCase()) || lastFill === "#ffffff", `${key} ends in a regime colour: ${lastFill}`);
+    sawRunning += states.some((s) => s.startsWith("running|"));
+  }
+  assert.ok(sawRunning >= 1, "some marker was seen running");
+  assert.equal(await page.evaluate(() => window.__sameDocument), true, "the page updated without a reload");
+
+  const map = await apiGet("/api/v1/maps/1");
+  assert.equal(map.status, "done");
+  for (const p of map.points) {
+    const m = await page.$(`path.marker[data-key="m1-${p.row}-${p.col}"]`);
+    assert.equal(await m.getAttribute("data-regime"), p.regime, `marker (${p.row}, ${p.col})`);
+    const cls = await m.getAttribute("class");
+    if (p.regime === "uncertain") {
+      assert.match(cls, /state-uncertain/);
+      assert.equal(await m.getAttribute("fill"), "#ffffff", "uncertain points are hollow");
+    } else {
+      assert.match(cls, /state-done/);
+    }
+  }
+  const polylines = map.boundary_lines.reduce((n, b) => n + b.polylines.length, 0);
+  assert.equal(await page.locator("#flowmap path.boundary").count(), polylines, "one line per boundary polyline");
+  assert.equal(await page.textContent(".axis-title-x"), "solid fraction ν");
+  assert.equal(await page.textContent(".axis-title-y"), "stiffness k* = k/(ρd³γ²)");
+  const item = page.locator('#maps li[data-id="1"][data-status="done"]');
+  await item.waitFor({ timeout: 5000 });
+  assert.equal(await item.locator("progress").evaluate((p) => [p.value, p.max].join("/")), "6/6");
+  await shot("map-done-1280.png");
+  log(`map done: ${map.points.map((p) => p.regime).join(", ")}; ${polylines} boundary line(s)`);
+
+  // ---- hover and detail ----
+  const target = map.points.find((p) => p.row === 0 && p.col === 1);  // three-point slope
+  const marker = `path.marker[data-key="m1-0-1"]`;
+  await page.hover(marker);
+  await page.waitForSelector("#tooltip:not([hidden])");
+  assert.match(await page.textContent("#tooltip"), /confidence .*slope .*t_c\/T_bc .*Z /);
+  await page.mouse.move(5, 5);
+
+  await page.focus(marker);  // keyboard: a focused marker opens with Enter
+  await page.keyboard.press("Enter");
+  await page.waitForSelector("#detail .ts-plot path.ts-yy", { timeout: 15000 });
+  const point = await apiGet(`/api/v1/points/${target.id}`);
+  assert.match(await page.textContent("#detail-title"), new RegExp(`^Point ${target.id}:`));
+  const dd = (f) => page.textContent(`#detail dd[data-field="${f}"]`);
+  assert.equal(await dd("confidence"), num3(point.confidence));
+  assert.equal(await dd("slope"), `${num3(point.evidence.slope)} ± ${Number(point.evidence.slope_se.toPrecision(2)).toString()}`);
+  assert.equal(await dd("contact_time_ratio"), num3(point.evidence.contact_time_ratio));
+  assert.equal(await dd("coordination"), num3(point.evidence.coordination));
+  assert.match(await dd("stress_elastic_scaled"), /\d.*, .*\d/);
+  assert.match(await dd("stress_inertial_scaled"), /\d.*, .*\d/);
+  assert.equal(await page.locator("#detail table.runs tbody tr").count(), point.runs.length);
+  const centre = point.runs.find((r) => r.role === "center");
+  const row = page.locator(`#detail tr[data-key="${centre.key}"]`);
+  assert.equal(await row.locator("a.run-summary").getAttribute("href"), `/api/v1/runs/${centre.key}`);
+  const h5href = await row.locator("a.run-h5").getAttribute("href");
+  const h5 = Buffer.from(await (await fetch(base + h5href)).arrayBuffer());
+  assert.equal(h5.subarray(0, 4).toString("latin1"), "\x89HDF", "the HDF5 link serves the run file");
+  const run = await apiGet(`/api/v1/runs/${centre.key}`);
+  const win = page.locator("#detail rect.steady-window").first();
+  assert.equal(Number(await win.getAttribute("data-start")), run.summary.transient_strain);
+  assert.equal(Number(await win.getAttribute("data-end")), run.summary.strain);
+  assert.ok(Number(await win.getAttribute("width")) > 0, "the steady window is drawn");
+  assert.ok(Number(await page.getAttribute("#detail path.ts-yy", "data-points")) > 100, "the stress series has its rows");
+  await page.locator("#detail").scrollIntoViewIfNeeded();
+  await shot("detail-1280.png", { fullPage: true });
+  log(`detail of point ${target.id}: ${await dd("slope")}`);
+
+  // ---- downloads ----
+  const download = async (selector) => {
+    const [d] = await Promise.all([page.waitForEvent("download"), page.click(selector)]);
+    const file = path.join(ART, d.suggestedFilename());
+    await d.saveAs(file);
+    return file;
+  };
+  const csv = fs.readFileSync(await download("#dl-csv"), "utf8").trim().split("\n");
+  assert.equal(csv[0], CSV_HEADER);
+  assert.equal(csv.length, 7);
+  for (const line of csv.slice(1)) {
+    const [r, c, , , , status, regime] = line.split(",");
+    assert.equal(status, "done");
+    assert.equal(regime, await page.getAttribute(`path.marker[data-key="m1-${r}-${c}"]`, "data-regime"));
+  }
+  const svg = fs.readFileSync(await download("#dl-svg"), "utf8");
+  assert.match(svg, /^<svg[^>]*xmlns="http:\/\/www.w3.org\/2000\/svg"/);
+  assert.equal((svg.match(/class="marker /g) ?? []).length, 6);
+  assert.match(svg, /class="legend"/);
+  const png = fs.readFileSync(await download("#dl-png"));
+  assert.equal(png.subarray(0, 8).toString("latin1"), "\x89PNG\r\n\x1a\n");
+  assert.ok(png.length > 10000, `PNG of ${png.length} bytes`);
+  log(`downloads: CSV ${csv.length - 1} rows, SVG ${svg.length} B, PNG ${png.length} B`);
+
+  // ---- a point through the form; it shares two runs with the map ----
+  await page.check('[name="kind"][value="point"]');
+  await fill({ value: "0.5", kstar: "1e4" });
+  await page.click('button[type="submit"]');
+  await page.waitForSelector("#points li");
+  const pid = Number(await page.getAttribute("#points li", "data-id"));
+  await page.waitForSelector(`path.marker.single[data-key="p${pid}"]`);
+  await page.waitForFunction((k) => document.querySelector(`path.marker[data-key="${k}"]`)?.dataset.status === "done",
+    `p${pid}`, { timeout: 60000 });
+  assert.equal(await page.getAttribute(`#points li[data-id="${pid}"]`, "data-status"), "done");
+  log(`point ${pid} done`);
+
+  // ---- a map cancelled from its list entry ----
+  await page.check('[name="kind"][value="map"]');
+  await fill({ values: "0.58", kmin: "1e5", kmax: "1e6", kcount: "4", max_strain: "20" });
+  await page.click('button[type="submit"]');
+  await page.waitForSelector('#maps li[data-id="2"] .cancel');
+  await page.click('#maps li[data-id="2"] .cancel');
+  await page.waitForSelector('#maps li[data-id="2"][data-status="cancelled"]', { timeout: 15000 });
+  assert.equal(await page.locator('#maps li[data-id="2"] .cancel').count(), 0);
+  assert.equal((await apiGet("/api/v1/maps/2")).status, "cancelled");
+  log("map 2 cancelled");
+
+  // ---- 1280 x 800 and a narrow screen: no sideways scrolling ----
+  await page.click('#maps li[data-id="1"] .open');
+  await page.waitForFunction(() => document.querySelectorAll('path.marker[data-key^="m1-"]').length === 6);
+  await page.evaluate(() => window.scrollTo(0, 0));
+  await shot("overview-1280.png");
+  assert.ok(await page.evaluate(() => document.documentElement.scrollWidth <= window.innerWidth));
+  await page.setViewportSize({ width: 390, height: 844 });
+  await sleep(300);
+  assert.ok(await page.evaluate(() => document.documentElement.scrollWidth <= window.innerWidth),
+    "no horizontal scrolling at 390 px");
+  assert.ok((await page.locator("#flowmap").boundingBox()).width <= 390);
+  await shot("narrow-390.png", { fullPage: true });
+
+  assert.deepEqual(external, [], "requests to anything but the server");
+  assert.deepEqual(await page.evaluate(() => window.__blocked), [], "loads refused by the page's CSP");
+  assert.deepEqual(pageErrors, [], "uncaught errors in the page");
+  log("PASS");
+} catch (err) {
+  failed = true;
+  console.error(err);
+  await page.screenshot({ path: path.join(ART, "failure.png"), fullPage: true }).catch(() => {});
+} finally {
+  await browser.close();
+  server.kill("SIGTERM");
+  await new Promise((r) => (server.exitCode !== null ? r() : server.on("exit", r)));
+  if (!failed) fs.rmSync(dir, { recursive: true, force: true });
+  else console.error(`server folder kept: ${dir}; log: ${path.join(ART, "server.log")}`);
+  log(`artefacts in ${ART}`);
+}
+process.exit(failed ? 1 : 0);

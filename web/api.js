@@ -1,0 +1,58 @@
+// The few calls the page makes to the regimemap API (server/openapi.json). Same origin only.
+
+// An API error: the server's {error, field, detail} with the HTTP status.
+export class ApiError extends Error {
+  constructor(status, body) {
+    super(body?.detail ?? `HTTP ${status}`);
+    this.status = status;
+    this.code = body?.error ?? "http_error";
+    this.field = body?.field ?? null;
+  }
+}
+
+let token = sessionStorage.getItem("regimemap-token") ?? "";
+
+export function setToken(t) {
+  token = t.trim();
+  if (token) sessionStorage.setItem("regimemap-token", token);
+  else sessionStorage.removeItem("regimemap-token");
+}
+
+async function call(method, path, body) {
+  const headers = {};
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  // reads are open; a server with a token file wants it on writes only
+  if (token && method !== "GET") headers.Authorization = `Bearer ${token}`;
+  const res = await fetch(path, {
+    method,
+    headers,
+    body: body === undefined ? undefined : JSON.stringify(body),
+    cache: "no-store",
+  });
+  const text = await res.text();
+  let json = null;
+  try {
+    json = text ? JSON.parse(text) : null;
+  } catch {
+    json = { detail: text.slice(0, 200) };
+  }
+  if (!res.ok) throw new ApiError(res.status, json);
+  return json;
+}
+
+export const api = {
+  maps: () => call("GET", "/api/v1/maps?limit=50"),
+  map: (id) => call("GET", `/api/v1/maps/${id}`),
+  createMap: (req) => call("POST", "/api/v1/maps", req),
+  cancelMap: (id) => call("DELETE", `/api/v1/maps/${id}`),
+  point: (id) => call("GET", `/api/v1/points/${id}`),
+  createPoint: (req) => call("POST", "/api/v1/points", req),
+  timeseries: (key) => call("GET", `/api/v1/runs/${key}/timeseries?max_points=1500`),
+};
+
+export const links = {
+  mapCsv: (id) => `/api/v1/maps/${id}?format=csv`,
+  run: (key) => `/api/v1/runs/${key}`,
+  h5: (key) => `/api/v1/runs/${key}/h5`,
+  xdmf: (key) => `/api/v1/runs/${key}/xdmf`,
+};

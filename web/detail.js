@@ -1,0 +1,140 @@
+// A point's evidence: the classification, the numbers it rests on, its runs with links to their
+// summaries and HDF5 files, and the stress time series of its centre run with the steady-state
+// window the means come from.
+import { api, links } from "./api.js";
+import { num, plusMinus, sci } from "./format.js";
+import { markerStyle, regimeLabel } from "./regimes.js";
+
+const d3 = globalThis.d3;
+
+function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null) continue;
+    if (k === "class") e.className = v;
+    else e.setAttribute(k, v);
+  }
+  for (const c of children) e.append(c instanceof Node ? c : String(c));
+  return e;
+}
+
+function row(dl, term, value, key) {
+  dl.append(el("dt", {}, term), el("dd", { "data-field": key }, value));
+}
+
+// The regime in words: uncertain names its candidates, failed its reason.
+function regimeText(p) {
+  if (p.status !== "done") return p.status;
+  if (p.regime === "uncertain")
+    return `uncertain: ${(p.candidates ?? []).map(regimeLabel).join(" or ")}`;
+  return regimeLabel(p.regime);
+}
+
+// Renders point p (GET /api/v1/points/{id}) into the panel; `where` gives its map coordinates.
+export function renderDetail(panel, p, axisName) {
+  panel.replaceChildren();
+  const st = markerStyle(p);
+  const coord = axisName === "tstar" ? `t* = ${sci(p.tstar)}` : `ν = ${num(p.nu)}`;
+  panel.append(el("h2", { id: "detail-title" }, `Point ${p.id}: ${coord}, k* = ${sci(p.kstar)}`));
+  const badge = el("p", { class: `regime-badge state-${st.state}`, "data-field": "regime" });
+  badge.style.setProperty("--regime-colour", st.colour);
+  badge.append(el("span", { class: "dot", "aria-hidden": "true" }), regimeText(p));
+  panel.append(badge);
+  if (p.reason) panel.append(el("p", { class: "reason" }, p.reason));
+
+  const e = p.evidence ?? {};
+  const dl = el("dl", { class: "evidence" });
+  row(dl, "confidence", num(p.confidence, 3), "confidence");
+  row(dl, "slope d ln τ̂_yy / d ln K̂", plusMinus(e.slope, e.slope_se, 3), "slope");
+  if (p.mode === "stress") {
+    row(dl, "dν / d ln k*", plusMinus(e.nu_sensitivity, e.nu_sensitivity_se, 3), "nu_sensitivity");
+    row(dl, "d(τ_xy/τ_yy) / d ln k*", plusMinus(e.stress_ratio_sensitivity, e.stress_ratio_sensitivity_se, 3), "stress_ratio_sensitivity");
+  }
+  row(dl, "contact time t_c/T_bc", num(e.contact_time_ratio, 3), "contact_time_ratio");
+  row(dl, "coordination Z", num(e.coordination, 3), "coordination");
+  row(dl, "τ̂_yy, τ̂_xy = (τd²⁻ⁿ/kₙ)^(1/n)", `${sci(e.stress_elastic_scaled?.yy)}, ${sci(e.stress_elastic_scaled?.xy)}`, "stress_elastic_scaled");
+  row(dl, "τ_yy, τ_xy / (ρd²γ²)", `${sci(e.stress_inertial_scaled?.yy)}, ${sci(e.stress_inertial_scaled?.xy)}`, "stress_inertial_scaled");
+  row(dl, "stress ratio τ_xy/τ_yy", num(e.stress_ratio, 3), "stress_ratio");
+  row(dl, "inertial number I", num(e.inertial_number, 3), "inertial_number");
+  if (p.mode === "stress") row(dl, "solid fraction ν", num(e.nu, 4), "nu");
+  row(dl, "method", e.method ?? "—", "method");
+  panel.append(dl);
+
+  const table = el("table", { class: "runs" });
+  table.append(el("caption", {}, "Runs"));
+  table.append(el("thead", {}, el("tr", {}, el("th", { scope: "col" }, "role"), el("th", { scope: "col" }, "k*"),
+    el("th", { scope: "col" }, "status"), el("th", { scope: "col" }, "files"))));
+  const body = el("tbody");
+  for (const r of p.runs ?? []) {
+    const files = el("td");
+    if (r.status === "done") {
+      files.append(el("a", { href: links.run(r.key), class: "run-summary", target: "_blank" }, "summary"), " · ",
+        el("a", { href: links.h5(r.key), class: "run-h5", download: `${r.key}.h5` }, "HDF5"), " · ",
+        el("a", { href: links.xdmf(r.key), download: `${r.key}.h5.xdmf` }, "XDMF"));
+    } else {
+      const pr = r.progress;
+      files.append(pr && Number.isFinite(pr.strain) ? `strain ${num(pr.strain, 3)} of ${num(pr.max_strain, 3)}` : "—");
+    }
+    body.append(el("tr", { "data-role": r.role, "data-key": r.key }, el("td", {}, r.role), el("td", {}, sci(r.kstar)),
+      el("td", {}, r.status + (r.error ? `: ${r.error}` : "")), files));
+  }
+  table.append(body);
+  panel.append(table);
+
+  const centre = (p.runs ?? []).find((r) => r.role === "center");
+  const plot = el("figure", { class: "timeseries" });
+  panel.append(plot);
+  if (centre?.status === "done") {
+    plot.append(el("figcaption", {}, "Stresses of the centre run against strain; shaded: the steady-state window the means come from."));
+    api.timeseries(centre.key).then((ts) => drawTimeSeries(plot, ts)).catch((err) => {
+      plot.append(el("p", { class: "error" }, `time series: ${err.message}`));
+    });
+  } else {
+    plot.append(el("figcaption", {}, "The stress time series appears when the centre run is done."));
+  }
+}
+
+// τ_yy and τ_xy against strain, steady window shaded, its means as dashed lines.
+function drawTimeSeries(figure, ts) {
+  const W = Math.round(Math.min(640, Math.max(300, figure.clientWidth || 520))), H = 230;
+  const m = { top: 12, right: 16, bottom: 40, left: 62 };
+  const pw = W - m.left - m.right, ph = H - m.top - m.bottom;
+  const strain = ts.strain;
+  const yy = ts.series.stress_yy ?? [], xy = ts.series.stress_xy ?? [];
+  const vals = yy.concat(xy).filter(Number.isFinite);
+  const x = d3.scaleLinear(d3.extent(strain), [0, pw]);
+  const y = d3.scaleLinear([Math.min(0, d3.min(vals)), d3.max(vals) * 1.08], [ph, 0]).nice();
+  const svg = d3.select(figure).append("svg").attr("viewBox", `0 0 ${W} ${H}`).attr("class", "ts-plot")
+    .attr("role", "img").attr("aria-label", `stress time series of run ${ts.key}`);
+  const g = svg.append("g").attr("transform", `translate(${m.left},${m.top})`);
+  const s = ts.steady;
+  g.append("rect").attr("class", "steady-window")
+    .attr("x", x(s.start_strain)).attr("width", Math.max(0, x(s.end_strain) - x(s.start_strain)))
+    .attr("y", 0).attr("height", ph)
+    .attr("data-start", s.start_strain).attr("data-end", s.end_strain)
+    .append("title").text(`steady state: strain ${num(s.start_strain)} to ${num(s.end_strain)}`);
+  g.append("g").attr("class", "axis").attr("transform", `translate(0,${ph})`).call(d3.axisBottom(x).ticks(6));
+  g.append("g").attr("class", "axis").call(d3.axisLeft(y).ticks(5, "~g"));
+  g.append("text").attr("class", "axis-title").attr("x", pw / 2).attr("y", ph + 34).attr("text-anchor", "middle").text("shear strain γt");
+  g.append("text").attr("class", "axis-title").attr("transform", `translate(-48,${ph / 2}) rotate(-90)`)
+    .attr("text-anchor", "middle").text("stress / (ρd²γ²)");
+  const series = [
+    { name: "τ_yy", cls: "ts-yy", v: yy, mean: s.mean?.stress_yy },
+    { name: "τ_xy", cls: "ts-xy", v: xy, mean: s.mean?.stress_xy },
+  ];
+  for (const ser of series) {
+    const line = d3.line().defined((i) => Number.isFinite(ser.v[i])).x((i) => x(strain[i])).y((i) => y(ser.v[i]));
+    g.append("path").attr("class", `ts-line ${ser.cls}`).attr("d", line(d3.range(strain.length)))
+      .attr("data-points", strain.length);
+    if (Number.isFinite(ser.mean))
+      g.append("line").attr("class", `ts-mean ${ser.cls}`)
+        .attr("x1", x(s.start_strain)).attr("x2", x(s.end_strain)).attr("y1", y(ser.mean)).attr("y2", y(ser.mean));
+  }
+  const key = g.append("g").attr("class", "ts-key").attr("transform", `translate(${pw - 150},4)`);
+  series.forEach((ser, i) => {
+    key.append("line").attr("class", `ts-line ${ser.cls}`).attr("x1", 0).attr("x2", 18).attr("y1", 8 + i * 16).attr("y2", 8 + i * 16);
+    key.append("text").attr("x", 24).attr("y", 12 + i * 16).text(ser.name);
+  });
+  key.append("rect").attr("class", "steady-window").attr("x", 70).attr("y", 2).attr("width", 14).attr("height", 12);
+  key.append("text").attr("x", 88).attr("y", 12).text("steady");
+}

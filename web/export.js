@@ -1,0 +1,92 @@
+// The map picture as a standalone SVG file or a PNG, legend included. The page's CSS does not
+// travel with an SVG file, so the rules the plot relies on are written into the copy.
+import { appendSvgLegend } from "./legend.js";
+import { EXPORT_SIZE } from "./flowmap.js";
+
+const EXPORT_CSS = `
+text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
+.axis-title { font-size: 13px; }
+.plot-bg { fill: #ffffff; stroke: #999; }
+.axis path, .axis line { stroke: #555; }
+.boundary { fill: none; stroke: #222; stroke-width: 2.2; }
+.marker.selected { stroke: #000; stroke-width: 3; }
+.empty-note { fill: #666; }
+.map-title { font-size: 14px; font-weight: bold; }
+`;
+
+// render(svg, size) draws the map into a fresh SVG element at the export size.
+export function svgMarkup(render, title) {
+  const copy = document.createElementNS("http://www.w3.org/2000/svg", "svg");
+  const { width: WIDTH, height: HEIGHT } = EXPORT_SIZE;
+  render(copy, EXPORT_SIZE);
+  copy.setAttribute("xmlns", "http://www.w3.org/2000/svg");
+  const style = document.createElementNS("http://www.w3.org/2000/svg", "style");
+  style.textContent = EXPORT_CSS;
+  copy.insertBefore(style, copy.firstChild);
+  const bg = document.createElementNS("http://www.w3.org/2000/svg", "rect");
+  bg.setAttribute("width", "100%");
+  bg.setAttribute("height", "100%");
+  bg.setAttribute("fill", "#ffffff");
+  copy.insertBefore(bg, style.nextSibling);
+  const frame = copy.querySelector("g.frame");
+  const titleH = title ? 24 : 0;
+  if (title) {
+    frame.setAttribute("transform", frame.getAttribute("transform").replace(/,(\d+(\.\d+)?)\)/, (m, y) => `,${+y + titleH})`));
+    const t = document.createElementNS("http://www.w3.org/2000/svg", "text");
+    t.setAttribute("x", "20");
+    t.setAttribute("y", "20");
+    t.setAttribute("class", "map-title");
+    t.textContent = title;
+    copy.appendChild(t);
+  }
+  const legendH = appendSvgLegend(copy, HEIGHT + titleH, WIDTH);
+  const h = HEIGHT + titleH + legendH;
+  copy.setAttribute("viewBox", `0 0 ${WIDTH} ${h}`);
+  copy.setAttribute("width", String(WIDTH));
+  copy.setAttribute("height", String(h));
+  copy.removeAttribute("class");
+  copy.querySelectorAll("[tabindex]").forEach((el) => {
+    el.removeAttribute("tabindex");
+    el.removeAttribute("role");
+  });
+  return { text: new XMLSerializer().serializeToString(copy), width: WIDTH, height: h };
+}
+
+function save(blob, name) {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = name;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+export function downloadSvg(render, name, title) {
+  const { text } = svgMarkup(render, title);
+  save(new Blob([text], { type: "image/svg+xml" }), name);
+}
+
+// Renders the SVG at twice its size so the PNG stays sharp on slides.
+export async function downloadPng(render, name, title) {
+  const { text, width, height } = svgMarkup(render, title);
+  const url = URL.createObjectURL(new Blob([text], { type: "image/svg+xml" }));
+  try {
+    const img = new Image();
+    img.src = url;
+    await img.decode();
+    const scale = 2;
+    const canvas = document.createElement("canvas");
+    canvas.width = width * scale;
+    canvas.height = height * scale;
+    const ctx = canvas.getContext("2d");
+    ctx.fillStyle = "#ffffff";
+    ctx.fillRect(0, 0, canvas.width, canvas.height);
+    ctx.drawImage(img, 0, 0, canvas.width, canvas.height);
+    const blob = await new Promise((ok) => canvas.toBlob(ok, "image/png"));
+    save(blob, name);
+  } finally {
+    URL.revokeObjectURL(url);
+  }
+}

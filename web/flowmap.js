@@ -1,0 +1,160 @@
+// The flow map: one marker per point in the (ν or t*) × k* plane, regime boundaries as lines.
+// d3 comes from vendor/d3.min.js (a classic script: d3's npm package ships no single-file ES
+// module), so it is read from the global here.
+import { markerStyle, regimeLabel } from "./regimes.js";
+import { num, plusMinus, sci } from "./format.js";
+
+const d3 = globalThis.d3;
+
+// The size of an exported picture; on the page the plot is drawn at its own width so that its
+// text stays readable on a narrow screen instead of shrinking with the picture.
+export const EXPORT_SIZE = { width: 720, height: 480 };
+const M = { top: 20, right: 24, bottom: 58, left: 84 };
+
+// Axis titles with the scalings (README "Units"); the general forms for a law with n ≠ 1.
+export function axisTitles(mode, exponent = 1) {
+  const linear = Math.abs(exponent - 1) < 1e-12;
+  const kstar = linear ? "stiffness k* = k/(ρd³γ²)" : "stiffness k* = kₙ/(ρd⁴⁻ⁿγ²)";
+  if (mode === "stress")
+    return { x: linear ? "applied stress t* = τ₀d/k" : "applied stress t* = τ₀d²⁻ⁿ/kₙ", y: kstar };
+  return { x: "solid fraction ν", y: kstar };
+}
+
+function symbolType(shape) {
+  return {
+    square: d3.symbolSquare,
+    diamond: d3.symbolDiamond,
+    triangle: d3.symbolTriangle,
+    cross: d3.symbolX,
+    circle: d3.symbolCircle,
+  }[shape] ?? d3.symbolCircle;
+}
+
+const symbolPath = (shape, size = 150) => d3.symbol(symbolType(shape), size)();
+
+// Log-axis ticks: powers of ten only, written 10ⁿ.
+function logAxis(axis, scale) {
+  const [a, b] = scale.domain();
+  const lo = Math.ceil(Math.log10(Math.min(a, b)) - 1e-9), hi = Math.floor(Math.log10(Math.max(a, b)) + 1e-9);
+  const ticks = [];
+  const step = Math.max(1, Math.ceil((hi - lo + 1) / 8));
+  for (let e = lo; e <= hi; e += step) ticks.push(10 ** e);
+  if (ticks.length < 2) return axis(scale).ticks(4, "~g").tickFormat((v) => sci(v, 2));
+  return axis(scale).tickValues(ticks).tickFormat((v) => sci(v));
+}
+
+function padLog([lo, hi], f) {
+  return [lo / f, hi * f];
+}
+
+// A point's one-line description, for the tooltip and the marker's accessible name.
+export function describe(p, axis) {
+  const where = `${axis === "tstar" ? "t*" : "ν"} = ${axis === "tstar" ? sci(p.value, 4) : num(p.value, 4)}, k* = ${sci(p.kstar, 4)}`;
+  if (p.status === "queued") return `${where}: queued`;
+  if (p.status === "running") return `${where}: running (${p.runs_done ?? 0} of ${p.runs_total ?? "?"} runs done)`;
+  if (p.status !== "done") return `${where}: ${p.status}${p.reason ? ` (${p.reason})` : ""}`;
+  const e = p.evidence ?? {};
+  const regime = p.regime === "uncertain"
+    ? `uncertain (${(p.candidates ?? []).map(regimeLabel).join(" or ")})`
+    : regimeLabel(p.regime);
+  return `${where}: ${regime}, confidence ${num(p.confidence, 2)}, slope ${plusMinus(e.slope, e.slope_se, 2)}, ` +
+    `t_c/T_bc ${num(e.contact_time_ratio, 3)}, Z ${num(e.coordination, 3)}`;
+}
+
+// Draws (or updates: markers are keyed, so a point keeps its element as its state changes)
+// the map into svg. model = {mode, axis, exponent, rows, kstars, points, boundaries};
+// each point {key, id, value, kstar, status, regime, candidates, confidence, evidence, single}.
+export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size = null) {
+  const WIDTH = size?.width ?? Math.round(Math.min(1000, Math.max(340, svg.clientWidth || 720)));
+  const HEIGHT = size?.height ?? Math.round(Math.max(300, Math.min(500, WIDTH * 0.66)));
+  const root = d3.select(svg).attr("viewBox", `0 0 ${WIDTH} ${HEIGHT}`);
+  const pw = WIDTH - M.left - M.right, ph = HEIGHT - M.top - M.bottom;
+  const values = model.points.map((p) => p.value).concat(model.rows ?? []);
+  const kstars = model.points.map((p) => p.kstar).concat(model.kstars ?? []);
+  const stress = model.mode === "stress";
+
+  let x;
+  if (!values.length) x = stress ? d3.scaleLog([1e-5, 1e-2], [0, pw]) : d3.scaleLinear([0.45, 0.65], [0, pw]);
+  else if (stress) x = d3.scaleLog(padLog(d3.extent(values), 1.6), [0, pw]);
+  else {
+    const [a, b] = d3.extent(values);
+    const pad = Math.max(0.01, (b - a) * 0.1);
+    x = d3.scaleLinear([a - pad, b + pad], [0, pw]);
+  }
+  const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
+
+  root.selectAll("g.frame").data([0]).join((e) => {
+    const g = e.append("g").attr("class", "frame");
+    g.append("rect").attr("class", "plot-bg");
+    g.append("g").attr("class", "axis axis-x");
+    g.append("g").attr("class", "axis axis-y");
+    g.append("text").attr("class", "axis-title axis-title-x");
+    g.append("text").attr("class", "axis-title axis-title-y");
+    g.append("g").attr("class", "boundaries");
+    g.append("g").attr("class", "markers");
+    g.append("text").attr("class", "empty-note");
+    return g;
+  });
+  const frame = root.select("g.frame").attr("transform", `translate(${M.left},${M.top})`);
+  frame.select(".plot-bg").attr("width", pw).attr("height", ph);
+  const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
+  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
+  frame.select(".axis-y").call(logAxis(d3.axisLeft, y));
+  const titles = axisTitles(model.mode, model.exponent ?? 1);
+  frame.select(".axis-title-x").attr("x", pw / 2).attr("y", ph + 46).attr("text-anchor", "middle").text(titles.x);
+  frame.select(".axis-title-y").attr("transform", `translate(${-64},${ph / 2}) rotate(-90)`)
+    .attr("text-anchor", "middle").text(titles.y);
+  frame.select(".empty-note").attr("x", pw / 2).attr("y", ph / 2).attr("text-anchor", "middle")
+    .text(model.points.length ? "" : "No map yet: request one with the form.");
+
+  // Boundaries: polylines of [row value, k*]. A one-point polyline is a crossing within a single
+  // row, drawn as a short tick across the row.
+  const line = d3.line((c) => x(c[0]), (c) => y(c[1]));
+  const segs = [];
+  for (const b of model.boundaries ?? [])
+    for (const pl of b.polylines) segs.push({ regimes: b.regimes, pl });
+  frame.select("g.boundaries").selectAll("path.boundary").data(segs).join("path")
+    .attr("class", "boundary")
+    .attr("d", (s) => {
+      if (s.pl.length > 1) return line(s.pl);
+      const [cx, cy] = [x(s.pl[0][0]), y(s.pl[0][1])];
+      return `M${cx - 18},${cy}H${cx + 18}`;
+    })
+    .each(function (s) {
+      d3.select(this).selectAll("title").data([0]).join("title")
+        .text(`boundary: ${s.regimes.map(regimeLabel).join(" | ")}`);
+    });
+
+  const markers = frame.select("g.markers").selectAll("path.marker").data(model.points, (p) => p.key);
+  markers.join(
+    (enter) => enter.append("path")
+      .attr("tabindex", 0)
+      .attr("role", "button")
+      .on("mouseenter focus", (ev, p) => onHover(p, ev.currentTarget))
+      .on("mouseleave blur", () => onHover(null, null))
+      .on("click", (ev, p) => onSelect(p))
+      .on("keydown", (ev, p) => {
+        if (ev.key === "Enter" || ev.key === " ") {
+          ev.preventDefault();
+          onSelect(p);
+        }
+      }),
+  )
+    .each(function (p) {
+      const st = markerStyle(p);
+      const el = d3.select(this);
+      el.attr("class", `marker state-${st.state}${p.single ? " single" : ""}${p.key === selectedKey ? " selected" : ""}`)
+        .attr("data-status", p.status)
+        .attr("data-regime", p.regime ?? "")
+        .attr("data-point-id", p.id)
+        .attr("data-key", p.key)
+        .attr("d", symbolPath(st.shape, p.single ? 190 : 150))
+        .attr("transform", `translate(${x(p.value)},${y(p.kstar)})`)
+        .attr("fill", st.hollow ? "#ffffff" : st.colour)
+        .attr("stroke", st.hollow || st.state === "failed" ? st.colour : "#1a1a1a")
+        .attr("stroke-width", st.hollow ? 2.6 : st.state === "failed" ? 1.5 : st.state === "running" ? 2 : 0.9)
+        .attr("stroke-dasharray", st.state === "queued" ? "2 2" : null)
+        .attr("aria-label", describe(p, model.axis));
+    });
+  return { x, y, width: WIDTH, height: HEIGHT };
+}

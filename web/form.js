@@ -1,0 +1,128 @@
+// The request form. All validation is the server's: the form sends what was typed (a value that
+// is not a number goes as the text, so the API says what is wrong with it) and shows each error
+// next to the field the API names.
+import { api, ApiError, setToken } from "./api.js";
+
+const OPTIONAL = ["particles", "max_strain", "target_se", "seed", "growth_strain", "min_blocks"];
+
+// A typed value: a number when it reads as one, else the text itself; undefined when empty.
+function typed(text) {
+  const s = text.trim();
+  if (s === "") return undefined;
+  const v = Number(s);
+  return Number.isFinite(v) ? v : s;
+}
+
+function list(text) {
+  return text.split(/[\s,;]+/).filter((s) => s !== "").map(typed);
+}
+
+// API field -> the form field that shows its message (nu[2] -> the list, kstar.min -> k* min).
+function fieldFor(apiField, kind) {
+  if (!apiField) return null;
+  const base = apiField.replace(/\[\d+\]$/, "");
+  if (base === "nu" || base === "tstar") return kind === "map" ? "values" : "value";
+  if (apiField === "kstar") return kind === "map" ? "kmin" : "kstar";
+  const sub = { "kstar.min": "kmin", "kstar.max": "kmax", "kstar.count": "kcount", Authorization: "token" };
+  if (sub[apiField]) return sub[apiField];
+  if (["mode", "mu", "eps", "law", "exponent", ...OPTIONAL].includes(apiField)) return apiField;
+  return null;
+}
+
+export function setupForm(form, { onMap, onPoint }) {
+  const $ = (name) => form.querySelector(`[name="${name}"]`);
+  const kind = () => form.querySelector('[name="kind"]:checked').value;
+  const mode = () => $("mode").value;
+
+  // The labels and visible fields follow the request kind, the mode and the law.
+  function sync() {
+    const k = kind(), stress = mode() === "stress";
+    form.dataset.kind = k;
+    form.querySelector("#label-values").textContent = stress ? "t* values (comma-separated)" : "ν values (comma-separated)";
+    form.querySelector("#label-value").textContent = stress ? "t* = τ₀d/k" : "ν (solid fraction)";
+    for (const el of form.querySelectorAll("[data-kind]")) {
+      const shown = el.dataset.kind === k;
+      el.hidden = !shown;
+      for (const input of el.querySelectorAll("input, select")) input.disabled = !shown;
+    }
+    const power = $("law").value === "power";
+    form.querySelector("#row-exponent").hidden = !power;
+    $("exponent").disabled = !power;
+  }
+  form.addEventListener("change", sync);
+  sync();
+
+  function clearErrors() {
+    for (const p of form.querySelectorAll(".field-error")) p.textContent = "";
+    for (const i of form.querySelectorAll("[aria-invalid]")) i.removeAttribute("aria-invalid");
+    form.querySelector("#form-error").textContent = "";
+  }
+
+  function showError(err) {
+    const name = err instanceof ApiError ? fieldFor(err.field, kind()) : null;
+    const input = name && $(name);
+    if (input) {
+      if (name === "token") form.querySelector("#more-settings").open = true;
+      form.querySelector(`#error-${name}`).textContent = err.message;
+      input.setAttribute("aria-invalid", "true");
+      input.focus();
+    } else {
+      form.querySelector("#form-error").textContent = err.message;
+    }
+  }
+
+  function body() {
+    const k = kind(), axis = mode() === "stress" ? "tstar" : "nu";
+    const b = { mode: mode() };
+    if (k === "map") {
+      b[axis] = list($("values").value);
+      const ks = {};
+      for (const [f, n] of [["min", "kmin"], ["max", "kmax"], ["count", "kcount"]]) {
+        const v = typed($(n).value);
+        if (v !== undefined) ks[f] = v;
+      }
+      b.kstar = ks;
+    } else {
+      for (const [f, n] of [[axis, "value"], ["kstar", "kstar"]]) {
+        const v = typed($(n).value);
+        if (v !== undefined) b[f] = v;
+      }
+    }
+    for (const f of ["mu", "eps", ...OPTIONAL]) {
+      const v = typed($(f).value);
+      if (v !== undefined) b[f] = v;
+    }
+    b.law = $("law").value;
+    if (b.law === "power") {
+      const v = typed($("exponent").value);
+      if (v !== undefined) b.exponent = v;
+    }
+    return b;
+  }
+
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    clearErrors();
+    setToken($("token").value);
+    const button = form.querySelector('button[type="submit"]');
+    button.disabled = true;
+    const status = form.querySelector("#form-status");
+    status.textContent = "Sending…";
+    try {
+      if (kind() === "map") {
+        const res = await api.createMap(body());
+        status.textContent = `Map ${res.id} queued: ${res.points} points, ${res.runs} runs.`;
+        onMap(res.id);
+      } else {
+        const res = await api.createPoint(body());
+        status.textContent = res.cached ? `Point ${res.id}: already known.` : `Point ${res.id} queued.`;
+        onPoint(res);
+      }
+    } catch (err) {
+      status.textContent = "";
+      showError(err);
+    } finally {
+      button.disabled = false;
+    }
+  });
+}
