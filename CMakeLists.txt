@@ -29,11 +29,12 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(OpenSSL REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(GTest REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 # engine/: pure computation
 add_library(regimemap_engine STATIC
   engine/params.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
-  engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp)
+  engine/units.cpp engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp)
 target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(regimemap_engine PRIVATE REGIMEMAP_VERSION="${REGIMEMAP_VERSION}")
 target_link_libraries(regimemap_engine PUBLIC OpenMP::OpenMP_CXX)

@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "calibrate/dataset.hpp"
 #include "cli/commands.hpp"
 #include "engine/params.hpp"
 
@@ -14,6 +15,8 @@ int main(int argc, char** argv) {
   regimemap::cli::add_map_command(app);
   regimemap::cli::add_serve_command(app);
   regimemap::cli::add_worker_command(app);
+  regimemap::cli::add_calibrate_command(app);
+  regimemap::cli::add_synthesize_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -28,6 +31,10 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const regimemap::engine::ParamError& e) {
     std::fprintf(stderr, "error: %s: %s\n", e.field.c_str(), e.what());
+    return 2;
+  } catch (const regimemap::calibrate::DatasetError& e) {
+    std::fprintf(stderr, "error: %s%s%s\n", e.field.empty() ? "" : e.field.c_str(),
+                 e.field.empty() ? "" : ": ", e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

@@ -16,20 +16,6 @@ namespace regimemap::cli {
 
 namespace {
 
-double parse_number(const std::string& field, const std::string& text) {
-  std::size_t pos = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &pos);
-  } catch (const std::exception&) {
-    pos = 0;
-  }
-  while (pos < text.size() && text[pos] == ' ') ++pos;
-  if (text.empty() || pos != text.size())
-    throw engine::ParamError(field, field + ": '" + text + "' is not a number");
-  return v;
-}
-
 std::vector<std::string> split(const std::string& s, char sep) {
   std::vector<std::string> out;
   std::string item;
@@ -81,8 +67,7 @@ void add_map_command(CLI::App& app) {
   for (const char* o : {"--nu", "--tstar", "--kstar"}) c->remove_option(c->get_option(o));
   c->add_option("--nu", *nu, "volume mode rows: comma-separated solid fractions, e.g. 0.5,0.6");
   c->add_option("--tstar", *tstar, "stress mode rows: comma-separated t* values");
-  c->add_option("--kstar", *kstar, "columns min:max:count, log-spaced (e.g. 1e3:1e7:9)")
-      ->required();
+  c->add_option("--kstar", *kstar, "columns min:max:count, log-spaced (e.g. 1e3:1e7:9)");
   c->add_option("--out", *out, "write the map JSON here (default: stdout)");
   c->add_option("--csv", *csv, "also write one CSV row per point here");
   c->add_option("--ratio", flags->ratio, "neighbour factor of a single-column map")
@@ -103,7 +88,31 @@ void add_map_command(CLI::App& app) {
         throw engine::ParamError("tstar", "stress mode needs --tstar, a comma-separated list");
       spec.values = parse_list("tstar", *tstar);
     }
-    parse_kstar(*kstar, spec);
+    if (opts->resolved) {
+      // physical units: shear rates min:max:count (or one) -> k* columns (k* ~ 1/gamma^2)
+      if (!kstar->empty())
+        throw engine::ParamError("kstar", "give --kstar or --material with --shear-rate");
+      const std::vector<std::string> g = split(opts->shear_rate, ':');
+      if (g.size() == 1) {
+        spec.kstar_min = spec.kstar_max = p.kstar;
+        spec.kstar_count = 1;
+      } else {
+        if (g.size() != 3)
+          throw engine::ParamError("shear-rate", "shear-rate must be min:max:count or one value");
+        const engine::Material& m = *opts->resolved;
+        spec.kstar_min = engine::kstar_of(m, parse_positive("shear-rate", g[1]));
+        spec.kstar_max = engine::kstar_of(m, parse_positive("shear-rate", g[0]));
+        parse_kstar("1:1:" + g[2], spec);
+        spec.kstar_min = engine::kstar_of(m, parse_positive("shear-rate", g[1]));
+        spec.kstar_max = engine::kstar_of(m, parse_positive("shear-rate", g[0]));
+      }
+    } else {
+      if (kstar->empty())
+        throw engine::ParamError("kstar",
+                                 "--kstar min:max:count is required (or --material "
+                                 "with --shear-rate)");
+      parse_kstar(*kstar, spec);
+    }
     spec.ratio = flags->ratio;
     spec.base = p;
     spec.thresholds = flags->thresholds;

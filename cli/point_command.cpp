@@ -39,7 +39,28 @@ void add_point_command(CLI::App& app) {
     const engine::RunResult r = engine::run_point(p, hooks);
     if (!*quiet && tty) std::fprintf(stderr, "\n");
     const std::string key = schema::run_key(p, r.summary.engine_version);
-    const nlohmann::json j = io::summary_to_json(r.summary, key);
+    nlohmann::json j = io::summary_to_json(r.summary, key);
+    if (opts->resolved) {  // physical units: the material, its k*, and the stresses in Pa
+      const engine::Material& m = *opts->resolved;
+      const double g = engine::shear_rate_of(m, p.kstar), unit = engine::stress_unit_pa(m, g);
+      j["material"] = {
+          {"name", m.name},
+          {"diameter_m", m.diameter_m},
+          {"density_kg_m3", m.density_kg_m3},
+          {"exponent", m.exponent},
+          {"k_n", m.k_n},
+          {"mu", m.mu},
+          {"eps", m.eps},
+          {"eps_source", m.eps_source},
+          {"shear_rate_s", g},
+          {"kstar", p.kstar},
+          {"stress_unit_pa", unit},
+          {"stress_pa", {{"yy", r.summary.stress.yy * unit}, {"xy", r.summary.stress.xy * unit}}}};
+      if (p.mode == engine::Mode::stress) j["material"]["tau0_pa"] = opts->tau0_pa;
+      if (!*quiet)
+        std::fprintf(stderr, "material %s at shear rate %g 1/s: k* = %.4g\n", m.name.c_str(), g,
+                     p.kstar);
+    }
     if (!out->empty()) io::write_run_file(*out, r, j.dump(), schema::canonical_params_string(p));
     std::cout << j.dump(2) << std::endl;
     if (r.summary.status == "failed") throw CLI::RuntimeError(3);

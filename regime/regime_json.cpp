@@ -268,6 +268,7 @@ engine::RunSummary summary_from_json(const json& j) {
   s.overlap_mean = get(j, "overlap_mean");
   s.overlap_max = get(j, "overlap_max");
   s.sliding_fraction = get(j, "sliding_fraction");
+  s.contact_force_mean = get(j, "contact_force_mean", NAN);
   if (j.contains("numerics")) {
     const json& n = j["numerics"];
     s.exponent = get(n, "exponent", engine::law_exponent(s.params));

@@ -452,7 +452,10 @@ Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_ali
       db_(db),
       metrics_(m),
       workers_alive_(std::move(workers_alive)),
-      started_(std::chrono::steady_clock::now()) {}
+      started_(std::chrono::steady_clock::now()) {
+  if (!cfg_.calibrations_dir.empty())
+    calibrations_ = std::make_unique<Calibrations>(cfg_.calibrations_dir);
+}
 
 StringResponse Api::error(unsigned version, bool keep_alive, int status, const std::string& code,
                           const std::string& field, const std::string& detail) {
@@ -498,6 +501,8 @@ std::size_t Api::body_limit(const http::request_header<>& h) const {
   const std::string target(h.target());
   if (h.method() == http::verb::put && target.rfind(std::string(kApi) + "worker/runs/", 0) == 0)
     return cfg_.upload_limit;
+  if (target.rfind(std::string(kApi) + "calibrations", 0) == 0)  // the data set travels inline
+    return std::max<std::size_t>(cfg_.body_limit, 4 * 1024 * 1024);
   return cfg_.body_limit;
 }
 
@@ -617,6 +622,10 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
       allow({http::verb::get}, "GET");
       co_return co_await get_run_file(req, s[1], s[2]);
     }
+    if (head == "calibrations") {
+      allow({n == 1 ? http::verb::post : http::verb::get}, n == 1 ? "POST" : "GET");
+      co_return calibration(req, s);
+    }
     if (head == "worker" && n == 2) {
       allow({http::verb::post}, "POST");
       if (s[1] == "lease") co_return co_await worker_lease(req);
@@ -633,6 +642,29 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
   }
   allow({http::verb::get}, "GET");
   co_return static_file(req, path);
+}
+
+// ---- calibrations (a process each; see server/calibrations.hpp) ---------------------------
+
+Reply Api::calibration(Request& req, const std::vector<std::string>& s) {
+  if (!calibrations_)
+    throw ApiError(404, "not_found", "path", "calibrations are not enabled on this server");
+  if (s.size() == 1) return json_ok(req, 202, calibrations_->start(parse_body(req)));
+  auto st = calibrations_->status(s[1]);
+  if (!st) throw ApiError(404, "not_found", "id", "no calibration " + s[1]);
+  if (s.size() == 2) return json_ok(req, 200, *st);
+  // the readable report and its plots
+  static const std::map<std::string, std::string> files = {
+      {"report.md", "text/markdown; charset=utf-8"},
+      {"measured_vs_simulated.svg", "image/svg+xml"},
+      {"residual_vs_covariate.svg", "image/svg+xml"}};
+  auto f = files.find(s.size() == 3 ? s[2] : "");
+  if (f == files.end() || (*st)["status"] != "done")
+    throw ApiError(404, "not_found", "path", "no such file of calibration " + s[1]);
+  std::ifstream in(cfg_.calibrations_dir / s[1] / f->first);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return text_response(req, 200, f->second, ss.str());
 }
 
 // ---- points and maps ---------------------------------------------------------------------

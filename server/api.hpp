@@ -7,12 +7,14 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <shared_mutex>
 #include <string>
 #include <unordered_map>
 #include <variant>
 
+#include "server/calibrations.hpp"
 #include "server/db_thread.hpp"
 #include "server/metrics.hpp"
 #include "server/requests.hpp"
@@ -35,6 +37,7 @@ struct ApiConfig {
   std::size_t body_limit = 64 * 1024;               // JSON requests
   std::size_t upload_limit = std::size_t(1) << 30;  // PUT of run files by workers
   MapLimits map_limits;
+  std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
 };
 
 // Finished answers never change (a classified point, a done run): their JSON is kept in memory
@@ -70,6 +73,7 @@ class Api {
  private:
   boost::asio::awaitable<Reply> route(Request& req);
   boost::asio::awaitable<Reply> post_point(Request& req);
+  Reply calibration(Request& req, const std::vector<std::string>& path);
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> post_map(Request& req);
   boost::asio::awaitable<Reply> list_maps(Request& req,
@@ -98,6 +102,7 @@ class Api {
                                 const std::string& kind) const;
 
   ApiConfig cfg_;
+  std::unique_ptr<Calibrations> calibrations_;
   DbThread& db_;
   Metrics& metrics_;
   std::function<int()> workers_alive_;

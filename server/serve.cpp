@@ -94,6 +94,7 @@ int run_serve(const ServeOptions& o) {
   Metrics metrics;
   ApiConfig ac;
   ac.results_dir = o.results;
+  ac.calibrations_dir = std::filesystem::path(o.results).parent_path() / "calibrations";
   ac.web_dir = o.web.empty() ? default_web_dir() : o.web;
   ac.token = token;
   ac.lease_seconds = o.lease_seconds;

@@ -30,3 +30,25 @@ set_tests_properties(stress_control PROPERTIES LABELS physics TIMEOUT 1500)
 add_test(NAME stress_control_long COMMAND regimemap_stress_tests --gtest_filter=StressControlLong.*)
 set_tests_properties(stress_control_long PROPERTIES LABELS long TIMEOUT 5400
                      ENVIRONMENT REGIMEMAP_LONG=1)
+
+# The flow-map page (issue 6): headless Chromium (Debian's chromium, driven by playwright-core
+# from tests/web/node_modules, installed by scripts/install-deps.sh --test) against a real
+# `regimemap serve` with two workers; ~20 s. Screenshots and downloads: test-artifacts/web/.
+find_program(REGIMEMAP_NODE node)
+find_program(REGIMEMAP_CHROMIUM NAMES chromium chromium-browser)
+add_test(NAME web_flowmap
+         COMMAND ${REGIMEMAP_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/web/flowmap.test.mjs
+                 --exe $<TARGET_FILE:regimemap> --web ${CMAKE_SOURCE_DIR}/web
+                 --artifacts ${CMAKE_BINARY_DIR}/test-artifacts/web --chromium ${REGIMEMAP_CHROMIUM})
+set_tests_properties(web_flowmap PROPERTIES LABELS web TIMEOUT 300)
+
+# Calibration against data sets with a hidden effect (issue 7): one process, runs cached in the
+# build tree between tests; label "calibration" (in the default run, ~3 min on 2 cores).
+add_executable(regimemap_calibration_tests test_calibration.cpp)
+target_link_libraries(regimemap_calibration_tests PRIVATE regimemap_calibrate GTest::gtest
+                      GTest::gtest_main)
+target_compile_definitions(regimemap_calibration_tests PRIVATE
+  REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
+  REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
+add_test(NAME calibration COMMAND regimemap_calibration_tests)
+set_tests_properties(calibration PROPERTIES LABELS calibration TIMEOUT 1800)

@@ -922,3 +922,61 @@ TEST(Service, MapListBoundaryLinesAndRunTimeSeriesForThePage) {
   EXPECT_EQ(c.request("POST", "/api/v1/runs/" + key + "/timeseries", "{}").status, 405);
   EXPECT_EQ(s.stop(), 0);
 }
+
+// POST /api/v1/calibrations: bad data is refused naming the line and column; a good one runs as
+// a separate process, reports progress and ends with its report, served as JSON and Markdown.
+TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
+  Server s("calibration");
+  s.start({"--workers", "1"});
+  HttpClient c = s.client();
+  const std::string head =
+      "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
+      "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n";
+  HttpResponse bad = c.post("/api/v1/calibrations",
+                            json{{"data_csv", head + "volume,0.59,10,0.2,0.01,0.07,0.004\n"
+                                                     "volume,0.9,10,0.2,0.01,0.07,0.004\n"}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.json()["field"], "data_csv.nu") << bad.body;
+  EXPECT_NE(bad.json()["detail"].get<std::string>().find("line 10"), std::string::npos);
+  bad = c.post("/api/v1/calibrations", json{{"data_csv", head}, {"candidates", {"magic"}}});
+  EXPECT_EQ(bad.status, 400);
+  bad = c.post("/api/v1/calibrations",
+               json{{"data_csv", head + "volume,0.59,10,0.2,0.01,0.07,0.004\n"}, {"particles", 3}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.json()["field"], "particles");
+
+  const json body = {{"data_csv", head + "volume,0.59,10,0.2,0.01,0.07,0.004\n"
+                                         "volume,0.62,10,1.0,0.05,0.35,0.02\n"
+                                         "volume,0.62,20,1.0,0.05,0.35,0.02\n"},
+                     {"particles", 100},
+                     {"max_strain", 4},
+                     {"candidates", {"cohesion"}}};
+  const HttpResponse r = c.post("/api/v1/calibrations", body);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const std::string id = r.json()["id"];
+  // a separate OS process of this executable, child of the server
+  const bool seen = eventually(
+      [&] {
+        for (pid_t p : s.workers())  // the server's children: workers and the calibration
+          if (read_text("/proc/" + std::to_string(p) + "/cmdline").find("calibrate") !=
+              std::string::npos)
+            return true;
+        return false;
+      },
+      5);
+  EXPECT_TRUE(seen) << "no calibrate process among the server's children";
+  const json done = wait_status(c, "/api/v1/calibrations/" + id, {"done", "failed"}, 240);
+  ASSERT_EQ(done.value("status", ""), "done") << done.dump();
+  const json& rep = done["report"];
+  for (const char* k : {"effect", "parameters", "rms_log_error_before", "rms_log_error_after",
+                        "heldout_rms_log_error_before", "heldout_rms_log_error_after", "candidates",
+                        "runs", "wall_seconds"})
+    EXPECT_TRUE(rep.contains(k)) << k;
+  EXPECT_GT(rep["runs"].get<int>(), 3);
+  EXPECT_EQ(done["progress"]["runs"], rep["runs"]);
+  const HttpResponse md = c.get("/api/v1/calibrations/" + id + "/report.md");
+  EXPECT_EQ(md.status, 200);
+  EXPECT_NE(md.body.find("# Calibration report: soft"), std::string::npos);
+  EXPECT_EQ(c.get("/api/v1/calibrations/99").status, 404);
+}

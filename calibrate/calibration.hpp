@@ -1,0 +1,55 @@
+// The calibration loop of DESIGN §8: baseline with the declared properties, diagnosis of the
+// residual against covariates, fits of the base parameter (mu) and of each candidate effect
+// (Levenberg-Marquardt on log residuals, finite-difference sensitivities from runs with common
+// random numbers), choice by information criterion and held-out error, and the report as JSON.
+// Runs go through regime::run_batch, so they are cached on disk and run J at a time.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "calibrate/dataset.hpp"
+#include "regime/run_batch.hpp"
+
+namespace regimemap::calibrate {
+
+// Candidate effects, each a contact sub-model (or a base property) with 1 parameter on top of
+// the refitted base friction.
+const std::vector<std::string>& candidate_names();  // load_dependent_friction, cohesion, ...
+
+struct CalibrationProgress {
+  std::string phase;  // baseline | base fit | candidate <name> | held-out
+  std::size_t runs = 0, executed = 0, cached = 0;
+  double elapsed_seconds = 0;
+};
+
+struct CalibrationOptions {
+  int particles = 250;     // small N: the error budget is set by the data's uncertainty
+  std::uint64_t seed = 1;  // one seed for every run: common random numbers
+  double target_se = 0.03;
+  double max_strain = 30;
+  int min_blocks = 8;
+  double block_strain = 1.0;
+  std::vector<std::string> candidates = candidate_names();
+  std::string heldout = "auto";  // auto (the heldout column, else every third row) | none
+  int jobs = 1;
+  std::string cache_dir;   // run summaries <key>.json; empty: no cache
+  int max_iterations = 3;  // LM steps per fit after the sensitivities
+  // adoption: information criterion better by at least this much than the base fit, and the
+  // held-out error at most this fraction of the base fit's
+  double adopt_min_ic_gain = 6.0;
+  double adopt_max_heldout_ratio = 0.8;
+  std::function<void(const CalibrationProgress&)> progress;
+  regime::Runner runner;  // empty: the engine
+};
+
+// Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the
+// declared properties cannot be simulated at some row (the message names its line).
+nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options);
+
+// report.json, report.md and the SVG plots into dir (created).
+void write_report(const nlohmann::json& report, const std::string& dir);
+
+}  // namespace regimemap::calibrate

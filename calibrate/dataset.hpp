@@ -1,0 +1,48 @@
+// Measured data in: the CSV format of docs/CALIBRATION.md (a header block with the material in
+// SI units and the geometry, then one row per measured condition). Pure parsing and checks;
+// errors name the line and the field.
+#pragma once
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "engine/params.hpp"
+#include "engine/units.hpp"
+
+namespace regimemap::calibrate {
+
+struct DatasetError : std::runtime_error {
+  int line;           // 1-based line of the file (0: the file as a whole)
+  std::string field;  // column or header key
+  DatasetError(int l, std::string f, const std::string& what)
+      : std::runtime_error(l > 0 ? "line " + std::to_string(l) + ": " + what : what),
+        line(l),
+        field(std::move(f)) {}
+};
+
+struct MeasuredRow {
+  int line = 0;
+  engine::Mode mode = engine::Mode::volume;
+  double nu = 0;       // volume mode: set solid fraction
+  double tau0_pa = 0;  // stress mode: applied normal stress
+  double shear_rate = 0;
+  double tau_yy = 0, tau_yy_u = 0;  // measured [Pa] and standard uncertainty
+  double tau_xy = 0, tau_xy_u = 0;
+  double nu_measured = 0, nu_u = 0;          // stress mode: measured solid fraction (0: not given)
+  std::map<std::string, double> covariates;  // optional numeric columns (temperature_c, order...)
+  int heldout = -1;                          // -1 not said, 0 fit, 1 held out
+};
+
+struct Dataset {
+  engine::Material material;
+  std::map<std::string, std::string> geometry;  // free-form description of the apparatus
+  std::map<std::string, std::string> header;    // every header key as written
+  std::vector<MeasuredRow> rows;
+};
+
+Dataset parse_dataset(const std::string& text);
+Dataset read_dataset(const std::string& path);  // throws DatasetError (line 0) if unreadable
+std::string dataset_to_csv(const Dataset& d);   // writes the same format back
+
+}  // namespace regimemap::calibrate

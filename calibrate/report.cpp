@@ -1,0 +1,216 @@
+// The readable side of a calibration: report.md with two SVG plots beside report.json.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "calibrate/calibration.hpp"
+
+namespace regimemap::calibrate {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string g(double v, int p = 3) {
+  if (!std::isfinite(v)) return "–";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", p, v);
+  return b;
+}
+std::string g(const json& v, int p = 3) {
+  return v.is_number() ? g(v.get<double>(), p) : "–";
+}
+
+// A small scatter plot: series of (x, y) points, optional log axes, optional y = x line.
+struct Series {
+  std::string label, colour;
+  bool filled;
+  std::vector<std::pair<double, double>> pts;
+};
+
+std::string scatter_svg(const std::string& title, const std::string& xlabel,
+                        const std::string& ylabel, const std::vector<Series>& series, bool logx,
+                        bool logy, bool diagonal, bool zero_line) {
+  const double W = 640, H = 440, L = 70, R = 20, T = 40, B = 60;
+  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  auto tx = [&](double v) { return logx ? std::log10(v) : v; };
+  auto ty = [&](double v) { return logy ? std::log10(v) : v; };
+  for (const Series& s : series)
+    for (auto [x, y] : s.pts) {
+      if ((logx && x <= 0) || (logy && y <= 0) || !std::isfinite(x) || !std::isfinite(y)) continue;
+      x0 = std::min(x0, tx(x)), x1 = std::max(x1, tx(x));
+      y0 = std::min(y0, ty(y)), y1 = std::max(y1, ty(y));
+    }
+  if (!std::isfinite(x0)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  if (diagonal) x0 = y0 = std::min(x0, y0), x1 = y1 = std::max(x1, y1);
+  if (zero_line) y0 = std::min(y0, 0.0), y1 = std::max(y1, 0.0);
+  const double px = 0.06 * (x1 - x0 + 1e-12), py = 0.06 * (y1 - y0 + 1e-12);
+  x0 -= px, x1 += px, y0 -= py, y1 += py;
+  auto X = [&](double v) { return L + (tx(v) - x0) / (x1 - x0) * (W - L - R); };
+  auto Y = [&](double v) { return H - B - (ty(v) - y0) / (y1 - y0) * (H - T - B); };
+  std::ostringstream o;
+  o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
+    << "' viewBox='0 0 " << W << " " << H << "' font-family='sans-serif' font-size='12'>\n";
+  o << "<rect width='100%' height='100%' fill='white'/>\n";
+  o << "<text x='" << W / 2 << "' y='22' text-anchor='middle' font-size='14'>" << title
+    << "</text>\n";
+  o << "<rect x='" << L << "' y='" << T << "' width='" << W - L - R << "' height='" << H - T - B
+    << "' fill='none' stroke='#444'/>\n";
+  // ticks: 5 per axis, labelled in data units
+  for (int k = 0; k <= 4; ++k) {
+    const double fx = x0 + (x1 - x0) * k / 4, fy = y0 + (y1 - y0) * k / 4;
+    const double vx = logx ? std::pow(10, fx) : fx, vy = logy ? std::pow(10, fy) : fy;
+    const double sx = L + (W - L - R) * k / 4, sy = H - B - (H - T - B) * k / 4;
+    o << "<line x1='" << sx << "' y1='" << H - B << "' x2='" << sx << "' y2='" << H - B + 5
+      << "' stroke='#444'/><text x='" << sx << "' y='" << H - B + 18 << "' text-anchor='middle'>"
+      << g(vx, 3) << "</text>\n";
+    o << "<line x1='" << L - 5 << "' y1='" << sy << "' x2='" << L << "' y2='" << sy
+      << "' stroke='#444'/><text x='" << L - 8 << "' y='" << sy + 4 << "' text-anchor='end'>"
+      << g(vy, 3) << "</text>\n";
+  }
+  o << "<text x='" << (L + W - R) / 2 << "' y='" << H - 18 << "' text-anchor='middle'>" << xlabel
+    << "</text>\n";
+  o << "<text transform='translate(16," << (T + H - B) / 2 << ") rotate(-90)' text-anchor='middle'>"
+    << ylabel << "</text>\n";
+  if (diagonal)
+    o << "<line x1='" << L << "' y1='" << H - B << "' x2='" << W - R << "' y2='" << T
+      << "' stroke='#999' stroke-dasharray='4 3'/>\n";
+  if (zero_line && 0 >= y0 && 0 <= y1) {
+    const double sy = H - B - (0 - y0) / (y1 - y0) * (H - T - B);
+    o << "<line x1='" << L << "' y1='" << sy << "' x2='" << W - R << "' y2='" << sy
+      << "' stroke='#999' stroke-dasharray='4 3'/>\n";
+  }
+  int li = 0;
+  for (const Series& s : series) {
+    for (auto [x, y] : s.pts) {
+      if ((logx && x <= 0) || (logy && y <= 0) || !std::isfinite(x) || !std::isfinite(y)) continue;
+      o << "<circle cx='" << X(x) << "' cy='" << Y(y) << "' r='4.5' stroke='" << s.colour
+        << "' stroke-width='1.6' fill='" << (s.filled ? s.colour : "none") << "'/>\n";
+    }
+    const double ly = T + 14 + 16 * li++;
+    o << "<circle cx='" << L + 14 << "' cy='" << ly << "' r='4.5' stroke='" << s.colour
+      << "' stroke-width='1.6' fill='" << (s.filled ? s.colour : "none") << "'/><text x='" << L + 24
+      << "' y='" << ly + 4 << "'>" << s.label << "</text>\n";
+  }
+  o << "</svg>\n";
+  return o.str();
+}
+
+}  // namespace
+
+void write_report(const json& rep, const std::string& dir) {
+  fs::create_directories(dir);
+  {
+    std::ofstream f(dir + "/report.json");
+    f << rep.dump(2) << "\n";
+  }
+  // Okabe-Ito colours: blue before, vermillion after
+  const std::string before = "#0072B2", after = "#D55E00";
+  std::vector<Series> mv = {{"before (declared), fitted rows", before, false, {}},
+                            {"after, fitted rows", after, true, {}},
+                            {"before, held-out rows", "#56B4E9", false, {}},
+                            {"after, held-out rows", "#E69F00", true, {}}};
+  const json diag = rep["diagnosis_before"];
+  const std::string cov = diag["pattern"].is_object()
+                              ? diag["pattern"]["covariate"].get<std::string>()
+                              : "ln_contact_force";
+  std::vector<Series> rv = {{"before (declared)", before, false, {}}, {"after", after, true, {}}};
+  auto cov_value = [&](const json& row) -> double {
+    if (cov == "ln_contact_force") return row.value("contact_force_mean_n", NAN);
+    if (cov == "ln_shear_rate") return row.value("shear_rate_s", NAN);
+    if (cov == "ln_inertial_number") return row.value("inertial_number", NAN);
+    if (cov == "ln_contact_time_ratio") return row.value("contact_time_ratio", NAN);
+    if (cov == "ln_stress") return row.value("measured", NAN);
+    if (row.contains(cov) && row[cov].is_number()) return row[cov].get<double>();
+    return NAN;
+  };
+  const bool cov_log = cov.rfind("ln_", 0) == 0;
+  for (const json& r : rep["rows"]) {
+    const bool h = r.value("heldout", false);
+    const double m = r["measured"].get<double>();
+    mv[h ? 2 : 0].pts.push_back({m, r["simulated_before"].get<double>()});
+    if (r.contains("simulated_after"))
+      mv[h ? 3 : 1].pts.push_back({m, r["simulated_after"].get<double>()});
+    if (r["quantity"] == "nu") continue;
+    const double x = cov_value(r);
+    rv[0].pts.push_back({x, r["residual_before"].get<double>()});
+    if (r.contains("residual_after")) rv[1].pts.push_back({x, r["residual_after"].get<double>()});
+  }
+  {
+    std::ofstream f(dir + "/measured_vs_simulated.svg");
+    f << scatter_svg("Measured vs simulated stress", "measured [Pa]", "simulated [Pa]", mv, true,
+                     true, true, false);
+  }
+  {
+    std::ofstream f(dir + "/residual_vs_covariate.svg");
+    const std::string xl = cov_log ? cov.substr(3) + " (log axis)" : cov;
+    f << scatter_svg("Residual ln(sim/measured) against " + cov.substr(cov_log ? 3 : 0), xl,
+                     "ln(simulated / measured)", rv, cov_log, false, false, true);
+  }
+  std::ostringstream md;
+  const json& eff = rep["effect"];
+  md << "# Calibration report: " << rep["material"]["name"].get<std::string>() << "\n\n";
+  md << "**Effect adopted:** " << (eff.is_null() ? "none" : eff.get<std::string>()) << "\n\n";
+  md << "| | fitted rows | held-out rows |\n|---|---|---|\n";
+  md << "| RMS log error before (declared properties) | " << g(rep["rms_log_error_before"]) << " | "
+     << g(rep["heldout_rms_log_error_before"]) << " |\n";
+  md << "| RMS log error after | " << g(rep["rms_log_error_after"]) << " | "
+     << g(rep["heldout_rms_log_error_after"]) << " |\n\n";
+  md << "chi²/dof before " << g(rep["chi2_per_dof_before"]) << ", after "
+     << g(rep["chi2_per_dof_after"]) << ". "
+     << rep["unexplained_residual"]["summary"].get<std::string>() << ".\n\n";
+  md << "## Parameters\n\n| parameter | value | s.e. | meaning |\n|---|---|---|---|\n";
+  for (auto& [k, v] : rep["parameters"].items()) {
+    const std::string unit = v.contains("unit") ? v["unit"].get<std::string>() : "";
+    md << "| " << k << " | " << g(v["value"], 4) << (unit.empty() ? "" : " ") << unit << " | "
+       << g(v.value("se", json(nullptr)), 2) << " | " << v.value("meaning", "") << " |\n";
+  }
+  md << "\nDeclared μ = " << g(rep["base_fit"]["declared_mu"])
+     << "; the base fit (μ alone) gives μ = " << g(rep["base_fit"]["parameters"]["mu"]["value"])
+     << " ± " << g(rep["base_fit"]["parameters"]["mu"]["se"], 2) << ".\n\n";
+  md << "## Diagnosis of the residual (declared properties)\n\n"
+     << diag["summary"].get<std::string>()
+     << ".\n\nAfter: " << rep["diagnosis_after"]["summary"].get<std::string>() << ".\n\n";
+  md << "![residual against covariate](residual_vs_covariate.svg)\n\n";
+  md << "## Candidates\n\n| candidate | parameters | QAICc | ΔQAICc | BIC | RMS fit | RMS held-out "
+        "| "
+        "supported |\n|---|---|---|---|---|---|---|---|\n";
+  md << "| base (μ) | μ = " << g(rep["base_fit"]["parameters"]["mu"]["value"]) << " | "
+     << g(rep["base_fit"]["aicc"]) << " | 0 | " << g(rep["base_fit"]["bic"]) << " | "
+     << g(rep["base_fit"]["rms_log_error"]) << " | " << g(rep["base_fit"]["heldout_rms_log_error"])
+     << " | |\n";
+  for (const json& c : rep["candidates"]) {
+    std::string ps;
+    for (auto& [k, v] : c["parameters"].items())
+      if (v.contains("se"))
+        ps += (ps.empty() ? "" : ", ") + k + " = " + g(v["value"]) + " ± " + g(v["se"], 2);
+    md << "| " << c["name"].get<std::string>() << " | " << ps << " | " << g(c["aicc"]) << " | "
+       << g(c["delta_aicc"]) << " | " << g(c["bic"]) << " | " << g(c["rms_log_error"]) << " | "
+       << g(c["heldout_rms_log_error"]) << " | " << (c["supported"].get<bool>() ? "yes" : "no")
+       << " |\n";
+  }
+  md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
+     << g(rep["settings"]["adopt_min_ic_gain"]) << " and its held-out error is at most "
+     << g(rep["settings"]["adopt_max_heldout_ratio"])
+     << " of the base fit's (overdispersion ĉ = " << g(rep["overdispersion"]) << ").\n\n";
+  md << "![measured against simulated](measured_vs_simulated.svg)\n\n";
+  md << "## Rows\n\n| line | mode | quantity | γ [1/s] | measured | simulated before | simulated "
+        "after "
+        "| held out |\n|---|---|---|---|---|---|---|---|\n";
+  for (const json& r : rep["rows"])
+    md << "| " << r["line"] << " | " << r["mode"].get<std::string>() << " | "
+       << r["quantity"].get<std::string>() << " | " << g(r["shear_rate_s"]) << " | "
+       << g(r["measured"]) << " | " << g(r["simulated_before"]) << " | "
+       << g(r.value("simulated_after", json(nullptr))) << " | "
+       << (r["heldout"].get<bool>() ? "yes" : "") << " |\n";
+  md << "\nCost: " << rep["runs"] << " runs (" << rep["runs_executed"] << " executed, "
+     << rep["runs_cached"] << " from the cache), " << g(rep["wall_seconds"])
+     << " s wall; N = " << rep["settings"]["particles"] << ", seed " << rep["settings"]["seed"]
+     << ", engine " << rep["settings"]["engine_version"].get<std::string>() << ".\n";
+  std::ofstream f(dir + "/report.md");
+  f << md.str();
+}
+
+}  // namespace regimemap::calibrate

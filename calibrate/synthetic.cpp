@@ -1,0 +1,85 @@
+#include "calibrate/synthetic.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "calibrate/effects.hpp"
+#include "engine/random.hpp"
+
+namespace regimemap::calibrate {
+
+Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
+  const std::string& h = s.hidden;
+  if (!h.empty() && h != "load_dependent_friction" && h != "cohesion" &&
+      h != "rolling_resistance" && h != "wear_drift")
+    throw engine::ParamError("hidden",
+                             "hidden must be load_dependent_friction, cohesion, "
+                             "rolling_resistance or wear_drift; got '" +
+                                 h + "'");
+  const std::size_t n = s.conditions.size();
+  // test order: a shuffle, so that a drift with order is unrelated to the conditions
+  engine::Random rng(s.noise_seed);
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 1);
+  for (std::size_t i = n; i > 1; --i)
+    std::swap(order[i - 1], order[static_cast<std::size_t>(rng.uniform() * i) % i]);
+  std::vector<engine::RunParams> runs;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Condition& c = s.conditions[i];
+    engine::Material truth = s.declared;
+    if (s.true_mu >= 0) truth.mu = s.true_mu;
+    if (h == "wear_drift")  // friction rises with the number of tests run before (wear)
+      truth.mu *= 1.0 + s.hidden_value * ((order[i] - 0.5 * (n + 1)) / std::max<double>(1, n - 1));
+    engine::RunParams p;
+    p.particles = s.particles;
+    p.seed = s.seed;
+    p.target_se = s.target_se;
+    p.max_strain = s.max_strain;
+    p.threads = 1;
+    engine::apply_material(p, truth, c.shear_rate);
+    p.mode = c.mode;
+    if (c.mode == engine::Mode::volume)
+      p.nu = c.nu;
+    else
+      p.tstar = engine::tstar_of(truth, c.tau0_pa);
+    switch_on_effect(p, h, s.hidden_value, s.friction_fref);
+    runs.push_back(p);
+  }
+  const regime::BatchResult res = regime::run_batch(runs, batch);
+  Dataset d;
+  d.material = s.declared;
+  d.geometry["source"] = "synthetic: regimemap synthesize, hidden " + (h.empty() ? "none" : h) +
+                         ", N " + std::to_string(s.particles) + ", seed " + std::to_string(s.seed) +
+                         ", noise " + std::to_string(s.noise);
+  auto noisy = [&](double v) { return v * std::exp(s.noise * rng.normal()); };
+  for (std::size_t i = 0; i < n; ++i) {
+    const engine::RunSummary& r = res.summaries[i];
+    if (r.status == "failed")
+      throw std::runtime_error("synthetic row " + std::to_string(i + 1) + " failed: " + r.reason);
+    const Condition& c = s.conditions[i];
+    const double unit = engine::stress_unit_pa(s.declared, c.shear_rate);
+    MeasuredRow row;
+    row.line = static_cast<int>(i + 1);
+    row.mode = c.mode;
+    row.nu = c.nu;
+    row.tau0_pa = c.tau0_pa;
+    row.shear_rate = c.shear_rate;
+    // uncertainty: the noise level combined with the run's own standard error
+    auto u = [&](double v, double se_rel) { return v * std::hypot(s.noise, se_rel); };
+    row.tau_yy = noisy(r.stress.yy * unit);
+    row.tau_yy_u = u(row.tau_yy, r.stress_se.yy / r.stress.yy);
+    row.tau_xy = noisy(r.stress.xy * unit);
+    row.tau_xy_u = u(row.tau_xy, r.stress_se.xy / r.stress.xy);
+    if (c.mode == engine::Mode::stress) {
+      row.nu_measured = r.nu * std::exp(0.25 * s.noise * rng.normal());
+      row.nu_u = row.nu_measured * std::hypot(0.25 * s.noise, r.nu_se / r.nu);
+    }
+    row.covariates["order"] = order[i];
+    d.rows.push_back(row);
+  }
+  return d;
+}
+
+}  // namespace regimemap::calibrate

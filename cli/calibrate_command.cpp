@@ -1,0 +1,180 @@
+// regimemap calibrate: measured data -> residual -> candidate effects -> report (calibrate/).
+// regimemap synthesize: a measured-data file made by the engine with a hidden effect (tests,
+// examples), so the calibration can be checked against a known answer.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include "calibrate/calibration.hpp"
+#include "calibrate/synthetic.hpp"
+#include "cli/commands.hpp"
+#include "cli/run_options.hpp"
+#include "engine/units.hpp"
+
+namespace regimemap::cli {
+
+namespace {
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::string item;
+  std::istringstream in(s);
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::vector<double> numbers(const std::string& field, const std::string& s) {
+  std::vector<double> v;
+  for (const std::string& t : split_list(s)) v.push_back(parse_number(field, t));
+  if (v.empty()) throw engine::ParamError(field, field + " needs a comma-separated list");
+  return v;
+}
+
+int default_jobs() {
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+}  // namespace
+
+void add_calibrate_command(CLI::App& app) {
+  auto opt = std::make_shared<calibrate::CalibrationOptions>();
+  auto data = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>("report");
+  auto cands = std::make_shared<std::string>();
+  auto quiet = std::make_shared<bool>(false);
+  auto progress_file = std::make_shared<std::string>();
+  CLI::App* c = app.add_subcommand(
+      "calibrate", "compare simulations with measured data, find and fit the missing effect");
+  c->add_option("data", *data, "measured data CSV (format: docs/CALIBRATION.md)")->required();
+  c->add_option("--out", *out, "report directory (report.json, report.md, plots)")
+      ->capture_default_str();
+  c->add_option("--particles", opt->particles, "particles per run")->capture_default_str();
+  c->add_option("--seed", opt->seed, "seed of every run (common random numbers)")
+      ->capture_default_str();
+  c->add_option("--target-se", opt->target_se, "relative standard error target per run")
+      ->capture_default_str();
+  c->add_option("--max-strain", opt->max_strain, "strain limit per run")->capture_default_str();
+  c->add_option("--candidates", *cands,
+                "comma-separated candidate effects (default: all of load_dependent_friction, "
+                "cohesion, rolling_resistance, restitution, contact_exponent)");
+  c->add_option("--heldout", opt->heldout,
+                "auto (the data's heldout column, else every third row) or none")
+      ->capture_default_str();
+  c->add_option("--jobs", opt->jobs, "concurrent runs (default: cores)");
+  c->add_option("--cache", opt->cache_dir, "run summary cache (default: OUT/runs)");
+  c->add_flag("--quiet", *quiet, "no progress on stderr");
+  c->add_option("--progress-file", *progress_file,
+                "keep the latest progress as JSON in this file (the server polls it)");
+  c->callback([opt, data, out, cands, quiet, progress_file]() {
+    const calibrate::Dataset d = calibrate::read_dataset(*data);
+    if (!cands->empty()) opt->candidates = split_list(*cands);
+    if (opt->jobs <= 0) opt->jobs = default_jobs();
+    if (opt->cache_dir.empty()) opt->cache_dir = *out + "/runs";
+    if (opt->particles < 50)
+      throw engine::ParamError("particles",
+                               "particles must be >= 50, got " + std::to_string(opt->particles));
+    const bool say = !*quiet;
+    const std::string pf = *progress_file;
+    opt->progress = [say, pf](const calibrate::CalibrationProgress& p) {
+      if (say)
+        std::fprintf(stderr, "calibrate: %-34s runs %zu (%zu executed, %zu cached) %.0f s\n",
+                     p.phase.c_str(), p.runs, p.executed, p.cached, p.elapsed_seconds);
+      if (!pf.empty()) {  // written whole, then renamed: a reader never sees half a file
+        const nlohmann::json j = {{"phase", p.phase},
+                                  {"runs", p.runs},
+                                  {"executed", p.executed},
+                                  {"cached", p.cached},
+                                  {"elapsed_seconds", p.elapsed_seconds}};
+        const std::string tmp = pf + ".tmp";
+        if (FILE* f = std::fopen(tmp.c_str(), "w")) {
+          std::fputs(j.dump().c_str(), f);
+          std::fclose(f);
+          std::rename(tmp.c_str(), pf.c_str());
+        }
+      }
+    };
+    const nlohmann::json rep = calibrate::run_calibration(d, *opt);
+    calibrate::write_report(rep, *out);
+    nlohmann::json brief = {{"effect", rep["effect"]},
+                            {"parameters", rep["parameters"]},
+                            {"rms_log_error_before", rep["rms_log_error_before"]},
+                            {"rms_log_error_after", rep["rms_log_error_after"]},
+                            {"heldout_rms_log_error_before", rep["heldout_rms_log_error_before"]},
+                            {"heldout_rms_log_error_after", rep["heldout_rms_log_error_after"]},
+                            {"unexplained_residual", rep["unexplained_residual"]["flag"]},
+                            {"runs", rep["runs"]},
+                            {"wall_seconds", rep["wall_seconds"]},
+                            {"report", *out + "/report.md"}};
+    std::cout << brief.dump(2) << std::endl;
+  });
+}
+
+void add_synthesize_command(CLI::App& app) {
+  auto spec = std::make_shared<calibrate::SyntheticSpec>();
+  auto material = std::make_shared<std::string>();
+  auto nu = std::make_shared<std::string>();
+  auto rates = std::make_shared<std::string>();
+  auto hidden = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto cache = std::make_shared<std::string>();
+  auto jobs = std::make_shared<int>(0);
+  CLI::App* c = app.add_subcommand(
+      "synthesize", "make a measured-data CSV with the engine and a hidden effect (for checks)");
+  c->add_option("--material", *material, "declared material preset")->required();
+  c->add_option("--nu", *nu, "solid fractions, comma-separated")->required();
+  c->add_option("--shear-rate", *rates, "shear rates [1/s], comma-separated (every nu at each)")
+      ->required();
+  c->add_option("--hidden", *hidden,
+                "hidden effect NAME=VALUE: load_dependent_friction=alpha, cohesion=F_c/(k_n d^n), "
+                "rolling_resistance=mu_r, wear_drift=relative mu change over the test order, "
+                "mu=true mu; comma-separated to combine");
+  c->add_option("--friction-fref", spec->friction_fref, "F_ref/(k_n d^n) of hidden friction")
+      ->capture_default_str();
+  c->add_option("--noise", spec->noise, "relative noise (lognormal sigma)")->capture_default_str();
+  c->add_option("--noise-seed", spec->noise_seed, "noise seed")->capture_default_str();
+  c->add_option("--particles", spec->particles, "particles per run")->capture_default_str();
+  c->add_option("--seed", spec->seed, "seed of the runs")->capture_default_str();
+  c->add_option("--max-strain", spec->max_strain, "strain limit per run")->capture_default_str();
+  c->add_option("--out", *out, "CSV to write (default: stdout)");
+  c->add_option("--cache", *cache, "run summary cache directory");
+  c->add_option("--jobs", *jobs, "concurrent runs (default: cores)");
+  c->callback([spec, material, nu, rates, hidden, out, cache, jobs]() {
+    auto m = engine::material_preset(*material);
+    if (!m)
+      throw engine::ParamError("material",
+                               "material must be one of " + engine::material_preset_names());
+    spec->declared = *m;
+    for (const std::string& h : split_list(*hidden)) {
+      const auto eq = h.find('=');
+      if (eq == std::string::npos)
+        throw engine::ParamError("hidden", "hidden must be NAME=VALUE, got '" + h + "'");
+      const std::string name = h.substr(0, eq);
+      const double v = numbers("hidden", h.substr(eq + 1))[0];
+      if (name == "mu")
+        spec->true_mu = v;
+      else
+        spec->hidden = name, spec->hidden_value = v;
+    }
+    for (double g : numbers("shear-rate", *rates))
+      for (double x : numbers("nu", *nu))
+        spec->conditions.push_back({engine::Mode::volume, x, 0, g});
+    regime::BatchOptions bo;
+    bo.cache_dir = *cache;
+    bo.jobs = *jobs > 0 ? *jobs : default_jobs();
+    const calibrate::Dataset d = calibrate::synthesize(*spec, bo);
+    const std::string csv = calibrate::dataset_to_csv(d);
+    if (out->empty()) {
+      std::cout << csv;
+    } else {
+      FILE* f = std::fopen(out->c_str(), "w");
+      if (!f) throw engine::ParamError("out", "cannot write " + *out);
+      std::fputs(csv.c_str(), f);
+      std::fclose(f);
+    }
+  });
+}
+
+}  // namespace regimemap::cli

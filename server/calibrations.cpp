@@ -1,0 +1,199 @@
+#include "server/calibrations.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "calibrate/calibration.hpp"
+#include "calibrate/dataset.hpp"
+#include "server/requests.hpp"
+
+namespace regimemap::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+long long number_in(const json& b, const char* f, long long lo, long long hi, long long dflt) {
+  if (!b.contains(f)) return dflt;
+  const json& v = b[f];
+  if (!v.is_number_integer() || v.get<long long>() < lo || v.get<long long>() > hi)
+    throw ApiError(400, "invalid_parameter", f,
+                   std::string(f) + " must be an integer in [" + std::to_string(lo) + ", " +
+                       std::to_string(hi) + "], got " + v.dump());
+  return v.get<long long>();
+}
+
+double real_in(const json& b, const char* f, double lo, double hi, double dflt) {
+  if (!b.contains(f)) return dflt;
+  const json& v = b[f];
+  if (!v.is_number() || !(v.get<double>() > lo) || !(v.get<double>() <= hi))
+    throw ApiError(400, "invalid_parameter", f,
+                   std::string(f) + " must be a number in (" + std::to_string(lo) + ", " +
+                       std::to_string(hi) + "], got " + v.dump());
+  return v.get<double>();
+}
+
+}  // namespace
+
+Calibrations::Calibrations(fs::path dir, std::string exe)
+    : dir_(std::move(dir)), exe_(std::move(exe)) {
+  fs::create_directories(dir_);
+}
+
+Calibrations::~Calibrations() {
+  std::lock_guard<std::mutex> l(mu_);
+  for (auto& [id, pid] : running_) {
+    kill(pid, SIGTERM);
+    waitpid(pid, nullptr, 0);
+  }
+}
+
+json Calibrations::start(const json& body) {
+  if (!body.is_object()) throw ApiError(400, "bad_request", "body", "body must be a JSON object");
+  static const std::vector<std::string> known = {"data_csv",   "particles", "seed", "candidates",
+                                                 "max_strain", "target_se", "jobs"};
+  for (auto it = body.begin(); it != body.end(); ++it)
+    if (std::find(known.begin(), known.end(), it.key()) == known.end())
+      throw ApiError(400, "invalid_parameter", it.key(), "unknown field '" + it.key() + "'");
+  if (!body.contains("data_csv") || !body["data_csv"].is_string())
+    throw ApiError(400, "invalid_parameter", "data_csv",
+                   "data_csv is required: the measured data as CSV text (docs/CALIBRATION.md)");
+  const std::string csv = body["data_csv"].get<std::string>();
+  try {
+    calibrate::parse_dataset(csv);  // refuse bad data now, with its line, not in the process
+  } catch (const calibrate::DatasetError& e) {
+    throw ApiError(400, "invalid_data", e.field.empty() ? "data_csv" : "data_csv." + e.field,
+                   e.what());
+  }
+  const long long particles = number_in(body, "particles", 50, 100000, 250);
+  const long long seed = number_in(body, "seed", 0, (1LL << 53), 1);
+  const long long jobs = number_in(body, "jobs", 1, 64, 1);
+  const double max_strain = real_in(body, "max_strain", 0, 1e4, 30);
+  const double target_se = real_in(body, "target_se", 0, 1, 0.03);
+  std::string candidates;
+  if (body.contains("candidates")) {
+    const json& c = body["candidates"];
+    if (!c.is_array() || c.empty())
+      throw ApiError(400, "invalid_parameter", "candidates",
+                     "candidates must be a non-empty array of names");
+    for (const json& n : c) {
+      const auto& all = calibrate::candidate_names();
+      if (!n.is_string() || std::find(all.begin(), all.end(), n.get<std::string>()) == all.end()) {
+        std::string list;
+        for (auto& a : all) {
+          if (!list.empty()) list += ", ";
+          list += a;
+        }
+        throw ApiError(400, "invalid_parameter", "candidates",
+                       "candidates must be among " + list + "; got " + n.dump());
+      }
+      if (!candidates.empty()) candidates += ',';
+      candidates += n.get<std::string>();
+    }
+  }
+  std::lock_guard<std::mutex> l(mu_);
+  int next = 1;
+  for (const auto& e : fs::directory_iterator(dir_)) {
+    try {
+      next = std::max(next, std::stoi(e.path().filename().string()) + 1);
+    } catch (const std::exception&) {
+    }
+  }
+  const std::string id = std::to_string(next);
+  const fs::path d = dir_ / id;
+  fs::create_directories(d);
+  std::ofstream(d / "data.csv") << csv;
+  json request = body;
+  request.erase("data_csv");
+  std::ofstream(d / "request.json") << request.dump(2);
+  std::vector<std::string> args = {exe_,
+                                   "calibrate",
+                                   (d / "data.csv").string(),
+                                   "--out",
+                                   d.string(),
+                                   "--progress-file",
+                                   (d / "progress.json").string(),
+                                   "--particles",
+                                   std::to_string(particles),
+                                   "--seed",
+                                   std::to_string(seed),
+                                   "--jobs",
+                                   std::to_string(jobs),
+                                   "--max-strain",
+                                   std::to_string(max_strain),
+                                   "--target-se",
+                                   std::to_string(target_se),
+                                   "--quiet"};
+  if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
+  const pid_t parent = getpid();
+  const pid_t pid = fork();
+  if (pid < 0) throw ApiError(503, "unavailable", "", "could not start the calibration process");
+  if (pid == 0) {
+    prctl(PR_SET_PDEATHSIG, SIGTERM);  // dies with the server; the run cache keeps its work
+    if (getppid() != parent) _exit(0);
+    const int out = open((d / "stdout.json").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int err = open((d / "stderr.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (out >= 0) dup2(out, 1);
+    if (err >= 0) dup2(err, 2);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(exe_.c_str(), argv.data());
+    _exit(127);
+  }
+  running_[id] = pid;
+  return {{"id", id}, {"status", "running"}, {"links", {{"self", "/api/v1/calibrations/" + id}}}};
+}
+
+std::optional<json> Calibrations::status(const std::string& id) {
+  if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+  const fs::path d = dir_ / id;
+  if (!fs::is_directory(d)) return std::nullopt;
+  std::lock_guard<std::mutex> l(mu_);
+  auto it = running_.find(id);
+  if (it != running_.end()) {
+    int st = 0;
+    if (waitpid(it->second, &st, WNOHANG) == it->second) {
+      exit_codes_[id] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      running_.erase(it);
+    }
+  }
+  json j = {{"id", id}};
+  if (fs::exists(d / "request.json"))
+    j["request"] = json::parse(slurp(d / "request.json"), nullptr, false);
+  if (fs::exists(d / "progress.json"))
+    j["progress"] = json::parse(slurp(d / "progress.json"), nullptr, false);
+  if (running_.count(id)) {
+    j["status"] = "running";
+  } else if (fs::exists(d / "report.json")) {
+    j["status"] = "done";
+    j["report"] = json::parse(slurp(d / "report.json"), nullptr, false);
+    j["links"] = {{"report_md", "/api/v1/calibrations/" + id + "/report.md"}};
+  } else if (exit_codes_.count(id)) {
+    j["status"] = "failed";
+    std::string err = slurp(d / "stderr.log");
+    if (err.size() > 2000) err = err.substr(err.size() - 2000);
+    j["error"] = err;
+    j["exit_code"] = exit_codes_[id];
+  } else {
+    j["status"] = "interrupted";  // started by an earlier server that stopped before it ended
+  }
+  return j;
+}
+
+}  // namespace regimemap::server

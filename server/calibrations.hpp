@@ -1,0 +1,37 @@
+// POST/GET /api/v1/calibrations: each calibration runs as its own OS process (`regimemap
+// calibrate`, this executable) in a directory of its own, <dir>/<id>/, holding the data, the run
+// cache, progress.json while it runs and report.json when done. A crash of the calibration or a
+// restart of the server loses nothing: the directory says what happened, and the run cache lets
+// a resubmitted calibration pick up where it stopped.
+#pragma once
+#include <sys/types.h>
+
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+namespace regimemap::server {
+
+class Calibrations {
+ public:
+  explicit Calibrations(std::filesystem::path dir, std::string exe = "/proc/self/exe");
+  ~Calibrations();  // stops running calibrations (SIGTERM)
+
+  // Validates the request (throws ApiError naming the field), writes the data and starts the
+  // process; returns {id, status, links}.
+  nlohmann::json start(const nlohmann::json& body);
+  // {id, status: running|done|failed|interrupted, progress, report (when done), error}
+  std::optional<nlohmann::json> status(const std::string& id);
+
+ private:
+  std::filesystem::path dir_;
+  std::string exe_;
+  std::mutex mu_;
+  std::map<std::string, pid_t> running_;  // id -> process
+  std::map<std::string, int> exit_codes_;
+};
+
+}  // namespace regimemap::server

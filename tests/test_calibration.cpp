@@ -1,0 +1,180 @@
+// The calibration loop against data sets with a known answer (issue 7): each is made by the
+// engine with an effect the calibration is not told about, at another particle number and seed,
+// plus 4% multiplicative noise. Small N and few rows keep the suite within CI.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "calibrate/calibration.hpp"
+#include "calibrate/synthetic.hpp"
+
+using namespace regimemap;
+using nlohmann::json;
+
+namespace {
+
+// A soft linear material: k* = 1e4 at 10/s and 2.5e3 at 20/s, so runs take about a second.
+engine::Material test_material() {
+  engine::Material m;
+  m.name = "test-linear-1mm";
+  m.diameter_m = 1e-3;
+  m.density_kg_m3 = 1000;
+  m.exponent = 1.0;
+  m.k_n = 1.0;
+  m.mu = 0.5;
+  m.eps = 0.7;
+  return m;
+}
+
+std::string cache_dir() {
+  return std::string(REGIMEMAP_TEST_CACHE);
+}
+
+calibrate::Dataset make_data(const std::string& hidden, double value, double true_mu = -1) {
+  calibrate::SyntheticSpec s;
+  s.declared = test_material();
+  s.hidden = hidden;
+  s.hidden_value = value;
+  s.true_mu = true_mu;
+  s.friction_fref = 1e-3;
+  for (double g : {10.0, 20.0})
+    for (double nu : {0.50, 0.53, 0.61, 0.63})
+      s.conditions.push_back({engine::Mode::volume, nu, 0, g});
+  s.noise = 0.04;
+  s.particles = 250;  // not the calibration's N or seed
+  s.max_strain = 20;
+  s.target_se = 0.04;
+  s.seed = 77;
+  regime::BatchOptions bo;
+  bo.cache_dir = cache_dir();
+  bo.jobs = 2;
+  return calibrate::synthesize(s, bo);
+}
+
+json calibrate_data(const calibrate::Dataset& d, std::vector<std::string> candidates,
+                    const std::string& name) {
+  calibrate::CalibrationOptions o;
+  o.particles = 150;
+  o.seed = 1;
+  o.max_strain = 20;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.cache_dir = cache_dir();
+  o.candidates = std::move(candidates);
+  const json rep = calibrate::run_calibration(d, o);
+  const std::string dir = std::string(REGIMEMAP_TEST_ARTIFACTS) + "/" + name;
+  calibrate::write_report(rep, dir);
+  std::printf(
+      "%s: effect %s, rms before %.3f after %.3f, held-out before %.3f after %.3f, "
+      "chi2/dof %.2f, %d runs, %.0f s\n",
+      name.c_str(), rep["effect"].is_null() ? "none" : rep["effect"].get<std::string>().c_str(),
+      rep["rms_log_error_before"].get<double>(), rep["rms_log_error_after"].get<double>(),
+      rep["heldout_rms_log_error_before"].get<double>(),
+      rep["heldout_rms_log_error_after"].get<double>(), rep["chi2_per_dof_after"].get<double>(),
+      rep["runs"].get<int>(), rep["wall_seconds"].get<double>());
+  for (const json& c : rep["candidates"])
+    std::printf(
+        "  %-24s dAICc %7.1f  held-out %.3f  %s\n", c["name"].get<std::string>().c_str(),
+        c["delta_aicc"].get<double>(),
+        c["heldout_rms_log_error"].is_number() ? c["heldout_rms_log_error"].get<double>() : NAN,
+        c["parameters"].dump().c_str());
+  return rep;
+}
+
+}  // namespace
+
+TEST(Calibration, HiddenLoadDependentFrictionIsNamedAndAlphaRecovered) {
+  const calibrate::Dataset d = make_data("load_dependent_friction", 0.7);
+  const json rep =
+      calibrate_data(d, {"load_dependent_friction", "cohesion", "restitution"}, "hidden_friction");
+  ASSERT_TRUE(rep["effect"].is_string());
+  EXPECT_EQ(rep["effect"], "load_dependent_friction");
+  ASSERT_TRUE(rep["parameters"].contains("alpha"));
+  EXPECT_NEAR(rep["parameters"]["alpha"]["value"].get<double>(), 0.7, 0.1);
+  EXPECT_LE(rep["heldout_rms_log_error_after"].get<double>(),
+            rep["heldout_rms_log_error_before"].get<double>() / 3.0);
+  EXPECT_LT(rep["runs"].get<int>(), 300);
+}
+
+TEST(Calibration, HiddenCohesionIsNamedNotFriction) {
+  const calibrate::Dataset d = make_data("cohesion", 4e-3);
+  const json rep = calibrate_data(d, {"load_dependent_friction", "cohesion"}, "hidden_cohesion");
+  ASSERT_TRUE(rep["effect"].is_string());
+  EXPECT_EQ(rep["effect"], "cohesion");
+}
+
+TEST(Calibration, NoiseOnlyAdoptsNoEffect) {
+  const calibrate::Dataset d = make_data("", 0);
+  const json rep = calibrate_data(d, {"load_dependent_friction", "cohesion"}, "noise_only");
+  EXPECT_TRUE(rep["effect"].is_null());
+  EXPECT_FALSE(rep["unexplained_residual"]["flag"].get<bool>());
+}
+
+TEST(Calibration, WrongBaseFrictionIsRefittedWithoutAnEffect) {
+  const calibrate::Dataset d = make_data("", 0, /*true_mu=*/0.25);
+  const json rep = calibrate_data(d, {"load_dependent_friction", "cohesion"}, "wrong_mu");
+  EXPECT_TRUE(rep["effect"].is_null());
+  EXPECT_NEAR(rep["parameters"]["mu"]["value"].get<double>(), 0.25, 0.06);
+  EXPECT_LT(rep["rms_log_error_after"].get<double>(),
+            0.5 * rep["rms_log_error_before"].get<double>());
+}
+
+TEST(Calibration, EffectOutsideTheCandidatesIsReportedAsUnexplained) {
+  // friction that grows with the test order (wear): no contact-law candidate can follow it
+  const calibrate::Dataset d = make_data("wear_drift", 1.2);
+  const json rep = calibrate_data(d, {"load_dependent_friction", "cohesion", "rolling_resistance"},
+                                  "wear_drift");
+  EXPECT_TRUE(rep["effect"].is_null());
+  EXPECT_TRUE(rep["unexplained_residual"]["flag"].get<bool>());
+  ASSERT_TRUE(rep["diagnosis_after"]["pattern"].is_object());
+  EXPECT_EQ(rep["diagnosis_after"]["pattern"]["covariate"], "order");
+}
+
+// Bad rows are refused with their line number and the field.
+TEST(CalibrationData, BadRowsNameTheLineAndField) {
+  const std::string head =
+      "material.diameter_m,0.001\nmaterial.density_kg_m3,1000\nmaterial.exponent,1\n"
+      "material.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n";
+  auto error_of = [&](const std::string& rows) -> std::pair<int, std::string> {
+    try {
+      calibrate::parse_dataset(head + rows);
+    } catch (const calibrate::DatasetError& e) {
+      return {e.line, e.field};
+    }
+    return {-1, ""};
+  };
+  EXPECT_EQ(error_of("volume,0.6,10,5,0.2,2,0.1\nvolume,0.8,10,5,0.2,2,0.1\n"),
+            (std::pair<int, std::string>{9, "nu"}));
+  EXPECT_EQ(error_of("volume,0.6,-1,5,0.2,2,0.1\n"),
+            (std::pair<int, std::string>{8, "shear_rate_s"}));
+  EXPECT_EQ(error_of("volume,0.6,10,5,0.2,x,0.1\n"), (std::pair<int, std::string>{8, "tau_xy_pa"}));
+  EXPECT_EQ(error_of("volume,0.6,10,5,0.2,2\n"), (std::pair<int, std::string>{8, ""}));
+  EXPECT_EQ(error_of("sideways,0.6,10,5,0.2,2,0.1\n"), (std::pair<int, std::string>{8, "mode"}));
+  const calibrate::Dataset ok = calibrate::parse_dataset(head + "volume,0.6,10,5,0.2,2,0.1\n");
+  EXPECT_EQ(ok.rows.size(), 1u);
+  EXPECT_DOUBLE_EQ(ok.rows[0].tau_xy, 2.0);
+  // a missing material property is named
+  try {
+    calibrate::parse_dataset(
+        "material.diameter_m,0.001\nmode,nu,shear_rate_s,tau_xy_pa,tau_xy_u_pa\n");
+    FAIL();
+  } catch (const calibrate::DatasetError& e) {
+    EXPECT_EQ(e.field, "material.density_kg_m3");
+  }
+}
+
+// The unit conversion of DESIGN §2 against hand-computed numbers.
+TEST(Units, PhysicalToDimensionless) {
+  const engine::Material m = *engine::material_preset("plastic-6mm-0.12g");
+  // k* = k_n / (rho d^(4-n) gamma^2) = 2.63e8 / (1033 * 0.006^2.5 * 20^2)
+  EXPECT_NEAR(engine::kstar_of(m, 20.0), 2.63e8 / (1033 * std::pow(0.006, 2.5) * 400),
+              1e-6 * 2.3e8);
+  EXPECT_NEAR(engine::shear_rate_of(m, engine::kstar_of(m, 20.0)), 20.0, 1e-9);
+  EXPECT_NEAR(engine::stress_unit_pa(m, 20.0), 1033 * 36e-6 * 400, 1e-9);
+  EXPECT_NEAR(engine::tstar_of(m, 1000.0), 1000.0 * std::pow(0.006, 0.5) / 2.63e8, 1e-18);
+  EXPECT_EQ(engine::law_of(*engine::material_preset("plastic-6mm-0.3g")), "power");
+}
