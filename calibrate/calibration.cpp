@@ -122,7 +122,7 @@ class Calibrator {
     m.params.push_back({"mu", "", "sliding friction (at the reference load for load-dependent)",
                         mat.mu, std::max(0.05, 0.3 * mat.mu), 0.0, 2.0});
     if (name == "load_dependent_friction")
-      m.params.push_back({"alpha", "", "mu = mu0 (F_n/F_ref)^(alpha-1)", 1.0, -0.25, 0.1, 1.5});
+      m.params.push_back({"alpha", "", "mu = mu0 (F_n/F_ref)^(alpha-1)", 1.0, -0.3, 0.1, 1.5});
     else if (name == "cohesion")
       m.params.push_back({"cohesion_force", "F_c/(k_n d^n)", "constant pull-off force", 0.0,
                           0.5 * scales_.force_ref, 0.0, 0.9 * std::pow(0.05, mat.exponent)});
@@ -682,20 +682,33 @@ json Calibrator::run() {
     const Fit& f = fits[k];
     const double ic = aicc(f.eval.chi2, c_hat, n, 2), b = bic(f.eval.chi2, c_hat, n, 2);
     const double hr = held[k].ok ? rms(held[k].r) : NAN;
-    const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain;
+    // an effect parameter that ends on its bound is not an optimum: within its physical range
+    // the candidate cannot follow the residual, whatever part of it the bound soaks up
+    const Parameter& ep = f.model.params.back();
+    const double ev = f.theta.back();
+    const bool at_bound = std::abs(ev - ep.lo) < 1e-9 || std::abs(ev - ep.hi) < 1e-9;
+    const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain && !at_bound;
+    // held out: clearly better than the base fit, and within a few noise levels of the data
+    // (an effect that leaves most of the residual does not explain it)
+    const double held_noise =
+        held[k].ok ? std::sqrt(held[k].sigma.squaredNorm() / held[k].sigma.size()) : NAN;
     const bool held_ok = heldout_rows_.empty() ||
-                         (std::isfinite(hr) && hr <= opt_.adopt_max_heldout_ratio * base_heldout);
-    json cj = {{"name", f.model.name},
-               {"parameters", parameters_json(f)},
-               {"aicc", ic},
-               {"bic", b},
-               {"delta_aicc", ic - base_ic},
-               {"chi2", f.eval.chi2},
-               {"rms_log_error", rms(f.eval.r)},
-               {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
-               {"supported", ic_ok && held_ok},
-               {"iterations", f.iterations},
-               {"trace", f.trace}};
+                         (std::isfinite(hr) && hr <= opt_.adopt_max_heldout_ratio * base_heldout &&
+                          hr <= opt_.adopt_max_heldout_noise * held_noise);
+    json cj = {
+        {"name", f.model.name},
+        {"parameters", parameters_json(f)},
+        {"aicc", ic},
+        {"bic", b},
+        {"delta_aicc", ic - base_ic},
+        {"chi2", f.eval.chi2},
+        {"rms_log_error", rms(f.eval.r)},
+        {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
+        {"supported", ic_ok && held_ok},
+        {"parameter_at_bound", at_bound},
+        {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
+        {"iterations", f.iterations},
+        {"trace", f.trace}};
     if (!f.note.empty()) cj["note"] = f.note;
     candidates.push_back(cj);
     if (ic_ok && held_ok) supported.push_back(k);
@@ -799,7 +812,8 @@ json Calibrator::run() {
                    {"candidates", opt_.candidates},
                    {"engine_version", engine::engine_version()},
                    {"adopt_min_ic_gain", opt_.adopt_min_ic_gain},
-                   {"adopt_max_heldout_ratio", opt_.adopt_max_heldout_ratio}};
+                   {"adopt_max_heldout_ratio", opt_.adopt_max_heldout_ratio},
+                   {"adopt_max_heldout_noise", opt_.adopt_max_heldout_noise}};
   j["runs"] = runs_;
   j["runs_executed"] = executed_;
   j["runs_cached"] = cached_;

@@ -39,8 +39,9 @@ struct CalibrationOptions {
   int max_iterations = 3;  // LM steps per fit after the sensitivities
   // adoption: information criterion better by at least this much than the base fit, and the
   // held-out error at most this fraction of the base fit's
-  double adopt_min_ic_gain = 6.0;
-  double adopt_max_heldout_ratio = 0.8;
+  double adopt_min_ic_gain = 10.0;
+  double adopt_max_heldout_ratio = 0.75;
+  double adopt_max_heldout_noise = 3.0;  // and at most this many times the held-out noise
   std::function<void(const CalibrationProgress&)> progress;
   regime::Runner runner;  // empty: the engine
 };

@@ -34,6 +34,33 @@ check_bad tstar --mode stress --tstar 0.1 --kstar 1e4 --mu 0.5 --eps 0.7
 check_bad tstar --mode stress --tstar nan --kstar 1e4 --mu 0.5 --eps 0.7
 check_bad tstar --mode stress --kstar 1e4 --mu 0.5 --eps 0.7
 check_bad mode --mode fluid --nu 0.5 --kstar 1e4 --mu 0.5 --eps 0.7
+# physical units and contact effects
+check_bad material --material unobtainium --shear-rate 10 --nu 0.5
+check_bad shear-rate --material plastic-6mm-0.12g --nu 0.5
+check_bad shear-rate --material plastic-6mm-0.12g --shear-rate -3 --nu 0.5
+check_bad kstar --material plastic-6mm-0.12g --shear-rate 10 --kstar 1e4 --nu 0.5
+check_bad friction "${base[@]}" --nu 0.5 --friction sticky
+check_bad friction_alpha "${base[@]}" --nu 0.5 --friction load_dependent --friction-alpha 3
+check_bad cohesion_force "${base[@]}" --nu 0.5 --cohesion constant --cohesion-force 0.5
+check_bad rolling_mu "${base[@]}" --nu 0.5 --rolling constant_torque --rolling-mu -1
+
+# calibrate: a bad row is refused with its line and column (exit 2)
+cat >"$tmp/bad.csv" <<'CSV'
+material.diameter_m,0.001
+material.density_kg_m3,1000
+material.exponent,1
+material.k_n,1
+material.mu,0.5
+material.eps,0.7
+mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa
+volume,0.6,10,5,0.2,2,0.1
+volume,0.6,10,5,0.2,-2,0.1
+CSV
+"$bin" calibrate "$tmp/bad.csv" --out "$tmp/report" >"$tmp/out" 2>"$tmp/err"
+rc=$?
+if [[ $rc -ne 2 ]] || ! grep -q "tau_xy_pa: line 9" "$tmp/err"; then
+  echo "FAIL: calibrate bad row -> exit $rc:"; cat "$tmp/err"; fail=1
+fi
 
 # a small valid run, with the HDF5 file
 "$bin" point --mode volume --nu 0.55 --kstar 1e4 --mu 0.5 --eps 0.7 --particles 200 \

@@ -39,9 +39,9 @@ calibrate::Dataset make_data(const std::string& hidden, double value, double tru
   s.hidden = hidden;
   s.hidden_value = value;
   s.true_mu = true_mu;
-  s.friction_fref = 1e-3;
+  s.friction_fref = 2e-3;  // mu 0.5 at 2e-3 k_n d, 0.25 at the dense rows
   for (double g : {10.0, 20.0})
-    for (double nu : {0.50, 0.53, 0.61, 0.63})
+    for (double nu : {0.50, 0.54, 0.62, 0.635})
       s.conditions.push_back({engine::Mode::volume, nu, 0, g});
   s.noise = 0.04;
   s.particles = 250;  // not the calibration's N or seed
@@ -57,7 +57,7 @@ calibrate::Dataset make_data(const std::string& hidden, double value, double tru
 json calibrate_data(const calibrate::Dataset& d, std::vector<std::string> candidates,
                     const std::string& name) {
   calibrate::CalibrationOptions o;
-  o.particles = 150;
+  o.particles = 200;
   o.seed = 1;
   o.max_strain = 20;
   o.target_se = 0.04;
