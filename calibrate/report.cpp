@@ -192,9 +192,11 @@ void write_report(const json& rep, const std::string& dir) {
        << " |\n";
   }
   md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
-     << g(rep["settings"]["adopt_min_ic_gain"]) << " and its held-out error is at most "
-     << g(rep["settings"]["adopt_max_heldout_ratio"])
-     << " of the base fit's (overdispersion ĉ = " << g(rep["overdispersion"]) << ").\n\n";
+     << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "
+     << g(rep["settings"]["adopt_max_heldout_ratio"]) << " of the base fit's and at most "
+     << g(rep["settings"]["adopt_max_heldout_noise"])
+     << " times the held-out noise, and its parameter is not on a bound (overdispersion ĉ = "
+     << g(rep["overdispersion"]) << ").\n\n";
   md << "![measured against simulated](measured_vs_simulated.svg)\n\n";
   md << "## Rows\n\n| line | mode | quantity | γ [1/s] | measured | simulated before | simulated "
         "after "
