@@ -10,6 +10,9 @@ endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 option(REGIMEMAP_NATIVE "Tune for the build machine (-march=native)" ON)
 add_compile_options(-Wall -Wextra)
+# Nothing reads errno after a math call; without it sqrt is one instruction (no domain-check
+# branch) and loops with sqrt can vectorise. Results are unchanged (IEEE sqrt either way).
+add_compile_options(-fno-math-errno)
 if(REGIMEMAP_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -170,9 +170,12 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
             const int oc = (ox * ncy + oy) * ncz + oz;
             const Vec3 sh = box.image_shift(nx, ny, nz);
             const int code = image_code(nx, ny, nz);
-            for (int q = cell_start_[oc]; q < cell_start_[oc + 1]; ++q) {
-              const int j = cell_items_[q];
-              if (j <= i) continue;
+            // a cell lists its particles in increasing index: skip to the first j > i
+            const int* cells = cell_items_.data();
+            const int* cell_end = cells + cell_start_[oc + 1];
+            for (const int* q = std::upper_bound(cells + cell_start_[oc], cell_end, i);
+                 q != cell_end; ++q) {
+              const int j = *q;
               const double rc = ri + p.cut_radius[j];
               if (norm2(xi - p.pos[j] - sh) < rc * rc) emit(j, code);
             }
@@ -183,34 +186,52 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
   }
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
-  // Old pairs are stored under the smaller old index.
+  // Pairs are stored under the smaller index. Only records that hold something (a contact, or
+  // a spring left by a caller) are looked up; the rest start empty anyway.
   hist.assign(nbr.size(), contact::ContactHistory{});
   if (!old_start.empty()) {
     const bool sorted = !remap_.empty() && !brute_force_used;
+    std::vector<int> new_of_old;
+    if (sorted) {
+      new_of_old.resize(n);
+      for (int k = 0; k < n; ++k) new_of_old[remap_[k]] = k;
+    }
+    const int old_n = static_cast<int>(old_start.size()) - 1;
 #pragma omp parallel for num_threads(threads) schedule(static)
-    for (int i = 0; i < n; ++i) {
-      for (int k = start[i]; k < start[i + 1]; ++k) {
-        int oi = i, oj = nbr[k];
+    for (int oi = 0; oi < old_n; ++oi) {
+      for (int q = old_start[oi]; q < old_start[oi + 1]; ++q) {
+        const contact::ContactHistory& h = old_hist[q];
+        if (h.t_start < 0 && h.v_impact == 0 && norm2(h.xi) == 0) continue;
+        int i = oi, j = old_nbr[q];
         if (sorted) {
-          oi = remap_[i];
-          oj = remap_[nbr[k]];
-          if (oi > oj) std::swap(oi, oj);
+          i = new_of_old[oi];
+          j = new_of_old[j];
+          if (i > j) std::swap(i, j);
         }
-        for (int q = old_start[oi]; q < old_start[oi + 1]; ++q) {
-          if (old_nbr[q] == oj) {
-            hist[k] = old_hist[q];
+        for (int k = start[i]; k < start[i + 1]; ++k) {
+          if (nbr[k] == j) {
+            hist[k] = h;
             break;
           }
         }
       }
     }
   }
+  in_contact.resize(hist.size());
+  for (std::size_t k = 0; k < hist.size(); ++k) in_contact[k] = hist[k].t_start >= 0;
   ++builds;
 }
 
 bool NeighborList::needs_rebuild(const Particles& p, const ShearBox& box, int threads) const {
   if (start.empty()) return true;
   const int n = static_cast<int>(p.size());
+  double dmax2 = 0;
+#pragma omp parallel for num_threads(threads) reduction(max : dmax2) schedule(static)
+  for (int i = 0; i < n; ++i) dmax2 = std::max(dmax2, norm2(drift(i, p.pos[i], box)));
+  return needs_rebuild_after(dmax2, box);
+}
+
+bool NeighborList::needs_rebuild_after(double max_drift2, const ShearBox& box) const {
   // Deformation of the cell since the build: E = h h_ref^-1 - I (h upper triangular).
   const double exx = box.lx / box_ref_.lx - 1.0;
   const double eyy = box.ly / box_ref_.ly - 1.0;
@@ -219,14 +240,8 @@ bool NeighborList::needs_rebuild(const Particles& p, const ShearBox& box, int th
   const double strain = std::sqrt(exx * exx + eyy * eyy + ezz * ezz + exy * exy);
   const double budget = skin_ - strain * cut_max_;
   if (budget <= 0) return true;
-  // Largest displacement relative to the affine motion of the cell.
-  double dmax2 = 0;
-#pragma omp parallel for num_threads(threads) reduction(max : dmax2) schedule(static)
-  for (int i = 0; i < n; ++i) {
-    const Vec3 d = p.pos[i] - box.from_fractional(s_ref_[i]);
-    dmax2 = std::max(dmax2, norm2(d));
-  }
-  return 2.0 * std::sqrt(dmax2) >= budget;
+  // largest displacement relative to the affine motion of the cell
+  return 2.0 * std::sqrt(max_drift2) >= budget;
 }
 
 }  // namespace regimemap::engine

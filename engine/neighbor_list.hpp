@@ -18,6 +18,9 @@ class NeighborList {
   std::vector<int> nbr;             // j of each pair
   std::vector<std::uint8_t> image;  // image code of j (shear_box.hpp)
   std::vector<contact::ContactHistory> hist;
+  // 1 where hist holds a live contact (t_start >= 0), kept beside hist so the force loop's
+  // distance pass reads one byte, not a 40-byte record, for the many pairs not in contact
+  std::vector<std::uint8_t> in_contact;
   long builds = 0;
   bool brute_force_used = false;
   // Reorder particles by cell at each build (memory locality) when there are at least this
@@ -29,6 +32,13 @@ class NeighborList {
   void build(Particles& p, ShearBox& box, double skin, int threads);
   // True once a pair outside the list could have come within contact range.
   bool needs_rebuild(const Particles& p, const ShearBox& box, int threads) const;
+  bool built() const { return !start.empty(); }
+  // Displacement of particle i (now at r) relative to the affine motion of the cell since the
+  // last build; needs_rebuild_after takes the largest |drift|^2 over the particles.
+  Vec3 drift(int i, Vec3 r, const ShearBox& box) const {
+    return r - box.from_fractional(s_ref_[i]);
+  }
+  bool needs_rebuild_after(double max_drift2, const ShearBox& box) const;
   // Slow all-pairs reference (the test oracle for the cell search).
   static void all_pairs(const Particles& p, const ShearBox& box, double skin,
                         std::vector<int>& start, std::vector<int>& nbr,

@@ -51,13 +51,13 @@ class ShearSimulation {
       : model(m), p(std::move(parts)), box(b), set(s) {
     const int t = std::max(1, set.threads);
     set.threads = t;
-    buffers_.resize(t);
+    scratch_.resize(t);
     acc_.resize(t);
     for (std::size_t i = 0; i < p.size(); ++i) solid_volume_ += p.mass[i];  // rho = 1
     uniform_mass_ =
         std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
     nl.build(p, box, set.skin, t);
-    compute_forces<false>();
+    compute_forces<false, false>();
   }
 
   // Binary collision time for a pair of reduced mass m_eff hitting at normal speed v.
@@ -69,7 +69,7 @@ class ShearSimulation {
 
   void set_threads(int t) {
     set.threads = std::max(1, t);
-    buffers_.assign(set.threads, {});
+    scratch_.assign(set.threads, {});
     acc_.assign(set.threads, {});
   }
 
@@ -82,12 +82,47 @@ class ShearSimulation {
     long contacts = 0, sliding = 0, events = 0;
     double overlap_sum = 0, overlap_max = 0, elastic = 0, ratio_sum = 0, load_sum = 0;
     double virial_yy = 0, stiffness_yy = 0;  // for the stress control
+    double kin_yy = 0;                       // sum m v_y^2 of the owned particles
     char pad[64];                            // keep threads' accumulators on separate cache lines
   };
-  struct Buffers {
-    std::vector<Vec3> force, torque;
+  // A listed pair found touching by the distance pass: (i, j, list slot, image code of j).
+  struct TouchingPair {
+    int i, j, k, c;
   };
-  std::vector<Buffers> buffers_;
+  // A reaction on j (to subtract) that belongs to another thread's particle.
+  struct CrossReaction {
+    int j;
+    Vec3 force, torque, torque_rolling;
+  };
+  // What the owner of j has received: the current sender's share and the sum of earlier ones.
+  struct CrossSum {
+    Vec3 part_f, part_t, f, t;
+    bool part_used = false, used = false;
+  };
+  // One block of touching pairs as arrays per quantity: the inputs of the contact law, its
+  // results, and the history before and after the step.
+  struct ContactBlock {
+    static constexpr int size = 128;
+    double dx[size], dy[size], dz[size], rs[size];  // centre offset i - j, sum of radii
+    double dvx[size], dvy[size], dvz[size];         // v_i - v_j (with the image's jump)
+    double wx[size], wy[size], wz[size];            // r_i w_i + r_j w_j
+    double dax[size], day[size], daz[size];         // a_i - a_j of the last evaluation
+    double sqrt_mk[size];
+    double xix[size], xiy[size], xiz[size], t_start[size], v_impact[size];
+    double delta[size], nx[size], ny[size], nz[size], vrx[size], vry[size], vrz[size], dvn[size];
+    double xix_new[size], xiy_new[size], xiz_new[size], t_start_new[size], v_impact_new[size];
+    double fx[size], fy[size], fz[size], ftx[size], fty[size], ftz[size];
+    double fn_load[size], k_tangent[size];
+    std::uint8_t sliding[size], window_step[size];
+  };
+  struct alignas(64) ThreadScratch {
+    std::vector<TouchingPair> touching;
+    std::vector<CrossReaction> cross;
+    std::vector<CrossSum> sum;  // by owned particle
+    std::vector<int> part, received;
+    ContactBlock block;
+  };
+  std::vector<ThreadScratch> scratch_;
   std::vector<Accumulators> acc_;
   bool uniform_mass_ = false;
   double solid_volume_ = 0;
@@ -101,36 +136,62 @@ class ShearSimulation {
     const double dt = set.dt, h = 0.5 * set.dt;
     // controlled stress: affine rescaling of y about the cell centre with the box
     const double fy = set.stress.enabled ? std::exp(dilation_rate * dt) : 1.0;
-#pragma omp parallel for num_threads(set.threads) schedule(static)
+    box.tilt += dt * box.shear_rate * box.ly;  // Lees-Edwards offset grows at gamma L_y
+    box.ly *= fy;
+    time += dt;
+    ++steps;
+    // half kick and drift, measuring at once how far particles strayed from the affine flow
+    // since the last list build (one pass over the particles instead of two)
+    double drift2 = 0;
+    const bool listed = nl.built();
+#pragma omp parallel for num_threads(set.threads) schedule(static) reduction(max : drift2)
     for (int i = 0; i < n; ++i) {
       p.vel[i] += (h * p.inv_mass[i]) * p.force[i];
       p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
       p.pos[i] += dt * p.vel[i];
       p.pos[i].y *= fy;
+      if (listed) drift2 = std::max(drift2, norm2(nl.drift(i, p.pos[i], box)));
     }
-    box.tilt += dt * box.shear_rate * box.ly;  // Lees-Edwards offset grows at gamma L_y
-    box.ly *= fy;
-    time += dt;
-    ++steps;
-    if (nl.needs_rebuild(p, box, set.threads)) nl.build(p, box, set.skin, set.threads);
-    compute_forces<Measure>();
-    double kin_yy = 0;
-#pragma omp parallel for num_threads(set.threads) schedule(static) reduction(+ : kin_yy)
-    for (int i = 0; i < n; ++i) {
-      p.accel[i] = p.inv_mass[i] * p.force[i];
-      p.vel[i] += h * p.accel[i];
-      p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
-      kin_yy += p.mass[i] * p.vel[i].y * p.vel[i].y;
-    }
+    if (!listed || nl.needs_rebuild_after(drift2, box)) nl.build(p, box, set.skin, set.threads);
+    const double kin_yy = compute_forces<Measure, true>();
     if (set.stress.enabled) update_stress_control(kin_yy);
     if constexpr (Measure) fill_sample(*out);
   }
 
-  template <bool Measure>
-  void compute_forces() {
+  // Contact-end bookkeeping for pair k (i, j) that touched at the last evaluation and no longer
+  // does: the contact time, interpolated to the moment the gap opened, relative to the binary
+  // collision time at its impact speed.
+  void end_contact(Accumulators& a, int i, int j, int k, Vec3 d, double r2, double rs,
+                   double vshift) {
+    contact::ContactHistory& hk = nl.hist[k];
+    const double r = std::sqrt(r2);
+    Vec3 vj = p.vel[j];
+    vj.x += vshift;
+    const double vsep = dot(p.vel[i] - vj, d) / r;
+    const double back = vsep > 0 ? std::min((r - rs) / vsep, set.dt) : 0.0;
+    const double mi = p.mass[i], mj = p.mass[j];
+    const double m_eff = mi * mj / (mi + mj);
+    a.ratio_sum += (time - back - hk.t_start) / collision_time(m_eff, hk.v_impact);
+    ++a.events;
+    hk = contact::ContactHistory{};
+    nl.in_contact[k] = 0;
+  }
+
+  // Contact forces and torques into p.force / p.torque; with Kick also the closing half kick
+  // of velocity Verlet. Returns sum m v_y^2 (after the kick) for the stress control.
+  //
+  // Each thread owns the particles [lo, hi) of an even split by index and handles the pairs
+  // listed under them in two passes: a cheap distance pass over all listed pairs that compacts
+  // the touching ones (and closes contacts that just ended), then the contact law on those only.
+  // A thread writes the forces of its own particles directly; a reaction on a particle another
+  // thread owns is queued and added by the owner after a barrier. The cell sort makes owners
+  // slabs in x, so only pairs across the two slab faces are queued, and no thread needs a
+  // full-size force buffer. The order of all sums is fixed for a given thread count.
+  template <bool Measure, bool Kick>
+  double compute_forces() {
     const int n = static_cast<int>(p.size());
     const int nt = set.threads;
-    const double dt = set.dt;
+    const double dt = set.dt, h = 0.5 * set.dt;
     Vec3 shift[27];
     double vshift[27];
     for (int c = 0; c < 27; ++c) {
@@ -144,9 +205,12 @@ class ShearSimulation {
     const double* mass = p.mass.data();
     const double* inv_inertia = p.inv_inertia.data();
     const Vec3* acc = p.accel.data();
+    Vec3* F = p.force.data();
+    Vec3* T = p.torque.data();
     const int* start = nl.start.data();
     const int* nbr = nl.nbr.data();
     const std::uint8_t* img = nl.image.data();
+    std::uint8_t* in_contact = nl.in_contact.data();
     contact::ContactHistory* hist = nl.hist.data();
     const double now = time;
     // equal masses (monodisperse): one reduced mass for all pairs, no sqrt per contact
@@ -160,119 +224,225 @@ class ShearSimulation {
 #ifdef _OPENMP
       t = omp_get_thread_num();
 #endif
-      Vec3* F;
-      Vec3* T;
-      if (nt == 1) {
-        F = p.force.data();
-        T = p.torque.data();
-      } else {
-        buffers_[t].force.resize(n);
-        buffers_[t].torque.resize(n);
-        F = buffers_[t].force.data();
-        T = buffers_[t].torque.data();
-      }
-      std::fill(F, F + n, Vec3{});
-      std::fill(T, T + n, Vec3{});
+      const int lo = static_cast<int>(long(n) * t / nt);
+      const int hi = static_cast<int>(long(n) * (t + 1) / nt);
+      ThreadScratch& ws = scratch_[t];
+      if (nt > 1) ws.sum.resize(hi - lo);
+      std::fill(F + lo, F + hi, Vec3{});
+      std::fill(T + lo, T + hi, Vec3{});
       Accumulators a{};
-#pragma omp for schedule(static)
-      for (int i = 0; i < n; ++i) {
-        const Vec3 xi = pos[i], vi = vel[i], wi = omg[i];
-        const double ri = rad[i], mi = mass[i];
+
+      // distance pass: branch-free compaction of the touching pairs
+      ws.touching.resize(start[hi] - start[lo] + 1);
+      TouchingPair* touching = ws.touching.data();
+      int m = 0;
+      for (int i = lo; i < hi; ++i) {
+        const Vec3 xi = pos[i];
+        const double ri = rad[i];
         for (int k = start[i]; k < start[i + 1]; ++k) {
           const int j = nbr[k];
           const int c = img[k];
           const Vec3 d = xi - pos[j] - shift[c];
           const double r2 = norm2(d);
           const double rs = ri + rad[j];
-          contact::ContactHistory& hk = hist[k];
-          if (r2 >= rs * rs) {
-            if (hk.t_start >= 0) {
-              // contact ended within this step: interpolate the moment the gap opened
-              const double r = std::sqrt(r2);
-              Vec3 vj = vel[j];
-              vj.x += vshift[c];
-              const double vsep = dot(vi - vj, d) / r;
-              const double back = vsep > 0 ? std::min((r - rs) / vsep, dt) : 0.0;
-              const double m_eff = mi * mass[j] / (mi + mass[j]);
-              a.ratio_sum += (now - back - hk.t_start) / collision_time(m_eff, hk.v_impact);
-              ++a.events;
-              hk = contact::ContactHistory{};
-            }
-            continue;
-          }
-          const double r = std::sqrt(r2);
-          const double delta = rs - r;
-          const Vec3 nrm = (1.0 / r) * d;
+          const bool touch = r2 < rs * rs;
+          touching[m] = {i, j, k, c};
+          m += touch;
+          if (!touch && in_contact[k]) end_contact(a, i, j, k, d, r2, rs, vshift[c]);
+        }
+      }
+
+      // contact pass, in blocks: gather each contact's kinematics into arrays, evaluate the
+      // contact law over the block in a loop the compiler vectorises (the sqrt and divisions
+      // of many contacts overlap), then add forces and torques pair by pair
+      ws.cross.clear();
+      ContactBlock& cb = ws.block;
+      const Model law = model;  // a local copy: the block's stores cannot alias it
+      for (int q0 = 0; q0 < m; q0 += ContactBlock::size) {
+        const int cnt = std::min(ContactBlock::size, m - q0);
+        for (int b = 0; b < cnt; ++b) {
+          const auto [i, j, k, c] = touching[q0 + b];
+          const double ri = rad[i], rj = rad[j];
+          const Vec3 d = pos[i] - pos[j] - shift[c];
           Vec3 vj = vel[j];
           vj.x += vshift[c];
-          const Vec3 vrel = vi - vj - cross(ri * wi + rad[j] * omg[j], nrm);
-          const double sqrt_mk =
-              uniform ? sqrt_mk_uniform : std::sqrt(model.normal.k * mi * mass[j] / (mi + mass[j]));
-          const bool first = hk.t_start < 0;
-          if (first) {
-            const double approach = std::max(-dot(vrel, nrm), 1e-12);
-            hk.t_start = now - std::min(delta / approach, dt);
-            hk.v_impact = approach;
-            hk.xi = Vec3{};
+          const Vec3 dv = vel[i] - vj;
+          const Vec3 w = ri * omg[i] + rj * omg[j];
+          const Vec3 da = acc[i] - acc[j];
+          const contact::ContactHistory& hk = hist[k];
+          cb.dx[b] = d.x, cb.dy[b] = d.y, cb.dz[b] = d.z;
+          cb.rs[b] = ri + rj;
+          cb.dvx[b] = dv.x, cb.dvy[b] = dv.y, cb.dvz[b] = dv.z;
+          cb.wx[b] = w.x, cb.wy[b] = w.y, cb.wz[b] = w.z;
+          cb.dax[b] = da.x, cb.day[b] = da.y, cb.daz[b] = da.z;
+          cb.xix[b] = hk.xi.x, cb.xiy[b] = hk.xi.y, cb.xiz[b] = hk.xi.z;
+          cb.t_start[b] = hk.t_start;
+          cb.v_impact[b] = hk.v_impact;
+        }
+        // (a loop of its own: in the gather loop the compiler evaluates both arms of the select)
+        if (uniform) {
+          std::fill(cb.sqrt_mk, cb.sqrt_mk + cnt, sqrt_mk_uniform);
+        } else {
+          for (int b = 0; b < cnt; ++b) {
+            const int i = touching[q0 + b].i, j = touching[q0 + b].j;
+            cb.sqrt_mk[b] = std::sqrt(law.normal.k * mass[i] * mass[j] / (mass[i] + mass[j]));
           }
-          const double dvn = 0.5 * dt * dot(acc[i] - acc[j], nrm);
+        }
+        for (int b = 0; b < cnt; ++b) {
+          const Vec3 d{cb.dx[b], cb.dy[b], cb.dz[b]};
+          const double r = std::sqrt(norm2(d));
+          const double delta = cb.rs[b] - r;
+          const Vec3 nrm = (1.0 / r) * d;
+          const Vec3 vrel = Vec3{cb.dvx[b], cb.dvy[b], cb.dvz[b]} -
+                            cross(Vec3{cb.wx[b], cb.wy[b], cb.wz[b]}, nrm);
+          const bool first = cb.t_start[b] < 0;
+          const double approach = std::max(-dot(vrel, nrm), 1e-12);
+          const double t_open = now - std::min(delta / approach, dt);
+          // (selects, not a branch, so the loop vectorises)
+          contact::ContactHistory h{
+              {first ? 0.0 : cb.xix[b], first ? 0.0 : cb.xiy[b], first ? 0.0 : cb.xiz[b]},
+              first ? t_open : cb.t_start[b],
+              first ? approach : cb.v_impact[b]};
+          const double dvn = 0.5 * dt * dot(Vec3{cb.dax[b], cb.day[b], cb.daz[b]}, nrm);
           const contact::PairForce pf =
-              model.evaluate(delta, nrm, vrel, sqrt_mk, dt, hk, first, dvn);
-          F[i] += pf.force;
-          F[j] -= pf.force;
+              law.template evaluate<false>(delta, nrm, vrel, cb.sqrt_mk[b], dt, h, first, dvn);
+          cb.delta[b] = delta;
+          cb.nx[b] = nrm.x, cb.ny[b] = nrm.y, cb.nz[b] = nrm.z;
+          cb.vrx[b] = vrel.x, cb.vry[b] = vrel.y, cb.vrz[b] = vrel.z;
+          cb.dvn[b] = dvn;
+          cb.t_start_new[b] = h.t_start;
+          cb.v_impact_new[b] = h.v_impact;
+          cb.xix_new[b] = h.xi.x, cb.xiy_new[b] = h.xi.y, cb.xiz_new[b] = h.xi.z;
+          cb.fx[b] = pf.force.x, cb.fy[b] = pf.force.y, cb.fz[b] = pf.force.z;
+          cb.ftx[b] = pf.ft.x, cb.fty[b] = pf.ft.y, cb.ftz[b] = pf.ft.z;
+          cb.fn_load[b] = pf.fn_load;
+          cb.k_tangent[b] = pf.k_tangent;
+          cb.sliding[b] = pf.sliding;
+          cb.window_step[b] = pf.window_step;
+        }
+        for (int b = 0; b < cnt; ++b) {
+          const auto [i, j, k, c] = touching[q0 + b];
+          const double ri = rad[i], rj = rad[j];
+          const double delta = cb.delta[b];
+          const Vec3 nrm{cb.nx[b], cb.ny[b], cb.nz[b]};
+          contact::ContactHistory& hk = hist[k];
+          contact::ContactHistory h{
+              {cb.xix_new[b], cb.xiy_new[b], cb.xiz_new[b]}, cb.t_start_new[b], cb.v_impact_new[b]};
+          contact::PairForce pf{{cb.fx[b], cb.fy[b], cb.fz[b]},
+                                {cb.ftx[b], cb.fty[b], cb.ftz[b]},
+                                0.0,
+                                cb.fn_load[b],
+                                cb.sliding[b] != 0,
+                                cb.k_tangent[b],
+                                false};
+          if (cb.window_step[b]) {
+            // the step in which the contact opens or closes: the full (window-weighted) law,
+            // from the history as it stood before this step's update
+            const bool first = cb.t_start[b] < 0;
+            h = {first ? Vec3{} : Vec3{cb.xix[b], cb.xiy[b], cb.xiz[b]}, cb.t_start_new[b],
+                 cb.v_impact_new[b]};
+            pf = law.evaluate(delta, nrm, Vec3{cb.vrx[b], cb.vry[b], cb.vrz[b]}, cb.sqrt_mk[b], dt,
+                              h, first, cb.dvn[b]);
+          }
+          hk = h;
+          in_contact[k] = h.t_start >= 0;  // (a contact found at time 0 starts again)
+          const Vec3 d{cb.dx[b], cb.dy[b], cb.dz[b]};
           if (control) {
             a.virial_yy += d.y * pf.force.y;
             // affine (Born) stiffness against uniaxial strain in y, k' d_y^4 / r^2, of the
             // contacts that outlive the control's response time: a collision's stiffness is
             // gone before the control acts, so a gas resists only with its ~3 tau_yy
-            if (now - hk.t_start > set.stress.relax_time_min) {
+            if (now - h.t_start > set.stress.relax_time_min) {
               const double dy2 = d.y * d.y;
-              a.stiffness_yy += pf.k_tangent * dy2 * dy2 / r2;
+              a.stiffness_yy += pf.k_tangent * dy2 * dy2 / norm2(d);
             }
           }
           const Vec3 nxf = cross(nrm, pf.ft);
-          T[i] -= ri * nxf;
-          T[j] -= rad[j] * nxf;
+          Vec3 m_roll{};
           if constexpr (Model::has_rolling) {
-            const double r_eff = ri * rad[j] / (ri + rad[j]);
+            const double r_eff = ri * rj / (ri + rj);
             const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
-            const Vec3 m = model.rolling.torque(wi - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
-            T[i] += m;
-            T[j] -= m;
+            m_roll = law.rolling.torque(omg[i] - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
+          }
+          F[i] += pf.force;
+          T[i] -= ri * nxf;
+          if constexpr (Model::has_rolling) T[i] += m_roll;
+          if (j < hi) {  // j > i: the reaction stays with this thread unless j lies beyond hi
+            F[j] -= pf.force;
+            T[j] -= rj * nxf;
+            if constexpr (Model::has_rolling) T[j] -= m_roll;
+          } else {
+            ws.cross.push_back({j, pf.force, rj * nxf, m_roll});
           }
           if constexpr (Measure) {
-            const double da[3] = {d.x, d.y, d.z};
+            const double dd[3] = {d.x, d.y, d.z};
             const double fb[3] = {pf.force.x, pf.force.y, pf.force.z};
             for (int u = 0; u < 3; ++u)
-              for (int v = 0; v < 3; ++v) a.virial[u * 3 + v] += da[u] * fb[v];
+              for (int v = 0; v < 3; ++v) a.virial[u * 3 + v] += dd[u] * fb[v];
             ++a.contacts;
             if (pf.sliding) ++a.sliding;
             a.overlap_sum += delta;
             a.load_sum += pf.fn_load;
             a.overlap_max = std::max(a.overlap_max, delta);
-            a.elastic += model.elastic_energy(delta);
+            a.elastic += law.elastic_energy(delta);
           }
         }
       }
-      acc_[t] = a;
       if (nt > 1) {
 #pragma omp barrier
-#pragma omp for schedule(static)
-        for (int i = 0; i < n; ++i) {
-          Vec3 fs{}, ts{};
-          for (int q = 0; q < nt; ++q) {
-            fs += buffers_[q].force[i];
-            ts += buffers_[q].torque[i];
+        // reactions queued by the other threads on the particles this thread owns, summed
+        // as a per-thread force buffer would be (each sender's share on its own, then the
+        // shares in thread order, then this thread's): the order of the old reduction
+        std::vector<int>& got = ws.received;
+        for (int u = 0; u < t; ++u) {        // pairs are listed under the smaller index: lower
+          std::vector<int>& part = ws.part;  // threads send, higher ones receive
+          for (const CrossReaction& x : scratch_[u].cross) {
+            if (x.j < lo || x.j >= hi) continue;
+            CrossSum& c = ws.sum[x.j - lo];
+            if (!c.part_used) c.part_used = true, c.part_f = {}, c.part_t = {}, part.push_back(x.j);
+            c.part_f -= x.force;
+            c.part_t -= x.torque;
+            if constexpr (Model::has_rolling) c.part_t -= x.torque_rolling;
           }
-          p.force[i] = fs;
-          p.torque[i] = ts;
+          for (int j : part) {
+            CrossSum& c = ws.sum[j - lo];
+            c.part_used = false;
+            if (!c.used) {
+              c.used = true, c.f = c.part_f, c.t = c.part_t;
+              got.push_back(j);
+            } else {
+              c.f += c.part_f, c.t += c.part_t;
+            }
+          }
+          part.clear();
         }
+        for (int j : got) {
+          CrossSum& c = ws.sum[j - lo];
+          F[j] = c.f + F[j];
+          T[j] = c.t + T[j];
+          c.used = false;
+        }
+        got.clear();
       }
+      if constexpr (Kick) {
+        double kin_yy = 0;
+        for (int i = lo; i < hi; ++i) {
+          p.accel[i] = p.inv_mass[i] * F[i];
+          p.vel[i] += h * p.accel[i];
+          p.omega[i] += (h * p.inv_inertia[i]) * T[i];
+          kin_yy += p.mass[i] * p.vel[i].y * p.vel[i].y;
+        }
+        a.kin_yy = kin_yy;
+      }
+      acc_[t] = a;
     }
+    double kin_yy = 0;
     for (int t = 0; t < nt; ++t) {
       contact_ratio_sum_ += acc_[t].ratio_sum;
       contact_events_ += acc_[t].events;
+      kin_yy += acc_[t].kin_yy;
     }
+    return kin_yy;
   }
 
   // First-order feedback on ln L_y: d ln L_y/dt = (tau_yy - tau0) / (K t_r). K estimates the

@@ -27,6 +27,7 @@ struct PairForce {
   double fn_load;    // repulsive load (elastic + dashpot): what friction and rolling act on
   bool sliding;      // Coulomb limit reached this step
   double k_tangent;  // d F_elastic / d delta = n k_n delta^(n-1)
+  bool window_step;  // the contact opens or closes within this step (see evaluate)
 };
 
 template <class Normal, class Damping, class Tangential, class Friction,
@@ -55,6 +56,11 @@ struct ContactModel {
   // when the contact began within this step; dvn_half_step the normal velocity gained over the
   // coming half step, so the dashpot sees the velocity at the force's own time (its lag otherwise
   // costs O(dt) in eps).
+  //
+  // WithWindow = false leaves out the open/close-step weighting below (which needs pow) and so
+  // vectorises over contacts; its result is exact unless PairForce::window_step is set, and the
+  // force loop re-evaluates those (few) contacts with the full law.
+  template <bool WithWindow = true>
   PairForce evaluate(double delta, Vec3 n, Vec3 vrel, double sqrt_mk, double dt, ContactHistory& h,
                      bool first_step, double dvn_half_step) const {
     const double vn_half = dot(vrel, n);
@@ -68,23 +74,27 @@ struct ContactModel {
     // (4% at eps = 0.3, dt = T_bc/50) and the systematic energy drift of elastic contacts.
     double f_elastic = ns.f_elastic;
     double s = damping.scale(ns);
-    // delta(t + s) = delta(t) - vn(t) s to first order about the force's time t
-    const double speed = std::abs(vn);
+    const bool opens = first_step & (vn < 0);
+    const bool closes = (vn > 0) & (delta < vn * dt);
     double window = -1;
-    if (first_step && vn < 0)
-      window = std::min(delta / speed, dt) + 0.5 * dt;  // opened tau_in before t
-    else if (vn > 0 && delta < vn * dt)
-      window = delta / speed + 0.5 * dt;  // closes tau_out after t
-    if (window > 0) {
-      // int_0^L (v s)^p ds / dt = v^p L^(p+1) / ((p+1) dt)
-      auto mean_power = [&](double p) {
-        return p == 0.0 ? window / dt
-                        : std::pow(speed, p) * std::pow(window, p + 1.0) / ((p + 1.0) * dt);
-      };
-      // the spring force has a kink only for n <= 1; for n > 1 it is smooth enough that
-      // plain Verlet (which conserves a shadow energy) does better than the correction
-      if (normal.exponent() <= 1.0) f_elastic = normal.k * mean_power(normal.exponent());
-      s = mean_power(damping.beta);
+    if constexpr (WithWindow) {
+      // delta(t + s) = delta(t) - vn(t) s to first order about the force's time t
+      const double speed = std::abs(vn);
+      if (opens)
+        window = std::min(delta / speed, dt) + 0.5 * dt;  // opened tau_in before t
+      else if (closes)
+        window = delta / speed + 0.5 * dt;  // closes tau_out after t
+      if (window > 0) {
+        // int_0^L (v s)^p ds / dt = v^p L^(p+1) / ((p+1) dt)
+        auto mean_power = [&](double p) {
+          return p == 0.0 ? window / dt
+                          : std::pow(speed, p) * std::pow(window, p + 1.0) / ((p + 1.0) * dt);
+        };
+        // the spring force has a kink only for n <= 1; for n > 1 it is smooth enough that
+        // plain Verlet (which conserves a shadow energy) does better than the correction
+        if (normal.exponent() <= 1.0) f_elastic = normal.k * mean_power(normal.exponent());
+        s = mean_power(damping.beta);
+      }
     }
     const double fn_load = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
     double fn = fn_load;
@@ -94,30 +104,28 @@ struct ContactModel {
     // Rotate the stored spring into the current tangent plane, keeping its length, so a
     // rolling pair does not turn tangential history into a spurious normal force. The normal
     // turns by a tiny angle per step, so the length correction sqrt(old2/new2) is taken to
-    // second order, 1 + xn^2/(2 old2), saving a sqrt in the hot loop.
+    // second order, 1 + xn^2/(2 old2), saving a sqrt in the hot loop. (Written without
+    // branches so the loop vectorises: with no spring, xi = 0 and both steps leave it 0.)
     Vec3 xi = h.xi;
     const double xn = dot(xi, n);
     const double old2 = norm2(xi);
-    if (old2 > 0.0) {
-      xi -= xn * n;
-      xi = (1.0 + 0.5 * xn * xn / old2) * xi;
-    }
+    xi -= xn * n;
+    xi = (1.0 + 0.5 * xn * xn / (old2 > 0.0 ? old2 : 1.0)) * xi;
     const Vec3 vt = vrel - vn_half * n;  // midpoint velocity: second-order spring increment
     xi += dt * vt;
     const double kt = tangential.stiffness(ns);
     Vec3 ft = (-kt) * xi;
     const double limit = friction.limit(fn_load, ns);
     const double ft2 = norm2(ft);
-    bool sliding = false;
-    if (ft2 > limit * limit) {
-      // slider: cap the force and shorten the spring to match it (ft = -kt xi, so both scale)
-      const double s = limit / std::sqrt(ft2);
-      ft = s * ft;
-      xi = s * xi;
-      sliding = true;
-    }
+    // slider: cap the force and shorten the spring to match it (ft = -kt xi, so both scale)
+    const bool sliding = ft2 > limit * limit;
+    const double cap = limit / std::sqrt(ft2 > 0.0 ? ft2 : 1.0);
+    const double shorten = sliding ? cap : 1.0;
+    ft = shorten * ft;
+    xi = shorten * xi;
     h.xi = xi;
-    return {fn * n + ft, ft, fn, fn_load, sliding, normal.exponent() * ns.k_secant};
+    return {fn * n + ft,         ft, fn, fn_load, sliding, normal.exponent() * ns.k_secant,
+            bool(opens | closes)};
   }
 
   double elastic_energy(double delta) const { return normal.energy(delta); }
