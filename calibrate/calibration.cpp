@@ -105,12 +105,7 @@ class Calibrator {
       mat.exponent = th[1];
     }
     mat.mu = th[0];
-    engine::apply_material(p, mat, row.shear_rate);
-    p.mode = row.mode;
-    if (row.mode == engine::Mode::volume)
-      p.nu = row.nu;
-    else
-      p.tstar = engine::tstar_of(mat, row.tau0_pa);
+    set_condition(p, mat, row.mode, row.nu, row.tau0_pa, row.shear_rate);
     switch_on_effect(p, m.name, th.size() > 1 ? th[1] : 0.0, scales_.force_ref);
     return p;
   }

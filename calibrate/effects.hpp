@@ -5,6 +5,7 @@
 #include <string>
 
 #include "engine/params.hpp"
+#include "engine/units.hpp"
 
 namespace regimemap::calibrate {
 
@@ -23,6 +24,18 @@ inline void switch_on_effect(engine::RunParams& p, const std::string& candidate,
     p.rolling = "constant_torque";
     p.rolling_mu = value;
   }
+}
+
+// One measured condition as run parameters: the material at the shear rate, and nu (volume
+// mode) or t* from tau0 [Pa] (stress mode).
+inline void set_condition(engine::RunParams& p, const engine::Material& m, engine::Mode mode,
+                          double nu, double tau0_pa, double shear_rate) {
+  engine::apply_material(p, m, shear_rate);
+  p.mode = mode;
+  if (mode == engine::Mode::volume)
+    p.nu = nu;
+  else
+    p.tstar = engine::tstar_of(m, tau0_pa);
 }
 
 }  // namespace regimemap::calibrate

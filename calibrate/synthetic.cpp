@@ -38,12 +38,7 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
     p.target_se = s.target_se;
     p.max_strain = s.max_strain;
     p.threads = 1;
-    engine::apply_material(p, truth, c.shear_rate);
-    p.mode = c.mode;
-    if (c.mode == engine::Mode::volume)
-      p.nu = c.nu;
-    else
-      p.tstar = engine::tstar_of(truth, c.tau0_pa);
+    set_condition(p, truth, c.mode, c.nu, c.tau0_pa, c.shear_rate);
     switch_on_effect(p, h, s.hidden_value, s.friction_fref);
     runs.push_back(p);
   }
