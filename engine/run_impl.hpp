@@ -116,7 +116,9 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   if (prm.mode == Mode::stress) {
     set.stress.enabled = true;
     set.stress.tau0 = prm.tstar * spec.k;  // tau0 = t* k_n / d^(2-n), d = 1
-    set.stress.relax_time_min = 50.0 * tbc;
+    // box response: slower than a collision, faster than the flow's strain scale (see
+    // ShearSimulation::update_stress_control)
+    set.stress.relax_time = std::clamp(0.2 / std::abs(gamma), 10.0 * tbc, 50.0 * tbc);
   }
   std::vector<double> final_radius(st.particles.cut_radius);
 

@@ -21,9 +21,11 @@ namespace regimemap::engine {
 // Controlled stress: L_y follows tau_yy - tau0 (see update_stress_control).
 struct StressControl {
   bool enabled = false;
-  double tau0 = 0;            // target tau_yy (simulation units)
-  double relax_time_min = 0;  // lower bound of the box response time (a multiple of T_bc)
-  double max_rate = 0.2;      // cap on |d ln L_y/dt| / gamma while far from the target
+  double tau0 = 0;                // target tau_yy (simulation units)
+  double relax_time = 0;          // t_r, response time of the box (see update_stress_control)
+  double max_rate = 0.2;          // cap on |d ln L_y/dt| / gamma until tau_yy first reaches tau0
+  double max_rate_held = 5.0;     // safety cap once held: wide enough never to bite on fluctuations
+  double filter_fraction = 1e-9;  // stress error low-passed over this fraction of t_r
 };
 
 struct SimulationSettings {
@@ -91,7 +93,9 @@ class ShearSimulation {
   std::vector<Accumulators> acc_;
   bool uniform_mass_ = false;
   double solid_volume_ = 0;
-  double k_smooth_ = 0;  // smoothed compression stiffness (stress control)
+  double k_smooth_ = 0;       // smoothed compression stiffness (stress control)
+  int error_sign_start_ = 0;  // sign of the error before tau_yy first reached tau0
+  bool target_reached_ = false;
   double contact_ratio_sum_ = 0;
   long contact_events_ = 0;
 
@@ -225,7 +229,7 @@ class ShearSimulation {
             // affine (Born) stiffness against uniaxial strain in y, k' d_y^4 / r^2, of the
             // contacts that outlive the control's response time: a collision's stiffness is
             // gone before the control acts, so a gas resists only with its ~3 tau_yy
-            if (now - hk.t_start > set.stress.relax_time_min) {
+            if (now - hk.t_start > set.stress.relax_time) {
               const double dy2 = d.y * d.y;
               a.stiffness_yy += pf.k_tangent * dy2 * dy2 / r2;
             }
@@ -276,29 +280,43 @@ class ShearSimulation {
   }
 
   // First-order feedback on ln L_y: d ln L_y/dt = (tau_yy - tau0) / (K t_r). K estimates the
-  // packing's resistance to uniaxial compression (affine stiffness of enduring contacts plus
-  // ~3 tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever
-  // the stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r =
-  // relax_time_min (50 T_bc): the rescaling is affine, so the whole cell feels the change at
-  // once and no wave transit limits the response. K is smoothed over the longer of 5 t_r and one
-  // strain unit (stress fluctuations of dense flows live on strain scales): a gain that fluctuated
-  // with the stress would bias the mean stress away from tau0 (zero mean of (tau - tau0)/K is not
-  // zero mean of tau - tau0); it follows sudden stiffening (K_now > 8 K_smooth) at once so the loop
-  // stays stable while the packing forms.
+  // packing's resistance to uniaxial compression (affine stiffness of enduring contacts plus ~3
+  // tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever the
+  // stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r (run_impl.hpp)
+  // is 50 T_bc, cut to 0.2/gamma but not below 10 T_bc for soft particles, where 50 T_bc would be
+  // several strain units and the mean stress of a run would carry the slow drift of L_y
+  // (tau_yy/tau0 = 0.965 +- 0.013 at k* = 1e3). The rescaling is affine, so the whole cell feels
+  // the change at once and no wave transit limits the response. The mean of tau_yy equals tau0 only
+  // if the loop stays linear in steady state: zero mean of d ln L_y/dt is zero mean of (tau_yy -
+  // tau0)/K. So (a) K is smoothed over the longer of 5 t_r and one strain unit (a gain that
+  // fluctuated with the stress would weight its high and low excursions differently); it follows
+  // sudden stiffening (K_now > 8 K_smooth) at once so the loop stays stable while the packing
+  // forms; (b) the rate cap that keeps the start-up compaction gentle (max_rate) applies only until
+  // tau_yy first reaches tau0. Kept in steady state it clipped the upward stress spikes of
+  // collisions (the instantaneous stress is skewed) far more often than the downward ones: at t* =
+  // 1e-5, k* = 1e6 it clipped 1.8% of the steps and biased tau_yy by +0.14% (3 s.e.). Afterwards
+  // only a wide safety cap remains.
   void update_stress_control(double kin_yy) {
     const double vol = box.volume();
     double vir = 0, stiff = 0;
     for (const auto& a : acc_) vir += a.virial_yy, stiff += a.stiffness_yy;
     tau_yy_now = (vir + kin_yy) / vol;
+    const double tau0 = set.stress.tau0;
     // kinetic/collisional part ~3 tau0 (the target, not the fluctuating stress: see above)
-    const double k_now = stiff / vol + 3.0 * set.stress.tau0;
-    const double t_r = set.stress.relax_time_min;
+    const double k_now = stiff / vol + 3.0 * tau0;
+    const double t_r = set.stress.relax_time;
     if (k_smooth_ <= 0) k_smooth_ = k_now;
     const double t_smooth = std::max(5.0 * t_r, 1.0 / std::abs(box.shear_rate));
     k_smooth_ += (k_now - k_smooth_) * std::min(1.0, set.dt / t_smooth);
     const double k_used = std::max(k_smooth_, 0.125 * k_now);
-    const double cap = set.stress.max_rate * std::abs(box.shear_rate);
-    dilation_rate = std::clamp((tau_yy_now - set.stress.tau0) / (k_used * t_r), -cap, cap);
+    const double error = tau_yy_now - tau0;
+    if (!target_reached_) {
+      if (error_sign_start_ == 0) error_sign_start_ = error < 0 ? -1 : 1;
+      target_reached_ = error * error_sign_start_ <= 0;
+    }
+    const double cap = (target_reached_ ? set.stress.max_rate_held : set.stress.max_rate) *
+                       std::abs(box.shear_rate);
+    dilation_rate = std::clamp(error / (k_used * t_r), -cap, cap);
   }
 
   void fill_sample(Sample& s) {

@@ -53,17 +53,19 @@ TEST(StressControl, MeanNormalStressEqualsTarget) {
   expect_control_holds(1e-3, 1e5);
 }
 
-TEST(StressControlLong, MeanNormalStressEqualsTargetAtSmallTstar) {
-  // Measured: tau_yy/tau0 = 1.0014 +- 0.0005 (N = 500, k* = 1e6): within 2% but a 0.14% bias is
-  // outside 3 s.e. of a controlled (hence tightly pinned) stress. Open: issue 3.
-  if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
+TEST(StressControl, MeanNormalStressEqualsTargetAtSmallTstar) {
+  // The controlled stress is pinned tightly (s.e. ~5e-4 of tau0), so this also catches a small
+  // bias: a rate cap left on in steady state clipped the skewed collisional stress spikes and
+  // gave 1.0014 +- 0.0005.
   expect_control_holds(1e-5, 1e6);
 }
 
 TEST(StressControl, InertialNumberRaisesFrictionAndDilates) {
-  // at fixed t* = 1e-3, lower k* means higher I = 1/sqrt(t* k*): nu falls, tau_xy/tau_yy rises
+  // at fixed t* = 1e-3, lower k* means higher I = 1/sqrt(t* k*): nu falls, tau_xy/tau_yy rises;
+  // the control holds all along (soft particles once drifted: 0.965 +- 0.013 at k* = 1e3)
   double last_nu = 1, last_mu = 0, last_i = 0;
   for (double kstar : {1e5, 1e4, 1e3}) {
+    expect_control_holds(1e-3, kstar);
     const RunSummary& s = stress_run(1e-3, kstar);
     EXPECT_GT(s.inertial_number, last_i);
     EXPECT_LT(s.nu, last_nu) << "k* " << kstar;
