@@ -663,11 +663,23 @@ json Calibrator::run() {
     fits.push_back(std::move(f));
   }
 
-  // 4. choose: QAICc with the overdispersion of the best-fitting model, and held-out error
-  double c_hat = fb.eval.chi2 / std::max<long>(1, n - 1);
-  for (const Fit& f : fits) c_hat = std::min(c_hat, f.eval.chi2 / std::max<long>(1, n - 2));
+  // 4. choose: QAICc with the overdispersion of the best-fitting model, and held-out error.
+  // The criterion's chi2 counts every row: the fitted rows plus the held-out rows as
+  // predictions at the fitted parameters. Fitted rows alone let the chaotic run noise decide (a
+  // candidate whose runs happened to land close to a few noisy rows wins, as restitution did
+  // over the true, load-dependent friction on another build of the engine); predictions of rows
+  // the fit never saw weigh only what generalises, and over-fitting costs chi2 there.
+  const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
+  const long n_ic = n + n_held;
+  auto chi2_ic = [&](const Fit& f, const Evaluation& h) {
+    return f.eval.chi2 + (n_held > 0 ? (h.ok ? h.chi2 : kInf) : 0.0);
+  };
+  const double base_chi2_ic = chi2_ic(fb, hb);
+  double c_hat = base_chi2_ic / std::max<long>(1, n_ic - 1);
+  for (std::size_t k = 0; k < fits.size(); ++k)
+    c_hat = std::min(c_hat, chi2_ic(fits[k], held[k]) / std::max<long>(1, n_ic - 2));
   c_hat = std::max(1.0, c_hat);
-  const double base_ic = aicc(fb.eval.chi2, c_hat, n, 1);
+  const double base_ic = aicc(base_chi2_ic, c_hat, n_ic, 1);
   const double base_heldout = hb.ok ? rms(hb.r) : NAN;
   json candidates = json::array();
   std::vector<std::size_t> supported;
@@ -675,7 +687,8 @@ json Calibrator::run() {
   double chosen_ic = base_ic;
   for (std::size_t k = 0; k < fits.size(); ++k) {
     const Fit& f = fits[k];
-    const double ic = aicc(f.eval.chi2, c_hat, n, 2), b = bic(f.eval.chi2, c_hat, n, 2);
+    const double chi2_all = chi2_ic(f, held[k]);
+    const double ic = aicc(chi2_all, c_hat, n_ic, 2), b = bic(chi2_all, c_hat, n_ic, 2);
     const double hr = held[k].ok ? rms(held[k].r) : NAN;
     // an effect parameter that ends on its bound is not an optimum: within its physical range
     // the candidate cannot follow the residual, whatever part of it the bound soaks up
@@ -697,6 +710,7 @@ json Calibrator::run() {
         {"bic", b},
         {"delta_aicc", ic - base_ic},
         {"chi2", f.eval.chi2},
+        {"chi2_heldout", held[k].ok ? json(held[k].chi2) : json(nullptr)},
         {"rms_log_error", rms(f.eval.r)},
         {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
         {"supported", ic_ok && held_ok},
@@ -763,8 +777,9 @@ json Calibrator::run() {
                    {"trace", fb.trace},
                    {"declared_mu", data_.material.mu},
                    {"aicc", base_ic},
-                   {"bic", bic(fb.eval.chi2, c_hat, n, 1)},
+                   {"bic", bic(base_chi2_ic, c_hat, n_ic, 1)},
                    {"chi2", fb.eval.chi2},
+                   {"chi2_heldout", hb.ok ? json(hb.chi2) : json(nullptr)},
                    {"rms_log_error", rms(fb.eval.r)},
                    {"heldout_rms_log_error", hb.ok ? json(rms(hb.r)) : json(nullptr)}};
   j["rms_log_error_before"] = rms(e0.r);

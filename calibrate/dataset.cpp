@@ -47,9 +47,9 @@ double number(int line, const std::string& field, const std::string& text) {
 }
 
 // Header keys: material.* in SI units, geometry.* free text.
-const std::set<std::string> kMaterialKeys = {"name",     "diameter_m",    "density_kg_m3",
-                                             "exponent", "k_n",           "mu",
-                                             "eps",      "temperature_c", "preset"};
+const std::set<std::string> kMaterialKeys = {
+    "name", "diameter_m", "density_kg_m3", "exponent", "k_n",
+    "mu",   "eps",        "temperature_c", "preset",   "polydispersity"};
 const std::set<std::string> kColumns = {"mode",        "nu",          "tau0_pa",   "shear_rate_s",
                                         "tau_yy_pa",   "tau_yy_u_pa", "tau_xy_pa", "tau_xy_u_pa",
                                         "nu_measured", "nu_u",        "heldout"};
@@ -75,7 +75,7 @@ Dataset parse_dataset(const std::string& text) {
         throw DatasetError(line, f[0],
                            "unknown material key '" + key +
                                "' (known: name, preset, diameter_m, density_kg_m3, exponent, k_n, "
-                               "mu, eps, temperature_c)");
+                               "mu, eps, polydispersity, temperature_c)");
       if (f.size() < 2 || f[1].empty()) throw DatasetError(line, f[0], f[0] + " needs a value");
       d.header[f[0]] = f[1];
       engine::Material& m = d.material;
@@ -104,6 +104,9 @@ Dataset parse_dataset(const std::string& text) {
         if (key == "k_n") positive(v > 0, "> 0 [N/m^n]"), m.k_n = v, have_material[3] = 1;
         if (key == "mu") positive(v >= 0, ">= 0"), m.mu = v, have_mu = true;
         if (key == "eps") positive(v > 0 && v <= 1, "in (0, 1]"), m.eps = v, have_eps = true;
+        if (key == "polydispersity")
+          positive(v >= 0 && v < 0.5, "in [0, 0.5) (half-width of the diameter distribution / d)"),
+              m.polydispersity = v;
       }
       continue;
     }
@@ -230,6 +233,7 @@ std::string dataset_to_csv(const Dataset& d) {
   o << "material.k_n," << m.k_n << "\n";
   o << "material.mu," << m.mu << "\n";
   o << "material.eps," << m.eps << "\n";
+  if (m.polydispersity > 0) o << "material.polydispersity," << m.polydispersity << "\n";
   for (const auto& [k, v] : d.geometry) o << "geometry." << k << ",\"" << v << "\"\n";
   std::set<std::string> cov;
   for (const MeasuredRow& r : d.rows)

@@ -109,6 +109,7 @@ inline void finish_run_options(RunOptions& o) {
   if (o.mu_opt && o.mu_opt->count()) m->mu = p.mu;
   if (o.eps_opt && o.eps_opt->count()) m->eps = p.eps;
   if (o.exponent_opt && o.exponent_opt->count()) m->exponent = p.exponent;
+  m->polydispersity = p.polydispersity;  // presets say nothing of the sample's size spread
   if (o.kstar_opt && o.kstar_opt->count())
     throw engine::ParamError("kstar", "give --kstar or --material with --shear-rate, not both");
   if (!given_rate)

@@ -52,6 +52,7 @@ void apply_material(RunParams& p, const Material& m, double g) {
   p.kstar = kstar_of(m, g);
   p.mu = m.mu;
   p.eps = m.eps;
+  p.polydispersity = m.polydispersity;
 }
 
 const std::vector<Material>& material_presets() {

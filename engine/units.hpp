@@ -21,6 +21,9 @@ struct Material {
   double mu = 0;
   double eps = 0;
   std::string eps_source;  // where eps comes from ("measured", or what was assumed)
+  // half-width of the uniform diameter distribution / d: a sample of nominally equal spheres
+  // still has a spread, and an exactly monodisperse packing can order into sliding layers
+  double polydispersity = 0;
 };
 
 double kstar_of(const Material& m, double shear_rate);        // k_n / (rho d^(4-n) gamma^2)

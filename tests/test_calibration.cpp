@@ -26,6 +26,9 @@ engine::Material test_material() {
   m.k_n = 1.0;
   m.mu = 0.5;
   m.eps = 0.7;
+  // +-10% sizes: exactly equal spheres at nu 0.62 can order into sliding layers, and one such
+  // data row (tau_yy 6x below the disordered packings of every other seed) decided the fits
+  m.polydispersity = 0.1;
   return m;
 }
 
@@ -157,6 +160,14 @@ TEST(CalibrationData, BadRowsNameTheLineAndField) {
   const calibrate::Dataset ok = calibrate::parse_dataset(head + "volume,0.6,10,5,0.2,2,0.1\n");
   EXPECT_EQ(ok.rows.size(), 1u);
   EXPECT_DOUBLE_EQ(ok.rows[0].tau_xy, 2.0);
+  // a size spread outside [0, 0.5) is named
+  try {
+    calibrate::parse_dataset("material.polydispersity,0.7\n" + head +
+                             "volume,0.6,10,5,0.2,2,0.1\n");
+    FAIL();
+  } catch (const calibrate::DatasetError& e) {
+    EXPECT_EQ(e.field, "material.polydispersity");
+  }
   // a missing material property is named
   try {
     calibrate::parse_dataset(
