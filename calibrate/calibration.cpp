@@ -28,6 +28,7 @@ const std::vector<std::string>& candidate_names() {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr std::uint64_t kReplicateSeedShift = 1000003;
 
 // One fitted parameter: value in its natural units, finite-difference step, bounds.
 struct Parameter {
@@ -46,6 +47,9 @@ struct Model {
 struct Scales {
   double force_ref = 0;    // geometric mean contact force / (k_n d^n) over rows
   double overlap_ref = 0;  // geometric mean overlap / d
+  // variance of a run about the mean of its packings / the batch-means variance of one run
+  // (>= 1): measured by a replicate of the baseline at another seed
+  double replica_inflation = 1;
 };
 
 // One quantity compared: ln(sim / measured) and its standard deviation.
@@ -79,6 +83,7 @@ class Calibrator {
   Scales scales_;
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
   std::string phase_;
+  std::uint64_t seed_shift_ = 0;  // the baseline replicate's other seed
 
   double elapsed() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
@@ -91,7 +96,7 @@ class Calibrator {
     engine::Material mat = data_.material;
     RunParams p;
     p.particles = opt_.particles;
-    p.seed = opt_.seed;
+    p.seed = opt_.seed + seed_shift_;
     p.target_se = opt_.target_se;
     p.max_strain = opt_.max_strain;
     p.min_blocks = opt_.min_blocks;
@@ -217,7 +222,7 @@ class Calibrator {
       }
       e.r[k] = std::log(sim / q[k].measured);
       const double a = q[k].u / q[k].measured, b = se / sim;
-      e.sigma[k] = std::sqrt(a * a + b * b);
+      e.sigma[k] = std::sqrt(a * a + scales_.replica_inflation * b * b);
     }
     e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
     e.ok = true;
@@ -612,9 +617,42 @@ json Calibrator::run() {
   const std::vector<double> declared = {data_.material.mu};
   std::vector<std::size_t> all = fit_rows_;
   all.insert(all.end(), heldout_rows_.begin(), heldout_rows_.end());
-  const Evaluation e_all = evaluate(base, {declared}, all)[0];
+  Evaluation e_all = evaluate(base, {declared}, all)[0];
   if (!e_all.ok)
     throw std::runtime_error("the declared properties cannot be simulated at " + e_all.failure);
+  // Replicate at another seed (another packing). The batch-means error of one run sees only
+  // the fluctuations within its trajectory, not how far its packing's mean lies from other
+  // packings' (slow structures, clusters, a packing near jamming): at N = 200 that scatter was
+  // 2-3x the stated error, and fits weighted by the stated error chased it. The pooled ratio
+  // of replicate differences to stated errors scales every simulation error from here on.
+  json replicate = {{"seed", opt_.seed + kReplicateSeedShift}};
+  {
+    phase_ = "baseline replicate";
+    seed_shift_ = kReplicateSeedShift;
+    const Evaluation e_rep = evaluate(base, {declared}, all)[0];
+    seed_shift_ = 0;
+    if (e_rep.ok) {
+      double d2 = 0, v = 0;
+      const std::vector<Quantity> q = quantities(all);
+      for (long k = 0; k < e_all.r.size(); ++k) {
+        const double dr = e_all.r[k] - e_rep.r[k];
+        const auto se = [&](const Evaluation& e) {
+          const RunSummary& s = e.runs[std::find(all.begin(), all.end(), q[k].row) - all.begin()];
+          const auto [sim, err] = simulated(s, data_.rows[q[k].row], q[k].what);
+          return err / sim;
+        };
+        d2 += dr * dr;
+        v += std::pow(se(e_all), 2) + std::pow(se(e_rep), 2);
+      }
+      scales_.replica_inflation = v > 0 ? std::max(1.0, d2 / v) : 1.0;
+      replicate["quantities"] = e_all.r.size();
+      replicate["rms_log_difference"] = std::sqrt(d2 / std::max<long>(1, e_all.r.size()));
+    } else {
+      replicate["failure"] = e_rep.failure;
+    }
+    replicate["error_inflation"] = std::sqrt(scales_.replica_inflation);
+    e_all = compare(all, e_all.runs);  // weights with the measured scatter
+  }
   auto subset = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
     std::vector<RunSummary> s;
     for (std::size_t i : rows)
@@ -790,6 +828,7 @@ json Calibrator::run() {
   j["chi2_per_dof_after"] = chi2_dof;
   j["candidates"] = candidates;
   j["overdispersion"] = c_hat;
+  j["replicate"] = replicate;  // the simulation's scatter between packings
   j["unexplained_residual"] = {
       {"flag", unexplained},
       {"chi2_per_dof", chi2_dof},
