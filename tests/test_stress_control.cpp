@@ -14,9 +14,9 @@ using namespace regimemap::engine;
 
 namespace {
 
-const RunSummary& stress_run(double tstar, double kstar, int n = 500) {
-  static std::map<std::tuple<double, double, int>, RunSummary> cache;
-  const auto key = std::make_tuple(tstar, kstar, n);
+const RunSummary& stress_run(double tstar, double kstar, int n = 500, double max_strain = 40) {
+  static std::map<std::tuple<double, double, int, double>, RunSummary> cache;
+  const auto key = std::make_tuple(tstar, kstar, n, max_strain);
   auto it = cache.find(key);
   if (it == cache.end()) {
     RunParams p;
@@ -26,7 +26,7 @@ const RunSummary& stress_run(double tstar, double kstar, int n = 500) {
     p.mu = 0.5;
     p.eps = 0.7;
     p.particles = n;
-    p.max_strain = 40;
+    p.max_strain = max_strain;
     it = cache.emplace(key, run_point(p).summary).first;
     const RunSummary& s = it->second;
     std::printf(
@@ -99,12 +99,15 @@ TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
 }
 
 TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
-  // Quasi-static side (I = 0.03 and 0.01 at t* = 1e-5): nu and tau_xy/tau_yy no longer depend
-  // on k*; values in the range published for frictional spheres with mu = 0.5.
+  // Quasi-static side at t* = 1e-5: k* = 1e9 and 1e10 (I = 0.010 and 0.003). nu and
+  // tau_xy/tau_yy no longer depend on k* within their errors; values in the range published for
+  // frictional spheres with mu = 0.5. One decade lower (k* = 1e8, I = 0.032) nu is still
+  // 0.0034 (5 s.e.) below its k* = 1e9 value: the inertial dilatancy nu_c - nu ~ 0.15 I, not
+  // particle compliance. About 1 h on one core (ctest -L long).
   if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
-  const RunSummary& a = stress_run(1e-5, 1e8, 250);
-  const RunSummary& b = stress_run(1e-5, 1e9, 250);
-  EXPECT_LT(std::abs(a.nu - b.nu), 3.0 * std::hypot(a.nu_se, b.nu_se) + 1e-3);
+  const RunSummary& a = stress_run(1e-5, 1e9, 250, 40);
+  const RunSummary& b = stress_run(1e-5, 1e10, 250, 30);
+  EXPECT_LT(std::abs(a.nu - b.nu), 3.0 * std::hypot(a.nu_se, b.nu_se));
   EXPECT_LT(std::abs(a.stress_ratio - b.stress_ratio),
             3.0 * std::hypot(a.stress_ratio_se, b.stress_ratio_se));
   for (const RunSummary* s : {&a, &b}) {
@@ -112,5 +115,6 @@ TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
     EXPECT_LT(s->nu, 0.60);
     EXPECT_GT(s->stress_ratio, 0.30);
     EXPECT_LT(s->stress_ratio, 0.45);
+    EXPECT_LT(std::abs(s->stress_control_ratio - 1.0), 3.0 * s->stress_control_ratio_se);
   }
 }
