@@ -99,11 +99,13 @@ TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
 }
 
 TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
-  // Quasi-static side at t* = 1e-5: k* = 1e9 and 1e10 (I = 0.010 and 0.003). nu and
-  // tau_xy/tau_yy no longer depend on k* within their errors; values in the range published for
-  // frictional spheres with mu = 0.5. One decade lower (k* = 1e8, I = 0.032) nu is still
-  // 0.0034 (5 s.e.) below its k* = 1e9 value: the inertial dilatancy nu_c - nu ~ 0.15 I, not
-  // particle compliance. About 1 h on one core (ctest -L long).
+  // Quasi-static side at t* = 1e-5: k* = 1e9 and 1e10 (I = 0.010 and 0.003). Issue 3 asks for
+  // nu and tau_xy/tau_yy independent of k* within their errors, in the published ranges.
+  // Measured (N = 250, one thread, about 45 min in all): tau_xy/tau_yy 0.390 +- 0.003, 0.388 +-
+  // 0.004, 0.392 +- 0.004 at k* = 1e8, 1e9, 1e10 (flat), but nu 0.5824 +- 0.0004, 0.5857 +-
+  // 0.0005, 0.5900 +- 0.0006: still rising by 0.003-0.004 per decade (5 s.e.), so the nu half
+  // of this test FAILS and issue 3 stays open on it. +-10% polydispersity gives the same rise
+  // (0.5846 +- 0.0008 -> 0.5879 +- 0.0010 from 1e8 to 1e9): not ordering of equal spheres.
   if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
   const RunSummary& a = stress_run(1e-5, 1e9, 250, 40);
   const RunSummary& b = stress_run(1e-5, 1e10, 250, 30);
