@@ -101,11 +101,13 @@ TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
 TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
   // Quasi-static side at t* = 1e-5: k* = 1e9 and 1e10 (I = 0.010 and 0.003). Issue 3 asks for
   // nu and tau_xy/tau_yy independent of k* within their errors, in the published ranges.
-  // Measured (N = 250, one thread, about 45 min in all): tau_xy/tau_yy 0.390 +- 0.003, 0.388 +-
-  // 0.004, 0.392 +- 0.004 at k* = 1e8, 1e9, 1e10 (flat), but nu 0.5824 +- 0.0004, 0.5857 +-
-  // 0.0005, 0.5900 +- 0.0006: still rising by 0.003-0.004 per decade (5 s.e.), so the nu half
-  // of this test FAILS and issue 3 stays open on it. +-10% polydispersity gives the same rise
-  // (0.5846 +- 0.0008 -> 0.5879 +- 0.0010 from 1e8 to 1e9): not ordering of equal spheres.
+  // Measured (N = 250, one thread): tau_xy/tau_yy 0.390 +- 0.003, 0.388 +- 0.004, 0.392 +-
+  // 0.004 at k* = 1e8, 1e9, 1e10 (flat); nu 0.5824 +- 0.0004, 0.5857 +- 0.0005, 0.5900 +-
+  // 0.0006. 60-strain runs (stationary after 10 strain; 5-strain block means scatter by 0.0014)
+  // give 0.5824 and 0.5866 at 1e8 and 1e9: the inertial dilatancy nu = nu_c - a I with a ~ 0.19,
+  // which at +-0.0005 is still visible between I = 0.03 and 0.01. Between 1e9 and 1e10 it should
+  // be ~0.0013 (2 s.e.); the 1e10 run (19 strain, 10 of them steady) is 0.003 above that, and
+  // this test FAILS on nu until a longer 1e10 run (~1.5 h) settles it (issue 3).
   if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
   const RunSummary& a = stress_run(1e-5, 1e9, 250, 40);
   const RunSummary& b = stress_run(1e-5, 1e10, 250, 30);
