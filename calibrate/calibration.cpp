@@ -63,6 +63,7 @@ struct Evaluation {
   bool ok = false;
   std::string failure;
   Eigen::VectorXd r, sigma;      // per quantity
+  Eigen::VectorXd sim_rel_se;    // per quantity: the run's own relative standard error
   std::vector<RunSummary> runs;  // per row of the subset
   double chi2 = kInf;
 };
@@ -83,7 +84,6 @@ class Calibrator {
   Scales scales_;
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
   std::string phase_;
-  std::uint64_t seed_shift_ = 0;  // the baseline replicate's other seed
 
   double elapsed() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
@@ -91,12 +91,12 @@ class Calibrator {
 
   // ---- parameters -> runs ----------------------------------------------------------------
 
-  RunParams params_for(const MeasuredRow& row, const Model& m,
-                       const std::vector<double>& th) const {
+  RunParams params_for(const MeasuredRow& row, const Model& m, const std::vector<double>& th,
+                       std::uint64_t seed_shift) const {
     engine::Material mat = data_.material;
     RunParams p;
     p.particles = opt_.particles;
-    p.seed = opt_.seed + seed_shift_;
+    p.seed = opt_.seed + seed_shift;
     p.target_se = opt_.target_se;
     p.max_strain = opt_.max_strain;
     p.min_blocks = opt_.min_blocks;
@@ -145,11 +145,13 @@ class Calibrator {
   }
 
   // Runs every (theta, row) pair in one batch; returns the evaluations in order.
+  // seed_shift: another packing (the baseline replicate); otherwise common random numbers
   std::vector<Evaluation> evaluate(const Model& m, const std::vector<std::vector<double>>& thetas,
-                                   const std::vector<std::size_t>& rows) {
+                                   const std::vector<std::size_t>& rows,
+                                   std::uint64_t seed_shift = 0) {
     std::vector<RunParams> runs;
     for (const auto& th : thetas)
-      for (std::size_t i : rows) runs.push_back(params_for(data_.rows[i], m, th));
+      for (std::size_t i : rows) runs.push_back(params_for(data_.rows[i], m, th, seed_shift));
     regime::BatchOptions bo;
     bo.cache_dir = opt_.cache_dir;
     bo.jobs = std::max(1, opt_.jobs);
@@ -208,6 +210,7 @@ class Calibrator {
     const std::vector<Quantity> q = quantities(rows);
     e.r.resize(q.size());
     e.sigma.resize(q.size());
+    e.sim_rel_se.resize(q.size());
     for (std::size_t k = 0; k < q.size(); ++k) {
       const RunSummary& s = e.runs[pos[q[k].row]];
       if (s.status == "failed") {
@@ -222,6 +225,7 @@ class Calibrator {
       }
       e.r[k] = std::log(sim / q[k].measured);
       const double a = q[k].u / q[k].measured, b = se / sim;
+      e.sim_rel_se[k] = b;
       e.sigma[k] = std::sqrt(a * a + scales_.replica_inflation * b * b);
     }
     e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
@@ -628,22 +632,10 @@ json Calibrator::run() {
   json replicate = {{"seed", opt_.seed + kReplicateSeedShift}};
   {
     phase_ = "baseline replicate";
-    seed_shift_ = kReplicateSeedShift;
-    const Evaluation e_rep = evaluate(base, {declared}, all)[0];
-    seed_shift_ = 0;
+    const Evaluation e_rep = evaluate(base, {declared}, all, kReplicateSeedShift)[0];
     if (e_rep.ok) {
-      double d2 = 0, v = 0;
-      const std::vector<Quantity> q = quantities(all);
-      for (long k = 0; k < e_all.r.size(); ++k) {
-        const double dr = e_all.r[k] - e_rep.r[k];
-        const auto se = [&](const Evaluation& e) {
-          const RunSummary& s = e.runs[std::find(all.begin(), all.end(), q[k].row) - all.begin()];
-          const auto [sim, err] = simulated(s, data_.rows[q[k].row], q[k].what);
-          return err / sim;
-        };
-        d2 += dr * dr;
-        v += std::pow(se(e_all), 2) + std::pow(se(e_rep), 2);
-      }
+      const double d2 = (e_all.r - e_rep.r).squaredNorm();
+      const double v = e_all.sim_rel_se.squaredNorm() + e_rep.sim_rel_se.squaredNorm();
       scales_.replica_inflation = v > 0 ? std::max(1.0, d2 / v) : 1.0;
       replicate["quantities"] = e_all.r.size();
       replicate["rms_log_difference"] = std::sqrt(d2 / std::max<long>(1, e_all.r.size()));

@@ -21,11 +21,10 @@ namespace regimemap::engine {
 // Controlled stress: L_y follows tau_yy - tau0 (see update_stress_control).
 struct StressControl {
   bool enabled = false;
-  double tau0 = 0;                // target tau_yy (simulation units)
-  double relax_time = 0;          // t_r, response time of the box (see update_stress_control)
-  double max_rate = 0.2;          // cap on |d ln L_y/dt| / gamma until tau_yy first reaches tau0
-  double max_rate_held = 5.0;     // safety cap once held: wide enough never to bite on fluctuations
-  double filter_fraction = 1e-9;  // stress error low-passed over this fraction of t_r
+  double tau0 = 0;             // target tau_yy (simulation units)
+  double relax_time = 0;       // t_r, response time of the box (see update_stress_control)
+  double max_rate = 0.2;       // cap on |d ln L_y/dt| / gamma until tau_yy first reaches tau0
+  double max_rate_held = 5.0;  // safety cap once held: wide enough never to bite on fluctuations
 };
 
 struct SimulationSettings {
