@@ -32,6 +32,7 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     p.mu = o.mu;
     p.eps = o.eps;
     p.threads = o.threads.front();
+    if (o.skin > 0) p.skin = o.skin;
     if (o.tstar > 0) {
       p.mode = engine::Mode::stress;
       p.tstar = o.tstar;
@@ -51,6 +52,7 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
       if (o.tstar > 0) j["tstar"] = o.tstar;
       else j["nu"] = c.nu;
       j["kstar"] = o.kstar;
+      j["skin"] = p.skin;
       j["particles"] = c.particles;
       j["threads"] = t.threads;
       j["steps"] = t.steps;

@@ -18,6 +18,7 @@ void add_bench_command(CLI::App& app) {
   c->add_option("--kstar", o->kstar, "stiffness (default 1e5)");
   c->add_option("--steps", o->steps, "timed steps per case (default 4000)");
   c->add_option("--tstar", o->tstar, "controlled-stress cases at this t* instead of fixed nu");
+  c->add_option("--skin", o->skin, "Verlet skin / d (default: the engine's)");
   c->callback([o]() {
     std::fprintf(stderr, "%-40s %10s %12s %10s %8s\n", "case", "ns/p-step", "p-steps/s",
                  "steps/nbr", "RSS MB");

@@ -20,9 +20,13 @@ double max_cut_radius(const Particles& p) {
 // i order, so the list (and everything downstream) does not depend on thread timing.
 template <class Fn>
 void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nbr,
-               std::vector<std::uint8_t>& image, Fn&& fn) {
+               std::vector<std::uint8_t>& image, Fn&& fn, std::size_t expected_pairs = 0) {
   std::vector<std::vector<int>> tj(threads);
   std::vector<std::vector<std::uint8_t>> ti(threads);
+  for (int t = 0; t < threads; ++t) {  // about the last list's share: no regrowth while filling
+    tj[t].reserve(expected_pairs * 11 / (10 * threads) + 64);
+    ti[t].reserve(expected_pairs * 11 / (10 * threads) + 64);
+  }
   std::vector<int> count(n, 0);
   std::vector<int> chunk_begin(threads + 1);
   for (int t = 0; t <= threads; ++t) chunk_begin[t] = static_cast<int>((long)n * t / threads);
@@ -144,6 +148,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
     } else {
       remap_.clear();
     }
+    const bool sorted_cells = !order.empty();
     build_csr(n, threads, start, nbr, image, [&](int i, auto emit) {
       const int c = cell_idx[i];
       const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
@@ -170,11 +175,13 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
             const int oc = (ox * ncy + oy) * ncz + oz;
             const Vec3 sh = box.image_shift(nx, ny, nz);
             const int code = image_code(nx, ny, nz);
-            // a cell lists its particles in increasing index: skip to the first j > i
+            // a cell lists its particles in increasing index: skip to the first j > i (after
+            // the spatial sort a cell is the index range itself)
             const int* cells = cell_items_.data();
             const int* cell_end = cells + cell_start_[oc + 1];
-            for (const int* q = std::upper_bound(cells + cell_start_[oc], cell_end, i);
-                 q != cell_end; ++q) {
+            const int* first = sorted_cells ? cells + std::max(cell_start_[oc], i + 1)
+                                            : std::upper_bound(cells + cell_start_[oc], cell_end, i);
+            for (const int* q = first; q < cell_end; ++q) {
               const int j = *q;
               const double rc = ri + p.cut_radius[j];
               if (norm2(xi - p.pos[j] - sh) < rc * rc) emit(j, code);
@@ -182,7 +189,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
           }
         }
       }
-    });
+    }, old_nbr.size());
   }
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
@@ -217,6 +224,8 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
       }
     }
   }
+  owner.resize(nbr.size());
+  for (int i = 0; i < n; ++i) std::fill(owner.begin() + start[i], owner.begin() + start[i + 1], i);
   in_contact.resize(hist.size());
   for (std::size_t k = 0; k < hist.size(); ++k) in_contact[k] = hist[k].t_start >= 0;
   ++builds;

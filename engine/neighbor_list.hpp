@@ -16,6 +16,7 @@ class NeighborList {
  public:
   std::vector<int> start;           // CSR offsets, size N+1
   std::vector<int> nbr;             // j of each pair
+  std::vector<int> owner;           // i of each pair (the CSR row), for loops over pairs alone
   std::vector<std::uint8_t> image;  // image code of j (shear_box.hpp)
   std::vector<contact::ContactHistory> hist;
   // 1 where hist holds a live contact (t_start >= 0), kept beside hist so the force loop's

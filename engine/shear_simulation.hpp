@@ -212,6 +212,7 @@ class ShearSimulation {
     Vec3* T = p.torque.data();
     const int* start = nl.start.data();
     const int* nbr = nl.nbr.data();
+    const int* owner = nl.owner.data();
     const std::uint8_t* img = nl.image.data();
     std::uint8_t* in_contact = nl.in_contact.data();
     contact::ContactHistory* hist = nl.hist.data();
@@ -238,21 +239,20 @@ class ShearSimulation {
       // distance pass: branch-free compaction of the touching pairs
       ws.touching.resize(start[hi] - start[lo] + 1);
       TouchingPair* touching = ws.touching.data();
+      // (one flat loop over the pairs: a loop per particle with its 3-5 pairs mispredicted
+      // its exit once per particle and cost a third of the step)
       int m = 0;
-      for (int i = lo; i < hi; ++i) {
-        const Vec3 xi = pos[i];
-        const double ri = rad[i];
-        for (int k = start[i]; k < start[i + 1]; ++k) {
-          const int j = nbr[k];
-          const int c = img[k];
-          const Vec3 d = xi - pos[j] - shift[c];
-          const double r2 = norm2(d);
-          const double rs = ri + rad[j];
-          const bool touch = r2 < rs * rs;
-          touching[m] = {i, j, k, c};
-          m += touch;
-          if (!touch && in_contact[k]) end_contact(a, i, j, k, d, r2, rs, vshift[c]);
-        }
+      for (int k = start[lo], k_end = start[hi]; k < k_end; ++k) {
+        const int i = owner[k];
+        const int j = nbr[k];
+        const int c = img[k];
+        const Vec3 d = pos[i] - pos[j] - shift[c];
+        const double r2 = norm2(d);
+        const double rs = rad[i] + rad[j];
+        const bool touch = r2 < rs * rs;
+        touching[m] = {i, j, k, c};
+        m += touch;
+        if (!touch && in_contact[k]) end_contact(a, i, j, k, d, r2, rs, vshift[c]);
       }
 
       // contact pass, in blocks: gather each contact's kinematics into arrays, evaluate the
