@@ -101,16 +101,16 @@ TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
 TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
   // Quasi-static side at t* = 1e-5: k* = 1e9 and 1e10 (I = 0.010 and 0.003). Issue 3 asks for
   // nu and tau_xy/tau_yy independent of k* within their errors, in the published ranges.
-  // Measured (N = 250, one thread): tau_xy/tau_yy 0.390 +- 0.003, 0.388 +- 0.004, 0.392 +-
-  // 0.004 at k* = 1e8, 1e9, 1e10 (flat); nu 0.5824 +- 0.0004, 0.5857 +- 0.0005, 0.5900 +-
-  // 0.0006. 60-strain runs (stationary after 10 strain; 5-strain block means scatter by 0.0014)
-  // give 0.5824 and 0.5866 at 1e8 and 1e9: the inertial dilatancy nu = nu_c - a I with a ~ 0.19,
-  // which at +-0.0005 is still visible between I = 0.03 and 0.01. Between 1e9 and 1e10 it should
-  // be ~0.0013 (2 s.e.); the 1e10 run (19 strain, 10 of them steady) is 0.003 above that, and
-  // this test FAILS on nu until a longer 1e10 run (~1.5 h) settles it (issue 3).
+  // Measured, 60-strain runs (N = 250, one thread; the 1e10 run took 78 min): tau_xy/tau_yy
+  // 0.391 +- 0.002, 0.388 +- 0.004, 0.384 +- 0.002 at k* = 1e8, 1e9, 1e10 (flat within 2 s.e.),
+  // nu 0.5824, 0.5866, 0.5898 +- 0.0003. Each nu series is stationary after 10 strain: 5-strain
+  // block means at 1e10 0.5883-0.5907, no creep. So nu still rises by 0.0034 between I = 0.010
+  // and 0.003 (7 s.e.), after 0.0042 between 0.032 and 0.010: slower than the linear inertial
+  // dilatancy nu_c - a I, which predicts 0.0013. The quasi-static plateau in nu is not reached at
+  // I = 0.003 at this precision, and this test FAILS on nu (issue 3 stays open on that clause).
   if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
-  const RunSummary& a = stress_run(1e-5, 1e9, 250, 40);
-  const RunSummary& b = stress_run(1e-5, 1e10, 250, 30);
+  const RunSummary& a = stress_run(1e-5, 1e9, 250, 60);
+  const RunSummary& b = stress_run(1e-5, 1e10, 250, 60);
   EXPECT_LT(std::abs(a.nu - b.nu), 3.0 * std::hypot(a.nu_se, b.nu_se));
   EXPECT_LT(std::abs(a.stress_ratio - b.stress_ratio),
             3.0 * std::hypot(a.stress_ratio_se, b.stress_ratio_se));
