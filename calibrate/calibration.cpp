@@ -725,7 +725,12 @@ json Calibrator::run() {
     const Parameter& ep = f.model.params.back();
     const double ev = f.theta.back();
     const bool at_bound = std::abs(ev - ep.lo) < 1e-9 || std::abs(ev - ep.hi) < 1e-9;
-    const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain && !at_bound;
+    // and it must differ from its "off" value (its start: alpha 1, no pull-off, the declared
+    // eps or n) by more than its uncertainty allows: a fit that lands on about the base model
+    // (alpha 1.06 +- 0.08) is the base model with other run noise, not an effect
+    const double z_off = std::abs(ev - ep.start) / f.se.back();
+    const bool significant = std::isfinite(z_off) && z_off >= opt_.adopt_min_parameter_z;
+    const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain && !at_bound && significant;
     // held out: clearly better than the base fit, and within a few noise levels of the data
     // (an effect that leaves most of the residual does not explain it)
     const double held_noise =
@@ -745,6 +750,7 @@ json Calibrator::run() {
         {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
         {"supported", ic_ok && held_ok},
         {"parameter_at_bound", at_bound},
+        {"parameter_z_from_off", std::isfinite(z_off) ? json(z_off) : json(nullptr)},
         {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
         {"iterations", f.iterations},
         {"trace", f.trace}};
@@ -752,29 +758,14 @@ json Calibrator::run() {
     candidates.push_back(cj);
     if (ic_ok && held_ok) supported.push_back(k);
   }
-  // Of the supported candidates the best by QAICc, unless another is within the tie margin:
-  // the criterion cannot tell them apart, so the held-out rows decide (and the report says so).
+  // Of the supported candidates the best by QAICc. One within the margin is named as an
+  // alternative the data cannot rule out. (The held-out RMS used to break such ties: an
+  // unweighted statistic of 3 rows whose weighted chi2 is already in the criterion, it flipped
+  // with the run noise, 0.067 against 0.071, and named cohesion for hidden friction.)
   std::string choice_note;
   for (std::size_t k : supported) {
     const double ic = candidates[k]["aicc"].get<double>();
     if (chosen < 0 || ic < chosen_ic) chosen = static_cast<int>(k), chosen_ic = ic;
-  }
-  if (chosen >= 0 && !heldout_rows_.empty()) {
-    int by_heldout = chosen;
-    for (std::size_t k : supported) {
-      const double ic = candidates[k]["aicc"].get<double>();
-      if (ic - chosen_ic < opt_.adopt_min_ic_gain &&
-          candidates[k]["heldout_rms_log_error"].get<double>() <
-              candidates[by_heldout]["heldout_rms_log_error"].get<double>())
-        by_heldout = static_cast<int>(k);
-    }
-    if (by_heldout != chosen) {
-      choice_note = candidates[by_heldout]["name"].get<std::string>() + " and " +
-                    candidates[chosen]["name"].get<std::string>() +
-                    " are within the information-criterion margin; the held-out error chose " +
-                    candidates[by_heldout]["name"].get<std::string>();
-      chosen = by_heldout;
-    }
   }
   json alternatives = json::array();
   for (std::size_t k : supported)
@@ -782,6 +773,10 @@ json Calibrator::run() {
         candidates[k]["aicc"].get<double>() - candidates[chosen]["aicc"].get<double>() <
             opt_.adopt_min_ic_gain)
       alternatives.push_back(candidates[k]["name"]);
+  if (!alternatives.empty())
+    choice_note = "within " + fmt(opt_.adopt_min_ic_gain) +
+                  " of the chosen QAICc: " + alternatives.dump() +
+                  "; the data barely tell them apart";
   const Fit& final_fit = chosen >= 0 ? fits[chosen] : fb;
   const Evaluation& final_held = chosen >= 0 ? held[chosen] : hb;
 
@@ -854,7 +849,8 @@ json Calibrator::run() {
                    {"engine_version", engine::engine_version()},
                    {"adopt_min_ic_gain", opt_.adopt_min_ic_gain},
                    {"adopt_max_heldout_ratio", opt_.adopt_max_heldout_ratio},
-                   {"adopt_max_heldout_noise", opt_.adopt_max_heldout_noise}};
+                   {"adopt_max_heldout_noise", opt_.adopt_max_heldout_noise},
+                   {"adopt_min_parameter_z", opt_.adopt_min_parameter_z}};
   j["runs"] = runs_;
   j["runs_executed"] = executed_;
   j["runs_cached"] = cached_;

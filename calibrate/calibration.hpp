@@ -42,6 +42,7 @@ struct CalibrationOptions {
   double adopt_min_ic_gain = 10.0;
   double adopt_max_heldout_ratio = 0.75;
   double adopt_max_heldout_noise = 3.0;  // and at most this many times the held-out noise
+  double adopt_min_parameter_z = 2.0;    // and the effect's parameter this many s.e. from "off"
   std::function<void(const CalibrationProgress&)> progress;
   regime::Runner runner;  // empty: the engine
 };

@@ -195,8 +195,12 @@ void write_report(const json& rep, const std::string& dir) {
      << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "
      << g(rep["settings"]["adopt_max_heldout_ratio"]) << " of the base fit's and at most "
      << g(rep["settings"]["adopt_max_heldout_noise"])
-     << " times the held-out noise, and its parameter is not on a bound (overdispersion ĉ = "
-     << g(rep["overdispersion"]) << ").\n\n";
+     << " times the held-out noise, and its parameter is not on a bound and lies at least "
+     << g(rep["settings"]["adopt_min_parameter_z"])
+     << " standard errors from its \"off\" value (overdispersion ĉ = " << g(rep["overdispersion"])
+     << ").\n\n";
+  if (rep.contains("choice_note"))
+    md << "Choice: " << rep["choice_note"].get<std::string>() << ".\n\n";
   md << "![measured against simulated](measured_vs_simulated.svg)\n\n";
   md << "## Rows\n\n| line | mode | quantity | γ [1/s] | measured | simulated before | simulated "
         "after "
