@@ -252,7 +252,9 @@ class ShearSimulation {
         const bool touch = r2 < rs * rs;
         touching[m] = {i, j, k, c};
         m += touch;
-        if (!touch && in_contact[k]) end_contact(a, i, j, k, d, r2, rs, vshift[c]);
+        // (one rarely taken branch: "&&" made a branch on touch, true for 2 pairs in 3 and
+        // mispredicted at every change)
+        if (in_contact[k] & !touch) end_contact(a, i, j, k, d, r2, rs, vshift[c]);
       }
 
       // contact pass, in blocks: gather each contact's kinematics into arrays, evaluate the
