@@ -18,14 +18,17 @@ double max_cut_radius(const Particles& p) {
 
 // Builds per-i pair lists with fn(i, emit) over chunks in parallel and concatenates them in
 // i order, so the list (and everything downstream) does not depend on thread timing.
+// emit(j, code, keep) stores the candidate always and keeps it only if keep: no branch on the
+// distance test, which passes for about one candidate in six and mispredicted.
 template <class Fn>
 void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nbr,
                std::vector<std::uint8_t>& image, Fn&& fn, std::size_t expected_pairs = 0) {
   std::vector<std::vector<int>> tj(threads);
   std::vector<std::vector<std::uint8_t>> ti(threads);
-  for (int t = 0; t < threads; ++t) {  // about the last list's share: no regrowth while filling
-    tj[t].reserve(expected_pairs * 11 / (10 * threads) + 64);
-    ti[t].reserve(expected_pairs * 11 / (10 * threads) + 64);
+  std::vector<std::size_t> used(threads, 0);
+  for (int t = 0; t < threads; ++t) {  // about the last list's share: little regrowth
+    tj[t].resize(expected_pairs * 11 / (10 * threads) + 64);
+    ti[t].resize(tj[t].size());
   }
   std::vector<int> count(n, 0);
   std::vector<int> chunk_begin(threads + 1);
@@ -36,14 +39,20 @@ void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nb
 #ifdef _OPENMP
     t = omp_get_thread_num();
 #endif
+    std::vector<int>& bj = tj[t];
+    std::vector<std::uint8_t>& bc = ti[t];
+    std::size_t u = 0;
     for (int i = chunk_begin[t]; i < chunk_begin[t + 1]; ++i) {
-      const std::size_t before = tj[t].size();
-      fn(i, [&](int j, int code) {
-        tj[t].push_back(j);
-        ti[t].push_back(static_cast<std::uint8_t>(code));
+      const std::size_t before = u;
+      fn(i, [&](int j, int code, bool keep) {
+        if (u == bj.size()) bj.resize(2 * u + 64), bc.resize(2 * u + 64);
+        bj[u] = j;
+        bc[u] = static_cast<std::uint8_t>(code);
+        u += keep;
       });
-      count[i] = static_cast<int>(tj[t].size() - before);
+      count[i] = static_cast<int>(u - before);
     }
+    used[t] = u;
   }
   start.assign(n + 1, 0);
   for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
@@ -51,9 +60,9 @@ void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nb
   image.resize(start[n]);
   std::size_t off = 0;
   for (int t = 0; t < threads; ++t) {
-    std::copy(tj[t].begin(), tj[t].end(), nbr.begin() + off);
-    std::copy(ti[t].begin(), ti[t].end(), image.begin() + off);
-    off += tj[t].size();
+    std::copy(tj[t].begin(), tj[t].begin() + used[t], nbr.begin() + off);
+    std::copy(ti[t].begin(), ti[t].begin() + used[t], image.begin() + off);
+    off += used[t];
   }
 }
 
@@ -68,7 +77,7 @@ void NeighborList::all_pairs(const Particles& p, const ShearBox& box, double ski
       const double rc = p.cut_radius[i] + p.cut_radius[j] + skin;
       for (int code = 0; code < 27; ++code) {
         const Vec3 s = box.image_shift(image_nx(code), image_ny(code), image_nz(code));
-        if (norm2(p.pos[i] - p.pos[j] - s) < rc * rc) emit(j, code);
+        emit(j, code, norm2(p.pos[i] - p.pos[j] - s) < rc * rc);
       }
     }
   });
@@ -184,7 +193,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
             for (const int* q = first; q < cell_end; ++q) {
               const int j = *q;
               const double rc = ri + p.cut_radius[j];
-              if (norm2(xi - p.pos[j] - sh) < rc * rc) emit(j, code);
+              emit(j, code, norm2(xi - p.pos[j] - sh) < rc * rc);
             }
           }
         }
