@@ -43,14 +43,16 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     for (const auto& t : timings) {
       nlohmann::json j;
       const std::string where = o.tstar > 0 ? " t*=" + std::to_string(o.tstar).substr(0, 7)
-                                             : " nu=" + std::to_string(c.nu).substr(0, 4);
-      j["case"] = c.law + "/" + c.tangential + where +
-                  " N=" + std::to_string(c.particles) + " T=" + std::to_string(t.threads);
+                                            : " nu=" + std::to_string(c.nu).substr(0, 4);
+      j["case"] = c.law + "/" + c.tangential + where + " N=" + std::to_string(c.particles) +
+                  " T=" + std::to_string(t.threads);
       j["law"] = c.law;
       j["tangential"] = c.tangential;
       j["mode"] = o.tstar > 0 ? "stress" : "volume";
-      if (o.tstar > 0) j["tstar"] = o.tstar;
-      else j["nu"] = c.nu;
+      if (o.tstar > 0)
+        j["tstar"] = o.tstar;
+      else
+        j["nu"] = c.nu;
       j["kstar"] = o.kstar;
       j["skin"] = p.skin;
       j["particles"] = c.particles;

@@ -20,7 +20,7 @@ struct BenchOptions {
   std::vector<int> threads{1, 2};
   double kstar = 1e5, mu = 0.5, eps = 0.7;
   double tstar = 0;  // > 0: controlled-stress cases at this t* (nu then only labels the case)
-  double skin = 0;  // > 0: Verlet skin / d; otherwise the engine's default
+  double skin = 0;   // > 0: Verlet skin / d; otherwise the engine's default
   long steps = 4000;
   double warmup_strain = 1.0;
 };

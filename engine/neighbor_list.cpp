@@ -158,47 +158,51 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
       remap_.clear();
     }
     const bool sorted_cells = !order.empty();
-    build_csr(n, threads, start, nbr, image, [&](int i, auto emit) {
-      const int c = cell_idx[i];
-      const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
-      const Vec3 xi = p.pos[i];
-      const double ri = p.cut_radius[i] + skin;
-      for (int dx = -1; dx <= 1; ++dx) {
-        int ox = cx + dx, nx = 0;
-        if (ox < 0)
-          ox += ncx, nx = -1;
-        else if (ox >= ncx)
-          ox -= ncx, nx = 1;
-        for (int dy = -1; dy <= 1; ++dy) {
-          int oy = cy + dy, ny = 0;
-          if (oy < 0)
-            oy += ncy, ny = -1;
-          else if (oy >= ncy)
-            oy -= ncy, ny = 1;
-          for (int dz = -1; dz <= 1; ++dz) {
-            int oz = cz + dz, nz = 0;
-            if (oz < 0)
-              oz += ncz, nz = -1;
-            else if (oz >= ncz)
-              oz -= ncz, nz = 1;
-            const int oc = (ox * ncy + oy) * ncz + oz;
-            const Vec3 sh = box.image_shift(nx, ny, nz);
-            const int code = image_code(nx, ny, nz);
-            // a cell lists its particles in increasing index: skip to the first j > i (after
-            // the spatial sort a cell is the index range itself)
-            const int* cells = cell_items_.data();
-            const int* cell_end = cells + cell_start_[oc + 1];
-            const int* first = sorted_cells ? cells + std::max(cell_start_[oc], i + 1)
-                                            : std::upper_bound(cells + cell_start_[oc], cell_end, i);
-            for (const int* q = first; q < cell_end; ++q) {
-              const int j = *q;
-              const double rc = ri + p.cut_radius[j];
-              emit(j, code, norm2(xi - p.pos[j] - sh) < rc * rc);
+    build_csr(
+        n, threads, start, nbr, image,
+        [&](int i, auto emit) {
+          const int c = cell_idx[i];
+          const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
+          const Vec3 xi = p.pos[i];
+          const double ri = p.cut_radius[i] + skin;
+          for (int dx = -1; dx <= 1; ++dx) {
+            int ox = cx + dx, nx = 0;
+            if (ox < 0)
+              ox += ncx, nx = -1;
+            else if (ox >= ncx)
+              ox -= ncx, nx = 1;
+            for (int dy = -1; dy <= 1; ++dy) {
+              int oy = cy + dy, ny = 0;
+              if (oy < 0)
+                oy += ncy, ny = -1;
+              else if (oy >= ncy)
+                oy -= ncy, ny = 1;
+              for (int dz = -1; dz <= 1; ++dz) {
+                int oz = cz + dz, nz = 0;
+                if (oz < 0)
+                  oz += ncz, nz = -1;
+                else if (oz >= ncz)
+                  oz -= ncz, nz = 1;
+                const int oc = (ox * ncy + oy) * ncz + oz;
+                const Vec3 sh = box.image_shift(nx, ny, nz);
+                const int code = image_code(nx, ny, nz);
+                // a cell lists its particles in increasing index: skip to the first j > i (after
+                // the spatial sort a cell is the index range itself)
+                const int* cells = cell_items_.data();
+                const int* cell_end = cells + cell_start_[oc + 1];
+                const int* first = sorted_cells
+                                       ? cells + std::max(cell_start_[oc], i + 1)
+                                       : std::upper_bound(cells + cell_start_[oc], cell_end, i);
+                for (const int* q = first; q < cell_end; ++q) {
+                  const int j = *q;
+                  const double rc = ri + p.cut_radius[j];
+                  emit(j, code, norm2(xi - p.pos[j] - sh) < rc * rc);
+                }
+              }
             }
           }
-        }
-      }
-    }, old_nbr.size());
+        },
+        old_nbr.size());
   }
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
