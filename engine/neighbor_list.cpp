@@ -165,24 +165,20 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
           const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
           const Vec3 xi = p.pos[i];
           const double ri = p.cut_radius[i] + skin;
+          // neighbour cell along one axis, wrapped into the box, and the image it lies in
+          auto wrap = [](int c, int nc, int& image) {
+            image = c < 0 ? -1 : (c >= nc ? 1 : 0);
+            return c - image * nc;
+          };
           for (int dx = -1; dx <= 1; ++dx) {
-            int ox = cx + dx, nx = 0;
-            if (ox < 0)
-              ox += ncx, nx = -1;
-            else if (ox >= ncx)
-              ox -= ncx, nx = 1;
+            int nx;
+            const int ox = wrap(cx + dx, ncx, nx);
             for (int dy = -1; dy <= 1; ++dy) {
-              int oy = cy + dy, ny = 0;
-              if (oy < 0)
-                oy += ncy, ny = -1;
-              else if (oy >= ncy)
-                oy -= ncy, ny = 1;
+              int ny;
+              const int oy = wrap(cy + dy, ncy, ny);
               for (int dz = -1; dz <= 1; ++dz) {
-                int oz = cz + dz, nz = 0;
-                if (oz < 0)
-                  oz += ncz, nz = -1;
-                else if (oz >= ncz)
-                  oz -= ncz, nz = 1;
+                int nz;
+                const int oz = wrap(cz + dz, ncz, nz);
                 const int oc = (ox * ncy + oy) * ncz + oz;
                 const Vec3 sh = box.image_shift(nx, ny, nz);
                 const int code = image_code(nx, ny, nz);
