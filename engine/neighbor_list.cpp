@@ -22,15 +22,19 @@ double max_cut_radius(const Particles& p) {
 // distance test, which passes for about one candidate in six and mispredicted.
 template <class Fn>
 void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nbr,
-               std::vector<std::uint8_t>& image, Fn&& fn, std::size_t expected_pairs = 0) {
-  std::vector<std::vector<int>> tj(threads);
-  std::vector<std::vector<std::uint8_t>> ti(threads);
+               std::vector<std::uint8_t>& image, std::vector<int>* owner, Fn&& fn,
+               CsrScratch& scratch, std::size_t expected_pairs = 0) {
+  std::vector<std::vector<int>>& tj = scratch.j;
+  std::vector<std::vector<std::uint8_t>>& ti = scratch.code;
+  tj.resize(threads);
+  ti.resize(threads);
   std::vector<std::size_t> used(threads, 0);
   for (int t = 0; t < threads; ++t) {  // about the last list's share: little regrowth
-    tj[t].resize(expected_pairs * 11 / (10 * threads) + 64);
-    ti[t].resize(tj[t].size());
+    const std::size_t want = expected_pairs * 11 / (10 * threads) + 64;
+    if (tj[t].size() < want) tj[t].resize(want), ti[t].resize(want);
   }
-  std::vector<int> count(n, 0);
+  std::vector<int>& count = scratch.count;
+  count.resize(n);
   std::vector<int> chunk_begin(threads + 1);
   for (int t = 0; t <= threads; ++t) chunk_begin[t] = static_cast<int>((long)n * t / threads);
 #pragma omp parallel num_threads(threads)
@@ -53,16 +57,23 @@ void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nb
       count[i] = static_cast<int>(u - before);
     }
     used[t] = u;
-  }
-  start.assign(n + 1, 0);
-  for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
-  nbr.resize(start[n]);
-  image.resize(start[n]);
-  std::size_t off = 0;
-  for (int t = 0; t < threads; ++t) {
-    std::copy(tj[t].begin(), tj[t].begin() + used[t], nbr.begin() + off);
-    std::copy(ti[t].begin(), ti[t].begin() + used[t], image.begin() + off);
-    off += used[t];
+#pragma omp barrier
+#pragma omp single
+    {
+      start.resize(n + 1);
+      start[0] = 0;
+      for (int i = 0; i < n; ++i) start[i + 1] = start[i] + count[i];
+      nbr.resize(start[n]);
+      image.resize(start[n]);
+      if (owner) owner->resize(start[n]);
+    }
+    // each thread places its own chunk (in the cache of the thread that reads it next)
+    const int off = start[chunk_begin[t]];
+    std::copy(bj.begin(), bj.begin() + u, nbr.begin() + off);
+    std::copy(bc.begin(), bc.begin() + u, image.begin() + off);
+    if (owner)
+      for (int i = chunk_begin[t]; i < chunk_begin[t + 1]; ++i)
+        std::fill(owner->begin() + start[i], owner->begin() + start[i + 1], i);
   }
 }
 
@@ -72,15 +83,19 @@ void NeighborList::all_pairs(const Particles& p, const ShearBox& box, double ski
                              std::vector<int>& start, std::vector<int>& nbr,
                              std::vector<std::uint8_t>& image) {
   const int n = static_cast<int>(p.size());
-  build_csr(n, 1, start, nbr, image, [&](int i, auto emit) {
-    for (int j = i + 1; j < n; ++j) {
-      const double rc = p.cut_radius[i] + p.cut_radius[j] + skin;
-      for (int code = 0; code < 27; ++code) {
-        const Vec3 s = box.image_shift(image_nx(code), image_ny(code), image_nz(code));
-        emit(j, code, norm2(p.pos[i] - p.pos[j] - s) < rc * rc);
-      }
-    }
-  });
+  CsrScratch scratch;
+  build_csr(
+      n, 1, start, nbr, image, nullptr,
+      [&](int i, auto emit) {
+        for (int j = i + 1; j < n; ++j) {
+          const double rc = p.cut_radius[i] + p.cut_radius[j] + skin;
+          for (int code = 0; code < 27; ++code) {
+            const Vec3 s = box.image_shift(image_nx(code), image_ny(code), image_nz(code));
+            emit(j, code, norm2(p.pos[i] - p.pos[j] - s) < rc * rc);
+          }
+        }
+      },
+      scratch);
 }
 
 void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) {
@@ -106,10 +121,11 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
   }
   box_ref_ = box;
 
-  // Old list, kept to carry contact history over to the new one.
-  std::vector<int> old_start;
-  std::vector<int> old_nbr;
-  std::vector<contact::ContactHistory> old_hist;
+  // Old list, kept to carry contact history over to the new one. (The two sets of buffers
+  // swap roles at each build and keep their capacity: fresh ones page-faulted at every build.)
+  std::vector<int>& old_start = prev_start_;
+  std::vector<int>& old_nbr = prev_nbr_;
+  std::vector<contact::ContactHistory>& old_hist = prev_hist_;
   old_start.swap(start);
   old_nbr.swap(nbr);
   old_hist.swap(hist);
@@ -145,7 +161,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
     std::vector<int> order;  // new index -> old index
     if (n >= sort_min_particles) {
       order = cell_items_;
-      p.permute(order);
+      p.permute(order, permute_spare_, threads);
       std::vector<Vec3> s_old = s_ref_;
       std::vector<int> c_old = cell_idx;
       for (int k = 0; k < n; ++k) {
@@ -159,7 +175,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
     }
     const bool sorted_cells = !order.empty();
     build_csr(
-        n, threads, start, nbr, image,
+        n, threads, start, nbr, image, &owner,
         [&](int i, auto emit) {
           const int c = cell_idx[i];
           const int cx = c / (ncy * ncz), cy = (c / ncz) % ncy, cz = c % ncz;
@@ -170,26 +186,39 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
             image = c < 0 ? -1 : (c >= nc ? 1 : 0);
             return c - image * nc;
           };
+          const int* cells = cell_items_.data();
+          // the cells z-1, z, z+1 of one (x, y) column are consecutive, so (after the spatial
+          // sort) their particles are one index range: scan it as one run per image in z,
+          // which visits 9 runs instead of 27 cells and lists the same pairs in the same order
+          int z_first[3], z_last[3], z_image[3], runs = 0;
+          for (int dz = -1; dz <= 1; ++dz) {
+            int nz;
+            const int oz = wrap(cz + dz, ncz, nz);
+            if (sorted_cells && runs > 0 && z_image[runs - 1] == nz && z_last[runs - 1] + 1 == oz) {
+              z_last[runs - 1] = oz;
+            } else {
+              z_first[runs] = z_last[runs] = oz, z_image[runs] = nz;
+              ++runs;
+            }
+          }
           for (int dx = -1; dx <= 1; ++dx) {
             int nx;
             const int ox = wrap(cx + dx, ncx, nx);
             for (int dy = -1; dy <= 1; ++dy) {
               int ny;
               const int oy = wrap(cy + dy, ncy, ny);
-              for (int dz = -1; dz <= 1; ++dz) {
-                int nz;
-                const int oz = wrap(cz + dz, ncz, nz);
-                const int oc = (ox * ncy + oy) * ncz + oz;
-                const Vec3 sh = box.image_shift(nx, ny, nz);
-                const int code = image_code(nx, ny, nz);
+              const int column = (ox * ncy + oy) * ncz;
+              for (int r = 0; r < runs; ++r) {
+                const Vec3 sh = box.image_shift(nx, ny, z_image[r]);
+                const int code = image_code(nx, ny, z_image[r]);
                 // a cell lists its particles in increasing index: skip to the first j > i (after
-                // the spatial sort a cell is the index range itself)
-                const int* cells = cell_items_.data();
-                const int* cell_end = cells + cell_start_[oc + 1];
-                const int* first = sorted_cells
-                                       ? cells + std::max(cell_start_[oc], i + 1)
-                                       : std::upper_bound(cells + cell_start_[oc], cell_end, i);
-                for (const int* q = first; q < cell_end; ++q) {
+                // the spatial sort a run of cells is the index range itself)
+                const int* run_end = cells + cell_start_[column + z_last[r] + 1];
+                const int* first =
+                    sorted_cells
+                        ? cells + std::max(cell_start_[column + z_first[r]], i + 1)
+                        : std::upper_bound(cells + cell_start_[column + z_first[r]], run_end, i);
+                for (const int* q = first; q < run_end; ++q) {
                   const int j = *q;
                   const double rc = ri + p.cut_radius[j];
                   emit(j, code, norm2(xi - p.pos[j] - sh) < rc * rc);
@@ -198,13 +227,17 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
             }
           }
         },
-        old_nbr.size());
+        csr_scratch_, old_nbr.size());
   }
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
   // Pairs are stored under the smaller index. Only records that hold something (a contact, or
   // a spring left by a caller) are looked up; the rest start empty anyway.
-  hist.assign(nbr.size(), contact::ContactHistory{});
+  const long pairs = static_cast<long>(nbr.size());
+  hist.resize(pairs);
+  in_contact.resize(pairs);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (long k = 0; k < pairs; ++k) hist[k] = contact::ContactHistory{}, in_contact[k] = 0;
   if (!old_start.empty()) {
     const bool sorted = !remap_.empty() && !brute_force_used;
     std::vector<int> new_of_old;
@@ -227,16 +260,18 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
         for (int k = start[i]; k < start[i + 1]; ++k) {
           if (nbr[k] == j) {
             hist[k] = h;
+            in_contact[k] = h.t_start >= 0;
             break;
           }
         }
       }
     }
   }
-  owner.resize(nbr.size());
-  for (int i = 0; i < n; ++i) std::fill(owner.begin() + start[i], owner.begin() + start[i + 1], i);
-  in_contact.resize(hist.size());
-  for (std::size_t k = 0; k < hist.size(); ++k) in_contact[k] = hist[k].t_start >= 0;
+  if (brute_force_used) {
+    owner.resize(nbr.size());
+    for (int i = 0; i < n; ++i)
+      std::fill(owner.begin() + start[i], owner.begin() + start[i + 1], i);
+  }
   ++builds;
 }
 

@@ -12,6 +12,13 @@
 
 namespace regimemap::engine {
 
+// Per-thread pair buffers of a list build, kept between builds.
+struct CsrScratch {
+  std::vector<std::vector<int>> j;
+  std::vector<std::vector<std::uint8_t>> code;
+  std::vector<int> count;
+};
+
 class NeighborList {
  public:
   std::vector<int> start;           // CSR offsets, size N+1
@@ -51,6 +58,10 @@ class NeighborList {
   double skin_ = 0, cut_max_ = 0;
   std::vector<int> cell_start_, cell_items_;
   std::vector<int> remap_;  // new index -> old index of the last build's sort (empty: none)
+  std::vector<int> prev_start_, prev_nbr_;  // the list before the last build (its buffers)
+  std::vector<contact::ContactHistory> prev_hist_;
+  CsrScratch csr_scratch_;
+  Particles permute_spare_;  // the other buffers of the spatial sort
 };
 
 }  // namespace regimemap::engine

@@ -54,6 +54,7 @@ class ShearSimulation {
     set.threads = t;
     scratch_.resize(t);
     acc_.resize(t);
+    split_.resize(t + 1);
     for (std::size_t i = 0; i < p.size(); ++i) solid_volume_ += p.mass[i];  // rho = 1
     uniform_mass_ =
         std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
@@ -72,6 +73,7 @@ class ShearSimulation {
     set.threads = std::max(1, t);
     scratch_.assign(set.threads, {});
     acc_.assign(set.threads, {});
+    if (nl.built()) update_split();
   }
 
   void step() { advance<false>(nullptr); }
@@ -125,6 +127,7 @@ class ShearSimulation {
   };
   std::vector<ThreadScratch> scratch_;
   std::vector<Accumulators> acc_;
+  std::vector<int> split_;  // first particle owned by each thread (compute_forces)
   bool uniform_mass_ = false;
   double solid_volume_ = 0;
   double k_smooth_ = 0;       // smoothed compression stiffness (stress control)
@@ -147,18 +150,45 @@ class ShearSimulation {
     // since the last list build (one pass over the particles instead of two)
     double drift2 = 0;
     const bool listed = nl.built();
-#pragma omp parallel for num_threads(set.threads) schedule(static) reduction(max : drift2)
-    for (int i = 0; i < n; ++i) {
-      p.vel[i] += (h * p.inv_mass[i]) * p.force[i];
-      p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
-      p.pos[i] += dt * p.vel[i];
-      p.pos[i].y *= fy;
-      if (listed) drift2 = std::max(drift2, norm2(nl.drift(i, p.pos[i], box)));
+    // (over the particles each thread owns in the force loop: a different split moved the
+    // particles between the two, and their cache lines between cores, twice per step)
+    const int nt = set.threads;
+    const int* split = split_.data();
+#pragma omp parallel num_threads(nt) reduction(max : drift2)
+    {
+      int t = 0;
+#ifdef _OPENMP
+      t = omp_get_thread_num();
+#endif
+      const int lo = nt > 1 ? split[t] : 0, hi = nt > 1 ? split[t + 1] : n;
+      for (int i = lo; i < hi; ++i) {
+        p.vel[i] += (h * p.inv_mass[i]) * p.force[i];
+        p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
+        p.pos[i] += dt * p.vel[i];
+        p.pos[i].y *= fy;
+        if (listed) drift2 = std::max(drift2, norm2(nl.drift(i, p.pos[i], box)));
+      }
     }
     if (!listed || nl.needs_rebuild_after(drift2, box)) nl.build(p, box, set.skin, set.threads);
     const double kin_yy = compute_forces<Measure, true>();
     if (set.stress.enabled) update_stress_control(kin_yy);
     if constexpr (Measure) fill_sample(*out);
+  }
+
+  // Thread t owns the particles [split_[t], split_[t+1]), cut so that each owns the same
+  // number of listed pairs: pairs are listed under the smaller index, so the first slab in x
+  // holds those across both of its faces (one of them periodic), and an even split by
+  // particles gave its thread a third more pairs than the last one.
+  void update_split() {
+    const int n = static_cast<int>(p.size());
+    const int nt = set.threads;
+    split_.resize(nt + 1);
+    split_[0] = 0;
+    const int* start = nl.start.data();
+    for (int u = 1; u < nt; ++u)
+      split_[u] =
+          static_cast<int>(std::lower_bound(start, start + n + 1, long(start[n]) * u / nt) - start);
+    split_[nt] = n;
   }
 
   // Contact-end bookkeeping for pair k (i, j) that touched at the last evaluation and no longer
@@ -183,7 +213,7 @@ class ShearSimulation {
   // Contact forces and torques into p.force / p.torque; with Kick also the closing half kick
   // of velocity Verlet. Returns sum m v_y^2 (after the kick) for the stress control.
   //
-  // Each thread owns the particles [lo, hi) of an even split by index and handles the pairs
+  // Each thread owns the particles [lo, hi) of update_split() and handles the pairs
   // listed under them in two passes: a cheap distance pass over all listed pairs that compacts
   // the touching ones (and closes contacts that just ended), then the contact law on those only.
   // A thread writes the forces of its own particles directly; a reaction on a particle another
@@ -222,14 +252,15 @@ class ShearSimulation {
     const bool control = set.stress.enabled;
     const double sqrt_mk_uniform = std::sqrt(model.normal.k * 0.5 * (n ? mass[0] : 0.0));
 
+    update_split();
+    const int* split = split_.data();
 #pragma omp parallel num_threads(nt)
     {
       int t = 0;
 #ifdef _OPENMP
       t = omp_get_thread_num();
 #endif
-      const int lo = static_cast<int>(long(n) * t / nt);
-      const int hi = static_cast<int>(long(n) * (t + 1) / nt);
+      const int lo = split[t], hi = split[t + 1];
       ThreadScratch& ws = scratch_[t];
       if (nt > 1) ws.sum.resize(hi - lo);
       std::fill(F + lo, F + hi, Vec3{});
