@@ -39,7 +39,13 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     }
     // a stress-controlled cell first compacts from nu = 0.3 (about 5 strain units)
     const double warm = o.tstar > 0 ? std::max(o.warmup_strain, 6.0) : o.warmup_strain;
-    const auto timings = engine::time_steady_shear(p, warm, o.steps, o.threads);
+    double rss_one = 0;  // before the ceiling's copies exist: the memory of one simulation
+    engine::TimingPlan plan;
+    plan.warmup_strain = warm;
+    plan.steps = o.steps;
+    plan.threads = o.threads;
+    plan.before_copies = [&rss_one] { rss_one = peak_rss_mb(); };
+    const auto timings = engine::time_steady_shear(p, plan);
     for (const auto& t : timings) {
       nlohmann::json j;
       const std::string where = o.tstar > 0 ? " t*=" + std::to_string(o.tstar).substr(0, 7)
@@ -58,13 +64,20 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
       j["particles"] = c.particles;
       j["threads"] = t.threads;
       j["steps"] = t.steps;
+      j["rounds"] = t.rounds;
       j["ns_per_particle_step"] = t.ns_per_particle_step;
+      j["ns_per_particle_step_best"] = t.ns_per_particle_step_best;
+      if (t.speedup > 0) j["speedup"] = t.speedup;
+      if (t.speedup_ceiling > 0) {
+        j["speedup_ceiling"] = t.speedup_ceiling;
+        j["share_of_ceiling"] = t.speedup / t.speedup_ceiling;
+      }
       j["particle_steps_per_second"] = 1e9 / t.ns_per_particle_step;
       j["steps_per_neighbor_build"] = t.steps_per_neighbor_build;
       j["pairs_per_particle"] = t.pairs_per_particle;
       j["coordination"] = t.coordination;
       j["dt"] = t.dt;
-      j["peak_rss_mb"] = peak_rss_mb();
+      j["peak_rss_mb"] = rss_one;
       on_record(j);
     }
   }

@@ -20,14 +20,17 @@ void add_bench_command(CLI::App& app) {
   c->add_option("--tstar", o->tstar, "controlled-stress cases at this t* instead of fixed nu");
   c->add_option("--skin", o->skin, "Verlet skin / d (default: the engine's)");
   c->callback([o]() {
-    std::fprintf(stderr, "%-40s %10s %12s %10s %8s\n", "case", "ns/p-step", "p-steps/s",
-                 "steps/nbr", "RSS MB");
+    std::fprintf(stderr, "%-40s %10s %10s %12s %8s %8s %10s %8s\n", "case", "ns/p-step", "best",
+                 "p-steps/s", "speedup", "ceiling", "steps/nbr", "RSS MB");
     bench::run_bench(*o, [](const nlohmann::json& j) {
       std::cout << j.dump() << std::endl;
-      std::fprintf(stderr, "%-40s %10.1f %12.3g %10.0f %8.1f\n",
+      auto opt = [&](const char* k) { return j.contains(k) ? j[k].get<double>() : 0.0; };
+      std::fprintf(stderr, "%-40s %10.1f %10.1f %12.3g %8.2f %8.2f %10.0f %8.1f\n",
                    j["case"].get<std::string>().c_str(), j["ns_per_particle_step"].get<double>(),
-                   j["particle_steps_per_second"].get<double>(),
-                   j["steps_per_neighbor_build"].get<double>(), j["peak_rss_mb"].get<double>());
+                   j["ns_per_particle_step_best"].get<double>(),
+                   j["particle_steps_per_second"].get<double>(), opt("speedup"),
+                   opt("speedup_ceiling"), j["steps_per_neighbor_build"].get<double>(),
+                   j["peak_rss_mb"].get<double>());
     });
   });
 }

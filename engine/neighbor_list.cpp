@@ -107,6 +107,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
   box.tilt -= box.lx * std::round(box.tilt / box.lx);
 
   s_ref_.resize(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
   for (int i = 0; i < n; ++i) {
     Vec3 s = box.to_fractional(p.pos[i]);
     const int mx = static_cast<int>(std::floor(s.x + 0.5));
@@ -164,6 +165,7 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
       p.permute(order, permute_spare_, threads);
       std::vector<Vec3> s_old = s_ref_;
       std::vector<int> c_old = cell_idx;
+#pragma omp parallel for num_threads(threads) schedule(static)
       for (int k = 0; k < n; ++k) {
         s_ref_[k] = s_old[order[k]];
         cell_idx[k] = c_old[order[k]];

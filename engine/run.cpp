@@ -178,16 +178,14 @@ contact::ContactSpec resolve_contact(const RunParams& p, double alpha) {
 
 }  // namespace
 
-std::vector<SteadyShearTiming> time_steady_shear(const RunParams& prm, double warmup_strain,
-                                                 long steps, const std::vector<int>& threads) {
+std::vector<SteadyShearTiming> time_steady_shear(const RunParams& prm, const TimingPlan& plan) {
   validate(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, law_exponent(prm));
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::time_hertz(prm, spec, warmup_strain, steps, threads);
-  if (spec.normal == "power" && spec.exponent != 1.0)
-    return detail::time_power(prm, spec, warmup_strain, steps, threads);
-  return detail::time_linear(prm, spec, warmup_strain, steps, threads);
+  if (spec.normal == "hertz") return detail::time_hertz(prm, spec, plan);
+  if (spec.normal == "power" && spec.exponent != 1.0) return detail::time_power(prm, spec, plan);
+  return detail::time_linear(prm, spec, plan);
 }
 
 // OpenMP's per-step synchronisation costs more than it saves below ~1500 particles a thread.

@@ -94,14 +94,28 @@ RunResult run_point(const RunParams& params, const RunHooks& hooks = {});
 
 // Wall time of steady shear steps after start-up and a warm-up strain (for bench/).
 struct SteadyShearTiming {
-  long steps = 0;
-  double seconds = 0, ns_per_particle_step = 0;
+  long steps = 0;  // timed steps, in `rounds` blocks that take turns with the other counts
+  int rounds = 1;
+  double seconds = 0;
+  double ns_per_particle_step = 0;       // median over the blocks
+  double ns_per_particle_step_best = 0;  // fastest block
+  // more than one thread: median over rounds of the one-thread time over this one (0: no
+  // one-thread case); and, for the largest count, the same ratio for that many independent
+  // one-thread copies run at once (the machine's own limit)
+  double speedup = 0, speedup_ceiling = 0;
   double steps_per_neighbor_build = 0, pairs_per_particle = 0, coordination = 0, dt = 0;
   int threads = 1;
 };
-// One start-up, then `steps` timed steps for each thread count in turn.
-std::vector<SteadyShearTiming> time_steady_shear(const RunParams& params, double warmup_strain,
-                                                 long steps, const std::vector<int>& threads);
+struct TimingPlan {
+  double warmup_strain = 1.0;  // sheared after start-up, before timing
+  long steps = 4000;           // timed steps per thread count (about)
+  std::vector<int> threads{1, 2};
+  // called once before the independent copies of the ceiling measurement exist (the caller
+  // can read the memory of one simulation there)
+  std::function<void()> before_copies;
+};
+// One start-up, then about `steps` timed steps for each thread count, in interleaved blocks.
+std::vector<SteadyShearTiming> time_steady_shear(const RunParams& params, const TimingPlan& plan);
 
 // "0.1.0+<git sha>", fixed at build time.
 std::string engine_version();

@@ -8,8 +8,8 @@ RunResult run_hertz(const RunParams& p, const contact::ContactSpec& s, const Run
 }
 
 std::vector<SteadyShearTiming> time_hertz(const RunParams& p, const contact::ContactSpec& s,
-                                          double warmup, long steps, const std::vector<int>& t) {
-  return time_normal(contact::NormalHertz{s.k}, p, s, warmup, steps, t);
+                                          const TimingPlan& plan) {
+  return time_normal(contact::NormalHertz{s.k}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail

@@ -8,8 +8,8 @@ RunResult run_linear(const RunParams& p, const contact::ContactSpec& s, const Ru
 }
 
 std::vector<SteadyShearTiming> time_linear(const RunParams& p, const contact::ContactSpec& s,
-                                           double warmup, long steps, const std::vector<int>& t) {
-  return time_normal(contact::NormalLinear{s.k}, p, s, warmup, steps, t);
+                                           const TimingPlan& plan) {
+  return time_normal(contact::NormalLinear{s.k}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail

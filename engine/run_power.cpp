@@ -8,8 +8,8 @@ RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const Run
 }
 
 std::vector<SteadyShearTiming> time_power(const RunParams& p, const contact::ContactSpec& s,
-                                          double warmup, long steps, const std::vector<int>& t) {
-  return time_normal(contact::NormalPower{s.k, s.exponent}, p, s, warmup, steps, t);
+                                          const TimingPlan& plan) {
+  return time_normal(contact::NormalPower{s.k, s.exponent}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail
