@@ -17,13 +17,14 @@ if(REGIMEMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
 
-# engine version: 0.1.0+<git sha>, recorded with every result
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE GIT_SHA OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT GIT_SHA)
-  set(GIT_SHA "nogit")
-endif()
-set(REGIMEMAP_VERSION "${PROJECT_VERSION}+${GIT_SHA}")
+# engine version: 0.1.0+<git sha>[-dirty], recorded with every result; regenerated at every
+# build, so results never carry the sha of an older configure
+add_custom_target(regimemap_version_header
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DPROJECT_VERSION=${PROJECT_VERSION}
+          -DOUT=${CMAKE_BINARY_DIR}/generated/engine_version.h
+          -P ${CMAKE_SOURCE_DIR}/cmake/engine_version.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/engine_version.h
+  COMMENT "engine version")
 
 find_package(OpenMP REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -37,9 +38,11 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # engine/: pure computation
 add_library(regimemap_engine STATIC
   engine/params.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
-  engine/units.cpp engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp)
+  engine/units.cpp engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp
+  engine/version.cpp)
 target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
-target_compile_definitions(regimemap_engine PRIVATE REGIMEMAP_VERSION="${REGIMEMAP_VERSION}")
+target_include_directories(regimemap_engine PRIVATE ${CMAKE_BINARY_DIR}/generated)
+add_dependencies(regimemap_engine regimemap_version_header)
 target_link_libraries(regimemap_engine PUBLIC OpenMP::OpenMP_CXX)
 
 # schema/: canonical parameters, keys, request validation

@@ -9,15 +9,7 @@
 #include "engine/restitution.hpp"
 #include "engine/run_impl.hpp"
 
-#ifndef REGIMEMAP_VERSION
-#define REGIMEMAP_VERSION "0.1.0+unknown"
-#endif
-
 namespace regimemap::engine {
-
-std::string engine_version() {
-  return REGIMEMAP_VERSION;
-}
 
 std::vector<double>& TimeSeries::column(const std::string& name) {
   for (auto& c : columns)
