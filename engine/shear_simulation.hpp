@@ -95,7 +95,8 @@ class ShearSimulation {
   // A reaction on j (to subtract) that belongs to another thread's particle.
   struct CrossReaction {
     int j;
-    Vec3 force, torque, torque_rolling;
+    Vec3 force, torque;  // torque: the tangential force's and the rolling resistance's
+    // (56 bytes: these records are what crosses between cores at every step)
   };
   // What the owner of j has received: the current sender's share and the sum of earlier ones.
   struct CrossSum {
@@ -408,7 +409,10 @@ class ShearSimulation {
             T[j] -= rj * nxf;
             if constexpr (Model::has_rolling) T[j] -= m_roll;
           } else {
-            ws.cross.push_back({j, pf.force, rj * nxf, m_roll});
+            if constexpr (Model::has_rolling)
+              ws.cross.push_back({j, pf.force, rj * nxf + m_roll});
+            else
+              ws.cross.push_back({j, pf.force, rj * nxf});
           }
           if constexpr (Measure) {
             const double dd[3] = {d.x, d.y, d.z};
@@ -438,7 +442,6 @@ class ShearSimulation {
             if (!c.part_used) c.part_used = true, c.part_f = {}, c.part_t = {}, part.push_back(x.j);
             c.part_f -= x.force;
             c.part_t -= x.torque;
-            if constexpr (Model::has_rolling) c.part_t -= x.torque_rolling;
           }
           for (int j : part) {
             CrossSum& c = ws.sum[j - lo];
