@@ -1,17 +1,29 @@
 #include "bench/shear_bench.hpp"
 
+#include <malloc.h>
 #include <sys/resource.h>
 
+#include <fstream>
 #include <functional>
+#include <string>
 
 #include "engine/run.hpp"
 
 namespace regimemap::bench {
 
 double peak_rss_mb() {
+  // VmHWM follows reset_peak_rss(); ru_maxrss would keep the peak of earlier cases
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;  // kB
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return u.ru_maxrss / 1024.0;  // Linux reports kB
+}
+
+void reset_peak_rss() {
+  malloc_trim(0);  // hand the freed heap of earlier cases back first, so it is not counted
+  std::ofstream("/proc/self/clear_refs") << "5";  // Linux: reset the peak RSS to the current
 }
 
 void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::json&)>& on_record) {
@@ -39,6 +51,7 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     }
     // a stress-controlled cell first compacts from nu = 0.3 (about 5 strain units)
     const double warm = o.tstar > 0 ? std::max(o.warmup_strain, 6.0) : o.warmup_strain;
+    reset_peak_rss();    // each case its own peak (cases run one after another)
     double rss_one = 0;  // before the ceiling's copies exist: the memory of one simulation
     engine::TimingPlan plan;
     plan.warmup_strain = warm;

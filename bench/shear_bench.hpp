@@ -28,7 +28,8 @@ struct BenchOptions {
 // Runs every case; calls on_record with each JSON record as soon as it is measured.
 void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::json&)>& on_record);
 
-// Peak resident set size of this process so far, MB.
+// Peak resident set size of this process since the last reset_peak_rss() (or its start), MB.
 double peak_rss_mb();
+void reset_peak_rss();
 
 }  // namespace regimemap::bench
