@@ -20,9 +20,12 @@ void add_bench_command(CLI::App& app) {
   c->add_option("--tstar", o->tstar, "controlled-stress cases at this t* instead of fixed nu");
   c->add_option("--skin", o->skin, "Verlet skin / d (default: the engine's)");
   c->callback([o]() {
-    std::fprintf(stderr, "%-40s %10s %10s %12s %8s %8s %10s %8s\n", "case", "ns/p-step", "best",
-                 "p-steps/s", "speedup", "ceiling", "steps/nbr", "RSS MB");
-    bench::run_bench(*o, [](const nlohmann::json& j) {
+    bool header = false;  // printed with the first record: an invalid case prints its error alone
+    bench::run_bench(*o, [&header](const nlohmann::json& j) {
+      if (!header)
+        std::fprintf(stderr, "%-40s %10s %10s %12s %8s %8s %10s %8s\n", "case", "ns/p-step", "best",
+                     "p-steps/s", "speedup", "ceiling", "steps/nbr", "RSS MB");
+      header = true;
       std::cout << j.dump() << std::endl;
       auto opt = [&](const char* k) { return j.contains(k) ? j[k].get<double>() : 0.0; };
       std::fprintf(stderr, "%-40s %10.1f %10.1f %12.3g %8.2f %8.2f %10.0f %8.1f\n",
