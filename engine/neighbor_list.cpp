@@ -28,7 +28,6 @@ void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nb
   std::vector<std::vector<std::uint8_t>>& ti = scratch.code;
   tj.resize(threads);
   ti.resize(threads);
-  std::vector<std::size_t> used(threads, 0);
   for (int t = 0; t < threads; ++t) {  // about the last list's share: little regrowth
     const std::size_t want = expected_pairs * 11 / (10 * threads) + 64;
     if (tj[t].size() < want) tj[t].resize(want), ti[t].resize(want);
@@ -56,7 +55,6 @@ void build_csr(int n, int threads, std::vector<int>& start, std::vector<int>& nb
       });
       count[i] = static_cast<int>(u - before);
     }
-    used[t] = u;
 #pragma omp barrier
 #pragma omp single
     {

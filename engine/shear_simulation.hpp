@@ -54,7 +54,6 @@ class ShearSimulation {
     set.threads = t;
     scratch_.resize(t);
     acc_.resize(t);
-    split_.resize(t + 1);
     for (std::size_t i = 0; i < p.size(); ++i) solid_volume_ += p.mass[i];  // rho = 1
     uniform_mass_ =
         std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
@@ -139,7 +138,6 @@ class ShearSimulation {
 
   template <bool Measure>
   void advance(Sample* out) {
-    const int n = static_cast<int>(p.size());
     const double dt = set.dt, h = 0.5 * set.dt;
     // controlled stress: affine rescaling of y about the cell centre with the box
     const double fy = set.stress.enabled ? std::exp(dilation_rate * dt) : 1.0;
@@ -161,7 +159,7 @@ class ShearSimulation {
 #ifdef _OPENMP
       t = omp_get_thread_num();
 #endif
-      const int lo = nt > 1 ? split[t] : 0, hi = nt > 1 ? split[t + 1] : n;
+      const int lo = split[t], hi = split[t + 1];
       for (int i = lo; i < hi; ++i) {
         p.vel[i] += (h * p.inv_mass[i]) * p.force[i];
         p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
