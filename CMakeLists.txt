@@ -27,6 +27,7 @@ add_custom_target(regimemap_version_header
   COMMENT "engine version")
 
 find_package(OpenMP REQUIRED)
+find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
@@ -56,8 +57,9 @@ target_include_directories(regimemap_io PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(regimemap_io PUBLIC regimemap_schema ${HDF5_C_LIBRARIES})
 
 # bench/: throughput measurement behind `regimemap bench`
-add_library(regimemap_bench STATIC bench/shear_bench.cpp)
-target_link_libraries(regimemap_bench PUBLIC regimemap_engine nlohmann_json::nlohmann_json)
+add_library(regimemap_bench STATIC bench/shear_bench.cpp bench/core_latency.cpp)
+target_link_libraries(regimemap_bench PUBLIC regimemap_engine nlohmann_json::nlohmann_json
+                      PRIVATE Threads::Threads)
 
 add_executable(regimemap cli/main.cpp cli/point_command.cpp cli/bench_command.cpp)
 target_link_libraries(regimemap PRIVATE regimemap_io regimemap_bench CLI11::CLI11)

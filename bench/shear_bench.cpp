@@ -3,10 +3,12 @@
 #include <malloc.h>
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <string>
 
+#include "bench/core_latency.hpp"
 #include "engine/run.hpp"
 
 namespace regimemap::bench {
@@ -58,6 +60,10 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
     plan.steps = o.steps;
     plan.threads = o.threads;
     plan.before_copies = [&rss_one] { rss_one = peak_rss_mb(); };
+    // the unit cost of the traffic between threads, taken next to the case (the host drifts)
+    const bool several =
+        std::any_of(o.threads.begin(), o.threads.end(), [](int t) { return t > 1; });
+    const double latency_ns = several ? core_to_core_latency_ns() : 0.0;
     const auto timings = engine::time_steady_shear(p, plan);
     for (const auto& t : timings) {
       nlohmann::json j;
@@ -81,6 +87,7 @@ void run_bench(const BenchOptions& o, const std::function<void(const nlohmann::j
       j["ns_per_particle_step"] = t.ns_per_particle_step;
       j["ns_per_particle_step_best"] = t.ns_per_particle_step_best;
       if (t.speedup > 0) j["speedup"] = t.speedup;
+      if (t.threads > 1 && latency_ns > 0) j["core_to_core_latency_ns"] = latency_ns;
       if (t.speedup_ceiling > 0) {
         j["speedup_ceiling"] = t.speedup_ceiling;
         j["share_of_ceiling"] = t.speedup / t.speedup_ceiling;

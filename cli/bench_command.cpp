@@ -23,17 +23,17 @@ void add_bench_command(CLI::App& app) {
     bool header = false;  // printed with the first record: an invalid case prints its error alone
     bench::run_bench(*o, [&header](const nlohmann::json& j) {
       if (!header)
-        std::fprintf(stderr, "%-40s %10s %10s %12s %8s %8s %10s %8s\n", "case", "ns/p-step", "best",
-                     "p-steps/s", "speedup", "ceiling", "steps/nbr", "RSS MB");
+        std::fprintf(stderr, "%-40s %10s %10s %12s %8s %8s %8s %10s %8s\n", "case", "ns/p-step",
+                     "best", "p-steps/s", "speedup", "ceiling", "core ns", "steps/nbr", "RSS MB");
       header = true;
       std::cout << j.dump() << std::endl;
       auto opt = [&](const char* k) { return j.contains(k) ? j[k].get<double>() : 0.0; };
-      std::fprintf(stderr, "%-40s %10.1f %10.1f %12.3g %8.2f %8.2f %10.0f %8.1f\n",
+      std::fprintf(stderr, "%-40s %10.1f %10.1f %12.3g %8.2f %8.2f %8.0f %10.0f %8.1f\n",
                    j["case"].get<std::string>().c_str(), j["ns_per_particle_step"].get<double>(),
                    j["ns_per_particle_step_best"].get<double>(),
                    j["particle_steps_per_second"].get<double>(), opt("speedup"),
-                   opt("speedup_ceiling"), j["steps_per_neighbor_build"].get<double>(),
-                   j["peak_rss_mb"].get<double>());
+                   opt("speedup_ceiling"), opt("core_to_core_latency_ns"),
+                   j["steps_per_neighbor_build"].get<double>(), j["peak_rss_mb"].get<double>());
     });
   });
 }
