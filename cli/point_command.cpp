@@ -30,8 +30,15 @@ void add_point_command(CLI::App& app) {
     const bool tty = isatty(STDERR_FILENO);
     if (!*quiet) {
       hooks.progress = [tty](const engine::Progress& pr) {
-        std::fprintf(stderr, "%s%s strain %.1f/%.0f  rel.se yy %.3f xy %.3f%s", tty ? "\r" : "",
-                     pr.phase.c_str(), pr.strain, pr.max_strain, pr.rel_se_yy, pr.rel_se_xy,
+        char block[160] = "";  // the last block's means, once the shear phase has one
+        if (pr.phase == "shear" && pr.tau0 > 0)
+          std::snprintf(block, sizeof block, "  block: nu %.4f tau_yy/tau0 %.4f tau_xy/tau_yy %.4f",
+                        pr.nu, pr.tau_yy / pr.tau0, pr.tau_xy / pr.tau_yy);
+        else if (pr.phase == "shear")
+          std::snprintf(block, sizeof block, "  block: tau_yy %.4g tau_xy/tau_yy %.4f", pr.tau_yy,
+                        pr.tau_xy / pr.tau_yy);
+        std::fprintf(stderr, "%s%s strain %.1f/%.0f  rel.se yy %.3f xy %.3f%s%s", tty ? "\r" : "",
+                     pr.phase.c_str(), pr.strain, pr.max_strain, pr.rel_se_yy, pr.rel_se_xy, block,
                      tty ? "   " : "\n");
         return true;
       };

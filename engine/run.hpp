@@ -78,6 +78,9 @@ struct Progress {
   std::string phase;  // "start-up" or "shear"
   double strain = 0, max_strain = 0;
   double rel_se_yy = -1, rel_se_xy = -1;  // < 0 until estimable
+  // the last block's means (shear phase): what a watcher of a long run wants to see move
+  double nu = 0, tau_yy = 0, tau_xy = 0;
+  double tau0 = 0;  // the applied tau_yy (stress mode), 0 in volume mode
   long steps = 0;
 };
 

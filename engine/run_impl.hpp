@@ -302,6 +302,10 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
       pr.max_strain = prm.max_strain;
       pr.rel_se_yy = rel_yy;
       pr.rel_se_xy = rel_xy;
+      pr.nu = blocks[kNu].back();
+      pr.tau_yy = blocks[kYY].back();
+      pr.tau_xy = blocks[kXY].back();
+      pr.tau0 = stress ? sim.set.stress.tau0 : 0.0;
       pr.steps = sim.steps;
       if (!hooks.progress(pr)) return finish("failed", "cancelled");
     }

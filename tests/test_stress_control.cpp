@@ -14,6 +14,9 @@ using namespace regimemap::engine;
 
 namespace {
 
+// the last progress report of each cached run
+std::map<std::tuple<double, double, int, double>, Progress> last_progress;
+
 const RunSummary& stress_run(double tstar, double kstar, int n = 500, double max_strain = 40) {
   static std::map<std::tuple<double, double, int, double>, RunSummary> cache;
   const auto key = std::make_tuple(tstar, kstar, n, max_strain);
@@ -27,7 +30,12 @@ const RunSummary& stress_run(double tstar, double kstar, int n = 500, double max
     p.eps = 0.7;
     p.particles = n;
     p.max_strain = max_strain;
-    it = cache.emplace(key, run_point(p).summary).first;
+    RunHooks hooks;
+    hooks.progress = [key](const Progress& pr) {
+      last_progress[key] = pr;
+      return true;
+    };
+    it = cache.emplace(key, run_point(p, hooks).summary).first;
     const RunSummary& s = it->second;
     std::printf(
         "t* %.0e k* %.0e: %s, strain %.0f (transient %.0f), nu %.4f +- %.4f, "
@@ -58,6 +66,18 @@ TEST(StressControl, MeanNormalStressEqualsTargetAtSmallTstar) {
   // bias: a rate cap left on in steady state clipped the skewed collisional stress spikes and
   // gave 1.0014 +- 0.0005.
   expect_control_holds(1e-5, 1e6);
+}
+
+TEST(StressControl, ProgressShowsTheLastBlock) {
+  // what a user watching a long run sees: the last block's nu and tau_yy, which scatter about
+  // the steady means by a few of their block-to-block deviations
+  const RunSummary& s = stress_run(1e-3, 1e5);
+  const Progress& pr = last_progress.at(std::make_tuple(1e-3, 1e5, 500, 40.0));
+  EXPECT_EQ(pr.phase, "shear");
+  EXPECT_DOUBLE_EQ(pr.tau0, 1e-3 * 1e5);
+  EXPECT_NEAR(pr.nu, s.nu, 0.01);
+  EXPECT_NEAR(pr.tau_yy / pr.tau0, 1.0, 0.15);
+  EXPECT_NEAR(pr.tau_xy / pr.tau_yy, s.stress_ratio, 0.1);
 }
 
 TEST(StressControl, InertialNumberRaisesFrictionAndDilates) {

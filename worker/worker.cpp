@@ -253,13 +253,11 @@ class Worker {
     hooks.progress = [&](const engine::Progress& pr) {
       {
         std::lock_guard<std::mutex> g(mu);
-        progress = {{"phase", pr.phase},
-                    {"strain", pr.strain},
-                    {"max_strain", pr.max_strain},
-                    {"rel_se_yy", pr.rel_se_yy},
-                    {"rel_se_xy", pr.rel_se_xy},
-                    {"steps", pr.steps},
-                    {"worker", id_}};
+        progress = {{"phase", pr.phase},           {"strain", pr.strain},
+                    {"max_strain", pr.max_strain}, {"rel_se_yy", pr.rel_se_yy},
+                    {"rel_se_xy", pr.rel_se_xy},   {"nu", pr.nu},
+                    {"tau_yy", pr.tau_yy},         {"tau_xy", pr.tau_xy},
+                    {"steps", pr.steps},           {"worker", id_}};
       }
       if (delay_ms_ > 0) std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms_));
       return !lost && !g_stop;
