@@ -126,8 +126,10 @@ TEST(StressControlLong, CriticalStateIndependentOfStiffness) {
   // nu 0.5824, 0.5866, 0.5898 +- 0.0003. Each nu series is stationary after 10 strain: 5-strain
   // block means at 1e10 0.5883-0.5907, no creep. So nu still rises by 0.0034 between I = 0.010
   // and 0.003 (7 s.e.), after 0.0042 between 0.032 and 0.010: slower than the linear inertial
-  // dilatancy nu_c - a I, which predicts 0.0013. The quasi-static plateau in nu is not reached at
-  // I = 0.003 at this precision, and this test FAILS on nu (issue 3 stays open on that clause).
+  // dilatancy nu_c - a I, which predicts 0.0013. A decade further, k* = 1e11 (I = 0.0010, 30
+  // strain, 108 min): nu 0.5938 +- 0.0006 (2-strain means 0.5903-0.5969 from strain 4 on, no
+  // creep), tau_xy/tau_yy 0.384 +- 0.005. nu rises by about 0.004 per decade of k* over all four,
+  // with no sign of a plateau, and this test FAILS on nu (issue 3 is blocked on that clause).
   if (!std::getenv("REGIMEMAP_LONG")) GTEST_SKIP() << "set REGIMEMAP_LONG=1 (ctest -L long)";
   const RunSummary& a = stress_run(1e-5, 1e9, 250, 60);
   const RunSummary& b = stress_run(1e-5, 1e10, 250, 60);
