@@ -1,12 +1,14 @@
 # regime/: flow-regime classification and flow maps (issue 4).
 #   regimemap_regime         pure computation: classifier, map plan/assembly/boundaries, JSON/CSV
 #   regimemap_regime_runner  runs a batch of runs on a thread pool with a local summary cache
+find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)  # Boost.Math: Student-t
+
 add_library(regimemap_regime STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/regime.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/classifier.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/flow_map.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/regime_json.cpp)
-target_link_libraries(regimemap_regime PUBLIC regimemap_schema)
+target_link_libraries(regimemap_regime PUBLIC regimemap_schema PRIVATE Boost::headers)
 
 add_library(regimemap_regime_runner STATIC ${CMAKE_CURRENT_SOURCE_DIR}/run_batch.cpp)
 target_link_libraries(regimemap_regime_runner PUBLIC regimemap_regime regimemap_io)

@@ -1,8 +1,11 @@
 #include "regime/classifier.hpp"
 
 #include <algorithm>
+#include <boost/math/distributions/normal.hpp>
+#include <boost/math/distributions/students_t.hpp>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <stdexcept>
 
@@ -14,16 +17,35 @@ using engine::RunSummary;
 
 namespace {
 
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 std::string fmt(const char* f, double a) {
   char b[64];
   std::snprintf(b, sizeof b, f, a);
   return b;
 }
 
-// One measured value of a run on the fit's axes.
+// One measured value of a run on the fit's axes; dof: the degrees of freedom of sigma.
 struct Measured {
-  double x = 0, y = 0, sigma = 0;
+  double x = 0, y = 0, sigma = 0, dof = kInf;
 };
+
+// Degrees of freedom of a run's batch-means s.e.: its steady blocks - 1 (unknown: infinite).
+double block_dof(const RunSummary& s) {
+  return s.steady_blocks >= 2 ? s.steady_blocks - 1.0 : kInf;
+}
+
+// Welch-Satterthwaite degrees of freedom of a sum of variance components {variance, dof}.
+double welch_dof(const std::vector<std::pair<double, double>>& parts) {
+  double sum = 0, den = 0;
+  for (const auto& [v, dof] : parts) {
+    sum += v;
+    if (std::isfinite(dof) && dof > 0) den += v * v / dof;
+  }
+  if (!(den > 0)) return kInf;
+  return sum * sum / den;
+}
 
 // Reads (x, y, sigma) from a run; returns why the run cannot be used (empty: usable).
 using Extract = std::string (*)(const RunSummary&, const Thresholds&, Measured&);
@@ -79,65 +101,123 @@ std::string extract_ratio(const RunSummary& s, const Thresholds& t, Measured& m)
   return {};
 }
 
+// One level of a fit (a k* or t* neighbour) and its runs, replica 0 first (empty: none).
 struct Role {
   const char* name;
-  const RunSummary* run;
+  std::vector<const RunSummary*> runs;
 };
+
+Role role_of(const char* name, const RunSummary* first,
+             const std::vector<const RunSummary*>& more) {
+  Role r{name, {}};
+  if (first) r.runs.push_back(first);
+  for (const RunSummary* s : more)
+    if (s) r.runs.push_back(s);
+  return r;
+}
 
 // The fit through the usable runs of `roles` (the centre is roles[1]).
 struct Fit {
   bool ok = false;
   std::string method = "none";
   Slope slope;
-  std::string why_not;  // when !ok
+  double scatter_ratio = kNaN;  // sqrt(phi), the between-replica scatter over the runs' s.e.
+  std::string why_not;          // when !ok
 };
 
-void record_use(Evidence& ev, const char* role, const RunSummary& s, const std::string& reason) {
+std::string key_of(const RunSummary& s) {
+  return schema::run_key(s.params, s.engine_version);
+}
+
+void record_use(Evidence& ev, const char* role, int replica, const RunSummary& s,
+                const std::string& reason) {
+  const std::string key = key_of(s);
   for (RunUse& u : ev.runs)
-    if (u.role == role) {
+    if (u.role == role && u.key == key) {
       u.used = u.used || reason.empty();
       if (u.used) u.reason.clear();
       return;
     }
   RunUse u;
   u.role = role;
+  u.replica = replica;
   u.kstar = s.params.kstar;
   u.tstar = s.params.mode == engine::Mode::stress ? s.params.tstar : 0.0;
-  u.key = schema::run_key(s.params, s.engine_version);
+  u.key = key;
   u.status = s.status;
   u.reason = reason;
   u.used = reason.empty();
   ev.runs.push_back(u);
 }
 
+// Replicas at a level are averaged with inverse-variance weights; the slope through the level
+// means has the within-run s.e. (dof by Welch-Satterthwaite over the runs' block dof) or, when
+// the replicas scatter more than their errors say (Birge ratio phi = chi2 / (runs - levels) > 1),
+// that s.e. times sqrt(phi) with runs - levels dof (classifier.hpp, docs/REGIMES.md).
 Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evidence& ev,
               const char* what) {
   Fit f;
-  std::vector<double> x, y, sg;
   bool have[3] = {false, false, false};
   std::string why[3];
+  std::vector<Measured> got[3];
   for (int i = 0; i < 3; ++i) {
-    if (!roles[i].run) {
+    if (roles[i].runs.empty()) {
       why[i] = "no neighbour";
       continue;
     }
-    Measured m;
-    why[i] = extract(*roles[i].run, t, m);
-    record_use(ev, roles[i].name, *roles[i].run, why[i]);
-    if (!why[i].empty()) continue;
-    have[i] = true;
-    x.push_back(m.x);
-    y.push_back(m.y);
-    sg.push_back(m.sigma);
+    std::vector<std::pair<int, std::string>> unused;
+    for (std::size_t r = 0; r < roles[i].runs.size(); ++r) {
+      const RunSummary& run = *roles[i].runs[r];
+      Measured m;
+      const std::string w = extract(run, t, m);
+      record_use(ev, roles[i].name, static_cast<int>(r), run, w);
+      if (!w.empty()) {
+        unused.emplace_back(static_cast<int>(r), w);
+        continue;
+      }
+      m.dof = block_dof(run);
+      got[i].push_back(m);
+    }
+    // a failed centre replica fails the point (the point's parameters are beyond what the
+    // engine can run at that seed); a failed neighbour replica is only left out
+    have[i] = !got[i].empty() && (i != 1 || unused.empty());
+    if (!have[i]) {
+      why[i] = unused.front().second;
+      continue;
+    }
+    for (const auto& [r, w] : unused)
+      ev.notes.push_back(
+          std::string(what) + ": " + roles[i].name + " replica " + std::to_string(r) + " (k* " +
+          fmt("%g", roles[i].runs[static_cast<std::size_t>(r)]->params.kstar) + ") not used: " + w);
   }
   if (!have[1]) {
     f.why_not = "centre run unusable: " + why[1];
     return f;
   }
   for (int i : {0, 2})
-    if (roles[i].run && !have[i])
+    if (!roles[i].runs.empty() && !have[i])
       ev.notes.push_back(std::string(what) + ": " + roles[i].name + " run (k* " +
-                         fmt("%g", roles[i].run->params.kstar) + ") not used: " + why[i]);
+                         fmt("%g", roles[i].runs.front()->params.kstar) + ") not used: " + why[i]);
+  // level means (inverse-variance weighted over replicas) and the replicas' chi2 about them
+  std::vector<double> x, y, sg;
+  std::vector<const std::vector<Measured>*> levels;
+  double chi2 = 0;
+  int between_dof = 0;
+  for (int i = 0; i < 3; ++i) {
+    if (!have[i]) continue;
+    double sw = 0, swy = 0;
+    for (const Measured& m : got[i]) {
+      sw += 1 / (m.sigma * m.sigma);
+      swy += m.y / (m.sigma * m.sigma);
+    }
+    const double mean = swy / sw;
+    for (const Measured& m : got[i]) chi2 += (m.y - mean) * (m.y - mean) / (m.sigma * m.sigma);
+    between_dof += static_cast<int>(got[i].size()) - 1;
+    x.push_back(got[i].front().x);
+    y.push_back(mean);
+    sg.push_back(1 / std::sqrt(sw));
+    levels.push_back(&got[i]);
+  }
   if (x.size() < 2) {
     f.why_not = std::string("no usable neighbour for ") + what + " (" + roles[0].name + ": " +
                 why[0] + "; " + roles[2].name + ": " + why[2] + ")";
@@ -148,6 +228,28 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
   } catch (const std::invalid_argument& e) {
     f.why_not = std::string(what) + ": " + e.what();
     return f;
+  }
+  // within-run dof: the slope is sum over runs of (x_i - xm) w_ir y_ir / Sxx
+  double sw = 0, swx = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    sw += 1 / (sg[i] * sg[i]);
+    swx += x[i] / (sg[i] * sg[i]);
+  }
+  const double xm = swx / sw, sxx = 1 / (f.slope.se * f.slope.se);
+  std::vector<std::pair<double, double>> parts;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    for (const Measured& m : *levels[i]) {
+      const double c = (x[i] - xm) / (m.sigma * m.sigma) / sxx;
+      parts.emplace_back(c * c * m.sigma * m.sigma, m.dof);
+    }
+  f.slope.dof = welch_dof(parts);
+  if (between_dof > 0) {
+    const double phi = chi2 / between_dof;
+    f.scatter_ratio = std::sqrt(phi);
+    if (phi > 1) {
+      f.slope.se *= std::sqrt(phi);
+      f.slope.dof = between_dof;
+    }
   }
   f.ok = true;
   f.method = x.size() == 3 ? "three_point" : have[0] ? "two_point_lower" : "two_point_upper";
@@ -174,60 +276,141 @@ Regime coarse_to_regime(Coarse c, Regime inertial_side) {
 struct Decision {
   bool upper = false;  // evidence above the threshold
   double z = 0;
+  double dof = kInf;  // of the s.e. z is measured in
+  double confidence() const { return confidence_from_z(z, dof); }
 };
 
-Decision decide(double value, double se, double threshold) {
+Decision decide(double value, double se, double threshold, double dof) {
   Decision d;
   d.upper = value > threshold;
-  d.z = se > 0 ? std::abs(value - threshold) / se : std::numeric_limits<double>::infinity();
+  d.z = se > 0 ? std::abs(value - threshold) / se : kInf;
+  d.dof = dof;
   return d;
 }
 
-// Relative-band decision for quantities without s.e. (t_c/T_bc, I).
-Decision decide_ratio(double value, double threshold, double band) {
+// A positive quantity of the centre run(s) without an s.e. (t_c/T_bc, I): the geometric mean
+// over replicas and the s.e. of the mean of its logarithm (n >= 2).
+struct LogMean {
+  double value = kNaN, se = kNaN;
+  int n = 0;
+};
+
+LogMean log_mean(const std::vector<double>& v) {
+  LogMean m;
+  double s = 0, s2 = 0;
+  for (double x : v)
+    if (x > 0 && std::isfinite(x)) {
+      s += std::log(x);
+      s2 += std::log(x) * std::log(x);
+      ++m.n;
+    }
+  if (m.n == 0) return m;
+  const double mean = s / m.n;
+  m.value = std::exp(mean);
+  if (m.n >= 2) m.se = std::sqrt(std::max(0.0, (s2 - m.n * mean * mean) / (m.n - 1)) / m.n);
+  return m;
+}
+
+// Relative-band decision for quantities without s.e. (t_c/T_bc, I): the distance of ln x from
+// ln threshold in units of ln(1 + band), or of the replicas' s.e. (Student-t, n - 1 dof) when
+// that is wider.
+Decision decide_ratio(const LogMean& v, double threshold, double band) {
   Decision d;
-  d.upper = value > threshold;
-  d.z = std::abs(std::log(value / threshold)) / std::log1p(band);
+  d.upper = v.value > threshold;
+  const double dist = std::abs(std::log(v.value / threshold)), b = std::log1p(band);
+  if (v.n >= 2 && v.se > b) {
+    d.z = dist / v.se;
+    d.dof = v.n - 1;
+  } else {
+    d.z = dist / b;
+  }
   return d;
 }
 
 struct Split {
   Regime side = Regime::inertial_collisional, other = Regime::inertial_noncollisional;
-  double z = 0;
+  double z = 0, dof = kInf;
   std::string words;
 };
 
-Split split_inertial(const RunSummary& c, const Thresholds& t, Evidence& ev) {
+Split split_inertial(const std::vector<const RunSummary*>& centres, const Thresholds& t,
+                     Evidence& ev) {
   Split s;
-  const double r = c.contact_time_ratio, thr = t.collisional_contact_time_ratio;
-  if (!(r > 0) || !std::isfinite(r)) {
+  std::vector<double> ratios;
+  for (const RunSummary* c : centres) ratios.push_back(c->contact_time_ratio);
+  const LogMean lm = log_mean(ratios);
+  const double r = lm.value, thr = t.collisional_contact_time_ratio;
+  if (lm.n == 0) {
     ev.notes.push_back("no contact ended in the averaging window: t_c/T_bc unknown");
     s.words = "t_c/T_bc unknown";
     return s;
   }
-  const Decision d = decide_ratio(r, thr, t.relative_band);
+  const Decision d = decide_ratio(lm, thr, t.relative_band);
   if (d.upper) std::swap(s.side, s.other);
   s.z = d.z;
+  s.dof = d.dof;
   s.words = "t_c/T_bc " + fmt("%.3g", r) + (d.upper ? " > " : " <= ") + fmt("%g", thr) +
             (d.upper ? " (non-collisional)" : " (collisional)");
   return s;
 }
 
-void fill_centre(Classification& c, const RunSummary& s) {
+// The centre runs that did not fail (replica 0 first); replica 0 alone when all failed.
+std::vector<const RunSummary*> usable_centres(const Neighbourhood& n) {
+  std::vector<const RunSummary*> out;
+  for (const RunSummary* s : role_of("center", n.center, n.more.center).runs)
+    if (s->status != "failed") out.push_back(s);
+  if (out.empty()) out.push_back(n.center);
+  return out;
+}
+
+int replica_count(const Neighbourhood& n) {
+  std::size_t r = 0;
+  const Role roles[] = {role_of("", n.lower, n.more.lower), role_of("", n.center, n.more.center),
+                        role_of("", n.upper, n.more.upper),
+                        role_of("", n.tstar_lower, n.more.tstar_lower),
+                        role_of("", n.tstar_upper, n.more.tstar_upper)};
+  for (const Role& x : roles) r = std::max(r, x.runs.size());
+  return static_cast<int>(r);
+}
+
+// The point and the centre run's values (with replicas: their mean; t_c/T_bc and I their
+// geometric mean, as the decisions use them).
+void fill_centre(Classification& c, const Neighbourhood& n,
+                 const std::vector<const RunSummary*>& cs) {
+  const RunSummary& s = *n.center;
+  auto mean = [&](double RunSummary::*f) {
+    double sum = 0;
+    int k = 0;
+    for (const RunSummary* r : cs)
+      if (std::isfinite(r->*f)) {
+        sum += r->*f;
+        ++k;
+      }
+    return k ? sum / k : s.*f;
+  };
+  auto gmean = [&](double RunSummary::*f) {
+    std::vector<double> v;
+    for (const RunSummary* r : cs) v.push_back(r->*f);
+    const LogMean m = log_mean(v);
+    return m.n ? m.value : s.*f;
+  };
   c.mode = s.params.mode;
-  c.nu = s.params.mode == engine::Mode::volume ? s.params.nu : s.nu;
+  c.nu = s.params.mode == engine::Mode::volume ? s.params.nu : mean(&RunSummary::nu);
   c.tstar = s.params.mode == engine::Mode::stress ? s.params.tstar : 0.0;
   c.kstar = s.params.kstar;
   Evidence& e = c.evidence;
-  e.contact_time_ratio = s.contact_time_ratio;
-  e.coordination = s.coordination;
-  e.inertial_number = s.inertial_number;
-  e.stress_elastic_scaled_yy = s.stress_elastic_scaled_yy;
-  e.stress_elastic_scaled_xy = s.stress_elastic_scaled_xy;
-  e.stress_inertial_scaled_yy = s.stress_inertial_scaled_yy;
-  e.stress_inertial_scaled_xy = s.stress_inertial_scaled_xy;
-  e.nu = s.nu;
-  e.stress_ratio = s.stress_ratio;
+  e.replicas = replica_count(n);
+  e.steady_blocks = cs.front()->steady_blocks;
+  for (const RunSummary* r : cs) e.steady_blocks = std::min(e.steady_blocks, r->steady_blocks);
+  e.contact_time_ratio = gmean(&RunSummary::contact_time_ratio);
+  e.coordination = mean(&RunSummary::coordination);
+  e.inertial_number = gmean(&RunSummary::inertial_number);
+  e.stress_elastic_scaled_yy = mean(&RunSummary::stress_elastic_scaled_yy);
+  e.stress_elastic_scaled_xy = mean(&RunSummary::stress_elastic_scaled_xy);
+  e.stress_inertial_scaled_yy = mean(&RunSummary::stress_inertial_scaled_yy);
+  e.stress_inertial_scaled_xy = mean(&RunSummary::stress_inertial_scaled_xy);
+  e.nu = mean(&RunSummary::nu);
+  e.stress_ratio = mean(&RunSummary::stress_ratio);
 }
 
 Classification fail(Classification c, const std::string& why) {
@@ -241,9 +424,9 @@ Classification fail(Classification c, const std::string& why) {
 // Finishes a classification from the first (coarse) decision: `coarse` is the side the evidence
 // lies on, `across` the class across the nearest threshold, z the distance in s.e.; inertial is
 // resolved by the contact-time split.
-void conclude(Classification& c, Coarse coarse, Coarse across, double z, const Split& split,
-              const Thresholds& t, std::string words) {
-  const double conf = confidence_from_z(z);
+// conf: the first decision's (unrounded) confidence.
+void conclude_raw(Classification& c, Coarse coarse, Coarse across, double z, double conf,
+                  const Split& split, const Thresholds& t, std::string words) {
   if (z < t.uncertain_se) {
     c.regime = Regime::uncertain;
     c.candidates = {coarse_to_regime(coarse, split.side), coarse_to_regime(across, split.side)};
@@ -260,7 +443,7 @@ void conclude(Classification& c, Coarse coarse, Coarse across, double z, const S
     return;
   }
   words += "; " + split.words;
-  const double conf_split = confidence_from_z(split.z);
+  const double conf_split = confidence_from_z(split.z, split.dof);
   if (split.z < t.uncertain_se) {
     c.regime = Regime::uncertain;
     c.candidates = {split.side, split.other};
@@ -274,12 +457,35 @@ void conclude(Classification& c, Coarse coarse, Coarse across, double z, const S
   c.reason = words;
 }
 
+void conclude(Classification& c, Coarse coarse, Coarse across, double z, double conf,
+              const Split& split, const Thresholds& t, const std::string& words) {
+  conclude_raw(c, coarse, across, z, conf, split, t, words);
+  c.confidence = reported_confidence(c.confidence);
+}
+
 }  // namespace
 
-double confidence_from_z(double z) {
+double confidence_from_z(double z, double dof) {
   if (!(z >= 0)) return 0.0;
   if (std::isinf(z)) return 1.0;
-  return std::erf(z / std::sqrt(2.0));
+  if (!(dof > 0) || !std::isfinite(dof)) return std::erf(z / std::sqrt(2.0));
+  const boost::math::students_t dist(dof);
+  // 2 F(z) - 1 = 1 - 2 F(-z), without the cancellation near 1
+  return 1.0 - 2.0 * boost::math::cdf(dist, -z);
+}
+
+double reported_confidence(double c) {
+  if (!(c > 0)) return 0.0;
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g", std::min(c, 1.0));
+  return std::min(std::strtod(b, nullptr), 0.999);
+}
+
+double student_t_quantile(double p, double dof) {
+  if (!(p > 0 && p < 1)) throw std::invalid_argument("student_t_quantile: p must be in (0, 1)");
+  if (!(dof > 0) || !std::isfinite(dof))
+    return boost::math::quantile(boost::math::normal_distribution<double>(), p);
+  return boost::math::quantile(boost::math::students_t(dof), p);
 }
 
 Slope weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
@@ -307,36 +513,40 @@ Slope weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
 
 Classification classify_volume(const Neighbourhood& n, const Thresholds& t) {
   if (!n.center) throw std::invalid_argument("classify_volume: no centre run");
-  const RunSummary& ctr = *n.center;
+  const std::vector<const RunSummary*> centres = usable_centres(n);
   Classification c;
-  fill_centre(c, ctr);
+  fill_centre(c, n, centres);
   Evidence& ev = c.evidence;
-  const Role roles[3] = {{"lower", n.lower}, {"center", n.center}, {"upper", n.upper}};
+  const Role roles[3] = {role_of("lower", n.lower, n.more.lower),
+                         role_of("center", n.center, n.more.center),
+                         role_of("upper", n.upper, n.more.upper)};
   const Fit f = fit_along(roles, extract_elastic, t, ev, "slope");
   if (!f.ok) return fail(c, f.why_not);
   ev.method = f.method;
   ev.has_slope = true;
   ev.slope = f.slope.value;
   ev.slope_se = f.slope.se;
+  ev.slope_dof = f.slope.dof;
+  ev.slope_scatter_ratio = f.scatter_ratio;
   const double s = f.slope.value, se = f.slope.se;
-  const Decision dq = decide(s, se, t.quasistatic_slope);
-  const Decision di = decide(s, se, t.inertial_slope);
+  const Decision dq = decide(s, se, t.quasistatic_slope, f.slope.dof);
+  const Decision di = decide(s, se, t.inertial_slope, f.slope.dof);
   const Coarse coarse = dq.upper   ? Coarse::quasistatic
                         : di.upper ? Coarse::elastic_inertial
                                    : Coarse::inertial;
   Coarse across;
-  double z;
+  const Decision* d;
   if (coarse == Coarse::quasistatic) {
     across = Coarse::elastic_inertial;
-    z = dq.z;
+    d = &dq;
   } else if (coarse == Coarse::inertial) {
     across = Coarse::elastic_inertial;
-    z = di.z;
+    d = &di;
   } else {
     across = dq.z < di.z ? Coarse::quasistatic : Coarse::inertial;
-    z = std::min(dq.z, di.z);
+    d = dq.z < di.z ? &dq : &di;
   }
-  const Split split = split_inertial(ctr, t, ev);
+  const Split split = split_inertial(centres, t, ev);
   std::string words = "slope " + fmt("%.3f", s) + " +- " + fmt("%.3f", se);
   if (coarse == Coarse::quasistatic)
     words += " > " + fmt("%g", t.quasistatic_slope) + " (quasistatic)";
@@ -345,37 +555,45 @@ Classification classify_volume(const Neighbourhood& n, const Thresholds& t) {
   else
     words += " in (" + fmt("%g", t.inertial_slope) + ", " + fmt("%g", t.quasistatic_slope) +
              "] (elastic-inertial)";
-  conclude(c, coarse, across, z, split, t, words);
+  conclude(c, coarse, across, d->z, d->confidence(), split, t, words);
   return c;
 }
 
 Classification classify_stress(const Neighbourhood& n, const Thresholds& t) {
   if (!n.center) throw std::invalid_argument("classify_stress: no centre run");
-  const RunSummary& ctr = *n.center;
+  const std::vector<const RunSummary*> centres = usable_centres(n);
   Classification c;
-  fill_centre(c, ctr);
+  fill_centre(c, n, centres);
   Evidence& ev = c.evidence;
-  const Role roles[3] = {{"lower", n.lower}, {"center", n.center}, {"upper", n.upper}};
+  const Role roles[3] = {role_of("lower", n.lower, n.more.lower),
+                         role_of("center", n.center, n.more.center),
+                         role_of("upper", n.upper, n.more.upper)};
   const Fit fnu = fit_along(roles, extract_nu, t, ev, "d nu/d ln k*");
   if (!fnu.ok) return fail(c, fnu.why_not);
   ev.method = fnu.method;
   ev.nu_sensitivity = fnu.slope.value;
   ev.nu_sensitivity_se = fnu.slope.se;
+  ev.nu_sensitivity_dof = fnu.slope.dof;
   const Fit fr = fit_along(roles, extract_ratio, t, ev, "d(tau_xy/tau_yy)/d ln k*");
   if (fr.ok) {
     ev.stress_ratio_sensitivity = fr.slope.value;
     ev.stress_ratio_sensitivity_se = fr.slope.se;
+    ev.stress_ratio_sensitivity_dof = fr.slope.dof;
   } else {
     ev.notes.push_back("stress ratio not used: " + fr.why_not);
   }
 
   // 1. flat (quasistatic) or rate dependent: the larger excess over a threshold, in s.e.
   auto excess = [](const Slope& s, double thr) { return (std::abs(s.value) - thr) / s.se; };
-  double zr = excess(fnu.slope, t.nu_sensitivity);
+  double zr = excess(fnu.slope, t.nu_sensitivity), dof_r = fnu.slope.dof;
   std::string words =
       "d nu/d ln k* " + fmt("%.4f", fnu.slope.value) + " +- " + fmt("%.4f", fnu.slope.se);
   if (fr.ok) {
-    zr = std::max(zr, excess(fr.slope, t.stress_ratio_sensitivity));
+    const double z2 = excess(fr.slope, t.stress_ratio_sensitivity);
+    if (z2 > zr) {
+      zr = z2;
+      dof_r = fr.slope.dof;
+    }
     words += ", d(tau_xy/tau_yy)/d ln k* " + fmt("%.4f", fr.slope.value) + " +- " +
              fmt("%.4f", fr.slope.se);
   }
@@ -383,27 +601,33 @@ Classification classify_stress(const Neighbourhood& n, const Thresholds& t) {
 
   // 2. rate dependent: elastic-inertial or inertial, by the implied slope or by I
   Coarse rate = Coarse::elastic_inertial;
-  double z_rate = std::numeric_limits<double>::infinity();
+  Decision d_rate;
+  d_rate.z = kInf;
   std::string rate_words;
-  const Role troles[3] = {
-      {"tstar_lower", n.tstar_lower}, {"center", n.center}, {"tstar_upper", n.tstar_upper}};
+  const Role troles[3] = {role_of("tstar_lower", n.tstar_lower, n.more.tstar_lower),
+                          role_of("center", n.center, n.more.center),
+                          role_of("tstar_upper", n.tstar_upper, n.more.tstar_upper)};
   bool have_slope = false;
-  if (n.tstar_lower || n.tstar_upper) {
+  if (!troles[0].runs.empty() || !troles[2].runs.empty()) {
     const Fit ft = fit_along(troles, extract_nu_tstar, t, ev, "d nu/d ln t*");
     if (ft.ok) {
       ev.method_tstar = ft.method;
       ev.nu_tstar_sensitivity = ft.slope.value;
       ev.nu_tstar_sensitivity_se = ft.slope.se;
+      ev.nu_tstar_sensitivity_dof = ft.slope.dof;
       const double a = fnu.slope.value, b = ft.slope.value;
       if (b > 2 * ft.slope.se) {
         const double s = -a / b;
-        const double se = std::hypot(fnu.slope.se / b, a * ft.slope.se / (b * b));
+        const double va = fnu.slope.se / b, vb = a * ft.slope.se / (b * b);
+        const double se = std::hypot(va, vb);
+        const double dof = welch_dof({{va * va, fnu.slope.dof}, {vb * vb, ft.slope.dof}});
         ev.has_slope = true;
         ev.slope = s;
         ev.slope_se = se;
-        const Decision di = decide(s, se, t.inertial_slope);
+        ev.slope_dof = dof;
+        const Decision di = decide(s, se, t.inertial_slope, dof);
         rate = di.upper ? Coarse::elastic_inertial : Coarse::inertial;
-        z_rate = di.z;
+        d_rate = di;
         rate_words = "implied slope " + fmt("%.3f", s) + " +- " + fmt("%.3f", se) +
                      (di.upper ? " > " : " <= ") + fmt("%g", t.inertial_slope);
         have_slope = true;
@@ -416,37 +640,46 @@ Classification classify_stress(const Neighbourhood& n, const Thresholds& t) {
     }
   }
   if (!have_slope) {
-    double inum = ctr.inertial_number;
-    if (!(inum > 0) || !std::isfinite(inum))
-      inum =
-          ctr.stress_inertial_scaled_yy > 0 ? 1.0 / std::sqrt(ctr.stress_inertial_scaled_yy) : 0.0;
-    if (inum > 0) {
-      const Decision d = decide_ratio(inum, t.inertial_number, t.relative_band);
+    std::vector<double> inums;
+    for (const RunSummary* r : centres) {
+      double inum = r->inertial_number;
+      if (!(inum > 0) || !std::isfinite(inum))
+        inum =
+            r->stress_inertial_scaled_yy > 0 ? 1.0 / std::sqrt(r->stress_inertial_scaled_yy) : 0.0;
+      inums.push_back(inum);
+    }
+    const LogMean lm = log_mean(inums);
+    if (lm.n > 0) {
+      const Decision d = decide_ratio(lm, t.inertial_number, t.relative_band);
       rate = d.upper ? Coarse::inertial : Coarse::elastic_inertial;
-      z_rate = d.z;
+      d_rate = d;
       rate_words =
-          "I " + fmt("%.3g", inum) + (d.upper ? " > " : " <= ") + fmt("%g", t.inertial_number);
+          "I " + fmt("%.3g", lm.value) + (d.upper ? " > " : " <= ") + fmt("%g", t.inertial_number);
     } else {
-      z_rate = 0;
+      d_rate.z = 0;
       rate_words = "inertial number unknown";
     }
   }
-  const Split split = split_inertial(ctr, t, ev);
+  const Split split = split_inertial(centres, t, ev);
 
   if (zr < t.uncertain_se && zr > -t.uncertain_se) {
     // flat or not is inside the band: the rate-dependent candidate is the one step 2 found
     const Coarse side = zr > 0 ? rate : Coarse::quasistatic;
     const Coarse across = zr > 0 ? Coarse::quasistatic : rate;
-    conclude(c, side, across, std::abs(zr), split, t, words + "; " + rate_words);
+    conclude(c, side, across, std::abs(zr), confidence_from_z(std::abs(zr), dof_r), split, t,
+             words + "; " + rate_words);
     return c;
   }
   if (zr <= 0) {
-    conclude(c, Coarse::quasistatic, Coarse::elastic_inertial, -zr, split, t, words);
+    conclude(c, Coarse::quasistatic, Coarse::elastic_inertial, -zr, confidence_from_z(-zr, dof_r),
+             split, t, words);
     return c;
   }
   // rate dependent for sure; step 2 decides with its own distance
   const Coarse across = rate == Coarse::inertial ? Coarse::elastic_inertial : Coarse::inertial;
-  conclude(c, rate, across, std::min(zr, z_rate), split, t, words + "; " + rate_words);
+  conclude(c, rate, across, std::min(zr, d_rate.z),
+           std::min(confidence_from_z(zr, dof_r), d_rate.confidence()), split, t,
+           words + "; " + rate_words);
   return c;
 }
 

@@ -21,14 +21,27 @@
 // inertial number I = gamma d / sqrt(tau_yy / rho) decides instead, which is weaker evidence.
 // Inertial flows are then split by t_c/T_bc as in volume mode.
 //
+// Replicas. Each k* (and t*) neighbour may be run at R seeds (independent packings). Per level
+// the replicas' values are averaged with inverse-variance weights; the slope is the weighted
+// least-squares slope through the level means. Its s.e. rests on the larger of two estimates of
+// the error scale: the within-run batch-means errors (degrees of freedom from the blocks, by
+// Welch-Satterthwaite over the runs) and the scatter between replicas, pooled over the levels as
+// a Birge ratio phi = chi2 / (runs - levels), chi2 = sum of (y - level mean)^2 / sigma^2: when
+// phi > 1 every sigma is scaled by sqrt(phi) and the slope carries runs - levels degrees of
+// freedom. R = 1 is the batch-means s.e. alone. docs/REGIMES.md says why.
+//
 // Confidence. z = distance of the evidence from the nearest threshold in standard errors;
-// confidence = erf(z / sqrt 2) = 2 Phi(z) - 1: the probability mass of a normal error that lies
-// on the estimate's side of the threshold, rescaled from [1/2, 1] to [0, 1] (z = 1: 0.68,
-// z = 2: 0.95, z = 3: 0.997). When z < uncertain_se the point is "uncertain" and names the two
-// candidate regimes, the more likely first. t_c/T_bc and I carry no s.e. in the summary: their
-// distance from a threshold is measured in ln units of a relative band (e.g. 10%) instead. The
-// confidence of a classification is the smallest over the decisions it took.
+// confidence = 2 F_t(z; dof) - 1: the probability mass of a Student-t error (dof degrees of
+// freedom; the normal when infinite) that lies on the estimate's side of the threshold,
+// rescaled from [1/2, 1] to [0, 1] (normal: z = 1: 0.68, z = 2: 0.95, z = 3: 0.997). It is
+// reported to 3 significant figures and at most 0.999 (reported_confidence). When
+// z < uncertain_se the point is "uncertain" and names the two candidate regimes, the more
+// likely first. t_c/T_bc and I carry no s.e. in the summary: their distance from a threshold is
+// measured in ln units of a relative band (e.g. 10%), or of the replicas' s.e. of the mean of
+// ln x (Student-t, replicas - 1 dof) when that is wider. The confidence of a classification is
+// the smallest over the decisions it took.
 #pragma once
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -74,6 +87,7 @@ struct Thresholds {
 // One run that was looked at, whether or not it was used.
 struct RunUse {
   std::string role;  // "lower" (k*/r), "center", "upper" (k* r), "tstar_lower", "tstar_upper"
+  int replica = 0;   // 0 .. R-1 (replica r's seed: replica_seed(seed, r), flow_map.hpp)
   double kstar = 0, tstar = 0;
   std::string key;     // schema::run_key of the run
   std::string status;  // the run's status, or "missing"
@@ -87,12 +101,21 @@ struct Evidence {
   // local slope d ln tau^_yy / d ln K^ (volume; stress: implied from t* neighbours)
   bool has_slope = false;
   double slope = 0, slope_se = 0;
+  // Student-t degrees of freedom of slope_se (infinite: normal) and the between-replica scatter
+  // over the batch-means errors, sqrt(phi) (NaN with one replica)
+  double slope_dof = std::numeric_limits<double>::infinity();
+  double slope_scatter_ratio = std::numeric_limits<double>::quiet_NaN();
+  int replicas = 1;       // replica sets (seeds) asked for: the most runs at any level
+  int steady_blocks = 0;  // centre run(s): blocks the batch-means errors rest on (fewest)
   // controlled stress (slope above: the implied one, when method_tstar is not "none")
   double nu_sensitivity = 0, nu_sensitivity_se = 0;  // d nu / d ln k* at fixed t*
   double stress_ratio_sensitivity = 0, stress_ratio_sensitivity_se = 0;
   std::string method_tstar = "none";                             // fit of d nu / d ln t*, as method
   double nu_tstar_sensitivity = 0, nu_tstar_sensitivity_se = 0;  // d nu / d ln t* at fixed k*
-  // the centre run
+  double nu_sensitivity_dof = std::numeric_limits<double>::infinity();  // as slope_dof
+  double stress_ratio_sensitivity_dof = std::numeric_limits<double>::infinity();
+  double nu_tstar_sensitivity_dof = std::numeric_limits<double>::infinity();
+  // the centre run (with replicas: their mean; t_c/T_bc and I their geometric mean)
   double contact_time_ratio = 0, coordination = 0, inertial_number = 0;
   double stress_elastic_scaled_yy = 0, stress_elastic_scaled_xy = 0;
   double stress_inertial_scaled_yy = 0, stress_inertial_scaled_xy = 0;
@@ -113,14 +136,25 @@ struct Classification {
   Evidence evidence;
 };
 
+// Replicas r >= 1 of each role (the same parameters at other seeds); any count per role.
+struct Replicas {
+  std::vector<const engine::RunSummary*> lower, center, upper, tstar_lower, tstar_upper;
+};
+
 // The runs around a point; lower/upper are null where there is no neighbour (map ends).
 struct Neighbourhood {
+  Neighbourhood() = default;
+  Neighbourhood(const engine::RunSummary* lo, const engine::RunSummary* c,
+                const engine::RunSummary* hi, const engine::RunSummary* t_lo = nullptr,
+                const engine::RunSummary* t_hi = nullptr)
+      : lower(lo), center(c), upper(hi), tstar_lower(t_lo), tstar_upper(t_hi) {}
   const engine::RunSummary* lower = nullptr;  // k* / r (or the grid's previous k*)
   const engine::RunSummary* center = nullptr;
   const engine::RunSummary* upper = nullptr;  // k* r
   // controlled stress only: the same k* at the neighbouring t* (optional)
   const engine::RunSummary* tstar_lower = nullptr;
   const engine::RunSummary* tstar_upper = nullptr;
+  Replicas more;  // replicas 1 .. R-1 (the pointers above are replica 0)
 };
 
 Classification classify_volume(const Neighbourhood& n, const Thresholds& t = {});
@@ -128,13 +162,23 @@ Classification classify_stress(const Neighbourhood& n, const Thresholds& t = {})
 // By the centre run's mode.
 Classification classify(const Neighbourhood& n, const Thresholds& t = {});
 
-// confidence for a distance of z standard errors from a threshold: erf(z / sqrt 2)
-double confidence_from_z(double z);
+// Confidence for a distance of z standard errors from a threshold, Student-t with dof degrees
+// of freedom (infinite or NaN: the normal, erf(z / sqrt 2)): 2 F_t(z; dof) - 1. Unrounded.
+double confidence_from_z(double z, double dof = std::numeric_limits<double>::infinity());
+
+// A confidence as reported: 3 significant figures, and never 1 (at most 0.999): no finite run
+// excludes the other side of a threshold. Negative or NaN: 0.
+double reported_confidence(double c);
+
+// The p-quantile of Student's t with dof degrees of freedom (infinite: the normal); e.g.
+// student_t_quantile(0.95, dof) is the half-width of a 90 % interval in s.e.
+double student_t_quantile(double p, double dof);
 
 // Weighted least-squares slope of y against x with s.e. sigma_y (two or more points; the s.e.
 // follows from the sigmas alone). Throws std::invalid_argument for < 2 points or equal x.
 struct Slope {
   double value = 0, se = 0;
+  double dof = std::numeric_limits<double>::infinity();  // Student-t degrees of freedom of se
 };
 Slope weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
                      const std::vector<double>& sigma);

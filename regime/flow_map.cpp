@@ -42,6 +42,16 @@ RunParams params_at(const MapSpec& s, double value, double kstar) {
 
 }  // namespace
 
+std::uint64_t replica_seed(std::uint64_t seed, int r) {
+  constexpr std::uint64_t kStride = 0x9E3779B97F4A7C15ull, kMask = (1ull << 63) - 1;
+  return (seed + static_cast<std::uint64_t>(r) * kStride) & kMask;
+}
+
+engine::RunParams replica_params(engine::RunParams p, int r) {
+  if (r != 0) p.seed = replica_seed(p.seed, r);
+  return p;
+}
+
 double snap(double v) {
   if (!std::isfinite(v) || v == 0) return v;
   char buf[32];
@@ -80,6 +90,10 @@ void validate(const MapSpec& s) {
   if (s.kstar_count > 1 && !(s.kstar_max > s.kstar_min))
     throw ParamError("kstar",
                      "kstar max must exceed min, got " + num(s.kstar_min) + ":" + num(s.kstar_max));
+  if (s.replicas < 1 || s.replicas > kMaxReplicas)
+    throw ParamError("replicas", "replicas must be an integer in [1, " +
+                                     std::to_string(kMaxReplicas) + "], got " +
+                                     std::to_string(s.replicas));
   if (s.kstar_count == 1 && (!(s.ratio > 1) || !std::isfinite(s.ratio)))
     throw ParamError("ratio", "ratio must be > 1, got " + num(s.ratio));
   const Thresholds& t = s.thresholds;
@@ -94,12 +108,13 @@ void validate(const MapSpec& s) {
     for (double k : {s.kstar_min, s.kstar_max}) engine::validate(params_at(s, v, k));
 }
 
-std::size_t MapPlan::run_index(std::size_t row, int column) const {
+std::size_t MapPlan::run_index(std::size_t row, int column, int replica) const {
   const int m = static_cast<int>(kstars.size());
   const int lo = extended ? -1 : 0, hi = extended ? m : m - 1;
-  if (row >= values.size() || column < lo || column > hi)
+  if (row >= values.size() || column < lo || column > hi || replica < 0 || replica >= replicas)
     throw std::out_of_range("MapPlan::run_index");
-  return row * runs_per_row() + static_cast<std::size_t>(column - lo);
+  return (static_cast<std::size_t>(replica) * values.size() + row) * runs_per_row() +
+         static_cast<std::size_t>(column - lo);
 }
 
 MapPlan plan_map(const MapSpec& spec) {
@@ -108,11 +123,14 @@ MapPlan plan_map(const MapSpec& spec) {
   plan.values = sorted_values(spec);
   plan.kstars = kstar_columns(spec);
   plan.extended = plan.kstars.size() == 1;
-  for (double v : plan.values) {
-    if (plan.extended) plan.runs.push_back(params_at(spec, v, snap(plan.kstars[0] / spec.ratio)));
-    for (double k : plan.kstars) plan.runs.push_back(params_at(spec, v, k));
-    if (plan.extended) plan.runs.push_back(params_at(spec, v, snap(plan.kstars[0] * spec.ratio)));
-  }
+  plan.replicas = spec.replicas;
+  for (int r = 0; r < plan.replicas; ++r)
+    for (double v : plan.values) {
+      auto add = [&](double k) { plan.runs.push_back(replica_params(params_at(spec, v, k), r)); };
+      if (plan.extended) add(snap(plan.kstars[0] / spec.ratio));
+      for (double k : plan.kstars) add(k);
+      if (plan.extended) add(snap(plan.kstars[0] * spec.ratio));
+    }
   return plan;
 }
 
@@ -128,9 +146,12 @@ FlowMap assemble_map(const MapSpec& spec, const MapPlan& plan,
   map.kstars = plan.kstars;
   const int m = static_cast<int>(plan.kstars.size());
   const int lo = plan.extended ? -1 : 0, hi = plan.extended ? m : m - 1;
-  auto run = [&](std::size_t row, int col) -> const engine::RunSummary* {
+  auto run = [&](std::size_t row, int col, int r = 0) -> const engine::RunSummary* {
     if (col < lo || col > hi) return nullptr;
-    return &summaries[plan.run_index(row, col)];
+    return &summaries[plan.run_index(row, col, r)];
+  };
+  auto more = [](std::vector<const engine::RunSummary*>& v, const engine::RunSummary* s) {
+    if (s) v.push_back(s);
   };
   for (std::size_t i = 0; i < plan.values.size(); ++i)
     for (int j = 0; j < m; ++j) {
@@ -138,9 +159,18 @@ FlowMap assemble_map(const MapSpec& spec, const MapPlan& plan,
       n.lower = run(i, j - 1);
       n.center = run(i, j);
       n.upper = run(i, j + 1);
+      for (int r = 1; r < plan.replicas; ++r) {
+        more(n.more.lower, run(i, j - 1, r));
+        more(n.more.center, run(i, j, r));
+        more(n.more.upper, run(i, j + 1, r));
+      }
       if (spec.mode == Mode::stress) {
         if (i > 0) n.tstar_lower = run(i - 1, j);
         if (i + 1 < plan.values.size()) n.tstar_upper = run(i + 1, j);
+        for (int r = 1; r < plan.replicas; ++r) {
+          if (i > 0) more(n.more.tstar_lower, run(i - 1, j, r));
+          if (i + 1 < plan.values.size()) more(n.more.tstar_upper, run(i + 1, j, r));
+        }
       }
       MapPoint p;
       p.row = i;

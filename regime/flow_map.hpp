@@ -4,9 +4,9 @@
 // into the map.
 //
 // Along k* each point uses its grid neighbours (the end columns a one-sided slope), so a row of
-// m points costs m runs; a single-column map (m = 1) adds runs at k*/r and k* r (snapped). In
-// stress mode the neighbouring rows (t*) also give each point its implied slope (see
-// classifier.hpp).
+// m points costs m runs per replica (R replicas: R seeds, replica_seed); a single-column map (m =
+// 1) adds runs at k*/r and k* r (snapped). In stress mode the neighbouring rows (t*) also give each
+// point its implied slope (see classifier.hpp).
 //
 // Boundaries. Where two neighbouring points along k* differ, the boundary is placed where the
 // quantity that separates their regimes reaches its threshold, interpolating linearly in ln k*
@@ -22,6 +22,7 @@
 #pragma once
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,17 @@
 
 namespace regimemap::regime {
 
+inline constexpr int kDefaultReplicas = 2, kMaxReplicas = 8;
+
+// The seed of replica r of a run with base seed `seed`: seed + r * 0x9E3779B97F4A7C15 (the odd
+// 64-bit golden-ratio constant, so successive replicas' seeds are far apart and never collide for
+// r < 2^63) modulo 2^63 (the seed range the parameters accept). Replica 0 is the seed itself, so
+// its runs (and run keys) are those of an unreplicated request.
+std::uint64_t replica_seed(std::uint64_t seed, int r);
+
+// p at replica r's seed.
+engine::RunParams replica_params(engine::RunParams p, int r);
+
 struct MapSpec {
   engine::Mode mode = engine::Mode::volume;
   std::vector<double> values;  // nu (volume) or t* (stress) rows; sorted and deduplicated
@@ -39,6 +51,9 @@ struct MapSpec {
   double ratio = std::sqrt(10.0);  // neighbour factor of a single-column map
   engine::RunParams base;          // every other run parameter (mu, eps, law, N, seed, ...)
   Thresholds thresholds;
+  // every run at this many seeds (independent packings): replica 0 at base.seed, replica r at
+  // replica_seed(base.seed, r); 1..kMaxReplicas
+  int replicas = kDefaultReplicas;
 };
 
 // Throws engine::ParamError naming the field ("nu", "tstar", "kstar", "ratio", or a run
@@ -54,11 +69,14 @@ std::vector<double> kstar_columns(const MapSpec& spec);
 double snap(double v);
 
 struct MapPlan {
-  std::vector<double> values, kstars;   // rows (sorted) and grid columns
-  bool extended = false;                // single column: extra runs at k*/r and k* r
-  std::vector<engine::RunParams> runs;  // row-major; a row is [k*/r], grid columns..., [k* r]
+  std::vector<double> values, kstars;  // rows (sorted) and grid columns
+  bool extended = false;               // single column: extra runs at k*/r and k* r
+  int replicas = 1;
+  // replica-major, then row-major; a row is [k*/r], grid columns..., [k* r]. Replica 0 comes
+  // first and is the unreplicated map's list.
+  std::vector<engine::RunParams> runs;
   // the run of row i at column j (-1 and kstars.size() address the extra runs if extended)
-  std::size_t run_index(std::size_t row, int column) const;
+  std::size_t run_index(std::size_t row, int column, int replica = 0) const;
   std::size_t runs_per_row() const { return kstars.size() + (extended ? 2 : 0); }
 };
 

@@ -23,8 +23,8 @@ const char* mode_name(Mode m) {
 }
 
 json run_use_to_json(const RunUse& u, Mode mode) {
-  json j = {
-      {"role", u.role}, {"kstar", u.kstar}, {"key", u.key}, {"status", u.status}, {"used", u.used}};
+  json j = {{"role", u.role}, {"replica", u.replica}, {"kstar", u.kstar},
+            {"key", u.key},   {"status", u.status},   {"used", u.used}};
   if (mode == Mode::stress) j["tstar"] = u.tstar;
   if (!u.reason.empty()) j["reason"] = u.reason;
   return j;
@@ -52,14 +52,22 @@ json classification_to_json(const Classification& c) {
   ev["method"] = e.method;
   ev["slope"] = e.has_slope ? number(e.slope) : json(nullptr);
   ev["slope_se"] = e.has_slope ? number(e.slope_se) : json(nullptr);
+  // Student-t degrees of freedom of slope_se (null: normal) and the replicas' scatter ratio
+  ev["slope_dof"] = e.has_slope ? number(e.slope_dof) : json(nullptr);
+  ev["slope_scatter_ratio"] = e.has_slope ? number(e.slope_scatter_ratio) : json(nullptr);
+  ev["replicas"] = e.replicas;
+  ev["steady_blocks"] = e.steady_blocks;
   if (c.mode == Mode::stress) {
     ev["nu_sensitivity"] = number(e.nu_sensitivity);
     ev["nu_sensitivity_se"] = number(e.nu_sensitivity_se);
+    ev["nu_sensitivity_dof"] = number(e.nu_sensitivity_dof);
     ev["stress_ratio_sensitivity"] = number(e.stress_ratio_sensitivity);
     ev["stress_ratio_sensitivity_se"] = number(e.stress_ratio_sensitivity_se);
+    ev["stress_ratio_sensitivity_dof"] = number(e.stress_ratio_sensitivity_dof);
     ev["method_tstar"] = e.method_tstar;
     ev["nu_tstar_sensitivity"] = number(e.nu_tstar_sensitivity);
     ev["nu_tstar_sensitivity_se"] = number(e.nu_tstar_sensitivity_se);
+    ev["nu_tstar_sensitivity_dof"] = number(e.nu_tstar_sensitivity_dof);
   }
   ev["contact_time_ratio"] = number(e.contact_time_ratio);
   ev["coordination"] = number(e.coordination);
@@ -96,6 +104,7 @@ json map_spec_to_json(const MapSpec& s) {
   j[s.mode == Mode::volume ? "nu" : "tstar"] = s.values;
   j["kstar"] = {{"min", s.kstar_min}, {"max", s.kstar_max}, {"count", s.kstar_count}};
   if (s.kstar_count == 1) j["ratio"] = s.ratio;
+  j["replicas"] = s.replicas;
   engine::RunParams p = s.base;
   p.mode = s.mode;
   json params = schema::canonical_params(p);

@@ -1,11 +1,13 @@
 // The regime classifier on constructed run summaries (DESIGN section 4): slopes of the elastic
 // stress scaling near 0, -1/2 and -1 (Campbell 2002), the uncertain band, one-sided ends, failed
-// neighbours, and the controlled-stress rule.
+// neighbours, the controlled-stress rule, replicas (the s.e. from the scatter between
+// independent packings) and Student-t confidences reported to 3 significant figures.
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "regime/classifier.hpp"
+#include "regime/regime_json.hpp"
 
 using namespace regimemap;
 using namespace regimemap::regime;
@@ -49,6 +51,27 @@ Three around(double kstar, double slope, double rel = 0.01, double tcr = 1.1, do
           run(kstar * kR, slope, rel, tcr, n)};
 }
 
+// The same three runs at another seed (another replica: another run key), each run's batch-means
+// errors resting on `blocks` blocks.
+Three replica(Three t, std::uint64_t seed, int blocks = 0) {
+  for (RunSummary* s : {&t.lo, &t.c, &t.hi}) {
+    s->params.seed = seed;
+    s->steady_blocks = blocks;
+  }
+  return t;
+}
+
+// Replica sets a (replica 0) and b... (replicas 1..)
+Neighbourhood with_replicas(const Three& a, const std::vector<const Three*>& more) {
+  Neighbourhood n = a.n();
+  for (const Three* b : more) {
+    n.more.lower.push_back(&b->lo);
+    n.more.center.push_back(&b->c);
+    n.more.upper.push_back(&b->hi);
+  }
+  return n;
+}
+
 }  // namespace
 
 TEST(RegimeClassifier, WeightedSlopeOfALineAndItsError) {
@@ -68,6 +91,118 @@ TEST(RegimeClassifier, ConfidenceIsTheNormalMassOnTheEstimatesSide) {
   EXPECT_NEAR(confidence_from_z(1), 0.6827, 1e-4);
   EXPECT_NEAR(confidence_from_z(2), 0.9545, 1e-4);
   EXPECT_NEAR(confidence_from_z(INFINITY), 1.0, 1e-12);
+}
+
+TEST(RegimeClassifier, StudentTWithFewDegreesOfFreedomIsLessConfidentThanTheNormal) {
+  // 2 F_t(z; nu) - 1: t_3 at z = 2 is 0.8607 (tables), the normal 0.9545
+  EXPECT_NEAR(confidence_from_z(2, 3), 0.8607, 1e-4);
+  EXPECT_NEAR(confidence_from_z(1, 1), 0.5, 1e-12);  // Cauchy: 2 atan(1) / pi
+  for (double z : {0.5, 1.0, 2.0, 4.0}) {
+    EXPECT_LT(confidence_from_z(z, 2), confidence_from_z(z, 10)) << z;
+    EXPECT_LT(confidence_from_z(z, 10), confidence_from_z(z)) << z;
+    EXPECT_NEAR(confidence_from_z(z, 1e7), confidence_from_z(z), 1e-6) << z;
+  }
+  EXPECT_NEAR(student_t_quantile(0.95, 3), 2.3534, 1e-4);
+  EXPECT_NEAR(student_t_quantile(0.95, INFINITY), 1.6449, 1e-4);
+  // a slope 3 s.e. from the threshold: 0.997 with the normal, 0.942 with t_3
+  Three a = replica(around(1e6, -1.0, 0.01, 1.1), 1, 0);
+  Three b = replica(around(1e6, -1.0, 0.01, 1.1), 2, 0);
+  b.lo.stress_elastic_scaled_yy *= 1.05;  // the replicas disagree: s.e. from their scatter
+  b.hi.stress_elastic_scaled_yy /= 1.05;
+  const Classification c = classify_volume(with_replicas(a, {&b}));
+  ASSERT_DOUBLE_EQ(c.evidence.slope_dof, 3);  // 6 runs - 3 levels
+  const double z = (c.evidence.slope - (-0.75)) / c.evidence.slope_se;
+  EXPECT_EQ(c.confidence, reported_confidence(confidence_from_z(std::abs(z), 3)));
+  EXPECT_LT(c.confidence, confidence_from_z(std::abs(z)));
+}
+
+TEST(RegimeClassifier, ConfidenceIsReportedToThreeFiguresAndNeverAsOne) {
+  EXPECT_EQ(reported_confidence(0.99999999994), 0.999);
+  EXPECT_EQ(reported_confidence(1.0), 0.999);
+  EXPECT_EQ(reported_confidence(0.99951), 0.999);
+  EXPECT_EQ(reported_confidence(0.68268949), 0.683);
+  EXPECT_EQ(reported_confidence(0.0123456), 0.0123);
+  EXPECT_EQ(reported_confidence(0.0), 0.0);
+  EXPECT_EQ(reported_confidence(NAN), 0.0);
+  // a slope 100 s.e. from any threshold (normal confidence 1 to double precision)
+  const Three t = around(1e6, -1.0, 0.002, 1.0);
+  const Classification c = classify_volume(t.n());
+  EXPECT_EQ(c.regime, Regime::inertial_collisional);
+  EXPECT_EQ(c.confidence, 0.999);
+  const std::string j = classification_to_json(c).dump();
+  EXPECT_NE(j.find("\"confidence\":0.999,"), std::string::npos) << j;
+  // every confidence the classifier gives has at most 3 significant figures and is below 1
+  for (double slope : {-1.2, -0.9, -0.76, -0.5, -0.16, 0.0})
+    for (double rel : {0.002, 0.01, 0.05}) {
+      const Classification k = classify_volume(around(1e5, slope, rel, 1.3).n());
+      char b[32];
+      std::snprintf(b, sizeof b, "%.3g", k.confidence);
+      EXPECT_EQ(std::strtod(b, nullptr), k.confidence) << slope << " " << rel;
+      EXPECT_LT(k.confidence, 1.0);
+    }
+}
+
+TEST(RegimeClassifier, ReplicaScatterWidensTheSlopeError) {
+  // two replica sets (independent packings) measuring slopes -0.9 and -1.1 through the same
+  // centre value, each with batch-means s.e. 0.006: they disagree by 30 of their own s.e.
+  Three a = replica(around(1e6, -1.0, 0.01, 1.1), 1, 6);
+  Three b = replica(around(1e6, -1.0, 0.01, 1.1), 2, 6);
+  const double d = std::exp(0.1 * std::log(kR));
+  a.lo.stress_elastic_scaled_yy /= d;
+  a.hi.stress_elastic_scaled_yy *= d;
+  b.lo.stress_elastic_scaled_yy *= d;
+  b.hi.stress_elastic_scaled_yy /= d;
+  const Classification ca = classify_volume(a.n()), cb = classify_volume(b.n());
+  ASSERT_NEAR(ca.evidence.slope, -0.9, 1e-9);
+  ASSERT_NEAR(cb.evidence.slope, -1.1, 1e-9);
+  const Classification c = classify_volume(with_replicas(a, {&b}));
+  EXPECT_NEAR(c.evidence.slope, -1.0, 1e-9);  // the level means
+  EXPECT_EQ(c.evidence.replicas, 2);
+  EXPECT_EQ(c.evidence.runs.size(), 6u);
+  EXPECT_GT(c.evidence.slope_se, 5 * ca.evidence.slope_se);
+  EXPECT_GT(c.evidence.slope_se, 5 * cb.evidence.slope_se);
+  // the Birge ratio: chi2 = 4 (0.1 ln sqrt10 / 0.01)^2 over 3 dof
+  const double phi = 4 * std::pow(0.1 * std::log(kR) / 0.01, 2) / 3;
+  EXPECT_NEAR(c.evidence.slope_scatter_ratio, std::sqrt(phi), 1e-6);
+  EXPECT_NEAR(c.evidence.slope_se, std::sqrt(phi) * ca.evidence.slope_se / std::sqrt(2.0), 1e-9);
+  EXPECT_DOUBLE_EQ(c.evidence.slope_dof, 3);
+  // each set alone (R = 1): the batch-means s.e. with the blocks' dof, Welch-Satterthwaite over
+  // the runs (5 each; the centre has no weight in a symmetric three-point slope): 10
+  EXPECT_DOUBLE_EQ(ca.evidence.slope_dof, 10);
+  EXPECT_EQ(ca.evidence.steady_blocks, 6);
+  EXPECT_TRUE(std::isnan(ca.evidence.slope_scatter_ratio));
+  EXPECT_LT(c.confidence, ca.confidence);
+  // replicas that agree within their errors keep the (now halved) batch-means variance
+  const Three a2 = replica(around(1e6, -1.0, 0.01, 1.1), 1, 6);
+  const Three b2 = replica(around(1e6, -1.0, 0.01, 1.1), 2, 6);
+  const Classification same = classify_volume(with_replicas(a2, {&b2}));
+  EXPECT_NEAR(same.evidence.slope_se, classify_volume(a2.n()).evidence.slope_se / std::sqrt(2.0),
+              1e-12);
+  EXPECT_NEAR(same.evidence.slope_scatter_ratio, 0.0, 1e-12);
+  EXPECT_DOUBLE_EQ(same.evidence.slope_dof, 20);  // 6 runs, 5 dof each, the centre weightless
+  // and R = 1 without block counts is the normal, as before
+  EXPECT_TRUE(std::isinf(classify_volume(around(1e6, -1.0).n()).evidence.slope_dof));
+}
+
+TEST(RegimeClassifier, ReplicasScatteringInContactTimeWidenTheBand) {
+  // t_c/T_bc 1.3 and 1.8 in two replicas: the s.e. of the mean of ln (0.16) exceeds the 10 %
+  // band, so the split is judged in it with 1 dof; its geometric mean 1.53 is within it
+  const Three a = replica(around(1e6, -1.0, 0.01, 1.3), 1);
+  const Three b = replica(around(1e6, -1.0, 0.01, 1.8), 2);
+  const Classification c = classify_volume(with_replicas(a, {&b}));
+  EXPECT_NEAR(c.evidence.contact_time_ratio, std::sqrt(1.3 * 1.8), 1e-12);
+  EXPECT_EQ(c.regime, Regime::uncertain) << c.reason;
+  ASSERT_EQ(c.candidates.size(), 2u);
+  EXPECT_EQ(c.candidates[0], Regime::inertial_noncollisional);
+  // alone, 1.3 is 1.5 bands below the threshold: collisional
+  EXPECT_EQ(classify_volume(a.n()).regime, Regime::inertial_collisional);
+  // replicas that agree (1.10, 1.12) keep the band: the same decision and confidence as one run
+  const Three a2 = replica(around(1e6, -1.0, 0.002, 1.10), 1);
+  const Three b2 = replica(around(1e6, -1.0, 0.002, 1.12), 2);
+  const Classification d = classify_volume(with_replicas(a2, {&b2}));
+  EXPECT_EQ(d.regime, Regime::inertial_collisional);
+  const double z = std::log(1.5 / std::sqrt(1.10 * 1.12)) / std::log(1.1);
+  EXPECT_EQ(d.confidence, reported_confidence(confidence_from_z(z)));
 }
 
 TEST(RegimeClassifier, SlopeNearMinusOneIsInertial) {
@@ -323,6 +458,24 @@ TEST(RegimeClassifierStress, FailedRunsAreReported) {
   f.tlo.status = f.thi.status = "failed";
   const Classification d = classify_stress(f.n());
   EXPECT_EQ(d.regime, Regime::elastic_quasistatic) << d.reason;  // t* only splits rate-dependent
+}
+
+TEST(RegimeClassifierStress, ReplicaScatterWidensTheSensitivityErrors) {
+  const StressFive a = stress_around(0.0, 0.02, 0.0);
+  StressFive b = stress_around(0.0, 0.02, 0.0);
+  for (RunSummary* s : {&b.lo, &b.c, &b.hi, &b.tlo, &b.thi}) s->params.seed = 7;
+  b.lo.nu += 0.006;  // another packing: d nu/d ln k* differs by 10 s.e.
+  b.hi.nu -= 0.006;
+  Neighbourhood n = a.n();
+  n.more = {{&b.lo}, {&b.c}, {&b.hi}, {&b.tlo}, {&b.thi}};
+  const Classification one = classify_stress(a.n()), two = classify_stress(n);
+  EXPECT_EQ(two.evidence.replicas, 2);
+  // chi2 = 4 (0.003 / 0.00116)^2 over 3 dof (nu_se floored at 0.2 % of nu): the s.e. grows
+  // by sqrt(chi2 / 3) / sqrt 2 = 2.1
+  EXPECT_GT(two.evidence.nu_sensitivity_se, 2 * one.evidence.nu_sensitivity_se);
+  EXPECT_DOUBLE_EQ(two.evidence.nu_sensitivity_dof, 3);
+  EXPECT_LT(two.confidence, one.confidence);
+  EXPECT_EQ(two.evidence.runs.size(), 10u);
 }
 
 TEST(RegimeNames, RoundTripAndFamily) {

@@ -31,6 +31,7 @@ MapSpec spec(std::vector<double> nus, double kmin, double kmax, int count) {
   s.base.mu = 0.5;
   s.base.eps = 0.7;
   s.base.particles = 200;
+  s.replicas = 1;  // the unreplicated layout; FlowMapPlan.ReplicasRepeatTheRunsAtDerivedSeeds
   return s;
 }
 
@@ -150,6 +151,53 @@ TEST(FlowMapPlan, ARowOfMPointsCostsMRuns) {
   EXPECT_NEAR(p1.runs[2].kstar, 1e4 * std::sqrt(10.0), 1e-6);
 }
 
+TEST(FlowMapPlan, ReplicasRepeatTheRunsAtDerivedSeeds) {
+  // R = 2 (the default): replica 0 is the unreplicated plan, run for run (same seeds, same
+  // keys: existing caches keep working); replica 1 is the same grid at replica_seed(seed, 1)
+  MapSpec s = spec({0.6, 0.5}, 1e3, 1e5, 3);
+  s.replicas = kDefaultReplicas;
+  EXPECT_EQ(MapSpec{}.replicas, 2);
+  const MapPlan one = plan_map(spec({0.6, 0.5}, 1e3, 1e5, 3));
+  const MapPlan two = plan_map(s);
+  ASSERT_EQ(two.runs.size(), 2 * one.runs.size());
+  for (std::size_t i = 0; i < one.runs.size(); ++i) {
+    EXPECT_EQ(schema::run_key(two.runs[i], "v"), schema::run_key(one.runs[i], "v")) << i;
+    const RunParams& r1 = two.runs[i + one.runs.size()];
+    EXPECT_EQ(r1.seed, replica_seed(one.runs[i].seed, 1));
+    EXPECT_NE(r1.seed, one.runs[i].seed);
+    EXPECT_DOUBLE_EQ(r1.kstar, one.runs[i].kstar);
+  }
+  EXPECT_EQ(two.run_index(1, 2, 1), two.run_index(1, 2) + one.runs.size());
+  EXPECT_THROW((void)two.run_index(0, 0, 2), std::out_of_range);
+  // the seed convention: seed + r * 0x9E3779B97F4A7C15 modulo 2^63 (a valid seed)
+  EXPECT_EQ(replica_seed(1, 0), 1u);
+  EXPECT_EQ(replica_seed(1, 1), 0x1E3779B97F4A7C16ull);
+  for (int r = 0; r < kMaxReplicas; ++r) EXPECT_LT(replica_seed(~0ull >> 1, r), 1ull << 63);
+  // every point uses both replicas of each of its runs
+  const FlowMap m = assemble_map(s, two, run_all(two));
+  const Evidence& e = m.at(0, 1).classification.evidence;
+  EXPECT_EQ(e.replicas, 2);
+  EXPECT_EQ(e.runs.size(), 6u);
+  EXPECT_EQ(e.method, "three_point");
+  // the synthetic runs do not depend on the seed: no scatter, the batch-means s.e. stands
+  EXPECT_NEAR(e.slope_scatter_ratio, 0.0, 1e-12);
+  EXPECT_NEAR(e.slope, -1.0, 1e-9);
+  // a failed neighbour replica is left out with a note; a failed centre replica fails the point
+  std::vector<RunSummary> sums = run_all(two);
+  sums[two.run_index(1, 0, 1)].status = "failed";
+  sums[two.run_index(1, 0, 1)].reason = "mean overlap 6% of d";
+  const FlowMap f = assemble_map(s, two, sums);
+  EXPECT_EQ(f.at(1, 0).classification.regime, Regime::failed);
+  EXPECT_NE(f.at(1, 0).classification.reason.find("mean overlap"), std::string::npos);
+  const Classification& next = f.at(1, 1).classification;
+  EXPECT_NE(next.regime, Regime::failed);
+  EXPECT_EQ(next.evidence.method, "three_point");
+  bool noted = false;
+  for (const std::string& n : next.evidence.notes)
+    noted = noted || n.find("lower replica 1") != std::string::npos;
+  EXPECT_TRUE(noted);
+}
+
 TEST(FlowMapPlan, InvalidSpecsNameTheField) {
   auto field = [](const MapSpec& s) {
     try {
@@ -171,6 +219,11 @@ TEST(FlowMapPlan, InvalidSpecsNameTheField) {
   MapSpec st = spec({0.1}, 1e3, 1e5, 3);
   st.mode = engine::Mode::stress;
   EXPECT_EQ(field(st), "tstar");
+  for (int r : {0, kMaxReplicas + 1}) {
+    MapSpec rep = spec({0.5}, 1e3, 1e5, 3);
+    rep.replicas = r;
+    EXPECT_EQ(field(rep), "replicas") << r;
+  }
   EXPECT_EQ(field(spec({0.5}, 1e3, 1e5, 3)), "none");
 }
 
