@@ -42,6 +42,8 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
   c->add_option("--tangential", p.tangential,
                 "linear_history | mindlin (default: linear_history for n = 1, else mindlin)");
   c->add_option("--friction", p.friction, "friction law: coulomb | load_dependent");
+  c->add_option("--coulomb-cap", p.coulomb_cap,
+                "coulomb: slider load abs = |F_n| (LAMMPS, default) | positive = max(F_n, 0)");
   c->add_option("--friction-alpha", p.friction_alpha,
                 "load_dependent: mu = mu (F_n/F_ref)^(alpha-1), alpha in (0, 2]");
   c->add_option("--friction-fref", p.friction_fref,
@@ -63,6 +65,8 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
   c->add_option("--skin", p.skin, "Verlet skin / d");
   p.threads = 2;
   c->add_option("--threads", p.threads, "OpenMP threads (results depend on seed and threads)");
+  c->add_option("--spatial-sort", p.spatial_sort,
+                "reorder particles by cell at list builds: auto (N >= 1024) | on | off");
 }
 
 // A number as the user typed it; trailing spaces allowed, nothing else.

@@ -232,7 +232,11 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
 
   // Carry history: the box is wider than twice the list range, so (i, j) names one contact.
   // Pairs are stored under the smaller index. Only records that hold something (a contact, or
-  // a spring left by a caller) are looked up; the rest start empty anyway.
+  // a spring left by a caller) are looked up; the rest start empty anyway. The tangential
+  // spring is the displacement of the first particle's contact point relative to the second's:
+  // when the sort lists a pair the other way round, it changes sign with the pair (carried
+  // unchanged, every reordered contact's friction force reversed at each build: dense flows
+  // lost 3-10% of their stress, issue 15).
   const long pairs = static_cast<long>(nbr.size());
   hist.resize(pairs);
   in_contact.resize(pairs);
@@ -252,14 +256,17 @@ void NeighborList::build(Particles& p, ShearBox& box, double skin, int threads) 
         const contact::ContactHistory& h = old_hist[q];
         if (h.t_start < 0 && h.v_impact == 0 && norm2(h.xi) == 0) continue;
         int i = oi, j = old_nbr[q];
+        bool reversed = false;
         if (sorted) {
           i = new_of_old[oi];
           j = new_of_old[j];
-          if (i > j) std::swap(i, j);
+          reversed = i > j;
+          if (reversed) std::swap(i, j);
         }
         for (int k = start[i]; k < start[i + 1]; ++k) {
           if (nbr[k] == j) {
             hist[k] = h;
+            if (reversed) hist[k].xi = -1.0 * h.xi;
             in_contact[k] = h.t_start >= 0;
             break;
           }

@@ -33,7 +33,8 @@ class NeighborList {
   bool brute_force_used = false;
   // Reorder particles by cell at each build (memory locality) when there are at least this
   // many; history follows. Small systems keep their order (tests address particles by index).
-  int sort_min_particles = 1024;
+  static constexpr int kSortMinParticlesAuto = 1024;
+  int sort_min_particles = kSortMinParticlesAuto;
 
   // Wraps particles into the primary cell (applying the Lees-Edwards velocity jump), remaps
   // the tilt into [-lx/2, lx/2], builds the list, and carries contact history over.

@@ -1,7 +1,10 @@
 #include "engine/params.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
+
+#include "engine/neighbor_list.hpp"
 
 namespace regimemap::engine {
 namespace {
@@ -48,6 +51,9 @@ void validate(const RunParams& p) {
   if (p.law != "linear" && p.law != "hertz" && p.law != "power")
     throw ParamError("law", "law must be one of linear, hertz, power; got '" + p.law + "'");
   if (p.law == "power") check("exponent", p.exponent, 0.0, true, inf, true);
+  if (p.coulomb_cap != "abs" && p.coulomb_cap != "positive")
+    throw ParamError("coulomb_cap",
+                     "coulomb_cap must be abs or positive; got '" + p.coulomb_cap + "'");
   if (p.friction != "coulomb" && p.friction != "load_dependent")
     throw ParamError("friction",
                      "friction must be coulomb or load_dependent; got '" + p.friction + "'");
@@ -79,8 +85,17 @@ void validate(const RunParams& p) {
   check("skin", p.skin, 0.0, true, 1.0, false);
   check("overlap_mean_limit", p.overlap_mean_limit, 0.0, true, 1.0, false);
   check("overlap_max_limit", p.overlap_max_limit, 0.0, true, 1.0, false);
+  if (p.spatial_sort != "auto" && p.spatial_sort != "on" && p.spatial_sort != "off")
+    throw ParamError("spatial_sort",
+                     "spatial_sort must be auto, on or off, got \"" + p.spatial_sort + "\"");
   if (p.threads < 1 || p.threads > 1024)
     throw ParamError("threads", "threads must be in [1, 1024], got " + std::to_string(p.threads));
+}
+
+int spatial_sort_threshold(const std::string& spatial_sort) {
+  if (spatial_sort == "on") return 0;
+  if (spatial_sort == "off") return std::numeric_limits<int>::max();
+  return NeighborList::kSortMinParticlesAuto;
 }
 
 }  // namespace regimemap::engine

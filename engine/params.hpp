@@ -21,6 +21,7 @@ struct RunParams {
   std::string tangential =
       "";  // linear_history | mindlin ("" = linear_history for n = 1, else mindlin)
   std::string friction = "coulomb";  // coulomb | load_dependent
+  std::string coulomb_cap = "abs";   // coulomb: slider load |F_n| (LAMMPS) | positive: max(F_n, 0)
   double friction_alpha = 1.0;       // load_dependent: mu = mu (F_n/F_ref)^(alpha-1)
   double friction_fref = 1e-3;       // load_dependent: F_ref / (k_n d^n)
   std::string cohesion = "none";     // none | constant
@@ -43,6 +44,9 @@ struct RunParams {
   double overlap_max_limit = 0.25;   // failure bound on max overlap / d
   // Execution (not part of the canonical key: results are statistically equivalent).
   int threads = 1;
+  // Reorder particles by cell at each neighbour-list build: auto (from 1024 particles on, where
+  // memory locality pays), on, off. Changes the floating-point trajectory, not the physics.
+  std::string spatial_sort = "auto";
 };
 
 // A rejected parameter: field names it as the user wrote it, what() says the allowed range.
@@ -54,6 +58,9 @@ struct ParamError : std::invalid_argument {
 
 // Checks every field against its allowed range; throws ParamError naming the first bad one.
 void validate(const RunParams& p);
+
+// The particle count from which the neighbour list sorts particles by cell (spatial_sort).
+int spatial_sort_threshold(const std::string& spatial_sort);
 
 // The normal-law exponent a law implies (linear 1, hertz 1.5, power: p.exponent).
 double law_exponent(const RunParams& p);

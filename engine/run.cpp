@@ -154,6 +154,7 @@ contact::ContactSpec resolve_contact(const RunParams& p, double alpha) {
   s.damping = !p.damping.empty() ? p.damping : (linear ? "linear" : "tsuji");
   s.tangential = !p.tangential.empty() ? p.tangential : (linear ? "linear_history" : "mindlin");
   s.friction = p.friction;
+  s.coulomb_cap = p.coulomb_cap;
   s.k = p.kstar;
   s.alpha = alpha;
   s.kappa = p.kt_ratio;

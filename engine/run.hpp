@@ -49,6 +49,7 @@ struct RunSummary {
   double box_lx = 0, box_ly = 0, box_lz = 0;
   double wall_seconds = 0, particle_steps_per_second = 0;
   int threads = 1;
+  bool spatial_sort = false;  // the neighbour list reordered particles by cell (execution)
 };
 
 // Per-sample time series, one named column each (the HDF5 /timeseries group).

@@ -115,6 +115,8 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   set.skin = prm.skin;
   set.threads = prm.threads;
   set.collision_time_dimensionless = dc.duration;
+  // t_c/T_bc: T_bc at each contact's impact speed, floored at 0.1 gamma d (docs/REGIMES.md)
+  set.contact_time_speed_floor = 0.1 * std::abs(gamma) * 1.0;
   if (prm.mode == Mode::stress) {
     set.stress.enabled = true;
     set.stress.tau0 = prm.tstar * spec.k;  // tau0 = t* k_n / d^(2-n), d = 1
@@ -129,6 +131,7 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   Started<Model> out{ShearSimulation<Model>(growth_model, std::move(st.particles), st.box, set),
                      tbc, false};
   ShearSimulation<Model>& sim = out.sim;
+  sim.nl.sort_min_particles = spatial_sort_threshold(prm.spatial_sort);
   const long growth_steps =
       st.growth_from < 1.0 ? static_cast<long>(std::ceil(prm.growth_strain / (gamma * set.dt))) : 0;
   const long report_every = std::max(1L, growth_steps / 20);
@@ -161,6 +164,7 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   sm.params = prm;
   sm.engine_version = engine_version();
   sm.threads = prm.threads;
+  sm.spatial_sort = prm.particles >= spatial_sort_threshold(prm.spatial_sort);
   sm.exponent = spec.exponent;
   sm.damping_alpha = spec.alpha;
   sm.nu = prm.nu;

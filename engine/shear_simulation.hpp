@@ -32,6 +32,9 @@ struct SimulationSettings {
   double skin = 0.1;
   int threads = 1;
   double collision_time_dimensionless = M_PI;  // T~(n, alpha): T_bc = T~ (m v^(1-n)/k)^(1/(n+1))
+  // Floor on the impact speed of a contact's T_bc in t_c/T_bc (0.1 gamma d in a run): a contact
+  // that starts at a near-zero approach speed is an enduring one, not a very slow collision.
+  double contact_time_speed_floor = 0;
   StressControl stress;
 };
 
@@ -192,7 +195,8 @@ class ShearSimulation {
 
   // Contact-end bookkeeping for pair k (i, j) that touched at the last evaluation and no longer
   // does: the contact time, interpolated to the moment the gap opened, relative to the binary
-  // collision time at its impact speed.
+  // collision time at its impact speed, floored at set.contact_time_speed_floor (for the linear
+  // law T_bc does not depend on the speed).
   void end_contact(Accumulators& a, int i, int j, int k, Vec3 d, double r2, double rs,
                    double vshift) {
     contact::ContactHistory& hk = nl.hist[k];
@@ -203,7 +207,8 @@ class ShearSimulation {
     const double back = vsep > 0 ? std::min((r - rs) / vsep, set.dt) : 0.0;
     const double mi = p.mass[i], mj = p.mass[j];
     const double m_eff = mi * mj / (mi + mj);
-    a.ratio_sum += (time - back - hk.t_start) / collision_time(m_eff, hk.v_impact);
+    const double v = std::max(hk.v_impact, set.contact_time_speed_floor);
+    a.ratio_sum += (time - back - hk.t_start) / collision_time(m_eff, v);
     ++a.events;
     hk = contact::ContactHistory{};
     nl.in_contact[k] = 0;

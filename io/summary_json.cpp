@@ -61,6 +61,7 @@ json summary_to_json(const engine::RunSummary& s, const std::string& key) {
                    {"neighbor_builds", s.neighbor_builds},
                    {"steps_per_neighbor_build", s.steps_per_neighbor_build},
                    {"steady_blocks", s.steady_blocks},
+                   {"spatial_sort", s.spatial_sort},
                    {"box", {s.box_lx, s.box_ly, s.box_lz}}};
   j["wall_seconds"] = s.wall_seconds;
   j["particle_steps_per_second"] = s.particle_steps_per_second;

@@ -30,6 +30,7 @@ json canonical_params(const RunParams& p) {
   j["damping"] = !p.damping.empty() ? p.damping : (linear ? "linear" : "tsuji");
   j["tangential"] = !p.tangential.empty() ? p.tangential : (linear ? "linear_history" : "mindlin");
   j["friction"] = p.friction;
+  j["coulomb_cap"] = p.coulomb_cap;
   j["friction_alpha"] = p.friction_alpha;
   j["friction_fref"] = p.friction_fref;
   j["cohesion"] = p.cohesion;
@@ -112,6 +113,7 @@ RunParams params_from_json(const json& j) {
                                               "damping",
                                               "tangential",
                                               "friction",
+                                              "coulomb_cap",
                                               "friction_alpha",
                                               "friction_fref",
                                               "cohesion",
@@ -164,6 +166,7 @@ RunParams params_from_json(const json& j) {
   str("damping", p.damping);
   str("tangential", p.tangential);
   str("friction", p.friction);
+  str("coulomb_cap", p.coulomb_cap);
   num("friction_alpha", p.friction_alpha);
   num("friction_fref", p.friction_fref);
   str("cohesion", p.cohesion);

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "engine/run.hpp"
 #include "io/summary_json.hpp"
@@ -77,7 +79,7 @@ TEST(ShearPhysics, ContactStatisticsSeparateRegimes) {
 }
 
 TEST(ShearPhysics, AgreesWithPeerCode) {
-  // ../shared/reference/peer_linear.json: LAMMPS gran/hooke/history at identical parameters.
+  // tests/peer/reference/peer_linear.json: LAMMPS gran/hooke/history at identical parameters.
   const char* env = std::getenv("REGIMEMAP_REFERENCE");
   const std::string path = env ? env : REGIMEMAP_REFERENCE;
   std::ifstream in(path);
@@ -114,4 +116,67 @@ TEST(ShearPhysics, SameSeedAndThreadsGiveIdenticalSummaries) {
   RunParams q = p;
   q.seed = 2;
   EXPECT_NE(a, strip(run_point(q).summary)) << "a different seed must change the run";
+}
+
+// Issue 15: the spatial sort at list builds (on by default from N = 1024) must not change the
+// physics. Before the fix, a reordered pair carried its tangential spring with the wrong sign,
+// and dense flows read 3-10% low from N = 1024 on. Here: a dense, enduring-contact flow at
+// N = 1023 (sort off), 1024 (sort on) and 1024 with the sort forced off, two packings each.
+// The group means must agree within 3 combined s.e.; each group mean's s.e. is the larger of
+// its batch-means one and the scatter between packings, pooled over the three groups (3 dof).
+// Measured before the fix (same seeds): sorted 0.02054 against 0.02206 and 0.02211 (tau_yy/k),
+// 3.5 s.e. apart; after it 0.02210, 0.02206, 0.02211.
+TEST(ShearPhysics, SpatialSortLeavesSteadyStressUnchanged) {
+  auto group = [](int n, const char* sort) {
+    std::vector<RunSummary> out;
+    for (std::uint64_t seed : {11, 12}) {
+      RunParams p = point(0.62, 1e5, n);
+      p.seed = seed;
+      p.spatial_sort = sort;
+      p.max_strain = 12;
+      p.target_se = 1e-6;  // run the full strain
+      out.push_back(run_point(p).summary);
+      const RunSummary& s = out.back();
+      EXPECT_EQ(s.spatial_sort, n >= 1024 && std::string(sort) != "off");
+      std::printf("N %d sort %s seed %d: tau_yy/k %.5g +- %.2g, tau_xy/k %.5g, Z %.3f\n", n, sort,
+                  static_cast<int>(seed), s.stress.yy / 1e5, s.stress_se.yy / 1e5,
+                  s.stress.xy / 1e5, s.coordination);
+    }
+    return out;
+  };
+  using Group = std::vector<RunSummary>;
+  auto mean = [](const Group& g, double StressComponents::*c) {
+    double m = 0;
+    for (const auto& s : g) m += s.stress.*c / g.size();
+    return m;
+  };
+  auto batch_se = [](const Group& g, double StressComponents::*c) {
+    double v = 0;
+    for (const auto& s : g) v += std::pow(s.stress_se.*c / g.size(), 2);
+    return std::sqrt(v);
+  };
+  // scatter of one run about its group's mean, pooled: sum of (x - mean)^2 over (runs - groups)
+  auto pooled_sd = [&](const std::vector<const Group*>& gs, double StressComponents::*c) {
+    double ss = 0;
+    int dof = 0;
+    for (const Group* g : gs) {
+      const double m = mean(*g, c);
+      for (const auto& s : *g) ss += std::pow(s.stress.*c - m, 2);
+      dof += static_cast<int>(g->size()) - 1;
+    }
+    return std::sqrt(ss / dof);
+  };
+  const auto off_1023 = group(1023, "auto"), on_1024 = group(1024, "auto"),
+             off_1024 = group(1024, "off");
+  for (double StressComponents::*c : {&StressComponents::yy, &StressComponents::xy}) {
+    const double sd = pooled_sd({&off_1023, &on_1024, &off_1024}, c);
+    auto se = [&](const Group& g) { return std::max(batch_se(g, c), sd / std::sqrt(g.size())); };
+    const double a = mean(off_1023, c), b = mean(on_1024, c), o = mean(off_1024, c);
+    std::printf("%s: N 1023 %.5g, N 1024 sorted %.5g, N 1024 not sorted %.5g (pooled sd %.2g)\n",
+                c == &StressComponents::yy ? "tau_yy" : "tau_xy", a, b, o, sd);
+    EXPECT_LT(std::abs(b - a), 3 * std::hypot(se(off_1023), se(on_1024)))
+        << "N 1024 (sorted) " << b << " vs N 1023 " << a;
+    EXPECT_LT(std::abs(b - o), 3 * std::hypot(se(off_1024), se(on_1024)))
+        << "N 1024 sorted " << b << " vs not sorted " << o;
+  }
 }

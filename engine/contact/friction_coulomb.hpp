@@ -1,6 +1,10 @@
-// Coulomb slider |F_t| <= mu F_n, F_n the total (elastic + dashpot) normal force, floored at 0
-// so a contact pulled apart by its dashpot at the end of a collision carries no friction.
+// Coulomb slider |F_t| <= mu L, with the load L taken from the total (elastic + dashpot) normal
+// force F_n. At the end of a collision the dashpot can pull (F_n < 0); what the slider does then
+// is a convention (docs/PEER.md): "abs", L = |F_n| (LAMMPS's pair granular and gran/*, the
+// default), or "positive", L = max(F_n, 0) (a contact pulled apart carries no friction).
 #pragma once
+#include <cmath>
+
 #include "engine/contact/normal_state.hpp"
 
 namespace regimemap::engine::contact {
@@ -8,7 +12,9 @@ namespace regimemap::engine::contact {
 struct FrictionCoulomb {
   static constexpr const char* name = "coulomb";
   double mu = 0;
+  bool load_magnitude = true;  // coulomb_cap "abs"; false: "positive"
   double limit(double fn_total, const NormalState&) const {
+    if (load_magnitude) return mu * std::abs(fn_total);
     return fn_total > 0 ? mu * fn_total : 0.0;
   }
 };

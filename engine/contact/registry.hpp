@@ -29,6 +29,8 @@ struct ContactSpec {
   std::string damping = "linear";
   std::string tangential = "linear_history";
   std::string friction = "coulomb";
+  std::string coulomb_cap =
+      "abs";              // coulomb: slider load |F_n| ("abs") or max(F_n, 0) ("positive")
   double k = 1e5;         // k_n
   double exponent = 1.0;  // n
   double alpha = 0.0;     // damping coefficient from restitution
@@ -56,6 +58,9 @@ inline void validate(const ContactSpec& s) {
   if (s.tangential != "linear_history" && s.tangential != "mindlin")
     throw SpecError("tangential",
                     "tangential must be linear_history or mindlin; got '" + s.tangential + "'");
+  if (s.coulomb_cap != "abs" && s.coulomb_cap != "positive")
+    throw SpecError("coulomb_cap",
+                    "coulomb_cap must be abs or positive; got '" + s.coulomb_cap + "'");
   if (s.friction != "coulomb" && s.friction != "load_dependent")
     throw SpecError("friction",
                     "friction must be coulomb or load_dependent; got '" + s.friction + "'");
@@ -98,6 +103,7 @@ auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
   }
   FrictionCoulomb f;
   f.mu = s.mu;
+  f.load_magnitude = s.coulomb_cap == "abs";
   return pick_cohesion(s, n, d, t, f, fn);
 }
 template <class N, class D, class Fn>
