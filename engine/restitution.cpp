@@ -25,24 +25,33 @@ DimensionlessCollision dimensionless_collision(double alpha, double n) {
     const double tm = std::atan2(wd, zeta) / wd;
     return {std::exp(-zeta * t), t, std::exp(-zeta * tm) * std::sin(wd * tm) / wd};
   }
-  const double beta = 0.5 * (n - 1.0);
-  auto accel = [&](double x, double v) {
-    const double xp = x > 0 ? x : 0.0;
-    return -std::pow(xp, n) - alpha * std::pow(xp, beta) * v;
-  };
+  // The dashpot coefficient x^beta, beta = (n - 1)/2, is singular at x = 0 for n < 1 (and has
+  // a singular derivative for any n != 1), which a fixed-step integrator from x = 0 cannot
+  // handle. Its impulse is a total derivative, alpha x^beta x' = d/dt [alpha x^(beta+1)/(beta+1)],
+  // so with w = x' + alpha x^(beta+1)/(beta+1) the collision is
+  //   x' = w - alpha x^(beta+1)/(beta+1),  w' = -x^n,  x(0) = 0, w(0) = 1,
+  // whose right-hand sides are finite and continuous for every n > 0 (beta + 1 > 1/2). At the
+  // ends, x = 0, w is the velocity itself.
+  const double b1 = 0.5 * (n + 1.0);  // beta + 1
+  const double c = alpha / b1;
+  auto velocity = [&](double x, double w) { return w - c * std::pow(x > 0 ? x : 0.0, b1); };
+  auto accel = [&](double x) { return -std::pow(x > 0 ? x : 0.0, n); };
   // RK4 with a step small against the O(1) duration; the exit is located by cubic Hermite
   // interpolation between the last two steps.
   const double h = 5e-4;
-  double x = 0, v = 1, t = 0, xmax = 0;
+  double x = 0, w = 1, t = 0, xmax = 0;
   for (int it = 0; it < 2000000; ++it) {
-    const double k1x = v, k1v = accel(x, v);
-    const double k2x = v + 0.5 * h * k1v, k2v = accel(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-    const double k3x = v + 0.5 * h * k2v, k3v = accel(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-    const double k4x = v + h * k3v, k4v = accel(x + h * k3x, v + h * k3v);
+    const double k1x = velocity(x, w), k1w = accel(x);
+    const double k2x = velocity(x + 0.5 * h * k1x, w + 0.5 * h * k1w),
+                 k2w = accel(x + 0.5 * h * k1x);
+    const double k3x = velocity(x + 0.5 * h * k2x, w + 0.5 * h * k2w),
+                 k3w = accel(x + 0.5 * h * k2x);
+    const double k4x = velocity(x + h * k3x, w + h * k3w), k4w = accel(x + h * k3x);
     const double xn = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
-    const double vn = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+    const double wn = w + h / 6 * (k1w + 2 * k2w + 2 * k3w + k4w);
     if (xn <= 0 && t > 0) {
-      // root of the Hermite cubic on [t, t+h] by bisection
+      // root of the Hermite cubic on [t, t+h] by bisection (x' at the far end taken at x = 0)
+      const double v = velocity(x, w), vn = velocity(0.0, wn);
       double lo = 0, hi = 1;
       auto herm = [&](double s) {
         const double s2 = s * s, s3 = s2 * s;
@@ -54,11 +63,11 @@ DimensionlessCollision dimensionless_collision(double alpha, double n) {
         (herm(mid) > 0 ? lo : hi) = mid;
       }
       const double s = 0.5 * (lo + hi);
-      const double vend = v + s * (vn - v);  // velocity varies slowly near x = 0
-      return {-vend, t + s * h, xmax};
+      const double wend = w + s * (wn - w);  // w' = -x^n is small near x = 0
+      return {-wend, t + s * h, xmax};
     }
     x = xn;
-    v = vn;
+    w = wn;
     t += h;
     if (x > xmax) xmax = x;
   }

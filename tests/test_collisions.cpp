@@ -27,7 +27,9 @@ Vec3 contact_velocity(const Particles& p) {
 
 // Sphere i approaches j along x at relative speed v0 with relative tangential speed vt (y),
 // offset in y so that the centres are aligned along x at the moment of touch.
-Outcome collide(const contact::ContactSpec& spec, double v0, double vt, double phase = 0) {
+// speed_floor is the engine's floor on the impact speed of a contact's T_bc (0.1 gamma d in a run).
+Outcome collide(const contact::ContactSpec& spec, double v0, double vt, double phase = 0,
+                double speed_floor = 0) {
   // phase shifts the moment of touch within a time step
   const double gap = 0.002 * v0 * (1.0 + phase), t_touch = 2 * gap / v0;
   const double y0 = 0.5 * vt * t_touch;
@@ -43,6 +45,7 @@ Outcome collide(const contact::ContactSpec& spec, double v0, double vt, double p
     o.tbc = binary_collision_time(spec.k, spec.exponent, spec.alpha, m_eff, v0);
     set.dt = o.tbc / 50.0;
     set.skin = 0.1;
+    set.contact_time_speed_floor = speed_floor;
     ShearSimulation sim(model, p, still_box(10.0), set);
     auto overlap = [&] {
       return sim.p.radius[0] + sim.p.radius[1] - std::sqrt(norm2(sim.p.pos[0] - sim.p.pos[1]));
@@ -71,14 +74,29 @@ Outcome collide(const contact::ContactSpec& spec, double v0, double vt, double p
   });
 }
 
+// A normal law: linear, hertz, or power with exponent n (Tsuji damping, Mindlin spring).
+struct Law {
+  std::string name;
+  double exponent;
+};
+
+contact::ContactSpec law_spec(const Law& law, double k, double eps, double mu) {
+  if (law.name != "power") return spec_for(law.name, k, eps, mu);
+  contact::ContactSpec s = spec_for("hertz", k, eps, mu);
+  s.normal = "power";
+  s.exponent = law.exponent;
+  s.alpha = damping_alpha_for_restitution(eps, law.exponent);
+  return s;
+}
+
 }  // namespace
 
-class HeadOn : public ::testing::TestWithParam<std::string> {};
+class HeadOn : public ::testing::TestWithParam<Law> {};
 
 TEST_P(HeadOn, RestitutionAndDurationOverHundredfoldSpeedRange) {
-  const std::string law = GetParam();
+  const std::string law = GetParam().name;
   for (double eps : {0.3, 0.7, 0.9, 0.99}) {
-    const contact::ContactSpec spec = spec_for(law, 1e5, eps, 0.0);
+    const contact::ContactSpec spec = law_spec(GetParam(), 1e5, eps, 0.0);
     for (double v0 : {0.1, 1.0, 10.0})
       for (double phase : {0.0, 0.013, 0.031}) {
         const Outcome o = collide(spec, v0, 0.0, phase);
@@ -96,7 +114,7 @@ TEST_P(HeadOn, RestitutionAndDurationOverHundredfoldSpeedRange) {
           const double rstar = 0.25, estar = 0.75 * spec.k / std::sqrt(rstar);
           analytic = 2.87 * std::pow(m_eff * m_eff / (rstar * estar * estar * v0), 0.2);
         } else {
-          analytic = o.tbc;  // damped Hertz: the integrated self-similar collision
+          analytic = o.tbc;  // damped Hertz, power law: the integrated self-similar collision
         }
         EXPECT_NEAR(o.duration, analytic, 0.02 * analytic) << law << " eps " << eps << " v0 " << v0;
         ASSERT_EQ(o.events, 1);
@@ -105,7 +123,76 @@ TEST_P(HeadOn, RestitutionAndDurationOverHundredfoldSpeedRange) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Laws, HeadOn, ::testing::Values("linear", "hertz"));
+// n = 1.15 is the measured law of the 0.3 g plastic spheres (material preset plastic-6mm-0.3g);
+// n = 0.8 < 1 has a dashpot coefficient delta^(-0.1) that is infinite at touch (integrable).
+INSTANTIATE_TEST_SUITE_P(Laws, HeadOn,
+                         ::testing::Values(Law{"linear", 1.0}, Law{"hertz", 1.5},
+                                           Law{"power", 1.15}, Law{"power", 0.8}),
+                         [](const ::testing::TestParamInfo<Law>& i) {
+                           std::string s = i.param.name;
+                           if (s == "power") s += i.param.exponent < 1 ? "_0p8" : "_1p15";
+                           return s;
+                         });
+
+// Campbell's t_c/T_bc: 1 for binary collisions, >> 1 for enduring contacts. A contact's T_bc is
+// the binary collision time at its own impact speed, floored at 0.1 gamma d (docs/REGIMES.md).
+TEST(ContactTimeRatio, BinaryHertzCollisionIsOneFarFromShearSpeed) {
+  // floor 0.1 as in a run at gamma d = 1; impact speeds from 3x the floor to 10 gamma d
+  const contact::ContactSpec spec = spec_for("hertz", 1e5, 0.7, 0.0);
+  for (double v0 : {0.3, 3.0, 10.0}) {
+    const Outcome o = collide(spec, v0, 0.0, 0.0, 0.1);
+    ASSERT_EQ(o.events, 1);
+    EXPECT_NEAR(o.engine_ratio, 1.0, 0.02) << "v0 " << v0;
+  }
+  // below the floor a binary collision reads longer: T_bc(v) / T_bc(0.1) = (0.1/v)^(1/5)
+  const Outcome slow = collide(spec, 0.02, 0.0, 0.0, 0.1);
+  ASSERT_EQ(slow.events, 1);
+  EXPECT_NEAR(slow.engine_ratio, std::pow(5.0, 0.2), 0.02 * std::pow(5.0, 0.2));
+}
+
+TEST(ContactTimeRatio, EnduringAdhesiveContactIsLongAgainstFlooredCollisionTime) {
+  // Two Hertz spheres resting in adhesive contact at the equilibrium overlap (F_c = k delta^n),
+  // touched at zero approach speed, held for about 50 collision times, then pulled apart. The
+  // ratio is the hold time over T_bc at the floor speed; normalised by T_bc at the recorded
+  // approach speed (~0) it would come out ~160x smaller and read like a collision.
+  contact::ContactSpec spec = spec_for("hertz", 1e5, 0.7, 0.5);
+  spec.cohesion = "constant";
+  spec.cohesion_force = 10.0;
+  const double delta_eq = std::pow(spec.cohesion_force / spec.k, 1.0 / 1.5);
+  const double x0 = 0.5 - 0.5 * delta_eq;
+  Particles p = spheres({{-x0, 0, 0}, {x0, 0, 0}}, {{0, 0, 0}, {0, 0, 0}});
+  contact::with_contact_model(spec, [&](const auto& model) {
+    const double m_eff = 0.5 * p.mass[0];
+    SimulationSettings set;
+    set.collision_time_dimensionless = dimensionless_collision(spec.alpha, 1.5).duration;
+    set.dt = binary_collision_time(spec.k, 1.5, spec.alpha, m_eff, 1.0) / 50.0;
+    set.contact_time_speed_floor = 0.1;
+    ShearSimulation sim(model, p, still_box(10.0), set);
+    const double tbc_floor = sim.collision_time(m_eff, 0.1);
+    const double hold = 50.0 * tbc_floor;
+    auto overlap = [&] { return 1.0 - std::sqrt(norm2(sim.p.pos[0] - sim.p.pos[1])); };
+    double ratio = 0, t_out = -1, prev = overlap();
+    long events = 0;
+    for (long s = 0; s < 200000 && (t_out < 0 || sim.time < t_out + 5 * set.dt); ++s) {
+      if (sim.time < hold && sim.time + set.dt >= hold) {  // pull apart at 1 (escape needs 0.3)
+        sim.p.vel[0] = {-0.5, 0, 0};
+        sim.p.vel[1] = {0.5, 0, 0};
+      }
+      Sample smp;
+      sim.step_measured(smp);
+      const double now = overlap();
+      if (t_out < 0 && prev > 0 && now <= 0) t_out = sim.time - set.dt * (-now) / (prev - now);
+      EXPECT_TRUE(t_out > 0 || now > 0) << "the adhesive contact opened early at " << sim.time;
+      ratio += smp.contact_time_ratio_sum;
+      events += smp.contact_events;
+      prev = now;
+    }
+    ASSERT_GT(t_out, hold);
+    ASSERT_EQ(events, 1);
+    EXPECT_NEAR(ratio, t_out / tbc_floor, 0.01 * t_out / tbc_floor);
+    EXPECT_GT(ratio, 40.0);
+  });
+}
 
 TEST(Oblique, SlidingImpulseIsCoulombLimit) {
   // Sliding throughout: the tangential impulse is mu times the compressive normal impulse.

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "engine/restitution.hpp"
+#include "engine/run.hpp"
 
 using namespace regimemap::engine;
 
@@ -14,7 +15,9 @@ TEST(Restitution, LinearClosedFormMatchesIntegration) {
     const double a = damping_alpha_for_restitution(eps, 1.0);
     EXPECT_NEAR(dimensionless_collision(a, 1.0).restitution, eps, 1e-12);
     // the same alpha pushed through the generic integrator (n slightly off 1)
-    EXPECT_NEAR(dimensionless_collision(a, 1.0 + 1e-9).restitution, eps, 2e-4);
+    EXPECT_NEAR(dimensionless_collision(a, 1.0 + 1e-9).restitution, eps, 1e-6);
+    EXPECT_NEAR(dimensionless_collision(a, 1.0 + 1e-9).duration,
+                dimensionless_collision(a, 1.0).duration, 1e-6);
   }
 }
 
@@ -45,6 +48,69 @@ TEST(Restitution, HertzElasticDurationMatchesHertzTheory) {
   // t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) with k = (4/3) E* sqrt(R*): in units of
   // tau = (m v^(-1/2) / k)^(2/5) that is 2.87 (16/9)^(1/5) = 3.2199 (Johnson 1985).
   EXPECT_NEAR(dimensionless_collision(0.0, 1.5).duration, 2.868 * std::pow(16.0 / 9.0, 0.2), 2e-3);
+}
+
+// Elastic collision for F = x^n: energy x'^2/2 + x^(n+1)/(n+1) = 1/2 gives the turning point
+// x_m = ((n+1)/2)^(1/(n+1)) and duration 2 x_m int_0^1 du/sqrt(1 - u^(n+1))
+// = 2 x_m sqrt(pi) Gamma(1 + 1/(n+1)) / Gamma(1/2 + 1/(n+1)); pi for n = 1.
+TEST(Restitution, ElasticPowerLawDurationMatchesClosedForm) {
+  for (double n : {0.5, 0.8, 1.15, 1.5, 2.0}) {
+    const double q = 1.0 / (n + 1.0);
+    const double xm = std::pow(0.5 * (n + 1.0), q);
+    const double t = 2.0 * xm * std::sqrt(M_PI) * std::tgamma(1.0 + q) / std::tgamma(0.5 + q);
+    const DimensionlessCollision c = dimensionless_collision(0.0, n);
+    EXPECT_NEAR(c.duration, t, 1e-6 * t) << "n " << n;
+    EXPECT_NEAR(c.max_overlap, xm, 1e-6) << "n " << n;
+    EXPECT_NEAR(c.restitution, 1.0, 1e-6) << "n " << n;
+  }
+}
+
+TEST(Restitution, PowerLawAlphaGivesRequestedEpsAcrossOne) {
+  // n < 1: the dashpot coefficient x^((n-1)/2) is infinite at touch (its impulse is finite); the
+  // calibration must still reach eps, with alpha between its neighbours in n (eps rises with n
+  // at fixed alpha: a stiffening spring pushes back harder near the end of the contact)
+  for (double eps : {0.3, 0.7, 0.9}) {
+    double previous = INFINITY;
+    for (double n : {0.5, 0.8, 1.15, 1.5}) {
+      const double a = damping_alpha_for_restitution(eps, n);
+      const DimensionlessCollision c = dimensionless_collision(a, n);
+      EXPECT_NEAR(c.restitution, eps, 1e-6) << "eps " << eps << " n " << n;
+      EXPECT_TRUE(std::isfinite(c.duration) && c.duration > 1.0) << "n " << n;
+      EXPECT_GT(a, 0.0);
+      if (n > 0.5) {
+        EXPECT_LT(previous, a) << "eps " << eps << " n " << n;
+      }
+      previous = a;
+    }
+  }
+}
+
+TEST(Restitution, PowerLawBelowOneRunsWithFiniteTimeStep) {
+  // regimemap point --law power --exponent 0.8, short and small: the start-up takes T_bc and
+  // dt from the calibration, which used to give eps = 0 and an infinite dt for n < 1
+  RunParams p;
+  p.nu = 0.5;
+  p.kstar = 1e5;
+  p.eps = 0.7;
+  p.law = "power";
+  p.exponent = 0.8;
+  p.particles = 60;
+  p.growth_strain = 0.5;
+  p.max_strain = 1.0;
+  p.block_strain = 0.25;
+  p.min_blocks = 4;
+  const RunSummary s = run_point(p).summary;
+  EXPECT_NE(s.status, "failed") << s.reason;
+  const double a = damping_alpha_for_restitution(0.7, 0.8);
+  EXPECT_EQ(s.damping_alpha, a);
+  EXPECT_NEAR(dimensionless_collision(s.damping_alpha, 0.8).restitution, 0.7, 1e-6);
+  ASSERT_TRUE(std::isfinite(s.dt) && s.dt > 0);
+  // T_bc at impact speed gamma d between two unit spheres (m_eff = pi/12), dt = T_bc/50
+  const double tbc = binary_collision_time(1e5, 0.8, a, M_PI / 12.0, 1.0);
+  EXPECT_NEAR(s.binary_collision_time, tbc, 1e-12 * tbc);
+  EXPECT_NEAR(s.dt, 0.02 * tbc, 1e-12 * tbc);
+  EXPECT_GT(s.steps, 0);
+  EXPECT_TRUE(std::isfinite(s.stress.yy) && s.stress.yy > 0);
 }
 
 TEST(Restitution, RejectsOutOfRange) {
