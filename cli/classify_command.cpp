@@ -56,6 +56,10 @@ void add_classify_command(CLI::App& app) {
     bo.cache_dir = flags->cache_dir;
     bo.jobs = flags->jobs;
     bo.progress = regime::command::progress_printer("classify", flags->quiet);
+    // replicas: the same runs at further seeds, replica-major after replica 0
+    const std::size_t per = runs.size();
+    for (int r = 1; r < flags->replicas; ++r)
+      for (std::size_t i = 0; i < per; ++i) runs.push_back(regime::replica_params(runs[i], r));
     const regime::BatchResult res = regime::run_batch(runs, bo);
     regime::Neighbourhood n;
     n.lower = &res.summaries[0];
@@ -63,9 +67,18 @@ void add_classify_command(CLI::App& app) {
     n.upper = &res.summaries[2];
     if (t_lo >= 0) n.tstar_lower = &res.summaries[t_lo];
     if (t_hi >= 0) n.tstar_upper = &res.summaries[t_hi];
+    for (int r = 1; r < flags->replicas; ++r) {
+      const engine::RunSummary* s = &res.summaries[r * per];
+      n.more.lower.push_back(s);
+      n.more.center.push_back(s + 1);
+      n.more.upper.push_back(s + 2);
+      if (t_lo >= 0) n.more.tstar_lower.push_back(s + t_lo);
+      if (t_hi >= 0) n.more.tstar_upper.push_back(s + t_hi);
+    }
     const regime::Classification cl = regime::classify(n, flags->thresholds);
     nlohmann::json j = regime::classification_to_json(cl);
     j["thresholds"] = regime::thresholds_to_json(flags->thresholds);
+    j["replicas"] = flags->replicas;
     j["batch"] = {{"runs", res.distinct},
                   {"executed", res.executed},
                   {"cached", res.cached},

@@ -114,6 +114,7 @@ void add_map_command(CLI::App& app) {
       parse_kstar(*kstar, spec);
     }
     spec.ratio = flags->ratio;
+    spec.replicas = flags->replicas;
     spec.base = p;
     spec.thresholds = flags->thresholds;
     const regime::MapPlan plan = regime::plan_map(spec);  // validates

@@ -13,6 +13,7 @@
 
 #include "engine/params.hpp"
 #include "regime/classifier.hpp"
+#include "regime/flow_map.hpp"
 #include "regime/run_batch.hpp"
 
 namespace regimemap::regime::command {
@@ -23,6 +24,7 @@ struct BatchFlags {
   int jobs = 0;  // 0: the machine's cores / threads per run
   bool quiet = false;
   double ratio = std::sqrt(10.0);
+  int replicas = kDefaultReplicas;  // seeds per run (replica_seed, flow_map.hpp)
   Thresholds thresholds;
 };
 
@@ -35,6 +37,11 @@ inline void add_batch_options(CLI::App* c, engine::RunParams& p, BatchFlags& f) 
   c->add_option("--cache", f.cache_dir, "reuse and store run summaries in DIR as <key>.json");
   c->add_option("--jobs", f.jobs, "concurrent runs (default: cores / threads per run)");
   c->add_flag("--quiet", f.quiet, "no progress on stderr");
+  c->add_option("--replicas", f.replicas,
+                "run every point and neighbour at R seeds (independent packings), 1.." +
+                    std::to_string(kMaxReplicas) +
+                    "; replica 0 at --seed, replica r at seed + r * 0x9E3779B97F4A7C15 mod 2^63")
+      ->capture_default_str();
   Thresholds& t = f.thresholds;
   c->add_option("--quasistatic-slope", t.quasistatic_slope,
                 "slope above which a point is elastic-quasistatic")
@@ -58,6 +65,10 @@ inline void finish_batch_options(CLI::App* c, engine::RunParams& p, BatchFlags& 
     const int cores = std::max(1u, std::thread::hardware_concurrency());
     f.jobs = std::max(1, cores / std::max(1, p.threads));
   }
+  if (f.replicas < 1 || f.replicas > kMaxReplicas)
+    throw engine::ParamError("replicas", "replicas must be an integer in [1, " +
+                                             std::to_string(kMaxReplicas) + "], got " +
+                                             std::to_string(f.replicas));
   if (!(f.ratio > 1) || !std::isfinite(f.ratio))
     throw engine::ParamError("ratio", "ratio must be > 1, got " + std::to_string(f.ratio));
   if (!(f.thresholds.inertial_slope < f.thresholds.quasistatic_slope))

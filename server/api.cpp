@@ -132,9 +132,17 @@ json progress_json(const json& p) {
   return p.is_null() ? json(nullptr) : p;
 }
 
+// A stored confidence as reported (3 significant figures, never 1: points classified before
+// the rule was introduced are stored unrounded).
+json confidence_json(const std::optional<double>& c) {
+  return c ? json(regime::reported_confidence(*c)) : json(nullptr);
+}
+
 json point_json(const schema::PointRecord& p) {
   json runs = json::array();
+  int replicas = 0;
   for (const auto& r : p.runs) {
+    replicas += r.role == "center";
     json jr = {{"key", r.key},           {"role", r.role},
                {"kstar", r.kstar},       {"status", r.status},
                {"attempts", r.attempts}, {"progress", progress_json(r.progress)}};
@@ -146,7 +154,8 @@ json point_json(const schema::PointRecord& p) {
   if (p.mode == "volume" && p.params.contains("nu")) j["nu"] = p.params["nu"];
   if (p.mode == "stress" && p.params.contains("tstar")) j["tstar"] = p.params["tstar"];
   j["regime"] = p.classified ? json(p.regime) : json(nullptr);
-  j["confidence"] = p.confidence ? json(*p.confidence) : json(nullptr);
+  j["confidence"] = confidence_json(p.confidence);
+  j["replicas"] = replicas;
   json evidence = split_evidence(p.evidence, j);  // also sets candidates (and reason)
   j["evidence"] = std::move(evidence);
   if (!p.error.empty()) j["reason"] = p.error;
@@ -232,7 +241,7 @@ json map_json(const schema::MapRecord& m) {
                {"id", p.point_id},
                {"status", p.status},
                {"regime", p.status == "done" && !p.regime.empty() ? json(p.regime) : json(nullptr)},
-               {"confidence", p.confidence ? json(*p.confidence) : json(nullptr)},
+               {"confidence", confidence_json(p.confidence)},
                {"runs_done", p.runs_done},
                {"runs_total", p.runs_total}};
     json evidence = split_evidence(p.evidence, jp);  // also sets candidates (and reason)
@@ -324,8 +333,8 @@ std::string map_csv(const schema::MapRecord& m) {
     auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
     o << p.row << ',' << p.col << ',' << m.axis_values.at(p.row) << ',' << m.kstar_values.at(p.col)
       << ',' << p.point_id << ',' << p.status << ',' << (p.status == "done" ? p.regime : "") << ','
-      << (p.confidence ? csv_number(*p.confidence) : "") << ',' << ev("slope") << ','
-      << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
+      << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ',' << ev("slope")
+      << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
   }
   return o.str();
 }

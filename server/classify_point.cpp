@@ -1,5 +1,6 @@
 #include "server/classify_point.hpp"
 
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -21,19 +22,32 @@ schema::Classification classify_point(const std::string& mode,
                                       const std::vector<schema::ClassifyRun>& runs) {
   if (mode != "volume" && mode != "stress")
     throw std::invalid_argument("unknown mode \"" + mode + "\"");
-  // Summaries by role; a malformed stored summary counts as a missing run (noted).
-  std::map<std::string, engine::RunSummary> by_role;
+  // Summaries by role, the replicas of a role (same role, other seeds) in key order; a malformed
+  // stored summary counts as a missing run (noted).
+  std::vector<const schema::ClassifyRun*> sorted;
+  for (const auto& r : runs) sorted.push_back(&r);
+  std::sort(sorted.begin(), sorted.end(),
+            [](const auto* a, const auto* b) { return a->key < b->key; });
+  std::map<std::string, std::vector<std::unique_ptr<engine::RunSummary>>> by_role;
   std::vector<std::string> notes;
-  for (const auto& r : runs) {
+  for (const schema::ClassifyRun* r : sorted) {
     try {
-      by_role[r.role] = regime::summary_from_json(r.summary);
+      by_role[r->role].push_back(
+          std::make_unique<engine::RunSummary>(regime::summary_from_json(r->summary)));
     } catch (const std::exception& e) {
-      notes.push_back("run " + r.key + " (" + r.role + "): unreadable summary: " + e.what());
+      notes.push_back("run " + r->key + " (" + r->role + "): unreadable summary: " + e.what());
     }
   }
   auto at = [&](const char* role) -> const engine::RunSummary* {
     auto it = by_role.find(role);
-    return it == by_role.end() ? nullptr : &it->second;
+    return it == by_role.end() ? nullptr : it->second.front().get();
+  };
+  auto more = [&](const char* role) {
+    std::vector<const engine::RunSummary*> out;
+    auto it = by_role.find(role);
+    if (it != by_role.end())
+      for (std::size_t i = 1; i < it->second.size(); ++i) out.push_back(it->second[i].get());
+    return out;
   };
   schema::Classification out;
   if (!at("center")) {
@@ -46,9 +60,14 @@ schema::Classification classify_point(const std::string& mode,
   n.lower = at("lower");
   n.center = at("center");
   n.upper = at("upper");
+  n.more.lower = more("lower");
+  n.more.center = more("center");
+  n.more.upper = more("upper");
   if (mode == "stress") {
     n.tstar_lower = at("tstar_lower");
     n.tstar_upper = at("tstar_upper");
+    n.more.tstar_lower = more("tstar_lower");
+    n.more.tstar_upper = more("tstar_upper");
   }
   const regime::Classification c =
       mode == "volume" ? regime::classify_volume(n) : regime::classify_stress(n);

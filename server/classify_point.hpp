@@ -2,7 +2,8 @@
 //
 // classify_point() converts the stored run summaries (JSON) to engine::RunSummary, fills a
 // regime::Neighbourhood by role ("lower", "center", "upper", and in stress mode optionally
-// "tstar_lower", "tstar_upper") and calls regime::classify_volume / classify_stress
+// "tstar_lower", "tstar_upper"; several runs of one role are its replicas, numbered in key
+// order) and calls regime::classify_volume / classify_stress
 // (regime/classifier.hpp). The result is regime::classification_to_json's: regime and
 // confidence (null when failed) go to their columns; the stored evidence is the library's
 // evidence object plus, when present, "candidates" (uncertain: the two candidate regimes, the

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "engine/params.hpp"
+#include "regime/flow_map.hpp"
 #include "schema/canonical.hpp"
 
 namespace regimemap::server {
@@ -52,6 +53,19 @@ schema::PointSpec point_of(const std::vector<engine::RunParams>& ps, std::size_t
   return s;
 }
 
+// The request's "replicas" (removed from body): an integer in [1, kMaxReplicas], default
+// kDefaultReplicas.
+int take_replicas(json& body) {
+  if (!body.is_object() || !body.contains("replicas")) return regime::kDefaultReplicas;
+  const json v = body["replicas"];
+  const std::string range = "[1, " + std::to_string(regime::kMaxReplicas) + "]";
+  if (!v.is_number() || v.get<double>() != std::floor(v.get<double>()) || v.get<double>() < 1 ||
+      v.get<double>() > regime::kMaxReplicas)
+    throw ParamError("replicas", "replicas must be an integer in " + range + ", got " + v.dump());
+  body.erase("replicas");
+  return static_cast<int>(v.get<double>());
+}
+
 }  // namespace
 
 void check_request_numbers(const json& body) {
@@ -70,21 +84,31 @@ void check_request_numbers(const json& body) {
   }
 }
 
-schema::PointSpec point_from_request(const json& body, const std::string& version) {
-  check_request_numbers(body);
+schema::PointSpec point_from_request(const json& request, const std::string& version) {
+  check_request_numbers(request);
+  json body = request;
+  const int replicas = take_replicas(body);
   const engine::RunParams p = schema::params_from_json(body);
   engine::RunParams lo = p, hi = p;
   lo.kstar = round_sig12(p.kstar / kNeighbourRatio);
   hi.kstar = round_sig12(p.kstar * kNeighbourRatio);
   engine::validate(lo);
   engine::validate(hi);
-  return point_of({lo, p, hi}, 1, {"lower", "center", "upper"}, version);
+  // replica-major: replica 0 (the request's seed) first, then replica_seed(seed, r)
+  std::vector<engine::RunParams> ps;
+  std::vector<std::string> roles;
+  for (int r = 0; r < replicas; ++r)
+    for (const engine::RunParams& q : {lo, p, hi}) ps.push_back(regime::replica_params(q, r));
+  for (int r = 0; r < replicas; ++r) roles.insert(roles.end(), {"lower", "center", "upper"});
+  return point_of(ps, 1, roles, version);
 }
 
-schema::MapSpec map_from_request(const json& body, const std::string& version,
+schema::MapSpec map_from_request(const json& request, const std::string& version,
                                  const MapLimits& limits) {
-  if (!body.is_object()) throw ParamError("body", "request body must be a JSON object");
-  check_request_numbers(body);
+  if (!request.is_object()) throw ParamError("body", "request body must be a JSON object");
+  check_request_numbers(request);
+  json body = request;
+  const int replicas = take_replicas(body);
   std::string mode = "volume";
   if (body.contains("mode")) {
     if (!body["mode"].is_string())
@@ -176,23 +200,25 @@ schema::MapSpec map_from_request(const json& body, const std::string& version,
     for (int c = 0; c < cols; ++c) {
       std::vector<engine::RunParams> ps;
       std::vector<std::string> roles;
-      std::size_t centre = 0;
-      if (c > 0) {
-        ps.push_back(grid[r][c - 1]);
-        roles.push_back("lower");
-      }
-      centre = ps.size();
-      ps.push_back(grid[r][c]);
-      roles.push_back("center");
-      if (c + 1 < cols) {
-        ps.push_back(grid[r][c + 1]);
-        roles.push_back("upper");
+      const std::size_t centre = c > 0 ? 1 : 0;  // replica 0's centre
+      for (int rep = 0; rep < replicas; ++rep) {
+        if (c > 0) {
+          ps.push_back(regime::replica_params(grid[r][c - 1], rep));
+          roles.push_back("lower");
+        }
+        ps.push_back(regime::replica_params(grid[r][c], rep));
+        roles.push_back("center");
+        if (c + 1 < cols) {
+          ps.push_back(regime::replica_params(grid[r][c + 1], rep));
+          roles.push_back("upper");
+        }
       }
       m.points.push_back(point_of(ps, centre, roles, version));
     }
   }
   json accepted = body;
   accepted["mode"] = mode;
+  accepted["replicas"] = replicas;
   m.request_json = accepted.dump();
   return m;
 }

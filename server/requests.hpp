@@ -27,11 +27,15 @@ struct MapLimits {
 // fields whose value does not fit an int (they would wrap). Throws engine::ParamError.
 void check_request_numbers(const nlohmann::json& body);
 
-// POST /api/v1/points: runs at k*/r, k*, k* r. Throws engine::ParamError naming the field.
+// POST /api/v1/points: runs at k*/r, k*, k* r, each at "replicas" seeds (default
+// regime::kDefaultReplicas; replica 0 at the request's seed, replica r at
+// regime::replica_seed(seed, r)), all with their own run keys, so replicas are shared with maps
+// and other points. Throws engine::ParamError naming the field.
 schema::PointSpec point_from_request(const nlohmann::json& body, const std::string& engine_version);
 
 // POST /api/v1/maps: {mode, nu: [...] | tstar: [...], kstar: {min, max, count}, mu, eps, ...};
-// along k* each point uses its grid neighbours (one-sided at the ends). Throws engine::ParamError
+// along k* each point uses its grid neighbours (one-sided at the ends), each at "replicas" seeds
+// as a point. Throws engine::ParamError
 // naming the field (nu[2], kstar.count, ...) or ApiError 422 for a grid over the limits.
 schema::MapSpec map_from_request(const nlohmann::json& body, const std::string& engine_version,
                                  const MapLimits& limits = {});

@@ -7,6 +7,7 @@
 
 #include "engine/params.hpp"
 #include "io/summary_json.hpp"
+#include "regime/flow_map.hpp"
 #include "schema/canonical.hpp"
 #include "server/classify_point.hpp"
 #include "server/requests.hpp"
@@ -41,7 +42,9 @@ std::string field_of(const json& body, bool map = false) {
 }  // namespace
 
 TEST(PointRequest, NeedsRunsAtKstarOverRootTenKstarAndKstarTimesRootTen) {
-  const schema::PointSpec p = point_from_request(kPoint, "v1");
+  json one = kPoint;
+  one["replicas"] = 1;
+  const schema::PointSpec p = point_from_request(one, "v1");
   ASSERT_EQ(p.runs.size(), 3u);
   EXPECT_EQ(p.runs[0].role, "lower");
   EXPECT_EQ(p.runs[1].role, "center");
@@ -54,14 +57,70 @@ TEST(PointRequest, NeedsRunsAtKstarOverRootTenKstarAndKstarTimesRootTen) {
     const engine::RunParams q = schema::params_from_json(json::parse(r.params_json));
     EXPECT_EQ(schema::run_key(q, "v1"), r.key);
   }
-  EXPECT_EQ(point_from_request(kPoint, "v1").key, p.key);
-  json other = kPoint;
+  EXPECT_EQ(point_from_request(one, "v1").key, p.key);
+  json other = one;
   other["mu"] = 0.4;
   EXPECT_NE(point_from_request(other, "v1").key, p.key);
-  EXPECT_NE(point_from_request(kPoint, "v2").runs[1].key, p.runs[1].key);
-  json threads = kPoint;
+  EXPECT_NE(point_from_request(one, "v2").runs[1].key, p.runs[1].key);
+  json threads = one;
   threads["threads"] = 4;  // execution setting: same runs
   EXPECT_EQ(point_from_request(threads, "v1").key, p.key);
+}
+
+TEST(PointRequest, ReplicasRunEachNeighbourAtDerivedSeedsAndAreSharedByKey) {
+  // default 2: replica 0 is the unreplicated point's runs (same keys), replica 1 the same k* at
+  // regime::replica_seed(seed, 1); the point itself is another point (its key names all runs)
+  json one = kPoint;
+  one["replicas"] = 1;
+  const schema::PointSpec p1 = point_from_request(one, "v1");
+  const schema::PointSpec p2 = point_from_request(kPoint, "v1");
+  ASSERT_EQ(p2.runs.size(), 6u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(p2.runs[i].key, p1.runs[i].key) << i;
+    EXPECT_EQ(p2.runs[i + 3].role, p1.runs[i].role);
+    EXPECT_DOUBLE_EQ(p2.runs[i + 3].kstar, p1.runs[i].kstar);
+    const engine::RunParams q = schema::params_from_json(json::parse(p2.runs[i + 3].params_json));
+    EXPECT_EQ(q.seed, regime::replica_seed(1, 1));
+    EXPECT_EQ(schema::run_key(q, "v1"), p2.runs[i + 3].key);
+  }
+  EXPECT_NE(p2.key, p1.key);
+  EXPECT_EQ(p2.params_json, p1.params_json);  // the point's parameters: replica 0's centre
+  json two = kPoint;
+  two["replicas"] = 2;
+  EXPECT_EQ(point_from_request(two, "v1").key, p2.key);
+  json three = kPoint;
+  three["replicas"] = 3;
+  three["seed"] = 5;
+  const schema::PointSpec p3 = point_from_request(three, "v1");
+  ASSERT_EQ(p3.runs.size(), 9u);
+  std::set<std::string> keys;
+  for (const auto& r : p3.runs) keys.insert(r.key);
+  EXPECT_EQ(keys.size(), 9u);
+}
+
+TEST(PointRequest, ReplicasMustBeAnIntegerFrom1To8) {
+  for (const json& bad : {json(0), json(9), json(-1), json(2.5), json("2"), json(true),
+                          json(nullptr), json::array({2})}) {
+    json j = kPoint;
+    j["replicas"] = bad;
+    EXPECT_EQ(field_of(j), "replicas") << bad.dump();
+    try {
+      point_from_request(j, "v");
+    } catch (const engine::ParamError& e) {
+      EXPECT_NE(std::string(e.what()).find("[1, 8]"), std::string::npos) << e.what();
+    }
+    json m = {{"nu", {0.5}},
+              {"kstar", {{"min", 1e3}, {"max", 1e5}, {"count", 3}}},
+              {"mu", 0.5},
+              {"eps", 0.7},
+              {"replicas", bad}};
+    EXPECT_EQ(field_of(m, true), "replicas") << bad.dump();
+  }
+  for (int ok : {1, 8}) {
+    json j = kPoint;
+    j["replicas"] = ok;
+    EXPECT_EQ(field_of(j), "") << ok;
+  }
 }
 
 TEST(PointRequest, ErrorsNameTheField) {
@@ -92,7 +151,9 @@ TEST(MapRequest, GridPointsUseTheirNeighboursAlongKstar) {
                      {"kstar", {{"min", 1e3}, {"max", 1e5}, {"count", 5}}},
                      {"mu", 0.5},
                      {"eps", 0.7}};
-  const schema::MapSpec m = map_from_request(body, "v1");
+  json one = body;
+  one["replicas"] = 1;
+  const schema::MapSpec m = map_from_request(one, "v1");
   ASSERT_EQ(m.points.size(), 10u);
   ASSERT_EQ(m.kstar_values.size(), 5u);
   EXPECT_DOUBLE_EQ(m.kstar_values[0], 1e3);
@@ -106,10 +167,24 @@ TEST(MapRequest, GridPointsUseTheirNeighboursAlongKstar) {
     for (const auto& r : p.runs) runs.insert(r.key);
   EXPECT_EQ(runs.size(), 10u);  // a row of m points costs m runs
   // the interactive point at a grid k* shares the map's runs (rounded neighbours)
-  json pt = {{"nu", 0.5}, {"kstar", 1e4}, {"mu", 0.5}, {"eps", 0.7}};
+  json pt = {{"nu", 0.5}, {"kstar", 1e4}, {"mu", 0.5}, {"eps", 0.7}, {"replicas", 1}};
   const schema::PointSpec p = point_from_request(pt, "v1");
   for (const auto& r : p.runs) EXPECT_TRUE(runs.count(r.key)) << r.kstar;
   EXPECT_EQ(p.key, m.points[2].key);
+  // the default, 2 replicas: every point's runs twice (the second at replica_seed), still shared
+  // along the row and with the interactive point of the same replicas
+  const schema::MapSpec m2 = map_from_request(body, "v1");
+  EXPECT_EQ(json::parse(m2.request_json)["replicas"], 2);
+  ASSERT_EQ(m2.points.size(), 10u);
+  EXPECT_EQ(m2.points[0].runs.size(), 4u);
+  EXPECT_EQ(m2.points[2].runs.size(), 6u);
+  std::set<std::string> runs2;
+  for (const auto& q : m2.points)
+    for (const auto& r : q.runs) runs2.insert(r.key);
+  EXPECT_EQ(runs2.size(), 20u);
+  for (const auto& k : runs) EXPECT_TRUE(runs2.count(k));  // replica 0 = the R = 1 map's runs
+  pt.erase("replicas");
+  EXPECT_EQ(point_from_request(pt, "v1").key, m2.points[2].key);
 }
 
 TEST(MapRequest, ErrorsNameTheField) {
@@ -210,6 +285,29 @@ TEST(ClassifyPoint, SlopeOfElasticStressAgainstStiffness) {
   EXPECT_FALSE(ev.contains("reason"));
   runs.pop_back();
   EXPECT_EQ(server::classify_point("volume", runs).evidence["method"], "two_point_lower");
+}
+
+TEST(ClassifyPoint, ReplicasOfARoleAreCombined) {
+  // two replicas per role (other seeds: other keys), one measuring a steeper slope
+  std::vector<schema::ClassifyRun> runs;
+  const char* roles[] = {"lower", "center", "upper"};
+  for (int rep = 0; rep < 2; ++rep)
+    for (int i = 0; i < 3; ++i) {
+      const double k = 1e3 * std::pow(10.0, 0.5 * i);
+      json s = volume_summary(k, rep == 0 ? -0.5 : -0.6);
+      s["params"]["seed"] = 1 + rep;
+      s["steady_blocks"] = 6;
+      runs.push_back({cat(rep == 0 ? "a" : "b", i), roles[i], k, s});
+    }
+  const schema::Classification c = server::classify_point("volume", runs);
+  EXPECT_EQ(c.regime, "elastic_inertial") << c.evidence.dump();
+  EXPECT_EQ(c.evidence["replicas"], 2);
+  EXPECT_EQ(c.evidence["runs"].size(), 6u);
+  EXPECT_EQ(c.evidence["steady_blocks"], 6);
+  EXPECT_DOUBLE_EQ(c.evidence["slope_dof"].get<double>(), 3);  // 6 runs - 3 levels
+  EXPECT_GT(c.evidence["slope_scatter_ratio"].get<double>(), 1);
+  ASSERT_TRUE(c.confidence);
+  EXPECT_LT(*c.confidence, 1.0);
 }
 
 TEST(ClassifyPoint, QuasistaticBagnoldAndUncertain) {

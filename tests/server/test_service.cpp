@@ -15,6 +15,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -91,11 +93,12 @@ bool eventually(const std::function<bool()>& f, double seconds) {
   return f();
 }
 
+// One replica (the service's default is 2: EndToEnd and the map tests without "replicas" use it).
 json tiny_point(double nu, double kstar = 1000, double max_strain = 2) {
   return {
       {"mode", "volume"}, {"nu", nu},         {"kstar", kstar},           {"mu", 0.5},
       {"eps", 0.7},       {"particles", 100}, {"max_strain", max_strain}, {"growth_strain", 0.5},
-      {"min_blocks", 4}};
+      {"min_blocks", 4},  {"replicas", 1}};
 }
 
 long long sql_int(const fs::path& db, const std::string& sql) {
@@ -268,10 +271,13 @@ TEST(Service, EndToEndPointThenCacheHit) {
   EXPECT_EQ(health["status"], "ok");
   EXPECT_EQ(health["engine_version"], regimemap::engine::engine_version());
 
-  HttpResponse r = c.post("/api/v1/points", tiny_point(0.55));
+  json point = tiny_point(0.55);
+  point.erase("replicas");  // the default: 2 replicas, 6 runs
+  HttpResponse r = c.post("/api/v1/points", point);
   ASSERT_EQ(r.status, 202) << r.body;
   const json accepted = r.json();
-  ASSERT_EQ(accepted["runs"].size(), 3u);
+  ASSERT_EQ(accepted["runs"].size(), 6u);
+  EXPECT_EQ(accepted["replicas"], 2);
   EXPECT_EQ(r.headers["location"], "/api/v1/points/" + std::to_string(accepted["id"].get<int>()));
   const std::string target = "/api/v1/points/" + std::to_string(accepted["id"].get<int>());
   const json done = wait_status(c, target, {"done", "failed"}, 90);
@@ -285,11 +291,22 @@ TEST(Service, EndToEndPointThenCacheHit) {
   EXPECT_TRUE(done["evidence"]["slope"].is_number()) << done.dump();
   EXPECT_TRUE(done["evidence"]["slope_se"].is_number()) << done.dump();
   EXPECT_EQ(done["evidence"]["method"], "three_point");
+  EXPECT_EQ(done["evidence"]["replicas"], 2);
+  EXPECT_EQ(done["evidence"]["runs"].size(), 6u);
+  EXPECT_GE(done["evidence"]["steady_blocks"].get<int>(), 1);
+  // the confidence as reported: 3 significant figures, below 1
+  const double conf = done["confidence"].get<double>();
+  EXPECT_LT(conf, 1.0);
+  char sig3[32];
+  std::snprintf(sig3, sizeof sig3, "%.3g", conf);
+  EXPECT_EQ(std::strtod(sig3, nullptr), conf);
   for (const json& run : done["runs"]) EXPECT_EQ(run["status"], "done");
   EXPECT_EQ(get_json(c, "/api/v1/health")["workers"], 2);
 
   // the run summary and its HDF5 file
-  const std::string key = done["runs"][1]["key"];
+  std::string key;
+  for (const json& run : done["runs"])
+    if (run["role"] == "center" && key.empty()) key = run["key"];
   const json run = get_json(c, "/api/v1/runs/" + key);
   EXPECT_EQ(run["status"], "done");
   EXPECT_EQ(run["attempts"], 1);
@@ -313,7 +330,7 @@ TEST(Service, EndToEndPointThenCacheHit) {
   const long long runs_before = sql_int(s.db(), "SELECT count(*) FROM runs");
   HttpClient fresh = s.client();
   const auto t0 = std::chrono::steady_clock::now();
-  r = fresh.post("/api/v1/points", tiny_point(0.55));
+  r = fresh.post("/api/v1/points", point);
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(r.status, 200) << r.body;
@@ -324,8 +341,8 @@ TEST(Service, EndToEndPointThenCacheHit) {
   EXPECT_TRUE(kRegimes.count(r.json()["regime"].get<std::string>()));
   EXPECT_EQ(r.json()["confidence"], done["confidence"]);
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), runs_before);
-  EXPECT_EQ(runs_before, 3);
-  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), 3);
+  EXPECT_EQ(runs_before, 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), 6);
 
   const std::string metrics = c.get("/metrics").body;
   EXPECT_NE(metrics.find("regimemap_point_cache_hits_total 1"), std::string::npos) << metrics;
@@ -404,6 +421,8 @@ TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
       {"POST", "/api/v1/points", point([](json& j) { j["particles"] = 1e12; }), 400, "particles"},
       {"POST", "/api/v1/points", point([](json& j) { j["seed"] = -1; }), 400, "seed"},
       {"POST", "/api/v1/points", point([](json& j) { j["colour"] = "red"; }), 400, "colour"},
+      {"POST", "/api/v1/points", point([](json& j) { j["replicas"] = 0; }), 400, "replicas"},
+      {"POST", "/api/v1/points", point([](json& j) { j["replicas"] = 2.5; }), 400, "replicas"},
       {"POST", "/api/v1/points", point([](json& j) { j["mode"] = "fluid"; }), 400, "mode"},
       {"POST", "/api/v1/points", point([](json& j) { j["mode"] = "stress"; }), 400, "tstar"},
       {"POST", "/api/v1/points", point([](json& j) {
@@ -655,7 +674,8 @@ TEST(Service, KilledServerRestartsOnSameDatabaseAndFinishesTheMapExactlyOnce) {
                     {"particles", 100},
                     {"max_strain", 2},
                     {"growth_strain", 0.5},
-                    {"min_blocks", 4}};
+                    {"min_blocks", 4},
+                    {"replicas", 1}};
   HttpResponse r = c.post("/api/v1/maps", map);
   ASSERT_EQ(r.status, 202) << r.body;
   const int id = r.json()["id"];
@@ -779,10 +799,10 @@ TEST(Service, DeletingAMapCancelsOnlyRunsNoOtherRequestNeeds) {
   ASSERT_EQ(r.status, 202);
   const int id = r.json()["id"];
   json point = {{"nu", 0.5}, {"kstar", 100000}, {"mu", 0.5}, {"eps", 0.7}, {"particles", 100}};
-  ASSERT_EQ(c.post("/api/v1/points", point).status, 202);  // shares the k* = 1e5 run
+  ASSERT_EQ(c.post("/api/v1/points", point).status, 202);  // shares the k* = 1e5 runs
   r = c.request("DELETE", "/api/v1/maps/" + std::to_string(id));
   ASSERT_EQ(r.status, 200) << r.body;
-  EXPECT_EQ(r.json()["runs_cancelled"], 2);
+  EXPECT_EQ(r.json()["runs_cancelled"], 4);               // k* = 1e3 and 1e4, 2 replicas each
   const std::string shared = spec.points[2].runs[1].key;  // centre of the last column
   EXPECT_EQ(get_json(c, "/api/v1/runs/" + shared)["status"], "queued");
   EXPECT_EQ(get_json(c, "/api/v1/runs/" + spec.points[0].runs[0].key)["status"], "cancelled");
@@ -809,7 +829,8 @@ TEST(Service, MapListBoundaryLinesAndRunTimeSeriesForThePage) {
             {"particles", 100},
             {"max_strain", 2},
             {"growth_strain", 0.5},
-            {"min_blocks", 4}};
+            {"min_blocks", 4},
+            {"replicas", 1}};
   json b = a;
   b["nu"] = {0.55};
   b["kstar"]["count"] = 2;
