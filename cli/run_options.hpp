@@ -42,6 +42,8 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
   c->add_option("--tangential", p.tangential,
                 "linear_history | mindlin (default: linear_history for n = 1, else mindlin)");
   c->add_option("--friction", p.friction, "friction law: coulomb | load_dependent");
+  c->add_option("--torque-arm", p.torque_arm,
+                "lever arm of the tangential force: contact_point (R - delta/2, default) | radius");
   c->add_option("--coulomb-cap", p.coulomb_cap,
                 "coulomb: slider load abs = |F_n| (LAMMPS, default) | positive = max(F_n, 0)");
   c->add_option("--friction-alpha", p.friction_alpha,

@@ -51,6 +51,9 @@ void validate(const RunParams& p) {
   if (p.law != "linear" && p.law != "hertz" && p.law != "power")
     throw ParamError("law", "law must be one of linear, hertz, power; got '" + p.law + "'");
   if (p.law == "power") check("exponent", p.exponent, 0.0, true, inf, true);
+  if (p.torque_arm != "radius" && p.torque_arm != "contact_point")
+    throw ParamError("torque_arm",
+                     "torque_arm must be radius or contact_point; got '" + p.torque_arm + "'");
   if (p.coulomb_cap != "abs" && p.coulomb_cap != "positive")
     throw ParamError("coulomb_cap",
                      "coulomb_cap must be abs or positive; got '" + p.coulomb_cap + "'");

@@ -20,15 +20,16 @@ struct RunParams {
   std::string damping = "";    // linear | tsuji ("" = linear for n = 1, tsuji otherwise)
   std::string tangential =
       "";  // linear_history | mindlin ("" = linear_history for n = 1, else mindlin)
-  std::string friction = "coulomb";  // coulomb | load_dependent
-  std::string coulomb_cap = "abs";   // coulomb: slider load |F_n| (LAMMPS) | positive: max(F_n, 0)
-  double friction_alpha = 1.0;       // load_dependent: mu = mu (F_n/F_ref)^(alpha-1)
-  double friction_fref = 1e-3;       // load_dependent: F_ref / (k_n d^n)
-  std::string cohesion = "none";     // none | constant
-  double cohesion_force = 0.0;       // constant: pull-off force F_c / (k_n d^n)
-  std::string rolling = "none";      // none | constant_torque
-  double rolling_mu = 0.0;           // constant_torque: M_r = rolling_mu R* F_n
-  double kt_ratio = 2.0 / 7.0;       // kappa: tangential / normal (secant) stiffness
+  std::string friction = "coulomb";          // coulomb | load_dependent
+  std::string torque_arm = "contact_point";  // contact_point (R - delta/2) | radius (R)
+  std::string coulomb_cap = "abs";  // coulomb: slider load |F_n| (LAMMPS) | positive: max(F_n, 0)
+  double friction_alpha = 1.0;      // load_dependent: mu = mu (F_n/F_ref)^(alpha-1)
+  double friction_fref = 1e-3;      // load_dependent: F_ref / (k_n d^n)
+  std::string cohesion = "none";    // none | constant
+  double cohesion_force = 0.0;      // constant: pull-off force F_c / (k_n d^n)
+  std::string rolling = "none";     // none | constant_torque
+  double rolling_mu = 0.0;          // constant_torque: M_r = rolling_mu R* F_n
+  double kt_ratio = 2.0 / 7.0;      // kappa: tangential / normal (secant) stiffness
   int particles = 1000;
   double polydispersity = 0.0;  // half-width of uniform diameter distribution, relative to d
   std::uint64_t seed = 1;

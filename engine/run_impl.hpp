@@ -117,6 +117,7 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   set.collision_time_dimensionless = dc.duration;
   // t_c/T_bc: T_bc at each contact's impact speed, floored at 0.1 gamma d (docs/REGIMES.md)
   set.contact_time_speed_floor = 0.1 * std::abs(gamma) * 1.0;
+  set.torque_arm_overlap_share = prm.torque_arm == "contact_point" ? 0.5 : 0.0;
   if (prm.mode == Mode::stress) {
     set.stress.enabled = true;
     set.stress.tau0 = prm.tstar * spec.k;  // tau0 = t* k_n / d^(2-n), d = 1

@@ -35,6 +35,11 @@ struct SimulationSettings {
   // Floor on the impact speed of a contact's T_bc in t_c/T_bc (0.1 gamma d in a run): a contact
   // that starts at a near-zero approach speed is an enduring one, not a very slow collision.
   double contact_time_speed_floor = 0;
+  // Lever arm of the tangential force about each centre: the radius minus this share of the
+  // overlap (0.5: the contact point, as LAMMPS's pair granular; with the force couple across
+  // the contact it conserves angular momentum exactly. 0: the radius, as its gran/hooke/history).
+  // The slip velocity uses the radii either way, as both LAMMPS styles do. RunParams::torque_arm.
+  double torque_arm_overlap_share = 0;
   StressControl stress;
 };
 
@@ -404,18 +409,19 @@ class ShearSimulation {
             const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
             m_roll = law.rolling.torque(omg[i] - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
           }
+          const double arm_cut = set.torque_arm_overlap_share * delta;
           F[i] += pf.force;
-          T[i] -= ri * nxf;
+          T[i] -= (ri - arm_cut) * nxf;
           if constexpr (Model::has_rolling) T[i] += m_roll;
           if (j < hi) {  // j > i: the reaction stays with this thread unless j lies beyond hi
             F[j] -= pf.force;
-            T[j] -= rj * nxf;
+            T[j] -= (rj - arm_cut) * nxf;
             if constexpr (Model::has_rolling) T[j] -= m_roll;
           } else {
             if constexpr (Model::has_rolling)
-              ws.cross.push_back({j, pf.force, rj * nxf + m_roll});
+              ws.cross.push_back({j, pf.force, (rj - arm_cut) * nxf + m_roll});
             else
-              ws.cross.push_back({j, pf.force, rj * nxf});
+              ws.cross.push_back({j, pf.force, (rj - arm_cut) * nxf});
           }
           if constexpr (Measure) {
             const double dd[3] = {d.x, d.y, d.z};

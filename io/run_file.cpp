@@ -311,6 +311,7 @@ void write_parameters(const Context& c, hid_t file, const engine::RunParams& p,
   attr_string(c, id, "tangential", p.tangential);
   attr_string(c, id, "friction", p.friction);
   attr_string(c, id, "coulomb_cap", p.coulomb_cap);
+  attr_string(c, id, "torque_arm", p.torque_arm);
   attr_scalar(c, id, "friction_alpha", p.friction_alpha);
   attr_scalar(c, id, "friction_fref", p.friction_fref);
   attr_string(c, id, "cohesion", p.cohesion);

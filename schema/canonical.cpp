@@ -31,6 +31,7 @@ json canonical_params(const RunParams& p) {
   j["tangential"] = !p.tangential.empty() ? p.tangential : (linear ? "linear_history" : "mindlin");
   j["friction"] = p.friction;
   j["coulomb_cap"] = p.coulomb_cap;
+  j["torque_arm"] = p.torque_arm;
   j["friction_alpha"] = p.friction_alpha;
   j["friction_fref"] = p.friction_fref;
   j["cohesion"] = p.cohesion;
@@ -114,6 +115,7 @@ RunParams params_from_json(const json& j) {
                                               "tangential",
                                               "friction",
                                               "coulomb_cap",
+                                              "torque_arm",
                                               "friction_alpha",
                                               "friction_fref",
                                               "cohesion",
@@ -167,6 +169,7 @@ RunParams params_from_json(const json& j) {
   str("tangential", p.tangential);
   str("friction", p.friction);
   str("coulomb_cap", p.coulomb_cap);
+  str("torque_arm", p.torque_arm);
   num("friction_alpha", p.friction_alpha);
   num("friction_fref", p.friction_fref);
   str("cohesion", p.cohesion);
