@@ -15,7 +15,24 @@ target_link_libraries(regimemap_physics_tests PRIVATE regimemap_io GTest::gtest 
 add_test(NAME shear_physics COMMAND regimemap_physics_tests)
 set_tests_properties(shear_physics PROPERTIES LABELS physics TIMEOUT 1500)
 target_compile_definitions(regimemap_physics_tests PRIVATE
-  REGIMEMAP_REFERENCE="${CMAKE_SOURCE_DIR}/../shared/reference/peer_linear.json")
+  REGIMEMAP_REFERENCE="${CMAKE_CURRENT_SOURCE_DIR}/peer/reference/peer_linear.json")
+
+# Peer checks against a real LAMMPS (Debian's lmp, installed by scripts/install-deps.sh --test):
+# the same dense steady shear in both codes at N = 1100 (the spatially sorted path), start-up 3
+# and 10 strain of shear; tau_yy and tau_xy within 3% + 2 combined s.e. (tests/peer/, docs/PEER.md).
+# nu = 0.62: jammed, where one run's batch-means error is honest (packings scatter by ~1%; at
+# 0.58-0.6 they scatter by 3-5%, which one run per code cannot resolve); the sort defect of
+# issue 15 moved it by 7-10%.
+find_program(REGIMEMAP_LMP lmp)
+foreach(law linear hertz)
+  add_test(NAME peer_lammps_${law}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/peer/lammps_peer.py case
+                   --regimemap $<TARGET_FILE:regimemap> --law ${law} --nu 0.62 --kstar 1e5
+                   --particles 1100 --strain 10 --workdir ${CMAKE_CURRENT_BINARY_DIR}/peer_${law}
+                   --json ${CMAKE_CURRENT_BINARY_DIR}/peer_${law}/result.json --check)
+  set_tests_properties(peer_lammps_${law} PROPERTIES LABELS peer TIMEOUT 900
+                       ENVIRONMENT LMP=${REGIMEMAP_LMP})
+endforeach()
 
 # The command line as a user runs it (exit codes, messages, HDF5 file read by h5py).
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh

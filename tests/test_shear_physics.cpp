@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <fstream>
 #include <map>
@@ -79,7 +80,11 @@ TEST(ShearPhysics, ContactStatisticsSeparateRegimes) {
 }
 
 TEST(ShearPhysics, AgreesWithPeerCode) {
-  // tests/peer/reference/peer_linear.json: LAMMPS gran/hooke/history at identical parameters.
+  // tests/peer/reference/peer_linear.json: LAMMPS gran/hooke/history at identical parameters
+  // (one run, compress-then-shear). Ours: two packings, 15 strain each; the s.e. of their mean
+  // is the larger of the batch-means one and the scatter between them (one run's batch-means
+  // error understates the scatter between packings 2-3x here, docs/PEER.md). The issue's
+  // standard: within 3% + 2 combined s.e. (issue 15; it was 5% + 3 s.e.).
   const char* env = std::getenv("REGIMEMAP_REFERENCE");
   const std::string path = env ? env : REGIMEMAP_REFERENCE;
   std::ifstream in(path);
@@ -87,19 +92,35 @@ TEST(ShearPhysics, AgreesWithPeerCode) {
   const nlohmann::json ref = nlohmann::json::parse(in);
   const auto& rp = ref["params"];
   const auto& rr = ref["result"];
-  RunParams p = point(rp["nu"], rp["kstar"], 2000);
-  p.kt_ratio = rp["kt_ratio"];
-  const RunSummary s = run_point(p).summary;
-  ASSERT_NE(s.status, "failed") << s.reason;
-  const double k = p.kstar;
-  const double yy = s.stress.yy / k, xy = s.stress.xy / k;
-  const double se_yy = std::hypot(s.stress_se.yy / k, rr["stress_yy_over_kn_se"].get<double>());
-  const double se_xy = std::hypot(s.stress_se.xy / k, rr["stress_xy_over_kn_se"].get<double>());
-  const double ref_yy = rr["stress_yy_over_kn"], ref_xy = rr["stress_xy_over_kn"];
-  std::printf("peer: tau_yy/k %.5g (ref %.5g), tau_xy/k %.5g (ref %.5g), Z %.3f (ref %.3f)\n", yy,
-              ref_yy, xy, ref_xy, s.coordination, rr["coordination"].get<double>());
-  EXPECT_LT(std::abs(yy - ref_yy), 0.05 * ref_yy + 3 * se_yy);
-  EXPECT_LT(std::abs(xy - ref_xy), 0.05 * ref_xy + 3 * se_xy);
+  std::vector<RunSummary> runs;
+  for (std::uint64_t seed : {1, 2}) {
+    RunParams p = point(rp["nu"], rp["kstar"], 2000);
+    p.kt_ratio = rp["kt_ratio"];
+    p.torque_arm = "radius";  // gran/hooke/history's lever arm
+    p.seed = seed;
+    p.max_strain = 15;
+    p.target_se = 1e-6;
+    runs.push_back(run_point(p).summary);
+    ASSERT_NE(runs.back().status, "failed") << runs.back().reason;
+  }
+  const double k = rp["kstar"];
+  auto check = [&](double StressComponents::*c, const char* name, double ref_v, double ref_se) {
+    const double a = runs[0].stress.*c / k, b = runs[1].stress.*c / k;
+    const double mean = 0.5 * (a + b);
+    const double batch = 0.5 * std::hypot(runs[0].stress_se.*c, runs[1].stress_se.*c) / k;
+    const double se = std::max(batch, 0.5 * std::abs(a - b));  // sd / sqrt(2) of two runs
+    const double dev = mean / ref_v - 1.0;
+    const double comb = std::hypot(se / mean, ref_se / ref_v);
+    std::printf(
+        "peer %s/k: ours %.5g, %.5g (mean %.5g +- %.2g), LAMMPS %.5g +- %.2g: %+.2f%% +- "
+        "%.2f%%\n",
+        name, a, b, mean, se, ref_v, ref_se, 100 * dev, 100 * comb);
+    EXPECT_LT(std::abs(dev), 0.03 + 2 * comb) << name;
+  };
+  check(&StressComponents::yy, "tau_yy", rr["stress_yy_over_kn"], rr["stress_yy_over_kn_se"]);
+  check(&StressComponents::xy, "tau_xy", rr["stress_xy_over_kn"], rr["stress_xy_over_kn_se"]);
+  std::printf("peer Z: ours %.3f, %.3f, LAMMPS %.3f\n", runs[0].coordination, runs[1].coordination,
+              rr["coordination"].get<double>());
 }
 
 TEST(ShearPhysics, SameSeedAndThreadsGiveIdenticalSummaries) {
