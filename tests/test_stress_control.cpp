@@ -103,19 +103,33 @@ TEST(StressControl, SofterParticlesCompactAtFixedInertialNumber) {
 }
 
 TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
+  // A volume run at the nu the stress run settled to gives back tau0, within 10% plus the
+  // errors: its own s.e., and the s.e. of that nu carried through d ln tau / d nu, measured
+  // here from a second volume run 0.004 denser. Near jamming the stress is steep in nu (measured
+  // ~60-130 per unit nu at I = 0.1): the stress run's nu s.e. of 0.0007 alone is worth ~5-9% of
+  // tau, so a fixed 10% would fail one time in a few on the chaotic scatter alone.
   const RunSummary& s = stress_run(1e-3, 1e5);
-  RunParams v;
-  v.nu = s.nu;
-  v.kstar = 1e5;
-  v.mu = 0.5;
-  v.eps = 0.7;
-  v.particles = 500;
-  v.max_strain = 40;
-  const RunSummary r = run_point(v).summary;
+  auto volume_run = [](double nu) {
+    RunParams v;
+    v.nu = nu;
+    v.kstar = 1e5;
+    v.mu = 0.5;
+    v.eps = 0.7;
+    v.particles = 500;
+    v.max_strain = 40;
+    return run_point(v).summary;
+  };
+  const double dnu = 0.004;
+  const RunSummary r = volume_run(s.nu), denser = volume_run(s.nu + dnu);
   const double tau0 = 1e-3 * 1e5;
-  std::printf("volume run at nu %.4f: tau_yy %.4g +- %.2g (tau0 %.4g)\n", v.nu, r.stress.yy,
-              r.stress_se.yy, tau0);
-  EXPECT_NEAR(r.stress.yy / tau0, 1.0, 0.10);
+  const double steepness = std::log(denser.stress.yy / r.stress.yy) / dnu;  // d ln tau / d nu
+  const double rel_se = std::hypot(r.stress_se.yy / r.stress.yy, steepness * s.nu_se);
+  std::printf(
+      "volume run at nu %.4f: tau_yy %.4g +- %.2g (tau0 %.4g); at nu + %.3f: %.4g; "
+      "d ln tau/d nu %.0f, relative s.e. with the nu s.e. %.3f\n",
+      s.nu, r.stress.yy, r.stress_se.yy, tau0, dnu, denser.stress.yy, steepness, rel_se);
+  EXPECT_GT(steepness, 0.0) << "denser is stiffer";
+  EXPECT_LT(std::abs(r.stress.yy / tau0 - 1.0), 0.10 + 2 * rel_se);
 }
 
 TEST(StressControlLong, CriticalStateIndependentOfStiffness) {

@@ -208,7 +208,8 @@ try {
   assert.equal(await page.textContent(".axis-title-y"), "stiffness k* = k/(ρd³γ²)");
   const item = page.locator('#maps li[data-id="1"][data-status="done"]');
   await item.waitFor({ timeout: 5000 });
-  assert.equal(await item.locator("progress").evaluate((p) => [p.value, p.max].join("/")), "6/6");
+  // 6 grid runs, each at the default 2 replicas (independent packings)
+  assert.equal(await item.locator("progress").evaluate((p) => [p.value, p.max].join("/")), "12/12");
   await shot("map-done-1280.png");
   log(`map done: ${map.points.map((p) => p.regime).join(", ")}; ${polylines} boundary line(s)`);
 
