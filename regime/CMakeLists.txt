@@ -35,6 +35,13 @@ target_link_libraries(regimemap_regime_physics_tests PRIVATE regimemap_regime_ru
 add_test(NAME regime_physics COMMAND regimemap_regime_physics_tests)
 set_tests_properties(regime_physics PROPERTIES LABELS physics TIMEOUT 900)
 
+# Coverage of the slope's 90 % interval over 20 map points and 3 seed sets (~120 runs); "long".
+add_executable(regimemap_regime_coverage_tests ${CMAKE_SOURCE_DIR}/tests/test_regime_coverage.cpp)
+target_link_libraries(regimemap_regime_coverage_tests PRIVATE regimemap_regime_runner GTest::gtest
+                      GTest::gtest_main)
+add_test(NAME regime_coverage COMMAND regimemap_regime_coverage_tests)
+set_tests_properties(regime_coverage PROPERTIES LABELS long TIMEOUT 5400)
+
 # `regimemap map` on a tiny grid: files, failed points, cache reuse; label "cli".
 add_test(NAME regime_map_cli
          COMMAND bash ${CMAKE_SOURCE_DIR}/tests/regime/map_cli.sh $<TARGET_FILE:regimemap>)

@@ -1,0 +1,91 @@
+// Coverage of the slope's stated error (issue 15, part 3): is the 90 % interval a classified
+// point states honest about the scatter between independent packings? One coarse map (4 nu x
+// 5 k*, 20 points, N = 300, linear, mu 0.5, eps 0.7, 12 strain, 2 replicas per run) at three
+// independent seed sets; for every point and every ordered pair of seed sets (a, b), does a's
+// 90 % interval, slope_a +- t_0.95(dof_a) se_a, contain slope_b? The issue asks for at least
+// 80 %. Measured coverages are printed (and written to $REGIMEMAP_COVERAGE_OUT if set).
+//
+// Note on the criterion: slope_b carries its own error, so even exact errors make a's interval
+// contain slope_b less often than 90 % (normal errors, equal s.e.: 2 Phi(1.645 / sqrt 2) - 1 =
+// 75 %; Student-t with 3 dof: about 88 %). The interval of the difference,
+// |slope_a - slope_b| <= t_0.95 sqrt(se_a^2 + se_b^2), is the one exact errors give 90 % for;
+// it is measured and asserted too. Label "long": about 120 runs, ~10 min on two cores.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <thread>
+#include <vector>
+
+#include "regime/classifier.hpp"
+#include "regime/flow_map.hpp"
+#include "regime/run_batch.hpp"
+
+using namespace regimemap;
+using namespace regimemap::regime;
+
+TEST(SlopeCoverage, NinetyPercentIntervalsHoldAcrossSeedSets) {
+  const std::vector<std::uint64_t> seed_sets = {101, 202, 303};
+  std::vector<FlowMap> maps;
+  BatchOptions bo;
+  bo.jobs = std::max(1u, std::thread::hardware_concurrency());
+  if (const char* d = std::getenv("REGIMEMAP_COVERAGE_CACHE")) bo.cache_dir = d;
+  for (std::uint64_t seed : seed_sets) {
+    MapSpec s;
+    s.values = {0.5, 0.55, 0.58, 0.6};
+    s.kstar_min = 1e2;
+    s.kstar_max = 1e6;
+    s.kstar_count = 5;
+    s.replicas = 2;
+    s.base.mu = 0.5;
+    s.base.eps = 0.7;
+    s.base.particles = 300;
+    s.base.max_strain = 12;
+    s.base.growth_strain = 2;
+    s.base.min_blocks = 6;
+    s.base.threads = 1;
+    s.base.seed = seed;
+    const MapPlan plan = plan_map(s);
+    const BatchResult res = run_batch(plan.runs, bo);
+    std::printf("seed set %llu: %zu runs, %.0f s\n", static_cast<unsigned long long>(seed),
+                res.summaries.size(), res.wall_seconds);
+    maps.push_back(assemble_map(s, plan, res.summaries));
+  }
+  int pairs = 0, inside = 0, inside_difference = 0;
+  const std::size_t points = maps[0].points.size();
+  ASSERT_GE(points, 20u);
+  for (std::size_t i = 0; i < points; ++i) {
+    for (std::size_t a = 0; a < maps.size(); ++a) {
+      const Evidence& ea = maps[a].points[i].classification.evidence;
+      ASSERT_TRUE(ea.has_slope) << "point " << i << " seed set " << a;
+      const double t_a = student_t_quantile(0.95, ea.slope_dof);
+      std::printf("point nu %.2f k* %.0e set %zu: slope %+.3f +- %.3f (dof %.1f)\n",
+                  maps[a].points[i].value, maps[a].points[i].kstar, a, ea.slope, ea.slope_se,
+                  ea.slope_dof);
+      for (std::size_t b = 0; b < maps.size(); ++b) {
+        if (b == a) continue;
+        const Evidence& eb = maps[b].points[i].classification.evidence;
+        const double d = std::abs(eb.slope - ea.slope);
+        ++pairs;
+        inside += d <= t_a * ea.slope_se;
+        const double t_ab = student_t_quantile(0.95, std::min(ea.slope_dof, eb.slope_dof));
+        inside_difference += d <= t_ab * std::hypot(ea.slope_se, eb.slope_se);
+      }
+    }
+  }
+  const double coverage = static_cast<double>(inside) / pairs;
+  const double coverage_difference = static_cast<double>(inside_difference) / pairs;
+  std::printf(
+      "coverage over %d (point, seed-set pair) checks: %.3f (slope_b in a's 90%% "
+      "interval), %.3f (difference in its 90%% interval)\n",
+      pairs, coverage, coverage_difference);
+  if (const char* out = std::getenv("REGIMEMAP_COVERAGE_OUT")) {
+    std::ofstream f(out);
+    f << "{\"checks\": " << pairs << ", \"coverage\": " << coverage
+      << ", \"coverage_difference\": " << coverage_difference << "}\n";
+  }
+  EXPECT_GE(coverage, 0.8);
+  EXPECT_GE(coverage_difference, 0.8);
+}
