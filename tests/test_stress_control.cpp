@@ -105,9 +105,10 @@ TEST(StressControl, SofterParticlesCompactAtFixedInertialNumber) {
 TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
   // A volume run at the nu the stress run settled to gives back tau0, within 10% plus the
   // errors: its own s.e., and the s.e. of that nu carried through d ln tau / d nu, measured
-  // here from a second volume run 0.004 denser. Near jamming the stress is steep in nu (measured
-  // ~60-130 per unit nu at I = 0.1): the stress run's nu s.e. of 0.0007 alone is worth ~5-9% of
-  // tau, so a fixed 10% would fail one time in a few on the chaotic scatter alone.
+  // here from a second volume run 0.004 denser. Near jamming the stress is steep in nu
+  // (measured 2026-12-18: d ln tau/d nu = 121 at nu 0.5748, I = 0.1, N = 500): the stress run's
+  // nu s.e. of 0.0007 alone is worth 8.5% of tau; with a fixed 10% the test failed (tau 126.2
+  // against tau0 100) on that scatter.
   const RunSummary& s = stress_run(1e-3, 1e5);
   auto volume_run = [](double nu) {
     RunParams v;

@@ -2,8 +2,10 @@
 // many asperities the real contact area, and so the friction force, grows slower than the load,
 // mu(F_n) = mu0 (F_n / F_ref)^(alpha - 1). alpha = 1 is Coulomb; alpha < 1 makes friction fall as
 // the contact load rises. The slider limit is mu(F_n) F_n = mu0 F_ref (F_n / F_ref)^alpha, applied
-// to the same load as the Coulomb slider (elastic + dashpot, floored at 0).
+// to the same load as the Coulomb slider (its coulomb_cap: |F_n| by default, or max(F_n, 0)), so
+// alpha = 1 is the Coulomb slider exactly.
 #pragma once
+#include <algorithm>
 #include <cmath>
 
 #include "engine/contact/normal_state.hpp"
@@ -12,11 +14,13 @@ namespace regimemap::engine::contact {
 
 struct FrictionLoadDependent {
   static constexpr const char* name = "load_dependent";
-  double mu = 0;       // mu0: friction at the reference load
-  double alpha = 1.0;  // load exponent of the friction force
-  double f_ref = 1.0;  // reference normal force (simulation units)
+  double mu = 0;               // mu0: friction at the reference load
+  double alpha = 1.0;          // load exponent of the friction force
+  double f_ref = 1.0;          // reference normal force (simulation units)
+  bool load_magnitude = true;  // coulomb_cap "abs"; false: "positive"
   double limit(double fn_load, const NormalState&) const {
-    return fn_load > 0 ? mu * f_ref * std::pow(fn_load / f_ref, alpha) : 0.0;
+    const double load = load_magnitude ? std::abs(fn_load) : std::max(fn_load, 0.0);
+    return load > 0 ? mu * f_ref * std::pow(load / f_ref, alpha) : 0.0;
   }
 };
 

@@ -99,6 +99,7 @@ auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
     f.mu = s.mu;
     f.alpha = s.friction_alpha;
     f.f_ref = s.friction_fref;
+    f.load_magnitude = s.coulomb_cap == "abs";
     return pick_cohesion(s, n, d, t, f, fn);
   }
   FrictionCoulomb f;

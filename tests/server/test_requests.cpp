@@ -238,14 +238,15 @@ const std::set<std::string> kRegimes = {"elastic_quasistatic", "elastic_inertial
                                         "uncertain"};
 
 // A converged volume-mode run summary (as stored) with tau^ = 0.3 k*^slope and 1% s.e. on tau_yy.
-json volume_summary(double kstar, double slope) {
+// tau^ = 0.3 (k*/anchor)^slope, s.e. 1%
+json volume_summary(double kstar, double slope, double anchor = 1.0) {
   engine::RunSummary s;
   s.params.nu = 0.55;
   s.params.kstar = kstar;
   s.exponent = 1.0;
   s.status = "converged";
   s.engine_version = "test";
-  s.stress_elastic_scaled_yy = 0.3 * std::pow(kstar, slope);
+  s.stress_elastic_scaled_yy = 0.3 * std::pow(kstar / anchor, slope);
   s.stress.yy = kstar * s.stress_elastic_scaled_yy;
   s.stress_se.yy = 0.01 * s.stress.yy;
   s.contact_time_ratio = 1.1;
@@ -288,15 +289,16 @@ TEST(ClassifyPoint, SlopeOfElasticStressAgainstStiffness) {
 }
 
 TEST(ClassifyPoint, ReplicasOfARoleAreCombined) {
-  // two replicas per role (other seeds: other keys), one measuring a steeper slope
+  // two replicas per role (other seeds: other keys), one measuring a steeper slope through the
+  // same centre value: they scatter by 0.115 in ln tau^ at the ends, 11x their 1% s.e.
   std::vector<schema::ClassifyRun> runs;
   const char* roles[] = {"lower", "center", "upper"};
   for (int rep = 0; rep < 2; ++rep)
     for (int i = 0; i < 3; ++i) {
       const double k = 1e3 * std::pow(10.0, 0.5 * i);
-      json s = volume_summary(k, rep == 0 ? -0.5 : -0.6);
+      json s = volume_summary(k, rep == 0 ? -0.5 : -0.6, 1e3 * std::sqrt(10.0));
       s["params"]["seed"] = 1 + rep;
-      s["steady_blocks"] = 6;
+      s["numerics"]["steady_blocks"] = 6;
       runs.push_back({cat(rep == 0 ? "a" : "b", i), roles[i], k, s});
     }
   const schema::Classification c = server::classify_point("volume", runs);

@@ -346,7 +346,7 @@ TEST(Service, EndToEndPointThenCacheHit) {
 
   const std::string metrics = c.get("/metrics").body;
   EXPECT_NE(metrics.find("regimemap_point_cache_hits_total 1"), std::string::npos) << metrics;
-  EXPECT_NE(metrics.find("regimemap_runs{state=\"done\"} 3"), std::string::npos);
+  EXPECT_NE(metrics.find("regimemap_runs{state=\"done\"} 6"), std::string::npos);
   EXPECT_NE(metrics.find("regimemap_workers 2"), std::string::npos);
   EXPECT_NE(metrics.find("regimemap_http_request_duration_seconds_bucket{le=\"+Inf\"}"),
             std::string::npos);
