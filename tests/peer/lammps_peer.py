@@ -471,6 +471,13 @@ def markdown_row(r):
                r["protocol"]))
 
 
+def markdown_table(rs):
+    head = ("| case | τ_yy/k ours | τ_yy/k LAMMPS | dev ± s.e. | τ_xy/k ours | τ_xy/k LAMMPS | "
+            "dev ± s.e. | Z ours / LAMMPS | sliding ours / LAMMPS | start-up |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n")
+    return head + "".join(markdown_row(r) + "\n" for r in rs)
+
+
 def pooled(rs):
     """The seeds of one case pooled, per code: the mean over seeds, and its s.e., the larger of
     the batch-means one and the scatter between the seeds (independent packings) over sqrt(n).
@@ -594,23 +601,13 @@ def main(argv):
         with open(a.out) as f:
             rs = [json.loads(line) for line in f]
         with open(a.markdown, "w") as f:
-            f.write("| case | τ_yy/k ours | τ_yy/k LAMMPS | dev ± s.e. | τ_xy/k ours | "
-                    "τ_xy/k LAMMPS | dev ± s.e. | Z ours / LAMMPS | sliding ours / LAMMPS | "
-                    "start-up |\n")
-            f.write("|---|---|---|---|---|---|---|---|---|---|\n")
-            for r in rs:
-                f.write(markdown_row(r) + "\n")
+            f.write(markdown_table(rs))
             f.write("\nEach run alone (batch-means errors):\n\n")
             f.write("\n".join("- " + x for x in summary_lines(rs)) + "\n")
             cases = pool_by_case(rs)
             f.write("\nSeeds pooled per case (s.e.: the larger of the batch-means one and the "
                     "scatter between seeds):\n\n")
-            f.write("| case | τ_yy/k ours | τ_yy/k LAMMPS | dev ± s.e. | τ_xy/k ours | "
-                    "τ_xy/k LAMMPS | dev ± s.e. | Z ours / LAMMPS | sliding ours / LAMMPS | "
-                    "start-up |\n")
-            f.write("|---|---|---|---|---|---|---|---|---|---|\n")
-            for r in cases:
-                f.write(markdown_row(r) + "\n")
+            f.write(markdown_table(cases))
             f.write("\n" + "\n".join("- " + x for x in summary_lines(cases)) + "\n")
         print("\n".join(summary_lines(rs)))
         print("\n".join(summary_lines(pool_by_case(rs))))
