@@ -212,7 +212,7 @@ class ShearSimulation {
     const double back = vsep > 0 ? std::min((r - rs) / vsep, set.dt) : 0.0;
     const double mi = p.mass[i], mj = p.mass[j];
     const double m_eff = mi * mj / (mi + mj);
-    const double v = std::max(hk.v_impact, set.contact_time_speed_floor);
+    const double v = std::max(std::abs(hk.v_impact), set.contact_time_speed_floor);
     a.ratio_sum += (time - back - hk.t_start) / collision_time(m_eff, v);
     ++a.events;
     hk = contact::ContactHistory{};

@@ -98,17 +98,15 @@ TEST_P(HeadOn, RestitutionAndDurationOverHundredfoldSpeedRange) {
   for (double eps : {0.3, 0.7, 0.9, 0.99}) {
     const contact::ContactSpec spec = law_spec(GetParam(), 1e5, eps, 0.0);
     for (double v0 : {0.1, 1.0, 10.0})
-      for (double phase : {0.0, 0.013, 0.031}) {
+      // touch phases over more than a whole step (a phase of 0.025 moves the touch by about a
+      // step): the steps where the contact opens and closes are where integration errors live
+      // (the old weighting of those steps erred by up to -2.7% (linear) and -4.1% (n = 0.8) at
+      // eps = 0.3 at some phases; now 0.3% at every phase measured)
+      for (double phase : {0.0, 0.0025, 0.005, 0.0075, 0.01, 0.0125, 0.015, 0.0175, 0.02, 0.0225,
+                           0.025, 0.0275, 0.031}) {
         const Outcome o = collide(spec, v0, 0.0, phase);
         const double e = -o.vrel_after.x / o.vrel_before.x;
-        // n < 1 at strong damping misses the 1% standard at one touch phase: the dashpot
-        // coefficient delta^((n-1)/2) is infinite at touch and the opening step's window
-        // weighting resolves its impulse only to first order. Measured at dt = T_bc/50, n = 0.8,
-        // eps = 0.3: -3.9% (v0 10, phase 0.013), within 1% at every other speed and phase and at
-        // eps >= 0.7 (issue 15: not yet at the 1% standard; finer integration of the opening
-        // step would be the fix).
-        const double tol = law == "power" && GetParam().exponent < 1 && eps < 0.5 ? 0.05 : 0.01;
-        EXPECT_NEAR(e, eps, tol * eps)
+        EXPECT_NEAR(e, eps, 0.01 * eps)
             << law << " eps " << eps << " v0 " << v0 << " phase " << phase;
         const double m_eff = 0.5 * (M_PI / 6.0);
         double analytic;

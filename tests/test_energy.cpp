@@ -54,7 +54,8 @@ void check_drift(const std::string& law) {
     }
     const double slope = (samples * ste - st * se) / (samples * stt - st * st);
     const double drift = std::abs(slope * samples);
-    std::printf("%s: drift %.2e, largest excursion %.2e\n", law.c_str(), drift, worst);
+    std::printf("%s: drift %.2e (slope %+.2e), largest excursion %.2e\n", law.c_str(), drift,
+                slope * samples, worst);
     EXPECT_LT(drift, 1e-4) << law << ": relative energy drift over 1e5 steps";
     EXPECT_LT(worst, 3e-4) << law << ": energy excursion";
     EXPECT_GT(sim.nl.builds, 10) << "the particles must actually move and collide";

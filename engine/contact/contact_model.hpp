@@ -9,6 +9,7 @@
 #include "engine/contact/cohesion_none.hpp"
 #include "engine/contact/normal_state.hpp"
 #include "engine/contact/rolling_none.hpp"
+#include "engine/contact/window_impulse.hpp"
 #include "engine/vec3.hpp"
 
 namespace regimemap::engine::contact {
@@ -66,37 +67,59 @@ struct ContactModel {
     const double vn_half = dot(vrel, n);
     const double vn = vn_half + dvn_half_step;  // < 0 while approaching
     const NormalState ns = normal.evaluate(delta);
-    // Where the contact opens or closes within a step, the force is not smooth in time: the
-    // dashpot force jumps (n = 1) or rises steeply, and the spring force has a kink. Velocity
-    // Verlet treats a step's force as acting over [t - dt/2, t + dt/2]; in those steps use the
-    // impulse over the part of that window (plus any overhang) the contact really occupies,
-    // with delta linear in time there, divided by dt. This removes O(dt) errors in restitution
-    // (4% at eps = 0.3, dt = T_bc/50) and the systematic energy drift of elastic contacts.
-    double f_elastic = ns.f_elastic;
-    double s = damping.scale(ns);
     const bool opens = first_step & (vn < 0);
     const bool closes = (vn > 0) & (delta < vn * dt);
+    double fn_load = ns.f_elastic + damping.alpha * sqrt_mk * damping.scale(ns) * (-vn);
+    // The step where the contact opens or closes: velocity Verlet treats a step's force as
+    // acting over [t - dt/2, t + dt/2], where the force is not smooth in time (window_impulse.hpp).
+    // There the step's force is the impulse of the pair's own normal motion over the part of that
+    // window it is in contact, divided by dt: at dt = T_bc/50, eps = 0.3, this takes the worst
+    // restitution error over touch phases from -2.7% (linear) and -4.1% (n = 0.8) to 0.3%.
+    // window: the contact's share of it to first order in time, for the step function of
+    // adhesion and for the (grazing) steps the integration does not cover.
     double window = -1;
     if constexpr (WithWindow) {
-      // delta(t + s) = delta(t) - vn(t) s to first order about the force's time t
-      const double speed = std::abs(vn);
+      const double speed = std::abs(vn);  // delta(t + s) = delta(t) - vn s about the force's time
       if (opens)
         window = std::min(delta / speed, dt) + 0.5 * dt;  // opened tau_in before t
       else if (closes)
         window = delta / speed + 0.5 * dt;  // closes tau_out after t
-      if (window > 0) {
-        // int_0^L (v s)^p ds / dt = v^p L^(p+1) / ((p+1) dt)
+      bool integrated = false;
+      if (closes & (h.v_impact < 0)) {
+        fn_load = 0;  // a sliver of overlap left after a release already charged
+        integrated = true;
+      } else if ((opens | closes) & (damping.alpha > 0)) {
+        const double c = damping.alpha * sqrt_mk;
+        auto law = [&](double d, double u) {
+          const NormalState st = normal.evaluate(d);
+          return st.f_elastic + c * damping.scale(st) * u;
+        };
+        const WindowImpulse w = window_impulse(law, sqrt_mk * sqrt_mk / normal.k, damping.beta,
+                                               delta, -vn_half, -vn, opens, dt);
+        if (w.valid) {
+          fn_load = w.mean_force;
+          // (the sign of v_impact marks a release charged in advance; end_contact reads |v|)
+          if (w.charged_to_release) h.v_impact = -std::abs(h.v_impact);
+          integrated = true;
+        }
+      }
+      if (!integrated && window > 0) {
+        // A conservative contact (no dashpot) keeps Verlet's own step, which conserves a shadow
+        // energy (the integrated impulse, not symplectic, lets an elastic gas gain 3e-4 of its
+        // energy in 1e5 steps), with the weighting of the window to first order in time for
+        // n <= 1, where the spring force has a kink; so do the steps the integration skips.
+        // int_0^L (v s)^p ds / dt = v^p L^(p+1) / ((p+1) dt), with delta linear in time
         auto mean_power = [&](double p) {
           return p == 0.0 ? window / dt
                           : std::pow(speed, p) * std::pow(window, p + 1.0) / ((p + 1.0) * dt);
         };
-        // the spring force has a kink only for n <= 1; for n > 1 it is smooth enough that
-        // plain Verlet (which conserves a shadow energy) does better than the correction
-        if (normal.exponent() <= 1.0) f_elastic = normal.k * mean_power(normal.exponent());
-        s = mean_power(damping.beta);
+        const double f_el =
+            normal.exponent() <= 1.0 ? normal.k * mean_power(normal.exponent()) : ns.f_elastic;
+        fn_load = f_el + damping.alpha * sqrt_mk * mean_power(damping.beta) * (-vn);
       }
     }
-    const double fn_load = f_elastic + damping.alpha * sqrt_mk * s * (-vn);
+    // a contact that goes on after all (the pair approached again) loses the mark
+    h.v_impact = (opens | closes) ? h.v_impact : std::abs(h.v_impact);
     double fn = fn_load;
     if constexpr (Cohesion::active)  // a step function of delta: same window weighting
       fn -= cohesion.pull_off() * (window > 0 ? window / dt : 1.0);
