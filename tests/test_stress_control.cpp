@@ -105,11 +105,13 @@ TEST(StressControl, SofterParticlesCompactAtFixedInertialNumber) {
 TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
   // A volume run at the nu the stress run settled to gives back tau0, within 10% plus the
   // errors: its own s.e., and the s.e. of that nu carried through d ln tau / d nu, measured
-  // here from a second volume run 0.004 denser. Near jamming the stress is steep in nu
-  // (measured 2026-12-18: d ln tau/d nu = 121 at nu 0.5748, I = 0.1, N = 500): the stress run's
-  // nu s.e. of 0.0007 alone is worth 8.5% of tau; with a fixed 10% the test failed (tau 126.2
-  // against tau0 100) on that scatter.
-  const RunSummary& s = stress_run(1e-3, 1e5);
+  // here from a second volume run 0.004 denser. Run in collisional flow, at t* = 1e-5 (nu 0.44):
+  // near jamming the check has no power at one packing per mode. Measured 2026-12-18 (N = 500,
+  // seeds 1-4, the volume run at another seed): at t* = 1e-3 (nu 0.573-0.576, d ln tau/d nu =
+  // 106-121) the stress runs' nu scatter between packings by 0.0013, 2-7x their batch-means
+  // s.e., and the volume runs at them gave tau/tau0 = 1.36, 0.97, 1.05, 0.96; at t* = 1e-4
+  // 0.98, 0.90, 1.04; at t* = 1e-5 0.97, 1.06, 1.03.
+  const RunSummary& s = stress_run(1e-5, 1e5);
   auto volume_run = [](double nu) {
     RunParams v;
     v.nu = nu;
@@ -122,7 +124,7 @@ TEST(StressControl, VolumeRunAtSettledFractionGivesBackTau0) {
   };
   const double dnu = 0.004;
   const RunSummary r = volume_run(s.nu), denser = volume_run(s.nu + dnu);
-  const double tau0 = 1e-3 * 1e5;
+  const double tau0 = 1e-5 * 1e5;
   const double steepness = std::log(denser.stress.yy / r.stress.yy) / dnu;  // d ln tau / d nu
   const double rel_se = std::hypot(r.stress_se.yy / r.stress.yy, steepness * s.nu_se);
   std::printf(
