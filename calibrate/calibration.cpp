@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -20,8 +21,8 @@ using nlohmann::json;
 
 const std::vector<std::string>& candidate_names() {
   static const std::vector<std::string> names = {"load_dependent_friction", "cohesion",
-                                                 "rolling_resistance", "restitution",
-                                                 "contact_exponent"};
+                                                 "rolling_resistance",      "restitution",
+                                                 "contact_exponent",        "polydispersity"};
   return names;
 }
 
@@ -47,9 +48,16 @@ struct Model {
 struct Scales {
   double force_ref = 0;    // geometric mean contact force / (k_n d^n) over rows
   double overlap_ref = 0;  // geometric mean overlap / d
-  // variance of a run about the mean of its packings / the batch-means variance of one run
-  // (>= 1): measured by a replicate of the baseline at another seed
-  double replica_inflation = 1;
+};
+
+// The scatter of one quantity between independent packings at one row, from the baseline's
+// replicas: kappa = (variance of one run's ln value about the packings' mean) / (the run's own
+// batch-means variance), >= 1. Per row, not pooled: one bistable row near jamming (one packing
+// jams, the other flows) must not inflate the errors of the rows whose packings agree.
+struct Scatter {
+  double kappa = 1;
+  int packings = 1;
+  double rel_sd = 0;  // standard deviation of ln(value) between the packings
 };
 
 // One quantity compared: ln(sim / measured) and its standard deviation.
@@ -64,6 +72,7 @@ struct Evaluation {
   std::string failure;
   Eigen::VectorXd r, sigma;      // per quantity
   Eigen::VectorXd sim_rel_se;    // per quantity: the run's own relative standard error
+  Eigen::VectorXd meas_rel;      // per quantity: the measurement's relative uncertainty
   std::vector<RunSummary> runs;  // per row of the subset
   double chi2 = kInf;
 };
@@ -75,6 +84,9 @@ class Calibrator {
   }
 
   json run();
+  // --plan: sensitivities of every candidate at the grid rows of this data set, and the rows
+  // chosen from them (see plan_rows)
+  json plan(std::size_t n_rows, double noise);
 
  private:
   const Dataset& data_;
@@ -82,6 +94,9 @@ class Calibrator {
   std::chrono::steady_clock::time_point t0_;
   std::vector<std::size_t> fit_rows_, heldout_rows_;
   Scales scales_;
+  std::vector<int> row_particles_;  // per data row: N (raised where packings disagree)
+  std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
+  std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
   std::string phase_;
 
@@ -91,11 +106,12 @@ class Calibrator {
 
   // ---- parameters -> runs ----------------------------------------------------------------
 
-  RunParams params_for(const MeasuredRow& row, const Model& m, const std::vector<double>& th,
+  RunParams params_for(std::size_t i, const Model& m, const std::vector<double>& th,
                        std::uint64_t seed_shift) const {
+    const MeasuredRow& row = data_.rows[i];
     engine::Material mat = data_.material;
     RunParams p;
-    p.particles = opt_.particles;
+    p.particles = row_particles_.empty() ? opt_.particles : row_particles_[i];
     p.seed = opt_.seed + seed_shift;
     p.target_se = opt_.target_se;
     p.max_strain = opt_.max_strain;
@@ -103,6 +119,7 @@ class Calibrator {
     p.block_strain = opt_.block_strain;
     p.threads = 1;
     if (m.name == "restitution") mat.eps = th[1];
+    if (m.name == "polydispersity") mat.polydispersity = th[1];
     if (m.name == "contact_exponent") {
       // keep the force at the typical overlap: k_n' (d delta)^n' = k_n (d delta)^n
       const double x = mat.diameter_m * scales_.overlap_ref;
@@ -134,6 +151,11 @@ class Calibrator {
     else if (name == "contact_exponent")
       m.params.push_back(
           {"exponent", "", "normal contact law exponent n", mat.exponent, 0.25, 0.8, 2.5});
+    else if (name == "polydispersity")
+      // the same seed draws the same uniform numbers, so sizes scale with the width: common
+      // random numbers hold across widths
+      m.params.push_back({"polydispersity", "", "diameters uniform in d (1 +- w)",
+                          mat.polydispersity, 0.1, 0.0, 0.45});
     else if (name != "base")
       throw engine::ParamError(
           "candidates", "unknown candidate '" + name + "' (known: " + [] {
@@ -151,7 +173,7 @@ class Calibrator {
                                    std::uint64_t seed_shift = 0) {
     std::vector<RunParams> runs;
     for (const auto& th : thetas)
-      for (std::size_t i : rows) runs.push_back(params_for(data_.rows[i], m, th, seed_shift));
+      for (std::size_t i : rows) runs.push_back(params_for(i, m, th, seed_shift));
     regime::BatchOptions bo;
     bo.cache_dir = opt_.cache_dir;
     bo.jobs = std::max(1, opt_.jobs);
@@ -169,6 +191,7 @@ class Calibrator {
     };
     const regime::BatchResult res = regime::run_batch(runs, bo);
     runs_ += res.distinct;
+    phase_runs_[phase_.rfind("candidate ", 0) == 0 ? "candidates" : phase_] += res.distinct;
     executed_ += res.executed;
     cached_ += res.cached;
     failed_ += res.failed;
@@ -202,6 +225,26 @@ class Calibrator {
     return {s.nu, s.nu_se};
   }
 
+  double kappa(std::size_t row, const std::string& what) const {
+    const auto it = scatter_.find({row, what});
+    return it == scatter_.end() ? 1.0 : it->second.kappa;
+  }
+
+  // The same rows at two packings (seed shifts 0 and 1, the same for every model: common random
+  // numbers across candidates kept): mean residual, simulation variance halved.
+  Evaluation pair_mean(const Evaluation& a, const Evaluation& b) const {
+    if (!a.ok || !b.ok) return a.ok ? b : a;
+    Evaluation e = a;
+    e.r = 0.5 * (a.r + b.r);
+    for (long k = 0; k < e.r.size(); ++k) {
+      const double m2 = a.meas_rel[k] * a.meas_rel[k];  // the measurement's part stays
+      const double sim2 = 0.25 * (a.sigma[k] * a.sigma[k] + b.sigma[k] * b.sigma[k] - 2 * m2);
+      e.sigma[k] = std::sqrt(m2 + std::max(0.0, sim2));
+    }
+    e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
+    return e;
+  }
+
   Evaluation compare(const std::vector<std::size_t>& rows, std::vector<RunSummary> runs) const {
     Evaluation e;
     e.runs = std::move(runs);
@@ -211,6 +254,7 @@ class Calibrator {
     e.r.resize(q.size());
     e.sigma.resize(q.size());
     e.sim_rel_se.resize(q.size());
+    e.meas_rel.resize(q.size());
     for (std::size_t k = 0; k < q.size(); ++k) {
       const RunSummary& s = e.runs[pos[q[k].row]];
       if (s.status == "failed") {
@@ -226,11 +270,171 @@ class Calibrator {
       e.r[k] = std::log(sim / q[k].measured);
       const double a = q[k].u / q[k].measured, b = se / sim;
       e.sim_rel_se[k] = b;
-      e.sigma[k] = std::sqrt(a * a + scales_.replica_inflation * b * b);
+      e.meas_rel[k] = a;
+      e.sigma[k] = std::sqrt(a * a + kappa(q[k].row, q[k].what) * b * b);
     }
     e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
     e.ok = true;
     return e;
+  }
+
+  // Runs the rest of the loop will take (held-out rows at two packings), for the budget.
+  std::size_t projected_runs() const {
+    const std::size_t nf = fit_rows_.size(), nh = heldout_rows_.size();
+    const std::size_t per_fit = nf * (2 + opt_.max_iterations) + 2 * nh;
+    return per_fit * (1 + opt_.candidates.size());
+  }
+
+  // The baseline's replicas (packings at seed shifts 0, 1, ...): every row at two; a row whose
+  // two disagree beyond their batch-means errors (3 s.e. in some quantity) gets two more; a row
+  // whose packings still scatter by more than max_packing_sd in ln (bistable near jamming: one
+  // packing jams, the other flows) is rerun at 4x N, up to max_particles. Both only within the
+  // run budget left after what the loop will still need. Sets scatter_, row_particles_; e_all
+  // and e_rep (the packing at shift 1) get the rows' new runs.
+  json measure_scatter(const Model& base, const std::vector<double>& declared,
+                       const std::vector<std::size_t>& all, Evaluation& e_all, Evaluation& e_rep) {
+    phase_ = "baseline replicas";
+    const std::vector<Quantity> q = quantities(all);
+    // (row, quantity) -> per packing: ln value and the run's relative s.e.
+    std::map<std::pair<std::size_t, std::string>, std::vector<std::pair<double, double>>> v;
+    auto add = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
+      const std::vector<Quantity> qq = quantities(rows);
+      for (std::size_t k = 0; k < qq.size(); ++k)
+        v[{qq[k].row, qq[k].what}].push_back({e.r[k], e.sim_rel_se[k]});
+    };
+    auto replace_runs = [&](Evaluation& target, const Evaluation& e,
+                            const std::vector<std::size_t>& rows) {
+      std::vector<RunSummary> runs = target.runs;
+      for (std::size_t k = 0; k < rows.size(); ++k)
+        runs[std::find(all.begin(), all.end(), rows[k]) - all.begin()] = e.runs[k];
+      target = compare(all, runs);
+    };
+    add(e_all, all);
+    e_rep = evaluate(base, {declared}, all, kReplicateSeedShift)[0];
+    json out = {{"seeds", {opt_.seed, opt_.seed + kReplicateSeedShift}}};
+    if (!e_rep.ok) {
+      out["failure"] = e_rep.failure;
+      return out;
+    }
+    add(e_rep, all);
+    auto budget_left = [&]() -> long {
+      return static_cast<long>(opt_.run_budget) - static_cast<long>(runs_) -
+             static_cast<long>(projected_runs());
+    };
+    auto rows_where = [&](auto&& pred) {
+      std::vector<std::size_t> rows;
+      for (std::size_t i : all) {
+        bool hit = false;
+        for (const Quantity& qq : q)
+          if (qq.row == i) hit = hit || pred(v[{i, qq.what}]);
+        if (hit) rows.push_back(i);
+      }
+      return rows;
+    };
+    auto ln_sd = [](const std::vector<std::pair<double, double>>& x) {
+      double m = 0, s2 = 0;
+      for (auto& [r, _] : x) m += r / x.size();
+      for (auto& [r, _] : x) s2 += (r - m) * (r - m) / (x.size() - 1);
+      return std::sqrt(s2);
+    };
+    json notes = json::array();
+    const std::vector<std::size_t> disagree = rows_where([](const auto& x) {
+      return std::abs(x[0].first - x[1].first) > 3.0 * std::hypot(x[0].second, x[1].second);
+    });
+    if (!disagree.empty()) {
+      if (static_cast<long>(2 * disagree.size()) <= budget_left()) {
+        for (std::uint64_t j : {2, 3}) {
+          const Evaluation e = evaluate(base, {declared}, disagree, j * kReplicateSeedShift)[0];
+          if (e.ok) add(e, disagree);
+        }
+      } else {
+        notes.push_back("no budget for more packings at " + std::to_string(disagree.size()) +
+                        " disagreeing rows");
+      }
+    }
+    std::vector<std::size_t> bigger =
+        rows_where([&](const auto& x) { return x.size() >= 2 && ln_sd(x) > opt_.max_packing_sd; });
+    std::erase_if(bigger, [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; });
+    if (!bigger.empty()) {
+      // every later run at these rows is a larger one; the budget counts runs
+      if (static_cast<long>(2 * bigger.size()) <= budget_left()) {
+        for (std::size_t i : bigger) {
+          row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
+          for (const Quantity& qq : q)
+            if (qq.row == i) v[{i, qq.what}].clear();
+        }
+        const Evaluation b0 = evaluate(base, {declared}, bigger)[0];
+        const Evaluation b1 = evaluate(base, {declared}, bigger, kReplicateSeedShift)[0];
+        if (b0.ok && b1.ok) {
+          add(b0, bigger);
+          add(b1, bigger);
+          replace_runs(e_all, b0, bigger);
+          replace_runs(e_rep, b1, bigger);
+        } else {
+          throw std::runtime_error("the declared properties cannot be simulated at " +
+                                   (b0.ok ? b1.failure : b0.failure));
+        }
+      } else {
+        notes.push_back("no budget for more particles at " + std::to_string(bigger.size()) +
+                        " bistable rows");
+      }
+    }
+    // kappa per quantity, shrunk towards the median of all quantities' (robust to the few rows
+    // that scatter; with 2 packings one row's estimate has 1 degree of freedom)
+    std::vector<double> raw;
+    std::map<std::pair<std::size_t, std::string>, std::pair<double, int>> est;
+    for (auto& [key, x] : v) {
+      if (x.size() < 2) continue;
+      double b2 = 0;
+      for (auto& [_, b] : x) b2 += b * b / x.size();
+      const double sd = ln_sd(x);
+      const double k = b2 > 0 ? sd * sd / b2 : 1.0;
+      raw.push_back(std::max(1.0, k));
+      est[key] = {k, static_cast<int>(x.size())};
+    }
+    double kappa_pool = 1;
+    if (!raw.empty()) {
+      std::vector<double> sorted = raw;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      kappa_pool = sorted[sorted.size() / 2];
+    }
+    constexpr double prior_dof = 2;
+    json rows = json::array();
+    for (std::size_t i : all) {
+      json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
+      for (const Quantity& qq : q) {
+        if (qq.row != i) continue;
+        auto it = est.find({i, qq.what});
+        if (it == est.end()) continue;
+        const auto [k, n] = it->second;
+        Scatter sc;
+        sc.packings = n;
+        sc.kappa = std::max(1.0, ((n - 1) * k + prior_dof * kappa_pool) / (n - 1 + prior_dof));
+        const auto& x = v[{i, qq.what}];
+        double b2 = 0;
+        for (auto& [_, b] : x) b2 += b * b / x.size();
+        sc.rel_sd = std::sqrt(sc.kappa * b2);
+        scatter_[{i, qq.what}] = sc;
+        rj["packings"] = n;
+        rj[qq.what] = {{"kappa", sc.kappa},
+                       {"kappa_row", k},
+                       {"sim_rel_sd", sc.rel_sd},
+                       {"packing_ln_sd", ln_sd(x)}};
+      }
+      rows.push_back(rj);
+    }
+    double d2 = 0;
+    for (auto& [key, x] : v)
+      if (x.size() >= 2) d2 += std::pow(x[0].first - x[1].first, 2);
+    out["rows"] = rows;
+    out["kappa_median"] = kappa_pool;
+    out["rms_log_difference"] = std::sqrt(d2 / std::max<std::size_t>(1, v.size()));
+    out["rows_with_more_packings"] = disagree.size();
+    out["rows_with_more_particles"] = bigger.size();
+    out["notes"] = notes;
+    e_all = compare(all, e_all.runs);  // weights with the measured scatter
+    e_rep = compare(all, e_rep.runs);
+    return out;
   }
 
   // ---- fitting -----------------------------------------------------------------------------
@@ -393,6 +597,53 @@ class Calibrator {
     if (A.determinant() > 0) cov = A.inverse() * scale;
     for (std::size_t k = 0; k < P; ++k) f.se.push_back(std::sqrt(std::max(0.0, cov(k, k))));
     return f;
+  }
+
+  // What the design could have seen, from the fitted rows' errors (2 s.e., about 95%): the
+  // smallest uniform change of tau_xy, were mu held; and per candidate, the smallest effect
+  // parameter that stands out once mu is refit (its sensitivity's part mu cannot absorb), with
+  // the tau_xy change it makes, and the effect sizes the data rule out when none is adopted.
+  json stated_power(const Fit& fb, const std::vector<Fit>& fits, int chosen) const {
+    const std::vector<Quantity> q = quantities(fit_rows_);
+    const Eigen::VectorXd w = fb.eval.sigma.array().inverse().square();
+    double wxy = 0;
+    std::vector<long> xy;
+    for (std::size_t k = 0; k < q.size(); ++k)
+      if (q[k].what == "tau_xy") xy.push_back(static_cast<long>(k)), wxy += w[k];
+    auto pct = [](double ln_change) { return 100.0 * (std::exp(ln_change) - 1.0); };
+    json out = {{"confidence", "2 s.e. (about 95%)"},
+                {"uniform_tau_xy_change_pct", wxy > 0 ? json(pct(2.0 / std::sqrt(wxy))) : json()},
+                {"uniform_meaning",
+                 "the smallest change of tau_xy, the same at every fitted row, that the fitted "
+                 "rows' errors resolve (mu held)"}};
+    json cands = json::array();
+    for (std::size_t c = 0; c < fits.size(); ++c) {
+      const Fit& f = fits[c];
+      if (f.J.cols() < 2) continue;
+      const Eigen::VectorXd wf = f.eval.sigma.array().inverse().square();
+      const Eigen::VectorXd j0 = f.J.col(0), j1 = f.J.col(1);
+      const double a00 = j0.dot(wf.asDiagonal() * j0), a01 = j0.dot(wf.asDiagonal() * j1);
+      const Eigen::VectorXd perp = a00 > 0 ? Eigen::VectorXd(j1 - (a01 / a00) * j0) : j1;
+      const double info = perp.dot(wf.asDiagonal() * perp);
+      const Parameter& ep = f.model.params.back();
+      json e = {{"name", f.model.name}, {"parameter", ep.name}};
+      if (info > 0) {
+        const double dmin = 2.0 / std::sqrt(info);
+        double rms_xy = 0;
+        for (long k : xy) rms_xy += std::pow(perp[k] * dmin, 2) / xy.size();
+        e["min_detectable_change"] = dmin;
+        e["tau_xy_change_rms_pct_at_it"] = pct(std::sqrt(rms_xy));
+      }
+      if (static_cast<int>(c) != chosen && std::isfinite(f.se.back())) {
+        // the 2 s.e. interval of the fitted parameter: sizes outside it are ruled out
+        e["ruled_out_beyond"] = {std::max(ep.lo, f.theta.back() - 2 * f.se.back()),
+                                 std::min(ep.hi, f.theta.back() + 2 * f.se.back())};
+        e["off_value"] = ep.start;
+      }
+      cands.push_back(e);
+    }
+    out["candidates"] = cands;
+    return out;
   }
 
   // ---- statistics and reporting ---------------------------------------------------------
@@ -624,27 +875,10 @@ json Calibrator::run() {
   Evaluation e_all = evaluate(base, {declared}, all)[0];
   if (!e_all.ok)
     throw std::runtime_error("the declared properties cannot be simulated at " + e_all.failure);
-  // Replicate at another seed (another packing). The batch-means error of one run sees only
-  // the fluctuations within its trajectory, not how far its packing's mean lies from other
-  // packings' (slow structures, clusters, a packing near jamming): at N = 200 that scatter was
-  // 2-3x the stated error, and fits weighted by the stated error chased it. The pooled ratio
-  // of replicate differences to stated errors scales every simulation error from here on.
-  json replicate = {{"seed", opt_.seed + kReplicateSeedShift}};
-  {
-    phase_ = "baseline replicate";
-    const Evaluation e_rep = evaluate(base, {declared}, all, kReplicateSeedShift)[0];
-    if (e_rep.ok) {
-      const double d2 = (e_all.r - e_rep.r).squaredNorm();
-      const double v = e_all.sim_rel_se.squaredNorm() + e_rep.sim_rel_se.squaredNorm();
-      scales_.replica_inflation = v > 0 ? std::max(1.0, d2 / v) : 1.0;
-      replicate["quantities"] = e_all.r.size();
-      replicate["rms_log_difference"] = std::sqrt(d2 / std::max<long>(1, e_all.r.size()));
-    } else {
-      replicate["failure"] = e_rep.failure;
-    }
-    replicate["error_inflation"] = std::sqrt(scales_.replica_inflation);
-    e_all = compare(all, e_all.runs);  // weights with the measured scatter
-  }
+  // the scatter between packings, per row; rows whose packings disagree get more
+  row_particles_.assign(R, opt_.particles);
+  Evaluation e_rep;
+  const json scatter_report = measure_scatter(base, declared, all, e_all, e_rep);
   auto subset = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
     std::vector<RunSummary> s;
     for (std::size_t i : rows)
@@ -652,7 +886,10 @@ json Calibrator::run() {
     return compare(rows, s);
   };
   const Evaluation e0 = subset(e_all, fit_rows_);
-  const Evaluation h0 = heldout_rows_.empty() ? Evaluation{} : subset(e_all, heldout_rows_);
+  const Evaluation h0 = heldout_rows_.empty()
+                            ? Evaluation{}
+                            : pair_mean(subset(e_all, heldout_rows_),
+                                        e_rep.ok ? subset(e_rep, heldout_rows_) : Evaluation{});
   {
     double lf = 0, lo = 0;
     for (const RunSummary& s : e_all.runs) {
@@ -669,9 +906,12 @@ json Calibrator::run() {
   Fit fb = fit(base, declared, e0, Eigen::MatrixXd());
   const long n = e0.r.size();
 
+  // held-out rows at two packings (the same two for every model): a choice that rests on a
+  // few rows must not rest on one chaotic realisation of each
   auto heldout_eval = [&](const Fit& f) {
     if (heldout_rows_.empty()) return Evaluation{};
-    return evaluate(f.model, {f.theta}, heldout_rows_)[0];
+    return pair_mean(evaluate(f.model, {f.theta}, heldout_rows_)[0],
+                     evaluate(f.model, {f.theta}, heldout_rows_, kReplicateSeedShift)[0]);
   };
   phase_ = "held-out";
   const Evaluation hb = heldout_eval(fb);
@@ -735,9 +975,41 @@ json Calibrator::run() {
     // (an effect that leaves most of the residual does not explain it)
     const double held_noise =
         held[k].ok ? std::sqrt(held[k].sigma.squaredNorm() / held[k].sigma.size()) : NAN;
-    const bool held_ok = heldout_rows_.empty() ||
-                         (std::isfinite(hr) && hr <= opt_.adopt_max_heldout_ratio * base_heldout &&
-                          hr <= opt_.adopt_max_heldout_noise * held_noise);
+    // The ratio rule has power only where the two held-out RMS errors differ by more than the
+    // noise of an RMS over the held-out quantities, ~ noise sqrt(2 / n): on 3 rows at noise 0.05
+    // that is 0.04, and 0.062 against 0.059 vetoed a candidate that won the criterion (which
+    // counts the held-out rows too) by 18.8. There the ratio rule abstains and says so.
+    const double ratio_resolution =
+        held[k].ok ? held_noise * std::sqrt(2.0 / std::max<long>(1, held[k].r.size())) : NAN;
+    const bool ratio_abstains = std::isfinite(hr) && std::abs(hr - base_heldout) < ratio_resolution;
+    const bool ratio_ok =
+        std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout || ratio_abstains);
+    const bool noise_ok = std::isfinite(hr) && hr <= opt_.adopt_max_heldout_noise * held_noise;
+    const bool held_ok = heldout_rows_.empty() || (ratio_ok && noise_ok);
+    // which rule decided, in words
+    std::string decided;
+    if (at_bound)
+      decided = "rejected: its parameter ends on a bound of its range";
+    else if (!significant)
+      decided = "rejected: its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
+                " s.e. of the effect switched off (z " + fmt(z_off) + ")";
+    else if (!(ic <= base_ic - opt_.adopt_min_ic_gain))
+      decided = "rejected by the criterion: delta QAICc " + fmt(ic - base_ic) + " (needs <= -" +
+                fmt(opt_.adopt_min_ic_gain) + ")";
+    else if (!heldout_rows_.empty() && !ratio_ok)
+      decided = "rejected by the held-out rows: RMS " + fmt(hr) + " against the base fit's " +
+                fmt(base_heldout) + " (needs <= " + fmt(opt_.adopt_max_heldout_ratio) +
+                "x, resolvable to " + fmt(ratio_resolution, 2) + ")";
+    else if (!heldout_rows_.empty() && !noise_ok)
+      decided = "rejected by the held-out rows: RMS " + fmt(hr) + " is more than " +
+                fmt(opt_.adopt_max_heldout_noise) + "x their noise " + fmt(held_noise, 2);
+    else
+      decided = "supported by the criterion (delta QAICc " + fmt(ic - base_ic) + ")" +
+                (heldout_rows_.empty() ? std::string()
+                 : ratio_abstains      ? "; the held-out ratio rule abstained: RMS " + fmt(hr) +
+                                        " against " + fmt(base_heldout) +
+                                        " is within their resolution " + fmt(ratio_resolution, 2)
+                                  : "; held-out RMS " + fmt(hr) + " against " + fmt(base_heldout));
     json cj = {
         {"name", f.model.name},
         {"parameters", parameters_json(f)},
@@ -749,6 +1021,8 @@ json Calibrator::run() {
         {"rms_log_error", rms(f.eval.r)},
         {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
         {"supported", ic_ok && held_ok},
+        {"decided_by", decided},
+        {"heldout_ratio_abstained", ratio_abstains},
         {"parameter_at_bound", at_bound},
         {"parameter_z_from_off", std::isfinite(z_off) ? json(z_off) : json(nullptr)},
         {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
@@ -791,7 +1065,14 @@ json Calibrator::run() {
   const double chi2_dof = final_fit.eval.chi2 / std::max(1.0, dof);
   const double noise = std::sqrt(e0.sigma.squaredNorm() / std::max<long>(1, n));
   const json diagnosis_after = diagnose(final_all, all, e_all.runs);
-  const bool unexplained = chi2_dof > 3.0;
+  // with errors that carry the real scatter between packings, a chi2 the errors make
+  // improbable is a residual the model does not explain (not "consistent with the noise")
+  const double chi2_p = dof > 0 && std::isfinite(final_fit.eval.chi2)
+                            ? boost::math::cdf(boost::math::complement(
+                                  boost::math::chi_squared(dof), final_fit.eval.chi2))
+                            : NAN;
+  const bool unexplained = std::isfinite(chi2_p) ? chi2_p < 0.01 : chi2_dof > 3.0;
+  const json power = stated_power(fb, fits, chosen);
 
   json j;
   j["effect"] = chosen >= 0 ? json(fits[chosen].model.name) : json(nullptr);
@@ -815,17 +1096,23 @@ json Calibrator::run() {
   j["chi2_per_dof_after"] = chi2_dof;
   j["candidates"] = candidates;
   j["overdispersion"] = c_hat;
-  j["replicate"] = replicate;  // the simulation's scatter between packings
+  j["replicate"] = scatter_report;  // the simulation's scatter between packings, per row
+  j["power"] = power;
   j["unexplained_residual"] = {
       {"flag", unexplained},
       {"chi2_per_dof", chi2_dof},
+      {"chi2_p_value", std::isfinite(chi2_p) ? json(chi2_p) : json(nullptr)},
+      {"follows", unexplained && diagnosis_after["pattern"].is_object()
+                      ? diagnosis_after["pattern"]["covariate"]
+                      : json(nullptr)},
       {"noise_rms_log", noise},
       {"summary", unexplained
                       ? "a residual beyond the uncertainties remains (chi2/dof " + fmt(chi2_dof) +
-                            "); " + diagnosis_after["summary"].get<std::string>()
+                            ", p " + fmt(chi2_p, 2) + "), unexplained by the candidates; " +
+                            diagnosis_after["summary"].get<std::string>()
                       : "the remaining residual is consistent with the uncertainties "
                         "(chi2/dof " +
-                            fmt(chi2_dof) + ")"}};
+                            fmt(chi2_dof) + ", p " + fmt(chi2_p, 2) + ")"}};
   j["diagnosis_before"] = diagnosis_before;
   j["diagnosis_after"] = diagnosis_after;
   json rows = row_table(fit_rows_, e0, final_fit.eval, false);
@@ -842,6 +1129,8 @@ json Calibrator::run() {
                    {"mu", data_.material.mu},
                    {"eps", data_.material.eps}};
   j["settings"] = {{"particles", opt_.particles},
+                   {"max_particles", opt_.max_particles},
+                   {"run_budget", opt_.run_budget},
                    {"seed", opt_.seed},
                    {"target_se", opt_.target_se},
                    {"max_strain", opt_.max_strain},
@@ -852,6 +1141,8 @@ json Calibrator::run() {
                    {"adopt_max_heldout_noise", opt_.adopt_max_heldout_noise},
                    {"adopt_min_parameter_z", opt_.adopt_min_parameter_z}};
   j["runs"] = runs_;
+  j["run_budget"] = opt_.run_budget;
+  j["runs_by_phase"] = phase_runs_;
   j["runs_executed"] = executed_;
   j["runs_cached"] = cached_;
   j["runs_failed"] = failed_;
@@ -859,7 +1150,236 @@ json Calibrator::run() {
   return j;
 }
 
+json Calibrator::plan(std::size_t n_rows, double noise) {
+  const std::size_t R = data_.rows.size();
+  for (const std::string& c : opt_.candidates) make_model(c);
+  fit_rows_.resize(R);
+  std::iota(fit_rows_.begin(), fit_rows_.end(), 0);
+  row_particles_.assign(R, opt_.particles);
+  phase_ = "plan baseline";
+  Model base = make_model("base");
+  const double mu = data_.material.mu;
+  const std::vector<Quantity> q = quantities(fit_rows_);
+  // ln of each simulated quantity, NaN where the run failed (a condition some model cannot
+  // hold, e.g. cohesion at a low controlled stress: that row leaves the plan)
+  auto ln_values = [&](const Evaluation& e) {
+    Eigen::VectorXd v(q.size());
+    for (std::size_t k = 0; k < q.size(); ++k) {
+      const RunSummary& run = e.runs[q[k].row];
+      const double sim =
+          run.status == "failed" ? NAN : simulated(run, data_.rows[q[k].row], q[k].what).first;
+      v[k] = sim > 0 ? std::log(sim) : NAN;
+    }
+    return v;
+  };
+  const Evaluation e0 = evaluate(base, {{mu}}, fit_rows_)[0];
+  const Eigen::VectorXd ln0 = ln_values(e0);
+  {
+    double lf = 0, lo = 0;
+    int n = 0;
+    for (const RunSummary& s : e0.runs)
+      if (s.status != "failed") {
+        lf += std::log(std::max(1e-300, s.contact_force_mean / s.params.kstar));
+        lo += std::log(std::max(1e-12, s.overlap_mean));
+        ++n;
+      }
+    if (n == 0) throw std::runtime_error("plan: the declared properties fail at every grid row");
+    scales_.force_ref = std::exp(lf / n);
+    scales_.overlap_ref = std::exp(lo / n);
+  }
+  // sensitivities: the change of ln value for one probe step of mu and of each candidate
+  std::vector<std::string> names = {"mu"};
+  std::vector<Eigen::VectorXd> sens;
+  std::vector<double> steps;
+  phase_ = "plan mu";
+  const double mu_step = base.params[0].step;
+  sens.push_back(ln_values(evaluate(base, {{mu + mu_step}}, fit_rows_)[0]) - ln0);
+  steps.push_back(mu_step);
+  for (const std::string& c : opt_.candidates) {
+    phase_ = "plan " + c;
+    const Model m = make_model(c);
+    const Parameter& ep = m.params[1];
+    const double probe = std::clamp(ep.start + ep.step, ep.lo, ep.hi);
+    names.push_back(c);
+    sens.push_back(ln_values(evaluate(m, {{mu, probe}}, fit_rows_)[0]) - ln0);
+    steps.push_back(probe - ep.start);
+  }
+  // rows where some model failed leave the pool
+  std::vector<std::size_t> pool;
+  json dropped = json::array();
+  for (std::size_t i : fit_rows_) {
+    std::string who;
+    for (std::size_t k = 0; k < q.size(); ++k)
+      if (q[k].row == i)
+        for (std::size_t c = 0; c < sens.size(); ++c)
+          if (!std::isfinite(sens[c][k]) && who.find(names[c]) == std::string::npos)
+            who += (who.empty() ? "" : ", ") + names[c];
+    if (who.empty()) {
+      pool.push_back(i);
+    } else {
+      const MeasuredRow& r = data_.rows[i];
+      dropped.push_back({{"mode", r.mode == engine::Mode::volume ? "volume" : "stress"},
+                         {"nu", r.nu},
+                         {"tau0_pa", r.tau0_pa},
+                         {"shear_rate_s", r.shear_rate},
+                         {"failed_for", who}});
+    }
+  }
+  // noise per quantity: the measurement's (assumed) and the run's own error, doubled for the
+  // scatter between packings
+  Eigen::VectorXd w(q.size());
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const RunSummary& run = e0.runs[q[k].row];
+    const auto [sim, se] = run.status == "failed" ? std::pair<double, double>{1.0, 0.0}
+                                                  : simulated(run, data_.rows[q[k].row], q[k].what);
+    const double b = sim > 0 ? se / sim : 0.0;
+    const double m = q[k].what == "nu" ? 0.25 * noise : noise;  // a fraction is measured finer
+    w[k] = 1.0 / (m * m + 2.0 * b * b);
+  }
+  // separation of a design (a set of rows): for every candidate c and every alternative a
+  // (none, or another candidate), how many noise units of c's probe-sized pattern are left
+  // once mu and a's parameter are refit: sqrt of the weighted residual of s_c projected off
+  // span{s_mu, s_a}. The design's score is the smallest of these.
+  auto separation = [&](const std::vector<std::size_t>& rows, json* detail) {
+    std::vector<long> idx;
+    for (std::size_t k = 0; k < q.size(); ++k)
+      if (std::find(rows.begin(), rows.end(), q[k].row) != rows.end()) idx.push_back(k);
+    auto take = [&](const Eigen::VectorXd& v) {
+      Eigen::VectorXd o(idx.size());
+      for (std::size_t i = 0; i < idx.size(); ++i) o[i] = v[idx[i]] * std::sqrt(w[idx[i]]);
+      return o;
+    };
+    double worst = kInf;
+    for (std::size_t c = 1; c < names.size(); ++c)
+      for (std::size_t a = 0; a < names.size(); ++a) {
+        if (a == c) continue;
+        Eigen::MatrixXd B(idx.size(), a == 0 ? 1 : 2);
+        B.col(0) = take(sens[0]);
+        if (a != 0) B.col(1) = take(sens[a]);
+        const Eigen::VectorXd y = take(sens[c]);
+        const Eigen::VectorXd fit = B * B.colPivHouseholderQr().solve(y);
+        const double t = (y - fit).norm();
+        worst = std::min(worst, t);
+        if (detail)
+          (*detail).push_back({{"candidate", names[c]},
+                               {"against", a == 0 ? "none (mu refit)" : names[a] + " (and mu)"},
+                               {"noise_units", t}});
+      }
+    return worst;
+  };
+  // greedy forward selection of rows
+  std::vector<std::size_t> chosen;
+  const std::size_t want = std::min(n_rows, pool.size());
+  while (chosen.size() < want) {
+    double best = -1;
+    std::size_t pick = pool.front();
+    for (std::size_t i : pool) {
+      std::vector<std::size_t> d = chosen;
+      d.push_back(i);
+      const double sc = separation(d, nullptr);
+      if (sc > best) best = sc, pick = i;
+    }
+    chosen.push_back(pick);
+    pool.erase(std::find(pool.begin(), pool.end(), pick));
+  }
+  json out;
+  json rows = json::array();
+  for (std::size_t i : chosen) {
+    const MeasuredRow& r = data_.rows[i];
+    json e = {{"mode", r.mode == engine::Mode::volume ? "volume" : "stress"},
+              {"shear_rate_s", r.shear_rate},
+              {"kstar", e0.runs[i].params.kstar}};
+    if (r.mode == engine::Mode::volume)
+      e["nu"] = r.nu;
+    else
+      e["tau0_pa"] = r.tau0_pa;
+    json sj = json::object();
+    for (std::size_t k = 0; k < q.size(); ++k)
+      if (q[k].row == i && q[k].what == "tau_xy")
+        for (std::size_t c = 0; c < names.size(); ++c) sj[names[c]] = sens[c][k];
+    e["tau_xy_ln_change_per_probe"] = sj;
+    rows.push_back(e);
+  }
+  json detail = json::array();
+  out["rows"] = rows;
+  out["separation_noise_units"] = separation(chosen, &detail);
+  out["separation"] = detail;
+  json probes = json::object();
+  for (std::size_t c = 0; c < names.size(); ++c) probes[names[c]] = steps[c];
+  out["probe_steps"] = probes;
+  out["rows_dropped"] = dropped;
+  out["noise"] = noise;
+  out["grid_rows"] = R;
+  out["runs"] = runs_;
+  out["particles"] = opt_.particles;
+  out["engine_version"] = engine::engine_version();
+  return out;
+}
+
 }  // namespace
+
+nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
+                         const PlanOptions& plan) {
+  // the grid: nu over the flow map's range and tau0 over 1.5 decades about the stress of the
+  // baseline at nu 0.57, each at the lowest, middle and highest shear rate of the data (or at
+  // 10, 31.6, 100 1/s without rows)
+  std::vector<double> rates;
+  for (const MeasuredRow& r : data.rows) rates.push_back(r.shear_rate);
+  std::sort(rates.begin(), rates.end());
+  if (rates.empty())
+    rates = {10, 31.6, 100};
+  else
+    rates = {rates.front(), std::sqrt(rates.front() * rates.back()), rates.back()};
+  rates.erase(std::unique(rates.begin(), rates.end(),
+                          [](double a, double b) { return std::abs(a - b) < 1e-9 * b; }),
+              rates.end());
+  Dataset grid;
+  grid.material = data.material;
+  grid.header = data.header;
+  auto add = [&](engine::Mode mode, double nu, double tau0, double g) {
+    MeasuredRow r;
+    r.line = static_cast<int>(grid.rows.size()) + 1;  // the grid's own numbering
+    r.mode = mode;
+    r.nu = nu;
+    r.tau0_pa = tau0;
+    r.shear_rate = g;
+    r.tau_yy = r.tau_xy = 1.0;  // placeholders: the plan compares simulations with each other
+    r.tau_yy_u = r.tau_xy_u = plan.noise;
+    if (mode == engine::Mode::stress) r.nu_measured = 0.5, r.nu_u = 0.25 * plan.noise * 0.5;
+    grid.rows.push_back(r);
+  };
+  for (double g : rates)
+    for (double nu : plan.nu) add(engine::Mode::volume, nu, 0, g);
+  // the stress scale: the baseline at nu 0.57 and the middle rate (the same run as the grid's,
+  // so the cache serves it again there)
+  double tau_ref = 0;
+  {
+    const double g = rates[rates.size() / 2];
+    engine::RunParams rp;
+    rp.particles = options.particles;
+    rp.seed = options.seed;
+    rp.target_se = options.target_se;
+    rp.max_strain = options.max_strain;
+    rp.min_blocks = options.min_blocks;
+    rp.block_strain = options.block_strain;
+    rp.threads = 1;
+    set_condition(rp, data.material, engine::Mode::volume, 0.57, 0, g);
+    regime::BatchOptions bo;
+    bo.cache_dir = options.cache_dir;
+    bo.runner = options.runner;
+    const regime::BatchResult res = regime::run_batch({rp}, bo);
+    if (!res.summaries.empty() && res.summaries[0].status != "failed")
+      tau_ref = res.summaries[0].stress.yy * engine::stress_unit_pa(data.material, g);
+  }
+  if (tau_ref > 0)
+    for (double g : rates)
+      for (double f : {0.1, 0.316, 1.0, 3.16}) add(engine::Mode::stress, 0, f * tau_ref, g);
+  Calibrator c(grid, options);
+  json out = c.plan(plan.rows, plan.noise);
+  out["tau_ref_pa"] = tau_ref;
+  out["shear_rates_s"] = rates;
+  return out;
+}
 
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options) {
   Calibrator c(data, options);

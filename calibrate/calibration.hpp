@@ -37,6 +37,11 @@ struct CalibrationOptions {
   int jobs = 1;
   std::string cache_dir;   // run summaries <key>.json; empty: no cache
   int max_iterations = 3;  // LM steps per fit after the sensitivities
+  // runs the whole calibration may take; what the loop does not need goes to more packings
+  // (rows whose packings disagree) and more particles (rows that stay bistable)
+  std::size_t run_budget = 300;
+  int max_particles = 1000;     // the most a bistable row is raised to (4x per step)
+  double max_packing_sd = 0.2;  // ln-scatter between packings that calls for more particles
   // adoption: information criterion better by at least this much than the base fit, and the
   // held-out error at most this fraction of the base fit's
   double adopt_min_ic_gain = 10.0;
@@ -50,6 +55,21 @@ struct CalibrationOptions {
 // Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the
 // declared properties cannot be simulated at some row (the message names its line).
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options);
+
+// calibrate --plan: which rows would best separate the candidates. A pilot of the baseline and
+// of one probe step of mu and of each candidate (one packing each, common random numbers) at
+// a grid of conditions: nu at the lowest, middle and highest shear rate of the data, and
+// controlled stress tau0 over 1.5 decades about the baseline's stress at nu 0.57. Rows are
+// chosen greedily to maximise the smallest separation: for each candidate, against no effect
+// and against each other candidate, the noise units of its probe-sized pattern left once mu
+// (and the other's parameter) are refit. The data's own rows give only the material.
+struct PlanOptions {
+  std::size_t rows = 12;
+  double noise = 0.04;  // the measurement's relative uncertainty assumed
+  std::vector<double> nu = {0.50, 0.54, 0.57, 0.60, 0.62};
+};
+nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
+                         const PlanOptions& plan);
 
 // report.json, report.md and the SVG plots into dir (created).
 void write_report(const nlohmann::json& report, const std::string& dir);

@@ -10,7 +10,8 @@
 namespace regimemap::calibrate {
 
 // candidate: load_dependent_friction (value = alpha), cohesion (F_c/(k_n d^n)),
-// rolling_resistance (mu_r); other names change nothing here. friction_fref: F_ref/(k_n d^n).
+// rolling_resistance (mu_r), polydispersity (half-width of the uniform diameter distribution
+// over d); other names change nothing here. friction_fref: F_ref/(k_n d^n).
 inline void switch_on_effect(engine::RunParams& p, const std::string& candidate, double value,
                              double friction_fref) {
   if (candidate == "load_dependent_friction") {
@@ -23,6 +24,8 @@ inline void switch_on_effect(engine::RunParams& p, const std::string& candidate,
   } else if (candidate == "rolling_resistance") {
     p.rolling = "constant_torque";
     p.rolling_mu = value;
+  } else if (candidate == "polydispersity") {
+    p.polydispersity = value;
   }
 }
 

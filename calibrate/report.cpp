@@ -191,6 +191,9 @@ void write_report(const json& rep, const std::string& dir) {
        << g(c["heldout_rms_log_error"]) << " | " << (c["supported"].get<bool>() ? "yes" : "no")
        << " |\n";
   }
+  md << "\nWhat decided each candidate:\n\n";
+  for (const json& c : rep["candidates"])
+    md << "- " << c["name"].get<std::string>() << ": " << c.value("decided_by", "") << "\n";
   md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
      << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "
      << g(rep["settings"]["adopt_max_heldout_ratio"]) << " of the base fit's and at most "
@@ -202,6 +205,48 @@ void write_report(const json& rep, const std::string& dir) {
   if (rep.contains("choice_note"))
     md << "Choice: " << rep["choice_note"].get<std::string>() << ".\n\n";
   md << "![measured against simulated](measured_vs_simulated.svg)\n\n";
+  {
+    const json& pw = rep["power"];
+    md << "## Power\n\nAt these errors (" << pw["confidence"].get<std::string>()
+       << ") the fitted rows resolve a change of τ_xy of " << g(pw["uniform_tau_xy_change_pct"], 2)
+       << "% if it were the same at every row (μ held). Per candidate, once μ is refit:\n\n"
+       << "| candidate | smallest detectable change of its parameter | τ_xy change it makes (RMS) "
+          "| sizes ruled out beyond |\n|---|---|---|---|\n";
+    for (const json& c : pw["candidates"]) {
+      md << "| " << c["name"].get<std::string>() << " | "
+         << g(c.value("min_detectable_change", json(nullptr)), 2) << " | "
+         << g(c.value("tau_xy_change_rms_pct_at_it", json(nullptr)), 2) << "% | ";
+      if (c.contains("ruled_out_beyond"))
+        md << "[" << g(c["ruled_out_beyond"][0], 3) << ", " << g(c["ruled_out_beyond"][1], 3)
+           << "] (off: " << g(c["off_value"], 3) << ")";
+      else
+        md << "(adopted)";
+      md << " |\n";
+    }
+  }
+  {
+    const json& rp = rep["replicate"];
+    md << "\n## Simulation error per row\n\nEach row's simulation error comes from its own "
+          "packings (κ: variance between packings over a run's batch-means variance, shrunk "
+          "towards the median κ "
+       << g(rp.value("kappa_median", json(nullptr)), 3)
+       << "). Rows with more packings: " << rp.value("rows_with_more_packings", 0)
+       << "; rows raised in N: " << rp.value("rows_with_more_particles", 0) << ".\n\n"
+       << "| line | N | packings | κ τ_xy | sim. error τ_xy | κ τ_yy or ν | sim. error |\n"
+          "|---|---|---|---|---|---|---|\n";
+    for (const json& r : rp.value("rows", json::array())) {
+      const json& x = r.value("tau_xy", json::object());
+      const json& y = r.contains("tau_yy") ? r["tau_yy"] : r.value("nu", json::object());
+      md << "| " << r["line"] << " | " << r["particles"] << " | " << r.value("packings", 0) << " | "
+         << g(x.value("kappa", json(nullptr)), 3) << " | "
+         << g(x.value("sim_rel_sd", json(nullptr)), 2) << " | "
+         << g(y.value("kappa", json(nullptr)), 3) << " | "
+         << g(y.value("sim_rel_sd", json(nullptr)), 2) << " |\n";
+    }
+    for (const json& n : rp.value("notes", json::array()))
+      md << "\n" << n.get<std::string>() << ".\n";
+    md << "\n";
+  }
   md << "## Rows\n\n| line | mode | quantity | γ [1/s] | measured | simulated before | simulated "
         "after "
         "| held out |\n|---|---|---|---|---|---|---|---|\n";
@@ -211,8 +256,10 @@ void write_report(const json& rep, const std::string& dir) {
        << g(r["measured"]) << " | " << g(r["simulated_before"]) << " | "
        << g(r.value("simulated_after", json(nullptr))) << " | "
        << (r["heldout"].get<bool>() ? "yes" : "") << " |\n";
-  md << "\nCost: " << rep["runs"] << " runs (" << rep["runs_executed"] << " executed, "
-     << rep["runs_cached"] << " from the cache), " << g(rep["wall_seconds"])
+  md << "\nCost: " << rep["runs"] << " runs of a budget of "
+     << rep.value("run_budget", json(nullptr)) << " (" << rep["runs_executed"] << " executed, "
+     << rep["runs_cached"] << " from the cache; by phase "
+     << rep.value("runs_by_phase", json::object()).dump() << "), " << g(rep["wall_seconds"])
      << " s wall; N = " << rep["settings"]["particles"] << ", seed " << rep["settings"]["seed"]
      << ", engine " << rep["settings"]["engine_version"].get<std::string>() << ".\n";
   std::ofstream f(dir + "/report.md");

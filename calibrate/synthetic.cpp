@@ -13,11 +13,14 @@ namespace regimemap::calibrate {
 Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
   const std::string& h = s.hidden;
   if (!h.empty() && h != "load_dependent_friction" && h != "cohesion" &&
-      h != "rolling_resistance" && h != "wear_drift")
+      h != "rolling_resistance" && h != "polydispersity" && h != "wear_drift")
     throw engine::ParamError("hidden",
                              "hidden must be load_dependent_friction, cohesion, "
-                             "rolling_resistance or wear_drift; got '" +
+                             "rolling_resistance, polydispersity or wear_drift; got '" +
                                  h + "'");
+  if (h == "polydispersity" && !(s.hidden_value >= 0 && s.hidden_value < 0.5))
+    throw engine::ParamError("hidden", "hidden polydispersity must be in [0, 0.5), got " +
+                                           std::to_string(s.hidden_value));
   const std::size_t n = s.conditions.size();
   // test order: a shuffle, so that a drift with order is unrelated to the conditions
   engine::Random rng(s.noise_seed);

@@ -2,6 +2,8 @@
 // regimemap synthesize: a measured-data file made by the engine with a hidden effect (tests,
 // examples), so the calibration can be checked against a known answer.
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -46,6 +48,8 @@ void add_calibrate_command(CLI::App& app) {
   auto cands = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
   auto progress_file = std::make_shared<std::string>();
+  auto plan = std::make_shared<calibrate::PlanOptions>();
+  auto planning = std::make_shared<bool>(false);
   CLI::App* c = app.add_subcommand(
       "calibrate", "compare simulations with measured data, find and fit the missing effect");
   c->add_option("data", *data, "measured data CSV (format: docs/CALIBRATION.md)")->required();
@@ -59,16 +63,33 @@ void add_calibrate_command(CLI::App& app) {
   c->add_option("--max-strain", opt->max_strain, "strain limit per run")->capture_default_str();
   c->add_option("--candidates", *cands,
                 "comma-separated candidate effects (default: all of load_dependent_friction, "
-                "cohesion, rolling_resistance, restitution, contact_exponent)");
+                "cohesion, rolling_resistance, restitution, contact_exponent, polydispersity)");
+  c->add_option("--run-budget", opt->run_budget,
+                "runs the calibration may take; what the loop does not need buys more packings "
+                "and particles at rows whose packings disagree")
+      ->capture_default_str();
+  c->add_option("--max-particles", opt->max_particles,
+                "the most particles a row whose packings stay bistable is raised to")
+      ->capture_default_str();
   c->add_option("--heldout", opt->heldout,
                 "auto (the data's heldout column, else every third row) or none")
       ->capture_default_str();
   c->add_option("--jobs", opt->jobs, "concurrent runs (default: cores)");
   c->add_option("--cache", opt->cache_dir, "run summary cache (default: OUT/runs)");
+  c->add_flag("--plan", *planning,
+              "instead of calibrating: propose the rows (nu, shear rate, stress-mode tau0) that "
+              "would best separate the candidates, from a pilot of the data's material "
+              "(OUT/plan.json, OUT/plan.csv)");
+  c->add_option("--plan-rows", plan->rows, "rows the plan proposes")
+      ->check(CLI::Range(3, 100))
+      ->capture_default_str();
+  c->add_option("--plan-noise", plan->noise, "relative measurement uncertainty the plan assumes")
+      ->check(CLI::Range(0.001, 1.0))
+      ->capture_default_str();
   c->add_flag("--quiet", *quiet, "no progress on stderr");
   c->add_option("--progress-file", *progress_file,
                 "keep the latest progress as JSON in this file (the server polls it)");
-  c->callback([opt, data, out, cands, quiet, progress_file]() {
+  c->callback([opt, data, out, cands, quiet, progress_file, plan, planning]() {
     const calibrate::Dataset d = calibrate::read_dataset(*data);
     if (!cands->empty()) opt->candidates = split_list(*cands);
     if (opt->jobs <= 0) opt->jobs = default_jobs();
@@ -76,6 +97,13 @@ void add_calibrate_command(CLI::App& app) {
     if (opt->particles < 50)
       throw engine::ParamError("particles",
                                "particles must be >= 50, got " + std::to_string(opt->particles));
+    if (opt->max_particles < opt->particles || opt->max_particles > 100000)
+      throw engine::ParamError("max-particles",
+                               "max-particles must be in [particles, 100000], got " +
+                                   std::to_string(opt->max_particles));
+    if (opt->run_budget < 1 || opt->run_budget > 100000)
+      throw engine::ParamError("run-budget", "run-budget must be in [1, 100000], got " +
+                                                 std::to_string(opt->run_budget));
     const bool say = !*quiet;
     const std::string pf = *progress_file;
     opt->progress = [say, pf](const calibrate::CalibrationProgress& p) {
@@ -96,18 +124,38 @@ void add_calibrate_command(CLI::App& app) {
         }
       }
     };
+    if (*planning) {
+      const nlohmann::json p = calibrate::plan_rows(d, *opt, *plan);
+      std::filesystem::create_directories(*out);
+      std::ofstream(*out + "/plan.json") << p.dump(2) << "\n";
+      std::ofstream csv(*out + "/plan.csv");
+      csv << "mode,nu,tau0_pa,shear_rate_s\n";
+      for (const nlohmann::json& r : p["rows"])
+        csv << r["mode"].get<std::string>() << "," << (r.contains("nu") ? r["nu"].dump() : "")
+            << "," << (r.contains("tau0_pa") ? r["tau0_pa"].dump() : "") << ","
+            << r["shear_rate_s"].dump() << "\n";
+      nlohmann::json brief = {{"rows", p["rows"].size()},
+                              {"separation_noise_units", p["separation_noise_units"]},
+                              {"runs", p["runs"]},
+                              {"plan", *out + "/plan.csv"}};
+      std::cout << brief.dump(2) << std::endl;
+      return;
+    }
     const nlohmann::json rep = calibrate::run_calibration(d, *opt);
     calibrate::write_report(rep, *out);
-    nlohmann::json brief = {{"effect", rep["effect"]},
-                            {"parameters", rep["parameters"]},
-                            {"rms_log_error_before", rep["rms_log_error_before"]},
-                            {"rms_log_error_after", rep["rms_log_error_after"]},
-                            {"heldout_rms_log_error_before", rep["heldout_rms_log_error_before"]},
-                            {"heldout_rms_log_error_after", rep["heldout_rms_log_error_after"]},
-                            {"unexplained_residual", rep["unexplained_residual"]["flag"]},
-                            {"runs", rep["runs"]},
-                            {"wall_seconds", rep["wall_seconds"]},
-                            {"report", *out + "/report.md"}};
+    nlohmann::json brief = {
+        {"effect", rep["effect"]},
+        {"parameters", rep["parameters"]},
+        {"rms_log_error_before", rep["rms_log_error_before"]},
+        {"rms_log_error_after", rep["rms_log_error_after"]},
+        {"heldout_rms_log_error_before", rep["heldout_rms_log_error_before"]},
+        {"heldout_rms_log_error_after", rep["heldout_rms_log_error_after"]},
+        {"unexplained_residual", rep["unexplained_residual"]["flag"]},
+        {"runs", rep["runs"]},
+        {"run_budget", rep["run_budget"]},
+        {"power_uniform_tau_xy_change_pct", rep["power"]["uniform_tau_xy_change_pct"]},
+        {"wall_seconds", rep["wall_seconds"]},
+        {"report", *out + "/report.md"}};
     std::cout << brief.dump(2) << std::endl;
   });
 }
@@ -129,7 +177,8 @@ void add_synthesize_command(CLI::App& app) {
       ->required();
   c->add_option("--hidden", *hidden,
                 "hidden effect NAME=VALUE: load_dependent_friction=alpha, cohesion=F_c/(k_n d^n), "
-                "rolling_resistance=mu_r, wear_drift=relative mu change over the test order, "
+                "rolling_resistance=mu_r, polydispersity=w (diameters uniform in d(1 +- w)), "
+                "wear_drift=relative mu change over the test order, "
                 "mu=true mu; comma-separated to combine");
   c->add_option("--friction-fref", spec->friction_fref, "F_ref/(k_n d^n) of hidden friction")
       ->capture_default_str();

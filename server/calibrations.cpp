@@ -65,8 +65,9 @@ Calibrations::~Calibrations() {
 
 json Calibrations::start(const json& body) {
   if (!body.is_object()) throw ApiError(400, "bad_request", "body", "body must be a JSON object");
-  static const std::vector<std::string> known = {"data_csv",   "particles", "seed", "candidates",
-                                                 "max_strain", "target_se", "jobs"};
+  static const std::vector<std::string> known = {"data_csv",   "particles",  "seed",
+                                                 "candidates", "max_strain", "target_se",
+                                                 "jobs",       "run_budget", "max_particles"};
   for (auto it = body.begin(); it != body.end(); ++it)
     if (std::find(known.begin(), known.end(), it.key()) == known.end())
       throw ApiError(400, "invalid_parameter", it.key(), "unknown field '" + it.key() + "'");
@@ -83,6 +84,12 @@ json Calibrations::start(const json& body) {
   const long long particles = number_in(body, "particles", 50, 100000, 250);
   const long long seed = number_in(body, "seed", 0, (1LL << 53), 1);
   const long long jobs = number_in(body, "jobs", 1, 64, 1);
+  const long long run_budget = number_in(body, "run_budget", 1, 100000, 300);
+  const long long max_particles = number_in(body, "max_particles", 50, 100000, 1000);
+  if (max_particles < particles)
+    throw ApiError(400, "invalid_parameter", "max_particles",
+                   "max_particles must be >= particles (" + std::to_string(particles) + "), got " +
+                       std::to_string(max_particles));
   const double max_strain = real_in(body, "max_strain", 0, 1e4, 30);
   const double target_se = real_in(body, "target_se", 0, 1, 0.03);
   std::string candidates;
@@ -138,6 +145,10 @@ json Calibrations::start(const json& body) {
                                    std::to_string(max_strain),
                                    "--target-se",
                                    std::to_string(target_se),
+                                   "--run-budget",
+                                   std::to_string(run_budget),
+                                   "--max-particles",
+                                   std::to_string(max_particles),
                                    "--quiet"};
   if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
   const pid_t parent = getpid();

@@ -69,3 +69,13 @@ target_compile_definitions(regimemap_calibration_tests PRIVATE
   REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
 add_test(NAME calibration COMMAND regimemap_calibration_tests)
 set_tests_properties(calibration PROPERTIES LABELS calibration TIMEOUT 1800)
+# The calibration's power (issue 21): 12-row data sets, every candidate, the run budget; label
+# "long" (about 10 min a test on 2 cores).
+add_executable(regimemap_calibration_power_tests test_calibration_power.cpp)
+target_link_libraries(regimemap_calibration_power_tests PRIVATE regimemap_calibrate GTest::gtest
+                      GTest::gtest_main)
+target_compile_definitions(regimemap_calibration_power_tests PRIVATE
+  REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
+  REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
+add_test(NAME calibration_power COMMAND regimemap_calibration_power_tests)
+set_tests_properties(calibration_power PROPERTIES LABELS "calibration;long" TIMEOUT 7200)

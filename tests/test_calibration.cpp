@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/synthetic.hpp"
@@ -138,6 +139,101 @@ TEST(Calibration, EffectOutsideTheCandidatesIsReportedAsUnexplained) {
   EXPECT_TRUE(rep["unexplained_residual"]["flag"].get<bool>());
   ASSERT_TRUE(rep["diagnosis_after"]["pattern"].is_object());
   EXPECT_EQ(rep["diagnosis_after"]["pattern"]["covariate"], "order");
+}
+
+// Stress-mode rows through the CSV (issue 21): tau0 over 1.5 decades at two shear rates, the
+// measured nu beside tau_xy, written and parsed back; run at controlled stress and compared on
+// tau_xy and nu (not tau_yy, which the control sets). Declared = true properties, noise only.
+TEST(Calibration, StressModeRowsFromTheCsvAreRunAtControlledStress) {
+  calibrate::SyntheticSpec s;
+  s.declared = test_material();
+  for (double g : {10.0, 20.0})
+    // t* = 3e-4 ... 1e-2: nu 0.4-0.6. (In the dilute rows, tau0 0.03-0.1 Pa at nu 0.15-0.3,
+    // the data's packing sat 8-11% below the calibration's 4 packings, whose spread was 4%:
+    // slow clustering of a gas under stress control that 10 strain units do not average.)
+    for (double tau0 : {0.3, 1.0, 3.0, 10.0})
+      s.conditions.push_back({engine::Mode::stress, 0, tau0, g});
+  s.noise = 0.04;
+  // the calibration's N, another seed: at N = 250 the data's nu came out below the N = 200
+  // simulations at 7 of 8 rows (by 0.2-9.6%, most in the dilute rows): a finite-size effect of
+  // controlled-stress flow, not scatter between packings, and not what this test is about
+  s.particles = 200;
+  s.max_strain = 20;
+  s.target_se = 0.04;
+  s.seed = 77;
+  regime::BatchOptions bo;
+  bo.cache_dir = cache_dir();
+  bo.jobs = 2;
+  const std::string csv = calibrate::dataset_to_csv(calibrate::synthesize(s, bo));
+  const calibrate::Dataset d = calibrate::parse_dataset(csv);
+  ASSERT_EQ(d.rows.size(), 8u);
+  for (const calibrate::MeasuredRow& r : d.rows) {
+    EXPECT_EQ(r.mode, engine::Mode::stress) << "line " << r.line;
+    EXPECT_GT(r.nu_measured, 0.3) << "line " << r.line;
+    EXPECT_LT(r.nu_measured, 0.66) << "line " << r.line;
+    EXPECT_GT(r.nu_u, 0.0) << "line " << r.line;
+  }
+  const json rep = calibrate_data(d, {"cohesion"}, "stress_noise_only");
+  EXPECT_TRUE(rep["effect"].is_null());
+  EXPECT_FALSE(rep["unexplained_residual"]["flag"].get<bool>());
+  int nu_rows = 0, xy_rows = 0;
+  for (const json& r : rep["rows"]) {
+    EXPECT_EQ(r["mode"], "stress");
+    EXPECT_NE(r["quantity"], "tau_yy") << "tau_yy is the control's, not a measurement to fit";
+    if (r["quantity"] == "nu") {
+      ++nu_rows;
+      // the declared properties are the true ones: the simulated nu is the measured one within
+      // 3 of its stated errors (the 1% noise of nu and the row's scatter between packings, which
+      // in the dilute rows is several %)
+      double sim_sd = NAN;
+      for (const json& x : rep["replicate"]["rows"])
+        if (x["line"] == r["line"]) sim_sd = x["nu"]["sim_rel_sd"].get<double>();
+      const double u = r["measured_u"].get<double>() / r["measured"].get<double>();
+      EXPECT_LT(std::abs(r["residual_before"].get<double>()), 3 * std::hypot(u, sim_sd))
+          << "line " << r["line"];
+    }
+    if (r["quantity"] == "tau_xy") ++xy_rows;
+  }
+  EXPECT_EQ(nu_rows, 8);
+  EXPECT_EQ(xy_rows, 8);
+}
+
+// calibrate --plan (issue 21): from the material alone (no measured rows), rows that tell
+// load-dependent friction and cohesion apart from no effect and from each other.
+TEST(CalibrationPlan, ProposesRowsThatSeparateTheCandidates) {
+  calibrate::Dataset d;
+  d.material = test_material();
+  calibrate::MeasuredRow r;  // the data's rates give the plan its range: 10 ... 40 /s
+  r.shear_rate = 10;
+  d.rows.push_back(r);
+  r.shear_rate = 40;
+  d.rows.push_back(r);
+  calibrate::CalibrationOptions o;
+  o.particles = 150;
+  o.max_strain = 15;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.cache_dir = cache_dir();
+  o.candidates = {"load_dependent_friction", "cohesion"};
+  calibrate::PlanOptions po;
+  po.rows = 8;
+  const json p = calibrate::plan_rows(d, o, po);
+  std::printf("plan: %zu rows, separation %.1f noise units, %d runs\n", p["rows"].size(),
+              p["separation_noise_units"].get<double>(), p["runs"].get<int>());
+  for (const json& e : p["separation"])
+    std::printf("  %s against %s: %.1f\n", e["candidate"].get<std::string>().c_str(),
+                e["against"].get<std::string>().c_str(), e["noise_units"].get<double>());
+  ASSERT_EQ(p["rows"].size(), 8u);
+  // each candidate stands out from no effect and from the other after mu is refit, by more
+  // than the 2 noise units a fit needs
+  EXPECT_EQ(p["separation"].size(), 4u);
+  for (const json& e : p["separation"]) EXPECT_GT(e["noise_units"].get<double>(), 2.0);
+  // the grid spans the data's rates and 1.5 decades of controlled stress about the baseline's
+  EXPECT_EQ(p["shear_rates_s"].size(), 3u);
+  EXPECT_GT(p["tau_ref_pa"].get<double>(), 0.0);
+  std::set<double> rates;
+  for (const json& e : p["rows"]) rates.insert(e["shear_rate_s"].get<double>());
+  EXPECT_GE(rates.size(), 2u) << "a design at one rate cannot see what changes with the load";
 }
 
 // Bad rows are refused with their line number and the field.

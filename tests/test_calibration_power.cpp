@@ -1,0 +1,114 @@
+// The calibration's power (issue 21), label "long": 12 rows (nu 0.50-0.62 x 3 shear rates,
+// dense rows near jamming), data made at N = 500 and another seed with 4% noise, calibrated at
+// N = 250 with every candidate and the run budget of 300. Small effects must be seen (a hidden
+// load-dependent friction of alpha = 0.85, cohesion at a quarter of the default suite's), and
+// nothing must be seen where there is nothing, or something else (a size distribution declared
+// monodisperse must name polydispersity or flag an unexplained residual, never another effect).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "calibrate/calibration.hpp"
+#include "calibrate/synthetic.hpp"
+
+using namespace regimemap;
+using nlohmann::json;
+
+namespace {
+
+engine::Material material(double polydispersity) {
+  engine::Material m;  // soft linear spheres: k* = 1e4 at 10/s, runs of about a second
+  m.name = "test-linear-1mm";
+  m.diameter_m = 1e-3;
+  m.density_kg_m3 = 1000;
+  m.exponent = 1.0;
+  m.k_n = 1.0;
+  m.mu = 0.5;
+  m.eps = 0.7;
+  m.polydispersity = polydispersity;
+  return m;
+}
+
+calibrate::Dataset make_data(const std::string& hidden, double value, double declared_poly = 0.1,
+                             double true_mu = -1) {
+  calibrate::SyntheticSpec s;
+  s.declared = material(declared_poly);
+  s.hidden = hidden;
+  s.hidden_value = value;
+  s.true_mu = true_mu;
+  s.friction_fref = 2e-3;
+  for (double g : {10.0, 20.0, 40.0})
+    for (double nu : {0.50, 0.56, 0.60, 0.63})
+      s.conditions.push_back({engine::Mode::volume, nu, 0, g});
+  s.noise = 0.04;
+  s.particles = 500;  // larger than the calibration's N, another seed
+  s.max_strain = 20;
+  s.target_se = 0.03;
+  s.seed = 91;
+  regime::BatchOptions bo;
+  bo.cache_dir = REGIMEMAP_TEST_CACHE;
+  bo.jobs = 2;
+  return calibrate::synthesize(s, bo);
+}
+
+json calibrate_all(const calibrate::Dataset& d, const std::string& name) {
+  calibrate::CalibrationOptions o;
+  o.particles = 250;
+  o.seed = 1;
+  o.max_strain = 20;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.run_budget = 300;
+  o.cache_dir = REGIMEMAP_TEST_CACHE;
+  o.candidates = {"load_dependent_friction", "cohesion", "rolling_resistance", "polydispersity"};
+  const json rep = calibrate::run_calibration(d, o);
+  calibrate::write_report(rep, std::string(REGIMEMAP_TEST_ARTIFACTS) + "/" + name);
+  std::printf(
+      "%s: effect %s, %d runs (budget %d), chi2/dof after %.2f, power %.1f%%\n", name.c_str(),
+      rep["effect"].is_null() ? "none" : rep["effect"].get<std::string>().c_str(),
+      rep["runs"].get<int>(), rep["run_budget"].get<int>(), rep["chi2_per_dof_after"].get<double>(),
+      rep["power"]["uniform_tau_xy_change_pct"].get<double>());
+  for (const json& r : rep["replicate"]["rows"])
+    std::printf("  line %d N %d packings %d kappa tau_xy %.2f (sim error %.3f)\n",
+                r["line"].get<int>(), r["particles"].get<int>(), r.value("packings", 0),
+                r["tau_xy"]["kappa"].get<double>(), r["tau_xy"]["sim_rel_sd"].get<double>());
+  for (const json& c : rep["candidates"])
+    std::printf("  %-24s dQAICc %7.1f  %s\n", c["name"].get<std::string>().c_str(),
+                c["delta_aicc"].get<double>(), c["decided_by"].get<std::string>().c_str());
+  EXPECT_LE(rep["runs"].get<int>(), 330) << "target 300 for 12 rows";
+  return rep;
+}
+
+}  // namespace
+
+TEST(CalibrationPower, WeakLoadDependentFrictionIsAdoptedAndAlphaRecovered) {
+  const json rep = calibrate_all(make_data("load_dependent_friction", 0.85), "power_friction");
+  ASSERT_TRUE(rep["effect"].is_string());
+  EXPECT_EQ(rep["effect"], "load_dependent_friction");
+  const json& a = rep["parameters"]["alpha"];
+  EXPECT_LE(std::abs(a["value"].get<double>() - 0.85), 2 * a["se"].get<double>());
+}
+
+TEST(CalibrationPower, QuarterStrengthCohesionIsAdopted) {
+  const json rep = calibrate_all(make_data("cohesion", 1e-3), "power_cohesion");
+  ASSERT_TRUE(rep["effect"].is_string());
+  EXPECT_EQ(rep["effect"], "cohesion");
+}
+
+TEST(CalibrationPower, NoiseOnlyAndWrongMuAdoptNothing) {
+  const json a = calibrate_all(make_data("", 0), "power_noise_only");
+  EXPECT_TRUE(a["effect"].is_null());
+  const json b = calibrate_all(make_data("", 0, 0.1, 0.35), "power_wrong_mu");
+  EXPECT_TRUE(b["effect"].is_null());
+  EXPECT_NEAR(b["parameters"]["mu"]["value"].get<double>(), 0.35, 0.05);
+}
+
+TEST(CalibrationPower, SizeDistributionDeclaredMonodisperseIsNamedOrFlagged) {
+  // true diameters uniform in d (1 +- 0.15), the header says equal spheres
+  const json rep = calibrate_all(make_data("polydispersity", 0.15, 0.0), "power_polydisperse");
+  if (rep["effect"].is_string())
+    EXPECT_EQ(rep["effect"], "polydispersity");
+  else
+    EXPECT_TRUE(rep["unexplained_residual"]["flag"].get<bool>());
+}
