@@ -10,8 +10,8 @@
 //
 // Both ends where delta -> 0 are integrated in a variable that makes the integrand smooth there:
 // time s - s_touch = L sigma^q at the touch, overlap delta = delta_t r^q at the release, with
-// q = 2 / (1 + beta) and beta the damping coefficient's overlap exponent, so that
-// delta^beta d(delta) and delta^beta ds become polynomial in sigma or r.
+// q >= 2 / (1 + beta) and beta the damping coefficient's overlap exponent, so that
+// delta^beta d(delta) and delta^beta ds vanish smoothly at sigma = 0 or r = 0.
 #pragma once
 #include <algorithm>
 #include <cmath>
@@ -33,8 +33,12 @@ struct WindowImpulse {
 template <class Force>
 WindowImpulse window_impulse(const Force& force, double m_eff, double beta, double delta_t,
                              double u_half, double u_now, bool opens, double dt) {
-  constexpr int steps = 8;  // RK4 steps per piece: the integrands are smooth in the new variables
-  const double q = std::max(1.0, 2.0 / (1.0 + beta));
+  constexpr int steps = 4;  // RK4 steps per piece: the integrands are smooth in the new variables
+  // q >= 2 / (1 + beta) makes delta^beta ds and delta^beta d(delta) vanish smoothly at 0; an
+  // integer q keeps pow out of the nodes: 2 for beta >= 0, 4 for beta in (-1/2, 0)
+  const int q = beta >= 0 ? 2 : 4;
+  auto power_q = [q](double x) { return q == 2 ? x * x : (x * x) * (x * x); };
+  auto power_q1 = [q](double x) { return q == 2 ? x : x * x * x; };  // x^(q-1)
   const double inv_m = 1.0 / m_eff;
   struct State {
     double a, b;
@@ -60,8 +64,8 @@ WindowImpulse window_impulse(const Force& force, double m_eff, double beta, doub
     const double tau_in = std::min(delta_t / u_touch, dt);
     const double length = tau_in + 0.5 * dt;
     const State end = rk4(State{0.0, u_touch}, 0.0, 1.0, [&](double sigma, State y) -> State {
-      const double ds = q * length * std::pow(sigma, q - 1.0);  // ds / d sigma
-      const double delta = u_touch * length * std::pow(sigma, q) + y.a;
+      const double ds = q * length * power_q1(sigma);  // ds / d sigma
+      const double delta = u_touch * length * power_q(sigma) + y.a;
       const double f = delta > 0 ? force(delta, y.b) : 0.0;
       return {ds * (y.b - u_touch), -ds * f * inv_m};
     });
@@ -75,19 +79,26 @@ WindowImpulse window_impulse(const Force& force, double m_eff, double beta, doub
     return {y.b, y.a > 0 ? -force(y.a, y.b) * inv_m : 0.0};
   };
   const State start = rk4(State{delta_t, u_now}, 0.0, -0.5 * dt, in_time);
-  const State half = rk4(State{delta_t, u_now}, 0.0, 0.5 * dt, in_time);
-  const double to_half = m_eff * (start.b - half.b) / dt;
+  auto to_half = [&](bool& valid) {  // the window's second half, in time (only when needed)
+    const State half = rk4(State{delta_t, u_now}, 0.0, 0.5 * dt, in_time);
+    valid = half.a > 0;
+    return m_eff * (start.b - half.b) / dt;
+  };
+  bool half_valid = false;
   bool separating = true;
   const State release = rk4(State{u_now, 0.0}, 1.0, 0.0, [&](double r, State y) -> State {
-    const double dd = delta_t * q * std::pow(r, q - 1.0);  // d delta / dr
-    const double delta = delta_t * std::pow(r, q);
+    const double dd = delta_t * q * power_q1(r);  // d delta / dr
+    const double delta = delta_t * power_q(r);
     if (!(y.a < 0)) {
       separating = false;
       return {0, 0};
     }
     return {-(delta > 0 ? force(delta, y.a) : 0.0) * inv_m * dd / y.a, dd / y.a};
   });
-  if (!separating || !(release.b > 0)) return {to_half, half.a > 0};
+  if (!separating || !(release.b > 0)) {
+    const double f = to_half(half_valid);
+    return {f, half_valid};
+  }
   // The overhang past dt/2 belongs to this step if the next step will not see the contact. Its
   // overlap is delta_t + dt (u_half - dt F / m) (u_half: the velocity before this step's kick),
   // and Verlet's positions lag the true release by O(dt^2 F / m): the force up to the release
@@ -96,8 +107,11 @@ WindowImpulse window_impulse(const Force& force, double m_eff, double beta, doub
   const double to_release = m_eff * (start.b - release.a) / dt;
   const double releasing = m_eff * (delta_t + dt * u_half) / (dt * dt);  // next overlap 0
   if (to_release >= releasing) return {to_release, true};
-  if (release.b > 0.5 * dt && to_half < releasing) return {to_half, true};  // the next step
-  return {to_release, true, true};                                          // takes the rest
+  if (release.b > 0.5 * dt) {
+    const double f = to_half(half_valid);
+    if (half_valid && f < releasing) return {f, true};  // the next step takes the rest
+  }
+  return {to_release, true, true};
 }
 
 }  // namespace regimemap::engine::contact
