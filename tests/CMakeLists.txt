@@ -60,15 +60,22 @@ add_test(NAME web_flowmap
 set_tests_properties(web_flowmap PROPERTIES LABELS web TIMEOUT 300)
 
 # Calibration against data sets with a hidden effect (issue 7): one process, runs cached in the
-# build tree between tests; label "calibration" (in the default run, ~3 min on 2 cores).
+# build tree between tests; label "calibration" (in the default run, ~5 min on 2 cores).
 add_executable(regimemap_calibration_tests test_calibration.cpp)
 target_link_libraries(regimemap_calibration_tests PRIVATE regimemap_calibrate GTest::gtest
                       GTest::gtest_main)
 target_compile_definitions(regimemap_calibration_tests PRIVATE
   REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
   REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
-add_test(NAME calibration COMMAND regimemap_calibration_tests)
+# noise only and a wrong declared mu move to label long: the power set below covers both on 12
+# rows, and with the per-row error model (two packings everywhere) the default run needs room
+set(REGIMEMAP_CALIBRATION_LONG "Calibration.NoiseOnlyAdoptsNoEffect:Calibration.WrongBaseFrictionIsRefittedWithoutAnEffect")
+add_test(NAME calibration COMMAND regimemap_calibration_tests
+         --gtest_filter=-${REGIMEMAP_CALIBRATION_LONG})
 set_tests_properties(calibration PROPERTIES LABELS calibration TIMEOUT 1800)
+add_test(NAME calibration_long COMMAND regimemap_calibration_tests
+         --gtest_filter=${REGIMEMAP_CALIBRATION_LONG})
+set_tests_properties(calibration_long PROPERTIES LABELS "calibration;long" TIMEOUT 1800)
 # The calibration's power (issue 21): 12-row data sets, every candidate, the run budget; label
 # "long" (about 10 min a test on 2 cores).
 add_executable(regimemap_calibration_power_tests test_calibration_power.cpp)
