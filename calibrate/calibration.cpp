@@ -191,7 +191,10 @@ class Calibrator {
     };
     const regime::BatchResult res = regime::run_batch(runs, bo);
     runs_ += res.distinct;
-    phase_runs_[phase_.rfind("candidate ", 0) == 0 ? "candidates" : phase_] += res.distinct;
+    const std::string where = phase_.rfind("candidate ", 0) == 0 ? "candidate fits"
+                              : phase_.rfind("final ", 0) == 0   ? "final evaluations"
+                                                                 : phase_;
+    phase_runs_[where] += res.distinct;
     executed_ += res.executed;
     cached_ += res.cached;
     failed_ += res.failed;
@@ -281,7 +284,7 @@ class Calibrator {
   // Runs the rest of the loop will take (held-out rows at two packings), for the budget.
   std::size_t projected_runs() const {
     const std::size_t nf = fit_rows_.size(), nh = heldout_rows_.size();
-    const std::size_t per_fit = nf * (2 + opt_.max_iterations) + 2 * nh;
+    const std::size_t per_fit = nf * (3 + opt_.max_iterations) + 2 * nh;
     return per_fit * (1 + opt_.candidates.size());
   }
 
@@ -443,6 +446,7 @@ class Calibrator {
     Model model;
     std::vector<double> theta, se;
     Evaluation eval;
+    Evaluation final;   // the fitted rows at the fit's parameters at two packings: the criterion's
     Eigen::MatrixXd J;  // d r / d theta at theta
     int iterations = 0;
     std::string note;
@@ -913,6 +917,14 @@ json Calibrator::run() {
     return pair_mean(evaluate(f.model, {f.theta}, heldout_rows_)[0],
                      evaluate(f.model, {f.theta}, heldout_rows_, kReplicateSeedShift)[0]);
   };
+  // The fit's own evaluation is the best of its trials, so the luckiest realisation of the
+  // run noise; the criterion takes the mean of it and another packing at the same parameters
+  // (the same second packing for every model: common random numbers across candidates)
+  auto final_eval = [&](Fit& f) {
+    phase_ = "final " + f.model.name;
+    f.final = pair_mean(f.eval, evaluate(f.model, {f.theta}, fit_rows_, kReplicateSeedShift)[0]);
+  };
+  final_eval(fb);
   phase_ = "held-out";
   const Evaluation hb = heldout_eval(fb);
 
@@ -928,6 +940,7 @@ json Calibrator::run() {
     // effects that start "off" reproduce the base fit exactly; restitution and exponent start
     // at the declared values, which is the base fit too
     Fit f = fit(m, th0, fb.eval, J0);
+    final_eval(f);
     phase_ = "held-out";
     held.push_back(heldout_eval(f));
     fits.push_back(std::move(f));
@@ -942,7 +955,7 @@ json Calibrator::run() {
   const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
   const long n_ic = n + n_held;
   auto chi2_ic = [&](const Fit& f, const Evaluation& h) {
-    return f.eval.chi2 + (n_held > 0 ? (h.ok ? h.chi2 : kInf) : 0.0);
+    return f.final.chi2 + (n_held > 0 ? (h.ok ? h.chi2 : kInf) : 0.0);
   };
   const double base_chi2_ic = chi2_ic(fb, hb);
   double c_hat = base_chi2_ic / std::max<long>(1, n_ic - 1);
@@ -1017,6 +1030,7 @@ json Calibrator::run() {
         {"bic", b},
         {"delta_aicc", ic - base_ic},
         {"chi2", f.eval.chi2},
+        {"chi2_two_packings", f.final.chi2},
         {"chi2_heldout", held[k].ok ? json(held[k].chi2) : json(nullptr)},
         {"rms_log_error", rms(f.eval.r)},
         {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
@@ -1085,6 +1099,7 @@ json Calibrator::run() {
                    {"aicc", base_ic},
                    {"bic", bic(base_chi2_ic, c_hat, n_ic, 1)},
                    {"chi2", fb.eval.chi2},
+                   {"chi2_two_packings", fb.final.chi2},
                    {"chi2_heldout", hb.ok ? json(hb.chi2) : json(nullptr)},
                    {"rms_log_error", rms(fb.eval.r)},
                    {"heldout_rms_log_error", hb.ok ? json(rms(hb.r)) : json(nullptr)}};
