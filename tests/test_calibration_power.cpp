@@ -105,7 +105,12 @@ TEST(CalibrationPower, NoiseOnlyAndWrongMuAdoptNothing) {
 }
 
 TEST(CalibrationPower, SizeDistributionDeclaredMonodisperseIsNamedOrFlagged) {
-  // true diameters uniform in d (1 +- 0.15), the header says equal spheres
+  // true diameters uniform in d (1 +- 0.15), the header says equal spheres. FAILS as of
+  // 2026-12-18 (issue 21 open): on this soft linear material the size spread moves the
+  // baseline's residual only to RMS 0.059 (chi2/dof 1.20), below what 12 rows at 4% noise
+  // resolve; the loop adopts nothing (never another effect: that part holds), polydispersity
+  // fits w = 0.044 +- 0.033 (dQAICc -11.1, z 1.3 from off) and the stated power then "rules out"
+  // w > 0.11: the local s.e. of w understates how the sizes' draw moves the packing.
   const json rep = calibrate_all(make_data("polydispersity", 0.15, 0.0), "power_polydisperse");
   if (rep["effect"].is_string())
     EXPECT_EQ(rep["effect"], "polydispersity");
