@@ -196,7 +196,9 @@ void write_report(const json& rep, const std::string& dir) {
     md << "- " << c["name"].get<std::string>() << ": " << c.value("decided_by", "") << "\n";
   md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
      << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "
-     << g(rep["settings"]["adopt_max_heldout_ratio"]) << " of the base fit's and at most "
+     << g(rep["settings"]["adopt_max_heldout_ratio"])
+     << " of the base fit's (a rule that abstains where the two differ by less than the "
+        "held-out rows can resolve) and at most "
      << g(rep["settings"]["adopt_max_heldout_noise"])
      << " times the held-out noise, and its parameter is not on a bound and lies at least "
      << g(rep["settings"]["adopt_min_parameter_z"])
