@@ -29,6 +29,20 @@ const std::vector<std::string>& candidate_names() {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// What every calibration run takes from the options (one place: the cache keys of the loop and
+// of the plan's pilot must agree): N, seed, the steady-state settings, one thread.
+RunParams run_settings(const CalibrationOptions& o) {
+  RunParams p;
+  p.particles = o.particles;
+  p.seed = o.seed;
+  p.target_se = o.target_se;
+  p.max_strain = o.max_strain;
+  p.min_blocks = o.min_blocks;
+  p.block_strain = o.block_strain;
+  p.threads = 1;
+  return p;
+}
 constexpr std::uint64_t kReplicateSeedShift = 1000003;
 
 // One fitted parameter: value in its natural units, finite-difference step, bounds.
@@ -110,14 +124,9 @@ class Calibrator {
                        std::uint64_t seed_shift) const {
     const MeasuredRow& row = data_.rows[i];
     engine::Material mat = data_.material;
-    RunParams p;
+    RunParams p = run_settings(opt_);
     p.particles = row_particles_.empty() ? opt_.particles : row_particles_[i];
     p.seed = opt_.seed + seed_shift;
-    p.target_se = opt_.target_se;
-    p.max_strain = opt_.max_strain;
-    p.min_blocks = opt_.min_blocks;
-    p.block_strain = opt_.block_strain;
-    p.threads = 1;
     if (m.name == "restitution") mat.eps = th[1];
     if (m.name == "polydispersity") mat.polydispersity = th[1];
     if (m.name == "contact_exponent") {
@@ -1370,14 +1379,7 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
   double tau_ref = 0;
   {
     const double g = rates[rates.size() / 2];
-    engine::RunParams rp;
-    rp.particles = options.particles;
-    rp.seed = options.seed;
-    rp.target_se = options.target_se;
-    rp.max_strain = options.max_strain;
-    rp.min_blocks = options.min_blocks;
-    rp.block_strain = options.block_strain;
-    rp.threads = 1;
+    engine::RunParams rp = run_settings(options);  // the base model's run at this condition
     set_condition(rp, data.material, engine::Mode::volume, 0.57, 0, g);
     regime::BatchOptions bo;
     bo.cache_dir = options.cache_dir;
