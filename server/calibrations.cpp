@@ -1,10 +1,7 @@
 #include "server/calibrations.hpp"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/prctl.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <fstream>
 #include <sstream>
@@ -13,6 +10,7 @@
 #include "calibrate/calibration.hpp"
 #include "calibrate/dataset.hpp"
 #include "server/requests.hpp"
+#include "server/spawn.hpp"
 
 namespace regimemap::server {
 
@@ -50,9 +48,26 @@ double real_in(const json& b, const char* f, double lo, double hi, double dflt) 
 
 }  // namespace
 
-Calibrations::Calibrations(fs::path dir, std::string exe)
-    : dir_(std::move(dir)), exe_(std::move(exe)) {
+Calibrations::Calibrations(fs::path dir, std::string exe, int max_running)
+    : dir_(std::move(dir)), exe_(std::move(exe)), max_running_(max_running) {
   fs::create_directories(dir_);
+}
+
+void Calibrations::reap() {
+  std::lock_guard<std::mutex> l(mu_);
+  reap_locked();
+}
+
+void Calibrations::reap_locked() {
+  for (auto it = running_.begin(); it != running_.end();) {
+    int st = 0;
+    if (waitpid(it->second, &st, WNOHANG) == it->second) {
+      exit_codes_[it->first] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      it = running_.erase(it);
+    } else {
+      ++it;
+    }
+  }
 }
 
 Calibrations::~Calibrations() {
@@ -114,6 +129,14 @@ json Calibrations::start(const json& body) {
     }
   }
   std::lock_guard<std::mutex> l(mu_);
+  reap_locked();
+  // each calibration is a process running up to `jobs` simulations: a cap keeps a burst of
+  // requests from taking the machine from the map's workers
+  if (static_cast<int>(running_.size()) >= max_running_)
+    throw ApiError(503, "busy", "",
+                   std::to_string(running_.size()) +
+                       " calibrations are running, the most this server runs at once; retry "
+                       "when one has finished");
   int next = 1;
   for (const auto& e : fs::directory_iterator(dir_)) {
     try {
@@ -151,22 +174,13 @@ json Calibrations::start(const json& body) {
                                    std::to_string(max_particles),
                                    "--quiet"};
   if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
-  const pid_t parent = getpid();
-  const pid_t pid = fork();
+  ChildSpec spec;
+  spec.exe = exe_;
+  spec.argv = std::move(args);
+  spec.stdout_path = (d / "stdout.json").string();
+  spec.stderr_path = (d / "stderr.log").string();
+  const pid_t pid = spawn_child(spec);  // dies with the server; the run cache keeps its work
   if (pid < 0) throw ApiError(503, "unavailable", "", "could not start the calibration process");
-  if (pid == 0) {
-    prctl(PR_SET_PDEATHSIG, SIGTERM);  // dies with the server; the run cache keeps its work
-    if (getppid() != parent) _exit(0);
-    const int out = open((d / "stdout.json").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int err = open((d / "stderr.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (out >= 0) dup2(out, 1);
-    if (err >= 0) dup2(err, 2);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    execv(exe_.c_str(), argv.data());
-    _exit(127);
-  }
   running_[id] = pid;
   return {{"id", id}, {"status", "running"}, {"links", {{"self", "/api/v1/calibrations/" + id}}}};
 }
@@ -176,14 +190,7 @@ std::optional<json> Calibrations::status(const std::string& id) {
   const fs::path d = dir_ / id;
   if (!fs::is_directory(d)) return std::nullopt;
   std::lock_guard<std::mutex> l(mu_);
-  auto it = running_.find(id);
-  if (it != running_.end()) {
-    int st = 0;
-    if (waitpid(it->second, &st, WNOHANG) == it->second) {
-      exit_codes_[id] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-      running_.erase(it);
-    }
-  }
+  reap_locked();
   json j = {{"id", id}};
   if (fs::exists(d / "request.json"))
     j["request"] = json::parse(slurp(d / "request.json"), nullptr, false);

@@ -17,8 +17,10 @@ namespace regimemap::server {
 
 class Calibrations {
  public:
-  explicit Calibrations(std::filesystem::path dir, std::string exe = "/proc/self/exe");
+  explicit Calibrations(std::filesystem::path dir, std::string exe = "/proc/self/exe",
+                        int max_running = 2);
   ~Calibrations();  // stops running calibrations (SIGTERM)
+  void reap();      // collects finished processes (no zombies); the server calls it periodically
 
   // Validates the request (throws ApiError naming the field), writes the data and starts the
   // process; returns {id, status, links}.
@@ -29,9 +31,11 @@ class Calibrations {
  private:
   std::filesystem::path dir_;
   std::string exe_;
+  int max_running_;
   std::mutex mu_;
   std::map<std::string, pid_t> running_;  // id -> process
   std::map<std::string, int> exit_codes_;
+  void reap_locked();
 };
 
 }  // namespace regimemap::server

@@ -1,9 +1,6 @@
 #include "server/supervisor.hpp"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/prctl.h>
-#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,7 +9,7 @@
 #include <cstdio>
 #include <cstring>
 
-extern char** environ;
+#include "server/spawn.hpp"
 
 namespace regimemap::server {
 
@@ -41,47 +38,16 @@ void Supervisor::start() {
 }
 
 void Supervisor::spawn(Child& c) {
-  // everything the child needs is built before fork: after it only async-signal-safe calls
-  const std::vector<std::string> args = opt_.argv(c.slot);
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  std::vector<std::string> env_s;
-  for (char** e = environ; *e; ++e) {
-    bool replaced = false;
-    for (const std::string& x : opt_.env) {
-      const auto eq = x.find('=');
-      if (std::strncmp(*e, x.c_str(), eq + 1) == 0) replaced = true;
-    }
-    if (!replaced) env_s.emplace_back(*e);
-  }
-  for (const std::string& x : opt_.env) env_s.push_back(x);
-  std::vector<char*> envp;
-  for (const std::string& e : env_s) envp.push_back(const_cast<char*>(e.c_str()));
-  envp.push_back(nullptr);
-  const pid_t parent = getpid();
-
-  const pid_t pid = fork();
+  ChildSpec spec;
+  spec.exe = opt_.exe;
+  spec.argv = opt_.argv(c.slot);
+  spec.env = opt_.env;
+  const pid_t pid = spawn_child(spec);
   if (pid < 0) {
     std::fprintf(stderr, "regimemap serve: fork failed: %s\n", std::strerror(errno));
     c.pid = -1;
     c.next_start = std::chrono::steady_clock::now() + 1s;
     return;
-  }
-  if (pid == 0) {
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() != parent) _exit(0);  // the server died before prctl
-    sigset_t none;
-    sigemptyset(&none);
-    sigprocmask(SIG_SETMASK, &none, nullptr);
-    signal(SIGPIPE, SIG_DFL);
-    // no inherited descriptors beyond stdio (listening socket, SQLite files)
-#ifdef SYS_close_range
-    if (syscall(SYS_close_range, 3U, ~0U, 0U) != 0)
-#endif
-      for (int fd = 3; fd < 65536; ++fd) close(fd);
-    execve(opt_.exe.c_str(), argv.data(), envp.data());
-    _exit(127);
   }
   c.pid = pid;
   ++alive_;
