@@ -23,6 +23,32 @@ std::string g(const json& v, int p = 3) {
   return v.is_number() ? g(v.get<double>(), p) : "–";
 }
 
+// Text for SVG: the labels carry names from the data file (covariates, the material), and the
+// file is served from the API's origin, where markup in it would run as the page's script.
+std::string xml_escape(const std::string& t) {
+  std::string o;
+  for (const char c : t) switch (c) {
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '&':
+        o += "&amp;";
+        break;
+      case '\'':
+        o += "&apos;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
+    }
+  return o;
+}
+
 // A small scatter plot: series of (x, y) points, optional log axes, optional y = x line.
 struct Series {
   std::string label, colour;
@@ -54,7 +80,7 @@ std::string scatter_svg(const std::string& title, const std::string& xlabel,
   o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H
     << "' viewBox='0 0 " << W << " " << H << "' font-family='sans-serif' font-size='12'>\n";
   o << "<rect width='100%' height='100%' fill='white'/>\n";
-  o << "<text x='" << W / 2 << "' y='22' text-anchor='middle' font-size='14'>" << title
+  o << "<text x='" << W / 2 << "' y='22' text-anchor='middle' font-size='14'>" << xml_escape(title)
     << "</text>\n";
   o << "<rect x='" << L << "' y='" << T << "' width='" << W - L - R << "' height='" << H - T - B
     << "' fill='none' stroke='#444'/>\n";
@@ -70,10 +96,10 @@ std::string scatter_svg(const std::string& title, const std::string& xlabel,
       << "' stroke='#444'/><text x='" << L - 8 << "' y='" << sy + 4 << "' text-anchor='end'>"
       << g(vy, 3) << "</text>\n";
   }
-  o << "<text x='" << (L + W - R) / 2 << "' y='" << H - 18 << "' text-anchor='middle'>" << xlabel
-    << "</text>\n";
+  o << "<text x='" << (L + W - R) / 2 << "' y='" << H - 18 << "' text-anchor='middle'>"
+    << xml_escape(xlabel) << "</text>\n";
   o << "<text transform='translate(16," << (T + H - B) / 2 << ") rotate(-90)' text-anchor='middle'>"
-    << ylabel << "</text>\n";
+    << xml_escape(ylabel) << "</text>\n";
   if (diagonal)
     o << "<line x1='" << L << "' y1='" << H - B << "' x2='" << W - R << "' y2='" << T
       << "' stroke='#999' stroke-dasharray='4 3'/>\n";
@@ -92,7 +118,7 @@ std::string scatter_svg(const std::string& title, const std::string& xlabel,
     const double ly = T + 14 + 16 * li++;
     o << "<circle cx='" << L + 14 << "' cy='" << ly << "' r='4.5' stroke='" << s.colour
       << "' stroke-width='1.6' fill='" << (s.filled ? s.colour : "none") << "'/><text x='" << L + 24
-      << "' y='" << ly + 4 << "'>" << s.label << "</text>\n";
+      << "' y='" << ly + 4 << "'>" << xml_escape(s.label) << "</text>\n";
   }
   o << "</svg>\n";
   return o.str();
@@ -218,7 +244,9 @@ void write_report(const json& rep, const std::string& dir) {
       md << "| " << c["name"].get<std::string>() << " | "
          << g(c.value("min_detectable_change", json(nullptr)), 2) << " | "
          << g(c.value("tau_xy_change_rms_pct_at_it", json(nullptr)), 2) << "% | ";
-      if (c.contains("ruled_out_beyond"))
+      if (c.contains("ruled_out_beyond") && c["ruled_out_beyond"].is_null())
+        md << "nothing: its effect is within the runs' noise";
+      else if (c.contains("ruled_out_beyond"))
         md << "[" << g(c["ruled_out_beyond"][0], 3) << ", " << g(c["ruled_out_beyond"][1], 3)
            << "] (off: " << g(c["off_value"], 3) << ")";
       else

@@ -33,6 +33,13 @@ void add_serve_command(CLI::App& app) {
       ->check(CLI::Range(1, 1 << 20));
   c->add_option("--max-upload-mib", o->max_upload_mib, "largest run file upload (default 1024)")
       ->check(CLI::Range(1, 1 << 20));
+  c->add_option("--max-connections", o->max_connections,
+                "HTTP connections served at once; beyond, 503 and close (default: the descriptor "
+                "limit less 256, at most 16384)")
+      ->check(CLI::Range(16, 1 << 20));
+  c->add_option("--max-calibrations", o->max_calibrations,
+                "calibration processes run at once; beyond, 503 (default 2)")
+      ->check(CLI::Range(1, 64));
   c->add_option("--shutdown-grace", o->shutdown_grace_seconds,
                 "seconds workers get to stop on SIGTERM before SIGKILL (default 10)")
       ->check(CLI::Range(0.0, 3600.0));

@@ -209,6 +209,15 @@ struct Store::Impl {
     s.bind(6, now()).run();
   }
 
+  // A refused result is worth a row only from a worker that once held the run (its lease was
+  // lost): a token never issued for it is a forgery or a mistake, and a row per such call lets
+  // anyone grow the database without limit.
+  void stale_event(const std::string& key, const std::string& token, const std::string& detail) {
+    auto s = q("SELECT 1 FROM run_events WHERE run_key = ?1 AND event = 'leased' AND token = ?2");
+    s.bind(1, key).bind(2, token);
+    if (s.step()) event(key, "stale", token, "", detail);
+  }
+
   void migrate() {
     auto files = embedded::migration_files();
     std::sort(files.begin(), files.end());
@@ -871,7 +880,7 @@ Outcome Store::complete(const std::string& key, const std::string& token, const 
   if (!h.found) return Outcome::not_found;
   if (h.status == "done" && h.token == token) return Outcome::duplicate;
   if (h.status != "running" || h.token != token) {
-    i.event(key, "stale", token, "", "complete refused: run is " + h.status);
+    i.stale_event(key, token, "complete refused: run is " + h.status);
     t.commit();
     return Outcome::stale;
   }
@@ -911,7 +920,7 @@ FailResult Store::fail(const std::string& key, const std::string& token,
     return r;
   }
   if (h.status != "running" || h.token != token) {
-    i.event(key, "stale", token, "", "fail refused: run is " + h.status);
+    i.stale_event(key, token, "fail refused: run is " + h.status);
     t.commit();
     r.outcome = Outcome::stale;
     return r;

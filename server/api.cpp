@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <boost/asio/this_coro.hpp>
+#include <boost/beast/core/string.hpp>
+#include <boost/beast/http/rfc7230.hpp>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -76,12 +78,23 @@ StringResponse text_response(const Request& req, int status, const std::string& 
   return res;
 }
 
+constexpr int kMaxJsonDepth = 32;  // the deepest request the API defines has 4 levels
+
 json parse_body(const Request& req) {
   if (req.body().empty())
     throw ApiError(400, "bad_json", "body", "the request body is empty; send a JSON object");
   json j;
   try {
-    j = json::parse(req.body());
+    // Nesting is refused while parsing, before anything walks the value: every later step
+    // (validation paths, dump(), the destructor) costs at least the depth, some of it per level.
+    j = json::parse(req.body(), [](int depth, json::parse_event_t ev, json&) {
+      if (depth >= kMaxJsonDepth &&
+          (ev == json::parse_event_t::object_start || ev == json::parse_event_t::array_start))
+        throw ApiError(
+            400, "bad_json", "body",
+            "the request body nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+      return true;
+    });
   } catch (const json::exception& e) {
     // e.g. "parse error at line 1, column 8: syntax error ... invalid literal"
     std::string what = e.what();
@@ -463,7 +476,12 @@ Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_ali
       workers_alive_(std::move(workers_alive)),
       started_(std::chrono::steady_clock::now()) {
   if (!cfg_.calibrations_dir.empty())
-    calibrations_ = std::make_unique<Calibrations>(cfg_.calibrations_dir);
+    calibrations_ = std::make_unique<Calibrations>(cfg_.calibrations_dir, "/proc/self/exe",
+                                                   cfg_.max_calibrations);
+}
+
+void Api::reap_children() {
+  if (calibrations_) calibrations_->reap();
 }
 
 StringResponse Api::error(unsigned version, bool keep_alive, int status, const std::string& code,
@@ -483,6 +501,17 @@ bool Api::needs_auth(http::verb method, const std::string& path) const {
 }
 
 std::optional<StringResponse> Api::precheck(const http::request_header<>& h) const {
+  // A transfer coding other than chunked last leaves the body's end undefined (RFC 9112 6.3):
+  // Beast reads no body, and the bytes that follow would be taken as a second request, which a
+  // proxy in front would not have seen (request smuggling). Refuse and close.
+  if (const auto te = h.find(http::field::transfer_encoding); te != h.end()) {
+    std::string last;
+    for (const auto& coding : http::token_list{te->value()}) last = std::string(coding);
+    if (!boost::beast::iequals(last, "chunked"))
+      return error(h.version(), false, 400, "bad_request", "Transfer-Encoding",
+                   "the only transfer coding accepted is chunked (last); send Content-Length or "
+                   "Transfer-Encoding: chunked");
+  }
   const std::string target(h.target());
   const std::string path = target.substr(0, target.find('?'));
   if (needs_auth(h.method(), path)) {
@@ -858,8 +887,10 @@ boost::asio::awaitable<Reply> Api::get_run_timeseries(Request& req, const std::s
   try {
     f = io::read_run_file((cfg_.results_dir / r->h5_path).string());
   } catch (const std::exception& e) {
+    // the reader's message names the file's absolute path: the log gets it, the client not
+    std::fprintf(stderr, "regimemap serve: run %s: %s\n", key.c_str(), e.what());
     throw ApiError(404, "not_found", "key",
-                   "the HDF5 file of run " + key + " cannot be read: " + e.what());
+                   "the HDF5 file of run " + key + " cannot be read (the server log says why)");
   }
   const std::vector<double>& strain = f.series["strain"];
   const std::size_t n = strain.size();

@@ -38,6 +38,7 @@ struct ApiConfig {
   std::size_t upload_limit = std::size_t(1) << 30;  // PUT of run files by workers
   MapLimits map_limits;
   std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
+  int max_calibrations = 2;                // calibration processes at once
 };
 
 // Finished answers never change (a classified point, a done run): their JSON is kept in memory
@@ -60,6 +61,8 @@ class Api {
 
   // After the header: a response to send at once (401, 413) before reading the body, or none.
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
+  // collects finished calibration processes; the server calls it every second
+  void reap_children();
   // Body size limit for this request (uploads get the larger one).
   std::size_t body_limit(const http::request_header<>& h) const;
   // Never throws: errors become JSON {error, field, detail} responses.

@@ -1,5 +1,8 @@
 #include "server/http_server.hpp"
 
+#include <sys/resource.h>
+
+#include <algorithm>
 #include <boost/asio/as_tuple.hpp>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/post.hpp>
@@ -10,6 +13,7 @@
 #include <boost/beast/core/string.hpp>
 #include <boost/beast/http.hpp>
 #include <cstdio>
+#include <memory>
 
 namespace regimemap::server {
 
@@ -44,6 +48,15 @@ int reply_status(const Reply& r) {
 HttpServer::HttpServer(asio::io_context& ioc, const tcp::endpoint& ep, Api& api, Metrics& metrics,
                        HttpLimits limits)
     : ioc_(ioc), acceptor_(asio::make_strand(ioc)), api_(api), metrics_(metrics), limits_(limits) {
+  if (limits_.max_connections <= 0) {
+    rlimit rl{};
+    const long fds = getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY
+                         ? static_cast<long>(rl.rlim_cur)
+                         : 16384 + 256;
+    limits_.max_connections = static_cast<int>(std::clamp(fds - 256, 64L, 16384L));
+  }
+  if (limits_.busy_connections <= 0)
+    limits_.busy_connections = std::max(16, limits_.max_connections / 4);
   acceptor_.open(ep.protocol());
   acceptor_.set_option(asio::socket_base::reuse_address(true));
   acceptor_.bind(ep);
@@ -81,9 +94,37 @@ asio::awaitable<void> HttpServer::accept_loop() {
       continue;
     }
     auto ex = socket.get_executor();
-    asio::co_spawn(ex, session(std::move(socket)),
-                   [](std::exception_ptr e) { log_exception("session", e); });
+    // at the cap, the connection that has waited longest for a request makes room; only when
+    // every connection is busy with a request is the new one refused
+    if (metrics_.connections_open.load() >= limits_.max_connections && evict_longest_idle())
+      ++metrics_.connections_evicted;
+    else if (metrics_.connections_open.load() >= limits_.max_connections) {
+      ++metrics_.connections_refused;
+      asio::co_spawn(ex, refuse(std::move(socket)),
+                     [](std::exception_ptr e) { log_exception("refuse", e); });
+      continue;
+    }
+    ++metrics_.connections_open;
+    asio::co_spawn(ex, session(std::move(socket)), [this](std::exception_ptr e) {
+      --metrics_.connections_open;
+      log_exception("session", e);
+    });
   }
+}
+
+// Over the connection cap: a short 503 without reading the request, then close. The write is
+// bounded by a short timeout, so a client that never reads cannot hold the descriptor.
+asio::awaitable<void> HttpServer::refuse(tcp::socket socket) {
+  beast::tcp_stream stream(std::move(socket));
+  stream.expires_after(std::chrono::milliseconds(500));
+  auto res = Api::error(11, false, 503, "busy", "",
+                        "the server is serving its most connections at once (" +
+                            std::to_string(limits_.max_connections) + "); retry shortly");
+  res.set(http::field::retry_after, "1");
+  co_await http::async_write(stream, res, tuple_awaitable);
+  beast::error_code ec;
+  stream.socket().shutdown(tcp::socket::shutdown_both, ec);
+  stream.socket().close(ec);
 }
 
 // After an error answered before the body was read: stop sending, then read and discard what
@@ -103,15 +144,60 @@ asio::awaitable<void> HttpServer::linger(beast::tcp_stream& stream) {
   stream.socket().close(ec);
 }
 
+// A session waiting for a request is on the idle list while it waits; the accept loop, at the
+// cap, cancels the longest-waiting one to make room. The guard takes it off when the wait ends.
+class HttpServer::IdleGuard {
+ public:
+  IdleGuard(std::shared_ptr<IdleList> list, const std::shared_ptr<beast::tcp_stream>& stream)
+      : list_(std::move(list)) {
+    std::lock_guard<std::mutex> l(list_->mu);
+    entry_ = std::make_shared<Idle>(Idle{stream, false});
+    it_ = list_->list.insert(list_->list.end(), entry_);
+  }
+  ~IdleGuard() {
+    std::lock_guard<std::mutex> l(list_->mu);
+    if (!entry_->evicted) list_->list.erase(it_);
+  }
+  IdleGuard(const IdleGuard&) = delete;
+  IdleGuard& operator=(const IdleGuard&) = delete;
+
+ private:
+  std::shared_ptr<IdleList> list_;
+  std::shared_ptr<Idle> entry_;
+  std::list<std::shared_ptr<Idle>>::iterator it_;
+};
+
+bool HttpServer::evict_longest_idle() {
+  std::shared_ptr<beast::tcp_stream> victim;
+  {
+    std::lock_guard<std::mutex> l(idle_->mu);
+    while (!victim && !idle_->list.empty()) {
+      idle_->list.front()->evicted = true;
+      victim = idle_->list.front()->stream.lock();
+      idle_->list.pop_front();
+    }
+  }
+  if (!victim) return false;
+  // the stream belongs to its session's strand: cancel it there
+  asio::post(victim->get_executor(), [victim]() { victim->cancel(); });
+  return true;
+}
+
 asio::awaitable<void> HttpServer::session(tcp::socket socket) {
-  beast::tcp_stream stream(std::move(socket));
+  const auto stream_owner = std::make_shared<beast::tcp_stream>(std::move(socket));
+  beast::tcp_stream& stream = *stream_owner;
   beast::flat_buffer buffer;
   for (int served = 0; served < limits_.max_requests_per_connection; ++served) {
-    stream.expires_after(served == 0 ? limits_.read_timeout : limits_.idle_timeout);
+    const bool busy = metrics_.connections_open.load() > limits_.busy_connections;
+    stream.expires_after(busy          ? limits_.busy_timeout
+                         : served == 0 ? limits_.read_timeout
+                                       : limits_.idle_timeout);
     http::request_parser<http::empty_body> hp;
     hp.header_limit(static_cast<std::uint32_t>(limits_.header_limit));
     hp.body_limit(boost::none);  // the real limit is set per request once the header is read
+    auto idle = std::make_unique<IdleGuard>(idle_, stream_owner);
     auto [ec, n] = co_await http::async_read_header(stream, buffer, hp, tuple_awaitable);
+    idle.reset();
     if (ec) {
       if (ec == http::error::header_limit || is_parse_error(ec)) {
         const bool big = ec == http::error::header_limit;

@@ -47,6 +47,14 @@ std::string Metrics::render(const Gauges& g) const {
           stale_results.load());
   counter("regimemap_worker_restarts_total", "Local worker processes restarted.",
           worker_restarts.load());
+  gauge("regimemap_http_connections", "HTTP connections open now.",
+        double(connections_open.load()));
+  counter("regimemap_http_connections_refused_total",
+          "Connections answered 503 and closed because the server was at its connection cap.",
+          connections_refused.load());
+  counter("regimemap_http_connections_evicted_total",
+          "Connections waiting for a request, closed at the cap to make room for a new one.",
+          connections_evicted.load());
   {
     std::lock_guard<std::mutex> l(codes_mu_);
     o << "# HELP regimemap_http_requests_total HTTP requests by status code.\n"

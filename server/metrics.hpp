@@ -18,6 +18,9 @@ class Metrics {
   std::atomic<long> runs_enqueued{0};
   std::atomic<long> leases{0}, completions{0}, failures{0}, stale_results{0};
   std::atomic<long> worker_restarts{0};
+  std::atomic<long> connections_open{0};     // HTTP connections being served now
+  std::atomic<long> connections_refused{0};  // answered 503 and closed: over the cap
+  std::atomic<long> connections_evicted{0};  // idle ones closed to make room at the cap
 
   struct Gauges {
     std::map<std::string, long> runs_by_state;

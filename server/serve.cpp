@@ -3,10 +3,14 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <boost/asio/as_tuple.hpp>
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/detached.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
+#include <boost/asio/this_coro.hpp>
+#include <boost/asio/use_awaitable.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -101,14 +105,23 @@ int run_serve(const ServeOptions& o) {
   ac.engine_version = version;
   ac.body_limit = o.max_body_kib * 1024;
   ac.upload_limit = o.max_upload_mib * 1024 * 1024;
+  ac.max_calibrations = o.max_calibrations;
 
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;
   Api api(ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; });
   const asio::ip::tcp::endpoint ep(asio::ip::make_address(o.host),
                                    static_cast<unsigned short>(o.port));
-  HttpServer http(ioc, ep, api, metrics, HttpLimits{});
+  HttpLimits limits;
+  limits.max_connections = o.max_connections;
+  HttpServer http(ioc, ep, api, metrics, limits);
   const auto bound = http.endpoint();
+  if (token.empty() && !bound.address().is_loopback())
+    std::fprintf(stderr,
+                 "regimemap serve: WARNING: listening on %s without --token-file: anyone who "
+                 "can reach this address can submit runs, upload results and start "
+                 "calibrations\n",
+                 bound.address().to_string().c_str());
   std::string url_host = bound.address().to_string();
   if (bound.address().is_unspecified()) url_host = bound.address().is_v6() ? "::1" : "127.0.0.1";
   if (bound.address().is_v6()) url_host = "[" + url_host + "]";
@@ -131,6 +144,19 @@ int run_serve(const ServeOptions& o) {
   sopt.on_restart = [&metrics]() { ++metrics.worker_restarts; };
   sup = std::make_unique<Supervisor>(sup_strand, sopt);
 
+  // finished calibration processes are collected within a second (no zombies)
+  asio::co_spawn(
+      ioc,
+      [&api]() -> asio::awaitable<void> {
+        asio::steady_timer t(co_await asio::this_coro::executor);
+        for (;;) {
+          t.expires_after(std::chrono::seconds(1));
+          auto [ec] = co_await t.async_wait(asio::as_tuple(asio::use_awaitable));
+          if (ec) co_return;
+          api.reap_children();
+        }
+      },
+      asio::detached);
   http.start();
   std::printf("regimemap serve: listening on %s (db %s, results %s, %d workers)\n", url.c_str(),
               o.db.c_str(), o.results.c_str(), nworkers);

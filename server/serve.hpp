@@ -19,6 +19,8 @@ struct ServeOptions {
   std::size_t max_body_kib = 64;
   std::size_t max_upload_mib = 1024;
   double shutdown_grace_seconds = 10;
+  int max_connections = 0;   // 0: from the descriptor limit (HttpLimits)
+  int max_calibrations = 2;  // calibration processes at once
 };
 
 // Runs until SIGTERM or SIGINT; returns the process exit status.

@@ -2,18 +2,22 @@
 // file, real HTTP on loopback. Runs are tiny (100 particles, strain 2-3) so the suite stays
 // short; where a run must last long enough to be interrupted, the workers sleep in their
 // progress hook (REGIMEMAP_TEST_PROGRESS_DELAY_MS) instead of computing more.
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sqlite3.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -193,6 +197,9 @@ class Server {
     url_ = "http://127.0.0.1:" + std::to_string(port_);
   }
 
+  pid_t pid() const { return pid_; }
+  int port() const { return port_; }
+
   // SIGTERM and wait; returns the exit status (or -1 if it had to be killed).
   int stop(double seconds = 20) {
     if (pid_ <= 0) return -1;
@@ -241,6 +248,45 @@ class Server {
   std::string url_;
   std::vector<pid_t> old_workers_;
 };
+
+// kB of a /proc/PID/status field (VmRSS, VmHWM)
+long proc_status_kb(pid_t pid, const std::string& field) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind(field + ":", 0) == 0) return std::stol(line.substr(field.size() + 1));
+  return -1;
+}
+
+// A plain TCP connection to the server on loopback (blocking, with a receive timeout): for
+// what HttpClient would never send.
+int tcp_connect(int port, bool blocking = true) {
+  const int fd = socket(AF_INET, SOCK_STREAM | (blocking ? 0 : SOCK_NONBLOCK), 0);
+  if (fd < 0) return -1;
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<unsigned short>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  timeval tv{5, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 && errno != EINPROGRESS) {
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// Everything the server sends until it closes the connection (or the receive timeout).
+std::string read_until_closed(int fd) {
+  std::string all;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    all.append(buf, static_cast<std::size_t>(n));
+  }
+  return all;
+}
 
 json get_json(HttpClient& c, const std::string& target) {
   const HttpResponse r = c.get(target);
@@ -1000,4 +1046,228 @@ TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
   EXPECT_EQ(md.status, 200);
   EXPECT_NE(md.body.find("# Calibration report: soft"), std::string::npos);
   EXPECT_EQ(c.get("/api/v1/calibrations/99").status, 404);
+}
+
+// ---- hostile input (issue 16) ------------------------------------------------------------
+
+TEST(Service, DeeplyNestedBodiesAreRefusedBeforeAnyWorkOnEveryRoute) {
+  // 100,000 levels used to crash the server (recursive dump()); 64 KiB of them cost 10 s of a
+  // network thread and 1.9 GB (a path string built per level before the unknown-field check)
+  Server s("nested");
+  s.start({"--workers", "0"});
+  const std::string ev = regimemap::engine::engine_version();
+  auto nest = [](int depth) {
+    return "{\"a\": " + std::string(depth, '[') + std::string(depth, ']') + "}";
+  };
+  const long hwm0 = proc_status_kb(s.pid(), "VmHWM");
+  ASSERT_GT(hwm0, 0);
+  struct Case {
+    std::string target;
+    int depth;
+  };
+  // the JSON routes' limit is 64 KiB (4 MiB for calibrations, which carry their data inline)
+  const std::vector<Case> cases = {{"/api/v1/calibrations", 100000},
+                                   {"/api/v1/points", 32000},
+                                   {"/api/v1/maps", 32000},
+                                   {"/api/v1/worker/lease", 32000},
+                                   {"/api/v1/worker/heartbeat", 32000},
+                                   {"/api/v1/worker/complete", 32000},
+                                   {"/api/v1/worker/fail", 32000},
+                                   {"/api/v1/worker/release", 32000}};
+  for (const Case& k : cases) {
+    HttpClient c = s.client();
+    const HttpResponse r = c.request("POST", k.target, nest(k.depth), "application/json");
+    EXPECT_EQ(r.status, 400) << k.target << ": " << r.body.substr(0, 300);
+    EXPECT_EQ(r.json().value("field", ""), "body") << k.target;
+    EXPECT_NE(r.body.find("deeper than 32"), std::string::npos) << r.body.substr(0, 300);
+    EXPECT_LT(r.body.size(), 1000u) << "the nesting must not be echoed";
+  }
+  // 32 levels are still JSON the routes read (and refuse for what they hold, not how)
+  HttpClient c = s.client();
+  json deep = 1;
+  for (int i = 0; i < 30; ++i) deep = json::array({deep});
+  json body = tiny_point(0.5);
+  body["nu"] = deep;
+  HttpResponse r = c.post("/api/v1/points", body);
+  EXPECT_EQ(r.status, 400);
+  EXPECT_EQ(r.json().value("field", ""), "nu") << r.body;
+  EXPECT_TRUE(s.running());
+  EXPECT_EQ(c.get("/api/v1/health").status, 200);
+  const long hwm1 = proc_status_kb(s.pid(), "VmHWM");
+  EXPECT_LT(hwm1 - hwm0, 100 * 1024) << "peak resident memory rose by " << (hwm1 - hwm0) << " kB";
+  std::printf("nested bodies: peak resident memory %ld -> %ld kB\n", hwm0, hwm1);
+}
+
+TEST(Service, TransferCodingOtherThanChunkedIsRefusedAndNothingIsSmuggled) {
+  Server s("smuggle");
+  s.start({"--workers", "0"});
+  // gzip without chunked: the body's end is undefined; what follows must not be served as a
+  // second request (a proxy in front would not have seen it)
+  for (const std::string te : {"gzip", "chunked, gzip", "identity"}) {
+    const int fd = tcp_connect(s.port());
+    ASSERT_GE(fd, 0);
+    const std::string req = "POST /api/v1/points HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: " + te +
+                            "\r\nContent-Type: application/json\r\n\r\n"
+                            "GET /api/v1/health HTTP/1.1\r\nHost: x\r\n\r\n";
+    ASSERT_EQ(send(fd, req.data(), req.size(), MSG_NOSIGNAL), static_cast<ssize_t>(req.size()));
+    const std::string got = read_until_closed(fd);
+    close(fd);
+    EXPECT_EQ(got.rfind("HTTP/1.1 400", 0), 0u) << te << ": " << got.substr(0, 200);
+    std::size_t responses = 0;
+    for (std::size_t at = got.find("HTTP/1.1 "); at != std::string::npos;
+         at = got.find("HTTP/1.1 ", at + 1))
+      ++responses;
+    EXPECT_EQ(responses, 1u) << te << ": the trailing request was served:\n" << got;
+    EXPECT_NE(got.find("Transfer-Encoding"), std::string::npos) << got;
+  }
+  // chunked is still read
+  const int fd = tcp_connect(s.port());
+  const std::string body = tiny_point(0.5).dump();
+  char size[16];
+  std::snprintf(size, sizeof size, "%zx", body.size());
+  const std::string req =
+      "POST /api/v1/points HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n"
+      "Content-Type: application/json\r\nConnection: close\r\n\r\n" +
+      std::string(size) + "\r\n" + body + "\r\n0\r\n\r\n";
+  ASSERT_EQ(send(fd, req.data(), req.size(), MSG_NOSIGNAL), static_cast<ssize_t>(req.size()));
+  const std::string got = read_until_closed(fd);
+  close(fd);
+  EXPECT_EQ(got.rfind("HTTP/1.1 202", 0), 0u) << got.substr(0, 300);
+}
+
+TEST(Service, ForgedTokenWorkerCallsRecordNothing) {
+  Server s("forged");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  const std::string ev = regimemap::engine::engine_version();
+  const json a = c.post("/api/v1/worker/lease", {{"worker", "A"}, {"engine_version", ev}}).json();
+  const std::string key = a["key"], token = a["token"];
+  const long long rows0 = sql_int(s.db(), "SELECT count(*) FROM run_events");
+  ASSERT_GT(rows0, 0);
+  for (int k = 0; k < 300; ++k) {
+    char forged[33];
+    std::snprintf(forged, sizeof forged, "%032x", 0xf00d0000 + k);
+    const json b = {{"key", key}, {"token", forged}, {"reason", "forged"}};
+    const json summary = {{"key", key}, {"status", "converged"}};
+    EXPECT_EQ(c.post(k % 2 ? "/api/v1/worker/fail" : "/api/v1/worker/complete",
+                     k % 2 ? b : json{{"key", key}, {"token", forged}, {"summary", summary}})
+                  .status,
+              409);
+  }
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events"), rows0)
+      << "a token never issued for the run left rows";
+  // the holder's own failure is recorded, once
+  EXPECT_EQ(
+      c.post("/api/v1/worker/fail", {{"key", key}, {"token", token}, {"reason", "real"}}).status,
+      200);
+  const long long rows1 = sql_int(s.db(), "SELECT count(*) FROM run_events");
+  EXPECT_GT(rows1, rows0);
+  // and a late call with that (once valid) token is remembered as stale: it came from a worker
+  EXPECT_EQ(
+      c.post("/api/v1/worker/fail", {{"key", key}, {"token", token}, {"reason", "late"}}).status,
+      409);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'stale'"), 1);
+}
+
+TEST(Service, ConnectionFloodDoesNotStarveHealth) {
+  // 20,200 idle sockets used to exhaust the descriptors. Now, at the cap, a new connection
+  // closes the one that has waited longest for a request; a client that sends its request at
+  // once is served whatever the flood holds.
+  Server s("flood");
+  s.start({"--workers", "0", "--max-connections", "256"});
+  std::vector<int> flood;
+  for (int k = 0; k < 3000; ++k) {
+    const int fd = tcp_connect(s.port(), false);
+    if (fd >= 0) flood.push_back(fd);
+  }
+  ASSERT_GT(flood.size(), 2900u);
+  std::vector<double> ms;
+  for (int k = 0; k < 40; ++k) {
+    // more idle sockets between the health checks: the flood goes on
+    for (int j = 0; j < 50; ++j) {
+      const int fd = tcp_connect(s.port(), false);
+      if (fd >= 0) flood.push_back(fd);
+    }
+    HttpClient c = s.client();
+    const auto t0 = std::chrono::steady_clock::now();
+    const HttpResponse r = c.get("/api/v1/health");
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    EXPECT_EQ(r.status, 200) << r.body;
+  }
+  std::sort(ms.begin(), ms.end());
+  std::printf("health during a flood of %zu idle sockets (cap 256): median %.2f ms, max %.2f ms\n",
+              flood.size(), ms[ms.size() / 2], ms.back());
+  EXPECT_LT(ms[ms.size() / 2], 50.0);
+  for (int fd : flood) close(fd);
+  HttpClient c = s.client();
+  const std::string m = c.get("/metrics").body;
+  const auto at = m.find("\nregimemap_http_connections_evicted_total ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_GT(std::stol(m.substr(at + 42)), 2000) << m.substr(at, 80);
+  EXPECT_TRUE(s.running());
+}
+
+TEST(Service, CalibrationProcessesAreCappedAndReaped) {
+  Server s("calcap");
+  s.start({"--workers", "0", "--max-calibrations", "1"});
+  HttpClient c = s.client();
+  const std::string csv =
+      "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
+      "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n"
+      "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
+  const json body = {{"data_csv", csv},
+                     {"particles", 60},
+                     {"max_strain", 2},
+                     {"candidates", {"cohesion"}},
+                     {"run_budget", 12}};
+  const HttpResponse a = c.post("/api/v1/calibrations", body);
+  ASSERT_EQ(a.status, 202) << a.body;
+  const HttpResponse b = c.post("/api/v1/calibrations", body);
+  EXPECT_EQ(b.status, 503) << b.body;
+  EXPECT_EQ(b.json().value("error", ""), "busy");
+  const std::string id = a.json()["id"];
+  const json done = wait_status(c, "/api/v1/calibrations/" + id, {"done", "failed"}, 240);
+  EXPECT_TRUE(done.contains("status")) << done.dump();
+  // finished processes are collected by the server itself within about a second
+  auto zombies = [&] {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator("/proc")) {
+      const std::string name = e.path().filename().string();
+      if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+      const std::string st = read_text(e.path() / "stat");
+      const auto close = st.rfind(')');
+      if (close == std::string::npos) continue;
+      std::istringstream rest(st.substr(close + 2));
+      char state;
+      int ppid;
+      rest >> state >> ppid;
+      n += ppid == s.pid() && state == 'Z';
+    }
+    return n;
+  };
+  EXPECT_TRUE(eventually([&] { return zombies() == 0; }, 3)) << zombies() << " zombies";
+  // the calibration child inherited no socket of the server (listening or clients')
+  EXPECT_EQ(c.post("/api/v1/calibrations", body).status, 202);
+  bool checked = false;
+  eventually(
+      [&] {
+        for (pid_t p : s.workers()) {
+          if (read_text("/proc/" + std::to_string(p) + "/cmdline").find("calibrate") ==
+              std::string::npos)
+            continue;
+          int sockets = 0;
+          std::error_code ec;
+          for (const auto& fd : fs::directory_iterator("/proc/" + std::to_string(p) + "/fd", ec))
+            sockets += fs::read_symlink(fd.path(), ec).string().rfind("socket:", 0) == 0;
+          EXPECT_EQ(sockets, 0) << "calibration process " << p << " holds sockets";
+          checked = true;
+          return true;
+        }
+        return false;
+      },
+      5);
+  EXPECT_TRUE(checked) << "no calibration process seen";
 }
