@@ -3,6 +3,7 @@
 #include <openssl/crypto.h>
 
 #include <algorithm>
+#include <atomic>
 #include <boost/asio/this_coro.hpp>
 #include <boost/beast/core/string.hpp>
 #include <boost/beast/http/rfc7230.hpp>
@@ -15,6 +16,8 @@
 #include "engine/params.hpp"
 #include "io/run_file.hpp"
 #include "regime/flow_map.hpp"
+#include "regime/regime_json.hpp"
+#include "schema/canonical.hpp"
 #include "schema/store.hpp"
 #include "server/classify_point.hpp"
 
@@ -435,17 +438,6 @@ std::map<std::string, std::string> parse_query(const std::string& q) {
   return out;
 }
 
-void write_file_atomically(const fs::path& path, const std::string& bytes) {
-  const fs::path tmp = path.string() + ".part";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    f.flush();
-    if (!f) throw std::runtime_error("cannot write " + tmp.string());
-  }
-  fs::rename(tmp, path);
-}
-
 struct ApiRoute {
   std::vector<std::string> segs;  // after /api/v1/
 };
@@ -672,10 +664,8 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
       if (s[1] == "fail") co_return co_await worker_fail(req);
       if (s[1] == "release") co_return co_await worker_release(req);
     }
-    if (head == "worker" && n == 4 && s[1] == "runs" && (s[3] == "h5" || s[3] == "xdmf")) {
-      allow({http::verb::put}, "PUT");
-      co_return co_await worker_upload(req, s[2], s[3]);
-    }
+    if (head == "worker" && n == 4 && s[1] == "runs" && (s[3] == "h5" || s[3] == "xdmf"))
+      allow({http::verb::put}, "PUT");  // PUTs stream to a file before this (begin_upload)
     throw ApiError(404, "not_found", "path", "no such endpoint: " + path);
   }
   allow({http::verb::get}, "GET");
@@ -989,19 +979,97 @@ boost::asio::awaitable<Reply> Api::worker_heartbeat(Request& req) {
   co_return json_ok(req, 200, {{"ok", true}, {"lease_seconds", secs}});
 }
 
-boost::asio::awaitable<Reply> Api::worker_upload(Request& req, const std::string& key,
-                                                 const std::string& kind) {
-  check_key(key);
-  const std::string token(req["X-Lease-Token"]);
-  check_token(token, "X-Lease-Token");
-  if (kind == "h5" && req.body().compare(0, 8, "\x89HDF\r\n\x1a\n") != 0)
-    throw ApiError(400, "invalid_parameter", "body", "the body is not an HDF5 file");
-  auto task10 = db_.run([key, token](Store& s) { return s.lease_valid(key, token); });
-  const bool valid = co_await std::move(task10);
-  if (!valid) throw ApiError(409, "lease_lost", "X-Lease-Token", "the lease on this run is gone");
+boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api::begin_upload(
+    const http::request_header<>& h) {
+  using Result = std::optional<std::variant<Upload, StringResponse>>;
+  const std::string target(h.target());
+  const std::string prefix = std::string(kApi) + "worker/runs/";
+  if (h.method() != http::verb::put || target.rfind(prefix, 0) != 0) co_return Result{};
+  const unsigned v = h.version();
+  int status = 0;
+  std::string code, field, detail;
+  Upload u;
+  try {
+    const std::string path = target.substr(0, target.find('?'));
+    const std::vector<std::string> s = split_path(path.substr(std::string(kApi).size() - 1));
+    if (s.size() != 4 || (s[3] != "h5" && s[3] != "xdmf"))
+      throw ApiError(404, "not_found", "path", "uploads go to " + prefix + "{key}/h5 or /xdmf");
+    u.key = s[2];
+    u.kind = s[3];
+    check_key(u.key);
+    u.token = std::string(h["X-Lease-Token"]);
+    check_token(u.token, "X-Lease-Token");
+  } catch (const ApiError& e) {
+    status = e.status;
+    code = e.code;
+    field = e.field;
+    detail = e.what();
+  }
+  if (status) co_return Result{error(v, false, status, code, field, detail)};
+  auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
+  const bool valid = co_await std::move(task);
+  if (!valid)
+    co_return Result{
+        error(v, false, 409, "lease_lost", "X-Lease-Token", "the lease on this run is gone")};
+  static std::atomic<unsigned long> serial{0};
   fs::create_directories(cfg_.results_dir / ".staging");
-  write_file_atomically(staging(key, token, kind), req.body());
-  co_return json_ok(req, 200, {{"stored", req.body().size()}});
+  u.part = staging(u.key, u.token, u.kind).string() + "." + std::to_string(++serial) + ".part";
+  co_return Result{std::move(u)};
+}
+
+boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned version,
+                                                 bool keep_alive) {
+  std::error_code ec;
+  const auto bytes = fs::file_size(u.part, ec);
+  char magic[8] = {};
+  {
+    std::ifstream f(u.part, std::ios::binary);
+    f.read(magic, sizeof magic);
+  }
+  if (u.kind == "h5" && (ec || std::string(magic, 8) != std::string("\x89HDF\r\n\x1a\n", 8))) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 400, "invalid_parameter", "body",
+                    "the body is not an HDF5 file");
+  }
+  auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
+  const bool valid = co_await std::move(task);
+  if (!valid) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
+                    "the lease on this run is gone");
+  }
+  fs::rename(u.part, staging(u.key, u.token, u.kind), ec);
+  if (ec) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 500, "internal", "", "cannot stage the upload");
+  }
+  co_return json_response(version, keep_alive, 200, {{"stored", bytes}});
+}
+
+// Empty if the completion holds up: the summary is a run summary, its parameters reproduce
+// the leased key (with this server's engine version), and the uploaded HDF5 file opens and
+// carries the same summary. Otherwise what is wrong, in words.
+std::string Api::invalid_result(const std::string& key, const json& summary,
+                                const fs::path& h5) const {
+  engine::RunSummary rs;
+  try {
+    rs = regime::summary_from_json(summary);
+  } catch (const std::exception& e) {
+    return std::string("the summary is not a run summary: ") + e.what();
+  }
+  if (schema::run_key(rs.params, cfg_.engine_version) != key)
+    return "the summary's parameters (and engine version " + rs.engine_version +
+           ") do not reproduce the leased run's key";
+  json in_file;
+  try {
+    in_file = json::parse(io::read_run_file(h5.string()).summary_json);
+  } catch (const std::exception&) {
+    return "the uploaded HDF5 file is not a readable run file";
+  }
+  for (const char* k : {"key", "status", "steps", "strain", "stress", "stress_se", "params"})
+    if (in_file.value(k, json()) != summary.value(k, json()))
+      return std::string("the run file's summary differs from the one sent (") + k + ")";
+  return "";
 }
 
 boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
@@ -1021,6 +1089,22 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
                    "/api/v1/worker/fail");
   const fs::path h5 = staging(key, token, "h5"), xdmf = staging(key, token, "xdmf");
   const fs::path final_h5 = cfg_.results_dir / (key + ".h5");
+  // The staged file exists only if this token's holder uploaded it (the upload checks the
+  // lease). Before it becomes the run's result for good, the claim is checked; a result that
+  // does not hold up is a failed attempt, and the run goes back to the queue.
+  if (fs::exists(h5)) {
+    const std::string invalid = invalid_result(key, summary, h5);
+    if (!invalid.empty()) {
+      auto task =
+          db_.run([=](Store& s) { return s.fail(key, token, "invalid result: " + invalid); });
+      co_await std::move(task);
+      std::error_code ec;
+      fs::remove(h5, ec);
+      fs::remove(xdmf, ec);
+      ++metrics_.failures;
+      throw ApiError(422, "invalid_result", "summary", invalid);
+    }
+  }
   auto task11 = db_.run([=](Store& s) {
     if (s.lease_valid(key, token) && !fs::exists(h5))
       throw ApiError(409, "missing_upload", "h5",

@@ -55,6 +55,13 @@ class ResponseCache {
   std::size_t max_;
 };
 
+// A PUT of a run file by the lease holder, checked on its header (route, key, token, lease)
+// before a byte of the body is read; the body then streams to `part`.
+struct Upload {
+  std::string key, token, kind;  // kind: h5 | xdmf
+  std::filesystem::path part;
+};
+
 class Api {
  public:
   Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive);
@@ -67,6 +74,14 @@ class Api {
   std::size_t body_limit(const http::request_header<>& h) const;
   // Never throws: errors become JSON {error, field, detail} responses.
   boost::asio::awaitable<Reply> handle(Request req);
+  // Uploads (PUT /api/v1/worker/runs/{key}/{h5|xdmf}): nullopt if the header is not one; else
+  // the checked upload, or the error to answer before reading the body.
+  boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> begin_upload(
+      const http::request_header<>& h);
+  // After the body is in u.part: its content and the lease checked again, the file staged for
+  // the completion. Removes u.part whatever happens.
+  boost::asio::awaitable<Reply> finish_upload(const Upload& u, unsigned version, bool keep_alive);
+  std::size_t upload_limit() const { return cfg_.upload_limit; }
 
   // A JSON error response in the API's shape.
   static StringResponse error(unsigned version, bool keep_alive, int status,
@@ -91,9 +106,9 @@ class Api {
                                                    const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> worker_lease(Request& req);
   boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
-  boost::asio::awaitable<Reply> worker_upload(Request& req, const std::string& key,
-                                              const std::string& kind);
   boost::asio::awaitable<Reply> worker_complete(Request& req);
+  std::string invalid_result(const std::string& key, const nlohmann::json& summary,
+                             const std::filesystem::path& h5) const;
   boost::asio::awaitable<Reply> worker_fail(Request& req);
   boost::asio::awaitable<Reply> worker_release(Request& req);
   boost::asio::awaitable<Reply> health(Request& req);

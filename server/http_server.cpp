@@ -12,7 +12,9 @@
 #include <boost/beast/core/flat_buffer.hpp>
 #include <boost/beast/core/string.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/http/file_body.hpp>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 namespace regimemap::server {
@@ -226,6 +228,58 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
       http::response<http::empty_body> cont{http::status::continue_, hp.get().version()};
       auto [cec, cn] = co_await http::async_write(stream, cont, tuple_awaitable);
       if (cec) co_return;
+    }
+    // run-file uploads: route, key, token and lease checked on the header, then the body
+    // streams to a file (never held in memory), at most the upload limit
+    auto upload_task = api_.begin_upload(hp.get());
+    auto upload = co_await std::move(upload_task);
+    if (upload && std::holds_alternative<StringResponse>(*upload)) {
+      auto& res = std::get<StringResponse>(*upload);
+      const int st = static_cast<int>(res.result_int());
+      co_await http::async_write(stream, res, tuple_awaitable);
+      metrics_.observe_request(st, seconds());
+      co_await linger(stream);
+      co_return;
+    }
+    if (upload) {
+      const Upload u = std::get<Upload>(*upload);
+      http::request_parser<http::file_body> fp(std::move(hp));
+      fp.body_limit(api_.upload_limit());
+      beast::error_code fec;
+      fp.get().body().open(u.part.c_str(), beast::file_mode::write, fec);
+      if (!fec) std::tie(fec, n) = co_await http::async_read(stream, buffer, fp, tuple_awaitable);
+      const bool big = fec == http::error::body_limit;
+      if (fec) {
+        std::error_code rec;
+        std::filesystem::remove(u.part, rec);
+        if (big || is_parse_error(fec)) {
+          auto res = Api::error(
+              fp.get().version(), false, big ? 413 : 400, big ? "body_too_large" : "bad_request",
+              "body",
+              big ? "the upload exceeds " + std::to_string(api_.upload_limit()) + " bytes"
+                  : fec.message());
+          co_await http::async_write(stream, res, tuple_awaitable);
+          metrics_.observe_request(big ? 413 : 400, seconds());
+          co_await linger(stream);
+        }
+        co_return;
+      }
+      fp.get().body().close();
+      const bool keep_alive = fp.get().keep_alive();
+      auto finish = api_.finish_upload(u, fp.get().version(), keep_alive);
+      Reply reply = co_await std::move(finish);
+      const int status = reply_status(reply);
+      bool eof = false;
+      auto [wec, wn] = co_await std::visit(
+          [&](auto& m) {
+            m.keep_alive(keep_alive && m.keep_alive());
+            eof = m.need_eof();
+            return http::async_write(stream, m, tuple_awaitable);
+          },
+          reply);
+      metrics_.observe_request(status, seconds());
+      if (wec || eof) break;
+      continue;
     }
     http::request_parser<http::string_body> p(std::move(hp));
     p.body_limit(api_.body_limit(p.get()));

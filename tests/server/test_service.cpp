@@ -21,6 +21,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -30,6 +31,8 @@
 
 #include "engine/run.hpp"
 #include "io/run_file.hpp"
+#include "io/summary_json.hpp"
+#include "schema/canonical.hpp"
 #include "server/requests.hpp"
 #include "worker/http_client.hpp"
 
@@ -288,6 +291,23 @@ std::string read_until_closed(int fd) {
   return all;
 }
 
+// A leased run's result as a worker makes it: the run at the lease's parameters, the bytes of
+// its HDF5 file and its summary.
+struct RealResult {
+  std::string h5;
+  json summary;
+};
+RealResult real_result(const json& lease, const fs::path& dir) {
+  namespace rm = regimemap;
+  const rm::engine::RunParams p = rm::schema::params_from_json(lease["params"]);
+  const rm::engine::RunResult res = rm::engine::run_point(p);
+  const std::string key = lease["key"];
+  const json summary = rm::io::summary_to_json(res.summary, key);
+  const fs::path f = dir / (key + ".h5");
+  rm::io::write_run_file(f.string(), res, summary.dump(), rm::schema::canonical_params_string(p));
+  return {read_text(f), summary};
+}
+
 json get_json(HttpClient& c, const std::string& target) {
   const HttpResponse r = c.get(target);
   EXPECT_EQ(r.status, 200) << target << ": " << r.body;
@@ -514,8 +534,8 @@ TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
       {"PUT",
        "/api/v1/worker/runs/" + valid + "/h5",
        "not hdf5",
-       400,
-       "body",
+       409,
+       "X-Lease-Token",  // no such lease: refused on the header, before the body is read
        {{"X-Lease-Token", token}}},
       {"GET", "/../../etc/passwd", "", 400, "path"},
       {"GET", "/%2e%2e/%2e%2e/etc/passwd", "", 400, "path"},
@@ -588,8 +608,9 @@ TEST(Service, StaleLeaseCannotCompleteAfterReLease) {
       10));
   EXPECT_EQ(b["attempt"], 2);
   const std::string tb = b["token"];
-  const std::string hdf = std::string("\x89HDF\r\n\x1a\n", 8) + "payload";
-  const json summary = {{"key", key}, {"status", "converged"}};
+  const RealResult result = real_result(a, s.dir());
+  const std::string& hdf = result.h5;
+  const json& summary = result.summary;
   EXPECT_EQ(c.post("/api/v1/worker/heartbeat", {{"key", key}, {"token", ta}}).status, 409);
   EXPECT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", hdf, "application/x-hdf5",
                       {{"X-Lease-Token", ta}})
@@ -1270,4 +1291,118 @@ TEST(Service, CalibrationProcessesAreCappedAndReaped) {
       },
       5);
   EXPECT_TRUE(checked) << "no calibration process seen";
+}
+
+TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
+  // 15 bytes with the HDF5 magic and {"key": K, "status": "converged"} used to finish a run for
+  // good, its point "failed"
+  Server s("forgedresult");
+  s.start({"--workers", "0", "--retry-backoff", "0"});
+  HttpClient c = s.client();
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  const std::string ev = regimemap::engine::engine_version();
+  auto lease = [&] {
+    return c.post("/api/v1/worker/lease", {{"worker", "W"}, {"engine_version", ev}}).json();
+  };
+  json l = lease();
+  std::string key = l["key"];
+  const RealResult real = real_result(l, s.dir());
+  auto upload_and_complete = [&](const json& lz, const std::string& h5, const json& summary) {
+    const std::string k = lz["key"], t = lz["token"];
+    EXPECT_EQ(c.request("PUT", "/api/v1/worker/runs/" + k + "/h5", h5, "application/x-hdf5",
+                        {{"X-Lease-Token", t}})
+                  .status,
+              200);
+    return c.post("/api/v1/worker/complete", {{"key", k}, {"token", t}, {"summary", summary}});
+  };
+  struct Forgery {
+    std::string what, h5;
+    json summary;
+  };
+  json other_params = real.summary;
+  other_params["params"]["mu"] = 0.1;  // a run the lease was not for
+  json other_stress = real.summary;
+  other_stress["stress"]["xy"] = 1e6;  // not what the file says
+  const std::vector<Forgery> forgeries = {
+      {"magic bytes and a two-field summary",
+       std::string("\x89HDF\r\n\x1a\n", 8) + "1234567",
+       {{"key", key}, {"status", "converged"}}},
+      {"a real summary with a file that is not HDF5 inside",
+       std::string("\x89HDF\r\n\x1a\n", 8) + std::string(4000, 'x'), real.summary},
+      {"parameters of another run", real.h5, other_params},
+      {"a stress the file does not carry", real.h5, other_stress},
+  };
+  // a lease holder's upload that is not HDF5 is refused and stages nothing
+  const HttpResponse nh = c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", "not hdf5",
+                                    "application/x-hdf5", {{"X-Lease-Token", l["token"]}});
+  EXPECT_EQ(nh.status, 400) << nh.body;
+  EXPECT_EQ(nh.json().value("field", ""), "body");
+  for (const Forgery& f : forgeries) {
+    ASSERT_EQ(l["key"], key) << "the run should come back to the queue after each forgery";
+    const HttpResponse r = upload_and_complete(l, f.h5, f.summary);
+    EXPECT_EQ(r.status, 422) << f.what << ": " << r.body;
+    EXPECT_EQ(r.json().value("error", ""), "invalid_result") << f.what;
+    const json run = get_json(c, "/api/v1/runs/" + key);
+    EXPECT_NE(run["status"], "done") << f.what;
+    if (run["status"] == "failed") break;  // attempts used up (3): enough seen
+    ASSERT_TRUE(eventually(
+        [&] {
+          l = lease();
+          return l.contains("key");
+        },
+        10))
+        << f.what;
+    if (l["key"] != key) break;
+  }
+  // nothing was cached as done from a forgery, and the point is not classified from one
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 0);
+  EXPECT_FALSE(fs::exists(s.results() / (key + ".h5")));
+  // a real result of a leased run is accepted
+  json l2 = lease();
+  if (l2.contains("key")) {
+    const RealResult r2 = real_result(l2, s.dir());
+    const HttpResponse r = upload_and_complete(l2, r2.h5, r2.summary);
+    EXPECT_EQ(r.status, 200) << r.body;
+  }
+}
+
+TEST(Service, UploadsStreamToDiskAndForgedOnesAreRefusedOnTheHeader) {
+  // uploads used to be held in memory whole before the token or even the route was checked
+  Server s("upload");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  const std::string ev = regimemap::engine::engine_version();
+  const json l = c.post("/api/v1/worker/lease", {{"worker", "W"}, {"engine_version", ev}}).json();
+  const std::string key = l["key"], token = l["token"];
+  const long hwm0 = proc_status_kb(s.pid(), "VmHWM");
+  // 50 MB with a token never issued: answered on the header
+  std::string big(50u << 20, 'x');
+  std::memcpy(big.data(), "\x89HDF\r\n\x1a\n", 8);
+  try {
+    const HttpResponse r =
+        c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", big, "application/x-hdf5",
+                  {{"X-Lease-Token", std::string(32, 'f')}});
+    EXPECT_EQ(r.status, 409) << r.body.substr(0, 200);
+  } catch (const std::exception&) {
+    // the server may close before the client has sent it all: that is the point
+  }
+  // 150 MB from the holder: streamed to the staging folder, not into memory
+  big.resize(150u << 20, 'y');
+  HttpClient holder = s.client();
+  holder.set_timeout(120s);
+  const HttpResponse r = holder.request("PUT", "/api/v1/worker/runs/" + key + "/h5", big,
+                                        "application/x-hdf5", {{"X-Lease-Token", token}});
+  EXPECT_EQ(r.status, 200) << r.body.substr(0, 200);
+  EXPECT_EQ(r.json().value("stored", 0LL), static_cast<long long>(big.size()));
+  const long hwm1 = proc_status_kb(s.pid(), "VmHWM");
+  std::printf("uploads of 50 MB (forged) and 150 MB: server peak resident memory %ld -> %ld kB\n",
+              hwm0, hwm1);
+  EXPECT_LT(hwm1 - hwm0, 100 * 1024);
+  std::size_t staged = 0;
+  for (const auto& e : fs::directory_iterator(s.results() / ".staging"))
+    if (e.path().string().find(key) != std::string::npos && e.path().extension() == ".h5")
+      staged = fs::file_size(e.path());
+  EXPECT_EQ(staged, big.size());
+  EXPECT_EQ(c.get("/api/v1/health").status, 200);
 }
