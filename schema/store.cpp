@@ -746,6 +746,25 @@ std::optional<MapRecord> Store::map(long long id) {
   return m;
 }
 
+std::pair<long long, std::vector<MapRecord>> Store::list_maps(long long before, long limit) {
+  Impl& i = *impl_;
+  long long total = 0;
+  {
+    auto s = i.q("SELECT count(*) FROM maps");
+    if (s.step()) total = s.integer(0);
+  }
+  std::vector<long long> ids;
+  {
+    auto s = i.q("SELECT id FROM maps WHERE ?1 = 0 OR id < ?1 ORDER BY id DESC LIMIT ?2");
+    s.bind(1, before).bind(2, static_cast<long long>(limit));
+    while (s.step()) ids.push_back(s.integer(0));
+  }
+  std::vector<MapRecord> out;
+  for (long long id : ids)
+    if (auto m = map(id)) out.push_back(std::move(*m));
+  return {total, std::move(out)};
+}
+
 CancelResult Store::cancel_map(long long id) {
   Impl& i = *impl_;
   CancelResult res;

@@ -188,6 +188,9 @@ class Store {
   std::optional<PointRecord> classified_point(const std::string& key);
   long long create_map(const MapSpec& spec);
   std::optional<MapRecord> map(long long id);
+  // A page of maps, newest first: ids below `before` (0: from the newest), at most `limit`;
+  // with the number of maps in all.
+  std::pair<long long, std::vector<MapRecord>> list_maps(long long before, long limit);
   CancelResult cancel_map(long long id);
 
   // Runs and leases.

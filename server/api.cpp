@@ -461,9 +461,11 @@ void ResponseCache::put(const std::string& key, std::string body) {
   map_[key] = std::move(body);
 }
 
-Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive)
+Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
+         DbThread* db_read)
     : cfg_(std::move(c)),
       db_(db),
+      db_read_(db_read ? *db_read : db),
       metrics_(m),
       workers_alive_(std::move(workers_alive)),
       started_(std::chrono::steady_clock::now()) {
@@ -780,7 +782,7 @@ boost::asio::awaitable<Reply> Api::get_map(Request& req, const std::string& ids,
   const long long id = parse_id(ids);
   if (format != "json" && format != "csv")
     throw ApiError(400, "invalid_parameter", "format", "format must be json or csv");
-  auto task4 = db_.run([id](Store& s) { return s.map(id); });
+  auto task4 = db_read_.run([id](Store& s) { return s.map(id); });  // the read connection
   auto m = co_await std::move(task4);
   if (!m) throw ApiError(404, "not_found", "id", "no map with id " + ids);
   if (format == "csv") co_return text_response(req, 200, "text/csv; charset=utf-8", map_csv(*m));
@@ -790,25 +792,18 @@ boost::asio::awaitable<Reply> Api::get_map(Request& req, const std::string& ids,
 boost::asio::awaitable<Reply> Api::list_maps(Request& req,
                                              const std::map<std::string, std::string>& q) {
   const long limit = query_count(q, "limit", 50, 1, 500);
-  auto task = db_.run([limit](Store& s) {
-    // Map ids are 1, 2, ... without gaps (maps are cancelled, never deleted), so the newest is
-    // found by doubling then bisecting on existence: O(log n) look-ups, not one per map.
-    long long hi = 1;
-    while (s.map(hi)) hi *= 2;
-    long long lo = hi / 2;  // exists (or 0), hi does not
-    while (hi - lo > 1) {
-      const long long mid = lo + (hi - lo) / 2;
-      (s.map(mid) ? lo : hi) = mid;
-    }
-    std::vector<schema::MapRecord> out;
-    for (long long id = lo; id >= 1 && static_cast<long>(out.size()) < limit; --id)
-      if (auto m = s.map(id)) out.push_back(std::move(*m));
-    return std::make_pair(lo, std::move(out));
-  });
+  const long long before = q.count("before") ? query_count(q, "before", 0, 1, 999999999) : 0;
+  // on the read connection: a page of big maps takes a while, and the leases, heartbeats and
+  // completions on the writer's thread must not wait for it
+  auto task = db_read_.run([limit, before](Store& s) { return s.list_maps(before, limit); });
   auto [total, maps] = co_await std::move(task);
   json list = json::array();
   for (const auto& m : maps) list.push_back(map_list_entry(m));
-  co_return json_ok(req, 200, {{"maps", std::move(list)}, {"total", total}});
+  json page = {{"maps", std::move(list)}, {"total", total}};
+  page["next_before"] = static_cast<long>(maps.size()) == limit && !maps.empty()
+                            ? json(maps.back().id)
+                            : json(nullptr);
+  co_return json_ok(req, 200, page);
 }
 
 boost::asio::awaitable<Reply> Api::delete_map(Request& req, const std::string& ids) {

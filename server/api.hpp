@@ -64,7 +64,9 @@ struct Upload {
 
 class Api {
  public:
-  Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive);
+  // db_read: a second connection for the long reads (map pages, whole maps); default db
+  Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
+      DbThread* db_read = nullptr);
 
   // After the header: a response to send at once (401, 413) before reading the body, or none.
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
@@ -122,6 +124,7 @@ class Api {
   ApiConfig cfg_;
   std::unique_ptr<Calibrations> calibrations_;
   DbThread& db_;
+  DbThread& db_read_;
   Metrics& metrics_;
   std::function<int()> workers_alive_;
   std::chrono::steady_clock::time_point started_;

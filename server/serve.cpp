@@ -81,6 +81,8 @@ int run_serve(const ServeOptions& o) {
   so.engine_version = version;
   so.classify = classify_point;
   DbThread db([so]() { return std::make_unique<schema::Store>(so); });
+  // a second connection for the long reads (WAL: readers do not wait for the writer)
+  DbThread db_read([so]() { return std::make_unique<schema::Store>(so); });
 
   // local workers of an earlier server on this host died with it (PR_SET_PDEATHSIG): give their
   // runs back now instead of waiting for the leases to expire
@@ -109,7 +111,8 @@ int run_serve(const ServeOptions& o) {
 
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;
-  Api api(ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; });
+  Api api(
+      ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; }, &db_read);
   const asio::ip::tcp::endpoint ep(asio::ip::make_address(o.host),
                                    static_cast<unsigned short>(o.port));
   HttpLimits limits;

@@ -1406,3 +1406,74 @@ TEST(Service, UploadsStreamToDiskAndForgedOnesAreRefusedOnTheHeader) {
   EXPECT_EQ(staged, big.size());
   EXPECT_EQ(c.get("/api/v1/health").status, 200);
 }
+
+TEST(Service, ListingBigMapsDoesNotDelayHealthOrLeases) {
+  // GET /maps used to bisect for the newest map with three aggregate joins per probe, all on
+  // the one DB thread: 100 maps of 2,500 points took 3.6 s a call, and 10 calls delayed health
+  // by 22 s (and leases and heartbeats with it). Now a page is read on its own connection.
+  Server s("listmaps");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  c.set_timeout(120s);
+  const int kMaps = 8;
+  for (int m = 0; m < kMaps; ++m) {
+    json nu = json::array();
+    for (int i = 0; i < 50; ++i) nu.push_back(0.30 + 0.006 * i);
+    const json req = {{"nu", nu},
+                      {"kstar", {{"min", 1e3}, {"max", 1e6}, {"count", 50}}},
+                      {"mu", 0.1 + 0.05 * m},
+                      {"eps", 0.7},
+                      {"particles", 100},
+                      {"replicas", 1}};
+    const HttpResponse r = c.post("/api/v1/maps", req);
+    ASSERT_EQ(r.status, 202) << r.body.substr(0, 300);
+  }
+  const json page = get_json(c, "/api/v1/maps?limit=3");
+  EXPECT_EQ(page["total"], kMaps);
+  ASSERT_EQ(page["maps"].size(), 3u);
+  EXPECT_EQ(page["maps"][0]["id"], kMaps);  // newest first
+  EXPECT_EQ(page["maps"][0]["progress"]["points_total"], 2500);
+  EXPECT_EQ(page["next_before"], kMaps - 2);
+  const json rest = get_json(c, "/api/v1/maps?before=" + std::to_string(kMaps - 2));
+  EXPECT_EQ(rest["maps"].size(), static_cast<std::size_t>(kMaps - 3));
+  EXPECT_TRUE(rest["next_before"].is_null());
+  // 16 clients list every map again and again; health and leases go on meanwhile
+  std::atomic<bool> stop{false};
+  std::atomic<int> lists{0};
+  std::vector<std::thread> listers;
+  for (int k = 0; k < 16; ++k)
+    listers.emplace_back([&] {
+      HttpClient lc = s.client();
+      lc.set_timeout(300s);
+      while (!stop) {
+        if (lc.get("/api/v1/maps?limit=50").status == 200) ++lists;
+      }
+    });
+  std::this_thread::sleep_for(300ms);
+  std::vector<double> health_ms, lease_ms;
+  const std::string ev = regimemap::engine::engine_version();
+  for (int k = 0; k < 20; ++k) {
+    HttpClient hc = s.client();
+    auto t0 = std::chrono::steady_clock::now();
+    EXPECT_EQ(hc.get("/api/v1/health").status, 200);
+    health_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    t0 = std::chrono::steady_clock::now();
+    EXPECT_EQ(hc.post("/api/v1/worker/lease", {{"worker", "W"}, {"engine_version", ev}}).status,
+              200);
+    lease_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    std::this_thread::sleep_for(50ms);
+  }
+  stop = true;
+  for (auto& t : listers) t.join();
+  std::sort(health_ms.begin(), health_ms.end());
+  std::sort(lease_ms.begin(), lease_ms.end());
+  std::printf(
+      "while 16 clients listed %d maps of 2,500 points (%d pages): health median %.1f ms, max "
+      "%.1f ms; lease median %.1f ms, max %.1f ms\n",
+      kMaps, lists.load(), health_ms[10], health_ms.back(), lease_ms[10], lease_ms.back());
+  EXPECT_GT(lists.load(), 0);
+  EXPECT_LT(health_ms[10], 50.0);
+  EXPECT_LT(lease_ms[10], 50.0);
+}
