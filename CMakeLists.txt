@@ -16,6 +16,13 @@ add_compile_options(-fno-math-errno)
 if(REGIMEMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
+# libFuzzer targets (tests/fuzz, clang only; scripts/fuzz.sh configures, builds and runs them):
+# everything compiled with coverage for the fuzzer and with address and UB sanitizers
+option(REGIMEMAP_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+if(REGIMEMAP_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # engine version: 0.1.0+<git sha>[-dirty], recorded with every result; regenerated at every
 # build, so results never carry the sha of an older configure
@@ -75,3 +82,7 @@ foreach(layer regime server worker web calibrate)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+if(REGIMEMAP_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

@@ -81,33 +81,8 @@ StringResponse text_response(const Request& req, int status, const std::string& 
   return res;
 }
 
-constexpr int kMaxJsonDepth = 32;  // the deepest request the API defines has 4 levels
-
 json parse_body(const Request& req) {
-  if (req.body().empty())
-    throw ApiError(400, "bad_json", "body", "the request body is empty; send a JSON object");
-  json j;
-  try {
-    // Nesting is refused while parsing, before anything walks the value: every later step
-    // (validation paths, dump(), the destructor) costs at least the depth, some of it per level.
-    j = json::parse(req.body(), [](int depth, json::parse_event_t ev, json&) {
-      if (depth >= kMaxJsonDepth &&
-          (ev == json::parse_event_t::object_start || ev == json::parse_event_t::array_start))
-        throw ApiError(
-            400, "bad_json", "body",
-            "the request body nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-      return true;
-    });
-  } catch (const json::exception& e) {
-    // e.g. "parse error at line 1, column 8: syntax error ... invalid literal"
-    std::string what = e.what();
-    const auto cut = what.find("] ");
-    throw ApiError(400, "bad_json", "body",
-                   "the request body is not valid JSON: " +
-                       (cut == std::string::npos ? what : what.substr(cut + 2)));
-  }
-  if (!j.is_object()) throw ApiError(400, "bad_request", "body", "send a JSON object");
-  return j;
+  return parse_request_json(req.body());
 }
 
 std::string string_field(const json& j, const char* f, std::size_t max_len = 256,

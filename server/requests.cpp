@@ -19,6 +19,33 @@ double round_sig12(double v) {
   return std::strtod(b, nullptr);
 }
 
+json parse_request_json(const std::string& body) {
+  if (body.empty())
+    throw ApiError(400, "bad_json", "body", "the request body is empty; send a JSON object");
+  json j;
+  try {
+    // every later step (validation paths, dump(), the destructor) costs at least the depth,
+    // some of it per level: 100,000 levels crashed dump(), 64 KiB of them cost 10 s
+    j = json::parse(body, [](int depth, json::parse_event_t ev, json&) {
+      if (depth >= kMaxJsonDepth &&
+          (ev == json::parse_event_t::object_start || ev == json::parse_event_t::array_start))
+        throw ApiError(
+            400, "bad_json", "body",
+            "the request body nests deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+      return true;
+    });
+  } catch (const json::exception& e) {
+    // e.g. "parse error at line 1, column 8: syntax error ... invalid literal"
+    std::string what = e.what();
+    const auto cut = what.find("] ");
+    throw ApiError(400, "bad_json", "body",
+                   "the request body is not valid JSON: " +
+                       (cut == std::string::npos ? what : what.substr(cut + 2)));
+  }
+  if (!j.is_object()) throw ApiError(400, "bad_request", "body", "send a JSON object");
+  return j;
+}
+
 namespace {
 
 void check_numbers_in(const json& j, const std::string& where) {

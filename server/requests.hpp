@@ -23,6 +23,11 @@ struct MapLimits {
   int max_rows = 50, max_cols = 50, max_points = 2500;
 };
 
+// A request body as JSON: a JSON object, nested at most kMaxJsonDepth levels (refused while
+// parsing, before anything walks the value). Throws ApiError (400, field "body").
+constexpr int kMaxJsonDepth = 32;  // the deepest request the API defines has 4 levels
+nlohmann::json parse_request_json(const std::string& body);
+
 // Rejects what params_from_json should never see: non-finite numbers anywhere, and integer
 // fields whose value does not fit an int (they would wrap). Throws engine::ParamError.
 void check_request_numbers(const nlohmann::json& body);
