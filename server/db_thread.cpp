@@ -37,7 +37,11 @@ DbThread::DbThread(std::function<std::unique_ptr<schema::Store>()> open)
 }
 
 DbThread::~DbThread() {
+  // A handler whose timer expired just before the cancel still runs, with no error: it must
+  // not arm its timer again, or the context never runs out of work and the join waits
+  // forever (a SIGTERM shutdown once hung here).
   asio::post(ioc_, [this]() {
+    stopping_ = true;
     for (auto& t : timers_) t->timer.cancel();
   });
   guard_.reset();
@@ -47,6 +51,7 @@ DbThread::~DbThread() {
 void DbThread::every(std::chrono::milliseconds period, std::function<void(schema::Store&)> f) {
   auto t = std::make_shared<Timer>(ioc_, period, std::move(f));
   asio::post(ioc_, [this, t]() {
+    if (stopping_) return;
     timers_.push_back(t);
     arm(t);
   });
@@ -55,7 +60,7 @@ void DbThread::every(std::chrono::milliseconds period, std::function<void(schema
 void DbThread::arm(const std::shared_ptr<Timer>& t) {
   t->timer.expires_after(t->period);
   t->timer.async_wait([this, t](const boost::system::error_code& ec) {
-    if (ec) return;
+    if (ec || stopping_) return;
     try {
       t->f(*store_);
     } catch (const std::exception& e) {

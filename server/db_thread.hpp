@@ -77,6 +77,7 @@ class DbThread {
   asio::executor_work_guard<asio::io_context::executor_type> guard_;
   std::unique_ptr<schema::Store> store_;
   std::vector<std::shared_ptr<Timer>> timers_;
+  bool stopping_ = false;  // set on the DB thread by the destructor
   std::thread thread_;
 };
 
