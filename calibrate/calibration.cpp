@@ -112,6 +112,9 @@ class Calibrator {
   std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
   std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
+  // LM steps of every fit: min_iterations, plus what the budget left after the loop's least and
+  // the replicas allows, the same for every model (a later candidate is not starved)
+  int planned_iterations_ = -1;
   std::string phase_;
 
   double elapsed() const {
@@ -162,7 +165,9 @@ class Calibrator {
           {"exponent", "", "normal contact law exponent n", mat.exponent, 0.25, 0.8, 2.5});
     else if (name == "polydispersity")
       // the same seed draws the same uniform numbers, so sizes scale with the width: common
-      // random numbers hold across widths
+      // random numbers hold across widths. (Fitting w^2, to which the stresses respond at
+      // leading order, was tried: on the +-30% set its fit stopped at mu 0.441, chi2 42, where
+      // fitting w reached mu 0.468, chi2 17; the probe at w = 0.1 sees enough of the spread.)
       m.params.push_back({"polydispersity", "", "diameters uniform in d (1 +- w)",
                           mat.polydispersity, 0.1, 0.0, 0.45});
     else if (name != "base")
@@ -290,12 +295,15 @@ class Calibrator {
     return e;
   }
 
-  // Runs the rest of the loop will take (held-out rows at two packings), for the budget.
-  std::size_t projected_runs() const {
+  // Runs one model takes at least: its sensitivity probe, min_iterations LM steps and the
+  // response-surface step on the fitted rows, its final evaluation at a second packing, and
+  // its held-out rows at two packings.
+  std::size_t model_runs_min() const {
     const std::size_t nf = fit_rows_.size(), nh = heldout_rows_.size();
-    const std::size_t per_fit = nf * (3 + opt_.max_iterations) + 2 * nh;
-    return per_fit * (1 + opt_.candidates.size());
+    return nf * (3 + static_cast<std::size_t>(std::max(0, opt_.min_iterations))) + 2 * nh;
   }
+  // Runs the rest of the loop will take at least (every model), for the budget.
+  std::size_t projected_runs() const { return model_runs_min() * (1 + opt_.candidates.size()); }
 
   // The baseline's replicas (packings at seed shifts 0, 1, ...): every row at two; a row whose
   // two disagree beyond their batch-means errors (3 s.e. in some quantity) gets two more; a row
@@ -350,6 +358,7 @@ class Calibrator {
       return std::sqrt(s2);
     };
     json notes = json::array();
+    std::size_t more_packings = 0, more_particles = 0;  // rows that got them
     const std::vector<std::size_t> disagree = rows_where([](const auto& x) {
       return std::abs(x[0].first - x[1].first) > 3.0 * std::hypot(x[0].second, x[1].second);
     });
@@ -359,6 +368,7 @@ class Calibrator {
           const Evaluation e = evaluate(base, {declared}, disagree, j * kReplicateSeedShift)[0];
           if (e.ok) add(e, disagree);
         }
+        more_packings = disagree.size();
       } else {
         notes.push_back("no budget for more packings at " + std::to_string(disagree.size()) +
                         " disagreeing rows");
@@ -382,6 +392,7 @@ class Calibrator {
           add(b1, bigger);
           replace_runs(e_all, b0, bigger);
           replace_runs(e_rep, b1, bigger);
+          more_particles = bigger.size();
         } else {
           throw std::runtime_error("the declared properties cannot be simulated at " +
                                    (b0.ok ? b1.failure : b0.failure));
@@ -441,8 +452,8 @@ class Calibrator {
     out["rows"] = rows;
     out["kappa_median"] = kappa_pool;
     out["rms_log_difference"] = std::sqrt(d2 / std::max<std::size_t>(1, v.size()));
-    out["rows_with_more_packings"] = disagree.size();
-    out["rows_with_more_particles"] = bigger.size();
+    out["rows_with_more_packings"] = more_packings;
+    out["rows_with_more_particles"] = more_particles;
     out["notes"] = notes;
     e_all = compare(all, e_all.runs);  // weights with the measured scatter
     e_rep = compare(all, e_rep.runs);
@@ -454,9 +465,11 @@ class Calibrator {
   struct Fit {
     Model model;
     std::vector<double> theta, se;
+    std::vector<bool> resolved;  // per parameter: its sensitivity stands above the runs' noise
     Evaluation eval;
     Evaluation final;   // the fitted rows at the fit's parameters at two packings: the criterion's
     Eigen::MatrixXd J;  // d r / d theta at theta
+    Eigen::ArrayXd J_noise;  // per column: Var(J_ik) / (run variance of quantity i)
     int iterations = 0;
     std::string note;
     json trace = json::array();  // (theta, chi2) of every LM trial
@@ -493,6 +506,10 @@ class Calibrator {
       }
     std::vector<std::pair<std::vector<double>, Evaluation>> seen = {{theta0, e0}};
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(e0.r.size(), P);
+    // per column: Var(J_ik) / s_i^2, what the runs' noise puts into it (see information());
+    // a forward difference over h has 2 / h^2; columns taken from J0 came from one
+    Eigen::ArrayXd jn(P);
+    for (std::size_t k = 0; k < P; ++k) jn[k] = 2.0 / std::pow(m.params[k].step, 2);
     for (std::size_t k = 0; k < P && static_cast<long>(k) < J0.cols(); ++k)
       if (!std::isnan(J0(0, k))) J.col(k) = J0.col(k);
     if (!probes.empty()) {
@@ -505,6 +522,7 @@ class Calibrator {
           continue;  // column stays 0: the parameter is not moved
         }
         J.col(k) = (pe[c].r - e0.r) / h;
+        jn[k] = 2.0 / (h * h);
         seen.emplace_back(probes[c], pe[c]);
       }
     }
@@ -512,7 +530,8 @@ class Calibrator {
     Evaluation best = e0;
     double lambda = 1e-3, trust = 1.0;
     const Eigen::VectorXd w = e0.sigma.array().inverse().square();
-    for (int it = 0; it < opt_.max_iterations; ++it) {
+    const int steps = planned_iterations_ >= 0 ? planned_iterations_ : opt_.max_iterations;
+    for (int it = 0; it < steps; ++it) {
       const Eigen::MatrixXd A = J.transpose() * w.asDiagonal() * J;
       const Eigen::VectorXd g = J.transpose() * w.asDiagonal() * best.r;
       Eigen::MatrixXd D = A.diagonal().asDiagonal();
@@ -543,6 +562,9 @@ class Calibrator {
         Eigen::VectorXd dth(P);
         for (std::size_t k = 0; k < P; ++k) dth[k] = trial[k] - theta[k];
         J += ((et.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
+        // the secant replaces J along u = dth / |dth| by a difference over |dth|
+        const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
+        jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
         theta = trial;
         best = et;
         lambda *= 0.1;
@@ -594,6 +616,9 @@ class Calibrator {
             theta = th;
             best = es;
             J = B;
+            // a regression slope's variance: s^2 (X'X)^-1 on the slope's diagonal
+            const Eigen::MatrixXd XtXi = (X.transpose() * X).inverse();
+            for (std::size_t k = 0; k < P; ++k) jn[k] = XtXi(k + 1, k + 1);
           }
         }
       }
@@ -601,15 +626,67 @@ class Calibrator {
     f.theta = theta;
     f.eval = best;
     f.J = J;
-    // covariance (J' W J)^-1, inflated by the misfit when chi2/dof > 1
+    f.J_noise = jn;
+    // covariance (J' W J)^-1 with the runs' noise taken out of J (information()), inflated by
+    // the misfit when chi2/dof > 1. A parameter whose measured sensitivity is all run noise is
+    // not resolved: its s.e. is infinite, and mu's then comes from mu's information alone.
     const long n = best.r.size();
-    const Eigen::VectorXd wb = best.sigma.array().inverse().square();
-    const Eigen::MatrixXd A = J.transpose() * wb.asDiagonal() * J;
+    const Information info = information(J, jn, best);
     const double scale = std::max(1.0, best.chi2 / std::max<long>(1, n - static_cast<long>(P)));
-    Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(P, P, NAN);
-    if (A.determinant() > 0) cov = A.inverse() * scale;
-    for (std::size_t k = 0; k < P; ++k) f.se.push_back(std::sqrt(std::max(0.0, cov(k, k))));
+    f.se.assign(P, kInf);
+    f.resolved = info.resolved;
+    std::vector<long> kept;  // the resolved parameters' covariance, from their block alone
+    for (std::size_t k = 0; k < P; ++k)
+      if (info.resolved[k]) kept.push_back(static_cast<long>(k));
+    Eigen::MatrixXd Ak(kept.size(), kept.size());
+    for (std::size_t a = 0; a < kept.size(); ++a)
+      for (std::size_t b = 0; b < kept.size(); ++b) Ak(a, b) = info.A(kept[a], kept[b]);
+    if (!kept.empty() && Eigen::LLT<Eigen::MatrixXd>(Ak).info() == Eigen::Success) {
+      const Eigen::MatrixXd cov = Ak.inverse() * scale;
+      for (std::size_t a = 0; a < kept.size(); ++a)
+        f.se[kept[a]] = std::sqrt(std::max(0.0, cov(a, a)));
+    }
     return f;
+  }
+
+  // The sensitivities in J are differences of runs a probe step h apart. The runs share their
+  // seed, but the trajectory is chaotic, so each difference carries up to twice one run's
+  // variance s^2, and J'WJ gains sum_i w_i 2 s_i^2 / h^2 that no parameter caused. On a
+  // parameter the stresses barely feel (a +-15% size spread of soft spheres moves tau_xy by
+  // about 2%, less than the packings' own scatter) that noise is all J holds, and J'WJ claimed
+  // an s.e. of w of 0.033 where w = 0.15 could not be told from 0. The expected noise (at its
+  // bound for independent runs) is subtracted; a parameter whose remaining information is not
+  // 2 standard deviations of that noise term above zero is not resolved, and its information
+  // is set to 0. The covariance of two columns' noise (it depends on the runs they share) is
+  // left out.
+  struct Information {
+    Eigen::MatrixXd A;
+    std::vector<bool> resolved;
+  };
+  // jn: per column, Var(J_ik) / s_i^2 (2 / h^2 for a forward difference over h, less where
+  // later secant steps or the response surface measured the slope over a longer baseline).
+  static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
+                                 const Evaluation& e) {
+    const Eigen::VectorXd w = e.sigma.array().inverse().square();
+    Information info{J.transpose() * w.asDiagonal() * J, {}};
+    const Eigen::ArrayXd noise = run_noise_weights(e);  // w_i s_i^2
+    for (long k = 0; k < info.A.rows(); ++k) {
+      const double expected = jn[k] * noise.sum();
+      const double sd = std::sqrt(2.0 * (jn[k] * noise).square().sum());  // chi2_1 per row
+      info.A(k, k) -= expected;
+      info.resolved.push_back(info.A(k, k) > 2.0 * sd);
+      if (!info.resolved.back()) {
+        info.A.row(k).setZero();
+        info.A.col(k).setZero();
+      }
+    }
+    return info;
+  }
+
+  // per quantity w_i s_i^2: the runs' variance (sigma^2 less the measurement's) in the weights
+  static Eigen::ArrayXd run_noise_weights(const Evaluation& e) {
+    const Eigen::ArrayXd s2 = e.sigma.array().square(), a2 = e.meas_rel.array().square();
+    return (s2 - a2).max(0.0) / s2;
   }
 
   // What the design could have seen, from the fitted rows' errors (2 s.e., about 95%): the
@@ -637,13 +714,19 @@ class Calibrator {
       const Eigen::VectorXd j0 = f.J.col(0), j1 = f.J.col(1);
       const double a00 = j0.dot(wf.asDiagonal() * j0), a01 = j0.dot(wf.asDiagonal() * j1);
       const Eigen::VectorXd perp = a00 > 0 ? Eigen::VectorXd(j1 - (a01 / a00) * j0) : j1;
-      const double info = perp.dot(wf.asDiagonal() * perp);
       const Parameter& ep = f.model.params.back();
-      json e = {{"name", f.model.name}, {"parameter", ep.name}};
-      if (info > 0) {
+      // the effect column's run noise out, as in information()
+      const bool resolved = f.resolved.size() > 1 && f.resolved.back();
+      const double jn1 = f.J_noise[f.J_noise.size() - 1];
+      const double info = perp.dot(wf.asDiagonal() * perp) - jn1 * run_noise_weights(f.eval).sum();
+      json e = {{"name", f.model.name}, {"parameter", ep.name}, {"resolved", resolved}};
+      if (resolved && info > 0) {
         const double dmin = 2.0 / std::sqrt(info);
         double rms_xy = 0;
-        for (long k : xy) rms_xy += std::pow(perp[k] * dmin, 2) / xy.size();
+        const Eigen::ArrayXd s2 =
+            (f.eval.sigma.array().square() - f.eval.meas_rel.array().square()).max(0.0);
+        for (long k : xy)  // its noise out too
+          rms_xy += std::max(0.0, perp[k] * perp[k] - jn1 * s2[k]) * dmin * dmin / xy.size();
         e["min_detectable_change"] = dmin;
         e["tau_xy_change_rms_pct_at_it"] = pct(std::sqrt(rms_xy));
       }
@@ -652,6 +735,11 @@ class Calibrator {
         e["ruled_out_beyond"] = {std::max(ep.lo, f.theta.back() - 2 * f.se.back()),
                                  std::min(ep.hi, f.theta.back() + 2 * f.se.back())};
         e["off_value"] = ep.start;
+      } else if (static_cast<int>(c) != chosen) {
+        e["ruled_out_beyond"] = nullptr;
+        e["off_value"] = ep.start;
+        e["ruled_out_note"] =
+            "nothing: the tau change this parameter makes is within the runs' noise here";
       }
       cands.push_back(e);
     }
@@ -915,6 +1003,13 @@ json Calibrator::run() {
   const json diagnosis_before = diagnose(e_all, all, e_all.runs);
 
   // 2. base fit: mu alone
+  {
+    const long left = static_cast<long>(opt_.run_budget) - static_cast<long>(runs_) -
+                      static_cast<long>(projected_runs());
+    const long per_step = static_cast<long>(fit_rows_.size() * (1 + opt_.candidates.size()));
+    const int lo = std::max(0, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
+    planned_iterations_ = std::clamp(lo + static_cast<int>(left > 0 ? left / per_step : 0), lo, hi);
+  }
   phase_ = "base fit";
   Fit fb = fit(base, declared, e0, Eigen::MatrixXd());
   const long n = e0.r.size();
@@ -1012,6 +1107,10 @@ json Calibrator::run() {
     std::string decided;
     if (at_bound)
       decided = "rejected: its parameter ends on a bound of its range";
+    else if (!std::isfinite(f.se.back()))
+      decided =
+          "rejected: the runs resolve no effect of its parameter (the stress change measured "
+          "for it is within the runs' noise)";
     else if (!significant)
       decided = "rejected: its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
                 " s.e. of the effect switched off (z " + fmt(z_off) + ")";
@@ -1167,6 +1266,7 @@ json Calibrator::run() {
   j["runs"] = runs_;
   j["run_budget"] = opt_.run_budget;
   j["runs_by_phase"] = phase_runs_;
+  j["lm_steps_per_fit"] = planned_iterations_;
   j["runs_executed"] = executed_;
   j["runs_cached"] = cached_;
   j["runs_failed"] = failed_;

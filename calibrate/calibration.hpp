@@ -37,8 +37,14 @@ struct CalibrationOptions {
   int jobs = 1;
   std::string cache_dir;   // run summaries <key>.json; empty: no cache
   int max_iterations = 3;  // LM steps per fit after the sensitivities
-  // runs the whole calibration may take; what the loop does not need goes to more packings
-  // (rows whose packings disagree) and more particles (rows that stay bistable)
+  // LM steps every fit gets; those up to max_iterations only within the run budget. With 2 on
+  // the 12-row +-30% size-spread set (budget 300: 264 runs) the polydispersity fit stopped
+  // short (mu 0.433, chi2 66 against 17 at 3 steps) and cohesion was adopted instead.
+  int min_iterations = 3;
+  // runs the whole calibration may take. The loop's least (every model fitted with
+  // min_iterations, evaluated at a second packing, its held-out rows at two) is reserved
+  // first; what remains goes to more packings (rows whose packings disagree) and more
+  // particles (rows that stay bistable), then to LM steps up to max_iterations.
   std::size_t run_budget = 300;
   int max_particles = 1000;     // the most a bistable row is raised to (4x per step)
   double max_packing_sd = 0.2;  // ln-scatter between packings that calls for more particles

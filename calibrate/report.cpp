@@ -289,7 +289,9 @@ void write_report(const json& rep, const std::string& dir) {
   md << "\nCost: " << rep["runs"] << " runs of a budget of "
      << rep.value("run_budget", json(nullptr)) << " (" << rep["runs_executed"] << " executed, "
      << rep["runs_cached"] << " from the cache; by phase "
-     << rep.value("runs_by_phase", json::object()).dump() << "), " << g(rep["wall_seconds"])
+     << rep.value("runs_by_phase", json::object()).dump() << "; "
+     << rep.value("lm_steps_per_fit", json(nullptr)).dump()
+     << " LM steps per fit, what the budget left after the replicas), " << g(rep["wall_seconds"])
      << " s wall; N = " << rep["settings"]["particles"] << ", seed " << rep["settings"]["seed"]
      << ", engine " << rep["settings"]["engine_version"].get<std::string>() << ".\n";
   std::ofstream f(dir + "/report.md");

@@ -289,3 +289,44 @@ TEST(Units, PhysicalToDimensionless) {
   EXPECT_NEAR(engine::tstar_of(m, 1000.0), 1000.0 * std::pow(0.006, 0.5) / 2.63e8, 1e-18);
   EXPECT_EQ(engine::law_of(*engine::material_preset("plastic-6mm-0.3g")), "power");
 }
+
+TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBudget) {
+  // every row "scatters" at a threshold of 1e-6 in ln: the mechanism for bistable rows near
+  // jamming (one packing jams, the other flows), exercised on cheap rows
+  calibrate::SyntheticSpec sp;
+  sp.declared = test_material();
+  for (double nu : {0.50, 0.56, 0.60}) sp.conditions.push_back({engine::Mode::volume, nu, 0, 10});
+  sp.noise = 0.04;
+  sp.particles = 100;
+  sp.max_strain = 6;
+  sp.target_se = 0.05;
+  sp.seed = 5;
+  regime::BatchOptions bo;
+  bo.cache_dir = cache_dir();
+  bo.jobs = 2;
+  const calibrate::Dataset d = calibrate::synthesize(sp, bo);
+  calibrate::CalibrationOptions o;
+  o.particles = 60;
+  o.max_particles = 240;
+  o.max_packing_sd = 1e-6;
+  o.max_strain = 6;
+  o.target_se = 0.05;
+  o.jobs = 2;
+  o.cache_dir = cache_dir();
+  o.candidates = {"cohesion"};
+  o.run_budget = 1000;
+  const json rich = calibrate::run_calibration(d, o);
+  EXPECT_EQ(rich["replicate"]["rows_with_more_particles"], 3) << rich["replicate"].dump();
+  for (const json& r : rich["replicate"]["rows"]) EXPECT_EQ(r["particles"], 240) << r.dump();
+  EXPECT_LE(rich["runs"].get<int>(), 1000);
+  // a budget the loop's least already uses up: N stays, and the report says why
+  o.run_budget = 20;
+  const json poor = calibrate::run_calibration(d, o);
+  EXPECT_EQ(poor["replicate"]["rows_with_more_particles"], 0);
+  for (const json& r : poor["replicate"]["rows"]) EXPECT_EQ(r["particles"], 60) << r.dump();
+  EXPECT_NE(poor["replicate"]["notes"].dump().find("no budget for more particles"),
+            std::string::npos)
+      << poor["replicate"].dump();
+  std::printf("budget 1000: %d runs, budget 20: %d runs (the loop's least)\n",
+              rich["runs"].get<int>(), poor["runs"].get<int>());
+}

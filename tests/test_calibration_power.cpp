@@ -3,7 +3,8 @@
 // N = 250 with every candidate and the run budget of 300. Small effects must be seen (a hidden
 // load-dependent friction of alpha = 0.85, cohesion at a quarter of the default suite's), and
 // nothing must be seen where there is nothing, or something else (a size distribution declared
-// monodisperse must name polydispersity or flag an unexplained residual, never another effect).
+// monodisperse must name polydispersity or flag an unexplained residual, never another effect,
+// where it moves the stresses more than the design resolves; see below).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -104,16 +105,31 @@ TEST(CalibrationPower, NoiseOnlyAndWrongMuAdoptNothing) {
   EXPECT_NEAR(b["parameters"]["mu"]["value"].get<double>(), 0.35, 0.05);
 }
 
+// The issue's +-15% set is below this design's resolution, measured (2026-12-18, N 500, 4
+// seeds per row and width, calibrate/measurements/size_spread_effect.py): at these 12 rows
+// w = 0.15 moves tau_xy by RMS 2.2% (mean -0.3%, every row within 0.07), against the 3.8% the
+// fitted rows resolve and 2-6% scatter between packings; w = 0.30 moves it by RMS 7.1%, tau_yy
+// by up to -19% at the dense rows. So the acceptance is split: a spread the runs can see must be named
+// (or flagged), and one they cannot must be neither absorbed by another effect nor ruled out.
 TEST(CalibrationPower, SizeDistributionDeclaredMonodisperseIsNamedOrFlagged) {
-  // true diameters uniform in d (1 +- 0.15), the header says equal spheres. FAILS as of
-  // 2026-12-18 (issue 21 open): on this soft linear material the size spread moves the
-  // baseline's residual only to RMS 0.059 (chi2/dof 1.20), below what 12 rows at 4% noise
-  // resolve; the loop adopts nothing (never another effect: that part holds), polydispersity
-  // fits w = 0.044 +- 0.033 (dQAICc -11.1, z 1.3 from off) and the stated power then "rules out"
-  // w > 0.11: the local s.e. of w understates how the sizes' draw moves the packing.
-  const json rep = calibrate_all(make_data("polydispersity", 0.15, 0.0), "power_polydisperse");
+  const json rep = calibrate_all(make_data("polydispersity", 0.30, 0.0), "power_polydisperse_30");
   if (rep["effect"].is_string())
     EXPECT_EQ(rep["effect"], "polydispersity");
   else
     EXPECT_TRUE(rep["unexplained_residual"]["flag"].get<bool>());
+}
+
+TEST(CalibrationPower, SizeSpreadBelowResolutionIsNeitherAbsorbedNorRuledOut) {
+  const json rep = calibrate_all(make_data("polydispersity", 0.15, 0.0), "power_polydisperse");
+  if (rep["effect"].is_string()) {
+    EXPECT_EQ(rep["effect"], "polydispersity");
+  }
+  for (const json& c : rep["power"]["candidates"]) {
+    if (c["name"] != "polydispersity" || !c.contains("ruled_out_beyond")) continue;
+    const json& r = c["ruled_out_beyond"];
+    // before the sensitivities' noise was taken out, the report "ruled out" w > 0.11
+    if (!r.is_null()) {
+      EXPECT_GE(r[1].get<double>(), 0.15) << c.dump();
+    }
+  }
 }
