@@ -59,7 +59,7 @@ target_link_libraries(regimemap_schema PUBLIC regimemap_engine nlohmann_json::nl
                       OpenSSL::Crypto)
 
 # io/: run files (HDF5 + XDMF) and summary JSON
-add_library(regimemap_io STATIC io/summary_json.cpp io/run_file.cpp)
+add_library(regimemap_io STATIC io/summary_json.cpp io/run_file.cpp io/checkpoint.cpp)
 target_include_directories(regimemap_io PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(regimemap_io PUBLIC regimemap_schema ${HDF5_C_LIBRARIES})
 

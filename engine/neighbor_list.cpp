@@ -304,4 +304,21 @@ bool NeighborList::needs_rebuild_after(double max_drift2, const ShearBox& box) c
   return 2.0 * std::sqrt(max_drift2) >= budget;
 }
 
+NeighborListState NeighborList::state() const {
+  NeighborListState s;
+  s.start = start, s.nbr = nbr, s.owner = owner;
+  s.image = image, s.in_contact = in_contact, s.hist = hist;
+  s.builds = builds, s.brute_force_used = brute_force_used;
+  s.s_ref = s_ref_, s.box_ref = box_ref_, s.skin = skin_, s.cut_max = cut_max_;
+  return s;
+}
+
+void NeighborList::restore(NeighborListState s) {
+  start = std::move(s.start), nbr = std::move(s.nbr), owner = std::move(s.owner);
+  image = std::move(s.image), in_contact = std::move(s.in_contact), hist = std::move(s.hist);
+  builds = s.builds, brute_force_used = s.brute_force_used;
+  s_ref_ = std::move(s.s_ref), box_ref_ = s.box_ref, skin_ = s.skin, cut_max_ = s.cut_max;
+  remap_.clear();
+}
+
 }  // namespace regimemap::engine

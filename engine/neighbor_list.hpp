@@ -9,6 +9,7 @@
 #include "engine/contact/contact_model.hpp"
 #include "engine/particles.hpp"
 #include "engine/shear_box.hpp"
+#include "engine/simulation_state.hpp"
 
 namespace regimemap::engine {
 
@@ -48,6 +49,9 @@ class NeighborList {
     return r - box.from_fractional(s_ref_[i]);
   }
   bool needs_rebuild_after(double max_drift2, const ShearBox& box) const;
+  // The list as plain data (checkpoints) and back; restore() needs no build afterwards.
+  NeighborListState state() const;
+  void restore(NeighborListState s);
   // Slow all-pairs reference (the test oracle for the cell search).
   static void all_pairs(const Particles& p, const ShearBox& box, double skin,
                         std::vector<int>& start, std::vector<int>& nbr,

@@ -186,17 +186,27 @@ static int effective_threads(const RunParams& p) {
   return std::max(1, std::min(p.threads, p.particles / 1500));
 }
 
-RunResult run_point(const RunParams& params, const RunHooks& hooks) {
+RunResult run_point(const RunParams& params, const RunHooks& hooks, const RunCheckpoint* resume) {
   validate(params);
   RunParams prm = params;
   prm.threads = effective_threads(params);
+  if (resume) {
+    // (that the checkpoint is of this run, the caller checks by run key; these would not run)
+    const RunParams& saved = resume->params;
+    if (saved.particles != prm.particles || saved.mode != prm.mode || saved.seed != prm.seed)
+      throw ParamError("resume", "the checkpoint is of another run (particles, mode or seed)");
+    if (resume->engine_version != engine_version())
+      throw ParamError("resume", "the checkpoint was written by engine " + resume->engine_version +
+                                     ", this is " + engine_version());
+  }
   const double n = law_exponent(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, n);
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::run_hertz(prm, spec, hooks);
-  if (spec.normal == "power" && spec.exponent != 1.0) return detail::run_power(prm, spec, hooks);
-  return detail::run_linear(prm, spec, hooks);
+  if (spec.normal == "hertz") return detail::run_hertz(prm, spec, hooks, resume);
+  if (spec.normal == "power" && spec.exponent != 1.0)
+    return detail::run_power(prm, spec, hooks, resume);
+  return detail::run_linear(prm, spec, hooks, resume);
 }
 
 }  // namespace regimemap::engine

@@ -9,6 +9,7 @@
 #include "engine/params.hpp"
 #include "engine/particles.hpp"
 #include "engine/shear_box.hpp"
+#include "engine/simulation_state.hpp"
 
 namespace regimemap::engine {
 
@@ -85,16 +86,48 @@ struct Progress {
   long steps = 0;
 };
 
+// A run stopped at the close of a block of its shear phase: run_point(params, hooks, &it)
+// goes on from there and gives the summary and time series of the uninterrupted run, to the
+// last digit for the same thread count (wall-clock figures aside).
+struct RunCheckpoint {
+  RunParams params;  // threads: the effective count of the run that saved it
+  std::string engine_version;
+  SimulationState simulation;
+  double binary_collision_time = 0;
+  double shear_start_time = 0;  // simulation time at the start of the shear phase
+  double wall_seconds = 0;      // spent so far
+  double strain = 0;            // shear strain at the checkpoint
+  // The run loop's record so far, one vector per quantity (same order as quantities): block
+  // means (sums for the event counts) and every sample; block_first_row[b] is block b's first
+  // sample.
+  std::vector<std::string> quantities;
+  std::vector<std::vector<double>> block_means, samples;
+  std::vector<int> block_first_row;
+};
+
 struct RunHooks {
   // Called about every block; return false to stop the run (it ends as failed, "cancelled").
   std::function<bool(const Progress&)> progress;
   // Called at every sample of the shear phase with the live state (tests, diagnostics).
   std::function<void(const Particles&, const ShearBox&, const Sample&)> on_sample;
+  // At the close of a shear block that does not end the run: if checkpoint_due(progress) says
+  // so, checkpoint() gets the state to resume from (the caller decides how often: wall time).
+  std::function<bool(const Progress&)> checkpoint_due;
+  std::function<void(const RunCheckpoint&)> checkpoint;
+  // The time series as it grows: at each block's close the rows of that block, in the final
+  // series' columns, first_row its first row's index; a resumed run first hands over the rows
+  // its checkpoint holds (first_row 0).
+  std::function<void(const TimeSeries& rows, std::size_t first_row)> on_rows;
 };
 
 // Runs the point. Throws ParamError for invalid parameters; numerical trouble during the run
 // ends it with status "failed" and a reason, never an exception or a hang.
-RunResult run_point(const RunParams& params, const RunHooks& hooks = {});
+// With resume: goes on from the checkpoint, which must be of these parameters (the caller
+// checks the run key; the engine refuses another particle count, mode, seed or engine version
+// with ParamError "resume"). Resumed with another thread count, it is statistically the same
+// run, not the same digits.
+RunResult run_point(const RunParams& params, const RunHooks& hooks = {},
+                    const RunCheckpoint* resume = nullptr);
 
 // Wall time of steady shear steps after start-up and a warm-up strain (for bench/).
 struct SteadyShearTiming {

@@ -98,18 +98,11 @@ struct Started {
   bool cancelled;
 };
 
-template <class Model>
-Started<Model> start_up(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
-                        const RunHooks& hooks) {
-  Start st = random_start(prm, prm.skin);
-  const int n = prm.particles;
-  double mmin = INFINITY;
-  for (double m : st.particles.mass) mmin = std::min(mmin, m);
-  const double gamma = st.box.shear_rate;
-  // binary collision at the shear velocity over one diameter, between the two lightest spheres
+// The integrator's settings for a run whose binary collision time is tbc.
+inline SimulationSettings simulation_settings(const RunParams& prm,
+                                              const contact::ContactSpec& spec, double tbc,
+                                              double gamma) {
   const DimensionlessCollision dc = dimensionless_collision(spec.alpha, spec.exponent);
-  const double tbc =
-      binary_collision_time(spec.k, spec.exponent, spec.alpha, 0.5 * mmin, gamma * 1.0);
   SimulationSettings set;
   set.dt = prm.dt_fraction * tbc;
   set.skin = prm.skin;
@@ -125,6 +118,21 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
     // ShearSimulation::update_stress_control)
     set.stress.relax_time = std::clamp(0.2 / std::abs(gamma), 10.0 * tbc, 50.0 * tbc);
   }
+  return set;
+}
+
+template <class Model>
+Started<Model> start_up(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
+                        const RunHooks& hooks) {
+  Start st = random_start(prm, prm.skin);
+  const int n = prm.particles;
+  double mmin = INFINITY;
+  for (double m : st.particles.mass) mmin = std::min(mmin, m);
+  const double gamma = st.box.shear_rate;
+  // binary collision at the shear velocity over one diameter, between the two lightest spheres
+  const double tbc =
+      binary_collision_time(spec.k, spec.exponent, spec.alpha, 0.5 * mmin, gamma * 1.0);
+  const SimulationSettings set = simulation_settings(prm, spec, tbc, gamma);
   std::vector<double> final_radius(st.particles.cut_radius);
 
   // frictionless growth under shear (friction would jam the packing below nu)
@@ -156,10 +164,43 @@ Started<Model> start_up(const Model& model, const RunParams& prm, const contact:
   return out;
 }
 
+// The simulation of a checkpoint, as it was when saved.
+template <class Model>
+Started<Model> resume_from(const Model& model, const RunParams& prm,
+                           const contact::ContactSpec& spec, const RunCheckpoint& cp) {
+  const double tbc = cp.binary_collision_time;
+  SimulationSettings set = simulation_settings(prm, spec, tbc, cp.simulation.box.shear_rate);
+  Started<Model> out{ShearSimulation<Model>(model, cp.simulation, set), tbc, false};
+  out.sim.nl.sort_min_particles = spatial_sort_threshold(prm.spatial_sort);
+  return out;
+}
+
+// Time-series rows [from, to) of the per-sample record, in the run file's columns: the
+// per-sample contact-time ratio in place of the raw sums.
+inline TimeSeries series_rows(const std::vector<std::vector<double>>& rows, std::size_t from,
+                              std::size_t to) {
+  TimeSeries ts;
+  auto part = [&](int q) {
+    return std::vector<double>(rows[q].begin() + static_cast<long>(from),
+                               rows[q].begin() + static_cast<long>(to));
+  };
+  for (int q = 0; q < kCount; ++q) {
+    if (q == kRatioSum || q == kEvents) continue;
+    ts.column(kNames[q]) = part(q);
+  }
+  std::vector<double>& ctr = ts.column("contact_time_ratio");
+  for (std::size_t r = from; r < to; ++r)
+    ctr.push_back(rows[kEvents][r] > 0 ? rows[kRatioSum][r] / rows[kEvents][r] : NAN);
+  ts.column("contact_events") = part(kEvents);
+  return ts;
+}
+
 template <class Model>
 RunResult run_with_model(const Model& model, const RunParams& prm, const contact::ContactSpec& spec,
-                         const RunHooks& hooks) {
-  const auto wall0 = std::chrono::steady_clock::now();
+                         const RunHooks& hooks, const RunCheckpoint* resume) {
+  const auto wall0 = std::chrono::steady_clock::now() -
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(resume ? resume->wall_seconds : 0.0));
   RunResult res;
   RunSummary& sm = res.summary;
   sm.params = prm;
@@ -172,7 +213,20 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   const int n = prm.particles;
 
   const bool stress = prm.mode == Mode::stress;
-  Started<Model> su = start_up(model, prm, spec, hooks);
+  if (resume) {
+    bool same = resume->quantities.size() == std::size_t(kCount) &&
+                resume->block_means.size() == std::size_t(kCount) &&
+                resume->samples.size() == std::size_t(kCount) &&
+                resume->simulation.particles.size() == std::size_t(prm.particles);
+    for (int q = 0; same && q < kCount; ++q)
+      same = resume->quantities[q] == kNames[q] &&
+             resume->block_means[q].size() == resume->block_means[0].size() &&
+             resume->samples[q].size() == resume->samples[0].size();
+    same = same && resume->block_first_row.size() == resume->block_means[0].size() + 1;
+    if (!same) throw ParamError("resume", "the checkpoint's record does not fit this engine");
+  }
+  Started<Model> su =
+      resume ? resume_from(model, prm, spec, *resume) : start_up(model, prm, spec, hooks);
   ShearSimulation<Model>& sim = su.sim;
   const double gamma = sim.box.shear_rate;
   sm.dt = sim.set.dt;
@@ -212,7 +266,7 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   if (su.cancelled) return finish("failed", "cancelled");
 
   // shear phase
-  const double t0 = sim.time;
+  const double t0 = resume ? resume->shear_start_time : sim.time;
   const long sample_every = std::max(1L, std::lround(0.01 / (gamma * sim.set.dt)));
   std::vector<std::vector<double>> blocks(kCount);  // block means
   std::vector<double> acc(kCount, 0.0);
@@ -221,6 +275,12 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   std::vector<std::vector<double>> rows(kCount);
   std::vector<int> block_first_row{0};
   int trunc = 0;
+  if (resume) {
+    blocks = resume->block_means;
+    rows = resume->samples;
+    block_first_row = resume->block_first_row;
+    if (hooks.on_rows) hooks.on_rows(series_rows(rows, 0, rows[0].size()), 0);
+  }
 
   for (;;) {
     for (long k = 1; k < sample_every; ++k) sim.step();
@@ -285,6 +345,9 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
     block_max_overlap = 0;
     in_block = 0;
     block_first_row.push_back(static_cast<int>(rows[0].size()));
+    if (hooks.on_rows)
+      hooks.on_rows(series_rows(rows, block_first_row[nblocks], rows[0].size()),
+                    block_first_row[nblocks]);
     const int m = nblocks + 1;
     trunc = std::max(mser_truncation(blocks[kYY]), mser_truncation(blocks[kXY]));
     if (stress) trunc = std::max(trunc, mser_truncation(blocks[kNu]));
@@ -300,24 +363,40 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
         rel_nu = e.se / e.mean;
       }
     }
-    if (hooks.progress) {
-      Progress pr;
-      pr.phase = "shear";
-      pr.strain = s.strain;
-      pr.max_strain = prm.max_strain;
-      pr.rel_se_yy = rel_yy;
-      pr.rel_se_xy = rel_xy;
-      pr.nu = blocks[kNu].back();
-      pr.tau_yy = blocks[kYY].back();
-      pr.tau_xy = blocks[kXY].back();
-      pr.tau0 = stress ? sim.set.stress.tau0 : 0.0;
-      pr.steps = sim.steps;
-      if (!hooks.progress(pr)) return finish("failed", "cancelled");
-    }
+    Progress pr;
+    pr.phase = "shear";
+    pr.strain = s.strain;
+    pr.max_strain = prm.max_strain;
+    pr.rel_se_yy = rel_yy;
+    pr.rel_se_xy = rel_xy;
+    pr.nu = blocks[kNu].back();
+    pr.tau_yy = blocks[kYY].back();
+    pr.tau_xy = blocks[kXY].back();
+    pr.tau0 = stress ? sim.set.stress.tau0 : 0.0;
+    pr.steps = sim.steps;
+    if (hooks.progress && !hooks.progress(pr)) return finish("failed", "cancelled");
     const bool converged =
         enough && rel_yy <= prm.target_se && rel_xy <= prm.target_se && rel_nu <= prm.target_se;
     const bool limit = s.strain >= prm.max_strain - 1e-9;
-    if (!converged && !limit) continue;
+    if (!converged && !limit) {
+      if (hooks.checkpoint && hooks.checkpoint_due && hooks.checkpoint_due(pr)) {
+        RunCheckpoint cp;
+        cp.params = prm;
+        cp.engine_version = sm.engine_version;
+        cp.simulation = sim.state();
+        cp.binary_collision_time = su.tbc;
+        cp.shear_start_time = t0;
+        cp.wall_seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+        cp.strain = s.strain;
+        cp.quantities.assign(kNames, kNames + kCount);
+        cp.block_means = blocks;
+        cp.samples = rows;
+        cp.block_first_row = block_first_row;
+        hooks.checkpoint(cp);
+      }
+      continue;
+    }
 
     // steady-state statistics over blocks [trunc, m)
     sm.strain = s.strain;
@@ -376,15 +455,7 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
 
     // time series, with the per-sample contact-time ratio in place of the raw sums
     TimeSeries& ts = res.series;
-    for (int q = 0; q < kCount; ++q) {
-      if (q == kRatioSum || q == kEvents) continue;
-      ts.column(kNames[q]) = rows[q];
-    }
-    std::vector<double>& ctr = ts.column("contact_time_ratio");
-    ctr.resize(rows[0].size());
-    for (std::size_t r = 0; r < ctr.size(); ++r)
-      ctr[r] = rows[kEvents][r] > 0 ? rows[kRatioSum][r] / rows[kEvents][r] : NAN;
-    ts.column("contact_events") = rows[kEvents];
+    ts = series_rows(rows, 0, rows[0].size());
     ts.steady_start_row = block_first_row[trunc];
     const bool ok = converged;
     if (stress &&
@@ -494,9 +565,10 @@ std::vector<SteadyShearTiming> time_with_model(const Model& model, const RunPara
 // for one normal law.
 template <class Normal>
 RunResult run_normal(const Normal& normal, const RunParams& prm, const contact::ContactSpec& spec,
-                     const RunHooks& hooks) {
-  return contact::detail::pick_damping(
-      spec, normal, [&](const auto& model) { return run_with_model(model, prm, spec, hooks); });
+                     const RunHooks& hooks, const RunCheckpoint* resume) {
+  return contact::detail::pick_damping(spec, normal, [&](const auto& model) {
+    return run_with_model(model, prm, spec, hooks, resume);
+  });
 }
 template <class Normal>
 std::vector<SteadyShearTiming> time_normal(const Normal& normal, const RunParams& prm,
@@ -506,9 +578,12 @@ std::vector<SteadyShearTiming> time_normal(const Normal& normal, const RunParams
       spec, normal, [&](const auto& model) { return time_with_model(model, prm, spec, plan); });
 }
 
-RunResult run_linear(const RunParams&, const contact::ContactSpec&, const RunHooks&);
-RunResult run_hertz(const RunParams&, const contact::ContactSpec&, const RunHooks&);
-RunResult run_power(const RunParams&, const contact::ContactSpec&, const RunHooks&);
+RunResult run_linear(const RunParams&, const contact::ContactSpec&, const RunHooks&,
+                     const RunCheckpoint*);
+RunResult run_hertz(const RunParams&, const contact::ContactSpec&, const RunHooks&,
+                    const RunCheckpoint*);
+RunResult run_power(const RunParams&, const contact::ContactSpec&, const RunHooks&,
+                    const RunCheckpoint*);
 std::vector<SteadyShearTiming> time_linear(const RunParams&, const contact::ContactSpec&,
                                            const TimingPlan&);
 std::vector<SteadyShearTiming> time_hertz(const RunParams&, const contact::ContactSpec&,

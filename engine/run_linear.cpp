@@ -3,8 +3,9 @@
 
 namespace regimemap::engine::detail {
 
-RunResult run_linear(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h) {
-  return run_normal(contact::NormalLinear{s.k}, p, s, h);
+RunResult run_linear(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h,
+                     const RunCheckpoint* resume) {
+  return run_normal(contact::NormalLinear{s.k}, p, s, h, resume);
 }
 
 std::vector<SteadyShearTiming> time_linear(const RunParams& p, const contact::ContactSpec& s,

@@ -3,8 +3,9 @@
 
 namespace regimemap::engine::detail {
 
-RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h) {
-  return run_normal(contact::NormalPower{s.k, s.exponent}, p, s, h);
+RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h,
+                    const RunCheckpoint* resume) {
+  return run_normal(contact::NormalPower{s.k, s.exponent}, p, s, h, resume);
 }
 
 std::vector<SteadyShearTiming> time_power(const RunParams& p, const contact::ContactSpec& s,

@@ -68,6 +68,46 @@ class ShearSimulation {
     nl.build(p, box, set.skin, t);
     compute_forces<false, false>();
   }
+  // Resumes a saved state (state()): nothing is rebuilt or re-evaluated, so the next step is
+  // the one the saved simulation would have taken.
+  ShearSimulation(Model m, SimulationState st, SimulationSettings s)
+      : model(m), p(std::move(st.particles)), box(st.box), set(s) {
+    set.threads = std::max(1, set.threads);
+    scratch_.resize(set.threads);
+    acc_.resize(set.threads);
+    time = st.time;
+    steps = st.steps;
+    dilation_rate = st.dilation_rate;
+    tau_yy_now = st.tau_yy_now;
+    solid_volume_ = st.solid_volume;
+    uniform_mass_ =
+        std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
+    k_smooth_ = st.k_smooth;
+    error_sign_start_ = st.error_sign_start;
+    target_reached_ = st.target_reached;
+    contact_ratio_sum_ = st.contact_ratio_sum;
+    contact_events_ = st.contact_events;
+    nl.restore(std::move(st.neighbors));
+    update_split();
+  }
+
+  SimulationState state() const {
+    SimulationState st;
+    st.particles = p;
+    st.box = box;
+    st.time = time;
+    st.steps = steps;
+    st.solid_volume = solid_volume_;
+    st.dilation_rate = dilation_rate;
+    st.tau_yy_now = tau_yy_now;
+    st.k_smooth = k_smooth_;
+    st.error_sign_start = error_sign_start_;
+    st.target_reached = target_reached_;
+    st.contact_ratio_sum = contact_ratio_sum_;
+    st.contact_events = contact_events_;
+    st.neighbors = nl.state();
+    return st;
+  }
 
   // Binary collision time for a pair of reduced mass m_eff hitting at normal speed v.
   double collision_time(double m_eff, double v) const {

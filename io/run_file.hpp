@@ -36,6 +36,31 @@ namespace regimemap::io {
 void write_run_file(const std::string& path, const engine::RunResult& result,
                     const std::string& summary_json, const std::string& params_json);
 
+// A run's time series as it grows, in a file of its own (by convention the run file's path +
+// ".partial"): the root attributes and /parameters of a run file, /timeseries/<column> as
+// extendable chunked datasets, root attr status = "running". Every append is flushed, so a
+// killed run leaves its series up to the last block readable (h5py, read_run_series). The
+// finished run is written by write_run_file as before; the partial file is then removed.
+class RunFileStream {
+ public:
+  RunFileStream(const std::string& path, const engine::RunParams& params,
+                const std::string& params_json, const std::string& engine_version);
+  ~RunFileStream();
+  RunFileStream(const RunFileStream&) = delete;
+  RunFileStream& operator=(const RunFileStream&) = delete;
+  // Rows [first_row, first_row + rows) of the series: first_row must not exceed the rows
+  // written (a smaller one overwrites from there, as a resumed run does).
+  void append(const engine::TimeSeries& rows, std::size_t first_row);
+  std::size_t rows() const;
+
+ private:
+  struct Impl;
+  Impl* impl_;
+};
+
+// The time series of a run file or of a partial one (column name -> values, in column order).
+std::vector<std::pair<std::string, std::vector<double>>> read_run_series(const std::string& path);
+
 struct RunFileContents {
   std::string summary_json, params_json;
   std::vector<std::string> series_names;  // in the order they were written
