@@ -1,13 +1,17 @@
 // regimemap point: one run at one point; prints the run summary JSON on stdout.
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "engine/run.hpp"
+#include "io/checkpoint.hpp"
 #include "io/run_file.hpp"
 #include "io/summary_json.hpp"
 #include "schema/canonical.hpp"
@@ -18,15 +22,63 @@ void add_point_command(CLI::App& app) {
   auto opts = std::make_shared<RunOptions>();
   auto out = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
+  auto resume = std::make_shared<bool>(false);
+  auto checkpoint_every = std::make_shared<double>(300.0);
   CLI::App* c = app.add_subcommand("point", "run one steady-shear point and print its summary");
   add_run_options(c, *opts);
   c->add_option("--out", *out, "write the HDF5 run file (and an .xdmf sidecar) here");
   c->add_flag("--quiet", *quiet, "no progress on stderr");
-  c->callback([opts, out, quiet]() {
+  c->add_option("--checkpoint-every", *checkpoint_every,
+                "with --out: save OUT.checkpoint every this many seconds of wall time (0: never); "
+                "the time series grows in OUT.partial meanwhile")
+      ->check(CLI::Range(0.0, 1e7));
+  c->add_flag("--resume", *resume,
+              "with --out: go on from OUT.checkpoint if there is one (same parameters), else "
+              "start from the beginning");
+  c->callback([opts, out, quiet, resume, checkpoint_every]() {
     finish_run_options(*opts);
     const engine::RunParams& p = opts->params;
     engine::validate(p);
+    if (*resume && out->empty()) throw CLI::ValidationError("--resume", "needs --out");
     engine::RunHooks hooks;
+    const std::string params_json = schema::canonical_params_string(p);
+    const std::string key = schema::run_key(p, engine::engine_version());
+    const std::string checkpoint_path = *out + ".checkpoint", partial_path = *out + ".partial";
+    std::optional<io::CheckpointFile> from;
+    if (*resume && std::filesystem::exists(checkpoint_path)) {
+      from = io::read_checkpoint(checkpoint_path);
+      if (from->key != key)
+        throw CLI::ValidationError("--resume", "the checkpoint " + checkpoint_path +
+                                                   " is of another run (key " +
+                                                   from->key.substr(0, 12) + ", this run " +
+                                                   key.substr(0, 12) + "); remove it");
+      if (!*quiet)
+        std::fprintf(stderr, "resuming from %s at strain %.1f\n", checkpoint_path.c_str(),
+                     from->checkpoint.strain);
+    } else if (*resume && !*quiet) {
+      std::fprintf(stderr, "no checkpoint at %s; starting from the beginning\n",
+                   checkpoint_path.c_str());
+    }
+    std::unique_ptr<io::RunFileStream> stream;
+    if (!out->empty()) {
+      stream = std::make_unique<io::RunFileStream>(partial_path, p, params_json,
+                                                   engine::engine_version());
+      hooks.on_rows = [&stream](const engine::TimeSeries& rows, std::size_t first) {
+        stream->append(rows, first);
+      };
+      if (*checkpoint_every > 0) {
+        auto last = std::make_shared<std::chrono::steady_clock::time_point>(
+            std::chrono::steady_clock::now());
+        const double every = *checkpoint_every;
+        hooks.checkpoint_due = [last, every](const engine::Progress&) {
+          return std::chrono::steady_clock::now() - *last >= std::chrono::duration<double>(every);
+        };
+        hooks.checkpoint = [last, checkpoint_path](const engine::RunCheckpoint& cp) {
+          io::write_checkpoint(checkpoint_path, cp);
+          *last = std::chrono::steady_clock::now();
+        };
+      }
+    }
     const bool tty = isatty(STDERR_FILENO);
     if (!*quiet) {
       hooks.progress = [tty](const engine::Progress& pr) {
@@ -43,9 +95,8 @@ void add_point_command(CLI::App& app) {
         return true;
       };
     }
-    const engine::RunResult r = engine::run_point(p, hooks);
+    const engine::RunResult r = engine::run_point(p, hooks, from ? &from->checkpoint : nullptr);
     if (!*quiet && tty) std::fprintf(stderr, "\n");
-    const std::string key = schema::run_key(p, r.summary.engine_version);
     nlohmann::json j = io::summary_to_json(r.summary, key);
     if (opts->resolved) {  // physical units: the material, its k*, and the stresses in Pa
       const engine::Material& m = *opts->resolved;
@@ -68,7 +119,13 @@ void add_point_command(CLI::App& app) {
         std::fprintf(stderr, "material %s at shear rate %g 1/s: k* = %.4g\n", m.name.c_str(), g,
                      p.kstar);
     }
-    if (!out->empty()) io::write_run_file(*out, r, j.dump(), schema::canonical_params_string(p));
+    if (!out->empty()) {
+      io::write_run_file(*out, r, j.dump(), params_json);
+      stream.reset();
+      std::error_code ec;  // the run is whole: its partial file and checkpoint have served
+      std::filesystem::remove(partial_path, ec);
+      std::filesystem::remove(checkpoint_path, ec);
+    }
     std::cout << j.dump(2) << std::endl;
     if (r.summary.status == "failed") throw CLI::RuntimeError(3);
   });
