@@ -29,6 +29,10 @@ void add_serve_command(CLI::App& app) {
   c->add_option("--threads", o->threads, "network threads (default 2)")->check(CLI::Range(1, 64));
   c->add_option("--worker-threads", o->worker_threads, "engine threads per worker (default 1)")
       ->check(CLI::Range(1, 1024));
+  c->add_option("--worker-checkpoint-every", o->worker_checkpoint_seconds,
+                "local workers save and upload a running run's checkpoint this often, in seconds "
+                "of wall time (default 300; 0: never)")
+      ->check(CLI::Range(0.0, 1e7));
   c->add_option("--max-body-kib", o->max_body_kib, "largest JSON request body (default 64)")
       ->check(CLI::Range(1, 1 << 20));
   c->add_option("--max-upload-mib", o->max_upload_mib, "largest run file upload (default 1024)")

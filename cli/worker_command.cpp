@@ -19,6 +19,10 @@ void add_worker_command(CLI::App& app) {
   c->add_option("--max-poll", o->max_poll_seconds,
                 "longest wait between lease attempts when the queue is empty (default 2 s)")
       ->check(CLI::Range(0.05, 600.0));
+  c->add_option("--checkpoint-every", o->checkpoint_seconds,
+                "upload a running run's checkpoint this often, in seconds of wall time (default "
+                "300; 0: never); a run leased with a checkpoint resumes from it")
+      ->check(CLI::Range(0.0, 1e7));
   c->callback([o]() {
     const int rc = worker::run_worker(*o);
     if (rc != 0) throw CLI::RuntimeError(rc);

@@ -997,6 +997,24 @@ std::map<std::string, long> Store::run_counts() {
   return c;
 }
 
+Outcome Store::checkpoint(const std::string& key, const std::string& token, const json& detail) {
+  Impl& i = *impl_;
+  auto h = i.held(key);
+  if (!h.found) return Outcome::not_found;
+  if (h.status != "running" || h.token != token) return Outcome::stale;
+  i.event(key, "checkpoint", token, h.owner, detail.dump());
+  return Outcome::ok;
+}
+
+std::optional<json> Store::last_checkpoint(const std::string& key) {
+  auto s = impl_->q(
+      "SELECT detail FROM run_events WHERE run_key = ?1 AND event = 'checkpoint' "
+      "ORDER BY id DESC LIMIT 1");
+  s.bind(1, key);
+  if (!s.step()) return std::nullopt;
+  return json::parse(s.text(0), nullptr, false);
+}
+
 long Store::count_events(const std::string& run_key, const std::string& event) {
   auto s = impl_->q("SELECT count(*) FROM run_events WHERE run_key = ?1 AND event = ?2");
   s.bind(1, run_key).bind(2, event);

@@ -215,6 +215,13 @@ class Store {
   // Returns expired leases to the queue (or fails them); returns how many.
   int reap();
 
+  // A checkpoint the lease holder uploaded (detail: its strain and size), kept as a run event;
+  // stale (nothing recorded) for any other token.
+  Outcome checkpoint(const std::string& key, const std::string& token,
+                     const nlohmann::json& detail);
+  // The detail of the run's latest checkpoint event, if any.
+  std::optional<nlohmann::json> last_checkpoint(const std::string& key);
+
   // Counts for /metrics and tests.
   std::map<std::string, long> run_counts();  // by status
   long count_events(const std::string& run_key, const std::string& event);

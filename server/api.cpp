@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "engine/params.hpp"
+#include "io/checkpoint.hpp"
 #include "io/run_file.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
@@ -513,6 +514,11 @@ std::size_t Api::body_limit(const http::request_header<>& h) const {
   return cfg_.body_limit;
 }
 
+// The latest checkpoint of a run not yet done (a worker that leases the run resumes from it).
+fs::path Api::checkpoint_file(const std::string& key) const {
+  return cfg_.results_dir / ".checkpoints" / (key + ".h5");
+}
+
 fs::path Api::staging(const std::string& key, const std::string& token,
                       const std::string& kind) const {
   return cfg_.results_dir / ".staging" / (key + "-" + token + "." + kind);
@@ -640,6 +646,10 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
       if (s[1] == "complete") co_return co_await worker_complete(req);
       if (s[1] == "fail") co_return co_await worker_fail(req);
       if (s[1] == "release") co_return co_await worker_release(req);
+    }
+    if (head == "worker" && n == 4 && s[1] == "runs" && s[3] == "checkpoint") {
+      allow({http::verb::get}, "GET, PUT");  // PUTs stream to a file before this
+      co_return co_await worker_get_checkpoint(req, s[2]);
     }
     if (head == "worker" && n == 4 && s[1] == "runs" && (s[3] == "h5" || s[3] == "xdmf"))
       allow({http::verb::put}, "PUT");  // PUTs stream to a file before this (begin_upload)
@@ -798,10 +808,16 @@ boost::asio::awaitable<Reply> Api::delete_map(Request& req, const std::string& i
 boost::asio::awaitable<Reply> Api::get_run(Request& req, const std::string& key) {
   check_key(key);
   if (auto hit = cache_.get("run:" + key)) co_return cached_json(req, *hit);
-  auto task6 = db_.run([key](Store& s) { return s.run(key); });
-  auto r = co_await std::move(task6);
+  auto task6 = db_.run([key](Store& s) {
+    auto r = s.run(key);
+    std::optional<json> cp;
+    if (r && r->status != "done") cp = s.last_checkpoint(key);
+    return std::make_pair(std::move(r), std::move(cp));
+  });
+  auto [r, cp] = co_await std::move(task6);
   if (!r) throw ApiError(404, "not_found", "key", "no run with key " + key);
-  const json j = run_json(*r);
+  json j = run_json(*r);
+  if (cp) j["checkpoint"] = *cp;  // a lease of the run resumes from here
   if (r->status == "done") cache_.put("run:" + key, dump(j));
   co_return json_ok(req, 200, j);
 }
@@ -921,14 +937,19 @@ boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
     co_return r;
   }
   ++metrics_.leases;
-  co_return json_ok(req, 200,
-                    {{"key", l->key},
-                     {"token", l->token},
-                     {"params", json::parse(l->params_json)},
-                     {"engine_version", l->engine_version},
-                     {"attempt", l->attempt},
-                     {"lease_seconds", secs},
-                     {"heartbeat_seconds", std::min(5.0, secs / 3)}});
+  std::error_code ec;
+  const bool resumable = fs::exists(checkpoint_file(l->key), ec);
+  co_return json_ok(
+      req, 200,
+      {{"key", l->key},
+       {"checkpoint",
+        resumable ? json(std::string(kApi) + "worker/runs/" + l->key + "/checkpoint") : json()},
+       {"token", l->token},
+       {"params", json::parse(l->params_json)},
+       {"engine_version", l->engine_version},
+       {"attempt", l->attempt},
+       {"lease_seconds", secs},
+       {"heartbeat_seconds", std::min(5.0, secs / 3)}});
 }
 
 boost::asio::awaitable<Reply> Api::worker_heartbeat(Request& req) {
@@ -962,8 +983,9 @@ boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api:
   try {
     const std::string path = target.substr(0, target.find('?'));
     const std::vector<std::string> s = split_path(path.substr(std::string(kApi).size() - 1));
-    if (s.size() != 4 || (s[3] != "h5" && s[3] != "xdmf"))
-      throw ApiError(404, "not_found", "path", "uploads go to " + prefix + "{key}/h5 or /xdmf");
+    if (s.size() != 4 || (s[3] != "h5" && s[3] != "xdmf" && s[3] != "checkpoint"))
+      throw ApiError(404, "not_found", "path",
+                     "uploads go to " + prefix + "{key}/h5, /xdmf or /checkpoint");
     u.key = s[2];
     u.kind = s[3];
     check_key(u.key);
@@ -996,7 +1018,7 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
     std::ifstream f(u.part, std::ios::binary);
     f.read(magic, sizeof magic);
   }
-  if (u.kind == "h5" && (ec || std::string(magic, 8) != std::string("\x89HDF\r\n\x1a\n", 8))) {
+  if (u.kind != "xdmf" && (ec || std::string(magic, 8) != std::string("\x89HDF\r\n\x1a\n", 8))) {
     fs::remove(u.part, ec);
     co_return error(version, keep_alive, 400, "invalid_parameter", "body",
                     "the body is not an HDF5 file");
@@ -1008,12 +1030,69 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
     co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
                     "the lease on this run is gone");
   }
+  if (u.kind == "checkpoint") co_return co_await store_checkpoint(u, version, keep_alive, bytes);
   fs::rename(u.part, staging(u.key, u.token, u.kind), ec);
   if (ec) {
     fs::remove(u.part, ec);
     co_return error(version, keep_alive, 500, "internal", "", "cannot stage the upload");
   }
   co_return json_response(version, keep_alive, 200, {{"stored", bytes}});
+}
+
+// A checkpoint upload, once its lease is checked: it must be a checkpoint of this run (read
+// whole, its parameters reproduce the key) before it replaces the run's previous one.
+boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned version,
+                                                    bool keep_alive, std::uintmax_t bytes) {
+  std::error_code ec;
+  double strain = 0;
+  std::string invalid;
+  try {
+    const io::CheckpointFile cp = io::read_checkpoint(u.part.string());
+    if (cp.key != u.key) invalid = "the checkpoint is of another run (or another engine version)";
+    strain = cp.checkpoint.strain;
+  } catch (const std::exception& e) {
+    invalid = "the body is not a readable checkpoint";
+  }
+  if (!invalid.empty()) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 422, "invalid_checkpoint", "body", invalid);
+  }
+  const nlohmann::json detail = {{"strain", strain}, {"bytes", bytes}};
+  const fs::path dest = checkpoint_file(u.key);
+  fs::create_directories(dest.parent_path(), ec);
+  auto task = db_.run([k = u.key, t = u.token, detail, part = u.part, dest](Store& st) {
+    // on the DB thread, where leases change: a lease lost meanwhile leaves the checkpoint in
+    // place alone, and a checkpoint in place has its event
+    if (!st.lease_valid(k, t)) return false;
+    std::error_code e;
+    fs::rename(part, dest, e);
+    return !e && st.checkpoint(k, t, detail) == schema::Outcome::ok;
+  });
+  const bool stored = co_await std::move(task);
+  fs::remove(u.part, ec);
+  if (!stored)
+    co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
+                    "the lease on this run is gone");
+  co_return json_response(version, keep_alive, 200, {{"stored", bytes}, {"strain", strain}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_get_checkpoint(Request& req, const std::string& key) {
+  check_key(key);
+  const std::string token(req["X-Lease-Token"]);
+  check_token(token, "X-Lease-Token");
+  auto task = db_.run([key, token](Store& st) { return st.lease_valid(key, token); });
+  if (!co_await std::move(task))
+    throw ApiError(409, "lease_lost", "X-Lease-Token", "the lease on this run is gone");
+  http::file_body::value_type file;
+  boost::beast::error_code ec;
+  file.open(checkpoint_file(key).c_str(), boost::beast::file_mode::scan, ec);
+  if (ec) throw ApiError(404, "not_found", "key", "run " + key + " has no checkpoint");
+  FileResponse res{http::status::ok, req.version()};
+  res.set(http::field::content_type, "application/x-hdf5");
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(file);
+  res.prepare_payload();
+  co_return res;
 }
 
 // Empty if the completion holds up: the summary is a run summary, its parameters reproduce
@@ -1091,6 +1170,7 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
   switch (o) {
     case schema::Outcome::ok:
       ++metrics_.completions;
+      fs::remove(checkpoint_file(key), ec);  // done for good: nothing resumes it
       co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
     case schema::Outcome::duplicate:
       co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});

@@ -29,9 +29,10 @@ using FileResponse = http::response<http::file_body>;
 using Reply = std::variant<StringResponse, FileResponse>;
 
 struct ApiConfig {
-  std::filesystem::path results_dir;  // <key>.h5 and <key>.h5.xdmf; uploads in .staging/
-  std::filesystem::path web_dir;      // static files at /; empty: none
-  std::string token;                  // empty: no authentication
+  // <key>.h5 and <key>.h5.xdmf; uploads in .staging/, runs' checkpoints in .checkpoints/
+  std::filesystem::path results_dir;
+  std::filesystem::path web_dir;  // static files at /; empty: none
+  std::string token;              // empty: no authentication
   double lease_seconds = 30;
   std::string engine_version;
   std::size_t body_limit = 64 * 1024;               // JSON requests
@@ -58,7 +59,7 @@ class ResponseCache {
 // A PUT of a run file by the lease holder, checked on its header (route, key, token, lease)
 // before a byte of the body is read; the body then streams to `part`.
 struct Upload {
-  std::string key, token, kind;  // kind: h5 | xdmf
+  std::string key, token, kind;  // kind: h5 | xdmf | checkpoint
   std::filesystem::path part;
 };
 
@@ -109,6 +110,9 @@ class Api {
   boost::asio::awaitable<Reply> worker_lease(Request& req);
   boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
   boost::asio::awaitable<Reply> worker_complete(Request& req);
+  boost::asio::awaitable<Reply> worker_get_checkpoint(Request& req, const std::string& key);
+  boost::asio::awaitable<Reply> store_checkpoint(const Upload& u, unsigned version, bool keep_alive,
+                                                 std::uintmax_t bytes);
   std::string invalid_result(const std::string& key, const nlohmann::json& summary,
                              const std::filesystem::path& h5) const;
   boost::asio::awaitable<Reply> worker_fail(Request& req);
@@ -118,6 +122,7 @@ class Api {
   Reply static_file(Request& req, const std::string& path);
 
   bool needs_auth(http::verb method, const std::string& path) const;
+  std::filesystem::path checkpoint_file(const std::string& key) const;
   std::filesystem::path staging(const std::string& key, const std::string& token,
                                 const std::string& kind) const;
 

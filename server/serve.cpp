@@ -135,12 +135,20 @@ int run_serve(const ServeOptions& o) {
   sopt.argv = [url, my_prefix, o](int slot) {
     // loopback polling is cheap: an idle local worker asks every 0.5 s at most
     return std::vector<std::string>{
-        "regimemap",  "worker",
-        "--server",   url,
-        "--id",       my_prefix + std::to_string(slot),
-        "--threads",  std::to_string(std::max(1, o.worker_threads)),
-        "--max-poll", "0.5",
-        "--scratch",  (fs::path(o.results) / ".scratch" / std::to_string(slot)).string()};
+        "regimemap",
+        "worker",
+        "--server",
+        url,
+        "--id",
+        my_prefix + std::to_string(slot),
+        "--threads",
+        std::to_string(std::max(1, o.worker_threads)),
+        "--max-poll",
+        "0.5",
+        "--checkpoint-every",
+        std::to_string(o.worker_checkpoint_seconds),
+        "--scratch",
+        (fs::path(o.results) / ".scratch" / std::to_string(slot)).string()};
   };
 
   if (!token.empty()) sopt.env.push_back("REGIMEMAP_TOKEN=" + token);

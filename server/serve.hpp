@@ -14,8 +14,9 @@ struct ServeOptions {
   std::string web;  // static files at /; default: the source tree's web/
   double lease_seconds = 30;
   double retry_backoff_seconds = 5;
-  int threads = 2;         // network threads
-  int worker_threads = 1;  // engine threads per local worker
+  int threads = 2;                         // network threads
+  int worker_threads = 1;                  // engine threads per local worker
+  double worker_checkpoint_seconds = 300;  // local workers' checkpoint interval (wall time)
   std::size_t max_body_kib = 64;
   std::size_t max_upload_mib = 1024;
   double shutdown_grace_seconds = 10;

@@ -11,10 +11,12 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
 #include "engine/run.hpp"
+#include "io/checkpoint.hpp"
 #include "io/run_file.hpp"
 #include "io/summary_json.hpp"
 #include "schema/canonical.hpp"
@@ -53,6 +55,13 @@ std::string short_key(const std::string& k) {
   return k.substr(0, 12);
 }
 
+void write_file(const fs::path& p, const std::string& bytes) {
+  std::ofstream f(p, std::ios::binary | std::ios::trunc);
+  f << bytes;
+  f.close();
+  if (!f) throw std::runtime_error("cannot write " + p.string());
+}
+
 std::string read_file(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
   if (!f) throw std::runtime_error("cannot read " + p.string());
@@ -63,6 +72,7 @@ std::string read_file(const fs::path& p) {
 
 struct Leased {
   std::string key, token;
+  std::string checkpoint;  // where the run's checkpoint can be fetched, if it has one
   json params;
   int attempt = 0;
   double lease_seconds = 30, heartbeat_seconds = 5;
@@ -137,6 +147,8 @@ class Worker {
         l.attempt = j.value("attempt", 1);
         l.lease_seconds = j.value("lease_seconds", 30.0);
         l.heartbeat_seconds = j.value("heartbeat_seconds", 5.0);
+        if (j.contains("checkpoint") && j["checkpoint"].is_string())
+          l.checkpoint = j["checkpoint"].get<std::string>();
       } catch (const std::exception& e) {
         log("malformed lease answer: %s", e.what());
         nap(1s);
@@ -209,12 +221,20 @@ class Worker {
       return;
     }
 
+    const std::vector<std::pair<std::string, std::string>> lease_header = {
+        {"X-Lease-Token", l.token}};
+    const std::string base = "/api/v1/worker/runs/" + l.key + "/";
+    const fs::path checkpoint_file = scratch_ / (l.key + ".checkpoint.h5");
+    std::optional<io::CheckpointFile> resume = fetch_checkpoint(l, checkpoint_file);
+
     // heartbeats run on their own thread so a long block cannot starve the lease
     std::mutex mu;
     std::condition_variable cv;
     bool finished = false;
     std::atomic<bool> lost{false};
     json progress = {{"phase", "leased"}, {"worker", id_}};
+    json progress_extra = json::object();  // checkpoint facts, kept across progress updates
+    if (resume) progress_extra["resumed_from_strain"] = resume->checkpoint.strain;
     std::thread hb([&]() {
       HttpClient c(url_, token(),
                    std::chrono::milliseconds(static_cast<long>(
@@ -258,14 +278,45 @@ class Worker {
                     {"rel_se_xy", pr.rel_se_xy},   {"nu", pr.nu},
                     {"tau_yy", pr.tau_yy},         {"tau_xy", pr.tau_xy},
                     {"steps", pr.steps},           {"worker", id_}};
+        progress.update(progress_extra);
       }
       if (delay_ms_ > 0) std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms_));
       return !lost && !g_stop;
     };
+    // checkpoints: saved here, uploaded to the server, so any worker can resume the run
+    auto last_checkpoint = std::chrono::steady_clock::now();
+    if (o_.checkpoint_seconds > 0) {
+      hooks.checkpoint_due = [&](const engine::Progress&) {
+        return std::chrono::steady_clock::now() - last_checkpoint >=
+               std::chrono::duration<double>(o_.checkpoint_seconds);
+      };
+      hooks.checkpoint = [&](const engine::RunCheckpoint& cp) {
+        last_checkpoint = std::chrono::steady_clock::now();
+        try {
+          io::write_checkpoint(checkpoint_file.string(), cp);
+          const std::string bytes = read_file(checkpoint_file);
+          const HttpResponse r = persistent([&](HttpClient& c) {
+            return c.request("PUT", base + "checkpoint", bytes, "application/x-hdf5", lease_header);
+          });
+          if (r.status == 409) lost = true;
+          if (r.status != 200) {
+            log("checkpoint upload of run %s answered %d: %s", short_key(l.key).c_str(), r.status,
+                r.body.c_str());
+            return;
+          }
+          std::lock_guard<std::mutex> g(mu);
+          progress_extra["checkpoint_strain"] = cp.strain;
+          progress["checkpoint_strain"] = cp.strain;
+        } catch (const std::exception& e) {
+          log("checkpoint of run %s not saved (%s); the run goes on", short_key(l.key).c_str(),
+              e.what());
+        }
+      };
+    }
     engine::RunResult result;
     std::string error;
     try {
-      result = engine::run_point(p, hooks);
+      result = engine::run_point(p, hooks, resume ? &resume->checkpoint : nullptr);
     } catch (const std::exception& e) {
       error = std::string("engine error: ") + e.what();
     }
@@ -307,10 +358,10 @@ class Worker {
       std::error_code ec;
       fs::remove(h5, ec);
       fs::remove(xdmf, ec);
+      fs::remove(checkpoint_file, ec);
     };
     try {
-      const std::vector<std::pair<std::string, std::string>> hdr = {{"X-Lease-Token", l.token}};
-      const std::string base = "/api/v1/worker/runs/" + l.key + "/";
+      const auto& hdr = lease_header;
       for (const auto& [kind, path] : {std::pair{"h5", h5}, std::pair{"xdmf", xdmf}}) {
         if (!fs::exists(path)) continue;
         const std::string bytes = read_file(path);
@@ -339,6 +390,29 @@ class Worker {
     }
     stop_heartbeats();
     cleanup();
+  }
+
+  // The leased run's checkpoint, if the server has one that belongs to it; a checkpoint that
+  // cannot be fetched or read only costs the time it saved (the run starts from the beginning).
+  std::optional<io::CheckpointFile> fetch_checkpoint(const Leased& l, const fs::path& file) {
+    if (l.checkpoint.empty()) return std::nullopt;
+    try {
+      const HttpResponse r = persistent([&](HttpClient& c) {
+        return c.request("GET", l.checkpoint, "", "", {{"X-Lease-Token", l.token}});
+      });
+      if (r.status != 200)
+        throw std::runtime_error("the server answered " + std::to_string(r.status));
+      write_file(file, r.body);
+      io::CheckpointFile cp = io::read_checkpoint(file.string());
+      if (cp.key != l.key) throw std::runtime_error("it is of another run");
+      log("resuming run %s from its checkpoint at strain %.2f", short_key(l.key).c_str(),
+          cp.checkpoint.strain);
+      return cp;
+    } catch (const std::exception& e) {
+      log("checkpoint of run %s not used (%s); starting from the beginning",
+          short_key(l.key).c_str(), e.what());
+      return std::nullopt;
+    }
   }
 
   WorkerOptions o_;

@@ -14,6 +14,9 @@ struct WorkerOptions {
   int threads = 1;                // engine (OpenMP) threads
   std::string scratch;            // where run files are written before upload; default: $TMPDIR
   double max_poll_seconds = 2.0;  // longest wait between lease attempts when idle
+  // A running run's checkpoint is uploaded this often (wall time; 0: never); a worker that
+  // leases a run with a checkpoint resumes from it.
+  double checkpoint_seconds = 300;
 };
 
 // Returns the exit status: 0 after SIGTERM/SIGINT or --once, 1 on a configuration error

@@ -1295,18 +1295,18 @@ TEST(Service, CalibrationProcessesAreCappedAndReaped) {
 
 TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
   // 15 bytes with the HDF5 magic and {"key": K, "status": "converged"} used to finish a run for
-  // good, its point "failed"
+  // good, its point "failed". Each forgery here is tried on a run of its own (a run has 3
+  // attempts), with the holder's real result at hand to forge from.
   Server s("forgedresult");
-  s.start({"--workers", "0", "--retry-backoff", "0"});
+  // a refused result is a failed attempt: the backoff keeps the run out of the next leases
+  s.start({"--workers", "0", "--retry-backoff", "600"});
   HttpClient c = s.client();
   ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.55)).status, 202);
   const std::string ev = regimemap::engine::engine_version();
   auto lease = [&] {
     return c.post("/api/v1/worker/lease", {{"worker", "W"}, {"engine_version", ev}}).json();
   };
-  json l = lease();
-  std::string key = l["key"];
-  const RealResult real = real_result(l, s.dir());
   auto upload_and_complete = [&](const json& lz, const std::string& h5, const json& summary) {
     const std::string k = lz["key"], t = lz["token"];
     EXPECT_EQ(c.request("PUT", "/api/v1/worker/runs/" + k + "/h5", h5, "application/x-hdf5",
@@ -1315,55 +1315,65 @@ TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
               200);
     return c.post("/api/v1/worker/complete", {{"key", k}, {"token", t}, {"summary", summary}});
   };
-  struct Forgery {
-    std::string what, h5;
-    json summary;
-  };
-  json other_params = real.summary;
-  other_params["params"]["mu"] = 0.1;  // a run the lease was not for
-  json other_stress = real.summary;
-  other_stress["stress"]["xy"] = 1e6;  // not what the file says
-  const std::vector<Forgery> forgeries = {
-      {"magic bytes and a two-field summary",
-       std::string("\x89HDF\r\n\x1a\n", 8) + "1234567",
-       {{"key", key}, {"status", "converged"}}},
-      {"a real summary with a file that is not HDF5 inside",
-       std::string("\x89HDF\r\n\x1a\n", 8) + std::string(4000, 'x'), real.summary},
-      {"parameters of another run", real.h5, other_params},
-      {"a stress the file does not carry", real.h5, other_stress},
-  };
   // a lease holder's upload that is not HDF5 is refused and stages nothing
-  const HttpResponse nh = c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", "not hdf5",
-                                    "application/x-hdf5", {{"X-Lease-Token", l["token"]}});
-  EXPECT_EQ(nh.status, 400) << nh.body;
-  EXPECT_EQ(nh.json().value("field", ""), "body");
-  for (const Forgery& f : forgeries) {
-    ASSERT_EQ(l["key"], key) << "the run should come back to the queue after each forgery";
-    const HttpResponse r = upload_and_complete(l, f.h5, f.summary);
-    EXPECT_EQ(r.status, 422) << f.what << ": " << r.body;
-    EXPECT_EQ(r.json().value("error", ""), "invalid_result") << f.what;
+  {
+    const json l = lease();
+    const HttpResponse nh =
+        c.request("PUT", "/api/v1/worker/runs/" + l["key"].get<std::string>() + "/h5", "not hdf5",
+                  "application/x-hdf5", {{"X-Lease-Token", l["token"]}});
+    EXPECT_EQ(nh.status, 400) << nh.body;
+    EXPECT_EQ(nh.json().value("field", ""), "body");
+    c.post("/api/v1/worker/release", {{"key", l["key"]}, {"token", l["token"]}});
+  }
+  const std::vector<std::pair<
+      std::string, std::function<std::pair<std::string, json>(const json&, const RealResult&)>>>
+      forgeries = {
+          {"magic bytes and a two-field summary",
+           [](const json& l, const RealResult&) {
+             return std::make_pair(std::string("\x89HDF\r\n\x1a\n", 8) + "1234567",
+                                   json{{"key", l["key"]}, {"status", "converged"}});
+           }},
+          {"a real summary with a file that is not HDF5 inside",
+           [](const json&, const RealResult& r) {
+             return std::make_pair(std::string("\x89HDF\r\n\x1a\n", 8) + std::string(4000, 'x'),
+                                   r.summary);
+           }},
+          {"parameters of another run",
+           [](const json&, const RealResult& r) {
+             json sm = r.summary;
+             sm["params"]["mu"] = 0.1;
+             return std::make_pair(r.h5, sm);
+           }},
+          {"a stress the file does not carry",
+           [](const json&, const RealResult& r) {
+             json sm = r.summary;
+             sm["stress"]["xy"] = 1e6;
+             return std::make_pair(r.h5, sm);
+           }},
+      };
+  std::set<std::string> forged_keys;
+  for (const auto& [what, forge] : forgeries) {
+    const json l = lease();
+    ASSERT_TRUE(l.contains("key")) << what << ": nothing to lease";
+    const std::string key = l["key"];
+    EXPECT_TRUE(forged_keys.insert(key).second) << what << ": a refused run was leased again";
+    const RealResult real = real_result(l, s.dir());
+    const auto [h5, summary] = forge(l, real);
+    const HttpResponse r = upload_and_complete(l, h5, summary);
+    EXPECT_EQ(r.status, 422) << what << ": " << r.body;
+    EXPECT_EQ(r.json().value("error", ""), "invalid_result") << what;
     const json run = get_json(c, "/api/v1/runs/" + key);
-    EXPECT_NE(run["status"], "done") << f.what;
-    if (run["status"] == "failed") break;  // attempts used up (3): enough seen
-    ASSERT_TRUE(eventually(
-        [&] {
-          l = lease();
-          return l.contains("key");
-        },
-        10))
-        << f.what;
-    if (l["key"] != key) break;
+    EXPECT_EQ(run["status"], "queued") << what << ": the run goes back to the queue";
+    EXPECT_FALSE(fs::exists(s.results() / (key + ".h5"))) << what;
   }
-  // nothing was cached as done from a forgery, and the point is not classified from one
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 0);
-  EXPECT_FALSE(fs::exists(s.results() / (key + ".h5")));
-  // a real result of a leased run is accepted
-  json l2 = lease();
-  if (l2.contains("key")) {
-    const RealResult r2 = real_result(l2, s.dir());
-    const HttpResponse r = upload_and_complete(l2, r2.h5, r2.summary);
-    EXPECT_EQ(r.status, 200) << r.body;
-  }
+  // the holder's real result of a leased run is accepted
+  const json l2 = lease();
+  ASSERT_TRUE(l2.contains("key"));
+  const RealResult r2 = real_result(l2, s.dir());
+  const HttpResponse r = upload_and_complete(l2, r2.h5, r2.summary);
+  EXPECT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 1);
 }
 
 TEST(Service, UploadsStreamToDiskAndForgedOnesAreRefusedOnTheHeader) {
@@ -1476,4 +1486,113 @@ TEST(Service, ListingBigMapsDoesNotDelayHealthOrLeases) {
   EXPECT_GT(lists.load(), 0);
   EXPECT_LT(health_ms[10], 50.0);
   EXPECT_LT(lease_ms[10], 50.0);
+}
+
+// A worker process of its own (not the server's supervised ones), stderr to log.
+pid_t start_worker(const Server& s, const fs::path& log, const std::vector<std::string>& extra,
+                   const std::vector<std::string>& env = {}) {
+  std::vector<std::string> args = {REGIMEMAP_EXE, "worker",     "--server",
+                                   s.url(),       "--max-poll", "0.2"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  std::vector<std::string> envs;
+  for (char** e = environ; *e; ++e) envs.emplace_back(*e);
+  envs.insert(envs.end(), env.begin(), env.end());
+  std::vector<char*> envp;
+  for (auto& e : envs) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), envp.data());
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+// Kills the worker processes it holds when the test ends, however it ends.
+struct Killer {
+  std::vector<pid_t> pids;
+  ~Killer() {
+    for (pid_t p : pids)
+      if (p > 0 && kill(p, SIGKILL) == 0) waitpid(p, nullptr, 0);
+  }
+};
+
+TEST(Service, KilledWorkersRunResumesFromItsCheckpointAndGivesTheUninterruptedSummary) {
+  Killer killer;
+  Server s("resume");
+  s.start({"--workers", "0", "--lease-seconds", "2", "--retry-backoff", "0.2"});
+  HttpClient c = s.client();
+  json point = tiny_point(0.55, 1000, 12);
+  point["target_se"] = 1e-4;  // runs to the strain limit: 12 blocks
+  HttpResponse r = c.post("/api/v1/points", point);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const std::string target = "/api/v1/points/" + std::to_string(r.json()["id"].get<int>());
+  // worker A: slowed to 0.3 s a block, a checkpoint at every block
+  const fs::path log_a = s.dir() / "worker-a.log", log_b = s.dir() / "worker-b.log";
+  const pid_t a = start_worker(s, log_a, {"--id", "A", "--checkpoint-every", "0.01"},
+                               {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=300"});
+  ASSERT_GT(a, 0);
+  killer.pids.push_back(a);
+  std::string key;
+  double at_strain = 0;
+  ASSERT_TRUE(eventually(
+      [&] {
+        const json point_now = c.get(target).json();
+        for (const json& pr : point_now["runs"]) {  // A's first run
+          const json run = get_json(c, "/api/v1/runs/" + pr["key"].get<std::string>());
+          if (!run.contains("checkpoint")) continue;
+          key = pr["key"];
+          at_strain = run["checkpoint"]["strain"].get<double>();
+        }
+        return at_strain >= 6;
+      },
+      60))
+      << read_text(log_a);
+  kill(a, SIGKILL);  // at about half the run
+  waitpid(a, nullptr, 0);
+  killer.pids[0] = -1;
+  EXPECT_LT(at_strain, 12);
+  EXPECT_TRUE(fs::exists(s.results() / ".checkpoints" / (key + ".h5")));
+
+  // worker B takes the run over once A's lease expires, and resumes it (and does the point's
+  // other runs)
+  const pid_t b = start_worker(s, log_b, {"--id", "B"});
+  ASSERT_GT(b, 0);
+  killer.pids.push_back(b);
+  const json done = wait_status(c, target, {"done", "failed"}, 90);
+  kill(b, SIGTERM);
+  waitpid(b, nullptr, 0);
+  killer.pids[1] = -1;
+  ASSERT_EQ(done["status"], "done") << done.dump() << read_text(log_b);
+  EXPECT_NE(read_text(log_b).find("resuming run " + key.substr(0, 12)), std::string::npos)
+      << read_text(log_b);
+  const json run = get_json(c, "/api/v1/runs/" + key);
+  EXPECT_EQ(run["attempts"], 2);
+  EXPECT_FALSE(run.contains("checkpoint"));  // done: nothing resumes it any more
+  EXPECT_FALSE(fs::exists(s.results() / ".checkpoints" / (key + ".h5")));
+  const std::string q =
+      "SELECT count(*) FROM run_events WHERE run_key = '" + key + "' AND event = ";
+  EXPECT_EQ(sql_int(s.db(), q + "'completed'"), 1);
+  EXPECT_GE(sql_int(s.db(), q + "'checkpoint'"), 6);
+
+  // the same run uninterrupted, here: the same summary to the last digit (wall time aside)
+  regimemap::engine::RunParams p = regimemap::schema::params_from_json(run["params"]);
+  const regimemap::engine::RunResult whole = regimemap::engine::run_point(p);
+  json want = regimemap::io::summary_to_json(whole.summary, key);
+  json got = run["summary"];
+  for (json* j : {&want, &got}) {
+    j->erase("wall_seconds");
+    j->erase("particle_steps_per_second");
+  }
+  EXPECT_EQ(got.dump(), want.dump());
+  // and the run file's time series is the uninterrupted one's, row for row
+  const auto file = regimemap::io::read_run_file((s.results() / (key + ".h5")).string());
+  ASSERT_EQ(file.series.at("stress_xy").size(), whole.series.find("stress_xy")->size());
+  EXPECT_EQ(file.series.at("stress_xy"), *whole.series.find("stress_xy"));
+  EXPECT_EQ(s.stop(), 0);
 }
