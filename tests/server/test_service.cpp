@@ -1374,6 +1374,11 @@ TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
   const HttpResponse r = upload_and_complete(l2, r2.h5, r2.summary);
   EXPECT_EQ(r.status, 200) << r.body;
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 1);
+  // reading the damaged files left nothing of HDF5's open: it closes cleanly at exit
+  EXPECT_EQ(s.stop(), 0);
+  const std::string log = read_text(s.log());
+  EXPECT_EQ(log.find("infinite loop"), std::string::npos) << log;
+  EXPECT_EQ(log.find("HDF5-DIAG"), std::string::npos) << log;
 }
 
 TEST(Service, UploadsStreamToDiskAndForgedOnesAreRefusedOnTheHeader) {
