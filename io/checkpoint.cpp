@@ -150,7 +150,75 @@ engine::ShearBox get_box(const Context& c, hid_t loc, const std::string& prefix)
   return b;
 }
 
+std::vector<hsize_t> dims_at(const Context& c, hid_t loc, const std::string& name) {
+  const std::string what = member(loc, name);
+  Handle ds = c.own(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose, "H5Dopen2", what);
+  return dims_of(c, ds.get(), what);
+}
+void expect_dims(const Context& c, hid_t loc, const std::string& name,
+                 const std::vector<hsize_t>& want) {
+  if (dims_at(c, loc, name) != want) c.fail(member(loc, name) + " does not have the right shape");
+}
+
+// The shapes of every array, from dims alone (before anything is read).
+CheckpointInfo inspect_h5(const Context& c, hid_t root) {
+  if (read_string_attr(c, root, "format") != "regimemap-checkpoint")
+    c.fail("not a regimemap checkpoint");
+  if (read_scalar_attr<int>(c, root, "format_version") != kFormatVersion)
+    c.fail("checkpoint format version is not " + std::to_string(kFormatVersion));
+  CheckpointInfo info;
+  info.key = read_string_attr(c, root, "key");
+  info.engine_version = read_string_attr(c, root, "engine_version");
+  engine::RunParams params;
+  try {
+    params =
+        schema::params_from_json(nlohmann::json::parse(read_string_attr(c, root, "params_json")));
+  } catch (const std::exception& e) {
+    c.fail(std::string("params_json: ") + e.what());
+  }
+  if (schema::run_key(params, info.engine_version) != info.key)
+    c.fail("the parameters do not reproduce the checkpoint's key");
+  info.strain = read_scalar_attr<double>(c, root, "strain");
+  info.particles = params.particles;
+  const hsize_t n = static_cast<hsize_t>(params.particles);
+  {
+    Handle g = c.own(H5Gopen2(root, "particles", H5P_DEFAULT), H5Gclose, "H5Gopen2", "/particles");
+    for (const char* v : {"pos", "vel", "omega", "force", "torque", "accel"})
+      expect_dims(c, g.get(), v, {n, 3});
+    for (const char* v : {"radius", "cut_radius", "mass", "inv_mass", "inv_inertia", "id"})
+      expect_dims(c, g.get(), v, {n});
+  }
+  {
+    Handle g = c.own(H5Gopen2(root, "neighbors", H5P_DEFAULT), H5Gclose, "H5Gopen2", "/neighbors");
+    expect_dims(c, g.get(), "start", {n + 1});
+    const auto pd = dims_at(c, g.get(), "nbr");
+    // a list within the skin holds a few tens of pairs per particle, never thousands
+    if (pd.size() != 1 || pd[0] > 1000 * n) c.fail("/neighbors/nbr does not have the right shape");
+    const hsize_t pairs = pd[0];
+    info.pairs = pairs;
+    for (const char* v : {"owner", "image", "in_contact", "hist_t_start", "hist_v_impact"})
+      expect_dims(c, g.get(), v, {pairs});
+    expect_dims(c, g.get(), "hist_xi", {pairs, 3});
+    expect_dims(c, g.get(), "s_ref", {n, 3});
+  }
+  {
+    Handle g = c.own(H5Gopen2(root, "record", H5P_DEFAULT), H5Gclose, "H5Gopen2", "/record");
+    const auto bf = dims_at(c, g.get(), "block_first_row");
+    const auto bm = dims_at(c, g.get(), "block_means");
+    const auto sm = dims_at(c, g.get(), "samples");
+    // samples every 0.01 strain: at most 100 per unit of the strain limit (and a margin)
+    const double max_rows = 100.0 * (params.max_strain + 1) + 1000;
+    if (bf.size() != 1 || bm.size() != 2 || sm.size() != 2 || bm[0] != sm[0] || bm[0] > 1000 ||
+        bf[0] != bm[1] + 1 || double(sm[1]) > max_rows || double(bm[1]) > max_rows)
+      c.fail("/record: block means, samples and block_first_row do not fit together");
+    info.blocks = bm[1];
+    info.samples = sm[1];
+  }
+  return info;
+}
+
 CheckpointFile read_h5(const Context& c, hid_t root) {
+  inspect_h5(c, root);  // shapes first: nothing is allocated for a file that claims too much
   if (read_string_attr(c, root, "format") != "regimemap-checkpoint")
     c.fail("not a regimemap checkpoint");
   if (read_scalar_attr<int>(c, root, "format_version") != kFormatVersion)
@@ -283,6 +351,16 @@ void write_checkpoint(const std::string& path, const engine::RunCheckpoint& cp) 
     QuietErrors quiet;
     write_h5(c, tmp, cp);
   });
+}
+
+CheckpointInfo inspect_checkpoint(const std::string& path) {
+  const Context c("inspect_checkpoint", path);
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  QuietErrors quiet;
+  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
+  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
+  Handle file = c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+  return inspect_h5(c, file.get());
 }
 
 CheckpointFile read_checkpoint(const std::string& path) {

@@ -24,6 +24,17 @@ struct CheckpointFile {
   engine::RunCheckpoint checkpoint;
 };
 
+// What the server checks of an upload without reading its arrays (memory stays flat whatever
+// a file claims): format, the parameters reproduce the key, and every dataset has the shape
+// the particle count and the record imply.
+struct CheckpointInfo {
+  std::string key, engine_version;
+  double strain = 0;
+  int particles = 0;
+  std::size_t pairs = 0, blocks = 0, samples = 0;
+};
+CheckpointInfo inspect_checkpoint(const std::string& path);
+
 // Throws std::runtime_error naming the path and the failing call.
 void write_checkpoint(const std::string& path, const engine::RunCheckpoint& cp);
 // Throws std::runtime_error if the file is missing, not a checkpoint, or inconsistent (array

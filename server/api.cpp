@@ -1039,18 +1039,19 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
   co_return json_response(version, keep_alive, 200, {{"stored", bytes}});
 }
 
-// A checkpoint upload, once its lease is checked: it must be a checkpoint of this run (read
-// whole, its parameters reproduce the key) before it replaces the run's previous one.
+// A checkpoint upload, once its lease is checked: it must be a checkpoint of this run (its
+// parameters reproduce the key, every array has its shape; the arrays are not read, so memory
+// stays flat whatever the file claims) before it replaces the run's previous one.
 boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned version,
                                                     bool keep_alive, std::uintmax_t bytes) {
   std::error_code ec;
   double strain = 0;
   std::string invalid;
   try {
-    const io::CheckpointFile cp = io::read_checkpoint(u.part.string());
+    const io::CheckpointInfo cp = io::inspect_checkpoint(u.part.string());
     if (cp.key != u.key) invalid = "the checkpoint is of another run (or another engine version)";
-    strain = cp.checkpoint.strain;
-  } catch (const std::exception& e) {
+    strain = cp.strain;
+  } catch (const std::exception&) {
     invalid = "the body is not a readable checkpoint";
   }
   if (!invalid.empty()) {

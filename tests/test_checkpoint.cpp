@@ -179,6 +179,17 @@ TEST(Checkpoint, DamagedCheckpointFileIsRefused) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find(file.string()), std::string::npos) << e.what();
   }
+  // a record whose parts do not fit together is refused on its shapes, before it is read
+  RunCheckpoint odd = *run.at;
+  odd.block_first_row.push_back(odd.block_first_row.back());
+  write_checkpoint(file.string(), odd);
+  EXPECT_THROW(inspect_checkpoint(file.string()), std::runtime_error);
+  EXPECT_THROW(read_checkpoint(file.string()), std::runtime_error);
+  write_checkpoint(file.string(), *run.at);
+  const CheckpointInfo info = inspect_checkpoint(file.string());
+  EXPECT_EQ(info.particles, p.particles);
+  EXPECT_EQ(info.strain, run.at->strain);
+  EXPECT_EQ(info.samples, run.at->samples[0].size());
   // a run file is not a checkpoint
   write_run_file(file.string(), run.whole, summary_to_json(run.whole.summary, "k").dump(),
                  schema::canonical_params_string(p));

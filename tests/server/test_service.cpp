@@ -1371,6 +1371,15 @@ TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
   const json l2 = lease();
   ASSERT_TRUE(l2.contains("key"));
   const RealResult r2 = real_result(l2, s.dir());
+  // ... but a run file or junk is not a checkpoint: 422, and nothing a later lease resumes from
+  for (const std::string& body : {r2.h5, std::string("\x89HDF\r\n\x1a\n", 8) + "junk"}) {
+    const HttpResponse cr =
+        c.request("PUT", "/api/v1/worker/runs/" + l2["key"].get<std::string>() + "/checkpoint",
+                  body, "application/x-hdf5", {{"X-Lease-Token", l2["token"]}});
+    EXPECT_EQ(cr.status, 422) << cr.body;
+    EXPECT_EQ(cr.json().value("error", ""), "invalid_checkpoint");
+  }
+  EXPECT_FALSE(get_json(c, "/api/v1/runs/" + l2["key"].get<std::string>()).contains("checkpoint"));
   const HttpResponse r = upload_and_complete(l2, r2.h5, r2.summary);
   EXPECT_EQ(r.status, 200) << r.body;
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 1);
