@@ -33,6 +33,21 @@ void add_serve_command(CLI::App& app) {
                 "local workers save and upload a running run's checkpoint this often, in seconds "
                 "of wall time (default 300; 0: never)")
       ->check(CLI::Range(0.0, 1e7));
+  c->add_flag("--slurm", o->slurm,
+              "submit Slurm job arrays of `regimemap worker --once` tasks while runs are queued");
+  c->add_option("--slurm-partition", o->slurm_partition, "sbatch --partition (default: none)");
+  c->add_option("--slurm-max-jobs", o->slurm_max_jobs,
+                "tasks pending or running at once (default 16)")
+      ->check(CLI::Range(1, 100000));
+  c->add_option("--slurm-time", o->slurm_time, "sbatch --time of each task (default 04:00:00)");
+  c->add_option("--slurm-cpus", o->slurm_cpus,
+                "sbatch --cpus-per-task, the worker's engine threads (default 1)")
+      ->check(CLI::Range(1, 1024));
+  c->add_option("--slurm-extra", o->slurm_extra, "more sbatch options, e.g. \"--account=A\"");
+  c->add_option("--slurm-server-url", o->slurm_server_url,
+                "the URL tasks reach this server at (default: the address it listens on)");
+  c->add_option("--slurm-poll", o->slurm_poll_seconds, "seconds between squeue passes (default 2)")
+      ->check(CLI::Range(0.2, 3600.0));
   c->add_option("--max-body-kib", o->max_body_kib, "largest JSON request body (default 64)")
       ->check(CLI::Range(1, 1 << 20));
   c->add_option("--max-upload-mib", o->max_upload_mib, "largest run file upload (default 1024)")

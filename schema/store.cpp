@@ -989,6 +989,82 @@ int Store::reap() {
   return n;
 }
 
+void Store::slurm_submitted(const std::string& job_id, int tasks, const std::string& server_url) {
+  Impl& i = *impl_;
+  const double now = i.now();
+  i.exec("BEGIN IMMEDIATE");
+  try {
+    for (int t = 0; t < tasks; ++t)
+      i.q("INSERT OR IGNORE INTO slurm_tasks "
+          "(job_id, task, state, server_url, submitted_at, updated_at) "
+          "VALUES (?1, ?2, 'PENDING', ?3, ?4, ?4)")
+          .bind(1, job_id)
+          .bind(2, t)
+          .bind(3, server_url)
+          .bind(4, now)
+          .run();
+    i.exec("COMMIT");
+  } catch (...) {
+    i.exec("ROLLBACK");
+    throw;
+  }
+}
+
+namespace {
+constexpr const char* kSlurmLive =
+    "state NOT IN ('COMPLETED', 'FAILED', 'TIMEOUT', 'CANCELLED', "
+    "'PREEMPTED', 'NODE_FAIL', 'OUT_OF_MEMORY', 'BOOT_FAIL', "
+    "'DEADLINE', 'ENDED')";
+}
+
+std::vector<Store::SlurmTask> Store::slurm_live_tasks() {
+  std::vector<SlurmTask> out;
+  const std::string sql =
+      std::string("SELECT job_id, task, state, submitted_at, server_url FROM slurm_tasks WHERE ") +
+      kSlurmLive + " ORDER BY submitted_at, job_id, task";
+  auto s = impl_->q(sql.c_str());
+  while (s.step()) {
+    SlurmTask t;
+    t.job_id = s.text(0);
+    t.task = static_cast<int>(s.integer(1));
+    t.state = s.text(2);
+    t.submitted_at = s.real(3);
+    t.server_url = s.text(4);
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+void Store::slurm_set_state(const std::string& job_id, int task, const std::string& state) {
+  impl_
+      ->q("UPDATE slurm_tasks SET state = ?3, updated_at = ?4 "
+          "WHERE job_id = ?1 AND task = ?2 AND state != ?3")
+      .bind(1, job_id)
+      .bind(2, task)
+      .bind(3, state)
+      .bind(4, impl_->now())
+      .run();
+}
+
+std::map<std::string, long> Store::slurm_task_counts() {
+  std::map<std::string, long> c;
+  auto s = impl_->q("SELECT state, count(*) FROM slurm_tasks GROUP BY state");
+  while (s.step()) c[s.text(0)] = static_cast<long>(s.integer(1));
+  return c;
+}
+
+std::vector<std::string> Store::slurm_tasks_of_cancelled_runs() {
+  std::vector<std::string> out;
+  const std::string sql = std::string(
+                              "SELECT t.job_id || '_' || t.task FROM slurm_tasks t JOIN runs r "
+                              "ON r.lease_owner = 'slurm:' || t.job_id || '_' || t.task "
+                              "WHERE r.status = 'cancelled' AND t.") +
+                          kSlurmLive;
+  auto s = impl_->q(sql.c_str());
+  while (s.step()) out.push_back(s.text(0));
+  return out;
+}
+
 std::map<std::string, long> Store::run_counts() {
   std::map<std::string, long> c{
       {"queued", 0}, {"running", 0}, {"done", 0}, {"failed", 0}, {"cancelled", 0}};

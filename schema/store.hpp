@@ -222,6 +222,20 @@ class Store {
   // The detail of the run's latest checkpoint event, if any.
   std::optional<nlohmann::json> last_checkpoint(const std::string& key);
 
+  // Slurm job-array tasks (serve --slurm; server/slurm.hpp).
+  struct SlurmTask {
+    std::string job_id, state, server_url;
+    int task = 0;
+    double submitted_at = 0;
+  };
+  void slurm_submitted(const std::string& job_id, int tasks, const std::string& server_url);
+  // Tasks not known to have ended (PENDING, RUNNING, and squeue's other live states).
+  std::vector<SlurmTask> slurm_live_tasks();
+  void slurm_set_state(const std::string& job_id, int task, const std::string& state);
+  std::map<std::string, long> slurm_task_counts();  // by state
+  // "<job>_<task>" of live tasks whose leased run has been cancelled since.
+  std::vector<std::string> slurm_tasks_of_cancelled_runs();
+
   // Counts for /metrics and tests.
   std::map<std::string, long> run_counts();  // by status
   long count_events(const std::string& run_key, const std::string& event);

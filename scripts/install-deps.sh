@@ -7,7 +7,7 @@ pkgs=(build-essential cmake pkg-config git
       nlohmann-json3-dev libsqlite3-dev sqlite3 libeigen3-dev libhdf5-dev hdf5-tools
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev)
 if [[ "${1:-}" == "--test" ]]; then
-  pkgs+=(python3 python3-h5py python3-numpy chromium lammps)
+  pkgs+=(python3 python3-h5py python3-numpy chromium lammps slurm-wlm munge)
   # node/npm may come from another source (e.g. NodeSource); only ask Debian when absent
   command -v npm >/dev/null 2>&1 || pkgs+=(nodejs npm)
 fi

@@ -342,6 +342,8 @@ json run_json(const schema::RunRecord& r) {
             {"progress", progress_json(r.progress)},
             {"summary", r.summary}};
   if (!r.error.empty()) j[r.status == "done" ? "last_error" : "error"] = r.error;
+  if (!r.lease_owner.empty()) j["worker"] = r.lease_owner;  // the last one to lease it
+  if (r.lease_owner.rfind("slurm:", 0) == 0) j["slurm_task"] = r.lease_owner.substr(6);
   if (r.status == "done") {
     j["files"] = {{"h5", std::string(kApi) + "runs/" + r.key + "/h5"},
                   {"xdmf", std::string(kApi) + "runs/" + r.key + "/xdmf"}};
@@ -1223,8 +1225,9 @@ boost::asio::awaitable<Reply> Api::worker_release(Request& req) {
 // ---- health, metrics, static files ---------------------------------------------------------
 
 boost::asio::awaitable<Reply> Api::health(Request& req) {
-  auto task14 = db_.run([](Store& s) { return s.run_counts(); });
-  auto counts = co_await std::move(task14);
+  auto task14 =
+      db_.run([](Store& s) { return std::make_pair(s.run_counts(), s.slurm_task_counts()); });
+  auto [counts, slurm] = co_await std::move(task14);
   const double up =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
   co_return json_ok(req, 200,
@@ -1232,6 +1235,7 @@ boost::asio::awaitable<Reply> Api::health(Request& req) {
                      {"engine_version", cfg_.engine_version},
                      {"workers", workers_alive_ ? workers_alive_() : 0},
                      {"runs", counts},
+                     {"slurm_tasks", slurm},
                      {"uptime_seconds", up}});
 }
 
@@ -1240,6 +1244,7 @@ boost::asio::awaitable<Reply> Api::metrics(Request& req) {
     Metrics::Gauges x;
     x.runs_by_state = s.run_counts();
     x.lease_owners = s.active_lease_owners();
+    x.slurm_tasks_by_state = s.slurm_task_counts();
     return x;
   });
   Metrics::Gauges g = co_await std::move(task15);

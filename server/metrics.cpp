@@ -29,6 +29,10 @@ std::string Metrics::render(const Gauges& g) const {
        "# TYPE regimemap_runs gauge\n";
   for (const auto& [state, n] : g.runs_by_state)
     o << "regimemap_runs{state=\"" << state << "\"} " << n << '\n';
+  o << "# HELP regimemap_slurm_tasks Slurm array tasks the server submitted, by squeue state.\n"
+       "# TYPE regimemap_slurm_tasks gauge\n";
+  for (const auto& [state, n] : g.slurm_tasks_by_state)
+    o << "regimemap_slurm_tasks{state=\"" << state << "\"} " << n << '\n';
   gauge("regimemap_workers", "Supervised local worker processes alive.", double(g.workers));
   gauge("regimemap_lease_owners", "Distinct workers holding a lease now.", double(g.lease_owners));
   gauge("regimemap_uptime_seconds", "Seconds since the server started.", g.uptime_seconds);

@@ -26,6 +26,7 @@ class Metrics {
     std::map<std::string, long> runs_by_state;
     long workers = 0;       // supervised local worker processes alive
     long lease_owners = 0;  // distinct workers holding a lease (local or remote)
+    std::map<std::string, long> slurm_tasks_by_state;  // serve --slurm's tasks
     double uptime_seconds = 0;
   };
   std::string render(const Gauges& g) const;

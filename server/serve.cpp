@@ -21,6 +21,7 @@
 #include "server/classify_point.hpp"
 #include "server/db_thread.hpp"
 #include "server/http_server.hpp"
+#include "server/slurm.hpp"
 #include "server/supervisor.hpp"
 
 #ifndef REGIMEMAP_DEFAULT_WEB_DIR
@@ -173,6 +174,24 @@ int run_serve(const ServeOptions& o) {
               o.db.c_str(), o.results.c_str(), nworkers);
   std::fflush(stdout);
   asio::post(sup_strand, [&]() { sup->start(); });
+  std::unique_ptr<SlurmExecutor> slurm;
+  if (o.slurm) {
+    SlurmOptions so_slurm;
+    so_slurm.server_url = o.slurm_server_url.empty() ? url : o.slurm_server_url;
+    so_slurm.token = token;
+    so_slurm.partition = o.slurm_partition;
+    so_slurm.max_jobs = o.slurm_max_jobs;
+    so_slurm.time = o.slurm_time;
+    so_slurm.cpus = o.slurm_cpus;
+    so_slurm.extra = o.slurm_extra;
+    so_slurm.worker_exe = fs::read_symlink("/proc/self/exe").string();
+    so_slurm.log_dir = (fs::path(o.results).parent_path() / "slurm").string();
+    so_slurm.poll_seconds = o.slurm_poll_seconds;
+    so_slurm.checkpoint_seconds = o.worker_checkpoint_seconds;
+    slurm = std::make_unique<SlurmExecutor>(so_slurm, so);
+    std::fprintf(stderr, "regimemap serve: slurm: up to %d tasks for %s (output in %s)\n",
+                 o.slurm_max_jobs, so_slurm.server_url.c_str(), so_slurm.log_dir.c_str());
+  }
 
   asio::signal_set signals(ioc, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code& ec, int sig) {
@@ -205,6 +224,7 @@ int run_serve(const ServeOptions& o) {
   for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back([&ioc]() { ioc.run(); });
   ioc.run();
   for (auto& t : pool) t.join();
+  slurm.reset();  // submitted tasks are Slurm's: a restarted server adopts them
   sup.reset();
   std::fprintf(stderr, "regimemap serve: stopped\n");
   return 0;

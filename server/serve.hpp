@@ -14,9 +14,17 @@ struct ServeOptions {
   std::string web;  // static files at /; default: the source tree's web/
   double lease_seconds = 30;
   double retry_backoff_seconds = 5;
-  int threads = 2;                         // network threads
-  int worker_threads = 1;                  // engine threads per local worker
-  double worker_checkpoint_seconds = 300;  // local workers' checkpoint interval (wall time)
+  int threads = 2;         // network threads
+  int worker_threads = 1;  // engine threads per local worker
+  double worker_checkpoint_seconds = 300;
+  // Slurm as an executor (server/slurm.hpp)
+  bool slurm = false;
+  std::string slurm_partition, slurm_extra;
+  std::string slurm_server_url;  // what tasks connect to (default: the server's own URL)
+  int slurm_max_jobs = 16;
+  std::string slurm_time = "04:00:00";
+  int slurm_cpus = 1;
+  double slurm_poll_seconds = 2;  // local workers' checkpoint interval (wall time)
   std::size_t max_body_kib = 64;
   std::size_t max_upload_mib = 1024;
   double shutdown_grace_seconds = 10;

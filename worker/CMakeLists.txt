@@ -28,6 +28,17 @@ if(TARGET regimemap_server)
   add_dependencies(regimemap_service_tests regimemap)
   gtest_discover_tests(regimemap_service_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS service TIMEOUT 300)
+
+  # Slurm as the executor, on a single-node cluster the tests start (scripts/slurm-local.sh)
+  add_executable(regimemap_slurm_tests ${CMAKE_SOURCE_DIR}/tests/server/test_slurm.cpp)
+  target_link_libraries(regimemap_slurm_tests PRIVATE regimemap_server regimemap_http_client
+                        regimemap_io GTest::gtest GTest::gtest_main)
+  target_compile_definitions(regimemap_slurm_tests PRIVATE
+    REGIMEMAP_EXE="$<TARGET_FILE:regimemap>" REGIMEMAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  add_dependencies(regimemap_slurm_tests regimemap)
+  # one process: the cluster starts once for all four
+  add_test(NAME slurm COMMAND regimemap_slurm_tests)
+  set_tests_properties(slurm PROPERTIES LABELS slurm TIMEOUT 900 RUN_SERIAL TRUE)
 endif()
 
 # Load generator for server/bench_service.sh (a benchmark, not a test).

@@ -111,12 +111,12 @@ long long count(const std::string& db, const std::string& sql) {
 TEST_F(StoreTest, MigrationsRunOnceInWalMode) {
   {
     Store s(options());
-    EXPECT_EQ(s.schema_version(), 1);
+    EXPECT_EQ(s.schema_version(), 2);  // 001_init, 002_slurm_tasks
     EXPECT_EQ(s.journal_mode(), "wal");
     s.submit_point(point("a", "b", "c"), Priority::point);
   }
   Store again(options());  // reopening does not re-apply (tables exist) and keeps the data
-  EXPECT_EQ(again.schema_version(), 1);
+  EXPECT_EQ(again.schema_version(), 2);
   EXPECT_EQ(again.run_counts()["queued"], 3);
 }
 
