@@ -96,6 +96,20 @@ int run_serve(const ServeOptions& o) {
   const auto reap_every = std::chrono::milliseconds(
       static_cast<long>(std::clamp(o.lease_seconds * 250.0, 100.0, 1000.0)));
   db.every(reap_every, [](schema::Store& s) { s.reap(); });
+  // checkpoints of runs that nothing will resume (done, failed for good, cancelled, gone)
+  const fs::path checkpoints = fs::path(o.results) / ".checkpoints";
+  db.every(std::chrono::seconds(2), [checkpoints](schema::Store& s) {
+    std::error_code ec;
+    for (fs::directory_iterator it(checkpoints, ec), end; !ec && it != end; it.increment(ec)) {
+      const fs::path f = it->path();
+      if (f.extension() != ".h5") continue;  // .tmp/.part files are being written
+      const auto r = s.run(f.stem().string());
+      if (!r || (r->status != "queued" && r->status != "running")) {
+        std::error_code rm;
+        fs::remove(f, rm);
+      }
+    }
+  });
 
   asio::io_context ioc(std::max(1, o.threads));
   Metrics metrics;

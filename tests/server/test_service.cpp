@@ -1234,3 +1234,29 @@ TEST(Service, KilledWorkersRunResumesFromItsCheckpointAndGivesTheUninterruptedSu
   EXPECT_EQ(file.series.at("stress_xy"), *whole.series.find("stress_xy"));
   EXPECT_EQ(s.stop(), 0);
 }
+
+TEST(Service, CheckpointsOfCancelledRunsAreRemoved) {
+  Killer killer;
+  Server s("ckptcancel");
+  s.start({"--workers", "0", "--lease-seconds", "2"});
+  HttpClient c = s.client();
+  json map = tiny_map({0.55}, 2);
+  map["max_strain"] = 12;
+  map["target_se"] = 1e-4;
+  ASSERT_EQ(c.post("/api/v1/maps", map).status, 202);
+  const fs::path log = s.dir() / "worker.log";
+  killer.pids.push_back(start_worker(s, log, {"--id", "A", "--checkpoint-every", "0.01"},
+                                     {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=300"}));
+  const fs::path dir = s.results() / ".checkpoints";
+  auto files = [&] {
+    std::error_code ec;
+    long n = 0;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) ++n;
+    return n;
+  };
+  ASSERT_TRUE(eventually([&] { return files() == 1; }, 60)) << read_text(log);
+  ASSERT_EQ(c.request("DELETE", "/api/v1/maps/1").status, 200);
+  EXPECT_TRUE(eventually([&] { return files() == 0; }, 10))
+      << "a cancelled run kept its checkpoint";
+  EXPECT_EQ(s.stop(), 0);
+}
