@@ -10,6 +10,9 @@ void add_serve_command(CLI::App& app) {
   auto o = std::make_shared<server::ServeOptions>();
   CLI::App* c = app.add_subcommand(
       "serve", "HTTP server: queue and cache regime-map runs, run them in worker processes");
+  // the last of a repeated option wins: scripts/run.sh passes defaults that its arguments
+  // override (scripts/run.sh --port 9000)
+  c->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   c->add_option("--host", o->host, "address to bind (default 127.0.0.1: loopback only)");
   c->add_option("--port", o->port, "TCP port; 0 picks a free one (default 8080)")
       ->check(CLI::Range(0, 65535));

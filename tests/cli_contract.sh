@@ -62,6 +62,24 @@ if [[ $rc -ne 2 ]] || ! grep -q "tau_xy_pa: line 9" "$tmp/err"; then
   echo "FAIL: calibrate bad row -> exit $rc:"; cat "$tmp/err"; fail=1
 fi
 
+# --resume needs --out, named
+"$bin" point --nu 0.55 --kstar 1e4 --mu 0.5 --eps 0.7 --resume >/dev/null 2>"$tmp/err"
+rc=$?
+if [[ $rc -ne 2 ]] || ! grep -q -- "--resume: needs --out" "$tmp/err"; then
+  echo "FAIL: --resume without --out -> exit $rc:"; cat "$tmp/err"; fail=1
+fi
+
+# serve: the last of a repeated option wins (scripts/run.sh passes defaults before "$@")
+timeout 10 "$bin" serve --port 1 --port 0 --db "$tmp/serve.sqlite" --results "$tmp/serve-runs" \
+  --workers 0 >"$tmp/serve.out" 2>"$tmp/serve.err" &
+serve_pid=$!
+for _ in $(seq 1 50); do grep -q "listening on" "$tmp/serve.out" && break; sleep 0.1; done
+kill -TERM "$serve_pid" 2>/dev/null; wait "$serve_pid" 2>/dev/null
+if ! grep -q "listening on http://127.0.0.1:" "$tmp/serve.out" ||
+   grep -q "127.0.0.1:1 " "$tmp/serve.out"; then
+  echo "FAIL: serve --port 1 --port 0:"; cat "$tmp/serve.out" "$tmp/serve.err"; fail=1
+fi
+
 # a small valid run, with the HDF5 file
 "$bin" point --mode volume --nu 0.55 --kstar 1e4 --mu 0.5 --eps 0.7 --particles 200 \
   --max-strain 4 --growth-strain 1 --threads 2 --quiet --out "$tmp/run.h5" >"$tmp/sum.json"
