@@ -357,9 +357,7 @@ CheckpointInfo inspect_checkpoint(const std::string& path) {
   const Context c("inspect_checkpoint", path);
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   QuietErrors quiet;
-  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
-  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
-  Handle file = c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+  Handle file = open_for_reading(c, path);
   return inspect_h5(c, file.get());
 }
 
@@ -367,10 +365,7 @@ CheckpointFile read_checkpoint(const std::string& path) {
   const Context c("read_checkpoint", path);
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   QuietErrors quiet;
-  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
-  // STRONG: every object left open on an error path is closed with the file
-  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
-  Handle file = c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+  Handle file = open_for_reading(c, path);
   return read_h5(c, file.get());
 }
 

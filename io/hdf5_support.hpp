@@ -433,6 +433,14 @@ inline std::vector<std::string> link_names(const Context& c, hid_t group) {
   return names;
 }
 
+// Opens path read-only with close degree STRONG: objects the library itself left open on an
+// error path (a damaged file) are closed with the file.
+inline Handle open_for_reading(const Context& c, const std::string& path) {
+  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
+  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
+  return c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+}
+
 // A dataset of any rank as a flat vector; dims gets its shape.
 template <class T>
 std::vector<T> read_dataset(const Context& c, hid_t loc, const std::string& name,

@@ -342,10 +342,7 @@ RunFileContents read_run_file(const std::string& path) {
   const Context c("read_run_file", path);
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   QuietErrors quiet;
-  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
-  // STRONG: objects the library itself left open on an error path close with the file
-  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
-  Handle file = c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+  Handle file = open_for_reading(c, path);
   RunFileContents out;
   {
     Handle g =
@@ -461,9 +458,7 @@ std::vector<std::pair<std::string, std::vector<double>>> read_run_series(const s
   const Context c("read_run_series", path);
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   QuietErrors quiet;
-  Handle fapl = c.own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate", "file access list");
-  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "H5Pset_fclose_degree", path);
-  Handle file = c.own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "H5Fopen", path);
+  Handle file = open_for_reading(c, path);
   Handle g =
       c.own(H5Gopen2(file.get(), "/timeseries", H5P_DEFAULT), H5Gclose, "H5Gopen2", "/timeseries");
   std::vector<std::pair<std::string, std::vector<double>>> out;
