@@ -23,7 +23,7 @@ struct BatchFlags {
   std::string cache_dir;
   int jobs = 0;  // 0: the machine's cores / threads per run
   bool quiet = false;
-  double ratio = std::sqrt(10.0);
+  double ratio = kNeighbourRatio;
   int replicas = kDefaultReplicas;  // seeds per run (replica_seed, flow_map.hpp)
   Thresholds thresholds;
 };

@@ -33,6 +33,9 @@
 namespace regimemap::regime {
 
 inline constexpr int kDefaultReplicas = 2, kMaxReplicas = 8;
+// k* ratio between a point and its neighbours when it has no grid neighbours (an interactive
+// point, a single-column map): sqrt 10, DESIGN section 1
+inline constexpr double kNeighbourRatio = 3.1622776601683795;
 
 // The seed of replica r of a run with base seed `seed`: seed + r * 0x9E3779B97F4A7C15 (the odd
 // 64-bit golden-ratio constant, so successive replicas' seeds are far apart and never collide for
@@ -48,7 +51,7 @@ struct MapSpec {
   std::vector<double> values;  // nu (volume) or t* (stress) rows; sorted and deduplicated
   double kstar_min = 1e3, kstar_max = 1e7;
   int kstar_count = 9;             // log-spaced columns; 1: kstar_min = kstar_max
-  double ratio = std::sqrt(10.0);  // neighbour factor of a single-column map
+  double ratio = kNeighbourRatio;  // neighbour factor of a single-column map
   engine::RunParams base;          // every other run parameter (mu, eps, law, N, seed, ...)
   Thresholds thresholds;
   // every run at this many seeds (independent packings): replica 0 at base.seed, replica r at

@@ -9,5 +9,6 @@ cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 scripts/build.sh
 mkdir -p data
-exec build/regimemap serve --host 127.0.0.1 --port 8080 --db data/regimemap.sqlite \
-  --results data/runs "$@"
+# the defaults (host, port, database, results folder) are serve's own, so any of them can be
+# given here once (scripts/run.sh --port 9000)
+exec build/regimemap serve "$@"

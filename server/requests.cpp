@@ -13,12 +13,6 @@ namespace regimemap::server {
 using engine::ParamError;
 using nlohmann::json;
 
-double round_sig12(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.12g", v);
-  return std::strtod(b, nullptr);
-}
-
 json parse_request_json(const std::string& body) {
   if (body.empty())
     throw ApiError(400, "bad_json", "body", "the request body is empty; send a JSON object");
@@ -117,8 +111,8 @@ schema::PointSpec point_from_request(const json& request, const std::string& ver
   const int replicas = take_replicas(body);
   const engine::RunParams p = schema::params_from_json(body);
   engine::RunParams lo = p, hi = p;
-  lo.kstar = round_sig12(p.kstar / kNeighbourRatio);
-  hi.kstar = round_sig12(p.kstar * kNeighbourRatio);
+  lo.kstar = regime::snap(p.kstar / regime::kNeighbourRatio);
+  hi.kstar = regime::snap(p.kstar * regime::kNeighbourRatio);
   engine::validate(lo);
   engine::validate(hi);
   // replica-major: replica 0 (the request's seed) first, then replica_seed(seed, r)
@@ -195,11 +189,13 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
   schema::MapSpec m;
   m.mode = mode;
   m.axis = axis;
-  for (int c = 0; c < cols; ++c)
-    m.kstar_values.push_back(
-        c == 0          ? kmin
-        : c == cols - 1 ? kmax
-                        : round_sig12(kmin * std::pow(kmax / kmin, double(c) / (cols - 1))));
+  {  // the columns of the regime planner, so a map asked of the CLI shares these runs
+    regime::MapSpec grid;
+    grid.kstar_min = kmin;
+    grid.kstar_max = kmax;
+    grid.kstar_count = cols;
+    m.kstar_values = regime::kstar_columns(grid);
+  }
   for (const json& v : av) m.axis_values.push_back(v.get<double>());
 
   // every grid point's parameters, validated like a point request

@@ -16,9 +16,6 @@ struct ApiError : std::runtime_error {
       : std::runtime_error(detail), status(s), code(std::move(c)), field(std::move(f)) {}
 };
 
-// Neighbour ratio in k* of an interactive point (DESIGN section 1: r = sqrt 10).
-inline constexpr double kNeighbourRatio = 3.1622776601683795;
-
 struct MapLimits {
   int max_rows = 50, max_cols = 50, max_points = 2500;
 };
@@ -44,8 +41,5 @@ schema::PointSpec point_from_request(const nlohmann::json& body, const std::stri
 // naming the field (nu[2], kstar.count, ...) or ApiError 422 for a grid over the limits.
 schema::MapSpec map_from_request(const nlohmann::json& body, const std::string& engine_version,
                                  const MapLimits& limits = {});
-
-// Rounds to 12 significant digits, so grids and neighbours computed differently share runs.
-double round_sig12(double v);
 
 }  // namespace regimemap::server

@@ -2,7 +2,9 @@
 // the regime library (server/classify_point.*): pure functions, no server.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <random>
 #include <set>
 
 #include "engine/params.hpp"
@@ -185,6 +187,75 @@ TEST(MapRequest, GridPointsUseTheirNeighboursAlongKstar) {
   for (const auto& k : runs) EXPECT_TRUE(runs2.count(k));  // replica 0 = the R = 1 map's runs
   pt.erase("replicas");
   EXPECT_EQ(point_from_request(pt, "v1").key, m2.points[2].key);
+}
+
+// The CLI plans a map with regime::plan_map, the server with map_from_request: the same map
+// asked both ways must need the same runs (same run keys), or the two never share their cache.
+// Before one planner, pow + rounding (server) and exp/log + snap (regime) gave different 12th
+// digits in 0.7 % of these random grids (the first three grids below among them).
+TEST(MapRequest, SameMapAskedOfTheServerAndTheCliNeedsTheSameRuns) {
+  std::mt19937_64 rng(20261221);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto random_spec = [&](regime::MapSpec& s) {
+    s.kstar_min = regime::snap(std::pow(10.0, 2 + 6 * u(rng)));
+    s.kstar_max = regime::snap(s.kstar_min * std::pow(10.0, 0.3 + 4 * u(rng)));
+    s.kstar_count = 2 + static_cast<int>(u(rng) * 49);
+  };
+  auto request_of = [](const regime::MapSpec& s) {
+    return json{{"mode", "volume"},
+                {"nu", {0.55}},
+                {"kstar", {{"min", s.kstar_min}, {"max", s.kstar_max}, {"count", s.kstar_count}}},
+                {"mu", 0.5},
+                {"eps", 0.7},
+                {"replicas", 1}};
+  };
+  // the columns of 2,000 grids, then every run key of 100 of them in both modes
+  const std::vector<std::array<double, 3>> known = {{29236588.8961, 414762497.585, 39},
+                                                    {2874.4211818, 9983.59115009, 47},
+                                                    {89616540.8716, 2551281740.9, 26}};
+  for (int g = 0; g < 2000; ++g) {
+    regime::MapSpec s;
+    random_spec(s);
+    if (g < static_cast<int>(known.size())) {
+      s.kstar_min = known[g][0];
+      s.kstar_max = known[g][1];
+      s.kstar_count = static_cast<int>(known[g][2]);
+    }
+    const std::vector<double> cli = regime::kstar_columns(s);
+    const schema::MapSpec m = map_from_request(request_of(s), "v");
+    ASSERT_EQ(m.kstar_values.size(), cli.size());
+    for (std::size_t c = 0; c < cli.size(); ++c)
+      ASSERT_EQ(m.kstar_values[c], cli[c]) << "grid " << g << " column " << c;
+    if (g >= 100) continue;
+    for (const std::string mode : {"volume", "stress"}) {
+      regime::MapSpec spec = s;
+      json req = request_of(s);
+      const bool volume = mode == "volume";
+      spec.base = schema::params_from_json({{"mode", mode},
+                                            {volume ? "nu" : "tstar", volume ? 0.55 : 1e-4},
+                                            {"kstar", 1e4},
+                                            {"mu", 0.5},
+                                            {"eps", 0.7}});
+      if (volume) {
+        spec.values = {0.55, 0.6};
+        req["nu"] = {0.55, 0.6};
+      } else {
+        spec.mode = engine::Mode::stress;
+        spec.values = {1e-4, 1e-3};
+        req.erase("nu");
+        req["mode"] = "stress";
+        req["tstar"] = {1e-4, 1e-3};
+      }
+      spec.replicas = 2;
+      req["replicas"] = 2;
+      std::set<std::string> cli_keys, server_keys;
+      for (const engine::RunParams& p : regime::plan_map(spec).runs)
+        cli_keys.insert(schema::run_key(p, "v"));
+      for (const auto& p : map_from_request(req, "v").points)
+        for (const auto& r : p.runs) server_keys.insert(r.key);
+      ASSERT_EQ(cli_keys, server_keys) << mode << " grid " << g;
+    }
+  }
 }
 
 TEST(MapRequest, ErrorsNameTheField) {

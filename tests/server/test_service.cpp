@@ -94,6 +94,18 @@ TEST(Service, EndToEndPointThenCacheHit) {
   const json api = get_json(c, "/api/v1/openapi.json");
   EXPECT_EQ(api["openapi"].get<std::string>().substr(0, 2), "3.");
   EXPECT_TRUE(api["paths"].contains("/api/v1/points"));
+  // OpenAPI 3.0: a schema's type is one string (null is "nullable": true), or generators and
+  // validators reject the whole document
+  std::function<void(const json&, const std::string&)> one_type = [&](const json& j,
+                                                                      const std::string& at) {
+    if (j.is_object()) {
+      if (j.contains("type") && j["type"].is_array()) ADD_FAILURE() << at << ": type " << j["type"];
+      for (auto it = j.begin(); it != j.end(); ++it) one_type(it.value(), at + "/" + it.key());
+    } else if (j.is_array()) {
+      for (std::size_t i = 0; i < j.size(); ++i) one_type(j[i], at + "/" + std::to_string(i));
+    }
+  };
+  one_type(api, "");
   // static files: web/index.html is served when it exists, a JSON 404 otherwise
   EXPECT_EQ(c.get("/").status, 404);
   std::ofstream(s.dir() / "web" / "index.html") << "<!doctype html><title>regimemap</title>";
