@@ -62,6 +62,31 @@ export function describe(p, axis) {
     `t_c/T_bc ${num(e.contact_time_ratio, 3)}, Z ${num(e.coordination, 3)}`;
 }
 
+// Lines of constant inertial number I = (t* k*)^(-1/2) across a stress-mode map, k* = 1/(t* I^2)
+// (slope -1 on the log-log axes): the points along one line share I, so a regime that depends on
+// I alone is a band between two of them. I from 1, 2, 5 × 10ⁿ (decades only when that gives more
+// than 7 lines), each clipped to the plot; returns [{I, from: [t*, k*], to: [t*, k*]}].
+export function constantInertialLines([t0, t1], [k0, k1]) {
+  const iOf = (t, k) => 1 / Math.sqrt(t * k);
+  const iLo = iOf(t1, k1), iHi = iOf(t0, k0);
+  const pick = (mantissas) => {
+    const out = [];
+    for (let e = Math.floor(Math.log10(iLo)) - 1; e <= Math.ceil(Math.log10(iHi)); ++e)
+      for (const m of mantissas) {
+        const I = Number((m * 10 ** e).toPrecision(3));
+        if (I > iLo && I < iHi) out.push(I);
+      }
+    return out;
+  };
+  let is = pick([1, 2, 5]);
+  if (is.length > 7) is = pick([1]);
+  return is.map((I) => {
+    // the t* range where k* = 1/(t* I²) lies inside [k0, k1], within [t0, t1]
+    const a = Math.max(t0, 1 / (k1 * I * I)), b = Math.min(t1, 1 / (k0 * I * I));
+    return { I, from: [a, 1 / (a * I * I)], to: [b, 1 / (b * I * I)] };
+  }).filter((l) => l.to[0] > l.from[0]);
+}
+
 // Draws (or updates: markers are keyed, so a point keeps its element as its state changes)
 // the map into svg. model = {mode, axis, exponent, rows, kstars, points, boundaries};
 // each point {key, id, value, kstar, status, regime, candidates, confidence, evidence, single}.
@@ -84,7 +109,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["boundaries", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["inertial-lines", "boundaries", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -95,6 +120,22 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
     .attr("text-anchor", "middle").text(titles.y);
   frame.select(".empty-note").attr("x", pw / 2).attr("y", ph / 2).attr("text-anchor", "middle")
     .text(model.points.length ? "" : "No map yet: request one with the form.");
+
+  // lines with under 80 px inside the plot (a corner cut) would only carry an unreadable label
+  const iLines = (stress ? constantInertialLines(x.domain(), y.domain()) : [])
+    .filter((l) => Math.hypot(x(l.to[0]) - x(l.from[0]), y(l.to[1]) - y(l.from[1])) >= 80);
+  const il = frame.select("g.inertial-lines").selectAll("g.constant-inertial").data(iLines, (l) => l.I)
+    .join((e) => {
+      const g = e.append("g").attr("class", "constant-inertial");
+      g.append("path");
+      g.append("text").attr("class", "constant-inertial-label");
+      return g;
+    })
+    .attr("data-inertial", (l) => l.I);
+  il.select("path").attr("d", (l) => `M${x(l.from[0])},${y(l.from[1])}L${x(l.to[0])},${y(l.to[1])}`);
+  // the label at the line's lower-right end, inside the plot
+  il.select("text").attr("x", (l) => x(l.to[0]) - 6).attr("y", (l) => y(l.to[1]) - 9)
+    .attr("text-anchor", "end").text((l) => `I = ${num(l.I, 2)}`);
 
   // Boundaries: polylines of [row value, k*]. A one-point polyline is a crossing within a single
   // row, drawn as a short tick across the row.

@@ -374,6 +374,25 @@ try {
     assert.match(caption, /χ²\/dof = /, `${plot} caption: ${caption}`);
     if (law === linear) assert.ok(caption.includes(rep.fits[main].why_not), `${plot} caption says why not ${main}: ${caption}`);
   }
+  // the stress-mode map itself: dashed lines of constant I = (t* k*)^(-1/2), labelled, and each
+  // level's marker on the line of its own I where there is one (I = 0.05 here)
+  const iLines = await page.locator("#flowmap g.constant-inertial").evaluateAll((gs) => gs.map((g) => ({
+    I: Number(g.dataset.inertial), d: g.querySelector("path").getAttribute("d"),
+    label: g.querySelector("text").textContent,
+  })));
+  assert.ok(iLines.length >= 2, `constant-I lines: ${JSON.stringify(iLines)}`);
+  for (const l of iLines) assert.match(l.label, /^I = [\d.]+$/, `label ${l.label}`);
+  const on05 = iLines.find((l) => Math.abs(l.I - 0.05) < 1e-12);
+  assert.ok(on05, `a line at I = 0.05: ${iLines.map((l) => l.I)}`);
+  const [x1, y1, x2, y2] = on05.d.match(/[-\d.]+/g).map(Number);
+  const centres = await page.locator(`#flowmap path.marker[data-key^="m${rid}-"]`).evaluateAll((ms) =>
+    ms.map((m) => m.getAttribute("transform").match(/[-\d.]+/g).map(Number)));
+  assert.equal(centres.length, 4, "one marker per level");
+  const dist = ([px, py]) => Math.abs((y2 - y1) * px - (x2 - x1) * py + x2 * y1 - y2 * x1) / Math.hypot(x2 - x1, y2 - y1);
+  const ds = centres.map(dist).sort((a, b) => a - b);
+  assert.ok(ds[0] < 1.5, `the I = 0.05 marker lies on its line: distances ${ds.map((d) => d.toFixed(1))}`);
+  assert.ok(ds[1] > 5, `the other levels do not: ${ds.map((d) => d.toFixed(1))}`);
+  await page.locator("#flowmap").screenshot({ path: path.join(ART, "stress-map.png") });
   await page.locator("#rheology").scrollIntoViewIfNeeded();
   await page.locator("#rheology").screenshot({ path: path.join(ART, "rheology.png") });
   log(`screenshot rheology.png`);
