@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -280,6 +281,9 @@ RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>
   f.dof = points - static_cast<int>(raw.theta.size());
   f.chi2 = raw.chi2;
   f.chi2_per_dof = f.dof > 0 ? raw.chi2 / f.dof : NAN;
+  if (f.dof > 0)
+    f.chi2_p_value =
+        boost::math::cdf(boost::math::complement(boost::math::chi_squared(f.dof), raw.chi2));
   double scale = 1;
   if (f.dof > 0 && f.chi2_per_dof > 1) {
     scale = f.chi2_per_dof;

@@ -70,6 +70,9 @@ struct RheologyFit {
   double chi2 = 0;
   int dof = 0;
   double chi2_per_dof = 0;
+  // P(chi2 >= the observed | the law, the errors): the chance of a worse fit if the law holds and
+  // the level errors are right (NaN without dof); below ~0.01 one of the two is wrong
+  double chi2_p_value = NAN;
   bool se_scaled = false;           // chi2/dof > 1: the s.e. were scaled by sqrt(chi2/dof)
   std::vector<double> residual_se;  // (data - law) / s.e. per level used
   int points = 0;

@@ -136,8 +136,8 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
   const regime::MapPlan plan = regime::plan_rheology(s);
   Law law;
   law.beta = 0.8;
-  int inside = 0, total = 0;
-  double chi2 = 0;
+  int inside = 0, total = 0, small_p = 0;
+  double chi2 = 0, p_sum = 0;
   int dof = 0;
   for (unsigned seed = 1; seed <= 20; ++seed) {
     const auto sums = constructed(plan, law, 0.004, 4e-4, 1.0, seed);
@@ -159,7 +159,17 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
       }
     chi2 += r.phi_fit.chi2 + r.mu_fit.chi2;
     dof += r.phi_fit.dof + r.mu_fit.dof;
+    for (const regime::RheologyFit* f : {&r.phi_fit, &r.mu_fit}) {
+      ASSERT_GT(f->chi2_p_value, 0);
+      ASSERT_LT(f->chi2_p_value, 1);
+      p_sum += f->chi2_p_value;
+      small_p += f->chi2_p_value < 0.05;
+    }
   }
+  // with the right law and right errors the p-values are about uniform: mean 0.5 (s.d. of the
+  // mean of 40: 0.046), about 2 of 40 below 0.05
+  EXPECT_NEAR(p_sum / 40, 0.5, 0.15);
+  EXPECT_LE(small_p, 8);
   // 2 s.e. covers ~95% of a Gaussian (a little less at these dof, since s.e. are not rescaled
   // below chi2/dof = 1): over 120 parameters at least 85%
   EXPECT_GE(inside, 0.85 * total) << inside << " of " << total;
@@ -195,6 +205,7 @@ TEST(Rheology, AWrongLawFailsItsChiSquare) {
   const regime::RheologyReport r = regime::fit_rheology(s, plan, sums);
   ASSERT_TRUE(r.phi_fit.ok && r.phi_linear_fit.ok);
   EXPECT_GT(r.phi_linear_fit.chi2_per_dof, 10.0);
+  EXPECT_LT(r.phi_linear_fit.chi2_p_value, 1e-6);
   EXPECT_LT(r.phi_fit.chi2_per_dof, 3.0);
   EXPECT_NEAR(r.phi_fit.find("beta")->value, 0.5, 3 * r.phi_fit.find("beta")->se);
 }

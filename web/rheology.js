@@ -190,7 +190,7 @@ function fitCaption(s, multiRow) {
     const f = s.fits[s.key];
     const law = LAWS[s.key];
     line.append(el("span", { class: "law", title: f.law }, law.text), ` (${law.name}): ${paramText(f)}; ` +
-      `χ²/dof = ${num(f.chi2_per_dof, 2)} (${f.dof} dof, ${f.points} levels)` +
+      `χ²/dof = ${num(f.chi2_per_dof, 2)} (${f.dof} dof, ${f.points} levels, p = ${num(f.chi2_p_value, 2)})` +
       `${f.se_scaled_by_chi2 ? "; s.e. scaled by √(χ²/dof)" : ""}.`);
     if (s.key === s.fallback && main)
       line.append(" ", el("span", { class: "why-not" }, `${LAWS[s.main].text} not used: ${main.why_not ?? "not ok"}.`));
