@@ -10,6 +10,7 @@ import { num, sci } from "./format.js";
 import { renderLegend } from "./legend.js";
 import { regimeLabel } from "./regimes.js";
 import { renderRheology } from "./rheology.js";
+import { highlightKey, renderScaling } from "./scaling.js";
 
 const POLL_MS = 1000;
 const TERMINAL = new Set(["done", "failed", "cancelled"]);
@@ -25,6 +26,7 @@ const state = {
   rheology: null,         // GET /api/v1/maps/{id}/rheology of the map on display (stress mode)
   rheologyError: null,    // why that could not be fetched
   mode: "volume",         // of the plot when no map is shown
+  hoverKey: null,         // the point hovered on the map or a scaling plot (linked in both)
 };
 
 const storedPoints = () => JSON.parse(localStorage.getItem("regimemap-points") ?? "[]");
@@ -76,6 +78,8 @@ function model() {
 
 const tooltip = $("#tooltip");
 function hover(p, target) {
+  state.hoverKey = p?.key ?? null;
+  highlightKey(state.hoverKey);
   if (!p) {
     tooltip.hidden = true;
     return;
@@ -141,6 +145,14 @@ function draw() {
   const stress = state.map?.mode === "stress";
   const rheo = stress && state.rheology?.id === state.map.id ? state.rheology : null;
   renderRheology($("#rheology"), rheo, stress ? state.rheologyError : null);
+  renderScaling($("#scaling"), m, {
+    highlighted: state.hoverKey,
+    onHover: (p) => {
+      state.hoverKey = p?.key ?? null;
+      highlightKey(state.hoverKey);
+    },
+  });
+  highlightKey(state.hoverKey);
   $("#dl-svg").disabled = !m.points.length;
   $("#dl-png").disabled = !m.points.length;
   if (state.map) {

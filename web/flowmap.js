@@ -31,7 +31,7 @@ function symbolType(shape) {
   }[shape] ?? d3.symbolCircle;
 }
 
-const symbolPath = (shape, size = 150) => d3.symbol(symbolType(shape), size)();
+export const symbolPath = (shape, size = 150) => d3.symbol(symbolType(shape), size)();
 
 // Log-axis ticks: powers of ten only, written 10ⁿ.
 function logAxis(axis, scale) {

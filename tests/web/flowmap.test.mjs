@@ -213,6 +213,47 @@ try {
   assert.equal(await item.locator("progress").evaluate((p) => [p.value, p.max].join("/")), "12/12");
   assert.equal(await page.locator("#rheology").isHidden(), true, "no rheology panel for a volume-mode map");
   await shot("map-done-1280.png");
+
+  // ---- the scaling plots: one curve per ν, a point per finished grid point, linked to the map ----
+  await page.waitForSelector("#scaling:not([hidden])", { timeout: 5000 });
+  const rowsOf = (get) => map.rows.map((v) => map.points.filter((p) => p.nu === v && p.status === "done" &&
+    Number.isFinite(get(p.evidence ?? {})) && get(p.evidence ?? {}) > 0).length);
+  for (const [id, get] of [["scaling-elastic-yy", (e) => e.stress_elastic_scaled?.yy],
+    ["scaling-elastic-xy", (e) => e.stress_elastic_scaled?.xy],
+    ["scaling-inertial-yy", (e) => e.stress_inertial_scaled?.yy],
+    ["scaling-contact-time", (e) => e.contact_time_ratio], ["scaling-coordination", (e) => e.coordination]]) {
+    const curves = await page.locator(`#${id} g.scaling-row`).evaluateAll((gs) => gs.map((g) => ({
+      row: Number(g.dataset.row), points: Number(g.querySelector("path").dataset.points),
+      label: g.querySelector("text").textContent,
+    })));
+    assert.equal(curves.length, map.rows.length, `${id}: one curve per ν`);
+    assert.deepEqual(curves.map((c) => c.row), map.rows, `${id}: the curves are the map's rows`);
+    assert.deepEqual(curves.map((c) => c.points), rowsOf(get), `${id}: points per curve`);
+    assert.match(curves[0].label, /^ν = /);
+    assert.equal(await page.locator(`#${id} path.scaling-marker`).count(), rowsOf(get).reduce((a, b) => a + b, 0));
+  }
+  assert.deepEqual(await page.locator("#scaling-elastic-yy g.scaling-guide").evaluateAll((gs) => gs.map((g) => g.dataset.slope)),
+    ["0", "-0.5", "-1"], "elastic scaling guides: slopes 0, −½, −1");
+  assert.deepEqual(await page.locator("#scaling-inertial-yy g.scaling-guide").evaluateAll((gs) => gs.map((g) => g.dataset.slope)),
+    ["1", "0.5", "0"], "inertial scaling guides: slopes 1, ½, 0");
+  // each scaling marker in the colour of its map marker (its regime)
+  for (const [key, fill] of await page.locator("#scaling-elastic-yy path.scaling-marker").evaluateAll((ms) =>
+    ms.map((m) => [m.dataset.key, m.getAttribute("fill")]))) {
+    assert.equal(fill, await page.getAttribute(`#flowmap path.marker[data-key="${key}"]`, "fill"), `colour of ${key}`);
+  }
+  // hovering a scaling point marks the map's marker, and the other way round
+  const someKey = await page.getAttribute("#scaling-elastic-yy path.scaling-marker", "data-key");
+  await page.hover(`#scaling-elastic-yy path.scaling-marker[data-key="${someKey}"]`);
+  await page.waitForSelector(`#flowmap path.marker.linked[data-key="${someKey}"]`, { timeout: 3000 });
+  const otherKey = (await page.locator("#flowmap path.marker").evaluateAll((ms) => ms.map((m) => m.dataset.key)))
+    .find((k) => k !== someKey);
+  await page.hover(`#flowmap path.marker[data-key="${otherKey}"]`);
+  await page.waitForFunction((k) => document.querySelectorAll(`#scaling path.scaling-marker.linked[data-key="${k}"]`).length >= 5,
+    otherKey, { timeout: 3000 });
+  assert.equal(await page.locator(`#flowmap path.marker.linked[data-key="${someKey}"]`).count(), 0, "the old link is cleared");
+  await page.mouse.move(0, 0);
+  await page.locator("#scaling").screenshot({ path: path.join(ART, "scaling.png") });
+  log("scaling plots checked; screenshot scaling.png");
   log(`map done: ${map.points.map((p) => p.regime).join(", ")}; ${polylines} boundary line(s)`);
 
   // ---- hover and detail ----
