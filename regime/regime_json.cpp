@@ -340,6 +340,10 @@ json fit_to_json(const RheologyFit& f) {
   json r = json::array();
   for (double v : f.residual_se) r.push_back(number(v));
   j["residuals_in_se"] = r;
+  json band = json::array();  // [I, law, s.e. of the law]
+  for (const RheologyFit::BandPoint& b : f.band)
+    band.push_back({number(b.inertial_number), number(b.value), number(b.se)});
+  j["band"] = band;
   return j;
 }
 

@@ -271,7 +271,8 @@ struct Reported {
   std::function<Eigen::VectorXd(const Eigen::VectorXd&)> grad;
 };
 
-RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>& rep, int points) {
+RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>& rep, int points,
+                   const Law& law, const std::vector<double>& x) {
   f.points = points;
   if (!raw.ok) {
     f.why_not = raw.why_not;
@@ -301,6 +302,15 @@ RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>
     f.parameters.push_back(p);
   }
   f.residual_se = raw.residual_se;
+  if (!x.empty()) {
+    const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
+    constexpr int kBand = 33;
+    for (int k = 0; k < kBand; ++k) {
+      const double i = *lo * std::pow(*hi / *lo, double(k) / (kBand - 1));
+      const Eigen::VectorXd g = law.grad(i, raw.theta);
+      f.band.push_back({i, law.f(i, raw.theta), std::sqrt(scale * g.dot(raw.cov * g))});
+    }
+  }
   return f;
 }
 
@@ -386,7 +396,7 @@ RheologyFit fit_mu_of_inertial(const std::vector<RheologyLevel>& levels, bool us
          g[2] = std::exp(t[2]);
          return g;
        }}};
-  return finish(f, best, rep, static_cast<int>(x.size()));
+  return finish(f, best, rep, static_cast<int>(x.size()), law, x);
 }
 
 RheologyFit fit_mu_linear(const std::vector<RheologyLevel>& levels, bool use_mean_pressure) {
@@ -414,7 +424,7 @@ RheologyFit fit_mu_linear(const std::vector<RheologyLevel>& levels, bool use_mea
                                       [](const Eigen::VectorXd&) { return unit(2, 0); }},
                                      {"a", [](const Eigen::VectorXd& t) { return t[1]; },
                                       [](const Eigen::VectorXd&) { return unit(2, 1); }}};
-  return finish(f, least_squares(lin, t2, x, y, s), rep, f.points);
+  return finish(f, least_squares(lin, t2, x, y, s), rep, f.points, lin, x);
 }
 
 RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool beta_free) {
@@ -452,7 +462,7 @@ RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool b
                                         [](const Eigen::VectorXd&) { return unit(2, 0); }},
                                        {"b", [](const Eigen::VectorXd& t) { return t[1]; },
                                         [](const Eigen::VectorXd&) { return unit(2, 1); }}};
-    return finish(f, rl, rep, static_cast<int>(x.size()));
+    return finish(f, rl, rep, static_cast<int>(x.size()), lin, x);
   }
   // theta = (phi_c, ln b, beta)
   Law law;
@@ -484,7 +494,7 @@ RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool b
                                       }},
                                      {"beta", [](const Eigen::VectorXd& t) { return t[2]; },
                                       [](const Eigen::VectorXd&) { return unit(3, 2); }}};
-  return finish(f, best, rep, static_cast<int>(x.size()));
+  return finish(f, best, rep, static_cast<int>(x.size()), law, x);
 }
 
 std::vector<PublishedValue> published_rheology(double mu, double eps) {

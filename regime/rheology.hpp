@@ -75,6 +75,12 @@ struct RheologyFit {
   double chi2_p_value = NAN;
   bool se_scaled = false;           // chi2/dof > 1: the s.e. were scaled by sqrt(chi2/dof)
   std::vector<double> residual_se;  // (data - law) / s.e. per level used
+  // the fitted law and its s.e. (from the parameter covariance, scaled as the parameters' s.e.)
+  // at 33 log-spaced I across the levels used: what the page draws as the law's band
+  struct BandPoint {
+    double inertial_number = 0, value = 0, se = 0;
+  };
+  std::vector<BandPoint> band;
   int points = 0;
   const FitParameter* find(const std::string& name) const;
 };

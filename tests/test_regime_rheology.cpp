@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <random>
 
 #include "regime/regime_json.hpp"
@@ -136,7 +137,7 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
   const regime::MapPlan plan = regime::plan_rheology(s);
   Law law;
   law.beta = 0.8;
-  int inside = 0, total = 0, small_p = 0;
+  int inside = 0, total = 0, small_p = 0, band_inside = 0, band_total = 0;
   double chi2 = 0, p_sum = 0;
   int dof = 0;
   for (unsigned seed = 1; seed <= 20; ++seed) {
@@ -159,6 +160,20 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
       }
     chi2 += r.phi_fit.chi2 + r.mu_fit.chi2;
     dof += r.phi_fit.dof + r.mu_fit.dof;
+    // the law's band: the truth within 2 s.e. of the fitted law along the whole range
+    for (const auto& [fit, truth] :
+         {std::pair<const regime::RheologyFit*, std::function<double(double)>>{
+              &r.mu_fit, [&](double i) { return law.mu(i); }},
+          {&r.phi_fit, [&](double i) { return law.phi(i); }}}) {
+      ASSERT_EQ(fit->band.size(), 33u);
+      EXPECT_NEAR(fit->band.front().inertial_number, r.levels.front().inertial_number, 1e-12);
+      EXPECT_NEAR(fit->band.back().inertial_number, r.levels.back().inertial_number, 1e-12);
+      for (const auto& b : fit->band) {
+        ASSERT_GT(b.se, 0);
+        ++band_total;
+        band_inside += std::abs(b.value - truth(b.inertial_number)) < 2 * b.se;
+      }
+    }
     for (const regime::RheologyFit* f : {&r.phi_fit, &r.mu_fit}) {
       ASSERT_GT(f->chi2_p_value, 0);
       ASSERT_LT(f->chi2_p_value, 1);
@@ -169,6 +184,9 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
   // with the right law and right errors the p-values are about uniform: mean 0.5 (s.d. of the
   // mean of 40: 0.046), about 2 of 40 below 0.05
   EXPECT_NEAR(p_sum / 40, 0.5, 0.15);
+  // a band that ignored the parameters' correlations would be far too wide or too narrow
+  EXPECT_GE(band_inside, 0.8 * band_total) << band_inside << " of " << band_total;
+  EXPECT_LE(band_inside, 0.995 * band_total) << band_inside << " of " << band_total;
   EXPECT_LE(small_p, 8);
   // 2 s.e. covers ~95% of a Gaussian (a little less at these dof, since s.e. are not rescaled
   // below chi2/dof = 1): over 120 parameters at least 85%

@@ -85,7 +85,9 @@ function seriesOf(rows, quantity) {
       const p = Object.fromEntries(Object.entries(fits[key].parameters ?? {}).map(([n, v]) => [n, v?.value]));
       if (Object.values(p).every(finite)) fn = LAWS[key].f(p);
     }
-    return { row: r, colour, points, key, fn, fits, main, fallback };
+    // the law's ±1 s.e. band (the report's, from the parameters' covariance)
+    const band = key ? (fits[key].band ?? []).filter((b) => b.every(finite)) : [];
+    return { row: r, colour, points, key, fn, fits, main, fallback, band };
   });
 }
 
@@ -129,6 +131,13 @@ function drawPlot(svg, series, { yTitle, xValues, emptyRange }) {
   // the fitted curves, sampled evenly in log I across the plot, clipped to it
   const grid = d3.range(121).map((i) => x.invert((pw * i) / 120));
   const line = d3.line().defined((d) => finite(d[1])).x((d) => x(d[0])).y((d) => y(d[1]));
+  const area = d3.area().x((b) => x(b[0])).y0((b) => y(b[1] - b[2])).y1((b) => y(b[1] + b[2]));
+  frame.select("g.fits").selectAll("path.rheology-band").data(series.filter((s) => s.band.length > 1), (s) => s.row.tstar)
+    .join((e) => e.insert("path", ":first-child").attr("class", "rheology-band"))
+    .attr("data-law", (s) => s.key)
+    .attr("data-points", (s) => s.band.length)
+    .attr("fill", (s) => s.colour)
+    .attr("d", (s) => area(s.band));
   frame.select("g.fits").attr("clip-path", `url(#${svg.id}-clip)`)
     .selectAll("path.rheology-fit").data(series.filter((s) => s.fn), (s) => s.row.tstar).join("path")
     .attr("class", "rheology-fit")
@@ -191,7 +200,7 @@ function fitCaption(s, multiRow) {
     const law = LAWS[s.key];
     line.append(el("span", { class: "law", title: f.law }, law.text), ` (${law.name}): ${paramText(f)}; ` +
       `χ²/dof = ${num(f.chi2_per_dof, 2)} (${f.dof} dof, ${f.points} levels, p = ${num(f.chi2_p_value, 2)})` +
-      `${f.se_scaled_by_chi2 ? "; s.e. scaled by √(χ²/dof)" : ""}.`);
+      `${f.se_scaled_by_chi2 ? "; s.e. scaled by √(χ²/dof)" : ""}; band ±1 s.e. of the law.`);
     if (s.key === s.fallback && main)
       line.append(" ", el("span", { class: "why-not" }, `${LAWS[s.main].text} not used: ${main.why_not ?? "not ok"}.`));
   } else {

@@ -412,6 +412,13 @@ try {
     assert.equal(await fits.count(), 1, `${plot}: one fitted curve`);
     assert.equal(await fits.getAttribute("data-law"), law);
     assert.match(await fits.getAttribute("d"), /^M[\d.-]+,[\d.-]+L/, `${plot}: the curve has a path`);
+    // the law's ±1 s.e. band, from the report's 33 band points
+    const band = page.locator(`#rheology-${plot} path.rheology-band`);
+    assert.equal(await band.count(), 1, `${plot}: one band`);
+    assert.equal(await band.getAttribute("data-law"), law);
+    assert.equal(Number(await band.getAttribute("data-points")), rep.fits[law].band.length);
+    assert.equal(rep.fits[law].band.length, 33);
+    for (const [I, v, se] of rep.fits[law].band) assert.ok(se > 0 && Number.isFinite(v) && I > 0, `band point ${I} ${v} ${se}`);
     assert.match(caption, /χ²\/dof = /, `${plot} caption: ${caption}`);
     if (law === linear) assert.ok(caption.includes(rep.fits[main].why_not), `${plot} caption says why not ${main}: ${caption}`);
   }
