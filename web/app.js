@@ -58,7 +58,7 @@ function model() {
   const mode = m?.mode ?? state.mode;
   const axis = mode === "stress" ? "tstar" : "nu";
   const pts = (m?.points ?? []).map((p) => ({
-    key: `m${m.id}-${p.row}-${p.col}`, id: p.id, value: p[m.axis], kstar: p.kstar, status: p.status,
+    key: `m${m.id}-${p.row}-${p.col}`, id: p.id, row: p.row, col: p.col, value: p[m.axis], kstar: p.kstar, status: p.status,
     regime: p.regime, candidates: p.candidates, confidence: p.confidence, evidence: p.evidence,
     runs_done: p.runs_done, runs_total: p.runs_total, reason: p.reason,
   }));

@@ -9,6 +9,8 @@ text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
 .plot-bg { fill: #ffffff; stroke: #999; }
 .axis path, .axis line { stroke: #555; }
 .boundary { fill: none; stroke: #222; stroke-width: 2.2; }
+.constant-inertial path { fill: none; stroke: #8a8a8a; stroke-width: 1; stroke-dasharray: 5 4; }
+.constant-inertial-label { font-size: 11px; fill: #4a4a4a; }
 .marker.selected { stroke: #000; stroke-width: 3; }
 .empty-note { fill: #666; }
 .map-title { font-size: 14px; font-weight: bold; }

@@ -87,6 +87,53 @@ export function constantInertialLines([t0, t1], [k0, k1]) {
   }).filter((l) => l.to[0] > l.from[0]);
 }
 
+// Regimes as filled regions: each grid point's cell, spanning half-way to its neighbouring rows
+// (in ν, or geometrically in t*) and along k* to where the map's boundary crosses its row (the
+// geometric midpoint where no boundary crosses), in the point's regime colour; an uncertain
+// point in its likelier candidate's, paler. Returns [{key, regime, colour, opacity, x0, x1, k0,
+// k1}] in data coordinates; rows and columns outside the grid extend by the same half-step.
+export function regimeCells(model) {
+  const rows = model.rows ?? [], ks = model.kstars ?? [];
+  const stress = model.mode === "stress";
+  const mid = (a, b) => (stress ? Math.sqrt(a * b) : (a + b) / 2);
+  const rowEdge = (i, side) => {
+    const v = rows[i], w = rows[i + side];
+    if (w !== undefined) return mid(v, w);
+    const u = rows[i - side];
+    if (u === undefined) return stress ? v * (side > 0 ? 1.25 : 0.8) : v + side * 0.01;
+    return stress ? v * Math.sqrt(v / u) : v + (v - u) / 2;
+  };
+  // boundary crossings of each row: polyline vertices that lie on the row
+  const crossings = new Map();
+  for (const b of model.boundaries ?? [])
+    for (const pl of b.polylines)
+      for (const [v, k] of pl) {
+        const i = rows.indexOf(v);
+        if (i >= 0) (crossings.get(i) ?? crossings.set(i, []).get(i)).push(k);
+      }
+  const kEdge = (i, j, side) => {
+    const a = ks[j], b = ks[j + side];
+    if (b === undefined) {
+      const c = ks[j - side];
+      return c === undefined ? a * (side > 0 ? 1.8 : 1 / 1.8) : a * Math.sqrt(a / c);
+    }
+    const [lo, hi] = a < b ? [a, b] : [b, a];
+    const hit = (crossings.get(i) ?? []).find((k) => k > lo && k < hi);
+    return hit ?? Math.sqrt(a * b);
+  };
+  const cells = [];
+  for (const p of model.points) {
+    if (p.single || p.row === undefined || p.col === undefined || p.status !== "done") continue;
+    const st = markerStyle(p);
+    if (st.state !== "done" && st.state !== "uncertain") continue;
+    cells.push({
+      key: p.key, regime: p.regime, colour: st.colour, opacity: st.state === "uncertain" ? 0.08 : 0.2,
+      x0: rowEdge(p.row, -1), x1: rowEdge(p.row, 1), k0: kEdge(p.row, p.col, -1), k1: kEdge(p.row, p.col, 1),
+    });
+  }
+  return cells;
+}
+
 // Draws (or updates: markers are keyed, so a point keeps its element as its state changes)
 // the map into svg. model = {mode, axis, exponent, rows, kstars, points, boundaries};
 // each point {key, id, value, kstar, status, regime, candidates, confidence, evidence, single}.
@@ -109,7 +156,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["inertial-lines", "boundaries", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -122,6 +169,19 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
     .text(model.points.length ? "" : "No map yet: request one with the form.");
 
   // lines with under 80 px inside the plot (a corner cut) would only carry an unreadable label
+  // shaded regimes under everything else, clipped to the plot
+  root.selectAll("defs").data([0]).join((e) => e.append("defs").call((d) => d.append("clipPath").append("rect")));
+  const clipId = `${svg.id || "flowmap-export"}-clip`;
+  root.select("defs clipPath").attr("id", clipId).select("rect").attr("width", pw).attr("height", ph);
+  frame.select("g.regions").attr("clip-path", `url(#${clipId})`).selectAll("rect.regime-region")
+    .data(regimeCells(model), (c) => c.key).join("rect")
+    .attr("class", "regime-region")
+    .attr("data-key", (c) => c.key)
+    .attr("data-regime", (c) => c.regime)
+    .attr("x", (c) => Math.min(x(c.x0), x(c.x1))).attr("width", (c) => Math.abs(x(c.x1) - x(c.x0)))
+    .attr("y", (c) => Math.min(y(c.k0), y(c.k1))).attr("height", (c) => Math.abs(y(c.k1) - y(c.k0)))
+    .attr("fill", (c) => c.colour).attr("fill-opacity", (c) => c.opacity);
+
   const iLines = (stress ? constantInertialLines(x.domain(), y.domain()) : [])
     .filter((l) => Math.hypot(x(l.to[0]) - x(l.from[0]), y(l.to[1]) - y(l.from[1])) >= 80);
   const il = frame.select("g.inertial-lines").selectAll("g.constant-inertial").data(iLines, (l) => l.I)

@@ -214,6 +214,26 @@ try {
   assert.equal(await page.locator("#rheology").isHidden(), true, "no rheology panel for a volume-mode map");
   await shot("map-done-1280.png");
 
+  // ---- shaded regions: one cell per classified point, in its colour, under its marker; where
+  // a boundary crosses a row, the cells of that row meet at the crossing ----
+  const cells = await page.locator("#flowmap rect.regime-region").evaluateAll((rs) => rs.map((r) => ({
+    key: r.dataset.key, fill: r.getAttribute("fill"), x: +r.getAttribute("x"), y: +r.getAttribute("y"),
+    w: +r.getAttribute("width"), h: +r.getAttribute("height"),
+  })));
+  assert.equal(cells.length, map.points.filter((p) => p.status === "done").length, "one region cell per classified point");
+  for (const c of cells) {
+    const m = page.locator(`#flowmap path.marker[data-key="${c.key}"]`);
+    const [mx, my] = (await m.getAttribute("transform")).match(/[-\d.]+/g).map(Number);
+    assert.ok(mx > c.x && mx < c.x + c.w && my > c.y && my < c.y + c.h, `${c.key}: its marker inside its cell`);
+    const mf = await m.getAttribute("fill");
+    if (mf !== "#ffffff") assert.equal(c.fill, mf, `${c.key}: the cell in the marker's colour`);
+  }
+  for (let i = 0; i < cells.length; i++) for (let j = i + 1; j < cells.length; j++) {
+    const a = cells[i], b = cells[j];
+    const ox = Math.min(a.x + a.w, b.x + b.w) - Math.max(a.x, b.x), oy = Math.min(a.y + a.h, b.y + b.h) - Math.max(a.y, b.y);
+    assert.ok(ox <= 0.5 || oy <= 0.5, `cells ${a.key} and ${b.key} do not overlap`);
+  }
+
   // ---- the scaling plots: one curve per ν, a point per finished grid point, linked to the map ----
   await page.waitForSelector("#scaling:not([hidden])", { timeout: 5000 });
   const rowsOf = (get) => map.rows.map((v) => map.points.filter((p) => p.nu === v && p.status === "done" &&
