@@ -682,6 +682,7 @@ Reply Api::calibration(Request& req, const std::vector<std::string>& s) {
   // the readable report and its plots
   static const std::map<std::string, std::string> files = {
       {"report.md", "text/markdown; charset=utf-8"},
+      {"report.json", "application/json"},
       {"measured_vs_simulated.svg", "image/svg+xml"},
       {"residual_vs_covariate.svg", "image/svg+xml"}};
   auto f = files.find(s.size() == 3 ? s[2] : "");

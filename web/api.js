@@ -50,6 +50,8 @@ export const api = {
   timeseries: (key) => call("GET", `/api/v1/runs/${key}/timeseries?max_points=1500`),
   // μ(I), φ(I) and their fits of a stress-mode map (422 for a volume-mode one)
   rheology: (id) => call("GET", `/api/v1/maps/${id}/rheology`),
+  createCalibration: (req) => call("POST", "/api/v1/calibrations", req),
+  calibration: (id) => call("GET", `/api/v1/calibrations/${id}`),
 };
 
 export const links = {

@@ -11,6 +11,7 @@ import { renderLegend } from "./legend.js";
 import { regimeLabel } from "./regimes.js";
 import { renderRheology } from "./rheology.js";
 import { highlightKey, renderScaling } from "./scaling.js";
+import { setupCalibration } from "./calibration.js";
 
 const POLL_MS = 1000;
 const TERMINAL = new Set(["done", "failed", "cancelled"]);
@@ -312,6 +313,7 @@ async function poll(force = false) {
 
 async function start() {
   renderLegend($("#legend"));
+  setupCalibration($("#calibration"));
   const hash = /map=(\d+)/.exec(location.hash);
   if (hash) state.mapId = Number(hash[1]);
   for (const id of storedPoints()) {

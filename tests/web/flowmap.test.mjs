@@ -137,7 +137,7 @@ try {
   await shot("form-error-1280.png");
 
   await fill({ values: "0.5, 0.6", mu: "-1" });
-  await page.click('button[type="submit"]');
+  await page.click('#request-form button[type="submit"]');
   await page.waitForFunction(() => document.querySelector("#error-mu").textContent !== "");
   direct = await apiPost("/api/v1/maps", request({ mu: -1 }));
   assert.equal(direct.status, 400);
@@ -161,7 +161,7 @@ try {
     setInterval(window.__sample, 50);
   });
   await fill({ mu: "0.5" });
-  await page.click('button[type="submit"]');
+  await page.click('#request-form button[type="submit"]');
   await page.waitForFunction(() => document.querySelectorAll("path.marker").length === 6, null, { timeout: 15000 });
   log("6 markers on the map");
   await page.waitForFunction(() => {
@@ -340,7 +340,7 @@ try {
   // ---- a point through the form; it shares two runs with the map ----
   await page.check('[name="kind"][value="point"]');
   await fill({ value: "0.5", kstar: "1e4" });
-  await page.click('button[type="submit"]');
+  await page.click('#request-form button[type="submit"]');
   await page.waitForSelector("#points li");
   const pid = Number(await page.getAttribute("#points li", "data-id"));
   await page.waitForSelector(`path.marker.single[data-key="p${pid}"]`);
@@ -352,7 +352,7 @@ try {
   // ---- a map cancelled from its list entry ----
   await page.check('[name="kind"][value="map"]');
   await fill({ values: "0.58", kmin: "1e5", kmax: "1e6", kcount: "4", max_strain: "20" });
-  await page.click('button[type="submit"]');
+  await page.click('#request-form button[type="submit"]');
   await page.waitForSelector('#maps li[data-id="2"] .cancel');
   await page.click('#maps li[data-id="2"] .cancel');
   await page.waitForSelector('#maps li[data-id="2"][data-status="cancelled"]', { timeout: 15000 });
@@ -467,6 +467,53 @@ try {
   log(`rheology map ${rid}: I ${withData.map((l) => num3(l.inertial_number)).join(", ")}; ` +
     `μ ${withData.map((l) => num3(l.mu)).join(", ")}; φ ${withData.map((l) => num3(l.nu)).join(", ")}; ` +
     `fits μ ${expectLaw("mu", "mu_linear")}, φ ${expectLaw("phi", "phi_linear")}; panel went ${seenRheo.join(" → ")}`);
+
+  // ---- a calibration from the page: a bad CSV names its field and line, a good one reports ----
+  const calHead = "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n" +
+    "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n" +
+    "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n";
+  const badCsv = path.join(dir, "bad.csv"), goodCsv = path.join(dir, "good.csv");
+  fs.writeFileSync(badCsv, calHead + "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.9,10,0.2,0.01,0.07,0.004\n");
+  fs.writeFileSync(goodCsv, calHead + "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n" +
+    "volume,0.62,20,1.0,0.05,0.35,0.02\n");
+  await page.locator("#calibration").scrollIntoViewIfNeeded();
+  await page.click('#calibration-form button[type="submit"]');
+  assert.match(await page.textContent("#cal-error"), /^data_csv: choose a CSV file/, "no file: says so");
+  await page.setInputFiles("#cal-file", badCsv);
+  await page.click('#calibration-form button[type="submit"]');
+  await page.waitForFunction(() => document.querySelector("#cal-error").dataset.field === "data_csv.nu", null, { timeout: 5000 });
+  const calErr = await page.textContent("#cal-error");
+  assert.match(calErr, /^data_csv\.nu: /, `the field: ${calErr}`);
+  assert.match(calErr, /line 10/, `the line: ${calErr}`);
+  await page.locator("#calibration").screenshot({ path: path.join(ART, "calibration-error.png") });
+  await page.setInputFiles("#cal-file", goodCsv);
+  for (const c of await page.locator('#cal-candidates input[name="candidate"]').all())
+    await c.setChecked((await c.getAttribute("value")) === "cohesion");
+  await page.fill("#cal-particles", "100");
+  await page.fill("#cal-max-strain", "4");
+  await page.click('#calibration-form button[type="submit"]');
+  await page.waitForSelector("#calibrations li[data-status]", { timeout: 5000 });
+  assert.equal(await page.locator("#cal-error").isHidden(), true, "the good CSV is accepted");
+  const calId = await page.getAttribute("#calibrations li", "data-id");
+  await page.waitForSelector(`#cal-report[data-id="${calId}"]:not([hidden])`, { timeout: 240000 });
+  const cal = await apiGet(`/api/v1/calibrations/${calId}`);
+  assert.equal(cal.status, "done");
+  assert.equal(cal.request?.particles ?? 100, 100);
+  const rowsN = cal.report.rows.length;
+  const withAfter = cal.report.rows.filter((r) => Number.isFinite(r.simulated_after)).length;
+  assert.equal(await page.locator("#cal-measured g.cal-point").count(), rowsN + withAfter, "measured vs simulated: before and after per row");
+  assert.equal(await page.locator('#cal-measured g.cal-point[data-stage="before"]').count(), rowsN);
+  assert.ok(await page.locator("#cal-residual g.cal-residual").count() > 0, "residual points");
+  assert.ok(await page.getAttribute("#cal-residual", "data-covariate"), "the residual plot names its covariate");
+  // log axes written 10ⁿ or as decimals, never the report's old 3.16 / 2.2e+03
+  for (const t of await page.locator("#cal-measured .axis-x .tick text").allTextContents())
+    assert.ok(!/e[+-]/.test(t), `tick ${t}`);
+  assert.equal(await page.locator("#cal-report table.cal-candidates tbody tr").count(), cal.report.candidates.length);
+  const dl = await apiGet(await page.getAttribute("#cal-report a.cal-json", "href"));
+  assert.deepEqual(dl, cal.report, "report.json download is the report");
+  assert.match(await page.getAttribute("#cal-report a.cal-md", "href"), /report\.md$/);
+  await page.locator("#calibration").screenshot({ path: path.join(ART, "calibration.png") });
+  log(`calibration ${calId} done: ${rowsN} rows, effect ${cal.report.effect ?? "none"}; screenshot calibration.png`);
 
   // ---- 1280 x 800 and a narrow screen: no sideways scrolling ----
   await page.click('#maps li[data-id="1"] .open');
