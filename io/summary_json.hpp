@@ -8,4 +8,8 @@ namespace regimemap::io {
 
 nlohmann::json summary_to_json(const engine::RunSummary& s, const std::string& key);
 
+// The run summary from its JSON (summary_to_json's output, or an older one: missing fields take
+// their defaults). Throws std::runtime_error or engine::ParamError for a malformed summary.
+engine::RunSummary summary_from_json(const nlohmann::json& j);
+
 }  // namespace regimemap::io

@@ -40,8 +40,4 @@ nlohmann::json rheology_to_json(const RheologyReport& r);
 // The same as a Markdown report: levels table, fits with s.e. and chi2/dof, published values.
 std::string rheology_to_markdown(const RheologyReport& r);
 
-// The run summary from its JSON (io::summary_to_json's output). Throws std::runtime_error or
-// engine::ParamError on a malformed document.
-engine::RunSummary summary_from_json(const nlohmann::json& j);
-
 }  // namespace regimemap::regime

@@ -32,7 +32,7 @@ bool read_cached(const std::string& cache_dir, const std::string& key, RunSummar
   try {
     const nlohmann::json j = nlohmann::json::parse(in);
     if (j.value("key", "") != key) return false;
-    out = summary_from_json(j);
+    out = io::summary_from_json(j);
     return true;
   } catch (const std::exception&) {
     return false;  // unreadable: run it again and overwrite

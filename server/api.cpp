@@ -16,6 +16,7 @@
 #include "engine/params.hpp"
 #include "io/checkpoint.hpp"
 #include "io/run_file.hpp"
+#include "io/summary_json.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
@@ -1146,7 +1147,7 @@ std::string Api::invalid_result(const std::string& key, const json& summary,
                                 const fs::path& h5) const {
   engine::RunSummary rs;
   try {
-    rs = regime::summary_from_json(summary);
+    rs = io::summary_from_json(summary);
   } catch (const std::exception& e) {
     return std::string("the summary is not a run summary: ") + e.what();
   }

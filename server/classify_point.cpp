@@ -5,6 +5,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "io/summary_json.hpp"
 #include "regime/classifier.hpp"
 #include "regime/regime_json.hpp"
 
@@ -33,7 +34,7 @@ schema::Classification classify_point(const std::string& mode,
   for (const schema::ClassifyRun* r : sorted) {
     try {
       by_role[r->role].push_back(
-          std::make_unique<engine::RunSummary>(regime::summary_from_json(r->summary)));
+          std::make_unique<engine::RunSummary>(io::summary_from_json(r->summary)));
     } catch (const std::exception& e) {
       notes.push_back("run " + r->key + " (" + r->role + "): unreadable summary: " + e.what());
     }

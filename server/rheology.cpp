@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "engine/params.hpp"
+#include "io/summary_json.hpp"
 #include "regime/regime_json.hpp"
 #include "regime/rheology.hpp"
 #include "schema/canonical.hpp"
@@ -168,7 +169,7 @@ std::optional<json> stored_rheology(schema::Store& store, long long map_id) {
         engine::RunSummary s;
         if (rs.status == "done") {
           const std::optional<schema::RunRecord> rr = store.run(rs.key);
-          if (rr && rr->summary.is_object()) s = regime::summary_from_json(rr->summary);
+          if (rr && rr->summary.is_object()) s = io::summary_from_json(rr->summary);
         } else {
           s.status = rs.status == "failed" ? "failed" : "pending";
         }

@@ -452,7 +452,7 @@ TEST(RegimeJson, SummaryRoundTripsThroughItsJson) {
   s.threads = 1;
   const std::string key = schema::run_key(p, s.engine_version);
   const nlohmann::json j = io::summary_to_json(s, key);
-  const RunSummary r = summary_from_json(nlohmann::json::parse(j.dump()));
+  const RunSummary r = io::summary_from_json(nlohmann::json::parse(j.dump()));
   EXPECT_EQ(schema::run_key(r.params, r.engine_version), key);
   EXPECT_EQ(r.status, "strain_limit");
   EXPECT_DOUBLE_EQ(r.stress.yy, s.stress.yy);
@@ -462,7 +462,7 @@ TEST(RegimeJson, SummaryRoundTripsThroughItsJson) {
   EXPECT_DOUBLE_EQ(r.exponent, 1.5);
   EXPECT_TRUE(std::isnan(r.stress_ratio));
   EXPECT_EQ(io::summary_to_json(r, key).dump(), j.dump());
-  EXPECT_THROW(summary_from_json(nlohmann::json::object()), std::runtime_error);
+  EXPECT_THROW(io::summary_from_json(nlohmann::json::object()), std::runtime_error);
 }
 
 namespace {
