@@ -45,12 +45,31 @@ def main():
                          for n, p in f["parameters"].items())
         required = key in ("mu", "phi")
         ok = f["chi2_per_dof"] <= 2
-        detail = f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}); {pars}"
+        detail = (f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f.get('chi2_p_value', float('nan')):.2g}); "
+                  f"{pars}; residuals/s.e. {', '.join(f'{r:+.1f}' for r in f['residuals_in_se'])}")
         if required:
             judge(f"fit {key}: chi2/dof <= 2", ok, detail)
         else:
             results.append({"criterion": f"fit {key} (reported, not required)", "pass": None,
                             "detail": detail})
+    # the denser sweep (9 levels over the same range) and its part below I = 0.1, from the same
+    # runs: how adequate the laws are with more dof (reported beside the designed 5-level test)
+    for name, what in (("sweep_dense", "9 levels, I 0.003-0.3"),
+                       ("sweep_dense_low", "7 levels, I 0.003-0.095")):
+        if not os.path.exists(os.path.join(out, name, "rheology.json")):
+            continue
+        dense = load(out, name)
+        used = sum(1 for l in dense["levels"] if l["runs"])
+        pend = sum(l.get("pending", 0) for l in dense["levels"])
+        for key in ("mu", "mu_p", "phi", "phi_linear"):
+            f = dense["fits"][key]
+            detail = f["why_not"] if not f["ok"] else (
+                f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f['chi2_p_value']:.2g}); " +
+                ", ".join(f"{n} = {q['value']:.4g} +- {q['se']:.2g}" for n, q in f["parameters"].items()) +
+                f"; residuals/s.e. {', '.join(f'{r:+.1f}' for r in f['residuals_in_se'])}")
+            results.append({"criterion": f"{name} ({what}; {used} levels with runs, {pend} runs "
+                                         f"pending): fit {key} (reported)",
+                            "pass": None, "detail": detail})
     b = fits["phi"]["parameters"]["b"] if fits["phi"]["ok"] else None
     judge("dilatancy b > 0", b is not None and b["value"] - 2 * b["se"] > 0,
           f"b = {b['value']:.4g} +- {b['se']:.2g}" if b else "phi not fitted")
@@ -136,6 +155,21 @@ def main():
             })
         results.append({"criterion": "N = 250 against N = 1000 (reported)", "pass": None,
                         "rows": rows})
+        # the rise of nu per decade of I, at each N, between neighbouring levels
+        def per_decade(pairs):
+            out_ = []
+            for (i1, n1, s1), (i2, n2, s2) in zip(pairs, pairs[1:]):
+                dec = math.log10(i2 / i1)
+                out_.append(f"I {i1:.3g}->{i2:.3g}: {(n1 - n2) / dec:+.4f} +- {math.hypot(s1, s2) / dec:.4f}")
+            return "; ".join(out_)
+        if rows:
+            r250 = [(r["inertial_number"], r["nu_250"], r["nu_250_se"]) for r in rows]
+            r1000 = [(r["inertial_number"], r["nu_1000"], r["nu_1000_se"]) for r in rows]
+            diffs = ", ".join(f"I {r['inertial_number']:.3g}: {r['nu_250'] - r['nu_1000']:+.5f} +- "
+                              f"{math.hypot(r['nu_250_se'], r['nu_1000_se']):.5f}" for r in rows)
+            results.append({"criterion": "N = 250 observation explained (reported)", "pass": None,
+                            "detail": f"nu rise per decade of decreasing I, N = 250: {per_decade(r250)}"
+                                      f" | N = 1000: {per_decade(r1000)} | nu(250) - nu(1000): {diffs}"})
 
     with open(os.path.join(out, "acceptance.json"), "w") as f:
         json.dump({"results": results, "engine_version": sweep.get("engine_version")}, f, indent=2)
