@@ -1,7 +1,9 @@
 #include "regime/regime_json.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numeric>
 #include <stdexcept>
 
 #include "schema/canonical.hpp"
@@ -114,6 +116,25 @@ json map_spec_to_json(const MapSpec& s) {
   return j;
 }
 
+namespace {
+
+// [{"regimes": [a, b], "polylines": [[[row value, k*], ...], ...]}]
+json boundaries_to_json(const std::vector<Boundary>& boundaries) {
+  json bs = json::array();
+  for (const Boundary& b : boundaries) {
+    json lines = json::array();
+    for (const auto& line : b.polylines) {
+      json l = json::array();
+      for (const MapCoordinate& c : line) l.push_back({c[0], c[1]});
+      lines.push_back(std::move(l));
+    }
+    bs.push_back({{"regimes", {regime_name(b.a), regime_name(b.b)}}, {"polylines", lines}});
+  }
+  return bs;
+}
+
+}  // namespace
+
 json map_to_json(const FlowMap& m) {
   json j;
   j["spec"] = map_spec_to_json(m.spec);
@@ -127,17 +148,7 @@ json map_to_json(const FlowMap& m) {
     pts.push_back(std::move(q));
   }
   j["points"] = pts;
-  json bs = json::array();
-  for (const Boundary& b : m.boundaries) {
-    json lines = json::array();
-    for (const auto& line : b.polylines) {
-      json l = json::array();
-      for (const MapCoordinate& c : line) l.push_back({c[0], c[1]});
-      lines.push_back(l);
-    }
-    bs.push_back({{"regimes", {regime_name(b.a), regime_name(b.b)}}, {"polylines", lines}});
-  }
-  j["boundaries"] = bs;
+  j["boundaries"] = boundaries_to_json(m.boundaries);
   return j;
 }
 
@@ -393,6 +404,65 @@ std::string rheology_to_markdown(const RheologyReport& r) {
     for (const std::string& n : r.notes) o += "- " + n + "\n";
   }
   return o;
+}
+
+namespace {
+
+// The classification find_boundaries needs (best regime, separating evidence) from a map
+// point as stored. Points not done count as failed: they have no crossings yet.
+Classification stored_classification(const StoredMapPoint& p, engine::Mode mode) {
+  Classification c;
+  c.mode = mode;
+  auto r = p.status == "done" ? regime_from_name(p.regime) : std::nullopt;
+  c.best = r.value_or(Regime::failed);
+  const json& e = p.evidence;
+  if (!e.is_object()) return c;
+  if (c.best == Regime::uncertain) {
+    const json cand = e.value("candidates", json::array());
+    auto first = cand.is_array() && !cand.empty() && cand[0].is_string()
+                     ? regime_from_name(cand[0].get<std::string>())
+                     : std::nullopt;
+    c.best = first.value_or(Regime::failed);
+  }
+  auto num = [&](const char* f) { return e.contains(f) && e[f].is_number(); };
+  c.evidence.has_slope = num("slope");
+  if (c.evidence.has_slope) c.evidence.slope = e["slope"].get<double>();
+  if (num("contact_time_ratio")) c.evidence.contact_time_ratio = e["contact_time_ratio"];
+  if (num("nu_sensitivity")) c.evidence.nu_sensitivity = e["nu_sensitivity"];
+  return c;
+}
+
+}  // namespace
+
+json stored_boundary_lines(const std::string& mode, const std::vector<double>& axis_values,
+                           const std::vector<double>& kstar_values,
+                           const std::vector<StoredMapPoint>& points) {
+  const std::size_t rows = axis_values.size(), cols = kstar_values.size();
+  if (points.size() != rows * cols) return json::array();
+  // find_boundaries joins neighbouring rows: give it the rows in increasing order
+  std::vector<std::size_t> order(rows), rank(rows);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return axis_values[a] < axis_values[b]; });
+  FlowMap fm;
+  fm.spec.mode = mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
+  for (std::size_t i = 0; i < rows; ++i) {
+    rank[order[i]] = i;
+    fm.values.push_back(axis_values[order[i]]);
+  }
+  fm.kstars = kstar_values;
+  fm.points.resize(rows * cols);
+  for (const auto& p : points) {
+    const auto row = static_cast<std::size_t>(p.row), col = static_cast<std::size_t>(p.col);
+    if (row >= rows || col >= cols) return json::array();
+    MapPoint& q = fm.points[rank[row] * cols + col];
+    q.row = rank[row];
+    q.column = col;
+    q.value = axis_values[row];
+    q.kstar = kstar_values[col];
+    q.classification = stored_classification(p, fm.spec.mode);
+  }
+  return boundaries_to_json(find_boundaries(fm));
 }
 
 }  // namespace regimemap::regime

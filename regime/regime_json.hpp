@@ -40,4 +40,20 @@ nlohmann::json rheology_to_json(const RheologyReport& r);
 // The same as a Markdown report: levels table, fits with s.e. and chi2/dof, published values.
 std::string rheology_to_markdown(const RheologyReport& r);
 
+// A map point as the service stores it: its grid place, status, regime name and the evidence
+// JSON of classification_to_json (with "candidates" for an uncertain point).
+struct StoredMapPoint {
+  int row = 0, col = 0;
+  std::string status, regime;
+  nlohmann::json evidence;
+};
+
+// The boundaries of a stored map, [{"regimes": [a, b], "polylines": [[[row value, k*], ...]]}],
+// placed by find_boundaries as for a computed map (points not done have no crossings yet); an
+// empty array when the points do not fill the rows x columns grid.
+nlohmann::json stored_boundary_lines(const std::string& mode,
+                                     const std::vector<double>& axis_values,
+                                     const std::vector<double>& kstar_values,
+                                     const std::vector<StoredMapPoint>& points);
+
 }  // namespace regimemap::regime

@@ -156,71 +156,13 @@ json point_json(const schema::PointRecord& p) {
   return j;
 }
 
-// The classification find_boundaries needs (best regime, separating evidence) from a map
-// point as stored. Points not done count as failed: they have no crossings yet.
-regime::Classification stored_classification(const schema::MapPointState& p, engine::Mode mode) {
-  regime::Classification c;
-  c.mode = mode;
-  auto r = p.status == "done" ? regime::regime_from_name(p.regime) : std::nullopt;
-  c.best = r.value_or(regime::Regime::failed);
-  const json& e = p.evidence;
-  if (!e.is_object()) return c;
-  if (c.best == regime::Regime::uncertain) {
-    const json cand = e.value("candidates", json::array());
-    auto first = cand.is_array() && !cand.empty() && cand[0].is_string()
-                     ? regime::regime_from_name(cand[0].get<std::string>())
-                     : std::nullopt;
-    c.best = first.value_or(regime::Regime::failed);
-  }
-  auto num = [&](const char* f) { return e.contains(f) && e[f].is_number(); };
-  c.evidence.has_slope = num("slope");
-  if (c.evidence.has_slope) c.evidence.slope = e["slope"].get<double>();
-  if (num("contact_time_ratio")) c.evidence.contact_time_ratio = e["contact_time_ratio"];
-  if (num("nu_sensitivity")) c.evidence.nu_sensitivity = e["nu_sensitivity"];
-  return c;
-}
-
-// Regime boundaries as polylines of [row value, k*], placed exactly as `regimemap map` places
-// them (regime::find_boundaries), so the page draws lines rather than guessing between cells.
+// Regime boundaries as polylines of [row value, k*], placed by the regime library exactly as
+// `regimemap map` places them (regime::stored_boundary_lines), so the page draws lines.
 json boundary_lines(const schema::MapRecord& m) {
-  const std::size_t rows = m.axis_values.size(), cols = m.kstar_values.size();
-  if (m.points.size() != rows * cols) return json::array();
-  // find_boundaries joins neighbouring rows: give it the rows in increasing order
-  std::vector<std::size_t> order(rows), rank(rows);
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return m.axis_values[a] < m.axis_values[b];
-  });
-  regime::FlowMap fm;
-  fm.spec.mode = m.mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
-  for (std::size_t i = 0; i < rows; ++i) {
-    rank[order[i]] = i;
-    fm.values.push_back(m.axis_values[order[i]]);
-  }
-  fm.kstars = m.kstar_values;
-  fm.points.resize(rows * cols);
-  for (const auto& p : m.points) {
-    const auto row = static_cast<std::size_t>(p.row), col = static_cast<std::size_t>(p.col);
-    if (row >= rows || col >= cols) return json::array();
-    regime::MapPoint& q = fm.points[rank[row] * cols + col];
-    q.row = rank[row];
-    q.column = col;
-    q.value = m.axis_values[row];
-    q.kstar = m.kstar_values[col];
-    q.classification = stored_classification(p, fm.spec.mode);
-  }
-  json out = json::array();
-  for (const regime::Boundary& b : regime::find_boundaries(fm)) {
-    json lines = json::array();
-    for (const auto& line : b.polylines) {
-      json l = json::array();
-      for (const auto& c : line) l.push_back({c[0], c[1]});
-      lines.push_back(std::move(l));
-    }
-    out.push_back({{"regimes", {regime::regime_name(b.a), regime::regime_name(b.b)}},
-                   {"polylines", std::move(lines)}});
-  }
-  return out;
+  std::vector<regime::StoredMapPoint> pts;
+  pts.reserve(m.points.size());
+  for (const auto& p : m.points) pts.push_back({p.row, p.col, p.status, p.regime, p.evidence});
+  return regime::stored_boundary_lines(m.mode, m.axis_values, m.kstar_values, pts);
 }
 
 json map_json(const schema::MapRecord& m) {
