@@ -49,6 +49,53 @@ std::string xml_escape(const std::string& t) {
   return o;
 }
 
+// An axis tick: where (in the axis' own coordinate: log10 of the value on a log axis) and its
+// label as SVG text (10<tspan>n</tspan> for powers of ten).
+struct Tick {
+  double at;
+  std::string label;
+};
+
+std::string power_of_ten(int e) {
+  if (e == 0) return "1";
+  if (e == 1) return "10";
+  return "10<tspan dy='-6' font-size='9'>" + std::to_string(e) + "</tspan>";
+}
+
+std::vector<Tick> axis_ticks(double lo, double hi, bool log) {
+  std::vector<Tick> t;
+  if (!(hi > lo)) return t;
+  if (log) {
+    const int e0 = static_cast<int>(std::ceil(lo - 1e-9)),
+              e1 = static_cast<int>(std::floor(hi + 1e-9));
+    const bool fine = e1 - e0 < 1;  // fewer than two powers of ten in view
+    for (int e = static_cast<int>(std::floor(lo)); e <= static_cast<int>(std::ceil(hi)); ++e)
+      for (int m : {1, 2, 5}) {
+        if (m != 1 && !fine) continue;
+        const double at = e + std::log10(double(m));
+        if (at < lo - 1e-9 || at > hi + 1e-9) continue;
+        std::string label = m == 1 ? power_of_ten(e) : std::to_string(m);
+        if (m != 1) {  // 20, 0.05 as decimals; further out m x 10^n
+          if (e >= -3 && e <= 3)
+            label = g(m * std::pow(10.0, e), 3);
+          else
+            label += "×" + power_of_ten(e);
+        }
+        t.push_back({at, label});
+      }
+    if (t.size() >= 2) return t;
+    t.clear();  // under half a decade: plain values at linear steps of the value
+    for (const Tick& v : axis_ticks(std::pow(10.0, lo), std::pow(10.0, hi), false))
+      t.push_back({std::log10(std::stod(v.label)), v.label});
+    return t;
+  }
+  const double raw = (hi - lo) / 5, mag = std::pow(10.0, std::floor(std::log10(raw)));
+  const double step = (raw / mag < 1.5 ? 1 : raw / mag < 3.5 ? 2 : raw / mag < 7.5 ? 5 : 10) * mag;
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step)
+    t.push_back({v, g(std::abs(v) < 1e-9 * step ? 0.0 : v, 4)});
+  return t;
+}
+
 // A small scatter plot: series of (x, y) points, optional log axes, optional y = x line.
 struct Series {
   std::string label, colour;
@@ -59,7 +106,7 @@ struct Series {
 std::string scatter_svg(const std::string& title, const std::string& xlabel,
                         const std::string& ylabel, const std::vector<Series>& series, bool logx,
                         bool logy, bool diagonal, bool zero_line) {
-  const double W = 640, H = 440, L = 70, R = 20, T = 40, B = 60;
+  const double W = 640, H = 440, L = 70, R = 34, T = 40, B = 60;  // R: room for the last label
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   auto tx = [&](double v) { return logx ? std::log10(v) : v; };
   auto ty = [&](double v) { return logy ? std::log10(v) : v; };
@@ -84,17 +131,19 @@ std::string scatter_svg(const std::string& title, const std::string& xlabel,
     << "</text>\n";
   o << "<rect x='" << L << "' y='" << T << "' width='" << W - L - R << "' height='" << H - T - B
     << "' fill='none' stroke='#444'/>\n";
-  // ticks: 5 per axis, labelled in data units
-  for (int k = 0; k <= 4; ++k) {
-    const double fx = x0 + (x1 - x0) * k / 4, fy = y0 + (y1 - y0) * k / 4;
-    const double vx = logx ? std::pow(10, fx) : fx, vy = logy ? std::pow(10, fy) : fy;
-    const double sx = L + (W - L - R) * k / 4, sy = H - B - (H - T - B) * k / 4;
+  // ticks at round values: on a log axis the powers of ten, with 2 and 5 x 10^n where fewer than
+  // two decades are in view; on a linear one steps of 1, 2 or 5 x 10^n. Labels inside the frame.
+  for (const Tick& t : axis_ticks(x0, x1, logx)) {
+    const double sx = L + (t.at - x0) / (x1 - x0) * (W - L - R);
     o << "<line x1='" << sx << "' y1='" << H - B << "' x2='" << sx << "' y2='" << H - B + 5
       << "' stroke='#444'/><text x='" << sx << "' y='" << H - B + 18 << "' text-anchor='middle'>"
-      << g(vx, 3) << "</text>\n";
+      << t.label << "</text>\n";
+  }
+  for (const Tick& t : axis_ticks(y0, y1, logy)) {
+    const double sy = H - B - (t.at - y0) / (y1 - y0) * (H - T - B);
     o << "<line x1='" << L - 5 << "' y1='" << sy << "' x2='" << L << "' y2='" << sy
       << "' stroke='#444'/><text x='" << L - 8 << "' y='" << sy + 4 << "' text-anchor='end'>"
-      << g(vy, 3) << "</text>\n";
+      << t.label << "</text>\n";
   }
   o << "<text x='" << (L + W - R) / 2 << "' y='" << H - 18 << "' text-anchor='middle'>"
     << xml_escape(xlabel) << "</text>\n";
@@ -233,7 +282,7 @@ void write_report(const json& rep, const std::string& dir) {
   if (rep.contains("choice_note"))
     md << "Choice: " << rep["choice_note"].get<std::string>() << ".\n\n";
   md << "![measured against simulated](measured_vs_simulated.svg)\n\n";
-  {
+  if (rep.contains("power") && rep["power"].is_object()) {  // reports before issue 21 have none
     const json& pw = rep["power"];
     md << "## Power\n\nAt these errors (" << pw["confidence"].get<std::string>()
        << ") the fitted rows resolve a change of τ_xy of " << g(pw["uniform_tau_xy_change_pct"], 2)

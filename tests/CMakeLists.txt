@@ -63,6 +63,7 @@ add_executable(regimemap_calibration_tests test_calibration.cpp)
 target_link_libraries(regimemap_calibration_tests PRIVATE regimemap_calibrate GTest::gtest
                       GTest::gtest_main)
 target_compile_definitions(regimemap_calibration_tests PRIVATE
+  REGIMEMAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
   REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
 # noise only and a wrong declared mu move to label long: the power set below covers both on 12

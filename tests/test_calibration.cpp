@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <set>
 
 #include "calibrate/calibration.hpp"
@@ -343,4 +344,48 @@ TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBud
       << poor["replicate"].dump();
   std::printf("budget 1000: %d runs, budget 20: %d runs (the loop's least)\n",
               rich["runs"].get<int>(), poor["runs"].get<int>());
+}
+
+TEST(CalibrationReport, PlotsHaveRoundLogTicksInsideTheFrame) {
+  // the committed example report (examples/calibration): its plots used to label log axes
+  // 3.16, 28, 248, 2.2e+03 (five evenly spaced ticks) and clip the last label at the edge
+  std::ifstream in(std::string(REGIMEMAP_SOURCE_DIR) + "/examples/calibration/report/report.json");
+  ASSERT_TRUE(in.good());
+  const nlohmann::json rep = nlohmann::json::parse(in);
+  const std::string dir = std::string(REGIMEMAP_TEST_ARTIFACTS) + "/report-ticks";
+  calibrate::write_report(rep, dir);
+  for (const char* file : {"measured_vs_simulated.svg", "residual_vs_covariate.svg"}) {
+    SCOPED_TRACE(file);
+    std::ifstream svg(dir + "/" + file);
+    const std::string text((std::istreambuf_iterator<char>(svg)), std::istreambuf_iterator<char>());
+    // tick labels: x axis (centred under the frame), y axis (right-aligned left of it)
+    const std::regex tick(
+        "<line x1='([-0-9.e]+)' y1='[-0-9.e]+' x2='[-0-9.e]+' y2='[-0-9.e]+' "
+        "stroke='#444'/><text x='[-0-9.e]+' y='[-0-9.e]+' text-anchor='(middle|end)'>"
+        "(.*?)</text>");
+    int x_ticks = 0, y_ticks = 0;
+    // powers of ten, 2 and 5 x 10^n, or linear steps (the residual axis): never 1e+03 or 3.16
+    const std::regex round_label(
+        "^(1|10|(10|[25]×10)<tspan dy='-6' font-size='9'>-?[0-9]+</tspan>|-?[0-9]*\\.?[0-9]*)$");
+    const std::regex uneven("^-?[0-9]*\\.?0*[1-9]*[346789][0-9]*$");
+    for (auto it = std::sregex_iterator(text.begin(), text.end(), tick);
+         it != std::sregex_iterator(); ++it) {
+      const std::string label = (*it)[3];
+      EXPECT_TRUE(std::regex_match(label, round_label)) << "tick label " << label;
+      EXPECT_FALSE(std::regex_search(label, std::regex("[0-9]e[-+]"))) << label;  // no 1e+03
+      if (std::string(file) == "measured_vs_simulated.svg") {  // log-log: 1, 2, 5 only
+        EXPECT_FALSE(std::regex_match(label, uneven)) << label;
+      }
+      if ((*it)[2] == "middle") {
+        ++x_ticks;
+        const double x = std::stod((*it)[1]);
+        EXPECT_GE(x, 70 - 1e-9) << label;
+        EXPECT_LE(x, 640 - 34 + 1e-9) << label;  // inside the frame, room for the label
+      } else {
+        ++y_ticks;
+      }
+    }
+    EXPECT_GE(x_ticks, 2);
+    EXPECT_GE(y_ticks, 2);
+  }
 }
