@@ -53,7 +53,8 @@ void print_table(const regime::RheologyReport& r) {
     }
     for (const regime::FitParameter& p : f->parameters)
       std::printf(" %s = %.4g +- %.2g", p.name.c_str(), p.value, p.se);
-    std::printf("; chi2/dof %.3g (dof %d, p %.2g)\n", f->chi2_per_dof, f->dof, f->chi2_p_value);
+    std::printf("; chi2/dof %.3g (dof %d, p %.2g, law error %.2g)\n", f->chi2_per_dof, f->dof,
+                f->chi2_p_value, f->law_error);
   }
 }
 

@@ -247,6 +247,7 @@ json fit_to_json(const RheologyFit& f) {
   j["dof"] = f.dof;
   j["chi2_per_dof"] = number(f.chi2_per_dof);
   j["chi2_p_value"] = number(f.chi2_p_value);
+  j["law_error"] = number(f.law_error);
   j["se_scaled_by_chi2"] = f.se_scaled;
   json r = json::array();
   for (double v : f.residual_se) r.push_back(number(v));
@@ -382,8 +383,9 @@ std::string rheology_to_markdown(const RheologyReport& r) {
     for (const FitParameter& p : f->parameters)
       line("- %s = %.5g +- %.2g (95%%: %.5g .. %.5g)\n", p.name.c_str(), p.value, p.se, p.ci95_lo,
            p.ci95_hi);
-    line("- chi2/dof = %.3g (%d points, dof %d; p = %.2g)%s\n\n", f->chi2_per_dof, f->points,
-         f->dof, f->chi2_p_value, f->se_scaled ? "; s.e. scaled by sqrt(chi2/dof)" : "");
+    line("- chi2/dof = %.3g (%d points, dof %d; p = %.2g)%s\n", f->chi2_per_dof, f->points, f->dof,
+         f->chi2_p_value, f->se_scaled ? "; s.e. scaled by sqrt(chi2/dof)" : "");
+    line("- law error (scatter beyond the level errors, for chi2/dof = 1): %.2g\n\n", f->law_error);
   }
   o += "## Published values\n\n| quantity | published | source | conditions | this fit |\n"
        "|---|---|---|---|---|\n";

@@ -271,8 +271,29 @@ struct Reported {
   std::function<Eigen::VectorXd(const Eigen::VectorXd&)> grad;
 };
 
+// The scatter the law leaves beyond the errors: sigma such that refitting with errors
+// sqrt(s^2 + sigma^2) gives chi2/dof = 1 (bisection; 0 when chi2/dof <= 1 already).
+double law_error(const Law& law, const Eigen::VectorXd& theta, const std::vector<double>& x,
+                 const std::vector<double>& y, const std::vector<double>& s, int dof) {
+  auto chi2_per_dof = [&](double sigma) {
+    std::vector<double> se(s);
+    for (double& v : se) v = std::sqrt(v * v + sigma * sigma);
+    const RawFit r = least_squares(law, theta, x, y, se);
+    return r.ok ? r.chi2 / dof : NAN;
+  };
+  if (!(chi2_per_dof(0) > 1)) return 0;
+  double lo = 0, hi = *std::max_element(s.begin(), s.end());
+  for (int k = 0; k < 40 && chi2_per_dof(hi) > 1; ++k) hi *= 2;
+  for (int k = 0; k < 50; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (chi2_per_dof(mid) > 1 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>& rep, int points,
-                   const Law& law, const std::vector<double>& x) {
+                   const Law& law, const std::vector<double>& x, const std::vector<double>& y,
+                   const std::vector<double>& s) {
   f.points = points;
   if (!raw.ok) {
     f.why_not = raw.why_not;
@@ -282,9 +303,11 @@ RheologyFit finish(RheologyFit f, const RawFit& raw, const std::vector<Reported>
   f.dof = points - static_cast<int>(raw.theta.size());
   f.chi2 = raw.chi2;
   f.chi2_per_dof = f.dof > 0 ? raw.chi2 / f.dof : NAN;
-  if (f.dof > 0)
+  if (f.dof > 0) {
     f.chi2_p_value =
         boost::math::cdf(boost::math::complement(boost::math::chi_squared(f.dof), raw.chi2));
+    f.law_error = law_error(law, raw.theta, x, y, s, f.dof);
+  }
   double scale = 1;
   if (f.dof > 0 && f.chi2_per_dof > 1) {
     scale = f.chi2_per_dof;
@@ -396,7 +419,7 @@ RheologyFit fit_mu_of_inertial(const std::vector<RheologyLevel>& levels, bool us
          g[2] = std::exp(t[2]);
          return g;
        }}};
-  return finish(f, best, rep, static_cast<int>(x.size()), law, x);
+  return finish(f, best, rep, static_cast<int>(x.size()), law, x, y, s);
 }
 
 RheologyFit fit_mu_linear(const std::vector<RheologyLevel>& levels, bool use_mean_pressure) {
@@ -424,7 +447,7 @@ RheologyFit fit_mu_linear(const std::vector<RheologyLevel>& levels, bool use_mea
                                       [](const Eigen::VectorXd&) { return unit(2, 0); }},
                                      {"a", [](const Eigen::VectorXd& t) { return t[1]; },
                                       [](const Eigen::VectorXd&) { return unit(2, 1); }}};
-  return finish(f, least_squares(lin, t2, x, y, s), rep, f.points, lin, x);
+  return finish(f, least_squares(lin, t2, x, y, s), rep, f.points, lin, x, y, s);
 }
 
 RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool beta_free) {
@@ -462,7 +485,7 @@ RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool b
                                         [](const Eigen::VectorXd&) { return unit(2, 0); }},
                                        {"b", [](const Eigen::VectorXd& t) { return t[1]; },
                                         [](const Eigen::VectorXd&) { return unit(2, 1); }}};
-    return finish(f, rl, rep, static_cast<int>(x.size()), lin, x);
+    return finish(f, rl, rep, static_cast<int>(x.size()), lin, x, y, s);
   }
   // theta = (phi_c, ln b, beta)
   Law law;
@@ -494,7 +517,7 @@ RheologyFit fit_phi_of_inertial(const std::vector<RheologyLevel>& levels, bool b
                                       }},
                                      {"beta", [](const Eigen::VectorXd& t) { return t[2]; },
                                       [](const Eigen::VectorXd&) { return unit(3, 2); }}};
-  return finish(f, best, rep, static_cast<int>(x.size()), law, x);
+  return finish(f, best, rep, static_cast<int>(x.size()), law, x, y, s);
 }
 
 std::vector<PublishedValue> published_rheology(double mu, double eps) {

@@ -73,6 +73,10 @@ struct RheologyFit {
   // P(chi2 >= the observed | the law, the errors): the chance of a worse fit if the law holds and
   // the level errors are right (NaN without dof); below ~0.01 one of the two is wrong
   double chi2_p_value = NAN;
+  // the law's own error: the scatter (in the fitted quantity's units) to add in quadrature to the
+  // level errors for chi2/dof = 1, i.e. how closely the law describes these data beyond their
+  // errors (0 when chi2/dof <= 1; NaN without dof)
+  double law_error = NAN;
   bool se_scaled = false;           // chi2/dof > 1: the s.e. were scaled by sqrt(chi2/dof)
   std::vector<double> residual_se;  // (data - law) / s.e. per level used
   // the fitted law and its s.e. (from the parameter covariance, scaled as the parameters' s.e.)

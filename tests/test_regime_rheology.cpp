@@ -3,8 +3,10 @@
 // scatter must widen the errors when it exceeds the batch-means errors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
+#include <map>
 #include <random>
 
 #include "regime/regime_json.hpp"
@@ -194,6 +196,40 @@ TEST(Rheology, FitsRecoverAKnownLawWithinTheirErrors) {
   EXPECT_NEAR(chi2 / dof, 1.0, 0.35);
 }
 
+TEST(Rheology, LawErrorMeasuresTheScatterTheLawLeaves) {
+  // each level shifted by its own Gaussian offset of s.d. sigma (shared by its replicas: what a
+  // law that misses the data looks like): law_error recovers sigma; without offsets it is ~0
+  const RheologySpec s = sweep(8, 2);
+  const regime::MapPlan plan = regime::plan_rheology(s);
+  Law law;
+  law.beta = 0.8;
+  const double se_nu = 3e-4, level_se = se_nu / std::sqrt(2.0), sigma = 4 * level_se;
+  std::vector<double> with, without;
+  for (unsigned seed = 1; seed <= 25; ++seed) {
+    auto sums = constructed(plan, law, 0.004, se_nu, 1.0, seed);
+    const regime::RheologyReport clean = regime::fit_rheology(s, plan, sums);
+    ASSERT_TRUE(clean.phi_fit.ok);
+    without.push_back(clean.phi_fit.law_error);
+    std::mt19937_64 rng(1000 + seed);
+    std::normal_distribution<double> g(0, sigma);
+    std::map<double, double> offset;
+    for (auto& run : sums) {
+      if (!offset.count(run.params.kstar)) offset[run.params.kstar] = g(rng);
+      run.nu += offset[run.params.kstar];
+    }
+    const regime::RheologyReport shifted = regime::fit_rheology(s, plan, sums);
+    ASSERT_TRUE(shifted.phi_fit.ok);
+    with.push_back(shifted.phi_fit.law_error);
+  }
+  std::sort(with.begin(), with.end());
+  std::sort(without.begin(), without.end());
+  // medians: 5 dof per fit, so one fit's estimate scatters by ~30 %; the median of 25 by less
+  EXPECT_GT(with[12], 0.7 * sigma) << with[12];
+  EXPECT_LT(with[12], 1.3 * sigma) << with[12];
+  EXPECT_LT(without[12], 0.5 * level_se) << without[12];
+  EXPECT_EQ(without.front(), 0.0);  // chi2/dof <= 1: no law error
+}
+
 TEST(Rheology, ReplicaScatterWidensTheErrors) {
   // runs that scatter 3x their batch-means errors: the level errors follow the scatter, so the
   // fit stays adequate and its s.e. grow about 3x
@@ -224,6 +260,8 @@ TEST(Rheology, AWrongLawFailsItsChiSquare) {
   ASSERT_TRUE(r.phi_fit.ok && r.phi_linear_fit.ok);
   EXPECT_GT(r.phi_linear_fit.chi2_per_dof, 10.0);
   EXPECT_LT(r.phi_linear_fit.chi2_p_value, 1e-6);
+  // the wrong law's misfit as a scatter in phi: several times the level errors (3e-4 / sqrt 2)
+  EXPECT_GT(r.phi_linear_fit.law_error, 5 * 3e-4 / std::sqrt(2.0));
   EXPECT_LT(r.phi_fit.chi2_per_dof, 3.0);
   EXPECT_NEAR(r.phi_fit.find("beta")->value, 0.5, 3 * r.phi_fit.find("beta")->se);
 }

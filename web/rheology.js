@@ -200,6 +200,7 @@ function fitCaption(s, multiRow) {
     const law = LAWS[s.key];
     line.append(el("span", { class: "law", title: f.law }, law.text), ` (${law.name}): ${paramText(f)}; ` +
       `χ²/dof = ${num(f.chi2_per_dof, 2)} (${f.dof} dof, ${f.points} levels, p = ${num(f.chi2_p_value, 2)})` +
+      `${f.law_error > 0 ? `; the law misses the levels by ±${num(f.law_error, 2)} beyond their errors` : ""}` +
       `${f.se_scaled_by_chi2 ? "; s.e. scaled by √(χ²/dof)" : ""}; band ±1 s.e. of the law.`);
     if (s.key === s.fallback && main)
       line.append(" ", el("span", { class: "why-not" }, `${LAWS[s.main].text} not used: ${main.why_not ?? "not ok"}.`));

@@ -45,7 +45,8 @@ def main():
                          for n, p in f["parameters"].items())
         required = key in ("mu", "phi")
         ok = f["chi2_per_dof"] <= 2
-        detail = (f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f.get('chi2_p_value', float('nan')):.2g}); "
+        detail = (f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f.get('chi2_p_value', float('nan')):.2g}, "
+                  f"law error {f.get('law_error') or 0:.2g}); "
                   f"{pars}; residuals/s.e. {', '.join(f'{r:+.1f}' for r in f['residuals_in_se'])}")
         if required:
             judge(f"fit {key}: chi2/dof <= 2", ok, detail)
@@ -64,7 +65,8 @@ def main():
         for key in ("mu", "mu_p", "phi", "phi_linear"):
             f = dense["fits"][key]
             detail = f["why_not"] if not f["ok"] else (
-                f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f['chi2_p_value']:.2g}); " +
+                f"chi2/dof {f['chi2_per_dof']:.3g} (dof {f['dof']}, p {f['chi2_p_value']:.2g}, "
+                f"law error {f.get('law_error') or 0:.2g}); " +
                 ", ".join(f"{n} = {q['value']:.4g} +- {q['se']:.2g}" for n, q in f["parameters"].items()) +
                 f"; residuals/s.e. {', '.join(f'{r:+.1f}' for r in f['residuals_in_se'])}")
             results.append({"criterion": f"{name} ({what}; {used} levels with runs, {pend} runs "
