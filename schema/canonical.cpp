@@ -103,42 +103,47 @@ long long get_integer(const json& j, const char* field) {
 
 }  // namespace
 
+const std::set<std::string>& run_param_fields() {
+  static const std::set<std::string> fields = {"mode",
+                                               "nu",
+                                               "tstar",
+                                               "kstar",
+                                               "mu",
+                                               "eps",
+                                               "law",
+                                               "exponent",
+                                               "damping",
+                                               "tangential",
+                                               "friction",
+                                               "coulomb_cap",
+                                               "torque_arm",
+                                               "friction_alpha",
+                                               "friction_fref",
+                                               "cohesion",
+                                               "cohesion_force",
+                                               "rolling",
+                                               "rolling_mu",
+                                               "kt_ratio",
+                                               "particles",
+                                               "polydispersity",
+                                               "seed",
+                                               "target_se",
+                                               "target_se_nu",
+                                               "max_strain",
+                                               "dt_fraction",
+                                               "growth_strain",
+                                               "block_strain",
+                                               "min_blocks",
+                                               "skin",
+                                               "overlap_mean_limit",
+                                               "overlap_max_limit",
+                                               "threads"};
+  return fields;
+}
+
 RunParams params_from_json(const json& j) {
   if (!j.is_object()) throw ParamError("body", "request body must be a JSON object");
-  static const std::set<std::string> known = {"mode",
-                                              "nu",
-                                              "tstar",
-                                              "kstar",
-                                              "mu",
-                                              "eps",
-                                              "law",
-                                              "exponent",
-                                              "damping",
-                                              "tangential",
-                                              "friction",
-                                              "coulomb_cap",
-                                              "torque_arm",
-                                              "friction_alpha",
-                                              "friction_fref",
-                                              "cohesion",
-                                              "cohesion_force",
-                                              "rolling",
-                                              "rolling_mu",
-                                              "kt_ratio",
-                                              "particles",
-                                              "polydispersity",
-                                              "seed",
-                                              "target_se",
-                                              "target_se_nu",
-                                              "max_strain",
-                                              "dt_fraction",
-                                              "growth_strain",
-                                              "block_strain",
-                                              "min_blocks",
-                                              "skin",
-                                              "overlap_mean_limit",
-                                              "overlap_max_limit",
-                                              "threads"};
+  const std::set<std::string>& known = run_param_fields();
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!known.count(it.key())) throw ParamError(it.key(), "unknown field '" + it.key() + "'");
   RunParams p;

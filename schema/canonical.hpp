@@ -2,6 +2,7 @@
 // queue, files): SHA-256 of the canonical JSON plus the engine version.
 #pragma once
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 
 #include "engine/params.hpp"
@@ -18,5 +19,8 @@ std::string sha256_hex(const std::string& data);
 // Parses a JSON object of run parameters (names as in canonical_params); unknown fields and
 // out-of-range values throw engine::ParamError naming the field.
 engine::RunParams params_from_json(const nlohmann::json& j);
+
+// The names params_from_json accepts (every other name is refused, naming the field).
+const std::set<std::string>& run_param_fields();
 
 }  // namespace regimemap::schema

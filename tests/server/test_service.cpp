@@ -115,6 +115,65 @@ TEST(Service, EndToEndPointThenCacheHit) {
   EXPECT_EQ(s.stop(), 0);
 }
 
+// The API's description of a run's parameters is the parameters the server takes: the same
+// names, every listed choice accepted, anything else and values past a documented bound refused
+// with 400 naming the field (the OpenAPI document had drifted: six effect fields missing, friction
+// listed as coulomb only).
+TEST(Service, OpenApiDescribesEveryRunParameterTheServerTakes) {
+  Server s("openapi");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  const json api = json::parse(c.get("/api/v1/openapi.json").body);
+  const json& props = api["components"]["schemas"]["RunParameters"]["properties"];
+  std::set<std::string> documented;
+  for (auto it = props.begin(); it != props.end(); ++it) documented.insert(it.key());
+  EXPECT_EQ(documented, regimemap::schema::run_param_fields());
+  // a choice may need its companions (Mindlin and Tsuji are Hertzian sub-models)
+  const std::map<std::string, json> companions = {{"power", {{"exponent", 1.3}}},
+                                                  {"mindlin", {{"law", "hertz"}}},
+                                                  {"tsuji", {{"law", "hertz"}}},
+                                                  {"stress", {{"tstar", 1e-3}}}};
+  int accepted = 0;
+  for (auto it = props.begin(); it != props.end(); ++it) {
+    const std::string field = it.key();
+    const json& p = it.value();
+    // stress-mode fields are checked in stress mode (in volume mode they are not used)
+    const bool stress_only = field == "tstar" || field == "target_se_nu";
+    auto post = [&](const json& value, const json& extra) {
+      json body = tiny_point(0.55);
+      if ((field == "mode" && value == "stress") || stress_only) {
+        body.erase("nu");
+        body["mode"] = "stress";
+        body["tstar"] = 1e-3;
+      }
+      for (auto e = extra.begin(); e != extra.end(); ++e) body[e.key()] = e.value();
+      body[field] = value;
+      return c.post("/api/v1/points", body);
+    };
+    if (p.contains("enum")) {
+      for (const json& v : p["enum"]) {
+        const auto comp = companions.find(v.get<std::string>());
+        const HttpResponse r = post(v, comp == companions.end() ? json::object() : comp->second);
+        EXPECT_EQ(r.status, 202) << field << " = " << v << ": " << r.body;
+        accepted += r.status == 202;
+      }
+      const HttpResponse bad = post("bogus", json::object());
+      EXPECT_EQ(bad.status, 400) << field;
+      EXPECT_EQ(bad.json().value("field", ""), field) << bad.body;
+    }
+    for (const char* bound : {"maximum", "exclusiveMaximum"}) {
+      if (!p.contains(bound) || field == "threads") continue;
+      const double past = p[bound].get<double>() * 1.5 + (p[bound].get<double>() == 0 ? 1 : 0);
+      const HttpResponse bad =
+          post(p["type"] == "integer" ? json(static_cast<long long>(past)) : json(past), {});
+      EXPECT_EQ(bad.status, 400) << field << " = " << past << ": " << bad.body;
+      EXPECT_EQ(bad.json().value("field", ""), field) << bad.body;
+    }
+  }
+  EXPECT_GE(accepted, 15);
+  EXPECT_EQ(s.stop(), 0);
+}
+
 TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
   Server s("badinput");
   s.start({"--workers", "0"});
