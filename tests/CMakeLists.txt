@@ -11,9 +11,16 @@ gtest_discover_tests(regimemap_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS
 # Steady-shear physics (published scalings, peer agreement): minutes, label "physics".
 add_executable(regimemap_physics_tests test_shear_physics.cpp)
 target_link_libraries(regimemap_physics_tests PRIVATE regimemap_io GTest::gtest GTest::gtest_main)
-# one process, so points shared by several tests run once
-add_test(NAME shear_physics COMMAND regimemap_physics_tests)
+# one process, so points shared by several tests run once. The spatial-sort check (N = 1023
+# against 1024, sort on and off: 168 s of the 504 s) is label long, to keep the default run under
+# 20 minutes on 2 cores (the clean-clone run of 2026-12-21 took 1444 s with it).
+set(REGIMEMAP_PHYSICS_LONG "ShearPhysics.SpatialSortLeavesSteadyStressUnchanged")
+add_test(NAME shear_physics COMMAND regimemap_physics_tests
+         --gtest_filter=-${REGIMEMAP_PHYSICS_LONG})
 set_tests_properties(shear_physics PROPERTIES LABELS physics TIMEOUT 1500)
+add_test(NAME shear_physics_long COMMAND regimemap_physics_tests
+         --gtest_filter=${REGIMEMAP_PHYSICS_LONG})
+set_tests_properties(shear_physics_long PROPERTIES LABELS "physics;long" TIMEOUT 1500)
 target_compile_definitions(regimemap_physics_tests PRIVATE
   REGIMEMAP_REFERENCE="${CMAKE_CURRENT_SOURCE_DIR}/peer/reference/peer_linear.json")
 
@@ -67,8 +74,9 @@ target_compile_definitions(regimemap_calibration_tests PRIVATE
   REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
   REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
 # noise only and a wrong declared mu move to label long: the power set below covers both on 12
-# rows, and with the per-row error model (two packings everywhere) the default run needs room
-set(REGIMEMAP_CALIBRATION_LONG "Calibration.NoiseOnlyAdoptsNoEffect:Calibration.WrongBaseFrictionIsRefittedWithoutAnEffect")
+# rows, and with the per-row error model (two packings everywhere) the default run needs room;
+# so does the effect outside the candidates (107 s)
+set(REGIMEMAP_CALIBRATION_LONG "Calibration.NoiseOnlyAdoptsNoEffect:Calibration.WrongBaseFrictionIsRefittedWithoutAnEffect:Calibration.EffectOutsideTheCandidatesIsReportedAsUnexplained")
 add_test(NAME calibration COMMAND regimemap_calibration_tests
          --gtest_filter=-${REGIMEMAP_CALIBRATION_LONG})
 set_tests_properties(calibration PROPERTIES LABELS calibration TIMEOUT 1800)
