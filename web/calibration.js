@@ -5,14 +5,13 @@
 // diagnosis named, the candidates table, and the report files to download.
 import { api, ApiError } from "./api.js";
 import { el, plotFrame } from "./dom.js";
-import { num, sci } from "./format.js";
-import { logTicks } from "./rheology.js";
+import { finite, num, sci } from "./format.js";
+import { logAxis } from "./rheology.js";
 
 const d3 = globalThis.d3;
 const POLL_MS = 1000;
 const M = { top: 14, right: 18, bottom: 46, left: 70 };
 const BEFORE = "#0072B2", AFTER = "#D55E00";  // Okabe–Ito, as the report's own plots
-const finite = (v) => typeof v === "number" && Number.isFinite(v);
 const STORE = "regimemap-calibrations";
 
 export const CANDIDATES = [
@@ -44,14 +43,6 @@ function logScale(values, range) {
   return d3.scaleLog([a / 1.4, b * 1.4], range);
 }
 
-function axis(g, axisFn, scale) {
-  const ticks = logTicks(scale.domain());
-  const labels = new Map(ticks.map((t) => [t.v, t.label]));
-  g.call(axisFn(scale).tickValues([...labels.keys()]).tickFormat((v) => labels.get(v)));
-  const major = axisFn === d3.axisBottom ? 6 : -6;
-  g.selectAll(".tick line").attr(axisFn === d3.axisBottom ? "y2" : "x2", (v) => (labels.get(v) ? major : major / 2));
-}
-
 function frameOf(svg, layers) {
   const W = Math.round(Math.min(560, Math.max(280, svg.parentElement?.clientWidth || 420)));
   const H = Math.round(Math.max(230, Math.min(320, W * 0.7)));
@@ -81,7 +72,7 @@ function stagePoints(rows, value) {
   return out;
 }
 
-function drawPoints(frame, layer, pts, x, y, cls) {
+function drawPoints(frame, layer, pts, cls) {
   const g = frame.select(`g.${layer}`).selectAll(`g.${cls}`).data(pts, (p) => `${p.r.line}-${p.r.quantity}-${p.stage}`)
     .join((e) => e.append("g").attr("class", cls).call((s) => {
       s.append("path").attr("class", "cal-errorbar");
@@ -99,13 +90,13 @@ export function drawMeasuredVsSimulated(svg, report) {
   const x = logScale(all, [0, pw]);
   const y = logScale(all, [ph, 0]);
   x.domain(y.domain());
-  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call((g) => axis(g, d3.axisBottom, x));
-  frame.select(".axis-y").call((g) => axis(g, d3.axisLeft, y));
+  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(logAxis(d3.axisBottom, x));
+  frame.select(".axis-y").call(logAxis(d3.axisLeft, y));
   titles(frame, pw, ph, "measured stress [Pa]", "simulated stress [Pa]");
   const [a, b] = x.domain();
   frame.select("g.diagonal").selectAll("path").data([0]).join("path").attr("class", "cal-diagonal")
     .attr("d", `M${x(a)},${y(a)}L${x(b)},${y(b)}`);
-  const g = drawPoints(frame, "points", pts, x, y, "cal-point");
+  const g = drawPoints(frame, "points", pts, "cal-point");
   g.attr("data-stage", (p) => p.stage).attr("data-heldout", (p) => String(!!p.r.heldout));
   g.select("path.cal-errorbar").attr("stroke", (p) => p.colour).attr("d", (p) => {
     const u = p.r.measured_u;
@@ -151,12 +142,12 @@ export function drawResidual(svg, report) {
   const [ya, yb] = ys.length ? d3.extent(ys.concat([0])) : [-0.5, 0.5];
   const y = d3.scaleLinear([ya - 0.05, yb + 0.05], [ph, 0]).nice(5);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`)
-    .call((g) => (c.linear ? g.call(d3.axisBottom(x).ticks(5)) : axis(g, d3.axisBottom, x)));
+    .call(c.linear ? d3.axisBottom(x).ticks(5) : logAxis(d3.axisBottom, x));
   frame.select(".axis-y").call(d3.axisLeft(y).ticks(6));
   titles(frame, pw, ph, c.label, "residual ln(simulated/measured)");
   frame.select("g.zero").selectAll("path").data([0]).join("path").attr("class", "cal-diagonal")
     .attr("d", `M0,${y(0)}H${pw}`);
-  const g = drawPoints(frame, "points", pts, x, y, "cal-residual");
+  const g = drawPoints(frame, "points", pts, "cal-residual");
   g.attr("data-stage", (p) => p.stage);
   g.select("path.cal-errorbar").attr("stroke", (p) => p.colour).attr("d", (p) => {
     const e = p.r.measured_u / p.r.measured;

@@ -14,6 +14,8 @@ export function sci(v, digits = 3) {
   return `${num(m, digits)}×10${exp}`;
 }
 
+export const finite = (v) => typeof v === "number" && Number.isFinite(v);
+
 // Significant digits, with a true minus sign.
 export function num(v, digits = 3) {
   if (v === null || v === undefined || !Number.isFinite(v)) return "—";

@@ -3,7 +3,7 @@
 // its ±1 s.e. error bar (the scatter between replicas) and the fitted law: Jop et al.'s μ(I) when
 // that fit is ok, else the linear one; φ = φ_c − b I^β when ok, else β = 1. The captions give the
 // law, its parameters ± s.e. and χ²/dof, or why a fit was not made.
-import { num, sci } from "./format.js";
+import { finite, num, sci } from "./format.js";
 import { el, plotFrame } from "./dom.js";
 
 const d3 = globalThis.d3;
@@ -22,7 +22,6 @@ const LAWS = {
 };
 const PARAM_NAMES = { mu_s: "μ_s", mu_2: "μ₂", I_0: "I₀", a: "a", phi_c: "φ_c", b: "b", beta: "β" };
 
-const finite = (v) => typeof v === "number" && Number.isFinite(v);
 const minus = (s) => s.replace(/-/g, "−");
 
 // A value to the precision of its standard error (two significant digits of the s.e.).
@@ -60,6 +59,17 @@ export function logTicks([a, b]) {
     for (const t of [ticks[0], ticks[ticks.length - 1]]) t.label ||= num(t.v, 2);
   }
   return ticks;
+}
+
+// A log axis drawn with logTicks: call as selection.call(logAxis(d3.axisBottom, scale)); labelled
+// ticks long (6 px), the others short (3 px).
+export function logAxis(axisFn, scale) {
+  const labels = new Map(logTicks(scale.domain()).map((t) => [t.v, t.label]));
+  const bottom = axisFn === d3.axisBottom;
+  return (g) => {
+    g.call(axisFn(scale).tickValues([...labels.keys()]).tickFormat((v) => labels.get(v)));
+    g.selectAll(".tick line").attr(bottom ? "y2" : "x2", (v) => (labels.get(v) ? 6 : 3) * (bottom ? 1 : -1));
+  };
 }
 
 function padLog([lo, hi], f) {
@@ -117,10 +127,7 @@ function drawPlot(svg, series, { yTitle, xValues, emptyRange }) {
   root.select("defs clipPath").attr("id", `${svg.id}-clip`).select("rect").attr("width", pw).attr("height", ph);
   const frame = plotFrame(root, ["fits", "points"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
-  const labels = new Map(logTicks(x.domain()).map((t) => [t.v, t.label]));
-  frame.select(".axis-x").attr("transform", `translate(0,${ph})`)
-    .call(d3.axisBottom(x).tickValues([...labels.keys()]).tickFormat((v) => labels.get(v)))
-    .selectAll(".tick line").attr("y2", (v) => (labels.get(v) ? 6 : 3));
+  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(logAxis(d3.axisBottom, x));
   frame.select(".axis-y").call(d3.axisLeft(y).ticks(5));
   frame.select(".axis-title-x").attr("x", pw / 2).attr("y", ph + 36).attr("text-anchor", "middle").text("inertial number I");
   frame.select(".axis-title-y").attr("transform", `translate(${-M.left + 14},${ph / 2}) rotate(-90)`)

@@ -6,14 +6,13 @@
 // curve per row (ν or t*), each point in its regime's colour and shape (regimes.js), from the
 // map's own points (GET /api/v1/maps/{id}: each point's evidence).
 import { markerStyle, regimeLabel } from "./regimes.js";
-import { num, sci } from "./format.js";
+import { finite, num, sci } from "./format.js";
 import { plotFrame } from "./dom.js";
-import { logTicks } from "./rheology.js";
+import { logAxis } from "./rheology.js";
 import { symbolPath } from "./flowmap.js";
 
 const d3 = globalThis.d3;
 const M = { top: 12, right: 58, bottom: 44, left: 66 };
-const finite = (v) => typeof v === "number" && Number.isFinite(v);
 
 // The plots: id, y title, the value of a point (from its evidence), log y, guide slopes.
 export const SCALING_PLOTS = [
@@ -40,15 +39,6 @@ export function scalingCurves(points, rows, get, log) {
   }));
 }
 
-function logAxisCall(axis, scale) {
-  const ticks = logTicks(scale.domain());
-  const labels = new Map(ticks.map((t) => [t.v, t.label]));
-  return (g) => {
-    g.call(axis(scale).tickValues([...labels.keys()]).tickFormat((v) => labels.get(v)));
-    g.selectAll(".tick line").attr(axis === d3.axisBottom ? "y2" : "x2", (v) => (labels.get(v) ? (axis === d3.axisBottom ? 6 : -6) : (axis === d3.axisBottom ? 3 : -3)));
-  };
-}
-
 function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   const W = Math.round(Math.min(520, Math.max(280, svg.parentElement?.clientWidth || 380)));
   const H = Math.round(Math.max(210, Math.min(280, W * 0.66)));
@@ -71,8 +61,8 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   root.select("defs clipPath").attr("id", `${svg.id}-clip`).select("rect").attr("width", pw).attr("height", ph);
   const frame = plotFrame(root, ["guides", "curves", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
-  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(logAxisCall(d3.axisBottom, x));
-  frame.select(".axis-y").call(plot.log ? logAxisCall(d3.axisLeft, y) : d3.axisLeft(y).ticks(5));
+  frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(logAxis(d3.axisBottom, x));
+  frame.select(".axis-y").call(plot.log ? logAxis(d3.axisLeft, y) : d3.axisLeft(y).ticks(5));
   frame.select(".axis-title-x").attr("x", pw / 2).attr("y", ph + 36).attr("text-anchor", "middle").text("stiffness k*");
   frame.select(".axis-title-y").attr("transform", `translate(${-M.left + 14},${ph / 2}) rotate(-90)`)
     .attr("text-anchor", "middle").text(plot.title);
