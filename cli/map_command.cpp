@@ -61,6 +61,8 @@ void add_map_command(CLI::App& app) {
   auto kstar = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto csv = std::make_shared<std::string>();
+  auto refine = std::make_shared<int>(0);
+  auto refine_along = std::make_shared<std::string>("both");
   CLI::App* c =
       app.add_subcommand("map", "run and classify a flow map (nu or t* x k*); write JSON and CSV");
   add_run_options(c, *opts);
@@ -72,8 +74,16 @@ void add_map_command(CLI::App& app) {
   c->add_option("--csv", *csv, "also write one CSV row per point here");
   c->add_option("--ratio", flags->ratio, "neighbour factor of a single-column map")
       ->capture_default_str();
+  c->add_option("--refine", *refine,
+                "levels of refinement: add the midpoint between neighbours that disagree (or "
+                "one is uncertain), up to L levels (0-" +
+                    std::to_string(regime::kMaxRefineLevels) + ")")
+      ->capture_default_str();
+  c->add_option("--refine-along", *refine_along,
+                "which grid edges to refine: both, kstar (along rows) or axis (along nu or t*)")
+      ->capture_default_str();
   regime::command::add_batch_options(c, opts->params, *flags);
-  c->callback([c, opts, flags, nu, tstar, kstar, out, csv]() {
+  c->callback([c, opts, flags, nu, tstar, kstar, out, csv, refine, refine_along]() {
     finish_run_options(*opts);
     engine::RunParams& p = opts->params;
     regime::command::finish_batch_options(c, p, *flags);
@@ -117,6 +127,12 @@ void add_map_command(CLI::App& app) {
     spec.replicas = flags->replicas;
     spec.base = p;
     spec.thresholds = flags->thresholds;
+    spec.refine_levels = *refine;
+    const auto along = regime::refine_along_from_name(*refine_along);
+    if (!along)
+      throw engine::ParamError("refine-along", "--refine-along must be both, kstar or axis, got '" +
+                                                   *refine_along + "'");
+    spec.refine_along = *along;
     const regime::MapPlan plan = regime::plan_map(spec);  // validates
     regime::command::check_writable("out", *out);
     regime::command::check_writable("csv", *csv);
@@ -125,13 +141,28 @@ void add_map_command(CLI::App& app) {
     bo.cache_dir = flags->cache_dir;
     bo.jobs = flags->jobs;
     bo.progress = regime::command::progress_printer("map", flags->quiet);
-    const regime::BatchResult res = regime::run_batch(plan.runs, bo);
-    const regime::FlowMap map = regime::assemble_map(spec, plan, res.summaries);
+    regime::BatchResult res = regime::run_batch(plan.runs, bo);
+    regime::FlowMap map = regime::assemble_map(spec, plan, res.summaries);
+    std::size_t midpoints = 0, refine_runs = 0;
+    if (spec.refine_levels > 0) {
+      midpoints = regime::refine_map(map, [&](const std::vector<engine::RunParams>& runs) {
+        regime::BatchResult r = regime::run_batch(runs, bo);
+        refine_runs += r.distinct;
+        res.distinct += r.distinct;
+        res.executed += r.executed;
+        res.cached += r.cached;
+        res.failed += r.failed;
+        res.wall_seconds += r.wall_seconds;
+        return std::move(r.summaries);
+      });
+    }
 
     nlohmann::json j = regime::map_to_json(map);
     j["batch"] = {{"runs", res.distinct}, {"executed", res.executed},
                   {"cached", res.cached}, {"failed", res.failed},
                   {"jobs", flags->jobs},  {"wall_seconds", res.wall_seconds}};
+    if (spec.refine_levels > 0)
+      j["batch"]["refinement"] = {{"midpoints", midpoints}, {"runs", refine_runs}};
     if (out->empty())
       std::cout << j.dump(2) << std::endl;
     else
@@ -141,11 +172,13 @@ void add_map_command(CLI::App& app) {
       std::size_t failed_points = 0;
       for (const regime::MapPoint& pt : map.points)
         failed_points += pt.classification.regime == regime::Regime::failed;
+      for (const regime::RefinedPoint& pt : map.refined)
+        failed_points += pt.classification.regime == regime::Regime::failed;
       std::fprintf(stderr,
-                   "map: %zu points (%zu failed), %zu runs: %zu executed, %zu cached, "
-                   "%zu failed; %.1f s\n",
-                   map.points.size(), failed_points, res.distinct, res.executed, res.cached,
-                   res.failed, res.wall_seconds);
+                   "map: %zu points (%zu refined, %zu failed), %zu runs: %zu executed, %zu "
+                   "cached, %zu failed; %.1f s\n",
+                   map.points.size() + map.refined.size(), map.refined.size(), failed_points,
+                   res.distinct, res.executed, res.cached, res.failed, res.wall_seconds);
     }
   });
 }

@@ -19,10 +19,21 @@
 // meet at the cell's centre (a triple point or a saddle). Cells with a failed corner join
 // nothing, and failed points have no crossings. Uncertain points count as their more likely
 // candidate.
+//
+// Refinement (issue 20). A map may ask for L levels of refinement: where two neighbouring
+// points disagree (different regimes, or one of them uncertain), the midpoint is added (in
+// ln k* along a row; in nu, or ln t* in stress mode, along a column) and classified, and again
+// between the new point and each neighbour, up to L levels: a grid spacing of s ends with a
+// bracket of s / 2^L. A midpoint along k* uses the bracket's two points as its neighbours (so it
+// costs one run per replica); a midpoint along nu uses the grid's k* columns at its own nu (three
+// runs per replica, two at an end column). Boundaries then cross each grid edge between the last
+// two points that disagree on it, and every crossing carries that bracket.
 #pragma once
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +44,17 @@
 namespace regimemap::regime {
 
 inline constexpr int kDefaultReplicas = 2, kMaxReplicas = 8;
+// levels of refinement a map may ask for: 4 halve a grid spacing to 1/16
+inline constexpr int kMaxRefineLevels = 4;
+
+// The direction a refinement midpoint was added in: along a row (k*) or a column (nu or t*).
+enum class Along { kstar, axis };
+const char* along_name(Along a);  // "kstar", "axis"
+
+// Which grid edges a map refines.
+enum class RefineAlong { both, kstar, axis };
+const char* refine_along_name(RefineAlong a);  // "both", "kstar", "axis"
+std::optional<RefineAlong> refine_along_from_name(const std::string& name);
 // k* ratio between a point and its neighbours when it has no grid neighbours (an interactive
 // point, a single-column map): sqrt 10, DESIGN section 1
 inline constexpr double kNeighbourRatio = 3.1622776601683795;
@@ -57,6 +79,8 @@ struct MapSpec {
   // every run at this many seeds (independent packings): replica 0 at base.seed, replica r at
   // replica_seed(base.seed, r); 1..kMaxReplicas
   int replicas = kDefaultReplicas;
+  int refine_levels = 0;  // 0..kMaxRefineLevels (see the header comment)
+  RefineAlong refine_along = RefineAlong::both;
 };
 
 // Throws engine::ParamError naming the field ("nu", "tstar", "kstar", "ratio", or a run
@@ -94,15 +118,45 @@ struct MapPoint {
 
 using MapCoordinate = std::array<double, 2>;  // {nu or t*, k*}
 
+// Where a boundary crosses a grid edge, and its bracket: the two nearest points on the edge
+// that disagree (grid points, or midpoints a refinement added).
+struct Bracket {
+  Along along = Along::kstar;
+  MapCoordinate lo{}, hi{};
+};
+
 struct Boundary {
   Regime a, b;  // a < b in enum order
   std::vector<std::vector<MapCoordinate>> polylines;
+  // per polyline vertex: the bracket of an edge crossing; nullopt for a cell centre (a junction)
+  std::vector<std::vector<std::optional<Bracket>>> brackets;
+};
+
+// A point a refinement added; value and k* are its coordinates, level 1 for the first
+// midpoint of a grid edge. While its runs are pending it counts as failed (no crossings) but
+// still occupies its place, so the same midpoint is never added twice.
+struct RefinedPoint {
+  Along along = Along::kstar;
+  double value = 0, kstar = 0;
+  int level = 1;
+  Classification classification;
+};
+
+// A midpoint to add: its coordinates, level, and the k* of the runs that are its neighbours
+// along k* (the bracket's two points along k*; the grid columns either side along nu, 0 where
+// there is none).
+struct Midpoint {
+  Along along = Along::kstar;
+  double value = 0, kstar = 0;
+  int level = 1;
+  double kstar_lower = 0, kstar_upper = 0;
 };
 
 struct FlowMap {
   MapSpec spec;
   std::vector<double> values, kstars;
-  std::vector<MapPoint> points;  // row-major: points[row * kstars.size() + column]
+  std::vector<MapPoint> points;       // row-major: points[row * kstars.size() + column]
+  std::vector<RefinedPoint> refined;  // in the order they were added
   std::vector<Boundary> boundaries;
   const MapPoint& at(std::size_t row, std::size_t column) const {
     return points[row * kstars.size() + column];
@@ -114,7 +168,33 @@ struct FlowMap {
 FlowMap assemble_map(const MapSpec& spec, const MapPlan& plan,
                      const std::vector<engine::RunSummary>& summaries);
 
-// Boundaries between the points of a map (already classified).
+// The midpoints a map's refinement adds next (map.spec.refine_levels and refine_along): one for
+// every pair of neighbouring classified points on a grid edge that disagree (different best
+// regimes, or one uncertain) and whose midpoint would be at most refine_levels deep. Pure:
+// the map is not changed.
+std::vector<Midpoint> refinement_midpoints(const FlowMap& map);
+
+// The runs of a midpoint, replica-major (replica r of each role at replica_seed), with their
+// roles: "lower", "center", "upper" along k* ("lower"/"upper" absent at an end column).
+struct RoleRun {
+  engine::RunParams params;
+  std::string role;
+  int replica = 0;
+};
+std::vector<RoleRun> midpoint_runs(const MapSpec& spec, const Midpoint& m);
+
+// The midpoint classified from the summaries of midpoint_runs (same order).
+Classification classify_midpoint(const MapSpec& spec, const std::vector<RoleRun>& runs,
+                                 const std::vector<engine::RunSummary>& summaries);
+
+// Refines an assembled map in place until no midpoint is left to add, running each level's
+// midpoints with `run` (summaries in the order of the parameters given), then finds the
+// boundaries again. Returns the number of midpoints added.
+using RunMany =
+    std::function<std::vector<engine::RunSummary>(const std::vector<engine::RunParams>&)>;
+std::size_t refine_map(FlowMap& map, const RunMany& run);
+
+// Boundaries between the points of a map (already classified), refined points included.
 std::vector<Boundary> find_boundaries(const FlowMap& map);
 
 // Fraction (0..1) of the way from a to b, in ln k*, where the boundary between their regimes lies.

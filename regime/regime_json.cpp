@@ -107,6 +107,7 @@ json map_spec_to_json(const MapSpec& s) {
   j["kstar"] = {{"min", s.kstar_min}, {"max", s.kstar_max}, {"count", s.kstar_count}};
   if (s.kstar_count == 1) j["ratio"] = s.ratio;
   j["replicas"] = s.replicas;
+  j["refine"] = {{"levels", s.refine_levels}, {"along", refine_along_name(s.refine_along)}};
   engine::RunParams p = s.base;
   p.mode = s.mode;
   json params = schema::canonical_params(p);
@@ -119,16 +120,37 @@ json map_spec_to_json(const MapSpec& s) {
 namespace {
 
 // [{"regimes": [a, b], "polylines": [[[row value, k*], ...], ...]}]
+json coordinate_json(const MapCoordinate& c) {
+  return json::array({c[0], c[1]});
+}
+
 json boundaries_to_json(const std::vector<Boundary>& boundaries) {
   json bs = json::array();
   for (const Boundary& b : boundaries) {
-    json lines = json::array();
-    for (const auto& line : b.polylines) {
-      json l = json::array();
-      for (const MapCoordinate& c : line) l.push_back({c[0], c[1]});
+    json lines = json::array(), brackets = json::array();
+    for (std::size_t n = 0; n < b.polylines.size(); ++n) {
+      json l = json::array(), br = json::array();
+      for (std::size_t v = 0; v < b.polylines[n].size(); ++v) {
+        l.push_back(coordinate_json(b.polylines[n][v]));
+        const std::optional<Bracket>* k =
+            n < b.brackets.size() && v < b.brackets[n].size() ? &b.brackets[n][v] : nullptr;
+        if (!k || !*k) {
+          br.push_back(nullptr);
+          continue;
+        }
+        const Bracket& x = **k;
+        json jb = {{"along", along_name(x.along)},
+                   {"lo", coordinate_json(x.lo)},
+                   {"hi", coordinate_json(x.hi)}};
+        if (x.along == Along::kstar) jb["decades"] = std::log10(x.hi[1] / x.lo[1]);
+        br.push_back(std::move(jb));
+      }
       lines.push_back(std::move(l));
+      brackets.push_back(std::move(br));
     }
-    bs.push_back({{"regimes", {regime_name(b.a), regime_name(b.b)}}, {"polylines", lines}});
+    bs.push_back({{"regimes", {regime_name(b.a), regime_name(b.b)}},
+                  {"polylines", lines},
+                  {"brackets", brackets}});
   }
   return bs;
 }
@@ -148,6 +170,14 @@ json map_to_json(const FlowMap& m) {
     pts.push_back(std::move(q));
   }
   j["points"] = pts;
+  json refined = json::array();
+  for (const RefinedPoint& r : m.refined) {
+    json q = classification_to_json(r.classification);
+    q["along"] = along_name(r.along);
+    q["level"] = r.level;
+    refined.push_back(std::move(q));
+  }
+  j["refined"] = refined;
   j["boundaries"] = boundaries_to_json(m.boundaries);
   return j;
 }
@@ -192,16 +222,16 @@ std::string map_to_csv(const FlowMap& m) {
       ",stress_elastic_scaled_yy,stress_elastic_scaled_xy,stress_inertial_scaled_yy,"
       "stress_inertial_scaled_xy,contact_time_ratio,coordination,key_lower,key,key_upper,"
       "reason\n";
-  for (const MapPoint& p : m.points) {
-    const Classification& c = p.classification;
+  // grid points, then the refined ones (in the order they were added)
+  auto row = [&](double value, double kstar, const Classification& c) {
     const Evidence& e = c.evidence;
     std::string cand;
     for (Regime r : c.candidates) {
       if (!cand.empty()) cand += '|';
       cand += regime_name(r);
     }
-    std::vector<std::string> f = {csv_number(p.value),
-                                  csv_number(p.kstar),
+    std::vector<std::string> f = {csv_number(value),
+                                  csv_number(kstar),
                                   regime_name(c.regime),
                                   cand,
                                   csv_number(c.confidence),
@@ -225,7 +255,9 @@ std::string map_to_csv(const FlowMap& m) {
       out += f[i];
     }
     out += "\n";
-  }
+  };
+  for (const MapPoint& p : m.points) row(p.value, p.kstar, p.classification);
+  for (const RefinedPoint& p : m.refined) row(p.value, p.kstar, p.classification);
   return out;
 }
 
@@ -416,15 +448,15 @@ Classification stored_classification(const StoredMapPoint& p, engine::Mode mode)
   Classification c;
   c.mode = mode;
   auto r = p.status == "done" ? regime_from_name(p.regime) : std::nullopt;
-  c.best = r.value_or(Regime::failed);
+  c.regime = c.best = r.value_or(Regime::failed);
   const json& e = p.evidence;
   if (!e.is_object()) return c;
   if (c.best == Regime::uncertain) {
     const json cand = e.value("candidates", json::array());
-    auto first = cand.is_array() && !cand.empty() && cand[0].is_string()
-                     ? regime_from_name(cand[0].get<std::string>())
-                     : std::nullopt;
-    c.best = first.value_or(Regime::failed);
+    for (const json& x : cand.is_array() ? cand : json::array())
+      if (auto rx = x.is_string() ? regime_from_name(x.get<std::string>()) : std::nullopt)
+        c.candidates.push_back(*rx);
+    c.best = c.candidates.empty() ? Regime::failed : c.candidates.front();
   }
   auto num = [&](const char* f) { return e.contains(f) && e[f].is_number(); };
   c.evidence.has_slope = num("slope");
@@ -436,34 +468,52 @@ Classification stored_classification(const StoredMapPoint& p, engine::Mode mode)
 
 }  // namespace
 
-json stored_boundary_lines(const std::string& mode, const std::vector<double>& axis_values,
-                           const std::vector<double>& kstar_values,
-                           const std::vector<StoredMapPoint>& points) {
-  const std::size_t rows = axis_values.size(), cols = kstar_values.size();
-  if (points.size() != rows * cols) return json::array();
-  // find_boundaries joins neighbouring rows: give it the rows in increasing order
+FlowMap stored_flow_map(const StoredMap& m) {
+  FlowMap fm;
+  fm.spec.mode = m.mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
+  fm.spec.refine_levels = m.refine_levels;
+  fm.spec.refine_along = m.refine_along;
+  fm.spec.ratio = m.ratio;
+  const std::size_t rows = m.axis_values.size(), cols = m.kstar_values.size();
+  if (m.points.size() != rows * cols) return fm;
+  // rows in increasing order, as find_boundaries and the refinement join neighbouring rows
   std::vector<std::size_t> order(rows), rank(rows);
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return axis_values[a] < axis_values[b]; });
-  FlowMap fm;
-  fm.spec.mode = mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return m.axis_values[a] < m.axis_values[b];
+  });
   for (std::size_t i = 0; i < rows; ++i) {
     rank[order[i]] = i;
-    fm.values.push_back(axis_values[order[i]]);
+    fm.values.push_back(m.axis_values[order[i]]);
   }
-  fm.kstars = kstar_values;
-  fm.points.resize(rows * cols);
-  for (const auto& p : points) {
+  fm.kstars = m.kstar_values;
+  std::vector<MapPoint> points(rows * cols);
+  for (const auto& p : m.points) {
     const auto row = static_cast<std::size_t>(p.row), col = static_cast<std::size_t>(p.col);
-    if (row >= rows || col >= cols) return json::array();
-    MapPoint& q = fm.points[rank[row] * cols + col];
+    if (row >= rows || col >= cols) return fm;
+    MapPoint& q = points[rank[row] * cols + col];
     q.row = rank[row];
     q.column = col;
-    q.value = axis_values[row];
-    q.kstar = kstar_values[col];
+    q.value = m.axis_values[row];
+    q.kstar = m.kstar_values[col];
     q.classification = stored_classification(p, fm.spec.mode);
   }
+  fm.points = std::move(points);
+  for (const StoredRefinedPoint& r : m.refined) {
+    RefinedPoint q;
+    q.along = r.along;
+    q.value = r.value;
+    q.kstar = r.kstar;
+    q.level = r.level;
+    q.classification = stored_classification(r, fm.spec.mode);
+    fm.refined.push_back(std::move(q));
+  }
+  return fm;
+}
+
+json stored_boundary_lines(const StoredMap& m) {
+  const FlowMap fm = stored_flow_map(m);
+  if (fm.points.empty()) return json::array();
   return boundaries_to_json(find_boundaries(fm));
 }
 

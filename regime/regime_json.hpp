@@ -23,7 +23,10 @@ nlohmann::json thresholds_to_json(const Thresholds& t);
 nlohmann::json map_spec_to_json(const MapSpec& s);
 
 // {"spec", "values", "kstars", "points": [classification + row/column], "boundaries":
-//  [{"regimes": [a, b], "polylines": [[[nu, kstar], ...], ...]}]}
+//  [{"regimes": [a, b], "polylines": [[[nu, kstar], ...], ...], "brackets": [[bracket | null,
+//  ...], ...]}], "refined": [classification + along, level]}; a bracket is {"along", "lo",
+//  "hi", "decades" (along k*)}: the two points either side of a polyline vertex that crosses a
+//  grid edge (null for a cell centre)
 nlohmann::json map_to_json(const FlowMap& m);
 
 // One header line and one row per point: the row coordinate (nu or tstar), kstar, regime,
@@ -48,12 +51,34 @@ struct StoredMapPoint {
   nlohmann::json evidence;
 };
 
-// The boundaries of a stored map, [{"regimes": [a, b], "polylines": [[[row value, k*], ...]]}],
-// placed by find_boundaries as for a computed map (points not done have no crossings yet); an
-// empty array when the points do not fill the rows x columns grid.
-nlohmann::json stored_boundary_lines(const std::string& mode,
-                                     const std::vector<double>& axis_values,
-                                     const std::vector<double>& kstar_values,
-                                     const std::vector<StoredMapPoint>& points);
+// A refinement midpoint as the service stores it.
+struct StoredRefinedPoint : StoredMapPoint {
+  Along along = Along::kstar;
+  double value = 0, kstar = 0;
+  int level = 1;
+};
+
+// A stored map: its rows (in request order), columns, grid points, refined points and the
+// refinement it asked for.
+struct StoredMap {
+  std::string mode;
+  std::vector<double> axis_values, kstar_values;
+  std::vector<StoredMapPoint> points;
+  std::vector<StoredRefinedPoint> refined;
+  int refine_levels = 0;
+  RefineAlong refine_along = RefineAlong::both;
+  double ratio = kNeighbourRatio;
+};
+
+// The map as find_boundaries and refinement_midpoints see it: rows sorted, points not done
+// counted as failed (no crossings yet, and no midpoints next to them). Its spec carries the
+// mode and the refinement only. No points when the stored points do not fill the grid.
+FlowMap stored_flow_map(const StoredMap& m);
+
+// The boundaries of a stored map, [{"regimes": [a, b], "polylines": [[[row value, k*], ...]],
+// "brackets": [[{"along", "lo", "hi", "decades"} | null, ...]]}], placed by find_boundaries as
+// for a computed map (points not done have no crossings yet); an empty array when the points
+// do not fill the rows x columns grid.
+nlohmann::json stored_boundary_lines(const StoredMap& m);
 
 }  // namespace regimemap::regime

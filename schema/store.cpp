@@ -424,14 +424,15 @@ struct Store::Impl {
     return point_where(sql.c_str(), [&](Query& s) { s.bind(1, key); });
   }
 
-  // Classifies the point if all its runs are done and it is not classified yet.
-  void maybe_classify(long long id) {
-    if (!opt.classify) return;
+  // Classifies the point if all its runs are done and it is not classified yet (returns
+  // whether it did), then refines the maps that asked for it.
+  bool maybe_classify(long long id) {
+    if (!opt.classify) return false;
     std::string mode;
     {
       auto s = q("SELECT mode, regime FROM points WHERE id = ?1");
       s.bind(1, id);
-      if (!s.step() || !s.is_null(1)) return;
+      if (!s.step() || !s.is_null(1)) return false;
       mode = s.text(0);
     }
     std::vector<ClassifyRun> runs;
@@ -442,7 +443,7 @@ struct Store::Impl {
             "WHERE pr.point_id = ?1 ORDER BY pr.kstar");
       s.bind(1, id);
       while (s.step()) {
-        if (s.text(3) != "done") return;
+        if (s.text(3) != "done") return false;
         runs.push_back({s.text(0), s.text(1), s.real(2), s.json_or_null(4)});
       }
     }
@@ -462,6 +463,156 @@ struct Store::Impl {
         .bind(4, c.evidence.dump())
         .bind(5, now())
         .run();
+    refine_maps_of(id);
+    return true;
+  }
+
+  std::optional<MapRecord> load_map(long long id) {
+    MapRecord m;
+    {
+      auto s =
+          q("SELECT id, request, mode, axis, axis_values, kstar_values, cancelled_at "
+            "FROM maps WHERE id = ?1");
+      s.bind(1, id);
+      if (!s.step()) return std::nullopt;
+      m.id = s.integer(0);
+      m.request = json::parse(s.text(1));
+      m.mode = s.text(2);
+      m.axis = s.text(3);
+      m.axis_values = json::parse(s.text(4)).get<std::vector<double>>();
+      m.kstar_values = json::parse(s.text(5)).get<std::vector<double>>();
+      m.cancelled = !s.is_null(6);
+    }
+    {
+      auto s =
+          q("SELECT mp.grid_row, mp.grid_col, p.id, p.regime, p.confidence, p.evidence, count(*), "
+            "sum(r.status = 'done'), sum(r.status = 'failed'), sum(r.status = 'running'), "
+            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END) "
+            "FROM map_points mp JOIN points p ON p.id = mp.point_id "
+            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
+            "WHERE mp.map_id = ?1 GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2");
+      s.bind(1, id);
+      while (s.step()) {
+        MapPointState p;
+        p.row = static_cast<int>(s.integer(0));
+        p.col = static_cast<int>(s.integer(1));
+        p.point_id = s.integer(2);
+        const bool classified = !s.is_null(3);
+        p.regime = s.text(3);
+        p.confidence = s.opt_real(4);
+        p.evidence = s.json_or_null(5);
+        p.runs_total = static_cast<int>(s.integer(6));
+        p.runs_done = static_cast<int>(s.integer(7));
+        p.status = point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(8)),
+                                static_cast<int>(s.integer(9)), static_cast<int>(s.integer(10)),
+                                classified);
+        p.error = s.text(11);
+        m.points.push_back(std::move(p));
+      }
+    }
+    {
+      auto s =
+          q("SELECT mp.along, mp.axis_value, mp.kstar, mp.level, p.id, p.regime, p.confidence, "
+            "p.evidence, count(*), sum(r.status = 'done'), sum(r.status = 'failed'), "
+            "sum(r.status = 'running'), sum(r.status = 'cancelled'), "
+            "max(CASE WHEN r.status = 'failed' THEN r.error END) "
+            "FROM map_refined_points mp JOIN points p ON p.id = mp.point_id "
+            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
+            "WHERE mp.map_id = ?1 GROUP BY p.id ORDER BY mp.created_at, p.id");
+      s.bind(1, id);
+      while (s.step()) {
+        RefinedPointState p;
+        p.along = s.text(0);
+        p.value = s.real(1);
+        p.kstar = s.real(2);
+        p.level = static_cast<int>(s.integer(3));
+        p.row = p.col = -1;
+        p.point_id = s.integer(4);
+        const bool classified = !s.is_null(5);
+        p.regime = s.text(5);
+        p.confidence = s.opt_real(6);
+        p.evidence = s.json_or_null(7);
+        p.runs_total = static_cast<int>(s.integer(8));
+        p.runs_done = static_cast<int>(s.integer(9));
+        p.status = point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(10)),
+                                static_cast<int>(s.integer(11)), static_cast<int>(s.integer(12)),
+                                classified);
+        p.error = s.text(13);
+        m.refined.push_back(std::move(p));
+      }
+    }
+    {
+      auto s =
+          q("SELECT count(*), coalesce(sum(status = 'done'), 0), "
+            "coalesce(sum(status = 'failed'), 0) FROM runs WHERE key IN "
+            "(SELECT pr.run_key FROM map_all_points mp JOIN point_runs pr "
+            "ON pr.point_id = mp.point_id WHERE mp.map_id = ?1)");
+      s.bind(1, id);
+      s.step();
+      m.runs_total = static_cast<int>(s.integer(0));
+      m.runs_done = static_cast<int>(s.integer(1));
+      m.runs_failed = static_cast<int>(s.integer(2));
+    }
+    if (m.cancelled) {
+      m.status = "cancelled";
+    } else {
+      int done = 0, failed = 0, active = 0;
+      auto count = [&](const MapPointState& p) {
+        done += p.status == "done";
+        failed += p.status == "failed" || p.status == "cancelled";
+        active += p.status == "running" || (p.status == "queued" && p.runs_done > 0);
+      };
+      for (const MapPointState& p : m.points) count(p);
+      for (const MapPointState& p : m.refined) count(p);
+      const int n = static_cast<int>(m.points.size() + m.refined.size());
+      if (done + failed == n)
+        m.status = failed ? "failed" : "done";
+      else
+        m.status = active || done || failed ? "running" : "queued";
+    }
+    return m;
+  }
+
+  // Refinement (Options::refine): the midpoints each refined, live map of point `id` needs
+  // now, added to the map. Recurses through maybe_classify when a midpoint's runs are cached;
+  // the map's levels bound the depth.
+  bool defer_refine = false;
+  void refine_maps_of(long long point_id) {
+    if (!opt.refine || defer_refine) return;
+    std::vector<long long> maps;
+    {
+      auto s =
+          q("SELECT DISTINCT m.id FROM map_all_points mp JOIN maps m ON m.id = mp.map_id "
+            "WHERE mp.point_id = ?1 AND m.cancelled_at IS NULL "
+            "AND coalesce(json_extract(m.request, '$.refine.levels'), 0) > 0");
+      s.bind(1, point_id);
+      while (s.step()) maps.push_back(s.integer(0));
+    }
+    for (long long m : maps) refine_map(m);
+  }
+  void refine_map(long long map_id) {
+    if (!opt.refine) return;
+    const std::optional<MapRecord> m = load_map(map_id);
+    if (!m || m->cancelled || !m->request.is_object()) return;
+    const json asked = m->request.value("refine", json());
+    const json levels = asked.is_object() ? asked.value("levels", json(0)) : json(0);
+    if (!levels.is_number() || levels.get<double>() <= 0) return;
+    const std::vector<RefinedPointSpec> add = opt.refine(*m);
+    std::vector<long long> fresh;
+    for (const RefinedPointSpec& r : add) {
+      for (const RunSpec& run : r.point.runs) enqueue(run, Priority::map);
+      const long long pid = upsert_point(r.point, false).first;
+      auto s =
+          q("INSERT OR IGNORE INTO map_refined_points "
+            "(map_id, point_id, along, axis_value, kstar, level, created_at) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)");
+      s.bind(1, map_id).bind(2, pid).bind(3, r.along).bind(4, r.value).bind(5, r.kstar);
+      s.bind(6, static_cast<long long>(r.level)).bind(7, now()).run();
+      if (sqlite3_changes(db) > 0) fresh.push_back(pid);
+    }
+    for (long long pid : fresh) {
+      if (!maybe_classify(pid)) refine_maps_of(pid);  // already classified (a shared point)
+    }
   }
 
   double backoff(int attempts) const {
@@ -656,6 +807,7 @@ long long Store::create_map(const MapSpec& spec) {
       .run();
   const long long map_id = sqlite3_last_insert_rowid(i.db);
   const std::size_t cols = spec.kstar_values.size();
+  i.defer_refine = true;  // until the grid is complete
   for (std::size_t k = 0; k < spec.points.size(); ++k) {
     const PointSpec& p = spec.points[k];
     for (const RunSpec& r : p.runs) i.enqueue(r, Priority::map);
@@ -666,84 +818,21 @@ long long Store::create_map(const MapSpec& spec) {
         .bind(3, static_cast<long long>(k % cols))
         .bind(4, pid)
         .run();
-    i.maybe_classify(pid);
+    try {
+      i.maybe_classify(pid);
+    } catch (...) {
+      i.defer_refine = false;
+      throw;
+    }
   }
+  i.defer_refine = false;
+  i.refine_map(map_id);
   t.commit();
   return map_id;
 }
 
 std::optional<MapRecord> Store::map(long long id) {
-  Impl& i = *impl_;
-  MapRecord m;
-  {
-    auto s =
-        i.q("SELECT id, request, mode, axis, axis_values, kstar_values, cancelled_at "
-            "FROM maps WHERE id = ?1");
-    s.bind(1, id);
-    if (!s.step()) return std::nullopt;
-    m.id = s.integer(0);
-    m.request = json::parse(s.text(1));
-    m.mode = s.text(2);
-    m.axis = s.text(3);
-    m.axis_values = json::parse(s.text(4)).get<std::vector<double>>();
-    m.kstar_values = json::parse(s.text(5)).get<std::vector<double>>();
-    m.cancelled = !s.is_null(6);
-  }
-  {
-    auto s =
-        i.q("SELECT mp.grid_row, mp.grid_col, p.id, p.regime, p.confidence, p.evidence, count(*), "
-            "sum(r.status = 'done'), sum(r.status = 'failed'), sum(r.status = 'running'), "
-            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END) "
-            "FROM map_points mp JOIN points p ON p.id = mp.point_id "
-            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
-            "WHERE mp.map_id = ?1 GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2");
-    s.bind(1, id);
-    while (s.step()) {
-      MapPointState p;
-      p.row = static_cast<int>(s.integer(0));
-      p.col = static_cast<int>(s.integer(1));
-      p.point_id = s.integer(2);
-      const bool classified = !s.is_null(3);
-      p.regime = s.text(3);
-      p.confidence = s.opt_real(4);
-      p.evidence = s.json_or_null(5);
-      p.runs_total = static_cast<int>(s.integer(6));
-      p.runs_done = static_cast<int>(s.integer(7));
-      p.status =
-          point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(8)),
-                       static_cast<int>(s.integer(9)), static_cast<int>(s.integer(10)), classified);
-      p.error = s.text(11);
-      m.points.push_back(std::move(p));
-    }
-  }
-  {
-    auto s =
-        i.q("SELECT count(*), coalesce(sum(status = 'done'), 0), "
-            "coalesce(sum(status = 'failed'), 0) FROM runs WHERE key IN "
-            "(SELECT pr.run_key FROM map_points mp JOIN point_runs pr "
-            "ON pr.point_id = mp.point_id WHERE mp.map_id = ?1)");
-    s.bind(1, id);
-    s.step();
-    m.runs_total = static_cast<int>(s.integer(0));
-    m.runs_done = static_cast<int>(s.integer(1));
-    m.runs_failed = static_cast<int>(s.integer(2));
-  }
-  if (m.cancelled) {
-    m.status = "cancelled";
-  } else {
-    int done = 0, failed = 0, active = 0;
-    for (const MapPointState& p : m.points) {
-      done += p.status == "done";
-      failed += p.status == "failed" || p.status == "cancelled";
-      active += p.status == "running" || (p.status == "queued" && p.runs_done > 0);
-    }
-    const int n = static_cast<int>(m.points.size());
-    if (done + failed == n)
-      m.status = failed ? "failed" : "done";
-    else
-      m.status = active || done || failed ? "running" : "queued";
-  }
-  return m;
+  return impl_->load_map(id);
 }
 
 std::pair<long long, std::vector<MapRecord>> Store::list_maps(long long before, long limit) {
@@ -783,12 +872,12 @@ CancelResult Store::cancel_map(long long id) {
   std::vector<std::pair<std::string, std::string>> victims;  // key, token
   {
     auto s =
-        i.q("SELECT DISTINCT r.key, r.lease_token FROM map_points mp "
+        i.q("SELECT DISTINCT r.key, r.lease_token FROM map_all_points mp "
             "JOIN point_runs pr ON pr.point_id = mp.point_id JOIN runs r ON r.key = pr.run_key "
             "WHERE mp.map_id = ?1 AND r.status IN ('queued', 'running') AND NOT EXISTS ("
             "  SELECT 1 FROM point_runs pr2 JOIN points p2 ON p2.id = pr2.point_id "
             "  WHERE pr2.run_key = r.key AND (p2.interactive = 1 OR EXISTS ("
-            "    SELECT 1 FROM map_points mp2 JOIN maps m2 ON m2.id = mp2.map_id "
+            "    SELECT 1 FROM map_all_points mp2 JOIN maps m2 ON m2.id = mp2.map_id "
             "    WHERE mp2.point_id = p2.id AND m2.cancelled_at IS NULL)))");
     s.bind(1, id);
     while (s.step()) victims.emplace_back(s.text(0), s.text(1));

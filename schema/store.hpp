@@ -14,7 +14,9 @@
 //  - Interactive points (priority 10) lease before map runs (priority 0).
 //  - cancel_map() cancels the map's queued and running runs that no other request needs.
 //  - When a point's runs are all done, it is classified (Options::classify) in the transaction
-//    that completed the last run.
+//    that completed the last run; in that transaction a refined map adds the midpoints that
+//    classification calls for (Options::refine). A map is done when its grid and refined
+//    points are, and no midpoint is left to add.
 // Every state change is also appended to run_events.
 #pragma once
 #include <functional>
@@ -115,13 +117,29 @@ struct MapPointState {
   int runs_total = 0, runs_done = 0;
 };
 
+// A point a refined map added (regime::refinement_midpoints): along "kstar" or "axis".
+struct RefinedPointState : MapPointState {
+  std::string along;
+  double value = 0, kstar = 0;  // nu or tstar, k*
+  int level = 1;
+};
+
+// A refinement midpoint to add to a map: the point and where it lies.
+struct RefinedPointSpec {
+  PointSpec point;
+  std::string along;
+  double value = 0, kstar = 0;
+  int level = 1;
+};
+
 struct MapRecord {
   long long id = 0;
   nlohmann::json request;
   std::string mode, axis, status;
   std::vector<double> axis_values, kstar_values;
   bool cancelled = false;
-  std::vector<MapPointState> points;  // row-major
+  std::vector<MapPointState> points;       // row-major
+  std::vector<RefinedPointState> refined;  // in the order they were added
   int runs_total = 0, runs_done = 0, runs_failed = 0;
 };
 
@@ -169,7 +187,13 @@ class Store {
     int busy_timeout_ms = 5000;
     std::function<double()> clock;  // Unix seconds; default: the system clock
     Classifier classify;            // default: none (points stay unclassified)
-    std::string engine_version;     // recorded with new runs
+    // A map that asked for refinement ("refine": {"levels": L > 0} in its request): the
+    // midpoints it needs next, given the map as it stands. Called in the transaction that
+    // classified one of the map's points (and once when the map is created); the points it
+    // returns are added to the map, their runs queued at map priority (no capacity check: the
+    // levels bound them) and classified at once when cached. Default: none.
+    std::function<std::vector<RefinedPointSpec>(const MapRecord&)> refine;
+    std::string engine_version;  // recorded with new runs
   };
 
   explicit Store(Options o);

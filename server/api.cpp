@@ -159,10 +159,21 @@ json point_json(const schema::PointRecord& p) {
 // Regime boundaries as polylines of [row value, k*], placed by the regime library exactly as
 // `regimemap map` places them (regime::stored_boundary_lines), so the page draws lines.
 json boundary_lines(const schema::MapRecord& m) {
-  std::vector<regime::StoredMapPoint> pts;
-  pts.reserve(m.points.size());
-  for (const auto& p : m.points) pts.push_back({p.row, p.col, p.status, p.regime, p.evidence});
-  return regime::stored_boundary_lines(m.mode, m.axis_values, m.kstar_values, pts);
+  return regime::stored_boundary_lines(stored_map(m));
+}
+
+// A map point's state, regime and evidence as the API shows it (grid and refined points).
+json map_point_json(const schema::MapPointState& p) {
+  json jp = {{"id", p.point_id},
+             {"status", p.status},
+             {"regime", p.status == "done" && !p.regime.empty() ? json(p.regime) : json(nullptr)},
+             {"confidence", confidence_json(p.confidence)},
+             {"runs_done", p.runs_done},
+             {"runs_total", p.runs_total}};
+  json evidence = split_evidence(p.evidence, jp);  // also sets candidates (and reason)
+  jp["evidence"] = std::move(evidence);
+  if (!p.error.empty()) jp["reason"] = p.error;
+  return jp;
 }
 
 json map_json(const schema::MapRecord& m) {
@@ -170,20 +181,21 @@ json map_json(const schema::MapRecord& m) {
   std::map<std::pair<int, int>, const schema::MapPointState*> at;
   for (const auto& p : m.points) {
     at[{p.row, p.col}] = &p;
-    json jp = {{"row", p.row},
-               {"col", p.col},
-               {m.axis, m.axis_values.at(p.row)},
-               {"kstar", m.kstar_values.at(p.col)},
-               {"id", p.point_id},
-               {"status", p.status},
-               {"regime", p.status == "done" && !p.regime.empty() ? json(p.regime) : json(nullptr)},
-               {"confidence", confidence_json(p.confidence)},
-               {"runs_done", p.runs_done},
-               {"runs_total", p.runs_total}};
-    json evidence = split_evidence(p.evidence, jp);  // also sets candidates (and reason)
-    jp["evidence"] = std::move(evidence);
-    if (!p.error.empty()) jp["reason"] = p.error;
-    pts.push_back(jp);
+    json jp = map_point_json(p);
+    jp["row"] = p.row;
+    jp["col"] = p.col;
+    jp[m.axis] = m.axis_values.at(p.row);
+    jp["kstar"] = m.kstar_values.at(p.col);
+    pts.push_back(std::move(jp));
+  }
+  json refined = json::array();
+  for (const auto& r : m.refined) {
+    json jr = map_point_json(r);
+    jr["along"] = r.along;
+    jr["level"] = r.level;
+    jr[m.axis] = r.value;
+    jr["kstar"] = r.kstar;
+    refined.push_back(std::move(jr));
   }
   // boundaries: between grid neighbours whose classifications differ
   json bounds = json::array();
@@ -206,7 +218,9 @@ json map_json(const schema::MapRecord& m) {
       {"request", m.request},
       {"progress",
        {{"runs_total", m.runs_total}, {"runs_done", m.runs_done}, {"runs_failed", m.runs_failed}}},
+      {"refine", m.request.value("refine", json{{"levels", 0}, {"along", "both"}})},
       {"points", pts},
+      {"refined", refined},
       {"boundaries", bounds},
       {"boundary_lines", boundary_lines(m)}};
 }
@@ -214,10 +228,12 @@ json map_json(const schema::MapRecord& m) {
 // One entry of GET /api/v1/maps: the map without its points.
 json map_list_entry(const schema::MapRecord& m) {
   int done = 0, finished = 0;
-  for (const auto& p : m.points) {
+  auto count = [&](const schema::MapPointState& p) {
     done += p.status == "done";
     finished += p.status == "done" || p.status == "failed" || p.status == "cancelled";
-  }
+  };
+  for (const auto& p : m.points) count(p);
+  for (const auto& p : m.refined) count(p);
   return {{"id", m.id},
           {"status", m.status},
           {"mode", m.mode},
@@ -229,7 +245,7 @@ json map_list_entry(const schema::MapRecord& m) {
            {{"runs_total", m.runs_total},
             {"runs_done", m.runs_done},
             {"runs_failed", m.runs_failed},
-            {"points_total", m.points.size()},
+            {"points_total", m.points.size() + m.refined.size()},
             {"points_done", done},
             {"points_finished", finished}}}};
 }
@@ -269,6 +285,15 @@ std::string map_csv(const schema::MapRecord& m) {
     auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
     o << p.row << ',' << p.col << ',' << m.axis_values.at(p.row) << ',' << m.kstar_values.at(p.col)
       << ',' << p.point_id << ',' << p.status << ',' << (p.status == "done" ? p.regime : "") << ','
+      << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ',' << ev("slope")
+      << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
+  }
+  // refined points: no grid place (row and col empty)
+  for (const auto& p : m.refined) {
+    const json& e = p.evidence;
+    auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
+    o << ",," << p.value << ',' << p.kstar << ',' << p.point_id << ',' << p.status << ','
+      << (p.status == "done" ? p.regime : "") << ','
       << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ',' << ev("slope")
       << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
   }

@@ -6,6 +6,7 @@
 
 #include "engine/params.hpp"
 #include "regime/flow_map.hpp"
+#include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
 
 namespace regimemap::server {
@@ -87,6 +88,66 @@ int take_replicas(json& body) {
   return static_cast<int>(v.get<double>());
 }
 
+// The request's "refine" (removed from body): {"levels": 0..kMaxRefineLevels, "along":
+// "both" | "kstar" | "axis"}; absent: no refinement.
+std::pair<int, regime::RefineAlong> take_refine(json& body) {
+  if (!body.contains("refine")) return {0, regime::RefineAlong::both};
+  const json r = body["refine"];
+  body.erase("refine");
+  const std::string range = "[0, " + std::to_string(regime::kMaxRefineLevels) + "]";
+  if (!r.is_object())
+    throw ParamError("refine",
+                     "refine must be an object {\"levels\": L, \"along\": "
+                     "\"both\" | \"kstar\" | \"axis\"}, got " +
+                         r.dump());
+  for (auto it = r.begin(); it != r.end(); ++it)
+    if (it.key() != "levels" && it.key() != "along")
+      throw ParamError("refine." + it.key(), "unknown field 'refine." + it.key() + "'");
+  if (!r.contains("levels")) throw ParamError("refine.levels", "refine.levels is required");
+  const json& l = r["levels"];
+  if (!l.is_number() || l.get<double>() != std::floor(l.get<double>()) || l.get<double>() < 0 ||
+      l.get<double>() > regime::kMaxRefineLevels)
+    throw ParamError("refine.levels",
+                     "refine.levels must be an integer in " + range + ", got " + l.dump());
+  regime::RefineAlong along = regime::RefineAlong::both;
+  if (r.contains("along")) {
+    const auto a = r["along"].is_string()
+                       ? regime::refine_along_from_name(r["along"].get<std::string>())
+                       : std::nullopt;
+    if (!a)
+      throw ParamError("refine.along",
+                       "refine.along must be both, kstar or axis, got " + r["along"].dump());
+    along = *a;
+  }
+  return {static_cast<int>(l.get<double>()), along};
+}
+
+// The most points a map can have after refinement: every grid edge filled to 2^levels - 1
+// midpoints (those along nu cost three runs, along k* one).
+long long refined_points_bound(int rows, int cols, int levels, regime::RefineAlong along) {
+  const long long per_edge = (1LL << levels) - 1;
+  long long edges = 0;
+  if (along != regime::RefineAlong::axis) edges += static_cast<long long>(rows) * (cols - 1);
+  if (along != regime::RefineAlong::kstar) edges += static_cast<long long>(rows - 1) * cols;
+  return static_cast<long long>(rows) * cols + edges * per_edge;
+}
+
+// A run's parameters from the map request's own fields with the row value and k* set
+// (params_from_json validates; a bad row value names axis[row]).
+engine::RunParams params_at(const json& base, const std::string& axis, double value, double kstar,
+                            const std::string& row_field) {
+  json j = base;
+  j[axis] = value;
+  j["kstar"] = kstar;
+  try {
+    return schema::params_from_json(j);
+  } catch (const ParamError& e) {
+    if (e.field == axis) throw ParamError(row_field, row_field + ": " + e.what());
+    if (e.field == "kstar") throw ParamError("kstar", std::string("kstar: ") + e.what());
+    throw;
+  }
+}
+
 }  // namespace
 
 void check_request_numbers(const json& body) {
@@ -130,6 +191,7 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
   check_request_numbers(request);
   json body = request;
   const int replicas = take_replicas(body);
+  const auto [refine_levels, refine_along] = take_refine(body);
   std::string mode = "volume";
   if (body.contains("mode")) {
     if (!body["mode"].is_string())
@@ -186,6 +248,14 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
                    "the map has " + std::to_string(rows * cols) + " points; at most " +
                        std::to_string(limits.max_points));
 
+  if (refine_levels > 0 &&
+      refined_points_bound(rows, cols, refine_levels, refine_along) > limits.max_points)
+    throw ApiError(
+        422, "map_too_large", "refine.levels",
+        "refined to " + std::to_string(refine_levels) + " levels the map can reach " +
+            std::to_string(refined_points_bound(rows, cols, refine_levels, refine_along)) +
+            " points; at most " + std::to_string(limits.max_points));
+
   schema::MapSpec m;
   m.mode = mode;
   m.axis = axis;
@@ -203,22 +273,10 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
   base.erase(axis);
   base.erase("kstar");
   std::vector<std::vector<engine::RunParams>> grid(rows);
-  for (int r = 0; r < rows; ++r) {
-    for (int c = 0; c < cols; ++c) {
-      json j = base;
-      j[axis] = m.axis_values[r];
-      j["kstar"] = m.kstar_values[c];
-      try {
-        grid[r].push_back(schema::params_from_json(j));
-      } catch (const ParamError& e) {
-        if (e.field == axis)
-          throw ParamError(axis + "[" + std::to_string(r) + "]",
-                           axis + "[" + std::to_string(r) + "]: " + e.what());
-        if (e.field == "kstar") throw ParamError("kstar", std::string("kstar: ") + e.what());
-        throw;
-      }
-    }
-  }
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c)
+      grid[r].push_back(params_at(base, axis, m.axis_values[r], m.kstar_values[c],
+                                  axis + "[" + std::to_string(r) + "]"));
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < cols; ++c) {
       std::vector<engine::RunParams> ps;
@@ -242,8 +300,74 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
   json accepted = body;
   accepted["mode"] = mode;
   accepted["replicas"] = replicas;
+  if (refine_levels > 0)
+    accepted["refine"] = {{"levels", refine_levels},
+                          {"along", regime::refine_along_name(refine_along)}};
   m.request_json = accepted.dump();
   return m;
+}
+
+regime::StoredMap stored_map(const schema::MapRecord& m) {
+  regime::StoredMap sm;
+  sm.mode = m.mode;
+  sm.axis_values = m.axis_values;
+  sm.kstar_values = m.kstar_values;
+  const json refine = m.request.is_object() ? m.request.value("refine", json::object()) : json();
+  if (refine.is_object()) {
+    sm.refine_levels = refine.value("levels", 0);
+    sm.refine_along = regime::refine_along_from_name(refine.value("along", "both"))
+                          .value_or(regime::RefineAlong::both);
+  }
+  sm.points.reserve(m.points.size());
+  for (const auto& p : m.points)
+    sm.points.push_back({p.row, p.col, p.status, p.regime, p.evidence});
+  for (const auto& r : m.refined) {
+    regime::StoredRefinedPoint q;
+    static_cast<regime::StoredMapPoint&>(q) = {r.row, r.col, r.status, r.regime, r.evidence};
+    q.along = r.along == "axis" ? regime::Along::axis : regime::Along::kstar;
+    q.value = r.value;
+    q.kstar = r.kstar;
+    q.level = r.level;
+    sm.refined.push_back(std::move(q));
+  }
+  return sm;
+}
+
+std::vector<schema::RefinedPointSpec> refinement_points(const schema::MapRecord& m,
+                                                        const std::string& version) {
+  std::vector<schema::RefinedPointSpec> out;
+  const json& req = m.request;
+  const regime::StoredMap sm = stored_map(m);
+  if (sm.refine_levels <= 0 || m.axis_values.empty() || m.kstar_values.empty()) return out;
+  const regime::FlowMap fm = regime::stored_flow_map(sm);
+  const std::vector<regime::Midpoint> mids = regime::refinement_midpoints(fm);
+  if (mids.empty()) return out;
+  // the runs' parameters as the grid's: the request's own fields at the midpoint's coordinates
+  json base = req;
+  for (const char* f : {"nu", "tstar", "kstar", "replicas", "refine"}) base.erase(f);
+  regime::MapSpec spec;
+  spec.mode = m.mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
+  spec.base = params_at(base, m.axis, m.axis_values.front(), m.kstar_values.front(), m.axis);
+  spec.replicas = req.value("replicas", regime::kDefaultReplicas);
+  for (const regime::Midpoint& mp : mids) {
+    const std::vector<regime::RoleRun> runs = regime::midpoint_runs(spec, mp);
+    std::vector<engine::RunParams> ps;
+    std::vector<std::string> roles;
+    std::size_t centre = 0;
+    for (std::size_t k = 0; k < runs.size(); ++k) {
+      if (runs[k].replica == 0 && runs[k].role == "center") centre = k;
+      ps.push_back(runs[k].params);
+      roles.push_back(runs[k].role);
+    }
+    schema::RefinedPointSpec r;
+    r.point = point_of(ps, centre, roles, version);
+    r.along = regime::along_name(mp.along);
+    r.value = mp.value;
+    r.kstar = mp.kstar;
+    r.level = mp.level;
+    out.push_back(std::move(r));
+  }
+  return out;
 }
 
 }  // namespace regimemap::server

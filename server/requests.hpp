@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "regime/regime_json.hpp"
 #include "schema/store.hpp"
 
 namespace regimemap::server {
@@ -35,11 +36,24 @@ void check_request_numbers(const nlohmann::json& body);
 // and other points. Throws engine::ParamError naming the field.
 schema::PointSpec point_from_request(const nlohmann::json& body, const std::string& engine_version);
 
-// POST /api/v1/maps: {mode, nu: [...] | tstar: [...], kstar: {min, max, count}, mu, eps, ...};
-// along k* each point uses its grid neighbours (one-sided at the ends), each at "replicas" seeds
-// as a point. Throws engine::ParamError
-// naming the field (nu[2], kstar.count, ...) or ApiError 422 for a grid over the limits.
+// POST /api/v1/maps: {mode, nu: [...] | tstar: [...], kstar: {min, max, count}, mu, eps, ...,
+// refine: {levels, along}}; along k* each point uses its grid neighbours (one-sided at the
+// ends), each at "replicas" seeds as a point. A refined map must stay within max_points even if
+// every grid edge were refined to its last level (422 naming refine.levels). Throws
+// engine::ParamError naming the field (nu[2], kstar.count, ...) or ApiError 422 for a grid over the
+// limits.
 schema::MapSpec map_from_request(const nlohmann::json& body, const std::string& engine_version,
                                  const MapLimits& limits = {});
+
+// The map as the regime library reads a stored one (grid, refined points, the refinement its
+// request asked for).
+regime::StoredMap stored_map(const schema::MapRecord& m);
+
+// The midpoints a refined map needs next (regime::refinement_midpoints on the stored map) as
+// points to add: their runs are the request's own parameters at the midpoint's coordinates, so
+// they share run keys with the grid, with other maps and with `regimemap map --refine`.
+// The schema::Store::Options::refine of the server.
+std::vector<schema::RefinedPointSpec> refinement_points(const schema::MapRecord& m,
+                                                        const std::string& engine_version);
 
 }  // namespace regimemap::server

@@ -21,6 +21,7 @@
 #include "server/classify_point.hpp"
 #include "server/db_thread.hpp"
 #include "server/http_server.hpp"
+#include "server/requests.hpp"
 #include "server/slurm.hpp"
 #include "server/supervisor.hpp"
 
@@ -81,6 +82,7 @@ int run_serve(const ServeOptions& o) {
   so.backoff_seconds = o.retry_backoff_seconds;
   so.engine_version = version;
   so.classify = classify_point;
+  so.refine = [version](const schema::MapRecord& m) { return refinement_points(m, version); };
   DbThread db([so]() { return std::make_unique<schema::Store>(so); });
   // a second connection for the long reads (WAL: readers do not wait for the writer)
   DbThread db_read([so]() { return std::make_unique<schema::Store>(so); });

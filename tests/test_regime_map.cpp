@@ -562,3 +562,147 @@ TEST(RunBatch, InvalidRunsAreRejectedBeforeAnyStarts) {
   EXPECT_THROW(run_batch({RunParams{}, p}, o), engine::ParamError);
   EXPECT_EQ(calls, 0);
 }
+
+// ---- refinement (issue 20) ------------------------------------------------------------------
+
+namespace {
+
+std::vector<RunSummary> run_synthetic(const std::vector<RunParams>& ps) {
+  std::vector<RunSummary> out;
+  for (const RunParams& p : ps) out.push_back(synthetic(p));
+  return out;
+}
+
+// The brackets of every crossing of boundary pair (a, b) in a map.
+std::vector<Bracket> brackets_of(const FlowMap& m, Regime a, Regime b) {
+  std::vector<Bracket> out;
+  for (const Boundary& x : m.boundaries)
+    if (x.a == a && x.b == b)
+      for (const auto& line : x.brackets)
+        for (const auto& br : line)
+          if (br) out.push_back(*br);
+  return out;
+}
+
+}  // namespace
+
+TEST(FlowMapRefinement, HalvesTheBracketPerLevelAndSharesTheFinerGridsRuns) {
+  // one row at nu = 0.62: elastic-inertial below k* ~ 1e4, quasistatic above; columns a decade
+  // apart. Three levels leave a bracket of 1/8 decade.
+  MapSpec s = spec({0.62}, 1e2, 1e6, 5);
+  s.refine_levels = 3;
+  const MapPlan plan = plan_map(s);
+  FlowMap m = assemble_map(s, plan, run_all(plan));
+  const auto grid = brackets_of(m, Regime::elastic_quasistatic, Regime::elastic_inertial);
+  ASSERT_EQ(grid.size(), 1u);
+  EXPECT_NEAR(std::log10(grid[0].hi[1] / grid[0].lo[1]), 1.0, 1e-9);  // a grid spacing
+
+  std::size_t asked = 0;
+  const std::size_t added = refine_map(m, [&](const std::vector<RunParams>& ps) {
+    asked += ps.size();
+    return run_synthetic(ps);
+  });
+  ASSERT_GE(added, 3u);         // at least one midpoint per level on the disagreeing edge
+  EXPECT_LE(added, 7u);         // at most 2^3 - 1 on one edge
+  EXPECT_EQ(asked, 3 * added);  // along k* a midpoint's runs: its bracket's ends and itself
+  for (const RefinedPoint& r : m.refined) {
+    EXPECT_EQ(r.along, Along::kstar);
+    EXPECT_GE(r.level, 1);
+    EXPECT_LE(r.level, 3);
+    EXPECT_EQ(r.value, 0.62);
+    EXPECT_NE(r.classification.regime, Regime::failed) << r.classification.reason;
+  }
+  const auto fine = brackets_of(m, Regime::elastic_quasistatic, Regime::elastic_inertial);
+  ASSERT_EQ(fine.size(), 1u);
+  const Bracket& b = fine[0];
+  EXPECT_NEAR(std::log10(b.hi[1] / b.lo[1]), 0.125, 1e-9);
+  EXPECT_LT(b.lo[1], 1e4 * 1.0001);  // the synthetic material changes slope at k* = 1e4
+  EXPECT_GT(b.hi[1], 1e4 / 10);
+  // the crossing lies inside its bracket
+  for (const Boundary& x : m.boundaries)
+    for (std::size_t n = 0; n < x.polylines.size(); ++n)
+      for (std::size_t v = 0; v < x.polylines[n].size(); ++v)
+        if (x.brackets[n][v]) {
+          EXPECT_GE(x.polylines[n][v][1], x.brackets[n][v]->lo[1] * (1 - 1e-12));
+          EXPECT_LE(x.polylines[n][v][1], x.brackets[n][v]->hi[1] * (1 + 1e-12));
+        }
+  // nothing left to add, and the midpoints are the columns of the 33-column map over the
+  // same range (identical doubles, so identical run keys)
+  EXPECT_TRUE(refinement_midpoints(m).empty());
+  MapSpec uniform = spec({0.62}, 1e2, 1e6, 33);
+  const std::vector<double> cols = kstar_columns(uniform);
+  for (const RefinedPoint& r : m.refined)
+    EXPECT_NE(std::find(cols.begin(), cols.end(), r.kstar), cols.end()) << r.kstar;
+}
+
+TEST(FlowMapRefinement, AlongNuTheMidpointUsesItsOwnKstarNeighbours) {
+  // nu 0.5 (inertial) and 0.7 (quasistatic at k* >= 1e4): two levels along nu put the bracket
+  // at [0.55, 0.6] (the synthetic material switches at 0.6)
+  MapSpec s = spec({0.5, 0.7}, 1e5, 1e6, 2);
+  s.refine_levels = 2;
+  s.refine_along = RefineAlong::axis;
+  const MapPlan plan = plan_map(s);
+  FlowMap m = assemble_map(s, plan, run_all(plan));
+  const std::vector<Midpoint> first = refinement_midpoints(m);
+  ASSERT_EQ(first.size(), 2u);  // one per column
+  for (const Midpoint& mp : first) {
+    EXPECT_EQ(mp.along, Along::axis);
+    EXPECT_DOUBLE_EQ(mp.value, 0.6);
+    EXPECT_EQ(mp.level, 1);
+    // an end column: its one grid neighbour along k*
+    const std::vector<RoleRun> runs = midpoint_runs(s, mp);
+    EXPECT_EQ(runs.size(), 2u);
+  }
+  refine_map(m, run_synthetic);
+  ASSERT_EQ(m.refined.size(), 4u);  // 0.6, then 0.55, in both columns
+  const auto br = brackets_of(m, Regime::elastic_quasistatic, Regime::inertial_collisional);
+  ASSERT_EQ(br.size(), 2u);
+  for (const Bracket& b : br) {
+    EXPECT_EQ(b.along, Along::axis);
+    EXPECT_DOUBLE_EQ(b.lo[0], 0.55);
+    EXPECT_DOUBLE_EQ(b.hi[0], 0.6);
+  }
+  // the boundary joins the two columns' crossings at nu = 0.575
+  bool joined = false;
+  for (const Boundary& x : m.boundaries)
+    for (const auto& line : x.polylines)
+      if (line.size() == 2 && std::abs(line[0][0] - 0.575) < 1e-12 &&
+          std::abs(line[1][0] - 0.575) < 1e-12)
+        joined = true;
+  EXPECT_TRUE(joined);
+}
+
+TEST(FlowMapRefinement, UncertainPointsAreRefinedFailedOnesAreNot) {
+  Classification unsure = with(Regime::uncertain, -0.15);
+  unsure.candidates = {Regime::elastic_inertial, Regime::elastic_quasistatic};
+  unsure.best = Regime::elastic_inertial;
+  FlowMap m = hand_map(
+      {0.6}, {1e3, 1e4, 1e5},
+      {{with(Regime::elastic_inertial, -0.5), unsure, with(Regime::elastic_inertial, -0.4)}});
+  EXPECT_TRUE(refinement_midpoints(m).empty());  // no refinement asked
+  m.spec.refine_levels = 1;
+  const std::vector<Midpoint> mids = refinement_midpoints(m);
+  ASSERT_EQ(mids.size(), 2u);  // both sides of the uncertain point, though best agrees
+  EXPECT_NEAR(std::log10(mids[0].kstar), 3.5, 1e-9);
+  EXPECT_NEAR(std::log10(mids[1].kstar), 4.5, 1e-9);
+  EXPECT_DOUBLE_EQ(mids[0].kstar_lower, 1e3);
+  EXPECT_DOUBLE_EQ(mids[0].kstar_upper, 1e4);
+  // a level-1 midpoint placed but pending (counts as failed) blocks the same midpoint, and a
+  // failed point gets no midpoints next to it
+  RefinedPoint pending;
+  pending.value = 0.6;
+  pending.kstar = mids[0].kstar;
+  m.refined.push_back(pending);
+  EXPECT_EQ(refinement_midpoints(m).size(), 1u);
+  m.points[2].classification = Classification{};  // failed
+  EXPECT_TRUE(refinement_midpoints(m).empty());
+  // the level limit is validated
+  MapSpec s = spec({0.6}, 1e3, 1e5, 3);
+  s.refine_levels = kMaxRefineLevels + 1;
+  try {
+    plan_map(s);
+    FAIL() << "refine_levels above the maximum was accepted";
+  } catch (const engine::ParamError& e) {
+    EXPECT_EQ(e.field, "refine.levels");
+  }
+}

@@ -63,6 +63,14 @@ function model() {
     regime: p.regime, candidates: p.candidates, confidence: p.confidence, evidence: p.evidence,
     runs_done: p.runs_done, runs_total: p.runs_total, reason: p.reason,
   }));
+  // midpoints a refined map added between neighbours that disagreed: no grid place
+  for (const p of m?.refined ?? [])
+    pts.push({
+      key: `m${m.id}-r${p.id}`, id: p.id, value: p[m.axis], kstar: p.kstar, status: p.status,
+      regime: p.regime, candidates: p.candidates, confidence: p.confidence, evidence: p.evidence,
+      runs_done: p.runs_done, runs_total: p.runs_total, reason: p.reason, refined: true, level: p.level,
+      along: p.along,
+    });
   for (const p of state.points.values()) {
     if (p.mode !== mode) continue;
     pts.push({
@@ -158,9 +166,13 @@ function draw() {
   $("#dl-png").disabled = !m.points.length;
   if (state.map) {
     const pr = state.map.progress;
-    const done = state.map.points.filter((p) => TERMINAL.has(p.status)).length;
+    const refined = state.map.refined ?? [];
+    const all = state.map.points.concat(refined);
+    const done = all.filter((p) => TERMINAL.has(p.status)).length;
+    const levels = state.map.refine?.levels ?? 0;
     $("#map-status").textContent = `${state.map.status}: ${pr.runs_done} of ${pr.runs_total} runs done` +
-      `${pr.runs_failed ? `, ${pr.runs_failed} failed` : ""}; ${done} of ${state.map.points.length} points finished.`;
+      `${pr.runs_failed ? `, ${pr.runs_failed} failed` : ""}; ${done} of ${all.length} points finished` +
+      (levels ? ` (${refined.length} added by refinement, up to ${levels} level${levels > 1 ? "s" : ""}).` : ".");
     $("#map-status").dataset.status = state.map.status;
   } else {
     $("#map-status").textContent = "";
@@ -262,11 +274,12 @@ function showMap(id, mode) {
 function syncListEntry(m) {
   const entry = state.maps.find((e) => e.id === m.id);
   if (!entry) return;
-  const finished = m.points.filter((p) => TERMINAL.has(p.status)).length;
+  const all = m.points.concat(m.refined ?? []);
+  const finished = all.filter((p) => TERMINAL.has(p.status)).length;
   entry.status = m.status;
   entry.progress = {
-    ...m.progress, points_total: m.points.length, points_finished: finished,
-    points_done: m.points.filter((p) => p.status === "done").length,
+    ...m.progress, points_total: all.length, points_finished: finished,
+    points_done: all.filter((p) => p.status === "done").length,
   };
 }
 

@@ -9,6 +9,8 @@ text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
 .plot-bg { fill: #ffffff; stroke: #999; }
 .axis path, .axis line { stroke: #555; }
 .boundary { fill: none; stroke: #222; stroke-width: 2.2; }
+.boundary-bracket .bracket-band { fill: none; stroke: #222; stroke-width: 7; stroke-opacity: 0.16; }
+.boundary-bracket .bracket-caps { fill: none; stroke: #222; stroke-width: 1.6; }
 .constant-inertial path { fill: none; stroke: #8a8a8a; stroke-width: 1; stroke-dasharray: 5 4; }
 .constant-inertial-label { font-size: 11px; fill: #4a4a4a; }
 .marker.selected { stroke: #000; stroke-width: 3; }

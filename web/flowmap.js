@@ -87,51 +87,109 @@ export function constantInertialLines([t0, t1], [k0, k1]) {
   }).filter((l) => l.to[0] > l.from[0]);
 }
 
-// Regimes as filled regions: each grid point's cell, spanning half-way to its neighbouring rows
-// (in ν, or geometrically in t*) and along k* to where the map's boundary crosses its row (the
-// geometric midpoint where no boundary crosses), in the point's regime colour; an uncertain
-// point in its likelier candidate's, paler. Returns [{key, regime, colour, opacity, x0, x1, k0,
-// k1}] in data coordinates; rows and columns outside the grid extend by the same half-step.
+// Regimes as filled regions: each classified point's cell, in its regime colour (an uncertain
+// point in its likelier candidate's, paler). Along ν (t*) a cell reaches to where the map's
+// boundary crosses its column between it and the next point of that column, or half-way
+// (geometrically in t*) where none crosses; along k* likewise within its row. A refinement
+// midpoint along k* has a row but no column (it spans half-way to the neighbouring rows), one
+// along ν a column but no row (half-way to the neighbouring columns). The outermost cells extend
+// by half a grid step. Returns [{key, regime, colour, opacity, x0, x1, k0, k1}] in data
+// coordinates.
 export function regimeCells(model) {
-  const rows = model.rows ?? [], ks = model.kstars ?? [];
+  const rows = [...(model.rows ?? [])].sort((a, b) => a - b), ks = [...(model.kstars ?? [])].sort((a, b) => a - b);
   const stress = model.mode === "stress";
-  const mid = (a, b) => (stress ? Math.sqrt(a * b) : (a + b) / 2);
-  const rowEdge = (i, side) => {
-    const v = rows[i], w = rows[i + side];
-    if (w !== undefined) return mid(v, w);
-    const u = rows[i - side];
-    if (u === undefined) return stress ? v * (side > 0 ? 1.25 : 0.8) : v + side * 0.01;
-    return stress ? v * Math.sqrt(v / u) : v + (v - u) / 2;
-  };
-  // boundary crossings of each row: polyline vertices that lie on the row
-  const crossings = new Map();
+  const same = (a, b) => Math.abs(a - b) <= 1e-9 * Math.max(Math.abs(a), Math.abs(b));
+  const midX = (a, b) => (stress ? Math.sqrt(a * b) : (a + b) / 2);
+  const midK = (a, b) => Math.sqrt(a * b);
+  // half a grid step beyond the outermost row or column
+  const stepX = rows.length > 1 ? (stress ? Math.sqrt(rows[1] / rows[0]) : (rows[1] - rows[0]) / 2) : stress ? 1.25 : 0.01;
+  const stepK = ks.length > 1 ? Math.sqrt(ks[1] / ks[0]) : 1.8;
+  const outX = (v, side) => (stress ? v * stepX ** side : v + side * stepX);
+  const outK = (k, side) => k * stepK ** side;
+  // boundary crossings: along k* on a row ([row value, k*]), along ν in a column ([ν, column k*])
+  const rowCross = [], colCross = [];
   for (const b of model.boundaries ?? [])
-    for (const pl of b.polylines)
-      for (const [v, k] of pl) {
-        const i = rows.indexOf(v);
-        if (i >= 0) (crossings.get(i) ?? crossings.set(i, []).get(i)).push(k);
-      }
-  const kEdge = (i, j, side) => {
-    const a = ks[j], b = ks[j + side];
-    if (b === undefined) {
-      const c = ks[j - side];
-      return c === undefined ? a * (side > 0 ? 1.8 : 1 / 1.8) : a * Math.sqrt(a / c);
+    b.polylines.forEach((pl, n) => pl.forEach(([v, k], i) => {
+      const br = b.brackets?.[n]?.[i];
+      if (br?.along === "axis") colCross.push([v, k]);
+      else if (br?.along === "kstar" || (!br && rows.some((r) => same(r, v)))) rowCross.push([v, k]);
+    }));
+  // the extent of coordinate c between its neighbours lo and hi (undefined at an end)
+  const extent = (c, lo, hi, crossings, mid, out) => {
+    const edge = (n, side) => {
+      if (n === undefined) return out(c, side);
+      const [a, b] = c < n ? [c, n] : [n, c];
+      return crossings.find((x) => x > a && x < b) ?? mid(c, n);
+    };
+    return [edge(lo, -1), edge(hi, 1)];
+  };
+  const done = model.points.filter((p) => !p.single && p.status === "done" &&
+    ["done", "uncertain"].includes(markerStyle(p).state));
+  const grid = done.filter((p) => !p.refined);
+  // a grid point's extent along ν in its column and along k* in its row, refined points included
+  const along = (p, alongK) => {
+    const line = done.filter((q) => (alongK ? q.along !== "axis" && same(q.value, p.value) : q.along !== "kstar" && same(q.kstar, p.kstar)))
+      .map((q) => (alongK ? q.kstar : q.value)).sort((a, b) => a - b);
+    const c = alongK ? p.kstar : p.value, i = line.findIndex((v) => same(v, c));
+    const axis = alongK ? ks : rows;
+    const crossings = alongK ? rowCross.filter(([v]) => same(v, p.value)).map(([, k]) => k)
+      : colCross.filter(([, k]) => same(k, p.kstar)).map(([v]) => v);
+    return extent(c, line[i - 1] ?? neighbour(axis, c, -1), line[i + 1] ?? neighbour(axis, c, 1), crossings,
+      alongK ? midK : midX, alongK ? outK : outX);
+  };
+  const cellOf = new Map(grid.map((p) => [p, { x: along(p, false), k: along(p, true) }]));
+  // a midpoint's extent across its edge: the tighter of its two grid neighbours' (so that cells
+  // never overlap where a map is refined both ways), half-way to the next rows or columns when
+  // neither is classified
+  const across = (p, alongK) => {
+    const line = grid.filter((q) => (alongK ? same(q.value, p.value) : same(q.kstar, p.kstar)));
+    const c = alongK ? p.kstar : p.value, get = (q) => (alongK ? q.kstar : q.value);
+    const lo = line.filter((q) => get(q) < c).sort((a, b) => get(b) - get(a))[0];
+    const hi = line.filter((q) => get(q) > c).sort((a, b) => get(a) - get(b))[0];
+    const ranges = [lo, hi].filter((q) => q).map((q) => cellOf.get(q)[alongK ? "x" : "k"]);
+    if (!ranges.length) {
+      const v = alongK ? p.value : p.kstar, axis = alongK ? rows : ks;
+      return extent(v, neighbour(axis, v, -1), neighbour(axis, v, 1), [], alongK ? midX : midK, alongK ? outX : outK);
     }
-    const [lo, hi] = a < b ? [a, b] : [b, a];
-    const hit = (crossings.get(i) ?? []).find((k) => k > lo && k < hi);
-    return hit ?? Math.sqrt(a * b);
+    return [Math.max(...ranges.map((r) => r[0])), Math.min(...ranges.map((r) => r[1]))];
   };
   const cells = [];
-  for (const p of model.points) {
-    if (p.single || p.row === undefined || p.col === undefined || p.status !== "done") continue;
+  for (const p of done) {
+    let x, k;
+    if (!p.refined) ({ x, k } = cellOf.get(p));
+    else if (p.along === "kstar") [x, k] = [across(p, true), along(p, true)];
+    else [x, k] = [along(p, false), across(p, false)];
     const st = markerStyle(p);
-    if (st.state !== "done" && st.state !== "uncertain") continue;
     cells.push({
       key: p.key, regime: p.regime, colour: st.colour, opacity: st.state === "uncertain" ? 0.08 : 0.2,
-      x0: rowEdge(p.row, -1), x1: rowEdge(p.row, 1), k0: kEdge(p.row, p.col, -1), k1: kEdge(p.row, p.col, 1),
+      x0: x[0], x1: x[1], k0: k[0], k1: k[1],
     });
   }
   return cells;
+}
+
+// The grid value next to v (side -1 below, +1 above; sorted values), undefined past the end.
+function neighbour(sorted, v, side) {
+  return side < 0 ? [...sorted].reverse().find((x) => x < v * (1 - 1e-12) - 1e-300) : sorted.find((x) => x > v * (1 + 1e-12) + 1e-300);
+}
+
+// Every bracket of a map's boundaries (boundary_lines[].brackets, parallel to the polylines):
+// [{key, regimes, along, lo: [value, k*], hi: [value, k*], decades}], one per edge crossing.
+export function boundaryBrackets(boundaries) {
+  const out = [];
+  for (const b of boundaries ?? [])
+    (b.brackets ?? []).forEach((line, n) => line.forEach((br, v) => {
+      if (br) out.push({ key: `${b.regimes.join("|")}-${n}-${v}`, regimes: b.regimes, ...br });
+    }));
+  return out;
+}
+
+function bracketText(b, axis) {
+  const where = b.along === "kstar"
+    ? `between k* = ${sci(b.lo[1], 3)} and ${sci(b.hi[1], 3)} (${num(b.decades, 3)} decade)`
+    : `between ${axis === "tstar" ? "t*" : "ν"} = ${axis === "tstar" ? sci(b.lo[0], 3) : num(b.lo[0], 4)} and ` +
+      `${axis === "tstar" ? sci(b.hi[0], 3) : num(b.hi[0], 4)}`;
+  return `boundary ${b.regimes.map(regimeLabel).join(" | ")}: located ${where}`;
 }
 
 // Draws (or updates: markers are keyed, so a point keeps its element as its state changes)
@@ -156,7 +214,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -215,6 +273,29 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
         .text(`boundary: ${s.regimes.map(regimeLabel).join(" | ")}`);
     });
 
+  // Brackets: where refinement (or the grid) located each boundary crossing, the two nearest
+  // points that disagree, drawn as a capped bar between them along the edge it crosses.
+  const brackets = boundaryBrackets(model.boundaries);
+  const bg = frame.select("g.brackets").selectAll("g.boundary-bracket").data(brackets, (b) => b.key)
+    .join((e) => {
+      const g = e.append("g").attr("class", "boundary-bracket");
+      g.append("path").attr("class", "bracket-band");
+      g.append("path").attr("class", "bracket-caps");
+      g.append("title");
+      return g;
+    })
+    .attr("data-along", (b) => b.along)
+    .attr("data-decades", (b) => (b.decades === undefined ? null : b.decades));
+  // a translucent band between the two points, capped at each end
+  bg.select("path.bracket-band").attr("d", (b) => `M${x(b.lo[0])},${y(b.lo[1])}L${x(b.hi[0])},${y(b.hi[1])}`);
+  bg.select("path.bracket-caps").attr("d", (b) => {
+    const [x0, y0, x1, y1] = [x(b.lo[0]), y(b.lo[1]), x(b.hi[0]), y(b.hi[1])];
+    const c = 7;
+    return b.along === "kstar" ? `M${x0 - c},${y0}H${x0 + c}M${x1 - c},${y1}H${x1 + c}`
+      : `M${x0},${y0 - c}V${y0 + c}M${x1},${y1 - c}V${y1 + c}`;
+  });
+  bg.select("title").text((b) => bracketText(b, model.axis));
+
   const markers = frame.select("g.markers").selectAll("path.marker").data(model.points, (p) => p.key);
   markers.join(
     (enter) => enter.append("path")
@@ -233,12 +314,13 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
     .each(function (p) {
       const st = markerStyle(p);
       const el = d3.select(this);
-      el.attr("class", `marker state-${st.state}${p.single ? " single" : ""}${p.key === selectedKey ? " selected" : ""}`)
+      el.attr("class", `marker state-${st.state}${p.single ? " single" : ""}${p.refined ? " refined" : ""}${p.key === selectedKey ? " selected" : ""}`)
         .attr("data-status", p.status)
         .attr("data-regime", p.regime ?? "")
         .attr("data-point-id", p.id)
         .attr("data-key", p.key)
-        .attr("d", symbolPath(st.shape, p.single ? 190 : 150))
+        .attr("d", symbolPath(st.shape, p.single ? 190 : p.refined ? 80 : 150))
+        .attr("data-refined", p.refined ? p.level : null)
         .attr("transform", `translate(${x(p.value)},${y(p.kstar)})`)
         .attr("fill", st.hollow ? "#ffffff" : st.colour)
         .attr("stroke", st.hollow || st.state === "failed" ? st.colour : "#1a1a1a")

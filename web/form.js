@@ -23,7 +23,10 @@ function fieldFor(apiField, kind) {
   const base = apiField.replace(/\[\d+\]$/, "");
   if (base === "nu" || base === "tstar") return kind === "map" ? "values" : "value";
   if (apiField === "kstar") return kind === "map" ? "kmin" : "kstar";
-  const sub = { "kstar.min": "kmin", "kstar.max": "kmax", "kstar.count": "kcount", Authorization: "token" };
+  const sub = {
+    "kstar.min": "kmin", "kstar.max": "kmax", "kstar.count": "kcount", refine: "refine", "refine.levels": "refine",
+    "refine.along": "refine", Authorization: "token",
+  };
   if (sub[apiField]) return sub[apiField];
   if (["mode", "mu", "eps", "law", "exponent", ...OPTIONAL].includes(apiField)) return apiField;
   return null;
@@ -82,6 +85,8 @@ export function setupForm(form, { onMap, onPoint }) {
         if (v !== undefined) ks[f] = v;
       }
       b.kstar = ks;
+      const levels = typed($("refine").value);
+      if (levels) b.refine = { levels };
     } else {
       for (const [f, n] of [[axis, "value"], ["kstar", "kstar"]]) {
         const v = typed($(n).value);

@@ -10,6 +10,7 @@ const ENTRIES = [
   { label: "queued", shape: "circle", fill: QUEUED_COLOUR, stroke: "#1a1a1a", dash: "2 2" },
   { label: "running", shape: "circle", fill: RUNNING_COLOUR, stroke: "#1a1a1a", width: 2, cls: "state-running" },
   { label: "regime boundary", line: true },
+  { label: "boundary located between (bracket)", bracket: true },
 ];
 
 const TYPES = () => ({
@@ -18,6 +19,12 @@ const TYPES = () => ({
 });
 
 function swatch(g, e) {
+  if (e.bracket) {
+    const b = g.append("g").attr("class", "boundary-bracket");
+    b.append("path").attr("class", "bracket-band").attr("d", "M-9,0H9");
+    b.append("path").attr("class", "bracket-caps").attr("d", "M-9,-6V6M9,-6V6");
+    return;
+  }
   if (e.line) {
     g.append("path").attr("class", "boundary").attr("d", "M-10,0H10");
     return;

@@ -16,8 +16,11 @@
 
 using nlohmann::json;
 using namespace regimemap;
+using server::ApiError;
 using server::map_from_request;
 using server::point_from_request;
+using server::refinement_points;
+using server::stored_map;
 
 namespace {
 // "w" + std::to_string(i) without GCC 12's false -Wrestrict warning (PR 105329)
@@ -407,4 +410,118 @@ TEST(ClassifyPoint, QuasistaticBagnoldAndUncertain) {
   const schema::Classification f = server::classify_point("volume", none);
   EXPECT_EQ(f.regime, "failed");
   EXPECT_FALSE(f.confidence);
+}
+
+// A refined map: the server's midpoints (refinement_points on the stored map) are the CLI's
+// (regime::refinement_midpoints on the computed map), with the same run keys, and the request's
+// refine field is checked like every other.
+TEST(MapRequest, RefinedMapsMidpointsAreTheClisWithTheSameRunKeys) {
+  const json req = {{"mode", "volume"},
+                    {"nu", {0.55, 0.6}},
+                    {"kstar", {{"min", 1e3}, {"max", 1e5}, {"count", 3}}},
+                    {"mu", 0.5},
+                    {"eps", 0.7},
+                    {"replicas", 2},
+                    {"refine", {{"levels", 2}}}};
+  const schema::MapSpec m = map_from_request(req, "v");
+  const json accepted = json::parse(m.request_json);
+  EXPECT_EQ(accepted["refine"], (json{{"levels", 2}, {"along", "both"}}));
+
+  // the map as stored, classified by hand: row 0.6 changes regime between its k* columns 0 and
+  // 1, and the rows differ at column 0
+  schema::MapRecord rec;
+  rec.request = accepted;
+  rec.mode = "volume";
+  rec.axis = "nu";
+  rec.axis_values = m.axis_values;
+  rec.kstar_values = m.kstar_values;
+  const char* regimes[2][3] = {{"elastic_inertial", "elastic_inertial", "elastic_inertial"},
+                               {"elastic_quasistatic", "elastic_inertial", "elastic_inertial"}};
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 3; ++c) {
+      schema::MapPointState p;
+      p.row = r;
+      p.col = c;
+      p.status = "done";
+      p.regime = regimes[r][c];
+      p.evidence = json{{"slope", -0.5}};
+      rec.points.push_back(p);
+    }
+  const std::vector<schema::RefinedPointSpec> server = refinement_points(rec, "v");
+
+  regime::MapSpec spec;
+  spec.values = {0.55, 0.6};
+  spec.kstar_min = 1e3;
+  spec.kstar_max = 1e5;
+  spec.kstar_count = 3;
+  spec.replicas = 2;
+  spec.refine_levels = 2;
+  spec.base = schema::params_from_json(
+      {{"mode", "volume"}, {"nu", 0.55}, {"kstar", 1e3}, {"mu", 0.5}, {"eps", 0.7}});
+  regime::FlowMap fm = regime::stored_flow_map(stored_map(rec));
+  fm.spec = spec;
+  const std::vector<regime::Midpoint> cli = regime::refinement_midpoints(fm);
+  ASSERT_EQ(server.size(), 2u);  // one along k* (row 0.6), one along nu (column 0)
+  ASSERT_EQ(cli.size(), server.size());
+  for (std::size_t k = 0; k < cli.size(); ++k) {
+    EXPECT_EQ(server[k].along, regime::along_name(cli[k].along));
+    EXPECT_EQ(server[k].value, cli[k].value);
+    EXPECT_EQ(server[k].kstar, cli[k].kstar);
+    EXPECT_EQ(server[k].level, 1);
+    std::set<std::string> a, b;
+    for (const auto& r : server[k].point.runs) a.insert(r.key);
+    for (const auto& r : regime::midpoint_runs(spec, cli[k]))
+      b.insert(schema::run_key(r.params, "v"));
+    EXPECT_EQ(a, b) << k;
+  }
+  // along k*: the bracket's two grid runs and the midpoint, at 2 replicas; along nu at an end
+  // column: the midpoint and its one k* neighbour
+  for (const auto& s : server) EXPECT_EQ(s.point.runs.size(), s.along == "kstar" ? 6u : 4u);
+  EXPECT_EQ(server[0].along, "axis");
+  EXPECT_DOUBLE_EQ(server[0].value, 0.575);
+  EXPECT_EQ(server[1].along, "kstar");
+  EXPECT_NEAR(std::log10(server[1].kstar), 3.5, 1e-9);
+
+  // a midpoint pending in the store blocks itself; levels 0 asks for nothing
+  schema::RefinedPointState pending;
+  pending.along = server[0].along;
+  pending.value = server[0].value;
+  pending.kstar = server[0].kstar;
+  pending.status = "queued";
+  rec.refined.push_back(pending);
+  EXPECT_EQ(refinement_points(rec, "v").size(), 1u);
+  rec.request["refine"]["levels"] = 0;
+  EXPECT_TRUE(refinement_points(rec, "v").empty());
+
+  // bad refine fields name themselves
+  for (const auto& [bad, field] : std::vector<std::pair<json, std::string>>{
+           {json{{"levels", 5}}, "refine.levels"},
+           {json{{"levels", 1.5}}, "refine.levels"},
+           {json{{"levels", "2"}}, "refine.levels"},
+           {json::object(), "refine.levels"},
+           {json{{"levels", 1}, {"along", "diagonal"}}, "refine.along"},
+           {json{{"levels", 1}, {"depth", 3}}, "refine.depth"},
+           {json(3), "refine"}}) {
+    json r = req;
+    r["refine"] = bad;
+    try {
+      map_from_request(r, "v");
+      ADD_FAILURE() << "accepted refine " << bad.dump();
+    } catch (const engine::ParamError& e) {
+      EXPECT_EQ(e.field, field) << bad.dump();
+    }
+  }
+  // the worst case of a refined map counts against the point limit
+  json big = req;
+  big["nu"] = json::array();
+  for (int i = 0; i < 10; ++i) big["nu"].push_back(0.5 + 0.01 * i);
+  big["kstar"]["count"] = 20;
+  big["refine"] = {{"levels", 3}};
+  try {
+    map_from_request(big, "v");
+    ADD_FAILURE() << "a 10 x 20 map refined 3 levels was accepted";
+  } catch (const ApiError& e) {
+    EXPECT_EQ(e.status, 422);
+    EXPECT_EQ(e.field, "refine.levels");
+  }
 }

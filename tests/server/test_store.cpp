@@ -111,12 +111,12 @@ long long count(const std::string& db, const std::string& sql) {
 TEST_F(StoreTest, MigrationsRunOnceInWalMode) {
   {
     Store s(options());
-    EXPECT_EQ(s.schema_version(), 2);  // 001_init, 002_slurm_tasks
+    EXPECT_EQ(s.schema_version(), 3);  // 001_init, 002_slurm_tasks, 003_refined_points
     EXPECT_EQ(s.journal_mode(), "wal");
     s.submit_point(point("a", "b", "c"), Priority::point);
   }
   Store again(options());  // reopening does not re-apply (tables exist) and keeps the data
-  EXPECT_EQ(again.schema_version(), 2);
+  EXPECT_EQ(again.schema_version(), 3);
   EXPECT_EQ(again.run_counts()["queued"], 3);
 }
 
@@ -408,6 +408,136 @@ TEST_F(StoreTest, CancelMapCancelsOnlyRunsNoOneElseNeeds) {
   // leases of cancelled runs are gone
   const CancelResult cb = s.cancel_map(b);
   EXPECT_EQ(cb.runs_cancelled, 2);
+}
+
+// A map that asked for refinement: Options::refine is asked for midpoints in the transaction
+// that classified one of its points; what it returns joins the map (once, however often it is
+// returned), its runs queued at map priority, and the map is done only when they are.
+TEST_F(StoreTest, RefinedMapsAddMidpointsAsTheirPointsAreClassified) {
+  Store::Options o = options();
+  int asked = 0;
+  // the "regime library": after the grid, one midpoint between columns 0 and 1 (level 1); once
+  // it is classified, one more between it and column 1 (level 2), whose runs are all cached
+  o.refine = [&](const MapRecord& m) {
+    ++asked;
+    std::vector<RefinedPointSpec> out;
+    bool grid_done = true;
+    for (const auto& p : m.points) grid_done = grid_done && p.status == "done";
+    if (!grid_done) return out;
+    RefinedPointSpec r;
+    r.along = "kstar";
+    r.value = 0.5;
+    if (m.refined.empty() || m.refined.size() == 1) {
+      r.kstar = 1.5;
+      r.level = 1;
+      r.point.runs = {run("g0", 1, "lower"), run("mid1", 1.5, "center"), run("g1", 2, "upper")};
+      r.point.key = point_key(r.point.runs);
+      r.point.mode = "volume";
+      r.point.params_json = "{}";
+      r.point.kstar = 1.5;
+      out.push_back(r);  // returned again while pending: must not duplicate
+    }
+    if (m.refined.size() == 1 && m.refined[0].status == "done") {
+      r.kstar = 1.75;
+      r.level = 2;
+      r.point.runs = {run("mid1", 1.5, "lower"), run("g1", 2, "center")};  // all cached
+      r.point.key = point_key(r.point.runs);
+      out.push_back(r);
+    }
+    return out;
+  };
+  Store s(o);
+  MapSpec m;
+  m.request_json = R"({"refine": {"levels": 2, "along": "kstar"}})";
+  m.mode = "volume";
+  m.axis = "nu";
+  m.axis_values = {0.5};
+  m.kstar_values = {1, 2};
+  for (int c = 0; c < 2; ++c) {
+    PointSpec p;
+    p.runs = {run(c ? "g0" : "g1", c ? 1 : 2, c ? "lower" : "upper"),
+              run(c ? "g1" : "g0", c ? 2 : 1, "center")};
+    p.key = point_key(p.runs);
+    p.mode = "volume";
+    p.params_json = "{}";
+    m.points.push_back(p);
+  }
+  const long long id = s.create_map(m);
+  // an interactive point queued first still leases first: midpoints run at map priority
+  s.submit_point(point("x", "y", "z"), Priority::point);
+  EXPECT_EQ(asked, 1);  // once at creation
+  auto finish = [&](const std::string& name) {
+    auto l = s.lease("w");
+    ASSERT_TRUE(l);
+    EXPECT_EQ(l->key, fake_key(name));
+    s.complete(l->key, l->token, summary_for(l->key, 1), l->key + ".h5");
+  };
+  for (const char* n : {"x", "y", "z", "g1"}) finish(n);  // queue order: the first point's g1
+  EXPECT_TRUE(s.map(id)->refined.empty());
+  finish("g0");  // the grid is classified: the level-1 midpoint joins the map
+  MapRecord r = *s.map(id);
+  ASSERT_EQ(r.refined.size(), 1u);
+  EXPECT_EQ(r.refined[0].along, "kstar");
+  EXPECT_DOUBLE_EQ(r.refined[0].kstar, 1.5);
+  EXPECT_EQ(r.refined[0].level, 1);
+  EXPECT_EQ(r.refined[0].status, "running");  // its bracket's runs are done, its own is not
+  EXPECT_EQ(r.status, "running");             // not done while a midpoint is pending
+  EXPECT_EQ(r.runs_total, 3);
+  finish("mid1");  // classified: level 2, whose runs are cached, is added and classified at once
+  r = *s.map(id);
+  ASSERT_EQ(r.refined.size(), 2u);
+  EXPECT_EQ(r.refined[1].level, 2);
+  EXPECT_EQ(r.refined[1].status, "done");
+  EXPECT_EQ(r.refined[1].regime, "test_regime");
+  EXPECT_EQ(r.status, "done");
+  EXPECT_EQ(r.runs_done, 3);
+  EXPECT_EQ(count(o.path, "SELECT count(*) FROM map_refined_points"), 2)
+      << count(o.path, "SELECT count(DISTINCT point_id) FROM map_refined_points");
+  EXPECT_FALSE(s.lease("w"));  // nothing else was queued
+  // a map without refinement never asks
+  const int before = asked;
+  MapSpec plain = m;
+  plain.request_json = "{}";
+  s.create_map(plain);
+  EXPECT_EQ(asked, before);
+}
+
+TEST_F(StoreTest, CancellingARefinedMapCancelsItsMidpointsRuns) {
+  Store::Options o = options();
+  o.refine = [&](const MapRecord& m) {
+    std::vector<RefinedPointSpec> out;
+    if (!m.refined.empty() || m.points[0].status != "done") return out;
+    RefinedPointSpec r;
+    r.along = "axis";
+    r.value = 0.55;
+    r.kstar = 1;
+    r.point.runs = {run("only-mid", 1, "center")};
+    r.point.key = point_key(r.point.runs);
+    r.point.mode = "volume";
+    r.point.params_json = "{}";
+    out.push_back(r);
+    return out;
+  };
+  Store s(o);
+  MapSpec m;
+  m.request_json = R"({"refine": {"levels": 1}})";
+  m.mode = "volume";
+  m.axis = "nu";
+  m.axis_values = {0.5};
+  m.kstar_values = {1};
+  PointSpec p;
+  p.runs = {run("grid", 1, "center")};
+  p.key = point_key(p.runs);
+  p.mode = "volume";
+  p.params_json = "{}";
+  m.points.push_back(p);
+  const long long id = s.create_map(m);
+  auto l = s.lease("w");
+  s.complete(l->key, l->token, summary_for(l->key, 1), "g.h5");
+  ASSERT_EQ(s.map(id)->refined.size(), 1u);
+  EXPECT_EQ(s.cancel_map(id).runs_cancelled, 1);
+  EXPECT_EQ(s.run(fake_key("only-mid"))->status, "cancelled");
+  EXPECT_EQ(s.map(id)->status, "cancelled");
 }
 
 TEST_F(StoreTest, QueueLimitRejectsWholeRequests) {

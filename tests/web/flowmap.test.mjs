@@ -216,10 +216,18 @@ try {
 
   // ---- shaded regions: one cell per classified point, in its colour, under its marker; where
   // a boundary crosses a row, the cells of that row meet at the crossing ----
-  const cells = await page.locator("#flowmap rect.regime-region").evaluateAll((rs) => rs.map((r) => ({
+  const regionCells = () => page.locator("#flowmap rect.regime-region").evaluateAll((rs) => rs.map((r) => ({
     key: r.dataset.key, fill: r.getAttribute("fill"), x: +r.getAttribute("x"), y: +r.getAttribute("y"),
     w: +r.getAttribute("width"), h: +r.getAttribute("height"),
   })));
+  const noOverlaps = (cells) => {
+    for (let i = 0; i < cells.length; i++) for (let j = i + 1; j < cells.length; j++) {
+      const a = cells[i], b = cells[j];
+      const ox = Math.min(a.x + a.w, b.x + b.w) - Math.max(a.x, b.x), oy = Math.min(a.y + a.h, b.y + b.h) - Math.max(a.y, b.y);
+      assert.ok(ox <= 0.5 || oy <= 0.5, `cells ${a.key} and ${b.key} do not overlap`);
+    }
+  };
+  const cells = await regionCells();
   assert.equal(cells.length, map.points.filter((p) => p.status === "done").length, "one region cell per classified point");
   for (const c of cells) {
     const m = page.locator(`#flowmap path.marker[data-key="${c.key}"]`);
@@ -228,11 +236,7 @@ try {
     const mf = await m.getAttribute("fill");
     if (mf !== "#ffffff") assert.equal(c.fill, mf, `${c.key}: the cell in the marker's colour`);
   }
-  for (let i = 0; i < cells.length; i++) for (let j = i + 1; j < cells.length; j++) {
-    const a = cells[i], b = cells[j];
-    const ox = Math.min(a.x + a.w, b.x + b.w) - Math.max(a.x, b.x), oy = Math.min(a.y + a.h, b.y + b.h) - Math.max(a.y, b.y);
-    assert.ok(ox <= 0.5 || oy <= 0.5, `cells ${a.key} and ${b.key} do not overlap`);
-  }
+  noOverlaps(cells);
 
   // ---- the scaling plots: one curve per ν, a point per finished grid point, linked to the map ----
   await page.waitForSelector("#scaling:not([hidden])", { timeout: 5000 });
@@ -359,6 +363,75 @@ try {
   assert.equal(await page.locator('#maps li[data-id="2"] .cancel').count(), 0);
   assert.equal((await apiGet("/api/v1/maps/2")).status, "cancelled");
   log("map 2 cancelled");
+
+  // ---- a refined map: map 1's grid again, asking for one level of refinement from the form.
+  // The grid's runs are cached; the map adds the midpoint of every pair of neighbours that
+  // disagree (or where one is uncertain), and each boundary crossing carries its bracket ----
+  await fill({ values: "0.5, 0.6", kmin: "1e3", kmax: "1e4", kcount: "3", max_strain: "4" });
+  await page.selectOption('[name="refine"]', "1");
+  await page.click('#request-form button[type="submit"]');
+  await page.waitForSelector('#maps li[data-id="3"]', { timeout: 10000 });
+  let refined;
+  for (const until = Date.now() + 120000; ; await sleep(1000)) {
+    refined = await apiGet("/api/v1/maps/3");
+    if (["done", "failed", "cancelled"].includes(refined.status)) break;
+    assert.ok(Date.now() < until, `refined map 3 still ${refined.status}`);
+  }
+  assert.equal(refined.status, "done");
+  assert.deepEqual(refined.refine, { levels: 1, along: "both" });
+  assert.deepEqual(refined.request.refine, { levels: 1, along: "both" });
+  const best = (p) => (p.regime === "uncertain" ? p.candidates?.[0] : p.regime);
+  const disagree = (a, b) => a.status === "done" && b.status === "done" && best(a) && best(b) &&
+    (best(a) !== best(b) || a.regime === "uncertain" || b.regime === "uncertain");
+  const at = (r, c) => refined.points.find((p) => p.row === r && p.col === c);
+  const near = (a, b) => Math.abs(a - b) <= 1e-9 * Math.abs(b);
+  // the midpoints expected: every disagreeing pair of grid neighbours, along k* and along ν
+  const expected = [];
+  for (let r = 0; r < refined.rows.length; r++) for (let c = 0; c < refined.kstar.length; c++) {
+    if (c + 1 < refined.kstar.length && disagree(at(r, c), at(r, c + 1)))
+      expected.push({ along: "kstar", nu: refined.rows[r], kstar: Math.sqrt(refined.kstar[c] * refined.kstar[c + 1]) });
+    if (r + 1 < refined.rows.length && disagree(at(r, c), at(r + 1, c)))
+      expected.push({ along: "axis", nu: (refined.rows[r] + refined.rows[r + 1]) / 2, kstar: refined.kstar[c] });
+  }
+  assert.ok(expected.length >= 1, `the tiny map has neighbours that disagree: ${refined.points.map(best)}`);
+  assert.equal(refined.refined.length, expected.length,
+    `one midpoint per disagreeing pair: ${JSON.stringify(refined.refined.map((p) => [p.along, p.nu, p.kstar]))}`);
+  for (const e of expected) {
+    const p = refined.refined.find((q) => q.along === e.along && near(q.nu, e.nu) && near(q.kstar, e.kstar));
+    assert.ok(p, `a midpoint at ${JSON.stringify(e)}`);
+    assert.equal(p.level, 1);
+    assert.equal(p.status, "done");
+  }
+  // brackets: every crossing has one; along k* a refined edge's is half the grid step (0.25 decade)
+  const brs = refined.boundary_lines.flatMap((b) => b.brackets.flat().filter((x) => x));
+  assert.ok(brs.length >= 1, "the refined map's boundaries carry brackets");
+  for (const b of brs) {
+    if (b.along !== "kstar") continue;
+    const split = refined.refined.some((q) => q.along === "kstar" && near(q.nu, b.lo[0]) &&
+      q.kstar > Math.min(b.lo[1], b.hi[1]) / 1.0001 && q.kstar < Math.max(b.lo[1], b.hi[1]) * 1.0001);
+    const onRefinedEdge = expected.some((e) => e.along === "kstar" && near(e.nu, b.lo[0]) &&
+      e.kstar > Math.min(b.lo[1], b.hi[1]) / 3.2 && e.kstar < Math.max(b.lo[1], b.hi[1]) * 3.2);
+    if (onRefinedEdge || split) assert.ok(Math.abs(b.decades - 0.25) < 1e-9, `bracket ${JSON.stringify(b)}: 0.25 decade`);
+  }
+  await page.click('#maps li[data-id="3"] .open');
+  await page.waitForFunction((n) => document.querySelectorAll('#flowmap path.marker[data-key^="m3-"]').length === n,
+    6 + expected.length, { timeout: 10000 });
+  assert.equal(await page.locator("#flowmap path.marker.refined").count(), expected.length, "refined points drawn as markers");
+  for (const p of refined.refined)
+    assert.equal(await page.getAttribute(`#flowmap path.marker[data-key="m3-r${p.id}"]`, "data-regime"), p.regime ?? "");
+  assert.equal(await page.locator("#flowmap g.boundary-bracket").count(), brs.length, "one drawn bracket per crossing");
+  for (const t of await page.locator("#flowmap g.boundary-bracket title").allTextContents())
+    assert.match(t, /^boundary .*: located between /, `bracket title ${t}`);
+  assert.match(await page.textContent("#map-status"), new RegExp(`${expected.length} added by refinement, up to 1 level`));
+  // the regions: a cell per classified point, refined ones included, none overlapping
+  const rcells = await regionCells();
+  assert.equal(rcells.length, refined.points.concat(refined.refined).filter((p) => p.status === "done").length,
+    "one region cell per classified grid or refined point");
+  noOverlaps(rcells);
+  await page.locator("#flowmap").screenshot({ path: path.join(ART, "map-refined.png") });
+  log(`refined map 3: ${expected.length} midpoint(s) ${expected.map((e) => e.along).join(", ")}; ` +
+    `${brs.length} bracket(s) ${brs.map((b) => (b.along === "kstar" ? `${num3(b.decades)} dec` : `ν ${b.lo[0]}–${b.hi[0]}`)).join(", ")}; screenshot map-refined.png`);
+  await page.selectOption('[name="refine"]', "0");
 
   // ---- a rheology sweep: μ(I) and φ(I) of a stress-mode map, drawn as its runs finish ----
   assert.equal(await page.locator("#rheology").isHidden(), true, "map 2 (volume mode) has no rheology panel");
