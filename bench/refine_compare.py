@@ -47,15 +47,22 @@ def main():
     sec_u, ver_u, n_u = run_seconds(os.path.join(out, "cache-uniform"))
     cr, cu = crossings(refined), crossings(uniform)
     widths = [math.log10(hi / lo) for v in cr.values() for lo, hi in v]
-    same = overlap = 0
+    # a refined crossing whose bracket is the uniform grid's ("same"), or shares an end with one
+    # of its brackets ("adjacent": one fine step apart); uniform crossings with neither near them
+    # are the ones refinement did not look for
+    eq = lambda u, v: abs(math.log10(u / v)) < 1e-9
+    same = overlap = missed = 0
     rows = []
     for key in sorted(set(cr) | set(cu), key=lambda k: (k[0], k[1])):
         a, b = sorted(cr.get(key, [])), sorted(cu.get(key, []))
         for x in a:
-            if any(abs(math.log10(x[0] / y[0])) < 1e-9 and abs(math.log10(x[1] / y[1])) < 1e-9 for y in b):
+            if any(eq(x[0], y[0]) and eq(x[1], y[1]) for y in b):
                 same += 1
-            elif any(x[0] < y[1] * 1.0001 and y[0] < x[1] * 1.0001 for y in b):
+            elif any(eq(x[0], y[1]) or eq(x[1], y[0]) for y in b):
                 overlap += 1
+        for y in b:
+            if not any((eq(x[0], y[0]) and eq(x[1], y[1])) or eq(x[0], y[1]) or eq(x[1], y[0]) for x in a):
+                missed += 1
         rows.append({"nu": key[0], "regimes": list(key[1]),
                      "refined": [[lo, hi] for lo, hi in a], "uniform": [[lo, hi] for lo, hi in b]})
     n_refined_pts = len(refined["points"]) + len(refined.get("refined", []))
@@ -69,7 +76,7 @@ def main():
         "uniform": {"points": len(uniform["points"]), "runs_executed": uniform["batch"]["executed"],
                     "runs_in_cache": n_u, "wall_seconds": wall_uniform, "run_seconds_summed": sec_u,
                     "crossings": sum(len(v) for v in cu.values())},
-        "brackets_identical": same, "brackets_overlapping": overlap,
+        "brackets_identical": same, "brackets_adjacent": overlap, "uniform_crossings_not_found": missed,
         "engine_versions": sorted(set(ver_r) | set(ver_u)),
         "crossings_by_row": rows,
     }
@@ -96,7 +103,10 @@ def main():
         f"Refined brackets along k*: {r['bracket_decades_min']:.3f} to {r['bracket_decades_max']:.3f} decade "
         "(a bracket wider than 0.125 is one whose midpoint failed, or one not between the grid's disagreeing neighbours).",
         f"Of the refined map's {r['crossings']} crossings, {same} have the uniform grid's bracket exactly and "
-        f"{overlap} more overlap one of its brackets.",
+        f"{overlap} more lie one fine step (0.125 decade) from one of its brackets. {missed} of the uniform "
+        f"grid's {u['crossings']} crossings have no refined crossing at or next to them: refinement looks only "
+        "between grid points that disagree, so a boundary that crosses a row twice within one grid step, or "
+        "flickers between two classes near a threshold, is not searched for.",
         "",
         "| nu | regimes | refined brackets (k*) | uniform brackets (k*) |",
         "|---|---|---|---|",

@@ -597,7 +597,14 @@ struct Store::Impl {
     const json asked = m->request.value("refine", json());
     const json levels = asked.is_object() ? asked.value("levels", json(0)) : json(0);
     if (!levels.is_number() || levels.get<double>() <= 0) return;
-    const std::vector<RefinedPointSpec> add = opt.refine(*m);
+    // a refinement that cannot be planned must not undo the completion that triggered it
+    std::vector<RefinedPointSpec> add;
+    try {
+      add = opt.refine(*m);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "regimemap store: refining map %lld: %s\n", map_id, e.what());
+      return;
+    }
     std::vector<long long> fresh;
     for (const RefinedPointSpec& r : add) {
       for (const RunSpec& run : r.point.runs) enqueue(run, Priority::map);

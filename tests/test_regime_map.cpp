@@ -706,3 +706,39 @@ TEST(FlowMapRefinement, UncertainPointsAreRefinedFailedOnesAreNot) {
     EXPECT_EQ(e.field, "refine.levels");
   }
 }
+
+TEST(FlowMapRefinement, StressModeRowsAreRefinedGeometrically) {
+  // t* rows 1e-4 (quasistatic) and 1e-2 (inertial): the midpoint along t* is 1e-3, and the
+  // crossing between the last two points that disagree is their geometric midpoint
+  FlowMap m = hand_map({1e-4, 1e-2}, {1e4, 1e5},
+                       {{with(Regime::elastic_quasistatic, 0), with(Regime::elastic_quasistatic, 0)},
+                        {with(Regime::inertial_collisional, -1, 1.0),
+                         with(Regime::inertial_collisional, -1, 1.0)}});
+  m.spec.mode = engine::Mode::stress;
+  m.spec.refine_levels = 1;
+  m.spec.refine_along = RefineAlong::axis;
+  const std::vector<Midpoint> mids = refinement_midpoints(m);
+  ASSERT_EQ(mids.size(), 2u);
+  for (const Midpoint& mp : mids) EXPECT_DOUBLE_EQ(mp.value, 1e-3);
+  m.spec.refine_along = RefineAlong::kstar;
+  EXPECT_TRUE(refinement_midpoints(m).empty());  // rows agree along k*
+  // the midpoints classified inertial: the bracket is [1e-4, 1e-3], the crossing at 10^-3.5
+  for (const Midpoint& mp : mids) {
+    RefinedPoint r;
+    r.along = Along::axis;
+    r.value = mp.value;
+    r.kstar = mp.kstar;
+    r.classification = with(Regime::inertial_collisional, -1, 1.0);
+    m.refined.push_back(r);
+  }
+  const std::vector<Boundary> b = find_boundaries(m);
+  ASSERT_EQ(b.size(), 1u);
+  ASSERT_EQ(b[0].polylines.size(), 1u);
+  ASSERT_EQ(b[0].polylines[0].size(), 2u);
+  for (std::size_t v = 0; v < 2; ++v) {
+    EXPECT_NEAR(std::log10(b[0].polylines[0][v][0]), -3.5, 1e-12);
+    ASSERT_TRUE(b[0].brackets[0][v]);
+    EXPECT_DOUBLE_EQ(b[0].brackets[0][v]->lo[0], 1e-4);
+    EXPECT_DOUBLE_EQ(b[0].brackets[0][v]->hi[0], 1e-3);
+  }
+}
