@@ -163,7 +163,7 @@ class ShearSimulation {
     double delta[size], nx[size], ny[size], nz[size], vrx[size], vry[size], vrz[size], dvn[size];
     double xix_new[size], xiy_new[size], xiz_new[size], t_start_new[size], v_impact_new[size];
     double fx[size], fy[size], fz[size], ftx[size], fty[size], ftz[size];
-    double fn_load[size], k_tangent[size];
+    double fn_load[size], k_normal_local[size];
     std::uint8_t sliding[size], window_step[size];
   };
   struct alignas(64) ThreadScratch {
@@ -401,7 +401,7 @@ class ShearSimulation {
           cb.fx[b] = pf.force.x, cb.fy[b] = pf.force.y, cb.fz[b] = pf.force.z;
           cb.ftx[b] = pf.ft.x, cb.fty[b] = pf.ft.y, cb.ftz[b] = pf.ft.z;
           cb.fn_load[b] = pf.fn_load;
-          cb.k_tangent[b] = pf.k_tangent;
+          cb.k_normal_local[b] = pf.k_normal_local;
           cb.sliding[b] = pf.sliding;
           cb.window_step[b] = pf.window_step;
         }
@@ -418,7 +418,7 @@ class ShearSimulation {
                                 0.0,
                                 cb.fn_load[b],
                                 cb.sliding[b] != 0,
-                                cb.k_tangent[b],
+                                cb.k_normal_local[b],
                                 false};
           if (cb.window_step[b]) {
             // the step in which the contact opens or closes: the full (window-weighted) law,
@@ -439,7 +439,7 @@ class ShearSimulation {
             // gone before the control acts, so a gas resists only with its ~3 tau_yy
             if (now - h.t_start > set.stress.relax_time) {
               const double dy2 = d.y * d.y;
-              a.stiffness_yy += pf.k_tangent * dy2 * dy2 / norm2(d);
+              a.stiffness_yy += pf.k_normal_local * dy2 * dy2 / norm2(d);
             }
           }
           const Vec3 nxf = cross(nrm, pf.ft);

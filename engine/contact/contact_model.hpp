@@ -22,13 +22,13 @@ struct ContactHistory {
 };
 
 struct PairForce {
-  Vec3 force;        // total contact force on i (minus on j)
-  Vec3 ft;           // its tangential part (for torques)
-  double fn;         // total normal force (positive repulsive; adhesion makes it negative)
-  double fn_load;    // repulsive load (elastic + dashpot): what friction and rolling act on
-  bool sliding;      // Coulomb limit reached this step
-  double k_tangent;  // d F_elastic / d delta = n k_n delta^(n-1)
-  bool window_step;  // the contact opens or closes within this step (see evaluate)
+  Vec3 force;             // total contact force on i (minus on j)
+  Vec3 ft;                // its tangential part (for torques)
+  double fn;              // total normal force (positive repulsive; adhesion makes it negative)
+  double fn_load;         // repulsive load (elastic + dashpot): what friction and rolling act on
+  bool sliding;           // Coulomb limit reached this step
+  double k_normal_local;  // dF_n/d delta of the normal spring, n k_n delta^(n-1) (not tangential)
+  bool window_step;       // the contact opens or closes within this step (see evaluate)
 };
 
 template <class Normal, class Damping, class Tangential, class Friction,
