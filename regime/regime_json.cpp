@@ -449,15 +449,14 @@ Classification stored_classification(const StoredMapPoint& p, engine::Mode mode)
   c.mode = mode;
   auto r = p.status == "done" ? regime_from_name(p.regime) : std::nullopt;
   c.regime = c.best = r.value_or(Regime::failed);
-  const json& e = p.evidence;
-  if (!e.is_object()) return c;
   if (c.best == Regime::uncertain) {
-    const json cand = e.value("candidates", json::array());
-    for (const json& x : cand.is_array() ? cand : json::array())
+    for (const json& x : p.candidates.is_array() ? p.candidates : json::array())
       if (auto rx = x.is_string() ? regime_from_name(x.get<std::string>()) : std::nullopt)
         c.candidates.push_back(*rx);
     c.best = c.candidates.empty() ? Regime::failed : c.candidates.front();
   }
+  const json& e = p.evidence;
+  if (!e.is_object()) return c;
   auto num = [&](const char* f) { return e.contains(f) && e[f].is_number(); };
   c.evidence.has_slope = num("slope");
   if (c.evidence.has_slope) c.evidence.slope = e["slope"].get<double>();

@@ -43,12 +43,13 @@ nlohmann::json rheology_to_json(const RheologyReport& r);
 // The same as a Markdown report: levels table, fits with s.e. and chi2/dof, published values.
 std::string rheology_to_markdown(const RheologyReport& r);
 
-// A map point as the service stores it: its grid place, status, regime name and the evidence
-// JSON of classification_to_json (with "candidates" for an uncertain point).
+// A map point as the service stores it: its grid place, status, regime name, the evidence JSON
+// of classification_to_json and the candidates of an uncertain point.
 struct StoredMapPoint {
   int row = 0, col = 0;
   std::string status, regime;
   nlohmann::json evidence;
+  nlohmann::json candidates = nlohmann::json::array();  // uncertain: the two, likelier first
 };
 
 // A refinement midpoint as the service stores it.

@@ -151,10 +151,20 @@ RunParams params_from_json(const json& j) {
   if (mode == "volume") {
     p.mode = engine::Mode::volume;
     if (!j.contains("nu")) throw ParamError("nu", "nu is required in volume mode, range (0, 0.74)");
+    // the other mode's fields would be silently ignored (they are not in the run key)
+    if (j.contains("tstar"))
+      throw ParamError("tstar",
+                       "tstar is not used in volume mode (nu is held); give mode \"stress\" to "
+                       "hold the stress");
+    if (j.contains("target_se_nu"))
+      throw ParamError("target_se_nu",
+                       "target_se_nu is not used in volume mode: nu is held, not measured");
   } else if (mode == "stress") {
     p.mode = engine::Mode::stress;
     if (!j.contains("tstar"))
       throw ParamError("tstar", "tstar is required in stress mode, range (0, 0.05]");
+    if (j.contains("nu"))
+      throw ParamError("nu", "nu is not used in stress mode: it is measured; give tstar");
   } else {
     throw ParamError("mode", "mode must be volume or stress, got '" + mode + "'");
   }

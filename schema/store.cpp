@@ -378,6 +378,12 @@ struct Store::Impl {
     return out;
   }
 
+  // a candidates column: its JSON array, [] when null or not an array
+  static json candidates_of(Query& s, int col) {
+    json c = s.json_or_null(col);
+    return c.is_array() ? c : json::array();
+  }
+
   std::optional<PointRecord> point_where(const char* sql, const std::function<void(Query&)>& b) {
     PointRecord p;
     {
@@ -394,6 +400,8 @@ struct Store::Impl {
       p.regime = s.text(6);
       p.confidence = s.opt_real(7);
       p.evidence = s.json_or_null(8);
+      p.candidates = candidates_of(s, 9);
+      p.reason = s.text(10);
     }
     p.runs = point_runs(p.id);
     int done = 0, failed = 0, running = 0, cancelled = 0;
@@ -412,8 +420,8 @@ struct Store::Impl {
   }
 
   static constexpr const char* kPointColumns =
-      "SELECT id, key, mode, params, kstar, interactive, regime, confidence, evidence "
-      "FROM points ";
+      "SELECT id, key, mode, params, kstar, interactive, regime, confidence, evidence, candidates, "
+      "reason FROM points ";
 
   std::optional<PointRecord> point_by_id(long long id) {
     static const std::string sql = std::string(kPointColumns) + "WHERE id = ?1";
@@ -453,15 +461,19 @@ struct Store::Impl {
     } catch (const std::exception& e) {
       c.regime = "failed";
       c.confidence.reset();
-      c.evidence = {{"error", std::string("classification failed: ") + e.what()}};
+      c.evidence = json::object();
+      c.candidates = json::array();
+      c.reason = std::string("classification failed: ") + e.what();
     }
-    q("UPDATE points SET regime = ?2, confidence = ?3, evidence = ?4, classified_at = ?5 "
-      "WHERE id = ?1")
+    q("UPDATE points SET regime = ?2, confidence = ?3, evidence = ?4, classified_at = ?5, "
+      "candidates = ?6, reason = ?7 WHERE id = ?1")
         .bind(1, id)
         .bind(2, c.regime)
         .bind_opt(3, c.confidence)
         .bind(4, c.evidence.dump())
         .bind(5, now())
+        .bind(6, (c.candidates.is_array() ? c.candidates : json::array()).dump())
+        .bind(7, c.reason)
         .run();
     refine_maps_of(id);
     return true;
@@ -487,7 +499,8 @@ struct Store::Impl {
       auto s =
           q("SELECT mp.grid_row, mp.grid_col, p.id, p.regime, p.confidence, p.evidence, count(*), "
             "sum(r.status = 'done'), sum(r.status = 'failed'), sum(r.status = 'running'), "
-            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END) "
+            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END), "
+            "p.candidates, p.reason "
             "FROM map_points mp JOIN points p ON p.id = mp.point_id "
             "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
             "WHERE mp.map_id = ?1 GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2");
@@ -507,6 +520,8 @@ struct Store::Impl {
                                 static_cast<int>(s.integer(9)), static_cast<int>(s.integer(10)),
                                 classified);
         p.error = s.text(11);
+        p.candidates = candidates_of(s, 12);
+        p.reason = s.text(13);
         m.points.push_back(std::move(p));
       }
     }
@@ -515,7 +530,7 @@ struct Store::Impl {
           q("SELECT mp.along, mp.axis_value, mp.kstar, mp.level, p.id, p.regime, p.confidence, "
             "p.evidence, count(*), sum(r.status = 'done'), sum(r.status = 'failed'), "
             "sum(r.status = 'running'), sum(r.status = 'cancelled'), "
-            "max(CASE WHEN r.status = 'failed' THEN r.error END) "
+            "max(CASE WHEN r.status = 'failed' THEN r.error END), p.candidates, p.reason "
             "FROM map_refined_points mp JOIN points p ON p.id = mp.point_id "
             "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
             "WHERE mp.map_id = ?1 GROUP BY p.id ORDER BY mp.created_at, p.id");
@@ -538,6 +553,8 @@ struct Store::Impl {
                                 static_cast<int>(s.integer(11)), static_cast<int>(s.integer(12)),
                                 classified);
         p.error = s.text(13);
+        p.candidates = candidates_of(s, 14);
+        p.reason = s.text(15);
         m.refined.push_back(std::move(p));
       }
     }

@@ -57,11 +57,13 @@ struct PointSpec {
   std::vector<RunSpec> runs;  // the centre and its neighbours, any order
 };
 
-// What classify returns; evidence is stored as JSON.
+// What classify returns; each part has its column (evidence and candidates as JSON).
 struct Classification {
   std::string regime;
   std::optional<double> confidence;
   nlohmann::json evidence;
+  nlohmann::json candidates = nlohmann::json::array();  // uncertain: the two, likelier first
+  std::string reason;                                   // the decision in words, or why it failed
 };
 
 // One run around a point, as the classifier sees it.
@@ -93,6 +95,8 @@ struct PointRecord {
   std::string regime;
   std::optional<double> confidence;
   nlohmann::json evidence;
+  nlohmann::json candidates = nlohmann::json::array();
+  std::string reason;  // of the classification (error: of a failed run)
 };
 
 struct SubmitResult {
@@ -114,6 +118,8 @@ struct MapPointState {
   std::string status, regime, error;
   std::optional<double> confidence;
   nlohmann::json evidence;
+  nlohmann::json candidates = nlohmann::json::array();
+  std::string reason;  // of the classification (error: of a failed run)
   int runs_total = 0, runs_done = 0;
 };
 

@@ -150,8 +150,9 @@ json point_json(const schema::PointRecord& p) {
   j["regime"] = p.classified ? json(p.regime) : json(nullptr);
   j["confidence"] = confidence_json(p.confidence);
   j["replicas"] = replicas;
-  json evidence = split_evidence(p.evidence, j);  // also sets candidates (and reason)
-  j["evidence"] = std::move(evidence);
+  j["candidates"] = p.candidates;
+  if (!p.reason.empty()) j["reason"] = p.reason;
+  j["evidence"] = p.evidence;
   if (!p.error.empty()) j["reason"] = p.error;
   return j;
 }
@@ -170,8 +171,9 @@ json map_point_json(const schema::MapPointState& p) {
              {"confidence", confidence_json(p.confidence)},
              {"runs_done", p.runs_done},
              {"runs_total", p.runs_total}};
-  json evidence = split_evidence(p.evidence, jp);  // also sets candidates (and reason)
-  jp["evidence"] = std::move(evidence);
+  jp["candidates"] = p.candidates;
+  if (!p.reason.empty()) jp["reason"] = p.reason;
+  jp["evidence"] = p.evidence;
   if (!p.error.empty()) jp["reason"] = p.error;
   return jp;
 }

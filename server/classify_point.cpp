@@ -54,7 +54,8 @@ schema::Classification classify_point(const std::string& mode,
   if (!at("center")) {
     out.regime = regime::regime_name(regime::Regime::failed);
     notes.push_back("no usable centre run");
-    out.evidence = {{"method", "none"}, {"notes", notes}, {"reason", "no usable centre run"}};
+    out.evidence = {{"method", "none"}, {"notes", notes}};
+    out.reason = "no usable centre run";
     return out;
   }
   regime::Neighbourhood n;
@@ -82,24 +83,9 @@ schema::Classification classify_point(const std::string& mode,
     if (!en.is_array()) en = json::array();
     for (const auto& s : notes) en.push_back(s);
   }
-  if (!j.at("candidates").empty()) out.evidence["candidates"] = j.at("candidates");
-  if (!j.at("reason").get<std::string>().empty()) out.evidence["reason"] = j.at("reason");
+  out.candidates = j.at("candidates");
+  out.reason = j.at("reason").get<std::string>();
   return out;
-}
-
-json split_evidence(const json& stored, json& out) {
-  out["candidates"] = json::array();
-  if (!stored.is_object()) return stored;
-  json ev = stored;
-  if (ev.contains("candidates")) {
-    out["candidates"] = ev["candidates"];
-    ev.erase("candidates");
-  }
-  if (ev.contains("reason")) {
-    if (ev["reason"].is_string()) out["reason"] = ev["reason"];
-    ev.erase("reason");
-  }
-  return ev;
 }
 
 }  // namespace regimemap::server

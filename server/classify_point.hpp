@@ -4,11 +4,10 @@
 // regime::Neighbourhood by role ("lower", "center", "upper", and in stress mode optionally
 // "tstar_lower", "tstar_upper"; several runs of one role are its replicas, numbered in key
 // order) and calls regime::classify_volume / classify_stress
-// (regime/classifier.hpp). The result is regime::classification_to_json's: regime and
-// confidence (null when failed) go to their columns; the stored evidence is the library's
-// evidence object plus, when present, "candidates" (uncertain: the two candidate regimes, the
-// more likely first) and "reason" (the decision in words, or why it failed), which the API
-// lifts to the top level of a point (see split_evidence()).
+// (regime/classifier.hpp). The result is regime::classification_to_json's: regime, confidence
+// (null when failed), candidates (uncertain: the two candidate regimes, the more likely first)
+// and reason (the decision in words, or why it failed) go to their own columns, the library's
+// evidence object to the evidence column.
 #pragma once
 #include <nlohmann/json.hpp>
 #include <string>
@@ -22,11 +21,6 @@ namespace regimemap::server {
 // when the last of a point's runs completes).
 schema::Classification classify_point(const std::string& mode,
                                       const std::vector<schema::ClassifyRun>& runs);
-
-// Splits stored evidence into the library's evidence and the top-level "candidates" and
-// "reason" that classify_point() keeps with it. Adds "candidates" (always an array) and
-// "reason" (when stored) to out and returns the evidence without them.
-nlohmann::json split_evidence(const nlohmann::json& stored, nlohmann::json& out);
 
 // Weighted least-squares slope of y against x with s.e. sigma (>= 2 points, distinct x);
 // regime::weighted_slope.

@@ -320,10 +320,11 @@ regime::StoredMap stored_map(const schema::MapRecord& m) {
   }
   sm.points.reserve(m.points.size());
   for (const auto& p : m.points)
-    sm.points.push_back({p.row, p.col, p.status, p.regime, p.evidence});
+    sm.points.push_back({p.row, p.col, p.status, p.regime, p.evidence, p.candidates});
   for (const auto& r : m.refined) {
     regime::StoredRefinedPoint q;
-    static_cast<regime::StoredMapPoint&>(q) = {r.row, r.col, r.status, r.regime, r.evidence};
+    static_cast<regime::StoredMapPoint&>(q) = {r.row,    r.col,      r.status,
+                                               r.regime, r.evidence, r.candidates};
     q.along = r.along == "axis" ? regime::Along::axis : regime::Along::kstar;
     q.value = r.value;
     q.kstar = r.kstar;

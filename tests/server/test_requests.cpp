@@ -343,7 +343,7 @@ TEST(ClassifyPoint, SlopeOfElasticStressAgainstStiffness) {
   ASSERT_TRUE(c.confidence);
   EXPECT_GT(*c.confidence, 0.9);
   EXPECT_LE(*c.confidence, 1.0);
-  EXPECT_FALSE(c.evidence.contains("candidates"));  // only when uncertain
+  EXPECT_EQ(c.candidates, json::array());  // only when uncertain
   EXPECT_EQ(c.evidence["method"], "three_point");
   ASSERT_TRUE(c.evidence["slope"].is_number());
   ASSERT_TRUE(c.evidence["slope_se"].is_number());
@@ -352,12 +352,10 @@ TEST(ClassifyPoint, SlopeOfElasticStressAgainstStiffness) {
   EXPECT_NEAR(c.evidence["slope_se"].get<double>(), 0.01 / (std::log(10.0) / 2) / std::sqrt(2.0),
               1e-9);
   EXPECT_DOUBLE_EQ(c.evidence["contact_time_ratio"].get<double>(), 1.1);
-  // the API's view: candidates and reason lifted out of the stored evidence
-  json point;
-  const json ev = server::split_evidence(c.evidence, point);
-  EXPECT_EQ(point["candidates"], json::array());
-  EXPECT_TRUE(point["reason"].is_string());
-  EXPECT_FALSE(ev.contains("reason"));
+  // candidates and reason have columns of their own, not a place in the evidence
+  EXPECT_FALSE(c.reason.empty());
+  EXPECT_FALSE(c.evidence.contains("reason"));
+  EXPECT_FALSE(c.evidence.contains("candidates"));
   runs.pop_back();
   EXPECT_EQ(server::classify_point("volume", runs).evidence["method"], "two_point_lower");
 }
@@ -402,9 +400,9 @@ TEST(ClassifyPoint, QuasistaticBagnoldAndUncertain) {
   const schema::Classification u = classify(-0.15);
   EXPECT_EQ(u.regime, "uncertain") << u.evidence.dump();
   ASSERT_TRUE(u.confidence);
-  ASSERT_TRUE(u.evidence.contains("candidates")) << u.evidence.dump();
-  EXPECT_EQ(u.evidence["candidates"].size(), 2u);
-  for (const json& r : u.evidence["candidates"]) EXPECT_TRUE(kRegimes.count(r.get<std::string>()));
+  EXPECT_FALSE(u.evidence.contains("candidates"));
+  ASSERT_EQ(u.candidates.size(), 2u) << u.candidates.dump();
+  for (const json& r : u.candidates) EXPECT_TRUE(kRegimes.count(r.get<std::string>()));
   // no centre: failed, no confidence
   std::vector<schema::ClassifyRun> none = {{"k0", "lower", 1e3, volume_summary(1e3, 0.0)}};
   const schema::Classification f = server::classify_point("volume", none);
@@ -524,4 +522,30 @@ TEST(MapRequest, RefinedMapsMidpointsAreTheClisWithTheSameRunKeys) {
     EXPECT_EQ(e.status, 422);
     EXPECT_EQ(e.field, "refine.levels");
   }
+}
+
+// The other mode's fields are refused, not ignored (a volume-mode point once answered 202 to a
+// tstar it never used).
+TEST(PointRequest, TheOtherModesFieldsAreRefusedByName) {
+  const json volume = {{"mode", "volume"}, {"nu", 0.55}, {"kstar", 1e4}, {"mu", 0.5}, {"eps", 0.7}};
+  const json stress = {
+      {"mode", "stress"}, {"tstar", 1e-3}, {"kstar", 1e4}, {"mu", 0.5}, {"eps", 0.7}};
+  auto with = [](json j, const json& patch) {
+    j.merge_patch(patch);
+    return j;
+  };
+  for (const auto& [body, field] : std::vector<std::pair<json, std::string>>{
+           {with(volume, {{"tstar", 1e-3}}), "tstar"},
+           {with(volume, {{"target_se_nu", 1e-3}}), "target_se_nu"},
+           {with(stress, {{"nu", 0.55}}), "nu"}}) {
+    json b = body;
+    try {
+      point_from_request(b, "v");
+      ADD_FAILURE() << "accepted " << b.dump();
+    } catch (const engine::ParamError& e) {
+      EXPECT_EQ(e.field, field) << b.dump();
+    }
+  }
+  EXPECT_NO_THROW(point_from_request(with(stress, {{"target_se_nu", 1e-3}}), "v"));
+  EXPECT_NO_THROW(point_from_request(volume, "v"));
 }

@@ -239,9 +239,19 @@ TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
       {"POST", "/api/v1/points", point([](json& j) { j["mode"] = "stress"; }), 400, "tstar"},
       {"POST", "/api/v1/points", point([](json& j) {
          j["mode"] = "stress";
+         j.erase("nu");
          j["tstar"] = 0.5;
        }),
        400, "tstar"},
+      // the other mode's fields are refused, not silently ignored
+      {"POST", "/api/v1/points", point([](json& j) {
+         j["mode"] = "stress";
+         j["tstar"] = 1e-3;
+       }),
+       400, "nu"},
+      {"POST", "/api/v1/points", point([](json& j) { j["tstar"] = 1e-3; }), 400, "tstar"},
+      {"POST", "/api/v1/points", point([](json& j) { j["target_se_nu"] = 1e-3; }), 400,
+       "target_se_nu"},
       {"POST", "/api/v1/points", "{\"pad\": \"" + std::string(1 << 20, 'x') + "\"}", 413, "body"},
       {"POST", "/api/v1/points", "{}", 431, "header", {{"X-Junk", std::string(20000, 'j')}}},
       {"PUT", "/api/v1/points", "{}", 405, "method"},

@@ -5,6 +5,7 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <set>
@@ -16,6 +17,11 @@
 namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace regimemap::schema;
+
+// The migrations compiled into the server (server/embed.cmake), as (file name, SQL).
+namespace regimemap::embedded {
+std::vector<std::pair<std::string, std::string>> migration_files();
+}
 
 namespace {
 
@@ -111,13 +117,50 @@ long long count(const std::string& db, const std::string& sql) {
 TEST_F(StoreTest, MigrationsRunOnceInWalMode) {
   {
     Store s(options());
-    EXPECT_EQ(s.schema_version(), 3);  // 001_init, 002_slurm_tasks, 003_refined_points
+    EXPECT_EQ(s.schema_version(), 4);  // 001_init, 002_slurm_tasks, 003_refined_points, 004_...
     EXPECT_EQ(s.journal_mode(), "wal");
     s.submit_point(point("a", "b", "c"), Priority::point);
   }
   Store again(options());  // reopening does not re-apply (tables exist) and keeps the data
-  EXPECT_EQ(again.schema_version(), 3);
+  EXPECT_EQ(again.schema_version(), 4);
   EXPECT_EQ(again.run_counts()["queued"], 3);
+}
+
+// A database of schema version 3 kept candidates and reason inside the evidence JSON; opening it
+// moves them to their columns and leaves the rest of the evidence as it was.
+TEST_F(StoreTest, MigrationMovesCandidatesAndReasonOutOfTheEvidence) {
+  const std::string path = (dir.path / "q.sqlite").string();
+  {
+    sqlite3* d = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &d), SQLITE_OK);
+    auto files = regimemap::embedded::migration_files();
+    std::sort(files.begin(), files.end());
+    for (const auto& [name, sql] : files)
+      if (name < "004")
+        ASSERT_EQ(sqlite3_exec(d, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << name;
+    const std::string key = fake_key("old");
+    const std::string rows =
+        "PRAGMA user_version = 3;"
+        "INSERT INTO runs (key, params, engine_version, created_at, updated_at) VALUES ('" +
+        key +
+        "', '{}', 'old', 0, 0);"
+        "INSERT INTO points (key, mode, params, centre_run, kstar, regime, evidence, created_at) "
+        "VALUES ('p-old', 'volume', '{}', '" +
+        key +
+        "', 10, 'uncertain', '{\"slope\": -0.15, \"candidates\": [\"elastic_inertial\", "
+        "\"elastic_quasistatic\"], \"reason\": \"slope within 1 s.e.\"}', 0);"
+        "INSERT INTO point_runs VALUES (1, '" +
+        key + "', 10, 'center');";
+    ASSERT_EQ(sqlite3_exec(d, rows.c_str(), nullptr, nullptr, nullptr), SQLITE_OK)
+        << sqlite3_errmsg(d);
+    sqlite3_close(d);
+  }
+  Store s(options());
+  EXPECT_EQ(s.schema_version(), 4);
+  const PointRecord p = *s.point_by_key("p-old");
+  EXPECT_EQ(p.candidates, json::array({"elastic_inertial", "elastic_quasistatic"}));
+  EXPECT_EQ(p.reason, "slope within 1 s.e.");
+  EXPECT_EQ(p.evidence, json({{"slope", -0.15}}));
 }
 
 TEST_F(StoreTest, RefusesDatabaseFromNewerBuild) {
