@@ -710,10 +710,10 @@ TEST(FlowMapRefinement, UncertainPointsAreRefinedFailedOnesAreNot) {
 TEST(FlowMapRefinement, StressModeRowsAreRefinedGeometrically) {
   // t* rows 1e-4 (quasistatic) and 1e-2 (inertial): the midpoint along t* is 1e-3, and the
   // crossing between the last two points that disagree is their geometric midpoint
-  FlowMap m = hand_map({1e-4, 1e-2}, {1e4, 1e5},
-                       {{with(Regime::elastic_quasistatic, 0), with(Regime::elastic_quasistatic, 0)},
-                        {with(Regime::inertial_collisional, -1, 1.0),
-                         with(Regime::inertial_collisional, -1, 1.0)}});
+  FlowMap m = hand_map(
+      {1e-4, 1e-2}, {1e4, 1e5},
+      {{with(Regime::elastic_quasistatic, 0), with(Regime::elastic_quasistatic, 0)},
+       {with(Regime::inertial_collisional, -1, 1.0), with(Regime::inertial_collisional, -1, 1.0)}});
   m.spec.mode = engine::Mode::stress;
   m.spec.refine_levels = 1;
   m.spec.refine_along = RefineAlong::axis;
