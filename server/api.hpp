@@ -1,4 +1,4 @@
-// The HTTP API of `regimemap serve` (routes, validation, JSON errors); see openapi.json.
+// The HTTP API of `regimemap serve` (a route table, validation, JSON errors); see openapi.json.
 // Handlers run on the network threads and hand every SQLite access to the DbThread.
 #pragma once
 #include <boost/asio/awaitable.hpp>
@@ -27,6 +27,8 @@ using Request = http::request<http::string_body>;
 using StringResponse = http::response<http::string_body>;
 using FileResponse = http::response<http::file_body>;
 using Reply = std::variant<StringResponse, FileResponse>;
+using Segments = std::vector<std::string>;         // a path's segments after /api/v1/
+using Query = std::map<std::string, std::string>;  // its query parameters
 
 struct ApiConfig {
   // <key>.h5 and <key>.h5.xdmf; uploads in .staging/, runs' checkpoints in .checkpoints/
@@ -92,7 +94,11 @@ class Api {
                               const std::string& detail);
 
  private:
+  // The route table (api.cpp); each handler lives in the file of its resource: api_points.cpp,
+  // api_maps.cpp (maps and rheology), api_runs.cpp, api_worker.cpp, api_static.cpp (health,
+  // metrics, calibrations, the page's files). Views of the records: views.hpp.
   boost::asio::awaitable<Reply> route(Request& req);
+  boost::asio::awaitable<Reply> openapi(Request& req);
   boost::asio::awaitable<Reply> post_point(Request& req);
   Reply calibration(Request& req, const std::vector<std::string>& path);
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
@@ -101,8 +107,7 @@ class Api {
   boost::asio::awaitable<Reply> get_rheology(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> list_maps(Request& req,
                                           const std::map<std::string, std::string>& q);
-  boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id,
-                                        const std::string& format);
+  boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id, const Query& q);
   boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,

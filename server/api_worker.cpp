@@ -1,0 +1,338 @@
+// The worker endpoints (/api/v1/worker/...): leases, heartbeats, uploads, checkpoints, completions.
+#include <openssl/crypto.h>
+
+#include <algorithm>
+#include <boost/asio/this_coro.hpp>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+
+#include "engine/params.hpp"
+#include "io/checkpoint.hpp"
+#include "io/run_file.hpp"
+#include "io/summary_json.hpp"
+#include "regime/flow_map.hpp"
+#include "regime/regime_json.hpp"
+#include "schema/canonical.hpp"
+#include "schema/store.hpp"
+#include "server/api.hpp"
+#include "server/api_util.hpp"
+#include "server/classify_point.hpp"
+#include "server/rheology.hpp"
+#include "server/views.hpp"
+
+namespace regimemap::server {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using schema::Store;
+
+// ---- worker endpoints ----------------------------------------------------------------------
+
+boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
+  const json body = parse_body(req);
+  const std::string worker = string_field(body, "worker", 200);
+  if (worker.empty() || worker.find_first_of("\r\n\t") != std::string::npos)
+    throw ApiError(400, "invalid_parameter", "worker", "worker must be a non-empty printable id");
+  const std::string ev = string_field(body, "engine_version", 200, false);
+  if (!ev.empty() && ev != cfg_.engine_version)
+    throw ApiError(409, "engine_version_mismatch", "engine_version",
+                   "this server queues runs for engine " + cfg_.engine_version + ", not " + ev);
+  const double secs = cfg_.lease_seconds;
+  const std::string version = cfg_.engine_version;
+  auto task8 =
+      db_.run([worker, secs, version](Store& s) { return s.lease(worker, secs, version); });
+  auto l = co_await std::move(task8);
+  if (!l) {
+    StringResponse r{http::status::no_content, req.version()};
+    r.keep_alive(req.keep_alive());
+    r.prepare_payload();
+    co_return r;
+  }
+  ++metrics_.leases;
+  std::error_code ec;
+  const bool resumable = fs::exists(checkpoint_file(l->key), ec);
+  co_return json_ok(
+      req, 200,
+      {{"key", l->key},
+       {"checkpoint",
+        resumable ? json(std::string(kApi) + "worker/runs/" + l->key + "/checkpoint") : json()},
+       {"token", l->token},
+       {"params", json::parse(l->params_json)},
+       {"engine_version", l->engine_version},
+       {"attempt", l->attempt},
+       {"lease_seconds", secs},
+       {"heartbeat_seconds", std::min(5.0, secs / 3)}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_heartbeat(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  json progress = body.contains("progress") ? body["progress"] : json(nullptr);
+  if (!progress.is_null() && !progress.is_object())
+    throw ApiError(400, "invalid_parameter", "progress", "progress must be an object");
+  const double secs = cfg_.lease_seconds;
+  auto task9 = db_.run(
+      [key, token, progress, secs](Store& s) { return s.heartbeat(key, token, progress, secs); });
+  auto o = co_await std::move(task9);
+  if (o == schema::Outcome::not_found) throw ApiError(404, "not_found", "key", "no such run");
+  if (o == schema::Outcome::stale)
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone; stop the run");
+  co_return json_ok(req, 200, {{"ok", true}, {"lease_seconds", secs}});
+}
+
+boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api::begin_upload(
+    const http::request_header<>& h) {
+  using Result = std::optional<std::variant<Upload, StringResponse>>;
+  const std::string target(h.target());
+  const std::string prefix = std::string(kApi) + "worker/runs/";
+  if (h.method() != http::verb::put || target.rfind(prefix, 0) != 0) co_return Result{};
+  const unsigned v = h.version();
+  int status = 0;
+  std::string code, field, detail;
+  Upload u;
+  try {
+    const std::string path = target.substr(0, target.find('?'));
+    const std::vector<std::string> s = split_path(path.substr(std::string(kApi).size() - 1));
+    if (s.size() != 4 || (s[3] != "h5" && s[3] != "xdmf" && s[3] != "checkpoint"))
+      throw ApiError(404, "not_found", "path",
+                     "uploads go to " + prefix + "{key}/h5, /xdmf or /checkpoint");
+    u.key = s[2];
+    u.kind = s[3];
+    check_key(u.key);
+    u.token = std::string(h["X-Lease-Token"]);
+    check_token(u.token, "X-Lease-Token");
+  } catch (const ApiError& e) {
+    status = e.status;
+    code = e.code;
+    field = e.field;
+    detail = e.what();
+  }
+  if (status) co_return Result{error(v, false, status, code, field, detail)};
+  auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
+  const bool valid = co_await std::move(task);
+  if (!valid)
+    co_return Result{
+        error(v, false, 409, "lease_lost", "X-Lease-Token", "the lease on this run is gone")};
+  static std::atomic<unsigned long> serial{0};
+  fs::create_directories(cfg_.results_dir / ".staging");
+  u.part = staging(u.key, u.token, u.kind).string() + "." + std::to_string(++serial) + ".part";
+  co_return Result{std::move(u)};
+}
+
+boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned version,
+                                                 bool keep_alive) {
+  std::error_code ec;
+  const auto bytes = fs::file_size(u.part, ec);
+  char magic[8] = {};
+  {
+    std::ifstream f(u.part, std::ios::binary);
+    f.read(magic, sizeof magic);
+  }
+  if (u.kind != "xdmf" && (ec || std::string(magic, 8) != std::string("\x89HDF\r\n\x1a\n", 8))) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 400, "invalid_parameter", "body",
+                    "the body is not an HDF5 file");
+  }
+  auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
+  const bool valid = co_await std::move(task);
+  if (!valid) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
+                    "the lease on this run is gone");
+  }
+  if (u.kind == "checkpoint") co_return co_await store_checkpoint(u, version, keep_alive, bytes);
+  fs::rename(u.part, staging(u.key, u.token, u.kind), ec);
+  if (ec) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 500, "internal", "", "cannot stage the upload");
+  }
+  co_return json_response(version, keep_alive, 200, {{"stored", bytes}});
+}
+
+// A checkpoint upload, once its lease is checked: it must be a checkpoint of this run (its
+// parameters reproduce the key, every array has its shape; the arrays are not read, so memory
+// stays flat whatever the file claims) before it replaces the run's previous one.
+boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned version,
+                                                    bool keep_alive, std::uintmax_t bytes) {
+  std::error_code ec;
+  double strain = 0;
+  std::string invalid;
+  try {
+    const io::CheckpointInfo cp = io::inspect_checkpoint(u.part.string());
+    if (cp.key != u.key) invalid = "the checkpoint is of another run (or another engine version)";
+    strain = cp.strain;
+  } catch (const std::exception&) {
+    invalid = "the body is not a readable checkpoint";
+  }
+  if (!invalid.empty()) {
+    fs::remove(u.part, ec);
+    co_return error(version, keep_alive, 422, "invalid_checkpoint", "body", invalid);
+  }
+  const nlohmann::json detail = {{"strain", strain}, {"bytes", bytes}};
+  const fs::path dest = checkpoint_file(u.key);
+  fs::create_directories(dest.parent_path(), ec);
+  auto task = db_.run([k = u.key, t = u.token, detail, part = u.part, dest](Store& st) {
+    // on the DB thread, where leases change: a lease lost meanwhile leaves the checkpoint in
+    // place alone, and a checkpoint in place has its event
+    if (!st.lease_valid(k, t)) return false;
+    std::error_code e;
+    fs::rename(part, dest, e);
+    return !e && st.checkpoint(k, t, detail) == schema::Outcome::ok;
+  });
+  const bool stored = co_await std::move(task);
+  fs::remove(u.part, ec);
+  if (!stored)
+    co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
+                    "the lease on this run is gone");
+  co_return json_response(version, keep_alive, 200, {{"stored", bytes}, {"strain", strain}});
+}
+
+boost::asio::awaitable<Reply> Api::worker_get_checkpoint(Request& req, const std::string& key) {
+  check_key(key);
+  const std::string token(req["X-Lease-Token"]);
+  check_token(token, "X-Lease-Token");
+  auto task = db_.run([key, token](Store& st) { return st.lease_valid(key, token); });
+  if (!co_await std::move(task))
+    throw ApiError(409, "lease_lost", "X-Lease-Token", "the lease on this run is gone");
+  http::file_body::value_type file;
+  boost::beast::error_code ec;
+  file.open(checkpoint_file(key).c_str(), boost::beast::file_mode::scan, ec);
+  if (ec) throw ApiError(404, "not_found", "key", "run " + key + " has no checkpoint");
+  FileResponse res{http::status::ok, req.version()};
+  res.set(http::field::content_type, "application/x-hdf5");
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(file);
+  res.prepare_payload();
+  co_return res;
+}
+
+// Empty if the completion holds up: the summary is a run summary, its parameters reproduce
+// the leased key (with this server's engine version), and the uploaded HDF5 file opens and
+// carries the same summary. Otherwise what is wrong, in words.
+std::string Api::invalid_result(const std::string& key, const json& summary,
+                                const fs::path& h5) const {
+  engine::RunSummary rs;
+  try {
+    rs = io::summary_from_json(summary);
+  } catch (const std::exception& e) {
+    return std::string("the summary is not a run summary: ") + e.what();
+  }
+  if (schema::run_key(rs.params, cfg_.engine_version) != key)
+    return "the summary's parameters (and engine version " + rs.engine_version +
+           ") do not reproduce the leased run's key";
+  json in_file;
+  try {
+    in_file = json::parse(io::read_run_file(h5.string()).summary_json);
+  } catch (const std::exception&) {
+    return "the uploaded HDF5 file is not a readable run file";
+  }
+  for (const char* k : {"key", "status", "steps", "strain", "stress", "stress_se", "params"})
+    if (in_file.value(k, json()) != summary.value(k, json()))
+      return std::string("the run file's summary differs from the one sent (") + k + ")";
+  return "";
+}
+
+boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  if (!body.contains("summary") || !body["summary"].is_object())
+    throw ApiError(400, "invalid_parameter", "summary", "summary must be the run summary object");
+  const json& summary = body["summary"];
+  if (summary.value("key", std::string()) != key)
+    throw ApiError(400, "invalid_parameter", "summary.key", "summary.key must equal key");
+  const std::string st = summary.value("status", std::string());
+  if (st != "converged" && st != "strain_limit")
+    throw ApiError(400, "invalid_parameter", "summary.status",
+                   "summary.status must be converged or strain_limit; report failures to "
+                   "/api/v1/worker/fail");
+  const fs::path h5 = staging(key, token, "h5"), xdmf = staging(key, token, "xdmf");
+  const fs::path final_h5 = cfg_.results_dir / (key + ".h5");
+  // The staged file exists only if this token's holder uploaded it (the upload checks the
+  // lease). Before it becomes the run's result for good, the claim is checked; a result that
+  // does not hold up is a failed attempt, and the run goes back to the queue.
+  if (fs::exists(h5)) {
+    const std::string invalid = invalid_result(key, summary, h5);
+    if (!invalid.empty()) {
+      auto task =
+          db_.run([=](Store& s) { return s.fail(key, token, "invalid result: " + invalid); });
+      co_await std::move(task);
+      std::error_code ec;
+      fs::remove(h5, ec);
+      fs::remove(xdmf, ec);
+      ++metrics_.failures;
+      throw ApiError(422, "invalid_result", "summary", invalid);
+    }
+  }
+  auto task11 = db_.run([=](Store& s) {
+    if (s.lease_valid(key, token) && !fs::exists(h5))
+      throw ApiError(409, "missing_upload", "h5",
+                     "upload the HDF5 file (PUT /api/v1/worker/runs/{key}/h5) before completing");
+    return s.complete(key, token, summary, key + ".h5", [&]() {
+      fs::rename(h5, final_h5);
+      if (fs::exists(xdmf)) fs::rename(xdmf, final_h5.string() + ".xdmf");
+    });
+  });
+  auto o = co_await std::move(task11);
+  std::error_code ec;
+  fs::remove(h5, ec);
+  fs::remove(xdmf, ec);
+  switch (o) {
+    case schema::Outcome::ok:
+      ++metrics_.completions;
+      fs::remove(checkpoint_file(key), ec);  // done for good: nothing resumes it
+      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
+    case schema::Outcome::duplicate:
+      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});
+    case schema::Outcome::stale:
+      ++metrics_.stale_results;
+      throw ApiError(409, "lease_lost", "token",
+                     "the lease on this run is gone; the result was discarded");
+    case schema::Outcome::not_found:
+      break;
+  }
+  throw ApiError(404, "not_found", "key", "no such run");
+}
+
+boost::asio::awaitable<Reply> Api::worker_fail(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  std::string reason = string_field(body, "reason", 64 * 1024);
+  if (reason.empty()) reason = "no reason given";
+  if (reason.size() > 4000) reason = reason.substr(0, 4000) + "...";
+  auto task12 = db_.run([=](Store& s) { return s.fail(key, token, reason); });
+  auto r = co_await std::move(task12);
+  if (r.outcome == schema::Outcome::not_found)
+    throw ApiError(404, "not_found", "key", "no such run");
+  if (r.outcome == schema::Outcome::stale) {
+    ++metrics_.stale_results;
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone");
+  }
+  ++metrics_.failures;
+  json j = {{"status", r.status}};
+  if (r.status == "queued") j["retry_at"] = r.retry_at;
+  co_return json_ok(req, 200, j);
+}
+
+boost::asio::awaitable<Reply> Api::worker_release(Request& req) {
+  const json body = parse_body(req);
+  const std::string key = string_field(body, "key", 64), token = string_field(body, "token", 32);
+  check_key(key);
+  check_token(token);
+  auto task13 = db_.run([=](Store& s) { return s.release(key, token); });
+  auto o = co_await std::move(task13);
+  if (o == schema::Outcome::not_found) throw ApiError(404, "not_found", "key", "no such run");
+  if (o == schema::Outcome::stale)
+    throw ApiError(409, "lease_lost", "token", "the lease on this run is gone");
+  co_return json_ok(req, 200, {{"status", "queued"}});
+}
+
+}  // namespace regimemap::server
