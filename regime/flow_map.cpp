@@ -573,20 +573,23 @@ std::vector<Boundary> find_boundaries(const FlowMap& map) {
     }
     return out;
   };
-  // node ids: edge index * 64 + crossing index on the edge (at most 2^kMaxRefineLevels points)
-  auto nodes_of = [&](Along along, std::size_t i, std::size_t j) {
-    std::vector<std::pair<Pair, int>> out;
-    const std::vector<Crossing> cs = crossings(along, i, j);
-    for (std::size_t n = 0; n < cs.size(); ++n) {
-      const long id = static_cast<long>((i * cols + j) * 64 + n);
-      out.push_back(
-          {cs[n].pair, graphs[cs[n].pair].node(along == Along::kstar ? 0 : 1, id, cs[n].node)});
-    }
-    return out;
+  // every edge's crossings as graph nodes, computed once: (pair, node) per edge; node ids are
+  // edge index * 64 + crossing index on the edge (at most 2^kMaxRefineLevels points)
+  std::vector<std::vector<std::pair<Pair, int>>> edge_nodes(2 * rows * cols);
+  auto nodes_of = [&](Along along, std::size_t i, std::size_t j) -> auto& {
+    return edge_nodes[(along == Along::kstar ? 0 : rows * cols) + i * cols + j];
   };
   for (std::size_t i = 0; i < rows; ++i)
     for (std::size_t j = 0; j < cols; ++j)
-      for (Along along : {Along::kstar, Along::axis}) nodes_of(along, i, j);
+      for (Along along : {Along::kstar, Along::axis}) {
+        const std::vector<Crossing> cs = crossings(along, i, j);
+        for (std::size_t n = 0; n < cs.size(); ++n) {
+          const long id = static_cast<long>((i * cols + j) * 64 + n);
+          nodes_of(along, i, j)
+              .push_back({cs[n].pair,
+                          graphs[cs[n].pair].node(along == Along::kstar ? 0 : 1, id, cs[n].node)});
+        }
+      }
 
   // join crossings cell by cell (the cell's edges in ring order)
   for (std::size_t i = 0; i + 1 < rows; ++i)

@@ -479,6 +479,31 @@ struct Store::Impl {
     return true;
   }
 
+  // A map point's state from its point and runs (grouped by point): id, regime, confidence,
+  // evidence, run counts by status, the first failure, candidates and reason.
+  static constexpr const char* kPointStateColumns =
+      "p.id, p.regime, p.confidence, p.evidence, count(*), sum(r.status = 'done'), "
+      "sum(r.status = 'failed'), sum(r.status = 'running'), sum(r.status = 'cancelled'), "
+      "max(CASE WHEN r.status = 'failed' THEN r.error END), p.candidates, p.reason";
+  static constexpr const char* kPointStateJoins =
+      "JOIN points p ON p.id = mp.point_id JOIN point_runs pr ON pr.point_id = p.id "
+      "JOIN runs r ON r.key = pr.run_key WHERE mp.map_id = ?1";
+  static void read_point_state(Query& s, int c, MapPointState& p) {
+    p.point_id = s.integer(c);
+    const bool classified = !s.is_null(c + 1);
+    p.regime = s.text(c + 1);
+    p.confidence = s.opt_real(c + 2);
+    p.evidence = s.json_or_null(c + 3);
+    p.runs_total = static_cast<int>(s.integer(c + 4));
+    p.runs_done = static_cast<int>(s.integer(c + 5));
+    p.status = point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(c + 6)),
+                            static_cast<int>(s.integer(c + 7)), static_cast<int>(s.integer(c + 8)),
+                            classified);
+    p.error = s.text(c + 9);
+    p.candidates = candidates_of(s, c + 10);
+    p.reason = s.text(c + 11);
+  }
+
   std::optional<MapRecord> load_map(long long id) {
     MapRecord m;
     {
@@ -495,45 +520,28 @@ struct Store::Impl {
       m.kstar_values = json::parse(s.text(5)).get<std::vector<double>>();
       m.cancelled = !s.is_null(6);
     }
+    // grid points, then refined ones: their place, then the same point-state columns
     {
-      auto s =
-          q("SELECT mp.grid_row, mp.grid_col, p.id, p.regime, p.confidence, p.evidence, count(*), "
-            "sum(r.status = 'done'), sum(r.status = 'failed'), sum(r.status = 'running'), "
-            "sum(r.status = 'cancelled'), max(CASE WHEN r.status = 'failed' THEN r.error END), "
-            "p.candidates, p.reason "
-            "FROM map_points mp JOIN points p ON p.id = mp.point_id "
-            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
-            "WHERE mp.map_id = ?1 GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2");
+      static const std::string sql = "SELECT mp.grid_row, mp.grid_col, " +
+                                     std::string(kPointStateColumns) + " FROM map_points mp " +
+                                     kPointStateJoins +
+                                     " GROUP BY mp.grid_row, mp.grid_col ORDER BY 1, 2";
+      auto s = q(sql.c_str());
       s.bind(1, id);
       while (s.step()) {
         MapPointState p;
         p.row = static_cast<int>(s.integer(0));
         p.col = static_cast<int>(s.integer(1));
-        p.point_id = s.integer(2);
-        const bool classified = !s.is_null(3);
-        p.regime = s.text(3);
-        p.confidence = s.opt_real(4);
-        p.evidence = s.json_or_null(5);
-        p.runs_total = static_cast<int>(s.integer(6));
-        p.runs_done = static_cast<int>(s.integer(7));
-        p.status = point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(8)),
-                                static_cast<int>(s.integer(9)), static_cast<int>(s.integer(10)),
-                                classified);
-        p.error = s.text(11);
-        p.candidates = candidates_of(s, 12);
-        p.reason = s.text(13);
+        read_point_state(s, 2, p);
         m.points.push_back(std::move(p));
       }
     }
     {
-      auto s =
-          q("SELECT mp.along, mp.axis_value, mp.kstar, mp.level, p.id, p.regime, p.confidence, "
-            "p.evidence, count(*), sum(r.status = 'done'), sum(r.status = 'failed'), "
-            "sum(r.status = 'running'), sum(r.status = 'cancelled'), "
-            "max(CASE WHEN r.status = 'failed' THEN r.error END), p.candidates, p.reason "
-            "FROM map_refined_points mp JOIN points p ON p.id = mp.point_id "
-            "JOIN point_runs pr ON pr.point_id = p.id JOIN runs r ON r.key = pr.run_key "
-            "WHERE mp.map_id = ?1 GROUP BY p.id ORDER BY mp.created_at, p.id");
+      static const std::string sql = "SELECT mp.along, mp.axis_value, mp.kstar, mp.level, " +
+                                     std::string(kPointStateColumns) +
+                                     " FROM map_refined_points mp " + kPointStateJoins +
+                                     " GROUP BY p.id ORDER BY mp.created_at, p.id";
+      auto s = q(sql.c_str());
       s.bind(1, id);
       while (s.step()) {
         RefinedPointState p;
@@ -542,19 +550,7 @@ struct Store::Impl {
         p.kstar = s.real(2);
         p.level = static_cast<int>(s.integer(3));
         p.row = p.col = -1;
-        p.point_id = s.integer(4);
-        const bool classified = !s.is_null(5);
-        p.regime = s.text(5);
-        p.confidence = s.opt_real(6);
-        p.evidence = s.json_or_null(7);
-        p.runs_total = static_cast<int>(s.integer(8));
-        p.runs_done = static_cast<int>(s.integer(9));
-        p.status = point_status(p.runs_total, p.runs_done, static_cast<int>(s.integer(10)),
-                                static_cast<int>(s.integer(11)), static_cast<int>(s.integer(12)),
-                                classified);
-        p.error = s.text(13);
-        p.candidates = candidates_of(s, 14);
-        p.reason = s.text(15);
+        read_point_state(s, 4, p);
         m.refined.push_back(std::move(p));
       }
     }
