@@ -45,7 +45,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 # engine/: pure computation
 add_library(regimemap_engine STATIC
-  engine/params.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
+  engine/params.cpp engine/param_table.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
   engine/units.cpp engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp
   engine/structure.cpp engine/version.cpp)
 target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
@@ -58,7 +58,7 @@ set_source_files_properties(engine/version.cpp PROPERTIES OBJECT_DEPENDS
 target_link_libraries(regimemap_engine PUBLIC OpenMP::OpenMP_CXX)
 
 # schema/: canonical parameters, keys, request validation
-add_library(regimemap_schema STATIC schema/canonical.cpp)
+add_library(regimemap_schema STATIC schema/canonical.cpp schema/params_openapi.cpp)
 target_link_libraries(regimemap_schema PUBLIC regimemap_engine nlohmann_json::nlohmann_json
                       OpenSSL::Crypto)
 

@@ -20,7 +20,7 @@ void add_classify_command(CLI::App& app) {
   CLI::App* c = app.add_subcommand(
       "classify", "classify the flow regime of a point from runs at k*/r, k*, k* r; print JSON");
   add_run_options(c, *opts);
-  regime::command::add_batch_options(c, opts->params, *flags);
+  regime::command::add_batch_options(c, *flags);
   c->add_option("--ratio", flags->ratio, "neighbour factor r in k* (and t*)")
       ->capture_default_str();
   c->callback([c, opts, flags]() {

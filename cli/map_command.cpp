@@ -82,7 +82,7 @@ void add_map_command(CLI::App& app) {
   c->add_option("--refine-along", *refine_along,
                 "which grid edges to refine: both, kstar (along rows) or axis (along nu or t*)")
       ->capture_default_str();
-  regime::command::add_batch_options(c, opts->params, *flags);
+  regime::command::add_batch_options(c, *flags);
   c->callback([c, opts, flags, nu, tstar, kstar, out, csv, refine, refine_along]() {
     finish_run_options(*opts);
     engine::RunParams& p = opts->params;

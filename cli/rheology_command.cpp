@@ -87,7 +87,7 @@ void add_rheology_command(CLI::App& app) {
   c->add_option("--runs-engine-version", *runs_version,
                 "with --cached-only: the engine version the cached runs were made by (default: "
                 "this build's)");
-  regime::command::add_batch_options(c, opts->params, *flags);
+  regime::command::add_batch_options(c, *flags);
   c->callback([c, opts, flags, kstar, inertial, out, json_out, cached_only, runs_version]() {
     if (opts->mode != "stress")
       throw engine::ParamError("mode", "rheology runs in stress mode only (--mode stress)");

@@ -60,7 +60,8 @@ struct ParamError : std::invalid_argument {
       : std::invalid_argument(what), field(std::move(f)) {}
 };
 
-// Checks every field against its allowed range; throws ParamError naming the first bad one.
+// Checks every field against its allowed range (the parameter table, engine/param_table.hpp) and
+// the contact sub-models' own checks; throws ParamError naming the first bad one.
 void validate(const RunParams& p);
 
 namespace contact {
@@ -76,5 +77,10 @@ int spatial_sort_threshold(const std::string& spatial_sort);
 
 // The normal-law exponent a law implies (linear 1, hertz 1.5, power: p.exponent).
 double law_exponent(const RunParams& p);
+
+// The damping and tangential sub-models in effect: as given, or the law's default (linear and
+// linear_history for n = 1, tsuji and mindlin otherwise).
+std::string damping_name(const RunParams& p);
+std::string tangential_name(const RunParams& p);
 
 }  // namespace regimemap::engine

@@ -15,16 +15,13 @@
 #include <stdexcept>
 #include <utility>
 
+#include "engine/param_table.hpp"
 #include "io/hdf5_support.hpp"
 
 namespace regimemap::io {
 namespace {
 
 using namespace detail;
-
-const char* mode_name(engine::Mode m) {
-  return m == engine::Mode::stress ? "stress" : "volume";
-}
 
 // ---------------------------------------------------------------- file contents
 
@@ -33,39 +30,16 @@ void write_parameters(const Context& c, hid_t file, const engine::RunParams& p,
   Handle g = make_group(c, file, "parameters");
   const hid_t id = g.get();
   attr_vlen_string(c, id, "json", params_json);
-  attr_string(c, id, "mode", mode_name(p.mode));
-  attr_scalar(c, id, "nu", p.nu);
-  attr_scalar(c, id, "tstar", p.tstar);
-  attr_scalar(c, id, "kstar", p.kstar);
-  attr_scalar(c, id, "mu", p.mu);
-  attr_scalar(c, id, "eps", p.eps);
-  attr_string(c, id, "law", p.law);
-  attr_scalar(c, id, "exponent", p.exponent);
-  attr_string(c, id, "damping", p.damping);
-  attr_string(c, id, "tangential", p.tangential);
-  attr_string(c, id, "friction", p.friction);
-  attr_string(c, id, "coulomb_cap", p.coulomb_cap);
-  attr_string(c, id, "torque_arm", p.torque_arm);
-  attr_scalar(c, id, "friction_alpha", p.friction_alpha);
-  attr_scalar(c, id, "friction_fref", p.friction_fref);
-  attr_string(c, id, "cohesion", p.cohesion);
-  attr_scalar(c, id, "cohesion_force", p.cohesion_force);
-  attr_string(c, id, "rolling", p.rolling);
-  attr_scalar(c, id, "rolling_mu", p.rolling_mu);
-  attr_scalar(c, id, "kt_ratio", p.kt_ratio);
-  attr_scalar(c, id, "particles", p.particles);
-  attr_scalar(c, id, "polydispersity", p.polydispersity);
-  attr_scalar(c, id, "seed", static_cast<std::uint64_t>(p.seed));
-  attr_scalar(c, id, "target_se", p.target_se);
-  attr_scalar(c, id, "target_se_nu", p.target_se_nu);
-  attr_scalar(c, id, "max_strain", p.max_strain);
-  attr_scalar(c, id, "dt_fraction", p.dt_fraction);
-  attr_scalar(c, id, "growth_strain", p.growth_strain);
-  attr_scalar(c, id, "block_strain", p.block_strain);
-  attr_scalar(c, id, "min_blocks", p.min_blocks);
-  attr_scalar(c, id, "skin", p.skin);
-  attr_scalar(c, id, "overlap_mean_limit", p.overlap_mean_limit);
-  attr_scalar(c, id, "overlap_max_limit", p.overlap_max_limit);
+  // every row of the parameter table, as the run used it (defaults resolved), so a file
+  // is read without the engine's rules
+  for (const engine::ParamSpec& s : engine::param_table()) {
+    const engine::ParamValue v = engine::canonical_value(s, p);
+    if (const auto* x = std::get_if<double>(&v)) attr_scalar(c, id, s.name, *x);
+    if (const auto* x = std::get_if<long long>(&v))
+      attr_scalar(c, id, s.name, static_cast<int>(*x));
+    if (const auto* x = std::get_if<std::uint64_t>(&v)) attr_scalar(c, id, s.name, *x);
+    if (const auto* x = std::get_if<std::string>(&v)) attr_string(c, id, s.name, *x);
+  }
 }
 
 void write_timeseries(const Context& c, hid_t file, const engine::TimeSeries& ts) {

@@ -28,12 +28,7 @@ struct BatchFlags {
   Thresholds thresholds;
 };
 
-inline void add_batch_options(CLI::App* c, engine::RunParams& p, BatchFlags& f) {
-  // short-run settings the shared run options do not (yet) expose
-  if (!c->get_option_no_throw("--min-blocks"))
-    c->add_option("--min-blocks", p.min_blocks, "steady-state blocks before convergence, >= 4");
-  if (!c->get_option_no_throw("--block-strain"))
-    c->add_option("--block-strain", p.block_strain, "batch-means block length (strain)");
+inline void add_batch_options(CLI::App* c, BatchFlags& f) {
   c->add_option("--cache", f.cache_dir, "reuse and store run summaries in DIR as <key>.json");
   c->add_option("--jobs", f.jobs, "concurrent runs (default: cores / threads per run)");
   c->add_flag("--quiet", f.quiet, "no progress on stderr");

@@ -6,6 +6,9 @@
 #include <cmath>
 #include <cstdio>
 #include <set>
+#include <variant>
+
+#include "engine/param_table.hpp"
 
 namespace regimemap::schema {
 
@@ -13,46 +16,17 @@ using engine::ParamError;
 using engine::RunParams;
 using nlohmann::json;
 
+namespace {
+json to_json(const engine::ParamValue& v) {
+  return std::visit([](const auto& x) { return json(x); }, v);
+}
+}  // namespace
+
 json canonical_params(const RunParams& p) {
-  const double n = engine::law_exponent(p);
-  const bool linear = n == 1.0;
-  json j;
-  j["mode"] = p.mode == engine::Mode::volume ? "volume" : "stress";
-  if (p.mode == engine::Mode::volume)
-    j["nu"] = p.nu;
-  else
-    j["tstar"] = p.tstar;
-  // only stress mode stops on nu, so volume-mode keys do not depend on it
-  if (p.mode == engine::Mode::stress) j["target_se_nu"] = p.target_se_nu;
-  j["kstar"] = p.kstar;
-  j["mu"] = p.mu;
-  j["eps"] = p.eps;
-  j["law"] = p.law;
-  j["exponent"] = n;
-  j["damping"] = !p.damping.empty() ? p.damping : (linear ? "linear" : "tsuji");
-  j["tangential"] = !p.tangential.empty() ? p.tangential : (linear ? "linear_history" : "mindlin");
-  j["friction"] = p.friction;
-  j["coulomb_cap"] = p.coulomb_cap;
-  j["torque_arm"] = p.torque_arm;
-  j["friction_alpha"] = p.friction_alpha;
-  j["friction_fref"] = p.friction_fref;
-  j["cohesion"] = p.cohesion;
-  j["cohesion_force"] = p.cohesion_force;
-  j["rolling"] = p.rolling;
-  j["rolling_mu"] = p.rolling_mu;
-  j["kt_ratio"] = p.kt_ratio;
-  j["particles"] = p.particles;
-  j["polydispersity"] = p.polydispersity;
-  j["seed"] = p.seed;
-  j["target_se"] = p.target_se;
-  j["max_strain"] = p.max_strain;
-  j["dt_fraction"] = p.dt_fraction;
-  j["growth_strain"] = p.growth_strain;
-  j["block_strain"] = p.block_strain;
-  j["min_blocks"] = p.min_blocks;
-  j["skin"] = p.skin;
-  j["overlap_mean_limit"] = p.overlap_mean_limit;
-  j["overlap_max_limit"] = p.overlap_max_limit;
+  json j = json::object();
+  for (const engine::ParamSpec& s : engine::param_table())
+    if (s.in_key && engine::used_in_mode(s, p.mode))
+      j[s.name] = to_json(engine::canonical_value(s, p));
   return j;
 }
 
@@ -104,42 +78,44 @@ long long get_integer(const json& j, const char* field) {
 }  // namespace
 
 const std::set<std::string>& run_param_fields() {
-  static const std::set<std::string> fields = {"mode",
-                                               "nu",
-                                               "tstar",
-                                               "kstar",
-                                               "mu",
-                                               "eps",
-                                               "law",
-                                               "exponent",
-                                               "damping",
-                                               "tangential",
-                                               "friction",
-                                               "coulomb_cap",
-                                               "torque_arm",
-                                               "friction_alpha",
-                                               "friction_fref",
-                                               "cohesion",
-                                               "cohesion_force",
-                                               "rolling",
-                                               "rolling_mu",
-                                               "kt_ratio",
-                                               "particles",
-                                               "polydispersity",
-                                               "seed",
-                                               "target_se",
-                                               "target_se_nu",
-                                               "max_strain",
-                                               "dt_fraction",
-                                               "growth_strain",
-                                               "block_strain",
-                                               "min_blocks",
-                                               "skin",
-                                               "overlap_mean_limit",
-                                               "overlap_max_limit",
-                                               "threads"};
+  static const std::set<std::string> fields = [] {
+    std::set<std::string> f;
+    for (const engine::ParamSpec& s : engine::param_table())
+      if (s.in_requests) f.insert(s.name);
+    return f;
+  }();
   return fields;
 }
+
+namespace {
+
+// One field of a request body into p, typed by its table row. Integers are range-checked
+// before they are narrowed, with the message validate() would give.
+void read_field(const engine::ParamSpec& s, const json& j, RunParams& p) {
+  const char* f = s.name.c_str();
+  switch (s.kind) {
+    case engine::ParamKind::real:
+      engine::assign(s, p, get_number(j, f));
+      return;
+    case engine::ParamKind::choice:
+      engine::assign(s, p, get_string(j, f));
+      return;
+    case engine::ParamKind::mode:
+      p.mode = engine::mode_named(get_string(j, f));  // a Mode holds no bad name
+      return;
+    case engine::ParamKind::integer:
+    case engine::ParamKind::seed: {
+      const long long v = get_integer(j, f);
+      if (v < s.lo || (s.hi_open ? v >= s.hi : v > s.hi))
+        throw ParamError(
+            s.name, s.name + " must be in " + engine::range_text(s) + ", got " + std::to_string(v));
+      engine::assign(s, p, v);
+      return;
+    }
+  }
+}
+
+}  // namespace
 
 RunParams params_from_json(const json& j) {
   if (!j.is_object()) throw ParamError("body", "request body must be a JSON object");
@@ -147,81 +123,24 @@ RunParams params_from_json(const json& j) {
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!known.count(it.key())) throw ParamError(it.key(), "unknown field '" + it.key() + "'");
   RunParams p;
-  const std::string mode = j.contains("mode") ? get_string(j, "mode") : "volume";
-  if (mode == "volume") {
-    p.mode = engine::Mode::volume;
-    if (!j.contains("nu")) throw ParamError("nu", "nu is required in volume mode, range (0, 0.74)");
-    // the other mode's fields would be silently ignored (they are not in the run key)
-    if (j.contains("tstar"))
-      throw ParamError("tstar",
-                       "tstar is not used in volume mode (nu is held); give mode \"stress\" to "
-                       "hold the stress");
-    if (j.contains("target_se_nu"))
-      throw ParamError("target_se_nu",
-                       "target_se_nu is not used in volume mode: nu is held, not measured");
-  } else if (mode == "stress") {
-    p.mode = engine::Mode::stress;
-    if (!j.contains("tstar"))
-      throw ParamError("tstar", "tstar is required in stress mode, range (0, 0.05]");
-    if (j.contains("nu"))
-      throw ParamError("nu", "nu is not used in stress mode: it is measured; give tstar");
-  } else {
-    throw ParamError("mode", "mode must be volume or stress, got '" + mode + "'");
+  const engine::ParamSpec& mode = *engine::find_param("mode");
+  if (j.contains("mode")) read_field(mode, j, p);  // first: the mode decides which fields belong
+  const char* mode_name = p.mode == engine::Mode::volume ? "volume" : "stress";
+  // what the mode needs is said first (a stress request that still carries nu lacks tstar)
+  for (const engine::ParamSpec& s : engine::param_table())
+    if (s.in_requests && s.required && engine::used_in_mode(s, p.mode) && !j.contains(s.name))
+      throw ParamError(s.name, s.name + " is required" +
+                                   (s.mode == engine::ParamMode::any
+                                        ? std::string()
+                                        : std::string(" in ") + mode_name + " mode") +
+                                   ", range " + engine::range_text(s));
+  for (const engine::ParamSpec& s : engine::param_table()) {
+    if (!s.in_requests || s.kind == engine::ParamKind::mode || !j.contains(s.name)) continue;
+    // the other mode's field would be silently ignored (it is not in this mode's run key)
+    if (!engine::used_in_mode(s, p.mode))
+      throw ParamError(s.name, s.name + " is not used in " + mode_name + " mode: " + s.unused_note);
+    read_field(s, j, p);
   }
-  for (const char* f : {"kstar", "mu", "eps"})
-    if (!j.contains(f)) throw ParamError(f, std::string(f) + " is required");
-  auto num = [&](const char* f, double& dst) {
-    if (j.contains(f)) dst = get_number(j, f);
-  };
-  auto str = [&](const char* f, std::string& dst) {
-    if (j.contains(f)) dst = get_string(j, f);
-  };
-  num("nu", p.nu);
-  num("tstar", p.tstar);
-  num("kstar", p.kstar);
-  num("mu", p.mu);
-  num("eps", p.eps);
-  str("law", p.law);
-  num("exponent", p.exponent);
-  str("damping", p.damping);
-  str("tangential", p.tangential);
-  str("friction", p.friction);
-  str("coulomb_cap", p.coulomb_cap);
-  str("torque_arm", p.torque_arm);
-  num("friction_alpha", p.friction_alpha);
-  num("friction_fref", p.friction_fref);
-  str("cohesion", p.cohesion);
-  num("cohesion_force", p.cohesion_force);
-  str("rolling", p.rolling);
-  num("rolling_mu", p.rolling_mu);
-  num("kt_ratio", p.kt_ratio);
-  if (j.contains("particles")) {
-    const long long n = get_integer(j, "particles");
-    if (n < 50 || n > 2000000)
-      throw ParamError("particles", "particles must be in [50, 2000000], got " + std::to_string(n));
-    p.particles = static_cast<int>(n);
-  }
-  num("polydispersity", p.polydispersity);
-  if (j.contains("seed")) {
-    const long long s = get_integer(j, "seed");
-    if (s < 0) throw ParamError("seed", "seed must be in [0, 2^63), got " + std::to_string(s));
-    p.seed = static_cast<std::uint64_t>(s);
-  }
-  num("target_se", p.target_se);
-  num("target_se_nu", p.target_se_nu);
-  num("max_strain", p.max_strain);
-  num("dt_fraction", p.dt_fraction);
-  num("growth_strain", p.growth_strain);
-  num("block_strain", p.block_strain);
-  if (j.contains("min_blocks")) {
-    const long long m = get_integer(j, "min_blocks");
-    p.min_blocks = static_cast<int>(std::clamp(m, -1LL, 100000LL));  // validate() names the range
-  }
-  num("skin", p.skin);
-  num("overlap_mean_limit", p.overlap_mean_limit);
-  num("overlap_max_limit", p.overlap_max_limit);
-  if (j.contains("threads"))
-    p.threads = static_cast<int>(std::clamp(get_integer(j, "threads"), -1LL, 100000LL));
   engine::validate(p);
   return p;
 }

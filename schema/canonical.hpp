@@ -23,4 +23,8 @@ engine::RunParams params_from_json(const nlohmann::json& j);
 // The names params_from_json accepts (every other name is refused, naming the field).
 const std::set<std::string>& run_param_fields();
 
+// The OpenAPI 3.0 schema object of run parameters (components.schemas.RunParameters), one
+// property per row of the parameter table that requests accept.
+nlohmann::json run_params_openapi();
+
 }  // namespace regimemap::schema

@@ -262,11 +262,11 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
        {{V::get,
          [](Api& a, R& r, const S& s, const Q&) { return a.get_run_file(r, s[1], s[2]); }}}},
       {{"calibrations"},
-       {{V::post, [](Api& a, R& r, const S& s, const Q&) { return ready(a.calibration(r, s)); }}}},
+       {{V::post, [](Api& a, R& r, const S& s, const Q&) { return a.calibration(r, s); }}}},
       {{"calibrations", "{}"},
-       {{V::get, [](Api& a, R& r, const S& s, const Q&) { return ready(a.calibration(r, s)); }}}},
+       {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.calibration(r, s); }}}},
       {{"calibrations", "{}", "{}"},
-       {{V::get, [](Api& a, R& r, const S& s, const Q&) { return ready(a.calibration(r, s)); }}}},
+       {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.calibration(r, s); }}}},
       {{"worker", "lease"},
        {{V::post, [](Api& a, R& r, const S&, const Q&) { return a.worker_lease(r); }}}},
       {{"worker", "heartbeat"},
@@ -305,9 +305,14 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
 }
 
 boost::asio::awaitable<Reply> Api::openapi(Request& req) {
+  // the compiled-in document, with the run parameters' schema made from the parameter table
   static const std::string doc = [] {
     for (auto& [name, text] : embedded::openapi_files())
-      if (name == "openapi.json") return text;
+      if (name == "openapi.json") {
+        nlohmann::json j = nlohmann::json::parse(text);
+        j["components"]["schemas"]["RunParameters"] = schema::run_params_openapi();
+        return j.dump(1);
+      }
     return std::string("{}");
   }();
   co_return text_response(req, 200, "application/json", doc);

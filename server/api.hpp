@@ -14,6 +14,7 @@
 #include <unordered_map>
 #include <variant>
 
+#include "server/blocking_pool.hpp"
 #include "server/calibrations.hpp"
 #include "server/db_thread.hpp"
 #include "server/metrics.hpp"
@@ -100,7 +101,8 @@ class Api {
   boost::asio::awaitable<Reply> route(Request& req);
   boost::asio::awaitable<Reply> openapi(Request& req);
   boost::asio::awaitable<Reply> post_point(Request& req);
-  Reply calibration(Request& req, const std::vector<std::string>& path);
+  boost::asio::awaitable<Reply> calibration(Request& req, const std::vector<std::string>& path);
+  Reply calibration_files(Request& req, const std::vector<std::string>& path);  // blocking
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> post_map(Request& req);
   boost::asio::awaitable<Reply> post_rheology(Request& req);
@@ -141,6 +143,8 @@ class Api {
   std::function<int()> workers_alive_;
   std::chrono::steady_clock::time_point started_;
   ResponseCache cache_;
+  // file and HDF5 reads of requests; last, so it is joined before the members its work uses
+  BlockingPool files_{2};
 };
 
 // True for a run key as the API accepts it: 64 lowercase hex digits.

@@ -87,7 +87,9 @@ boost::asio::awaitable<Reply> Api::get_run_timeseries(Request& req, const std::s
                    "run " + key + " is " + r->status + "; its time series exists once it is done");
   io::RunFileContents f;
   try {
-    f = io::read_run_file((cfg_.results_dir / r->h5_path).string());
+    auto read = files_.run(
+        [path = (cfg_.results_dir / r->h5_path).string()]() { return io::read_run_file(path); });
+    f = co_await std::move(read);
   } catch (const std::exception& e) {
     // the reader's message names the file's absolute path: the log gets it, the client not
     std::fprintf(stderr, "regimemap serve: run %s: %s\n", key.c_str(), e.what());

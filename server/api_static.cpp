@@ -31,7 +31,12 @@ using schema::Store;
 
 // ---- calibrations (a process each; see server/calibrations.hpp) ---------------------------
 
-Reply Api::calibration(Request& req, const std::vector<std::string>& s) {
+boost::asio::awaitable<Reply> Api::calibration(Request& req, const std::vector<std::string>& s) {
+  // starting one writes its data set and spawns a process; status and reports read files
+  co_return co_await files_.run([&]() -> Reply { return calibration_files(req, s); });
+}
+
+Reply Api::calibration_files(Request& req, const std::vector<std::string>& s) {
   if (!calibrations_)
     throw ApiError(404, "not_found", "path", "calibrations are not enabled on this server");
   if (s.size() == 1) return json_ok(req, 202, calibrations_->start(parse_body(req)));

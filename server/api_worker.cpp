@@ -127,13 +127,17 @@ boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api:
 boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned version,
                                                  bool keep_alive) {
   std::error_code ec;
-  const auto bytes = fs::file_size(u.part, ec);
-  char magic[8] = {};
-  {
-    std::ifstream f(u.part, std::ios::binary);
-    f.read(magic, sizeof magic);
-  }
-  if (u.kind != "xdmf" && (ec || std::string(magic, 8) != std::string("\x89HDF\r\n\x1a\n", 8))) {
+  auto head = files_.run([part = u.part]() {
+    std::error_code e;
+    const auto size = fs::file_size(part, e);
+    std::string magic(8, '\0');
+    std::ifstream f(part, std::ios::binary);
+    f.read(magic.data(), 8);
+    return std::make_pair(e ? std::uintmax_t(-1) : size, magic);
+  });
+  const auto [bytes, magic] = co_await std::move(head);
+  if (bytes == std::uintmax_t(-1)) ec = std::make_error_code(std::errc::io_error);
+  if (u.kind != "xdmf" && (ec || magic != std::string("\x89HDF\r\n\x1a\n", 8))) {
     fs::remove(u.part, ec);
     co_return error(version, keep_alive, 400, "invalid_parameter", "body",
                     "the body is not an HDF5 file");
@@ -163,7 +167,8 @@ boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned ve
   double strain = 0;
   std::string invalid;
   try {
-    const io::CheckpointInfo cp = io::inspect_checkpoint(u.part.string());
+    auto inspect = files_.run([part = u.part.string()]() { return io::inspect_checkpoint(part); });
+    const io::CheckpointInfo cp = co_await std::move(inspect);
     if (cp.key != u.key) invalid = "the checkpoint is of another run (or another engine version)";
     strain = cp.strain;
   } catch (const std::exception&) {
@@ -258,7 +263,8 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
   // lease). Before it becomes the run's result for good, the claim is checked; a result that
   // does not hold up is a failed attempt, and the run goes back to the queue.
   if (fs::exists(h5)) {
-    const std::string invalid = invalid_result(key, summary, h5);
+    auto check = files_.run([&]() { return invalid_result(key, summary, h5); });
+    const std::string invalid = co_await std::move(check);
     if (!invalid.empty()) {
       auto task =
           db_.run([=](Store& s) { return s.fail(key, token, "invalid result: " + invalid); });

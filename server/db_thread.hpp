@@ -16,6 +16,7 @@
 #include <type_traits>
 
 #include "schema/store.hpp"
+#include "server/hand_off.hpp"
 
 namespace regimemap::server {
 
@@ -33,28 +34,7 @@ class DbThread {
   // f's result, or with f's exception rethrown.
   template <class F>
   auto run(F f) -> asio::awaitable<std::invoke_result_t<F, schema::Store&>> {
-    using R = std::invoke_result_t<F, schema::Store&>;
-    static_assert(std::is_default_constructible_v<R>, "DbThread::run needs a default result");
-    return asio::async_initiate<decltype(asio::use_awaitable), void(std::exception_ptr, R)>(
-        [this, f = std::move(f)](auto handler) mutable {
-          auto ex = asio::get_associated_executor(handler);
-          auto work = asio::make_work_guard(ex);
-          asio::post(ioc_, [this, f = std::move(f), handler = std::move(handler),
-                            work = std::move(work)]() mutable {
-            std::exception_ptr e;
-            R r{};
-            try {
-              r = f(*store_);
-            } catch (...) {
-              e = std::current_exception();
-            }
-            auto ex2 = work.get_executor();
-            asio::post(ex2, [handler = std::move(handler), e, r = std::move(r)]() mutable {
-              std::move(handler)(e, std::move(r));
-            });
-          });
-        },
-        asio::use_awaitable);
+    return hand_off(ioc_.get_executor(), [this, f = std::move(f)]() mutable { return f(*store_); });
   }
 
   // Blocking form for code outside the network threads (start-up, shutdown).

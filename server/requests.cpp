@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "engine/param_table.hpp"
 #include "engine/params.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
@@ -198,8 +199,7 @@ schema::MapSpec map_from_request(const json& request, const std::string& version
       throw ParamError("mode", "mode must be a string, got " + body["mode"].dump());
     mode = body["mode"].get<std::string>();
   }
-  if (mode != "volume" && mode != "stress")
-    throw ParamError("mode", "mode must be volume or stress, got '" + mode + "'");
+  engine::mode_named(mode);  // the table's names, or 400 naming mode
   const std::string axis = mode == "volume" ? "nu" : "tstar";
   const std::string other = mode == "volume" ? "tstar" : "nu";
   if (body.contains(other))

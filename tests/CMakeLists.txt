@@ -3,7 +3,7 @@ include(GoogleTest)
 # Fast unit and physics tests (default run).
 add_executable(regimemap_unit_tests
   test_restitution.cpp test_collisions.cpp test_neighbor_list.cpp test_energy.cpp
-  test_lees_edwards.cpp test_steady_state.cpp test_params.cpp test_run_file.cpp
+  test_lees_edwards.cpp test_steady_state.cpp test_params.cpp test_param_table.cpp test_run_file.cpp
   test_contact_effects.cpp test_checkpoint.cpp test_structure.cpp)
 target_link_libraries(regimemap_unit_tests PRIVATE regimemap_io GTest::gtest GTest::gtest_main)
 gtest_discover_tests(regimemap_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)

@@ -4,11 +4,28 @@
 // repulsive (elastic + dashpot) load, which is what presses the asperities together.
 // F_c is set relative to the elastic force scale: cohesion = F_c / (k_n d^n).
 #pragma once
+#include <cmath>
+
+#include "engine/param_spec.hpp"
 
 namespace regimemap::engine::contact {
 
 struct CohesionConstant {
   static constexpr const char* name = "constant";
+  static std::vector<ParamSpec> coefficients() {
+    return {real_param("cohesion_force", &RunParams::cohesion_force,
+                       "constant cohesion: pull-off force F_c while surfaces touch")
+                .unit_of("k_n d^n")
+                .range(0, false, INFINITY, false)
+                .upper(
+                    [](const RunParams& p) {
+                      const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
+                      return std::pow(p.overlap_mean_limit, n);
+                    },
+                    "overlap_mean_limit^n (0.05^n by default)")
+                .why("the adhesive equilibrium overlap (F_c/k_n)^(1/n) must lie inside the "
+                     "overlap bound")};
+  }
   static constexpr bool active = true;
   double f_c = 0;  // pull-off force (simulation units)
   double pull_off() const { return f_c; }

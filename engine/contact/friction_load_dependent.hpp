@@ -9,11 +9,24 @@
 #include <cmath>
 
 #include "engine/contact/normal_state.hpp"
+#include "engine/param_spec.hpp"
 
 namespace regimemap::engine::contact {
 
 struct FrictionLoadDependent {
   static constexpr const char* name = "load_dependent";
+  static std::vector<ParamSpec> coefficients() {
+    return {real_param("friction_alpha", &RunParams::friction_alpha,
+                       "load_dependent friction: alpha in mu (F_n/F_ref)^(alpha-1)")
+                .range(0, true, 2, false)
+                .why("alpha = 1 is Coulomb; beyond 2 the friction force grows faster than F_n^2, "
+                     "outside any asperity model"),
+            real_param("friction_fref", &RunParams::friction_fref,
+                       "load_dependent friction: reference force F_ref at which mu applies")
+                .unit_of("k_n d^n")
+                .range(0, true, 1, false)
+                .why("a reference force beyond k_n d^n would need overlaps of a diameter")};
+  }
   double mu = 0;               // mu0: friction at the reference load
   double alpha = 1.0;          // load exponent of the friction force
   double f_ref = 1.0;          // reference normal force (simulation units)

@@ -1,13 +1,16 @@
-// Run-time names -> compiled contact model. A new sub-model is one header plus one line in the
-// matching dispatch below; validate() rejects combinations that make no physical sense.
+// Run-time names -> compiled contact model. A new sub-model is one header (its name, its
+// coefficients, its checks) plus one line in its slot's list and one in the dispatch below;
+// validate() rejects names not listed and combinations that make no physical sense.
 #pragma once
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "engine/contact/cohesion_constant.hpp"
 #include "engine/contact/cohesion_none.hpp"
 #include "engine/contact/contact_model.hpp"
+#include "engine/contact/contact_spec.hpp"
 #include "engine/contact/damping_linear.hpp"
 #include "engine/contact/damping_tsuji.hpp"
 #include "engine/contact/friction_coulomb.hpp"
@@ -19,56 +22,75 @@
 #include "engine/contact/rolling_none.hpp"
 #include "engine/contact/tangential_linear_history.hpp"
 #include "engine/contact/tangential_mindlin.hpp"
+#include "engine/param_spec.hpp"
 #include "engine/params.hpp"
 
 namespace regimemap::engine::contact {
 
-// Fully resolved contact description (names and numbers) for one run.
-struct ContactSpec {
-  std::string normal = "linear";
-  std::string damping = "linear";
-  std::string tangential = "linear_history";
-  std::string friction = "coulomb";
-  std::string coulomb_cap =
-      "abs";              // coulomb: slider load |F_n| ("abs") or max(F_n, 0) ("positive")
-  double k = 1e5;         // k_n
-  double exponent = 1.0;  // n
-  double alpha = 0.0;     // damping coefficient from restitution
-  double kappa = 2.0 / 7.0;
-  double mu = 0.5;
-  std::string cohesion = "none";
-  std::string rolling = "none";
-  double friction_alpha = 1.0;  // load_dependent: exponent of the friction force
-  double friction_fref = 1.0;   // load_dependent: reference force (simulation units)
-  double cohesion_force = 0.0;  // constant: pull-off force (simulation units)
-  double rolling_mu = 0.0;      // constant_torque: rolling friction coefficient
-};
-
 using SpecError = ParamError;
 
+// The sub-models of one slot, in the order users see them. Each declares its name, and may
+// declare its own coefficients (static coefficients(): rows of the parameter table) and its own
+// check of the resolved contact (static check(const ContactSpec&)).
+template <class... Models>
+struct SubModels {
+  static std::vector<std::string> names() { return {Models::name...}; }
+  // every coefficient of the slot's sub-models, owned by "<slot> <sub-model>"
+  static std::vector<ParamSpec> coefficients(const std::string& slot) {
+    std::vector<ParamSpec> out;
+    (add_coefficients<Models>(slot, out), ...);
+    return out;
+  }
+  // the chosen sub-model's own check; the name itself must be one of names()
+  static void check(const std::string& field, const std::string& chosen, const ContactSpec& s) {
+    bool known = false;
+    ((chosen == Models::name ? (known = true, check_one<Models>(s)) : void()), ...);
+    if (!known)
+      throw SpecError(field, field + " must be one of " + joined() + "; got '" + chosen + "'");
+  }
+  static std::string joined() {
+    std::string out;
+    for (const std::string& n : names()) out += (out.empty() ? "" : ", ") + n;
+    return out;
+  }
+
+ private:
+  template <class M>
+  static void add_coefficients(const std::string& slot, std::vector<ParamSpec>& out) {
+    if constexpr (requires { M::coefficients(); })
+      for (ParamSpec c : M::coefficients()) out.push_back(c.owned_by(slot + " " + M::name));
+  }
+  template <class M>
+  static void check_one(const ContactSpec& s) {
+    if constexpr (requires { M::check(s); }) M::check(s);
+  }
+};
+
+// The registry: one line per sub-model. The dispatch below turns the chosen names into types.
+using NormalModels = SubModels<NormalLinear, NormalHertz, NormalPower>;
+using DampingModels = SubModels<DampingLinear, DampingTsuji>;
+using TangentialModels = SubModels<TangentialLinearHistory, TangentialMindlin>;
+using FrictionModels = SubModels<FrictionCoulomb, FrictionLoadDependent>;
+using CohesionModels = SubModels<CohesionNone, CohesionConstant>;
+using RollingModels = SubModels<RollingNone, RollingConstantTorque>;
+inline const std::vector<std::string> kCoulombCaps = {"abs", "positive"};
+
+// Names known, and the chosen sub-models' own checks (such as Hertz with linear damping).
 inline void validate(const ContactSpec& s) {
-  if (s.normal != "linear" && s.normal != "hertz" && s.normal != "power")
-    throw SpecError("law", "law must be one of linear, hertz, power; got '" + s.normal + "'");
-  if (s.damping != "linear" && s.damping != "tsuji")
-    throw SpecError("damping", "damping must be linear or tsuji; got '" + s.damping + "'");
-  if (s.damping == "linear" && s.exponent != 1.0)
-    throw SpecError("damping",
-                    "damping 'linear' with exponent != 1 makes restitution depend on impact speed; "
-                    "use 'tsuji'");
-  if (s.tangential != "linear_history" && s.tangential != "mindlin")
-    throw SpecError("tangential",
-                    "tangential must be linear_history or mindlin; got '" + s.tangential + "'");
-  if (s.coulomb_cap != "abs" && s.coulomb_cap != "positive")
+  NormalModels::check("law", s.normal, s);
+  DampingModels::check("damping", s.damping, s);
+  TangentialModels::check("tangential", s.tangential, s);
+  FrictionModels::check("friction", s.friction, s);
+  if (s.coulomb_cap != kCoulombCaps[0] && s.coulomb_cap != kCoulombCaps[1])
     throw SpecError("coulomb_cap",
-                    "coulomb_cap must be abs or positive; got '" + s.coulomb_cap + "'");
-  if (s.friction != "coulomb" && s.friction != "load_dependent")
-    throw SpecError("friction",
-                    "friction must be coulomb or load_dependent; got '" + s.friction + "'");
-  if (s.cohesion != "none" && s.cohesion != "constant")
-    throw SpecError("cohesion", "cohesion must be none or constant; got '" + s.cohesion + "'");
-  if (s.rolling != "none" && s.rolling != "constant_torque")
-    throw SpecError("rolling", "rolling must be none or constant_torque; got '" + s.rolling + "'");
+                    "coulomb_cap must be one of abs, positive; got '" + s.coulomb_cap + "'");
+  CohesionModels::check("cohesion", s.cohesion, s);
+  RollingModels::check("rolling", s.rolling, s);
 }
+
+// The parameter-table rows of the contact: each slot's choice and its sub-models' coefficients,
+// in the order the slots compose (engine/param_table.cpp places them among the other rows).
+std::vector<ParamSpec> contact_params();
 
 namespace detail {
 // Each pick_* resolves one slot and hands the chosen types on; the last builds the model.
@@ -76,7 +98,7 @@ namespace detail {
 // is instantiated, which keeps the number of compiled force loops (and build time) down.
 template <class N, class D, class T, class F, class C, class Fn>
 auto pick_rolling(const ContactSpec& s, N n, D d, T t, F f, C c, Fn&& fn) {
-  if (s.rolling == "constant_torque") {
+  if (s.rolling == RollingConstantTorque::name) {
     RollingConstantTorque r;
     r.mu_r = s.rolling_mu;
     return fn(ContactModel<N, D, T, F, C, RollingConstantTorque>{n, d, t, f, c, r});
@@ -85,7 +107,7 @@ auto pick_rolling(const ContactSpec& s, N n, D d, T t, F f, C c, Fn&& fn) {
 }
 template <class N, class D, class T, class F, class Fn>
 auto pick_cohesion(const ContactSpec& s, N n, D d, T t, F f, Fn&& fn) {
-  if (s.cohesion == "constant") {
+  if (s.cohesion == CohesionConstant::name) {
     CohesionConstant c;
     c.f_c = s.cohesion_force;
     return pick_rolling(s, n, d, t, f, c, fn);
@@ -94,23 +116,23 @@ auto pick_cohesion(const ContactSpec& s, N n, D d, T t, F f, Fn&& fn) {
 }
 template <class N, class D, class T, class Fn>
 auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
-  if (s.friction == "load_dependent") {
+  if (s.friction == FrictionLoadDependent::name) {
     FrictionLoadDependent f;
     f.mu = s.mu;
     f.alpha = s.friction_alpha;
     f.f_ref = s.friction_fref;
-    f.load_magnitude = s.coulomb_cap == "abs";
+    f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
     return pick_cohesion(s, n, d, t, f, fn);
   }
   FrictionCoulomb f;
   f.mu = s.mu;
-  f.load_magnitude = s.coulomb_cap == "abs";
+  f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
   return pick_cohesion(s, n, d, t, f, fn);
 }
 template <class N, class D, class Fn>
 auto pick_tangential(const ContactSpec& s, N n, D d, Fn&& fn) {
   if constexpr (!std::is_same_v<N, NormalLinear>) {
-    if (s.tangential == "mindlin") {
+    if (s.tangential == TangentialMindlin::name) {
       TangentialMindlin t;
       t.kappa = s.kappa;
       return pick_friction(s, n, d, t, fn);
@@ -136,10 +158,11 @@ auto pick_damping(const ContactSpec& s, N n, Fn&& fn) {
 template <class Fn>
 auto with_contact_model(const ContactSpec& s, Fn&& fn) {
   validate(s);
-  if (s.normal == "hertz") return detail::pick_damping(s, NormalHertz{s.k}, fn);
-  if (s.normal == "power" && s.exponent == 1.0)
+  if (s.normal == NormalHertz::name) return detail::pick_damping(s, NormalHertz{s.k}, fn);
+  if (s.normal == NormalPower::name && s.exponent == 1.0)
     return detail::pick_damping(s, NormalLinear{s.k}, fn);
-  if (s.normal == "power") return detail::pick_damping(s, NormalPower{s.k, s.exponent}, fn);
+  if (s.normal == NormalPower::name)
+    return detail::pick_damping(s, NormalPower{s.k, s.exponent}, fn);
   return detail::pick_damping(s, NormalLinear{s.k}, fn);
 }
 

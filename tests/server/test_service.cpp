@@ -161,12 +161,20 @@ TEST(Service, OpenApiDescribesEveryRunParameterTheServerTakes) {
       EXPECT_EQ(bad.status, 400) << field;
       EXPECT_EQ(bad.json().value("field", ""), field) << bad.body;
     }
-    for (const char* bound : {"maximum", "exclusiveMaximum"}) {
-      if (!p.contains(bound) || field == "threads") continue;
-      const double past = p[bound].get<double>() * 1.5 + (p[bound].get<double>() == 0 ? 1 : 0);
+    // OpenAPI 3.0 bounds: minimum/maximum, open where exclusiveMinimum/Maximum is true
+    std::vector<double> past;
+    if (p.contains("maximum") && field != "seed")
+      past.push_back(p.value("exclusiveMaximum", false) ? p["maximum"].get<double>()
+                                                        : p["maximum"].get<double>() * 1.5 + 1);
+    if (p.contains("minimum"))
+      past.push_back(p.value("exclusiveMinimum", false) ? p["minimum"].get<double>()
+                                                        : p["minimum"].get<double>() - 1);
+    for (const double v : past) {
+      // the exponent is the power law's own coefficient (the other laws imply theirs)
+      const json extra = field == "exponent" ? json{{"law", "power"}} : json::object();
       const HttpResponse bad =
-          post(p["type"] == "integer" ? json(static_cast<long long>(past)) : json(past), {});
-      EXPECT_EQ(bad.status, 400) << field << " = " << past << ": " << bad.body;
+          post(p["type"] == "integer" ? json(static_cast<long long>(v)) : json(v), extra);
+      EXPECT_EQ(bad.status, 400) << field << " = " << v << ": " << bad.body;
       EXPECT_EQ(bad.json().value("field", ""), field) << bad.body;
     }
   }
