@@ -242,7 +242,9 @@ TEST(ParamTable, EveryValueTheEngineRefusesRequestsRefuseNamingTheField) {
     } else {
       bad.push_back(s.lo_open ? json(s.lo) : json(s.lo - 1));
       const double hi = upper_of(s, base);
-      if (std::isfinite(hi)) bad.push_back(s.hi_open ? hi : 1.5 * hi + 1);
+      // (2^63, the seed's bound, is no JSON integer a request can send)
+      if (std::isfinite(hi) && s.kind != ParamKind::seed)
+        bad.push_back(s.hi_open ? hi : 1.5 * hi + 1);
     }
     for (const json& v : bad) {
       engine::RunParams p = base;
@@ -286,7 +288,7 @@ TEST(ParamTable, EveryValueTheEngineRefusesRequestsRefuseNamingTheField) {
   } catch (const engine::ParamError& e) {
     EXPECT_EQ(e.field, "damping");
   }
-  EXPECT_GE(refused, 55);
+  EXPECT_EQ(refused, 62);  // 46 bounds and 16 names
 }
 
 // The t* bound is one rule (1.15 overlap_mean_limit^n), stated the same way everywhere.
