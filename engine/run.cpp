@@ -144,14 +144,14 @@ Start random_start(const RunParams& prm, double skin) {
 
 }  // namespace detail
 
-std::unique_ptr<ShearCell> start_shear_cell(const RunParams& prm) {
+std::vector<SteadyShearTiming> time_steady_shear(const RunParams& prm, const TimingPlan& plan) {
   validate(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, law_exponent(prm));
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::cell_hertz(prm, spec);
-  if (spec.normal == "power" && spec.exponent != 1.0) return detail::cell_power(prm, spec);
-  return detail::cell_linear(prm, spec);
+  if (spec.normal == "hertz") return detail::time_hertz(prm, spec, plan);
+  if (spec.normal == "power" && spec.exponent != 1.0) return detail::time_power(prm, spec, plan);
+  return detail::time_linear(prm, spec, plan);
 }
 
 // OpenMP's per-step synchronisation costs more than it saves below ~1500 particles a thread.

@@ -8,8 +8,9 @@ RunResult run_hertz(const RunParams& p, const contact::ContactSpec& s, const Run
   return run_normal(contact::NormalHertz{s.k}, p, s, h, resume);
 }
 
-std::unique_ptr<ShearCell> cell_hertz(const RunParams& p, const contact::ContactSpec& s) {
-  return cell_normal(contact::NormalHertz{s.k}, p, s);
+std::vector<SteadyShearTiming> time_hertz(const RunParams& p, const contact::ContactSpec& s,
+                                          const TimingPlan& plan) {
+  return time_normal(contact::NormalHertz{s.k}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail

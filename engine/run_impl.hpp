@@ -5,8 +5,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <memory>
+#include <numeric>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "engine/contact/registry.hpp"
@@ -511,43 +512,99 @@ RunResult run_with_model(const Model& model, const RunParams& prm, const contact
   }
 }
 
-// The ShearCell of one compiled model.
-template <class Model>
-class ShearCellOf final : public ShearCell {
- public:
-  ShearCellOf(ShearSimulation<Model> sim, int particles)
-      : sim_(std::move(sim)), particles_(particles) {}
-  void step(long steps) override {
-    for (long s = 0; s < steps; ++s) sim_.step();
-  }
-  void set_threads(int threads) override { sim_.set_threads(threads); }
-  std::unique_ptr<ShearCell> clone() const override { return std::make_unique<ShearCellOf>(*this); }
-  long neighbor_builds() const override { return sim_.nl.builds; }
-  double time_step() const override { return sim_.set.dt; }
-  double shear_rate() const override { return sim_.box.shear_rate; }
-  double pairs_per_particle() const override {
-    return double(sim_.nl.nbr.size()) / double(particles_);
-  }
-  double measured_coordination() override {
-    Sample smp;
-    sim_.step_measured(smp);
-    return smp.coordination;
-  }
-
- private:
-  ShearSimulation<Model> sim_;
-  int particles_;
-};
-
-template <class Model>
-std::unique_ptr<ShearCell> cell_with_model(const Model& model, const RunParams& prm,
-                                           const contact::ContactSpec& spec) {
-  Started<Model> su = start_up(model, prm, spec, {});
-  return std::make_unique<ShearCellOf<Model>>(std::move(su.sim), prm.particles);
+// Median of a non-empty sample.
+inline double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
 }
 
-// Runs (or starts a cell) with the damping, tangential, friction, cohesion and rolling slots
-// resolved for one normal law.
+template <class Model>
+std::vector<SteadyShearTiming> time_with_model(const Model& model, const RunParams& prm,
+                                               const contact::ContactSpec& spec,
+                                               const TimingPlan& plan) {
+  const std::vector<int>& threads = plan.threads;
+  const long steps = plan.steps;
+  using clock = std::chrono::steady_clock;
+  Started<Model> su = start_up(model, prm, spec, {});
+  ShearSimulation<Model>& sim = su.sim;
+  const long warm =
+      static_cast<long>(std::ceil(plan.warmup_strain / (sim.box.shear_rate * sim.set.dt)));
+  for (long s = 0; s < warm; ++s) sim.step();
+  // The thread counts take turns in rounds of short blocks, so a slow spell of a shared machine
+  // falls on all of them alike and the ratios of one round compare like with like.
+  const int rounds = static_cast<int>(std::clamp(steps / 200, 1L, 5L));
+  const long block = std::max(1L, steps / rounds);
+  const long settle = std::max(1L, block / 10);  // caches and thread pool after a switch
+  const int copies = *std::max_element(threads.begin(), threads.end());
+  // as many independent one-thread copies as the largest thread count, run at once: their
+  // combined rate over one copy's is the best speed-up this machine can give (cores that
+  // slow each other down, shared caches, a host's other tenants), with no sharing of data
+  if (plan.before_copies) plan.before_copies();
+  std::vector<ShearSimulation<Model>> twins;
+  if (copies > 1) twins.assign(copies, sim);
+  for (auto& t : twins) t.set_threads(1);
+  std::vector<std::vector<double>> sec(threads.size());
+  std::vector<double> sec_copies;
+  std::vector<long> builds(threads.size(), 0);
+  Sample smp;
+  for (int r = 0; r < rounds; ++r) {
+    for (std::size_t q = 0; q < threads.size(); ++q) {
+      sim.set_threads(threads[q]);
+      for (long s = 0; s < settle; ++s) sim.step();
+      const long builds0 = sim.nl.builds;
+      const auto t0 = clock::now();
+      for (long s = 0; s < block; ++s) sim.step();
+      sec[q].push_back(std::chrono::duration<double>(clock::now() - t0).count());
+      builds[q] += sim.nl.builds - builds0;
+    }
+    if (copies > 1) {
+      for (auto& t : twins)
+        for (long s = 0; s < settle; ++s) t.step();
+      const auto t0 = clock::now();
+      std::vector<std::thread> run;
+      for (auto& t : twins)
+        run.emplace_back([&t, block] {
+          for (long s = 0; s < block; ++s) t.step();
+        });
+      for (auto& th : run) th.join();
+      sec_copies.push_back(std::chrono::duration<double>(clock::now() - t0).count());
+    }
+  }
+  sim.step_measured(smp);
+  const auto one = std::find(threads.begin(), threads.end(), 1);
+  std::vector<SteadyShearTiming> out;
+  for (std::size_t q = 0; q < threads.size(); ++q) {
+    SteadyShearTiming t;
+    t.threads = threads[q];
+    t.steps = block * rounds;
+    t.rounds = rounds;
+    t.seconds = std::accumulate(sec[q].begin(), sec[q].end(), 0.0);
+    const double per = 1e9 / (double(block) * prm.particles);
+    t.ns_per_particle_step = per * median_of(sec[q]);
+    t.ns_per_particle_step_best = per * *std::min_element(sec[q].begin(), sec[q].end());
+    if (one != threads.end() && threads[q] > 1) {
+      std::vector<double> ratio, ceiling;
+      const auto& s1 = sec[one - threads.begin()];
+      for (int r = 0; r < rounds; ++r) ratio.push_back(s1[r] / sec[q][r]);
+      t.speedup = median_of(ratio);
+      if (threads[q] == copies) {
+        for (int r = 0; r < rounds; ++r) ceiling.push_back(copies * s1[r] / sec_copies[r]);
+        t.speedup_ceiling = median_of(ceiling);
+      }
+    }
+    t.steps_per_neighbor_build =
+        builds[q] > 0 ? double(t.steps) / double(builds[q]) : double(t.steps);
+    t.coordination = smp.coordination;
+    t.pairs_per_particle = double(sim.nl.nbr.size()) / prm.particles;
+    t.dt = sim.set.dt;
+    out.push_back(t);
+  }
+  return out;
+}
+
+// Runs (or times) with the damping, tangential, friction, cohesion and rolling slots resolved
+// for one normal law.
 template <class Normal>
 RunResult run_normal(const Normal& normal, const RunParams& prm, const contact::ContactSpec& spec,
                      const RunHooks& hooks, const RunCheckpoint* resume) {
@@ -556,10 +613,11 @@ RunResult run_normal(const Normal& normal, const RunParams& prm, const contact::
   });
 }
 template <class Normal>
-std::unique_ptr<ShearCell> cell_normal(const Normal& normal, const RunParams& prm,
-                                       const contact::ContactSpec& spec) {
+std::vector<SteadyShearTiming> time_normal(const Normal& normal, const RunParams& prm,
+                                           const contact::ContactSpec& spec,
+                                           const TimingPlan& plan) {
   return contact::detail::pick_damping(
-      spec, normal, [&](const auto& model) { return cell_with_model(model, prm, spec); });
+      spec, normal, [&](const auto& model) { return time_with_model(model, prm, spec, plan); });
 }
 
 RunResult run_linear(const RunParams&, const contact::ContactSpec&, const RunHooks&,
@@ -568,8 +626,11 @@ RunResult run_hertz(const RunParams&, const contact::ContactSpec&, const RunHook
                     const RunCheckpoint*);
 RunResult run_power(const RunParams&, const contact::ContactSpec&, const RunHooks&,
                     const RunCheckpoint*);
-std::unique_ptr<ShearCell> cell_linear(const RunParams&, const contact::ContactSpec&);
-std::unique_ptr<ShearCell> cell_hertz(const RunParams&, const contact::ContactSpec&);
-std::unique_ptr<ShearCell> cell_power(const RunParams&, const contact::ContactSpec&);
+std::vector<SteadyShearTiming> time_linear(const RunParams&, const contact::ContactSpec&,
+                                           const TimingPlan&);
+std::vector<SteadyShearTiming> time_hertz(const RunParams&, const contact::ContactSpec&,
+                                          const TimingPlan&);
+std::vector<SteadyShearTiming> time_power(const RunParams&, const contact::ContactSpec&,
+                                          const TimingPlan&);
 
 }  // namespace regimemap::engine::detail

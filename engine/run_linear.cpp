@@ -8,8 +8,9 @@ RunResult run_linear(const RunParams& p, const contact::ContactSpec& s, const Ru
   return run_normal(contact::NormalLinear{s.k}, p, s, h, resume);
 }
 
-std::unique_ptr<ShearCell> cell_linear(const RunParams& p, const contact::ContactSpec& s) {
-  return cell_normal(contact::NormalLinear{s.k}, p, s);
+std::vector<SteadyShearTiming> time_linear(const RunParams& p, const contact::ContactSpec& s,
+                                           const TimingPlan& plan) {
+  return time_normal(contact::NormalLinear{s.k}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail

@@ -8,8 +8,9 @@ RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const Run
   return run_normal(contact::NormalPower{s.k, s.exponent}, p, s, h, resume);
 }
 
-std::unique_ptr<ShearCell> cell_power(const RunParams& p, const contact::ContactSpec& s) {
-  return cell_normal(contact::NormalPower{s.k, s.exponent}, p, s);
+std::vector<SteadyShearTiming> time_power(const RunParams& p, const contact::ContactSpec& s,
+                                          const TimingPlan& plan) {
+  return time_normal(contact::NormalPower{s.k, s.exponent}, p, s, plan);
 }
 
 }  // namespace regimemap::engine::detail
