@@ -16,17 +16,15 @@ using engine::ParamError;
 using engine::RunParams;
 using nlohmann::json;
 
-namespace {
-json to_json(const engine::ParamValue& v) {
+json param_value_json(const engine::ParamValue& v) {
   return std::visit([](const auto& x) { return json(x); }, v);
 }
-}  // namespace
 
 json canonical_params(const RunParams& p) {
   json j = json::object();
   for (const engine::ParamSpec& s : engine::param_table())
     if (s.in_key && engine::used_in_mode(s, p.mode))
-      j[s.name] = to_json(engine::canonical_value(s, p));
+      j[s.name] = param_value_json(engine::canonical_value(s, p));
   return j;
 }
 

@@ -5,6 +5,7 @@
 #include <set>
 #include <string>
 
+#include "engine/param_spec.hpp"
 #include "engine/params.hpp"
 
 namespace regimemap::schema {
@@ -12,6 +13,8 @@ namespace regimemap::schema {
 // Every parameter that changes results, with defaults filled in and names resolved; the
 // thread count is left out (results are statistically equivalent across thread counts).
 nlohmann::json canonical_params(const engine::RunParams& p);
+// One parameter's value as JSON (a number, integer, unsigned seed or name).
+nlohmann::json param_value_json(const engine::ParamValue& v);
 std::string canonical_params_string(const engine::RunParams& p);  // compact, sorted keys
 std::string run_key(const engine::RunParams& p, const std::string& engine_version);
 std::string sha256_hex(const std::string& data);

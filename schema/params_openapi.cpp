@@ -12,10 +12,6 @@ using nlohmann::json;
 
 namespace {
 
-json value_json(const engine::ParamValue& v) {
-  return std::visit([](const auto& x) { return json(x); }, v);
-}
-
 json property(const engine::ParamSpec& s) {
   json p;
   std::string d = s.help;
@@ -57,7 +53,7 @@ json property(const engine::ParamSpec& s) {
       std::get<std::string>(dv).empty())
     d += "; default: " + s.default_rule;
   else if (!s.required)
-    p["default"] = value_json(dv);
+    p["default"] = param_value_json(dv);
   if (!s.reason.empty()) d += " (" + s.reason + ")";
   if (s.mode != engine::ParamMode::any)
     d += std::string("; ") + (s.mode == engine::ParamMode::volume ? "volume" : "stress") +
