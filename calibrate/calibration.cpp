@@ -192,6 +192,7 @@ class Calibrator {
     bo.cache_dir = opt_.cache_dir;
     bo.jobs = std::max(1, opt_.jobs);
     bo.runner = opt_.runner;
+    bo.elsewhere = opt_.elsewhere;
     const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
     bo.progress = [&](const regime::BatchProgress& bp) {
       if (!opt_.progress || !bp.run_finished) return;
@@ -1484,6 +1485,7 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
     regime::BatchOptions bo;
     bo.cache_dir = options.cache_dir;
     bo.runner = options.runner;
+    bo.elsewhere = options.elsewhere;
     const regime::BatchResult res = regime::run_batch({rp}, bo);
     if (!res.summaries.empty() && res.summaries[0].status != "failed")
       tau_ref = res.summaries[0].stress.yy * engine::stress_unit_pa(data.material, g);

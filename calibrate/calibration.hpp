@@ -2,7 +2,8 @@
 // residual against covariates, fits of the base parameter (mu) and of each candidate effect
 // (Levenberg-Marquardt on log residuals, finite-difference sensitivities from runs with common
 // random numbers), choice by information criterion and held-out error, and the report as JSON.
-// Runs go through regime::run_batch, so they are cached on disk and run J at a time.
+// Runs go through regime::run_batch, so they are cached on disk and run J at a time, or go to a
+// server's queue (CalibrationOptions::elsewhere).
 #pragma once
 #include <cstdint>
 #include <functional>
@@ -56,6 +57,8 @@ struct CalibrationOptions {
   double adopt_min_parameter_z = 2.0;    // and the effect's parameter this many s.e. from "off"
   std::function<void(const CalibrationProgress&)> progress;
   regime::Runner runner;  // empty: the engine
+  // set: the runs go there instead (a server's queue: worker/service_runs.hpp), jobs unused
+  regime::RunElsewhere elsewhere;
 };
 
 // Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the

@@ -2,6 +2,7 @@
 // regimemap synthesize: a measured-data file made by the engine with a hidden effect (tests,
 // examples), so the calibration can be checked against a known answer.
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -14,6 +15,7 @@
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "engine/units.hpp"
+#include "worker/service_runs.hpp"
 
 namespace regimemap::cli {
 
@@ -50,6 +52,7 @@ void add_calibrate_command(CLI::App& app) {
   auto progress_file = std::make_shared<std::string>();
   auto plan = std::make_shared<calibrate::PlanOptions>();
   auto planning = std::make_shared<bool>(false);
+  auto service = std::make_shared<worker::ServiceRunsOptions>();
   CLI::App* c = app.add_subcommand(
       "calibrate", "compare simulations with measured data, find and fit the missing effect");
   c->add_option("data", *data, "measured data CSV (format: docs/CALIBRATION.md)")->required();
@@ -74,8 +77,19 @@ void add_calibrate_command(CLI::App& app) {
   c->add_option("--heldout", opt->heldout,
                 "auto (the data's heldout column, else every third row) or none")
       ->capture_default_str();
-  c->add_option("--jobs", opt->jobs, "concurrent runs (default: cores)");
-  c->add_option("--cache", opt->cache_dir, "run summary cache (default: OUT/runs)");
+  CLI::Option* jobs = c->add_option("--jobs", opt->jobs, "concurrent runs (default: cores)");
+  c->add_option("--cache", opt->cache_dir,
+                "run summary cache (default: OUT/runs; with --server: none, the server's cache)");
+  c->add_option("--server", service->server,
+                "a regimemap server, e.g. http://127.0.0.1:8080: the runs go to its queue, its "
+                "workers run them and its cache answers what it has (default: run here)")
+      ->excludes(jobs);
+  c->add_option("--token", service->token,
+                "bearer token of the server (default: $REGIMEMAP_TOKEN)");
+  c->add_option("--priority", service->priority,
+                "queue priority of the runs with --server: map, calibration or point")
+      ->check(CLI::IsMember({"map", "calibration", "point"}))
+      ->capture_default_str();
   c->add_flag("--plan", *planning,
               "instead of calibrating: propose the rows (nu, shear rate, stress-mode tau0) that "
               "would best separate the candidates, from a pilot of the data's material "
@@ -89,11 +103,21 @@ void add_calibrate_command(CLI::App& app) {
   c->add_flag("--quiet", *quiet, "no progress on stderr");
   c->add_option("--progress-file", *progress_file,
                 "keep the latest progress as JSON in this file (the server polls it)");
-  c->callback([opt, data, out, cands, quiet, progress_file, plan, planning]() {
+  c->callback([opt, data, out, cands, quiet, progress_file, plan, planning, service]() {
     const calibrate::Dataset d = calibrate::read_dataset(*data);
     if (!cands->empty()) opt->candidates = split_list(*cands);
     if (opt->jobs <= 0) opt->jobs = default_jobs();
-    if (opt->cache_dir.empty()) opt->cache_dir = *out + "/runs";
+    if (!service->server.empty()) {
+      if (service->token.empty())
+        if (const char* t = std::getenv("REGIMEMAP_TOKEN")) service->token = t;
+      try {
+        opt->elsewhere = worker::service_runs(*service);
+      } catch (const std::invalid_argument& e) {
+        throw engine::ParamError("server", e.what());
+      }
+    } else if (opt->cache_dir.empty()) {
+      opt->cache_dir = *out + "/runs";
+    }
     if (opt->particles < 50)
       throw engine::ParamError("particles",
                                "particles must be >= 50, got " + std::to_string(opt->particles));

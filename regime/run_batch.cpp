@@ -142,6 +142,38 @@ BatchResult run_batch(const std::vector<RunParams>& runs, const BatchOptions& op
   std::stable_sort(todo.begin(), todo.end(),
                    [&](std::size_t a, std::size_t b) { return w[a] > w[b]; });
 
+  // a finished run: cached (unless cancelled, or the engine threw) and counted
+  auto finish = [&](std::size_t d, RunSummary s, bool cacheable, bool from_cache = false) {
+    if (s.status == "failed" && s.reason == "cancelled") cacheable = false;
+    if (cacheable && !opt.cache_dir.empty()) write_cached(opt.cache_dir, res.keys[rep[d]], s);
+    std::lock_guard<std::mutex> lk(mu);
+    out[d] = std::move(s);
+    frac[d] = 0;
+    done_cost += w[d];
+    ++pr.done;
+    ++(from_cache ? pr.cached : pr.executed);
+    if (out[d].status == "failed") ++pr.failed;
+    report(true);
+  };
+
+  if (opt.elsewhere && !todo.empty()) {
+    std::vector<RunParams> there;
+    for (std::size_t d : todo) there.push_back(runs[rep[d]]);
+    std::vector<bool> seen(todo.size(), false);
+    const std::vector<RunSummary> got =
+        opt.elsewhere(there, [&](std::size_t t, const RunSummary& s, bool from_cache) {
+          if (t >= todo.size() || seen[t]) return;
+          seen[t] = true;
+          finish(todo[t], s, true, from_cache);
+        });
+    if (got.size() != todo.size())
+      throw std::runtime_error("the runs' executor returned " + std::to_string(got.size()) +
+                               " summaries for " + std::to_string(todo.size()) + " runs");
+    for (std::size_t t = 0; t < todo.size(); ++t)
+      if (!seen[t]) finish(todo[t], got[t], true);
+    todo.clear();
+  }
+
   const Runner runner =
       opt.runner ? opt.runner : [](const RunParams& p, const engine::RunHooks& h) {
         return engine::run_point(p, h).summary;
@@ -174,16 +206,7 @@ BatchResult run_batch(const std::vector<RunParams>& runs, const BatchOptions& op
         s.reason = std::string("engine error: ") + e.what();
         cacheable = false;
       }
-      if (s.status == "failed" && s.reason == "cancelled") cacheable = false;
-      if (cacheable && !opt.cache_dir.empty()) write_cached(opt.cache_dir, res.keys[rep[d]], s);
-      std::lock_guard<std::mutex> lk(mu);
-      out[d] = std::move(s);
-      frac[d] = 0;
-      done_cost += w[d];
-      ++pr.done;
-      ++pr.executed;
-      if (out[d].status == "failed") ++pr.failed;
-      report(true);
+      finish(d, std::move(s), cacheable);
     }
   };
   const int jobs = std::max(1, std::min<int>(opt.jobs, static_cast<int>(todo.size())));

@@ -24,13 +24,24 @@ struct BatchProgress {
 
 using Runner = std::function<engine::RunSummary(const engine::RunParams&, const engine::RunHooks&)>;
 
+// Runs the runs somewhere else: the service's queue, so its workers (local, remote, Slurm) run
+// them and its cache serves them (worker/service_runs.hpp). Given the runs the local cache did
+// not have, it returns their summaries in the same order and calls finished(i, summary,
+// from_cache) as each run ends (calls serialised; from_cache: it was done there before it was
+// asked for); it throws when they cannot be had (the service gone for good, or running another
+// engine version).
+using FinishedRun = std::function<void(std::size_t, const engine::RunSummary&, bool)>;
+using RunElsewhere = std::function<std::vector<engine::RunSummary>(
+    const std::vector<engine::RunParams>&, const FinishedRun&)>;
+
 struct BatchOptions {
   std::string cache_dir;  // empty: no cache
   int jobs = 1;           // concurrent runs
   // Called after every finished run and about twice a second while runs progress; calls are
   // serialised (never concurrent) but come from the worker threads.
   std::function<void(const BatchProgress&)> progress;
-  Runner runner;  // empty: engine::run_point
+  Runner runner;           // empty: engine::run_point
+  RunElsewhere elsewhere;  // set: the runs go there, not to this process (jobs, runner unused)
 };
 
 struct BatchResult {

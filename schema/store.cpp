@@ -791,6 +791,22 @@ SubmitResult Store::submit_point(const PointSpec& spec, Priority priority) {
   return res;
 }
 
+std::vector<RunRecord> Store::submit_runs(const std::vector<RunSpec>& runs, Priority priority) {
+  Impl& i = *impl_;
+  std::vector<RunRecord> out;
+  {
+    Impl::Txn t(i);
+    std::vector<const RunSpec*> ptrs;
+    for (const RunSpec& r : runs) ptrs.push_back(&r);
+    i.check_capacity(ptrs);
+    for (const RunSpec& r : runs) i.enqueue(r, priority);
+    out.reserve(runs.size());
+    for (const RunSpec& r : runs) out.push_back(*run(r.key));  // as committed
+    t.commit();
+  }
+  return out;
+}
+
 std::optional<PointRecord> Store::point(long long id) {
   return impl_->point_by_id(id);
 }

@@ -39,7 +39,9 @@ struct QueueFull : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-enum class Priority : int { map = 0, point = 10 };
+// Interactive points lease first, then the runs of calibrations (a user waits on the loop, which
+// asks for a few runs at a time), then map runs.
+enum class Priority : int { map = 0, calibration = 5, point = 10 };
 
 // A run a point needs: its key, canonical parameters and role around the point.
 struct RunSpec {
@@ -222,6 +224,13 @@ class Store {
   // with the number of maps in all.
   std::pair<long long, std::vector<MapRecord>> list_maps(long long before, long limit);
   CancelResult cancel_map(long long id);
+
+  // Runs on their own, not as a point (POST /api/v1/runs: a calibration is a client of the
+  // queue). Each is created, joined (queued or running; its priority raised to `priority` if
+  // lower) or answered from the cache (done or failed), as submit_point does for a point's
+  // runs; a cancelled run is queued again. Returns the runs' records in the order given.
+  // Throws QueueFull (nothing enqueued) when the new runs would exceed Options::max_queued.
+  std::vector<RunRecord> submit_runs(const std::vector<RunSpec>& runs, Priority priority);
 
   // Runs and leases.
   std::optional<RunRecord> run(const std::string& key);

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fuzz the server's parsing of strangers' input (request JSON, point and map validation,
+# Fuzz the server's parsing of strangers' input (request JSON, point, map and runs validation,
 # calibration CSV) with libFuzzer, address and UB sanitizers, for MINUTES (default 10).
 #   scripts/fuzz.sh [MINUTES]
 # Builds build-fuzz/ with clang (Debian: clang, libfuzzer-14-dev, libomp-dev), seeds the corpus
@@ -16,13 +16,15 @@ CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo 
 cmake --build build-fuzz -j"$(nproc)" --target regimemap_fuzz_requests
 corpus=build-fuzz/corpus
 mkdir -p "$corpus" build-fuzz/crashes
-# seeds: route byte 0 (point), 1 (map), 2 (calibration CSV)
+# seeds: route byte 0 (point), 1 (map), 2 (a client's runs), 3 (calibration CSV)
 printf '\x00{"mode":"volume","nu":0.55,"kstar":1000,"mu":0.5,"eps":0.7}' >"$corpus/point"
 printf '\x00{"mode":"stress","tstar":0.001,"kstar":1e5,"mu":0.5,"eps":0.7,"law":"hertz"}' \
   >"$corpus/point-stress"
 printf '\x01{"nu":[0.5,0.55],"kstar":{"min":1000,"max":100000,"count":3},"mu":0.5,"eps":0.7}' \
   >"$corpus/map"
-{ printf '\x02'; cat examples/calibration/data.csv; } >"$corpus/csv"
+printf '\x02{"runs":[{"nu":0.55,"kstar":1000,"mu":0.5,"eps":0.7},{"mode":"stress","tstar":0.001,"kstar":1e5,"mu":0.5,"eps":0.7,"seed":3}],"priority":"map"}' \
+  >"$corpus/runs"
+{ printf '\x03'; cat examples/calibration/data.csv; } >"$corpus/csv"
 ASAN_OPTIONS=detect_leaks=1 build-fuzz/tests/fuzz/regimemap_fuzz_requests "$corpus" \
   -max_total_time=$((minutes * 60)) -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
   -artifact_prefix=build-fuzz/crashes/ -print_final_stats=1 2>&1 | tee build-fuzz/fuzz.log |

@@ -13,6 +13,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "calibrate/calibration.hpp"
 #include "engine/params.hpp"
 #include "io/checkpoint.hpp"
 #include "io/run_file.hpp"
@@ -68,6 +69,10 @@ Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_ali
 
 void Api::reap_children() {
   if (calibrations_) calibrations_->reap();
+}
+
+void Api::set_self_url(const std::string& url) {
+  if (calibrations_) calibrations_->set_service(url, cfg_.token);
 }
 
 StringResponse Api::error(unsigned version, bool keep_alive, int status, const std::string& code,
@@ -250,6 +255,7 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
        {{V::post, [](Api& a, R& r, const S&, const Q&) { return a.post_rheology(r); }}}},
       {{"rheology", "{}"},
        {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.get_rheology(r, s[1]); }}}},
+      {{"runs"}, {{V::post, [](Api& a, R& r, const S&, const Q&) { return a.post_runs(r); }}}},
       {{"runs", "{}"},
        {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.get_run(r, s[1]); }}}},
       {{"runs", "{}", "timeseries"},
@@ -311,6 +317,8 @@ boost::asio::awaitable<Reply> Api::openapi(Request& req) {
       if (name == "openapi.json") {
         nlohmann::json j = nlohmann::json::parse(text);
         j["components"]["schemas"]["RunParameters"] = schema::run_params_openapi();
+        j["paths"]["/api/v1/calibrations"]["post"]["requestBody"]["content"]["application/json"]
+         ["schema"]["properties"]["candidates"]["items"]["enum"] = calibrate::candidate_names();
         return j.dump(1);
       }
     return std::string("{}");

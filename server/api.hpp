@@ -76,6 +76,8 @@ class Api {
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
   // collects finished calibration processes; the server calls it every second
   void reap_children();
+  // The server's own address, once it listens: calibrations send their runs there (its queue).
+  void set_self_url(const std::string& url);
   // Body size limit for this request (uploads get the larger one).
   std::size_t body_limit(const http::request_header<>& h) const;
   // Never throws: errors become JSON {error, field, detail} responses.
@@ -111,6 +113,7 @@ class Api {
                                           const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id, const Query& q);
   boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
+  boost::asio::awaitable<Reply> post_runs(Request& req);
   boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,
                                              const std::string& kind);

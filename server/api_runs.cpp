@@ -31,6 +31,28 @@ using schema::Store;
 
 // ---- runs ----------------------------------------------------------------------------------
 
+// A client's own runs (a calibration's): queued at their priority, joined or answered from the
+// cache like a point's runs; the answer gives each run's key and state, with the summary of the
+// ones already done. Polling GET /api/v1/runs/{key} follows the rest.
+boost::asio::awaitable<Reply> Api::post_runs(Request& req) {
+  const json body = parse_body(req);
+  RunsRequest rr = runs_from_request(body, cfg_.engine_version);
+  auto task =
+      db_.run([rr = std::move(rr)](Store& s) { return s.submit_runs(rr.runs, rr.priority); });
+  const std::vector<schema::RunRecord> recs = co_await std::move(task);
+  json runs = json::array();
+  bool waiting = false;
+  for (const schema::RunRecord& r : recs) {
+    json j = {{"key", r.key}, {"status", r.status}};
+    if (r.status == "done") j["summary"] = r.summary;
+    if (r.status == "failed") j["error"] = r.error;
+    waiting = waiting || (r.status != "done" && r.status != "failed");
+    runs.push_back(std::move(j));
+  }
+  co_return json_ok(req, waiting ? 202 : 200,
+                    {{"engine_version", cfg_.engine_version}, {"runs", std::move(runs)}});
+}
+
 boost::asio::awaitable<Reply> Api::get_run(Request& req, const std::string& key) {
   check_key(key);
   if (auto hit = cache_.get("run:" + key)) co_return cached_json(req, *hit);

@@ -53,6 +53,12 @@ Calibrations::Calibrations(fs::path dir, std::string exe, int max_running)
   fs::create_directories(dir_);
 }
 
+void Calibrations::set_service(std::string url, std::string token) {
+  std::lock_guard<std::mutex> l(mu_);
+  service_url_ = std::move(url);
+  service_token_ = std::move(token);
+}
+
 void Calibrations::reap() {
   std::lock_guard<std::mutex> l(mu_);
   reap_locked();
@@ -99,6 +105,13 @@ json Calibrations::start(const json& body) {
   const long long particles = number_in(body, "particles", 50, 100000, 250);
   const long long seed = number_in(body, "seed", 0, (1LL << 53), 1);
   const long long jobs = number_in(body, "jobs", 1, 64, 1);
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (body.contains("jobs") && !service_url_.empty())
+      throw ApiError(400, "invalid_parameter", "jobs",
+                     "jobs is not used by this server: a calibration's runs go to its queue and "
+                     "its workers run them (serve --workers, remote workers, --slurm)");
+  }
   const long long run_budget = number_in(body, "run_budget", 1, 100000, 300);
   const long long max_particles = number_in(body, "max_particles", 50, 100000, 1000);
   if (max_particles < particles)
@@ -162,8 +175,6 @@ json Calibrations::start(const json& body) {
                                    std::to_string(particles),
                                    "--seed",
                                    std::to_string(seed),
-                                   "--jobs",
-                                   std::to_string(jobs),
                                    "--max-strain",
                                    std::to_string(max_strain),
                                    "--target-se",
@@ -175,6 +186,12 @@ json Calibrations::start(const json& body) {
                                    "--quiet"};
   if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
   ChildSpec spec;
+  if (service_url_.empty()) {
+    args.insert(args.end(), {"--jobs", std::to_string(jobs)});
+  } else {
+    args.insert(args.end(), {"--server", service_url_});
+    if (!service_token_.empty()) spec.env.push_back("REGIMEMAP_TOKEN=" + service_token_);
+  }
   spec.exe = exe_;
   spec.argv = std::move(args);
   spec.stdout_path = (d / "stdout.json").string();

@@ -1,8 +1,12 @@
 // POST/GET /api/v1/calibrations: each calibration runs as its own OS process (`regimemap
-// calibrate`, this executable) in a directory of its own, <dir>/<id>/, holding the data, the run
-// cache, progress.json while it runs and report.json when done. A crash of the calibration or a
-// restart of the server loses nothing: the directory says what happened, and the run cache lets
-// a resubmitted calibration pick up where it stopped.
+// calibrate`, this executable) in a directory of its own, <dir>/<id>/, holding the data,
+// progress.json while it runs and report.json when done. The process is a client of this
+// server: it sends its runs to the queue (`--server`, POST /api/v1/runs) at calibration
+// priority, so the server's workers, local, remote or Slurm tasks, run them and its cache
+// answers the ones run before. A crash of the calibration or a restart of the server loses
+// nothing: the directory says what happened, the queue keeps the runs, and a resubmitted
+// calibration finds them done. (Without set_service, before the server listens, the process
+// runs its runs itself, `jobs` at a time, with a cache in its directory.)
 #pragma once
 #include <sys/types.h>
 
@@ -21,6 +25,8 @@ class Calibrations {
                         int max_running = 2);
   ~Calibrations();  // stops running calibrations (SIGTERM)
   void reap();      // collects finished processes (no zombies); the server calls it periodically
+  // Where calibrations send their runs: this server's URL and bearer token.
+  void set_service(std::string url, std::string token);
 
   // Validates the request (throws ApiError naming the field), writes the data and starts the
   // process; returns {id, status, links}.
@@ -32,6 +38,7 @@ class Calibrations {
   std::filesystem::path dir_;
   std::string exe_;
   int max_running_;
+  std::string service_url_, service_token_;  // guarded by mu_
   std::mutex mu_;
   std::map<std::string, pid_t> running_;  // id -> process
   std::map<std::string, int> exit_codes_;

@@ -1,5 +1,6 @@
 #include "server/requests.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <cstdio>
@@ -184,6 +185,43 @@ schema::PointSpec point_from_request(const json& request, const std::string& ver
     for (const engine::RunParams& q : {lo, p, hi}) ps.push_back(regime::replica_params(q, r));
   for (int r = 0; r < replicas; ++r) roles.insert(roles.end(), {"lower", "center", "upper"});
   return point_of(ps, 1, roles, version);
+}
+
+RunsRequest runs_from_request(const json& body, const std::string& version) {
+  if (!body.is_object()) throw ParamError("body", "body must be a JSON object");
+  for (auto it = body.begin(); it != body.end(); ++it)
+    if (it.key() != "runs" && it.key() != "priority")
+      throw ParamError(it.key(), "unknown field '" + it.key() + "' (fields: runs, priority)");
+  RunsRequest out;
+  if (body.contains("priority")) {
+    const json& p = body["priority"];
+    static const std::pair<const char*, schema::Priority> names[] = {
+        {"map", schema::Priority::map},
+        {"calibration", schema::Priority::calibration},
+        {"point", schema::Priority::point}};
+    const auto* hit = std::find_if(std::begin(names), std::end(names), [&](const auto& n) {
+      return p.is_string() && p.get<std::string>() == n.first;
+    });
+    if (hit == std::end(names))
+      throw ParamError("priority", "priority must be map, calibration or point, got " + p.dump());
+    out.priority = hit->second;
+  }
+  if (!body.contains("runs") || !body["runs"].is_array() || body["runs"].empty() ||
+      body["runs"].size() > kMaxRunsPerRequest)
+    throw ParamError("runs", "runs must be an array of 1 to " + std::to_string(kMaxRunsPerRequest) +
+                                 " objects of run parameters");
+  const json& runs = body["runs"];
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const std::string at = "runs[" + std::to_string(i) + "]";
+    try {
+      if (!runs[i].is_object()) throw ParamError("", "must be an object of run parameters");
+      check_request_numbers(runs[i]);
+      out.runs.push_back(run_spec(schema::params_from_json(runs[i]), "run", version));
+    } catch (const ParamError& e) {
+      throw ParamError(e.field.empty() ? at : at + "." + e.field, at + ": " + e.what());
+    }
+  }
+  return out;
 }
 
 schema::MapSpec map_from_request(const json& request, const std::string& version,

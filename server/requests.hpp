@@ -36,6 +36,17 @@ void check_request_numbers(const nlohmann::json& body);
 // and other points. Throws engine::ParamError naming the field.
 schema::PointSpec point_from_request(const nlohmann::json& body, const std::string& engine_version);
 
+// POST /api/v1/runs: {"runs": [run parameters, ...], "priority": "map" | "calibration" |
+// "point"} (default calibration), at most kMaxRunsPerRequest runs; each element is a run's
+// parameters as a point request gives them (no replicas: the client chooses every seed). A bad
+// element names its field as runs[i].field. Throws engine::ParamError.
+constexpr std::size_t kMaxRunsPerRequest = 100;
+struct RunsRequest {
+  std::vector<schema::RunSpec> runs;
+  schema::Priority priority = schema::Priority::calibration;
+};
+RunsRequest runs_from_request(const nlohmann::json& body, const std::string& engine_version);
+
 // POST /api/v1/maps: {mode, nu: [...] | tstar: [...], kstar: {min, max, count}, mu, eps, ...,
 // refine: {levels, along}}; along k* each point uses its grid neighbours (one-sided at the
 // ends), each at "replicas" seeds as a point. A refined map must stay within max_points even if

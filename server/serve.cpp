@@ -146,6 +146,7 @@ int run_serve(const ServeOptions& o) {
   if (bound.address().is_unspecified()) url_host = bound.address().is_v6() ? "::1" : "127.0.0.1";
   if (bound.address().is_v6()) url_host = "[" + url_host + "]";
   const std::string url = "http://" + url_host + ":" + std::to_string(bound.port());
+  api.set_self_url(url);
 
   Supervisor::Options sopt;
   sopt.count = nworkers;

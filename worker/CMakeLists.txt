@@ -7,7 +7,7 @@ target_include_directories(regimemap_http_client PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(regimemap_http_client PUBLIC Boost::headers nlohmann_json::nlohmann_json
                       Threads::Threads)
 
-add_library(regimemap_worker STATIC worker.cpp)
+add_library(regimemap_worker STATIC worker.cpp service_runs.cpp)
 target_link_libraries(regimemap_worker PUBLIC regimemap_http_client regimemap_io)
 
 target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/worker_command.cpp)

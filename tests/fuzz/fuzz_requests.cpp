@@ -13,7 +13,7 @@ using namespace regimemap;
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size < 1) return 0;
-  const int route = data[0] % 3;
+  const int route = data[0] % 4;
   const std::string body(reinterpret_cast<const char*>(data + 1), size - 1);
   try {
     switch (route) {
@@ -22,6 +22,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       case 1:
         server::map_from_request(server::parse_request_json(body), "fuzz", server::MapLimits{});
+        break;
+      case 2:
+        server::runs_from_request(server::parse_request_json(body), "fuzz");
         break;
       default:
         calibrate::parse_dataset(body);

@@ -2,6 +2,7 @@
 // file, real HTTP on loopback. Runs are tiny (100 particles, strain 2-3) so the suite stays
 // short; where a run must last long enough to be interrupted, the workers sleep in their
 // progress hook (REGIMEMAP_TEST_PROGRESS_DELAY_MS) instead of computing more.
+#include "calibrate/calibration.hpp"
 #include "service_fixture.hpp"
 
 TEST(Service, EndToEndPointThenCacheHit) {
@@ -94,6 +95,12 @@ TEST(Service, EndToEndPointThenCacheHit) {
   const json api = get_json(c, "/api/v1/openapi.json");
   EXPECT_EQ(api["openapi"].get<std::string>().substr(0, 2), "3.");
   EXPECT_TRUE(api["paths"].contains("/api/v1/points"));
+  EXPECT_TRUE(api["paths"]["/api/v1/runs"].contains("post"));
+  // the calibration's candidates are this build's (the static document lacked polydispersity)
+  const json& cal = api["paths"]["/api/v1/calibrations"]["post"]["requestBody"]["content"]
+                       ["application/json"]["schema"]["properties"];
+  EXPECT_EQ(cal["candidates"]["items"]["enum"], json(regimemap::calibrate::candidate_names()));
+  for (const char* f : {"run_budget", "max_particles"}) EXPECT_TRUE(cal.contains(f)) << f;
   // OpenAPI 3.0: a schema's type is one string (null is "nullable": true), or generators and
   // validators reject the whole document
   std::function<void(const json&, const std::string&)> one_type = [&](const json& j,
@@ -196,6 +203,17 @@ TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
       R"("kstar": {"min": 1000, "max": 100000, "count": 3}, "mu": 0.5, "eps": 0.7)";
   std::string nested(20000, '[');
   nested += std::string(20000, ']');
+  // POST /api/v1/runs: {"runs": [run parameters...]}; a bad element names runs[i].field
+  auto runs = [](std::function<void(json&)> change) {
+    json one = tiny_point(0.55);
+    one.erase("replicas");
+    json j = {{"runs", {one, one}}};
+    change(j);
+    return j.dump();
+  };
+  json over = json::parse(runs([](json&) {}));
+  while (over["runs"].size() <= regimemap::server::kMaxRunsPerRequest)
+    over["runs"].push_back(over["runs"][0]);
   json many_rows = json::parse("{" + map_ok + "}");
   many_rows["nu"] = json::array();
   for (int i = 0; i < 60; ++i) many_rows["nu"].push_back(0.3 + 0.001 * i);
@@ -260,6 +278,22 @@ TEST(Service, BadInputGetsTheRightClientErrorNamingTheField) {
       {"POST", "/api/v1/points", point([](json& j) { j["tstar"] = 1e-3; }), 400, "tstar"},
       {"POST", "/api/v1/points", point([](json& j) { j["target_se_nu"] = 1e-3; }), 400,
        "target_se_nu"},
+      {"POST", "/api/v1/runs", "[]", 400, "body"},
+      {"POST", "/api/v1/runs", "{}", 400, "runs"},
+      {"POST", "/api/v1/runs", R"({"runs": []})", 400, "runs"},
+      {"POST", "/api/v1/runs", R"({"runs": {"nu": 0.5}})", 400, "runs"},
+      {"POST", "/api/v1/runs", over.dump(), 400, "runs"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["runs"][1] = 3; }), 400, "runs[1]"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["runs"][1]["nu"] = 0.8; }), 400, "runs[1].nu"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["runs"][0].erase("mu"); }), 400, "runs[0].mu"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["runs"][1]["replicas"] = 2; }), 400,
+       "runs[1].replicas"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["runs"][0]["particles"] = 1e12; }), 400,
+       "runs[0].particles"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["priority"] = "urgent"; }), 400, "priority"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["priority"] = 99; }), 400, "priority"},
+      {"POST", "/api/v1/runs", runs([](json& j) { j["callback"] = "http://x"; }), 400, "callback"},
+      {"GET", "/api/v1/runs", "", 405, "method"},
       {"POST", "/api/v1/points", "{\"pad\": \"" + std::string(1 << 20, 'x') + "\"}", 413, "body"},
       {"POST", "/api/v1/points", "{}", 431, "header", {{"X-Junk", std::string(20000, 'j')}}},
       {"PUT", "/api/v1/points", "{}", 405, "method"},
@@ -758,8 +792,77 @@ TEST(Service, MapListBoundaryLinesAndRunTimeSeriesForThePage) {
   EXPECT_EQ(s.stop(), 0);
 }
 
+// POST /api/v1/runs: a client's own runs (a calibration's) join the queue at their priority,
+// once each, are run by the server's workers and come back with their summaries.
+TEST(Service, AClientsRunsQueueAtTheirPriorityOnceAndComeBackWithTheirSummaries) {
+  Server s("clientruns");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  const std::string ev = regimemap::engine::engine_version();
+  json a = tiny_point(0.55), b = tiny_point(0.55);
+  a.erase("replicas");
+  b.erase("replicas");
+  b["seed"] = 7;
+  HttpResponse r = c.post("/api/v1/runs", json{{"runs", {a, b}}});
+  ASSERT_EQ(r.status, 202) << r.body;
+  json j = r.json();
+  EXPECT_EQ(j["engine_version"], ev);
+  ASSERT_EQ(j["runs"].size(), 2u);
+  const std::string ka = j["runs"][0]["key"], kb = j["runs"][1]["key"];
+  // the keys are the ones the client computes, so its cache and the server's agree
+  EXPECT_EQ(ka, regimemap::schema::run_key(regimemap::schema::params_from_json(a), ev));
+  EXPECT_EQ(kb, regimemap::schema::run_key(regimemap::schema::params_from_json(b), ev));
+  EXPECT_NE(ka, kb);
+  EXPECT_EQ(j["runs"][0]["status"], "queued");
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE priority = 5"), 2);
+  // asked again: joined, not duplicated; asked at point priority: raised, never lowered
+  r = c.post("/api/v1/runs", json{{"runs", {a, b, a}}});
+  EXPECT_EQ(r.status, 202) << r.body;
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 2);
+  r = c.post("/api/v1/runs", json{{"runs", {a}}, {"priority", "point"}});
+  EXPECT_EQ(r.status, 202) << r.body;
+  r = c.post("/api/v1/runs", json{{"runs", {a}}, {"priority", "map"}});
+  EXPECT_EQ(sql_int(s.db(), "SELECT priority FROM runs WHERE key = '" + ka + "'"), 10);
+  EXPECT_EQ(sql_int(s.db(), "SELECT priority FROM runs WHERE key = '" + kb + "'"), 5);
+  // a map run queued after them leases after them: the calibration's b before the map's run
+  json m = tiny_point(0.57);
+  m.erase("replicas");
+  r = c.post("/api/v1/runs", json{{"runs", {m}}, {"priority", "map"}});
+  const std::string km = r.json()["runs"][0]["key"];
+  const json
+      lease1 = c.post("/api/v1/worker/lease", json{{"worker", "t"}, {"engine_version", ev}}).json(),
+      lease2 = c.post("/api/v1/worker/lease", json{{"worker", "t"}, {"engine_version", ev}}).json(),
+      lease3 = c.post("/api/v1/worker/lease", json{{"worker", "t"}, {"engine_version", ev}}).json();
+  EXPECT_EQ(lease1.value("key", ""), ka) << lease1.dump();
+  EXPECT_EQ(lease2.value("key", ""), kb) << lease2.dump();
+  EXPECT_EQ(lease3.value("key", ""), km) << lease3.dump();
+  for (const json& l : {lease1, lease2, lease3})
+    c.post("/api/v1/worker/release", json{{"key", l["key"]}, {"token", l["token"]}});
+  EXPECT_EQ(s.stop(), 0);
+
+  // the same database with a worker: the runs are done and the answer carries their summaries
+  s.start({"--workers", "1"});
+  HttpClient c2 = s.client();
+  for (const std::string& k : {ka, kb, km})
+    EXPECT_EQ(wait_status(c2, "/api/v1/runs/" + k, {"done", "failed"}, 120).value("status", ""),
+              "done");
+  r = c2.post("/api/v1/runs", json{{"runs", {b, a}}});
+  ASSERT_EQ(r.status, 200) << r.body;  // nothing left to wait for
+  j = r.json();
+  EXPECT_EQ(j["runs"][0]["key"], kb);
+  EXPECT_EQ(j["runs"][0]["status"], "done");
+  const auto sb = regimemap::io::summary_from_json(j["runs"][0]["summary"]);
+  EXPECT_EQ(sb.params.seed, 7u);
+  EXPECT_GT(sb.stress_elastic_scaled_yy, 0);
+  EXPECT_EQ(regimemap::schema::run_key(sb.params, ev), kb);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 3);
+  EXPECT_EQ(s.stop(), 0);
+}
+
 // POST /api/v1/calibrations: bad data is refused naming the line and column; a good one runs as
-// a separate process, reports progress and ends with its report, served as JSON and Markdown.
+// a separate process, a client of the server whose runs go to its queue; it reports progress
+// and ends with its report, served as JSON and Markdown. The same calibration from the CLI,
+// through the same server or on its own, gives the same report.
 TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
   Server s("calibration");
   s.start({"--workers", "1"});
@@ -814,6 +917,58 @@ TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
   EXPECT_EQ(md.status, 200);
   EXPECT_NE(md.body.find("# Calibration report: soft"), std::string::npos);
   EXPECT_EQ(c.get("/api/v1/calibrations/99").status, 404);
+
+  // its runs went to the server's queue at calibration priority and were run by the workers:
+  // no cache of its own, every distinct run once in the server's database
+  const fs::path cal_dir = s.results().parent_path() / "calibrations" / id;
+  EXPECT_FALSE(fs::exists(cal_dir / "runs")) << "the calibration kept a cache of its own";
+  const long long executed = rep["runs_executed"].get<long long>();
+  EXPECT_GT(executed, 3);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE priority = 5 AND status = 'done'"),
+            executed);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(DISTINCT lease_owner) FROM runs WHERE priority = 5"), 1);
+  // "jobs" means nothing when the workers run the runs: refused, not ignored
+  json with_jobs = body;
+  with_jobs["jobs"] = 2;
+  const HttpResponse bad_jobs = c.post("/api/v1/calibrations", with_jobs);
+  EXPECT_EQ(bad_jobs.status, 400);
+  EXPECT_EQ(bad_jobs.json().value("field", ""), "jobs");
+
+  // the CLI through the same server: the shared cache answers every run, the report is the same
+  const std::string csv_path = (s.dir() / "data.csv").string();
+  std::ofstream(csv_path) << body["data_csv"].get<std::string>();
+  auto calibrate = [&](const std::string& out, const std::vector<std::string>& extra) {
+    std::string cmd = std::string(REGIMEMAP_EXE) + " calibrate " + csv_path + " --out " +
+                      (s.dir() / out).string() +
+                      " --particles 100 --max-strain 4 --candidates cohesion --quiet";
+    for (const std::string& e : extra) cmd += " " + e;
+    const int rc =
+        std::system((cmd + " > /dev/null 2> " + (s.dir() / (out + ".err")).string()).c_str());
+    EXPECT_EQ(rc, 0) << cmd << ": " << read_text(s.dir() / (out + ".err"));
+    return json::parse(read_text(s.dir() / out / "report.json"), nullptr, false);
+  };
+  const json via = calibrate("via-server", {"--server", s.url()});
+  EXPECT_EQ(via.value("runs_executed", -1), 0) << "the server's cache did not answer";
+  EXPECT_EQ(via.value("runs_cached", -1), rep["runs"].get<int>());
+  EXPECT_FALSE(fs::exists(s.dir() / "via-server" / "runs"));
+  // and on its own, with no server: the same engine gives the same runs, so the same report
+  const json alone = calibrate("alone", {"--jobs", "2"});
+  EXPECT_TRUE(fs::exists(s.dir() / "alone" / "runs"));
+  for (const json* other : {&via, &alone})
+    for (const char* k : {"effect", "parameters", "rms_log_error_before", "rms_log_error_after",
+                          "candidates", "base_fit", "runs"})
+      EXPECT_EQ((*other)[k], rep[k]) << k;
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE priority = 5"), executed);
+  // a server that is not there is named at once, and nothing is run here instead
+  const fs::path err = s.dir() / "nowhere.err";
+  const std::string cmd = "timeout 20 " + std::string(REGIMEMAP_EXE) + " calibrate " + csv_path +
+                          " --server http://127.0.0.1:1 --quiet --out " +
+                          (s.dir() / "nowhere").string() + " > /dev/null 2> " + err.string();
+  const int rc = std::system(cmd.c_str());
+  EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) != 0 && WEXITSTATUS(rc) != 124) << rc;
+  EXPECT_NE(read_text(err).find("cannot reach the server at http://127.0.0.1:1"), std::string::npos)
+      << read_text(err);
+  EXPECT_FALSE(fs::exists(s.dir() / "nowhere" / "runs"));
 }
 
 // ---- hostile input (issue 16) ------------------------------------------------------------
@@ -979,7 +1134,7 @@ TEST(Service, ConnectionFloodDoesNotStarveHealth) {
 
 TEST(Service, CalibrationProcessesAreCappedAndReaped) {
   Server s("calcap");
-  s.start({"--workers", "0", "--max-calibrations", "1"});
+  s.start({"--workers", "1", "--max-calibrations", "1"});
   HttpClient c = s.client();
   const std::string csv =
       "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
@@ -1017,20 +1172,28 @@ TEST(Service, CalibrationProcessesAreCappedAndReaped) {
     return n;
   };
   EXPECT_TRUE(eventually([&] { return zombies() == 0; }, 3)) << zombies() << " zombies";
-  // the calibration child inherited no socket of the server (listening or clients')
+  // the calibration child inherited no socket of the server (listening or clients'): the only
+  // sockets it holds are its own connections to the server, none of them one of the server's
+  auto sockets_of = [](pid_t p) {
+    std::set<std::string> out;
+    std::error_code ec;
+    for (const auto& fd : fs::directory_iterator("/proc/" + std::to_string(p) + "/fd", ec)) {
+      const std::string t = fs::read_symlink(fd.path(), ec).string();
+      if (t.rfind("socket:", 0) == 0) out.insert(t);
+    }
+    return out;
+  };
   EXPECT_EQ(c.post("/api/v1/calibrations", body).status, 202);
   bool checked = false;
   eventually(
       [&] {
         for (pid_t p : s.workers()) {
-          if (read_text("/proc/" + std::to_string(p) + "/cmdline").find("calibrate") ==
-              std::string::npos)
-            continue;
-          int sockets = 0;
-          std::error_code ec;
-          for (const auto& fd : fs::directory_iterator("/proc/" + std::to_string(p) + "/fd", ec))
-            sockets += fs::read_symlink(fd.path(), ec).string().rfind("socket:", 0) == 0;
-          EXPECT_EQ(sockets, 0) << "calibration process " << p << " holds sockets";
+          const std::string cmdline = read_text("/proc/" + std::to_string(p) + "/cmdline");
+          if (cmdline.find("calibrate") == std::string::npos) continue;
+          EXPECT_NE(cmdline.find("--server"), std::string::npos) << "not a client of the queue";
+          const std::set<std::string> server = sockets_of(s.pid());
+          for (const std::string& sock : sockets_of(p))
+            EXPECT_EQ(server.count(sock), 0u) << "calibration process " << p << " holds " << sock;
           checked = true;
           return true;
         }

@@ -203,3 +203,33 @@ TEST(Slurm, CancellingAMapCancelsItsTasks) {
       << squeue_tasks();
   EXPECT_EQ(s.stop(), 0);
 }
+
+// A calibration is a client of the queue: on a server whose only workers are Slurm tasks, the
+// tasks run its runs (at calibration priority), each once.
+TEST(Slurm, CalibrationRunsAreRunBySlurmTasks) {
+  Server s("slurm-calibration");
+  s.start(slurm_flags({"--slurm-max-jobs", "2"}));
+  HttpClient c = s.client();
+  const std::string csv =
+      "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
+      "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n"
+      "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
+  const HttpResponse r = c.post("/api/v1/calibrations", json{{"data_csv", csv},
+                                                             {"particles", 60},
+                                                             {"max_strain", 2},
+                                                             {"candidates", {"cohesion"}},
+                                                             {"run_budget", 12}});
+  ASSERT_EQ(r.status, 202) << r.body;
+  const std::string id = r.json()["id"];
+  const json done = wait_status(c, "/api/v1/calibrations/" + id, {"done", "failed"}, 300);
+  ASSERT_EQ(done.value("status", ""), "done") << done.dump() << read_text(s.log());
+  const long long executed = done["report"]["runs_executed"].get<long long>();
+  EXPECT_GT(executed, 3);
+  EXPECT_EQ(sql_int(s.db(),
+                    "SELECT count(*) FROM runs WHERE priority = 5 AND status = 'done' "
+                    "AND lease_owner LIKE 'slurm:%'"),
+            executed);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'completed'"), executed);
+  EXPECT_EQ(s.stop(), 0);
+}

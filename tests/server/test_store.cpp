@@ -593,6 +593,66 @@ TEST_F(StoreTest, QueueLimitRejectsWholeRequests) {
   EXPECT_NO_THROW(s.submit_point(point("b", "c", "d"), Priority::point));  // one new run fits
 }
 
+// A client's own runs (POST /api/v1/runs): keyed like a point's, queued at calibration
+// priority between points and maps, answered from the cache when done, revived when a map's
+// cancellation took them, and refused whole when the queue is full.
+TEST_F(StoreTest, SubmittedRunsShareKeysCacheAndQueueWithPointsAndMaps) {
+  Store::Options o = options();
+  o.max_queued = 6;
+  Store s(o);
+  MapSpec m;
+  m.request_json = "{}";
+  m.mode = "volume";
+  m.axis = "nu";
+  m.axis_values = {0.5};
+  m.kstar_values = {1};
+  PointSpec mp;
+  mp.runs = {run("m1", 1, "center")};
+  mp.key = point_key(mp.runs);
+  mp.mode = "volume";
+  mp.params_json = "{}";
+  m.points = {mp};
+  const long long map_id = s.create_map(m);
+  std::vector<RunRecord> got =
+      s.submit_runs({run("c1", 1, "run"), run("c2", 2, "run")}, Priority::calibration);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].key, fake_key("c1"));
+  EXPECT_EQ(got[0].status, "queued");
+  EXPECT_EQ(got[0].priority, 5);
+  s.submit_point(point("p1", "p2", "p3"), Priority::point);
+  // points, then the calibration's runs in the order asked, then the map's
+  std::vector<std::string> order;
+  std::vector<Lease> leases;
+  while (auto l = s.lease("w")) {
+    order.push_back(l->key);
+    leases.push_back(*l);
+  }
+  const std::vector<std::string> want = {fake_key("p1"), fake_key("p2"), fake_key("p3"),
+                                         fake_key("c1"), fake_key("c2"), fake_key("m1")};
+  EXPECT_EQ(order, want);
+  // done: the next request is answered from the cache with the summary, not queued again
+  ASSERT_EQ(leases.size(), 6u);
+  ASSERT_EQ(s.complete(leases[3].key, leases[3].token, summary_for(leases[3].key, 2.0), ""),
+            Outcome::ok);
+  got = s.submit_runs({run("c1", 1, "run")}, Priority::calibration);
+  EXPECT_EQ(got[0].status, "done");
+  EXPECT_EQ(got[0].summary["stress_elastic_scaled"]["yy"], 2.0);
+  EXPECT_EQ(s.count_events(fake_key("c1"), "enqueued"), 1);
+  // a map's run that a calibration asks for after the map was cancelled runs again
+  s.cancel_map(map_id);
+  EXPECT_EQ(s.run(fake_key("m1"))->status, "cancelled");
+  got = s.submit_runs({run("m1", 1, "run")}, Priority::calibration);
+  EXPECT_EQ(got[0].status, "queued");
+  EXPECT_EQ(got[0].priority, 5);
+  // over the queue limit: nothing of the request is kept
+  const auto before = s.run_counts();
+  std::vector<RunSpec> many;
+  for (int i = 0; i < 6; ++i) many.push_back(run(cat("x", i + 1), 1, "run"));
+  EXPECT_THROW(s.submit_runs(many, Priority::calibration), QueueFull);
+  EXPECT_EQ(s.run_counts(), before);
+  EXPECT_FALSE(s.run(fake_key("x1")).has_value());
+}
+
 TEST_F(StoreTest, ConcurrentConnectionsNeverLeaseTheSameRun) {
   {
     Store s(options());
