@@ -16,6 +16,13 @@ add_compile_options(-fno-math-errno)
 if(REGIMEMAP_NATIVE)
   add_compile_options(-march=native)
 endif()
+# No floating-point contraction: a*b + c is rounded as written, never fused into one FMA where
+# inlining happens to allow it (GCC's default in GNU mode). A run's digits then follow from the
+# source and libm alone, not from the code around the force loop or the CPU's FMA units: a
+# refactor of the engine can be checked to compute the same numbers (scripts/same-numbers.sh),
+# and workers on other CPUs compute the same run to the same digits. Its cost is measured in
+# bench/README.md ("Contraction off").
+add_compile_options(-ffp-contract=off)
 # libFuzzer targets (tests/fuzz, clang only; scripts/fuzz.sh configures, builds and runs them):
 # everything compiled with coverage for the fuzzer and with address and UB sanitizers
 option(REGIMEMAP_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
@@ -46,7 +53,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # engine/: pure computation
 add_library(regimemap_engine STATIC
   engine/params.cpp engine/param_table.cpp engine/restitution.cpp engine/neighbor_list.cpp engine/steady_state.cpp
-  engine/units.cpp engine/run.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp
+  engine/units.cpp engine/run.cpp engine/run_record.cpp engine/stress_control.cpp engine/run_linear.cpp engine/run_hertz.cpp engine/run_power.cpp
   engine/structure.cpp engine/version.cpp)
 target_include_directories(regimemap_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(regimemap_engine PRIVATE ${CMAKE_BINARY_DIR}/generated)

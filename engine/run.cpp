@@ -26,22 +26,6 @@ const std::vector<double>* TimeSeries::find(const std::string& name) const {
 
 namespace detail {
 
-// Pressure tensor -> summary components (shear components change sign: they resist shear).
-void put_components(const Tensor3& p, double* out) {
-  out[0] = p[0];
-  out[1] = p[4];
-  out[2] = p[8];
-  out[3] = -p[3];  // y-plane, x-force
-  out[4] = -p[1];
-}
-
-std::string fmt(double v, int prec) {
-  std::ostringstream o;
-  o.precision(prec);
-  o << v;
-  return o.str();
-}
-
 Start random_start(const RunParams& prm, double skin) {
   const int n = prm.particles;
   Random rng(prm.seed);
@@ -144,14 +128,14 @@ Start random_start(const RunParams& prm, double skin) {
 
 }  // namespace detail
 
-std::vector<SteadyShearTiming> time_steady_shear(const RunParams& prm, const TimingPlan& plan) {
+std::unique_ptr<ShearCell> start_shear_cell(const RunParams& prm) {
   validate(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, law_exponent(prm));
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::time_hertz(prm, spec, plan);
-  if (spec.normal == "power" && spec.exponent != 1.0) return detail::time_power(prm, spec, plan);
-  return detail::time_linear(prm, spec, plan);
+  if (spec.normal == "hertz") return detail::cell_hertz(prm, spec);
+  if (spec.normal == "power" && spec.exponent != 1.0) return detail::cell_power(prm, spec);
+  return detail::cell_linear(prm, spec);
 }
 
 // OpenMP's per-step synchronisation costs more than it saves below ~1500 particles a thread.

@@ -1,6 +1,7 @@
 // One steady simple-shear run at a point: start-up, shear to steady state, statistics.
 #pragma once
 #include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -138,30 +139,24 @@ struct RunHooks {
 RunResult run_point(const RunParams& params, const RunHooks& hooks = {},
                     const RunCheckpoint* resume = nullptr);
 
-// Wall time of steady shear steps after start-up and a warm-up strain (for bench/).
-struct SteadyShearTiming {
-  long steps = 0;  // timed steps, in `rounds` blocks that take turns with the other counts
-  int rounds = 1;
-  double seconds = 0;
-  double ns_per_particle_step = 0;       // median over the blocks
-  double ns_per_particle_step_best = 0;  // fastest block
-  // more than one thread: median over rounds of the one-thread time over this one (0: no
-  // one-thread case); and, for the largest count, the same ratio for that many independent
-  // one-thread copies run at once (the machine's own limit)
-  double speedup = 0, speedup_ceiling = 0;
-  double steps_per_neighbor_build = 0, pairs_per_particle = 0, coordination = 0, dt = 0;
-  int threads = 1;
+// A sheared cell after start-up, stepped by its caller: the benchmark harness (bench/) times
+// it. The compiled contact model stays inside the engine, behind this interface (one virtual
+// call per block of steps, none per contact).
+class ShearCell {
+ public:
+  virtual ~ShearCell() = default;
+  virtual void step(long steps) = 0;
+  virtual void set_threads(int threads) = 0;
+  virtual std::unique_ptr<ShearCell> clone() const = 0;  // an independent copy (same state)
+  virtual long neighbor_builds() const = 0;              // since the start
+  virtual double time_step() const = 0;
+  virtual double shear_rate() const = 0;
+  virtual double pairs_per_particle() const = 0;  // pairs in the neighbour list / particles
+  virtual double measured_coordination() = 0;     // one measured step: contacts per particle
 };
-struct TimingPlan {
-  double warmup_strain = 1.0;  // sheared after start-up, before timing
-  long steps = 4000;           // timed steps per thread count (about)
-  std::vector<int> threads{1, 2};
-  // called once before the independent copies of the ceiling measurement exist (the caller
-  // can read the memory of one simulation there)
-  std::function<void()> before_copies;
-};
-// One start-up, then about `steps` timed steps for each thread count, in interleaved blocks.
-std::vector<SteadyShearTiming> time_steady_shear(const RunParams& params, const TimingPlan& plan);
+// Validates params, resolves the contact model and runs the start-up (growth to nu, or the
+// compaction at t*); the caller warms up and times.
+std::unique_ptr<ShearCell> start_shear_cell(const RunParams& params);
 
 // "0.1.0+<git sha>", fixed at build time.
 std::string engine_version();

@@ -8,9 +8,8 @@ RunResult run_hertz(const RunParams& p, const contact::ContactSpec& s, const Run
   return run_normal(contact::NormalHertz{s.k}, p, s, h, resume);
 }
 
-std::vector<SteadyShearTiming> time_hertz(const RunParams& p, const contact::ContactSpec& s,
-                                          const TimingPlan& plan) {
-  return time_normal(contact::NormalHertz{s.k}, p, s, plan);
+std::unique_ptr<ShearCell> cell_hertz(const RunParams& p, const contact::ContactSpec& s) {
+  return cell_normal(contact::NormalHertz{s.k}, p, s);
 }
 
 }  // namespace regimemap::engine::detail

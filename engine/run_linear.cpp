@@ -8,9 +8,8 @@ RunResult run_linear(const RunParams& p, const contact::ContactSpec& s, const Ru
   return run_normal(contact::NormalLinear{s.k}, p, s, h, resume);
 }
 
-std::vector<SteadyShearTiming> time_linear(const RunParams& p, const contact::ContactSpec& s,
-                                           const TimingPlan& plan) {
-  return time_normal(contact::NormalLinear{s.k}, p, s, plan);
+std::unique_ptr<ShearCell> cell_linear(const RunParams& p, const contact::ContactSpec& s) {
+  return cell_normal(contact::NormalLinear{s.k}, p, s);
 }
 
 }  // namespace regimemap::engine::detail

@@ -8,9 +8,8 @@ RunResult run_power(const RunParams& p, const contact::ContactSpec& s, const Run
   return run_normal(contact::NormalPower{s.k, s.exponent}, p, s, h, resume);
 }
 
-std::vector<SteadyShearTiming> time_power(const RunParams& p, const contact::ContactSpec& s,
-                                          const TimingPlan& plan) {
-  return time_normal(contact::NormalPower{s.k, s.exponent}, p, s, plan);
+std::unique_ptr<ShearCell> cell_power(const RunParams& p, const contact::ContactSpec& s) {
+  return cell_normal(contact::NormalPower{s.k, s.exponent}, p, s);
 }
 
 }  // namespace regimemap::engine::detail

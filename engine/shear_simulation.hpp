@@ -11,21 +11,13 @@
 #include "engine/particles.hpp"
 #include "engine/restitution.hpp"
 #include "engine/shear_box.hpp"
+#include "engine/stress_control.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
 namespace regimemap::engine {
-
-// Controlled stress: L_y follows tau_yy - tau0 (see update_stress_control).
-struct StressControl {
-  bool enabled = false;
-  double tau0 = 0;             // target tau_yy (simulation units)
-  double relax_time = 0;       // t_r, response time of the box (see update_stress_control)
-  double max_rate = 0.2;       // cap on |d ln L_y/dt| / gamma until tau_yy first reaches tau0
-  double max_rate_held = 5.0;  // safety cap once held: wide enough never to bite on fluctuations
-};
 
 struct SimulationSettings {
   double dt = 1e-4;
@@ -53,8 +45,7 @@ class ShearSimulation {
   SimulationSettings set;
   double time = 0;
   long steps = 0;
-  double dilation_rate = 0;  // d ln L_y / dt applied by the stress control
-  double tau_yy_now = 0;     // instantaneous tau_yy seen by the stress control
+  StressControlUpdater control;  // controlled stress (enabled by set.stress): L_y's rate
 
   ShearSimulation(Model m, Particles parts, ShearBox b, SimulationSettings s)
       : model(m), p(std::move(parts)), box(b), set(s) {
@@ -77,14 +68,10 @@ class ShearSimulation {
     acc_.resize(set.threads);
     time = st.time;
     steps = st.steps;
-    dilation_rate = st.dilation_rate;
-    tau_yy_now = st.tau_yy_now;
     solid_volume_ = st.solid_volume;
     uniform_mass_ =
         std::all_of(p.mass.begin(), p.mass.end(), [&](double m) { return m == p.mass.front(); });
-    k_smooth_ = st.k_smooth;
-    error_sign_start_ = st.error_sign_start;
-    target_reached_ = st.target_reached;
+    control.restore(st);
     contact_ratio_sum_ = st.contact_ratio_sum;
     contact_events_ = st.contact_events;
     nl.restore(std::move(st.neighbors));
@@ -98,11 +85,7 @@ class ShearSimulation {
     st.time = time;
     st.steps = steps;
     st.solid_volume = solid_volume_;
-    st.dilation_rate = dilation_rate;
-    st.tau_yy_now = tau_yy_now;
-    st.k_smooth = k_smooth_;
-    st.error_sign_start = error_sign_start_;
-    st.target_reached = target_reached_;
+    control.save(st);
     st.contact_ratio_sum = contact_ratio_sum_;
     st.contact_events = contact_events_;
     st.neighbors = nl.state();
@@ -178,9 +161,6 @@ class ShearSimulation {
   std::vector<int> split_;  // first particle owned by each thread (compute_forces)
   bool uniform_mass_ = false;
   double solid_volume_ = 0;
-  double k_smooth_ = 0;       // smoothed compression stiffness (stress control)
-  int error_sign_start_ = 0;  // sign of the error before tau_yy first reached tau0
-  bool target_reached_ = false;
   double contact_ratio_sum_ = 0;
   long contact_events_ = 0;
 
@@ -188,7 +168,7 @@ class ShearSimulation {
   void advance(Sample* out) {
     const double dt = set.dt, h = 0.5 * set.dt;
     // controlled stress: affine rescaling of y about the cell centre with the box
-    const double fy = set.stress.enabled ? std::exp(dilation_rate * dt) : 1.0;
+    const double fy = set.stress.enabled ? std::exp(control.dilation_rate * dt) : 1.0;
     box.tilt += dt * box.shear_rate * box.ly;  // Lees-Edwards offset grows at gamma L_y
     box.ly *= fy;
     time += dt;
@@ -218,7 +198,11 @@ class ShearSimulation {
     }
     if (!listed || nl.needs_rebuild_after(drift2, box)) nl.build(p, box, set.skin, set.threads);
     const double kin_yy = compute_forces<Measure, true>();
-    if (set.stress.enabled) update_stress_control(kin_yy);
+    if (set.stress.enabled) {
+      double vir = 0, stiff = 0;
+      for (const auto& a : acc_) vir += a.virial_yy, stiff += a.stiffness_yy;
+      control.update(set.stress, vir, stiff, kin_yy, box.volume(), box.shear_rate, set.dt);
+    }
     if constexpr (Measure) fill_sample(*out);
   }
 
@@ -343,6 +327,7 @@ class ShearSimulation {
       ws.cross.clear();
       ContactBlock& cb = ws.block;
       const Model law = model;  // a local copy: the block's stores cannot alias it
+      [[maybe_unused]] const bool rolls = law.rolling.resists();  // predicted: one per run
       for (int q0 = 0; q0 < m; q0 += ContactBlock::size) {
         const int cnt = std::min(ContactBlock::size, m - q0);
         for (int b = 0; b < cnt; ++b) {
@@ -444,11 +429,12 @@ class ShearSimulation {
           }
           const Vec3 nxf = cross(nrm, pf.ft);
           Vec3 m_roll{};
-          if constexpr (Model::has_rolling) {
-            const double r_eff = ri * rj / (ri + rj);
-            const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
-            m_roll = law.rolling.torque(omg[i] - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
-          }
+          if constexpr (Model::has_rolling)
+            if (rolls) {
+              const double r_eff = ri * rj / (ri + rj);
+              const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
+              m_roll = law.rolling.torque(omg[i] - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
+            }
           const double arm_cut = set.torque_arm_overlap_share * delta;
           F[i] += pf.force;
           T[i] -= (ri - arm_cut) * nxf;
@@ -531,46 +517,6 @@ class ShearSimulation {
       kin_yy += acc_[t].kin_yy;
     }
     return kin_yy;
-  }
-
-  // First-order feedback on ln L_y: d ln L_y/dt = (tau_yy - tau0) / (K t_r). K estimates the
-  // packing's resistance to uniaxial compression (affine stiffness of enduring contacts plus ~3
-  // tau0 for the kinetic/collisional part), so the stress error relaxes in about t_r whatever the
-  // stiffness: no oscillation (first order) and no crawling (gain scaled by K). t_r (run_impl.hpp)
-  // is 50 T_bc, cut to 0.2/gamma but not below 10 T_bc for soft particles, where 50 T_bc would be
-  // several strain units and the mean stress of a run would carry the slow drift of L_y
-  // (tau_yy/tau0 = 0.965 +- 0.013 at k* = 1e3). The rescaling is affine, so the whole cell feels
-  // the change at once and no wave transit limits the response. The mean of tau_yy equals tau0 only
-  // if the loop stays linear in steady state: zero mean of d ln L_y/dt is zero mean of (tau_yy -
-  // tau0)/K. So (a) K is smoothed over the longer of 5 t_r and one strain unit (a gain that
-  // fluctuated with the stress would weight its high and low excursions differently); it follows
-  // sudden stiffening (K_now > 8 K_smooth) at once so the loop stays stable while the packing
-  // forms; (b) the rate cap that keeps the start-up compaction gentle (max_rate) applies only until
-  // tau_yy first reaches tau0. Kept in steady state it clipped the upward stress spikes of
-  // collisions (the instantaneous stress is skewed) far more often than the downward ones: at t* =
-  // 1e-5, k* = 1e6 it clipped 1.8% of the steps and biased tau_yy by +0.14% (3 s.e.). Afterwards
-  // only a wide safety cap remains.
-  void update_stress_control(double kin_yy) {
-    const double vol = box.volume();
-    double vir = 0, stiff = 0;
-    for (const auto& a : acc_) vir += a.virial_yy, stiff += a.stiffness_yy;
-    tau_yy_now = (vir + kin_yy) / vol;
-    const double tau0 = set.stress.tau0;
-    // kinetic/collisional part ~3 tau0 (the target, not the fluctuating stress: see above)
-    const double k_now = stiff / vol + 3.0 * tau0;
-    const double t_r = set.stress.relax_time;
-    if (k_smooth_ <= 0) k_smooth_ = k_now;
-    const double t_smooth = std::max(5.0 * t_r, 1.0 / std::abs(box.shear_rate));
-    k_smooth_ += (k_now - k_smooth_) * std::min(1.0, set.dt / t_smooth);
-    const double k_used = std::max(k_smooth_, 0.125 * k_now);
-    const double error = tau_yy_now - tau0;
-    if (!target_reached_) {
-      if (error_sign_start_ == 0) error_sign_start_ = error < 0 ? -1 : 1;
-      target_reached_ = error * error_sign_start_ <= 0;
-    }
-    const double cap = (target_reached_ ? set.stress.max_rate_held : set.stress.max_rate) *
-                       std::abs(box.shear_rate);
-    dilation_rate = std::clamp(error / (k_used * t_r), -cap, cap);
   }
 
   void fill_sample(Sample& s) {

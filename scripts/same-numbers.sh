@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Does the working tree compute the same numbers as REF? Builds REF (a git worktree) and the
-# working tree with -ffp-contract=off into WORK, runs the same points (every contact slot,
+# working tree with -ffp-contract=off (the default since 20 loops; refs older than that need it
+# passed) into WORK, runs the same points (every contact slot,
 # two threads, stress mode) with both, and compares their summaries field by field
 # (scripts/same_numbers.py). For refactors of the engine: "the numbers are identical".
 # Usage: scripts/same-numbers.sh REF [WORK=/tmp/regimemap-same-numbers]

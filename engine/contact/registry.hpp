@@ -96,23 +96,23 @@ namespace detail {
 // Each pick_* resolves one slot and hands the chosen types on; the last builds the model.
 // Where two names give the same physics for this law (tsuji or mindlin at n = 1), only one type
 // is instantiated, which keeps the number of compiled force loops (and build time) down.
-template <class N, class D, class T, class F, class C, class Fn>
-auto pick_rolling(const ContactSpec& s, N n, D d, T t, F f, C c, Fn&& fn) {
-  if (s.rolling == RollingConstantTorque::name) {
-    RollingConstantTorque r;
-    r.mu_r = s.rolling_mu;
-    return fn(ContactModel<N, D, T, F, C, RollingConstantTorque>{n, d, t, f, c, r});
-  }
-  return fn(ContactModel<N, D, T, F, C, RollingNone>{n, d, t, f, c, {}});
-}
+// The rarely used slots, cohesion and rolling, are compiled as two cases, not four: both "none"
+// (the common run, its force loop free of either), or both present, a "none" among them being
+// the constant sub-model with a zero coefficient. A zero pull-off subtracts exactly nothing and
+// a zero rolling coefficient gives a torque of (signed) zero, so the forces are the ones the
+// "none" sub-model gives. That compiles 20 force loops instead of 40; build times and the cost
+// of the zero slot are in bench/README.md ("Fewer compiled force loops").
 template <class N, class D, class T, class F, class Fn>
-auto pick_cohesion(const ContactSpec& s, N n, D d, T t, F f, Fn&& fn) {
-  if (s.cohesion == CohesionConstant::name) {
-    CohesionConstant c;
-    c.f_c = s.cohesion_force;
-    return pick_rolling(s, n, d, t, f, c, fn);
-  }
-  return pick_rolling(s, n, d, t, f, CohesionNone{}, fn);
+auto pick_cohesion_and_rolling(const ContactSpec& s, N n, D d, T t, F f, Fn&& fn) {
+  const bool cohesion = s.cohesion == CohesionConstant::name;
+  const bool rolling = s.rolling == RollingConstantTorque::name;
+  if (!cohesion && !rolling)
+    return fn(ContactModel<N, D, T, F, CohesionNone, RollingNone>{n, d, t, f, {}, {}});
+  CohesionConstant c;
+  c.f_c = cohesion ? s.cohesion_force : 0.0;
+  RollingConstantTorque r;
+  r.mu_r = rolling ? s.rolling_mu : 0.0;
+  return fn(ContactModel<N, D, T, F, CohesionConstant, RollingConstantTorque>{n, d, t, f, c, r});
 }
 template <class N, class D, class T, class Fn>
 auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
@@ -122,12 +122,12 @@ auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
     f.alpha = s.friction_alpha;
     f.f_ref = s.friction_fref;
     f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
-    return pick_cohesion(s, n, d, t, f, fn);
+    return pick_cohesion_and_rolling(s, n, d, t, f, fn);
   }
   FrictionCoulomb f;
   f.mu = s.mu;
   f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
-  return pick_cohesion(s, n, d, t, f, fn);
+  return pick_cohesion_and_rolling(s, n, d, t, f, fn);
 }
 template <class N, class D, class Fn>
 auto pick_tangential(const ContactSpec& s, N n, D d, Fn&& fn) {

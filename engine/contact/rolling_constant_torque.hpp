@@ -33,6 +33,9 @@ struct RollingConstantTorque {
     return (-m / w) * w_roll;
   }
   void switch_off() { mu_r = 0; }
+  // A zero coefficient resists nothing: the force loop skips the torque then (the registry
+  // compiles cohesion-only runs with this sub-model at zero, engine/contact/registry.hpp).
+  bool resists() const { return mu_r != 0; }
 };
 
 }  // namespace regimemap::engine::contact

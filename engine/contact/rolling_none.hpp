@@ -9,6 +9,7 @@ struct RollingNone {
   static constexpr bool active = false;
   Vec3 torque(Vec3, Vec3, double, double, double) const { return {}; }
   void switch_off() {}
+  bool resists() const { return false; }
 };
 
 }  // namespace regimemap::engine::contact
