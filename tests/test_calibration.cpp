@@ -98,10 +98,11 @@ TEST(Calibration, HiddenLoadDependentFrictionIsNamedAndAlphaRecovered) {
       calibrate_data(d, {"load_dependent_friction", "cohesion", "restitution"}, "hidden_friction");
   ASSERT_TRUE(rep["effect"].is_string());
   // Named, or -- where the criterion cannot tell it from the choice -- named as the alternative
-  // the data cannot rule out. The engine is built with -march=native, so trajectories (and this
-  // near-tie) depend on the CPU: on an AMD EPYC (2026-12-21, at 485549d as at this commit) friction
-  // (alpha 0.724 +- 0.034) and cohesion both gain delta QAICc -131.8 and cohesion wins by less
-  // than 0.1; earlier machines chose friction (alpha 0.828 +- 0.042).
+  // the data cannot rule out. A near-tie: with fused multiply-adds (before ab2ced6) the digits,
+  // and so this choice, moved with the CPU and with unrelated code (it flipped in CI once). In
+  // the contraction-free build (2026-12-22, AMD EPYC) cohesion gains delta QAICc -119.1 and
+  // friction -116.9 (alpha 0.692 +- 0.051; held-out RMS 0.038 against cohesion's 0.085);
+  // earlier builds: -131.8 both (alpha 0.724 +- 0.034), and friction chosen (alpha 0.828).
   const json* friction = nullptr;
   for (const json& c : rep["candidates"])
     if (c["name"] == "load_dependent_friction") friction = &c;

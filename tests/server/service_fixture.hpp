@@ -108,6 +108,14 @@ inline json tiny_point(double nu, double kstar = 1000, double max_strain = 2) {
       {"min_blocks", 4},  {"replicas", 1}};
 }
 
+// A measured-data file of two rows of a soft material, for calibrations that only need to run.
+inline std::string two_row_calibration_csv() {
+  return "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
+         "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+         "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n"
+         "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
+}
+
 inline long long sql_int(const fs::path& db, const std::string& sql) {
   sqlite3* d = nullptr;
   if (sqlite3_open_v2(db.c_str(), &d, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return -1;

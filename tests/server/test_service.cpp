@@ -1136,11 +1136,7 @@ TEST(Service, CalibrationProcessesAreCappedAndReaped) {
   Server s("calcap");
   s.start({"--workers", "1", "--max-calibrations", "1"});
   HttpClient c = s.client();
-  const std::string csv =
-      "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
-      "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
-      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n"
-      "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
+  const std::string csv = two_row_calibration_csv();
   const json body = {{"data_csv", csv},
                      {"particles", 60},
                      {"max_strain", 2},

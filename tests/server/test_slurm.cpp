@@ -210,11 +210,7 @@ TEST(Slurm, CalibrationRunsAreRunBySlurmTasks) {
   Server s("slurm-calibration");
   s.start(slurm_flags({"--slurm-max-jobs", "2"}));
   HttpClient c = s.client();
-  const std::string csv =
-      "material.name,soft\nmaterial.diameter_m,0.001\nmaterial.density_kg_m3,1000\n"
-      "material.exponent,1\nmaterial.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
-      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\n"
-      "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
+  const std::string csv = two_row_calibration_csv();
   const HttpResponse r = c.post("/api/v1/calibrations", json{{"data_csv", csv},
                                                              {"particles", 60},
                                                              {"max_strain", 2},

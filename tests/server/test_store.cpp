@@ -55,6 +55,23 @@ RunSpec run(const std::string& name, double kstar, const std::string& role) {
   return {fake_key(name), json({{"name", name}, {"kstar", kstar}}).dump(), kstar, role};
 }
 
+// A map of one point whose only run is `name`.
+MapSpec one_run_map(const std::string& name) {
+  MapSpec m;
+  m.request_json = "{}";
+  m.mode = "volume";
+  m.axis = "nu";
+  m.axis_values = {0.5};
+  m.kstar_values = {1};
+  PointSpec mp;
+  mp.runs = {run(name, 1, "center")};
+  mp.key = point_key(mp.runs);
+  mp.mode = "volume";
+  mp.params_json = "{}";
+  m.points = {mp};
+  return m;
+}
+
 PointSpec point(const std::string& a, const std::string& b, const std::string& c) {
   PointSpec p;
   p.runs = {run(a, 1, "lower"), run(b, 10, "center"), run(c, 100, "upper")};
@@ -214,18 +231,7 @@ TEST_F(StoreTest, LeaseIsExclusiveAndCountsTheAttempt) {
 
 TEST_F(StoreTest, InteractivePointsLeaseBeforeMapRuns) {
   Store s(options());
-  MapSpec m;
-  m.request_json = "{}";
-  m.mode = "volume";
-  m.axis = "nu";
-  m.axis_values = {0.5};
-  m.kstar_values = {1};
-  PointSpec mp;
-  mp.runs = {run("m1", 1, "center")};
-  mp.key = point_key(mp.runs);
-  mp.mode = "volume";
-  mp.params_json = "{}";
-  m.points = {mp};
+  const MapSpec m = one_run_map("m1");
   s.create_map(m);  // queued first, lower priority
   s.submit_point(point("a", "b", "c"), Priority::point);
   std::set<std::string> first;
@@ -600,18 +606,7 @@ TEST_F(StoreTest, SubmittedRunsShareKeysCacheAndQueueWithPointsAndMaps) {
   Store::Options o = options();
   o.max_queued = 6;
   Store s(o);
-  MapSpec m;
-  m.request_json = "{}";
-  m.mode = "volume";
-  m.axis = "nu";
-  m.axis_values = {0.5};
-  m.kstar_values = {1};
-  PointSpec mp;
-  mp.runs = {run("m1", 1, "center")};
-  mp.key = point_key(mp.runs);
-  mp.mode = "volume";
-  mp.params_json = "{}";
-  m.points = {mp};
+  const MapSpec m = one_run_map("m1");
   const long long map_id = s.create_map(m);
   std::vector<RunRecord> got =
       s.submit_runs({run("c1", 1, "run"), run("c2", 2, "run")}, Priority::calibration);
