@@ -243,8 +243,64 @@ class ShearSimulation {
     nl.in_contact[k] = 0;
   }
 
-  // Contact forces and torques into p.force / p.torque; with Kick also the closing half kick
-  // of velocity Verlet. Returns sum m v_y^2 (after the kick) for the stress control.
+  // The reactions the lower threads queued on the particles [lo, hi) that thread t owns (pairs
+  // are listed under the smaller index: lower threads send, higher ones receive), summed as a
+  // per-thread force buffer would be: each sender's share on its own, then the shares in thread
+  // order, then this thread's own forces. The order of the old reduction, fixed per thread count.
+  void add_cross_reactions(int t, int lo, int hi) {
+    Vec3* F = p.force.data();
+    Vec3* T = p.torque.data();
+    ThreadScratch& ws = scratch_[t];
+    std::vector<int>& got = ws.received;
+    for (int u = 0; u < t; ++u) {
+      std::vector<int>& part = ws.part;
+      for (const CrossReaction& x : scratch_[u].cross) {
+        if (x.j < lo || x.j >= hi) continue;
+        CrossSum& c = ws.sum[x.j - lo];
+        if (!c.part_used) c.part_used = true, c.part_f = {}, c.part_t = {}, part.push_back(x.j);
+        c.part_f -= x.force;
+        c.part_t -= x.torque;
+      }
+      for (int j : part) {
+        CrossSum& c = ws.sum[j - lo];
+        c.part_used = false;
+        if (!c.used) {
+          c.used = true, c.f = c.part_f, c.t = c.part_t;
+          got.push_back(j);
+        } else {
+          c.f += c.part_f, c.t += c.part_t;
+        }
+      }
+      part.clear();
+    }
+    for (int j : got) {
+      CrossSum& c = ws.sum[j - lo];
+      F[j] = c.f + F[j];
+      T[j] = c.t + T[j];
+      c.used = false;
+    }
+    got.clear();
+  }
+
+  // The closing half kick of velocity Verlet over the particles [lo, hi); returns their
+  // sum m v_y^2 after it (the stress control's kinetic part).
+  double closing_kick(int lo, int hi) {
+    const double h = 0.5 * set.dt;
+    double kin_yy = 0;
+    for (int i = lo; i < hi; ++i) {
+      p.accel[i] = p.inv_mass[i] * p.force[i];
+      p.vel[i] += h * p.accel[i];
+      p.omega[i] += (h * p.inv_inertia[i]) * p.torque[i];
+      kin_yy += p.mass[i] * p.vel[i].y * p.vel[i].y;
+    }
+    return kin_yy;
+  }
+
+  // The pair loop: contact forces and torques into p.force / p.torque; with Kick also the
+  // closing half kick of velocity Verlet. Returns sum m v_y^2 (after the kick) for the stress
+  // control. It owns the threading and the reduction; the physics of a contact is the contact
+  // model's (ContactModel::evaluate for the forces, ContactModel::torques for the couple of the
+  // tangential force and the rolling resistance).
   //
   // Each thread owns the particles [lo, hi) of update_split() and handles the pairs
   // listed under them in two passes: a cheap distance pass over all listed pairs that compacts
@@ -257,7 +313,7 @@ class ShearSimulation {
   double compute_forces() {
     const int n = static_cast<int>(p.size());
     const int nt = set.threads;
-    const double dt = set.dt, h = 0.5 * set.dt;
+    const double dt = set.dt;
     Vec3 shift[27];
     double vshift[27];
     for (int c = 0; c < 27; ++c) {
@@ -427,27 +483,21 @@ class ShearSimulation {
               a.stiffness_yy += pf.k_normal_local * dy2 * dy2 / norm2(d);
             }
           }
-          const Vec3 nxf = cross(nrm, pf.ft);
-          Vec3 m_roll{};
-          if constexpr (Model::has_rolling)
-            if (rolls) {
-              const double r_eff = ri * rj / (ri + rj);
-              const double inertia_rate = 1.0 / ((inv_inertia[i] + inv_inertia[j]) * dt);
-              m_roll = law.rolling.torque(omg[i] - omg[j], nrm, pf.fn_load, r_eff, inertia_rate);
-            }
-          const double arm_cut = set.torque_arm_overlap_share * delta;
+          const typename Model::Torques tq =
+              law.torques(pf, nrm, ri, rj, delta, set.torque_arm_overlap_share, omg[i] - omg[j],
+                          inv_inertia[i] + inv_inertia[j], dt, rolls);
           F[i] += pf.force;
-          T[i] -= (ri - arm_cut) * nxf;
-          if constexpr (Model::has_rolling) T[i] += m_roll;
+          T[i] -= tq.arm_i;
+          if constexpr (Model::has_rolling) T[i] += tq.rolling;
           if (j < hi) {  // j > i: the reaction stays with this thread unless j lies beyond hi
             F[j] -= pf.force;
-            T[j] -= (rj - arm_cut) * nxf;
-            if constexpr (Model::has_rolling) T[j] -= m_roll;
+            T[j] -= tq.arm_j;
+            if constexpr (Model::has_rolling) T[j] -= tq.rolling;
           } else {
             if constexpr (Model::has_rolling)
-              ws.cross.push_back({j, pf.force, (rj - arm_cut) * nxf + m_roll});
+              ws.cross.push_back({j, pf.force, tq.arm_j + tq.rolling});
             else
-              ws.cross.push_back({j, pf.force, (rj - arm_cut) * nxf});
+              ws.cross.push_back({j, pf.force, tq.arm_j});
           }
           if constexpr (Measure) {
             const double dd[3] = {d.x, d.y, d.z};
@@ -465,49 +515,9 @@ class ShearSimulation {
       }
       if (nt > 1) {
 #pragma omp barrier
-        // reactions queued by the other threads on the particles this thread owns, summed
-        // as a per-thread force buffer would be (each sender's share on its own, then the
-        // shares in thread order, then this thread's): the order of the old reduction
-        std::vector<int>& got = ws.received;
-        for (int u = 0; u < t; ++u) {        // pairs are listed under the smaller index: lower
-          std::vector<int>& part = ws.part;  // threads send, higher ones receive
-          for (const CrossReaction& x : scratch_[u].cross) {
-            if (x.j < lo || x.j >= hi) continue;
-            CrossSum& c = ws.sum[x.j - lo];
-            if (!c.part_used) c.part_used = true, c.part_f = {}, c.part_t = {}, part.push_back(x.j);
-            c.part_f -= x.force;
-            c.part_t -= x.torque;
-          }
-          for (int j : part) {
-            CrossSum& c = ws.sum[j - lo];
-            c.part_used = false;
-            if (!c.used) {
-              c.used = true, c.f = c.part_f, c.t = c.part_t;
-              got.push_back(j);
-            } else {
-              c.f += c.part_f, c.t += c.part_t;
-            }
-          }
-          part.clear();
-        }
-        for (int j : got) {
-          CrossSum& c = ws.sum[j - lo];
-          F[j] = c.f + F[j];
-          T[j] = c.t + T[j];
-          c.used = false;
-        }
-        got.clear();
+        add_cross_reactions(t, lo, hi);
       }
-      if constexpr (Kick) {
-        double kin_yy = 0;
-        for (int i = lo; i < hi; ++i) {
-          p.accel[i] = p.inv_mass[i] * F[i];
-          p.vel[i] += h * p.accel[i];
-          p.omega[i] += (h * p.inv_inertia[i]) * T[i];
-          kin_yy += p.mass[i] * p.vel[i].y * p.vel[i].y;
-        }
-        a.kin_yy = kin_yy;
-      }
+      if constexpr (Kick) a.kin_yy = closing_kick(lo, hi);
       acc_[t] = a;
     }
     double kin_yy = 0;

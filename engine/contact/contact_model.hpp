@@ -151,6 +151,30 @@ struct ContactModel {
             bool(opens | closes)};
   }
 
+  // The torques of a contact about the two centres, from its force (evaluate) and the pair's
+  // geometry: the tangential force's couple over the lever arms r - arm_share delta
+  // (RunParams::torque_arm), and the rolling resistance (on i; minus on j; zero without it or
+  // at a zero coefficient, `rolls` false). w_rel = omega_i - omega_j; inv_inertia_sum = 1/I_i
+  // + 1/I_j. The force loop applies them in a fixed order (T_i -= arm_i, T_i += rolling;
+  // T_j -= arm_j, T_j -= rolling), the order its sums have always had.
+  struct Torques {
+    Vec3 arm_i, arm_j, rolling;
+  };
+  Torques torques(const PairForce& pf, Vec3 n, double ri, double rj, double delta, double arm_share,
+                  [[maybe_unused]] Vec3 w_rel, [[maybe_unused]] double inv_inertia_sum,
+                  [[maybe_unused]] double dt, [[maybe_unused]] bool rolls) const {
+    const Vec3 nxf = cross(n, pf.ft);
+    const double arm_cut = arm_share * delta;
+    Torques t{(ri - arm_cut) * nxf, (rj - arm_cut) * nxf, {}};
+    if constexpr (has_rolling)
+      if (rolls) {
+        const double r_eff = ri * rj / (ri + rj);
+        const double inertia_rate = 1.0 / (inv_inertia_sum * dt);
+        t.rolling = rolling.torque(w_rel, n, pf.fn_load, r_eff, inertia_rate);
+      }
+    return t;
+  }
+
   double elastic_energy(double delta) const { return normal.energy(delta); }
 };
 
