@@ -1179,7 +1179,12 @@ TEST(Service, CalibrationProcessesAreCappedAndReaped) {
     }
     return out;
   };
-  EXPECT_EQ(c.post("/api/v1/calibrations", body).status, 202);
+  // (another seed: the first calibration's runs are all in the server's cache now, and a
+  // calibration answered from it ends before its process can be looked at)
+  json again = body;
+  again["seed"] = 2;
+  again["max_strain"] = 4;
+  EXPECT_EQ(c.post("/api/v1/calibrations", again).status, 202);
   bool checked = false;
   eventually(
       [&] {
