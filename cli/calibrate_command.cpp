@@ -15,6 +15,7 @@
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "engine/units.hpp"
+#include "worker/http_client.hpp"
 #include "worker/service_runs.hpp"
 
 namespace regimemap::cli {
@@ -108,8 +109,7 @@ void add_calibrate_command(CLI::App& app) {
     if (!cands->empty()) opt->candidates = split_list(*cands);
     if (opt->jobs <= 0) opt->jobs = default_jobs();
     if (!service->server.empty()) {
-      if (service->token.empty())
-        if (const char* t = std::getenv("REGIMEMAP_TOKEN")) service->token = t;
+      service->token = worker::token_or_env(service->token);
       try {
         opt->elsewhere = worker::service_runs(*service);
       } catch (const std::invalid_argument& e) {

@@ -160,17 +160,20 @@ BatchResult run_batch(const std::vector<RunParams>& runs, const BatchOptions& op
     std::vector<RunParams> there;
     for (std::size_t d : todo) there.push_back(runs[rep[d]]);
     std::vector<bool> seen(todo.size(), false);
-    const std::vector<RunSummary> got =
-        opt.elsewhere(there, [&](std::size_t t, const RunSummary& s, bool from_cache) {
-          if (t >= todo.size() || seen[t]) return;
-          seen[t] = true;
-          finish(todo[t], s, true, from_cache);
-        });
-    if (got.size() != todo.size())
-      throw std::runtime_error("the runs' executor returned " + std::to_string(got.size()) +
-                               " summaries for " + std::to_string(todo.size()) + " runs");
-    for (std::size_t t = 0; t < todo.size(); ++t)
-      if (!seen[t]) finish(todo[t], got[t], true);
+    std::size_t finished = 0;
+    opt.elsewhere(there, [&](std::size_t t, const RunSummary& s, bool from_cache) {
+      if (t >= todo.size() || seen[t])
+        throw std::logic_error(
+            "the runs' executor reported run " + std::to_string(t) +
+            (t >= todo.size() ? " of " + std::to_string(todo.size()) : " twice"));
+      seen[t] = true;
+      ++finished;
+      finish(todo[t], s, s.status != "failed", from_cache);
+    });
+    if (finished != todo.size())
+      throw std::runtime_error("the runs' executor returned with " +
+                               std::to_string(todo.size() - finished) + " of " +
+                               std::to_string(todo.size()) + " runs unfinished");
     todo.clear();
   }
 

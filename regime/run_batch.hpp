@@ -26,13 +26,13 @@ using Runner = std::function<engine::RunSummary(const engine::RunParams&, const 
 
 // Runs the runs somewhere else: the service's queue, so its workers (local, remote, Slurm) run
 // them and its cache serves them (worker/service_runs.hpp). Given the runs the local cache did
-// not have, it returns their summaries in the same order and calls finished(i, summary,
-// from_cache) as each run ends (calls serialised; from_cache: it was done there before it was
-// asked for); it throws when they cannot be had (the service gone for good, or running another
-// engine version).
+// not have, it calls finished(i, summary, from_cache) once for each run i as it ends, before it
+// returns (calls serialised; from_cache: it was done there before it was asked for); it throws
+// when they cannot be had (the service gone for good, or running another engine version).
+// A failed run from there is not kept in the local cache: its failure may be the queue's
+// (workers that died), not the run's.
 using FinishedRun = std::function<void(std::size_t, const engine::RunSummary&, bool)>;
-using RunElsewhere = std::function<std::vector<engine::RunSummary>(
-    const std::vector<engine::RunParams>&, const FinishedRun&)>;
+using RunElsewhere = std::function<void(const std::vector<engine::RunParams>&, const FinishedRun&)>;
 
 struct BatchOptions {
   std::string cache_dir;  // empty: no cache

@@ -187,15 +187,6 @@ boost::asio::awaitable<Reply> Api::handle(Request req) {
   co_return error(v, ka, status, code, field, detail);
 }
 
-namespace {
-
-// A reply that is ready at once, as an awaitable (the route table's handlers all return one).
-boost::asio::awaitable<Reply> ready(Reply r) {
-  co_return r;
-}
-
-}  // namespace
-
 // The endpoints under /api/v1/, one row each: the path's segments ("{}" matches any one) and
 // the handler of each method it takes. The 405 answer's list of allowed methods comes from the
 // same row; `streamed` names a method whose request never reaches here (PUT uploads stream to a

@@ -105,13 +105,6 @@ json Calibrations::start(const json& body) {
   const long long particles = number_in(body, "particles", 50, 100000, 250);
   const long long seed = number_in(body, "seed", 0, (1LL << 53), 1);
   const long long jobs = number_in(body, "jobs", 1, 64, 1);
-  {
-    std::lock_guard<std::mutex> l(mu_);
-    if (body.contains("jobs") && !service_url_.empty())
-      throw ApiError(400, "invalid_parameter", "jobs",
-                     "jobs is not used by this server: a calibration's runs go to its queue and "
-                     "its workers run them (serve --workers, remote workers, --slurm)");
-  }
   const long long run_budget = number_in(body, "run_budget", 1, 100000, 300);
   const long long max_particles = number_in(body, "max_particles", 50, 100000, 1000);
   if (max_particles < particles)
@@ -142,6 +135,10 @@ json Calibrations::start(const json& body) {
     }
   }
   std::lock_guard<std::mutex> l(mu_);
+  if (body.contains("jobs") && !service_url_.empty())
+    throw ApiError(400, "invalid_parameter", "jobs",
+                   "jobs is not used by this server: a calibration's runs go to its queue and "
+                   "its workers run them (serve --workers, remote workers, --slurm)");
   reap_locked();
   // each calibration is a process running up to `jobs` simulations: a cap keeps a burst of
   // requests from taking the machine from the map's workers

@@ -550,6 +550,58 @@ TEST(RunBatch, CachesRunsByKeyAndReusesThem) {
   EXPECT_FALSE(std::filesystem::exists(cache_path(o.cache_dir, d.keys[1])));
 }
 
+TEST(RunBatch, RunsElsewhereAreReportedOnceAndOnlyTheirResultsAreCached) {
+  TempDir dir;
+  const MapPlan plan = plan_map(spec({0.5, 0.62}, 1e3, 1e6, 2));
+  ASSERT_EQ(plan.runs.size(), 4u);
+  BatchOptions o;
+  o.cache_dir = dir.path.string();
+  o.runner = [](const RunParams&, const engine::RunHooks&) -> RunSummary {
+    throw std::logic_error("runs elsewhere must not run here");
+  };
+  // the executor reports out of order: run 3 was done there before, run 1 failed there
+  o.elsewhere = [](const std::vector<RunParams>& there, const FinishedRun& finished) {
+    for (std::size_t i : {std::size_t{3}, std::size_t{0}, std::size_t{2}, std::size_t{1}}) {
+      RunSummary s = synthetic(there[i]);
+      if (i == 1) s.status = "failed", s.reason = "worker died 3 times";
+      finished(i, s, i == 3);
+    }
+  };
+  const BatchResult a = run_batch(plan.runs, o);
+  EXPECT_EQ(a.executed, 3u);
+  EXPECT_EQ(a.cached, 1u);
+  EXPECT_EQ(a.failed, 1u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_DOUBLE_EQ(a.summaries[i].params.kstar, plan.runs[i].kstar) << i;
+    // a failure there may be the queue's, not the run's: not kept here
+    EXPECT_EQ(std::filesystem::exists(cache_path(o.cache_dir, a.keys[i])),
+              a.summaries[i].status != "failed")
+        << i;
+  }
+  // what the cache has is not asked for again
+  std::size_t asked = 0;
+  o.elsewhere = [&](const std::vector<RunParams>& there, const FinishedRun& finished) {
+    asked += there.size();
+    for (std::size_t i = 0; i < there.size(); ++i) finished(i, synthetic(there[i]), false);
+  };
+  const BatchResult b = run_batch(plan.runs, o);
+  EXPECT_EQ(asked, 1u);
+  EXPECT_EQ(b.cached, 3u);
+  EXPECT_EQ(b.failed, 0u);
+
+  // an executor that breaks the contract is an error, not a silent gap or a double count
+  BatchOptions bad;
+  bad.elsewhere = [](const std::vector<RunParams>& there, const FinishedRun& finished) {
+    finished(0, synthetic(there[0]), false);
+  };
+  EXPECT_THROW(run_batch(plan.runs, bad), std::runtime_error);
+  bad.elsewhere = [](const std::vector<RunParams>& there, const FinishedRun& finished) {
+    for (std::size_t i = 0; i < there.size(); ++i) finished(i, synthetic(there[i]), false);
+    finished(0, synthetic(there[0]), false);
+  };
+  EXPECT_THROW(run_batch(plan.runs, bad), std::logic_error);
+}
+
 TEST(RunBatch, InvalidRunsAreRejectedBeforeAnyStarts) {
   RunParams p;
   p.nu = 0.9;

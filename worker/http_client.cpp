@@ -5,6 +5,7 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <cstdlib>
 #include <optional>
 
 namespace regimemap::worker {
@@ -13,6 +14,12 @@ namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = asio::ip::tcp;
+
+std::string token_or_env(const std::string& given) {
+  if (!given.empty()) return given;
+  const char* t = std::getenv("REGIMEMAP_TOKEN");
+  return t ? t : "";
+}
 
 Url parse_url(const std::string& s) {
   const std::string scheme = "http://";

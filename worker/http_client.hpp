@@ -16,6 +16,9 @@ struct Url {
 // "http://host:port[/prefix]"; throws std::invalid_argument naming what is wrong.
 Url parse_url(const std::string& url);
 
+// The bearer token a client uses: `given` when set, else $REGIMEMAP_TOKEN, else none.
+std::string token_or_env(const std::string& given);
+
 struct HttpResponse {
   int status = 0;
   std::string body;

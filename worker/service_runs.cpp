@@ -38,13 +38,12 @@ class Follower {
         runs_(runs),
         finished_(finished),
         client_(parse_url(o.server), o.token, std::chrono::seconds(30)),
-        version_(engine::engine_version()),
-        out_(runs.size()),
-        done_(runs.size(), false) {
+        version_(engine::engine_version()) {
     for (const engine::RunParams& p : runs) keys_.push_back(schema::run_key(p, version_));
   }
 
-  std::vector<engine::RunSummary> follow() {
+  // Returns when every run has been reported to finished_, each once.
+  void follow() {
     std::vector<std::size_t> pending(runs_.size());
     for (std::size_t i = 0; i < pending.size(); ++i) pending[i] = i;
     pending = submit(pending, true);
@@ -74,7 +73,6 @@ class Follower {
       pending = std::move(still);
       wait = pending.size() < before ? o_.poll_seconds : std::min(wait * 1.5, o_.max_poll_seconds);
     }
-    return out_;
   }
 
  private:
@@ -84,8 +82,6 @@ class Follower {
   HttpClient client_;
   std::string version_;
   std::vector<std::string> keys_;
-  std::vector<engine::RunSummary> out_;
-  std::vector<bool> done_;
   bool contacted_ = false;
 
   std::runtime_error refused(const std::string& what, const HttpResponse& r) const {
@@ -119,30 +115,24 @@ class Follower {
     }
   }
 
-  // Records run i from the server's view of it; false while it is still queued or running.
+  // Reports run i from the server's view of it; false while it is still queued or running.
+  // A run leaves the pending list when this is true, so it is reported once.
   bool settle(std::size_t i, const json& j, bool at_submit) {
     const std::string st = j.value("status", "");
     if (st == "done") {
       engine::RunSummary s = io::summary_from_json(j.at("summary"));
       s.params = runs_[i];  // the same run-key fields; the local-only ones (threads) as asked
-      finish(i, std::move(s), at_submit);
+      finished_(i, s, at_submit);
       return true;
     }
     if (st == "failed") {
       const std::string why = j.contains("error") && j["error"].is_string()
                                   ? j["error"].get<std::string>()
                                   : std::string("failed in the queue");
-      finish(i, failed_summary(runs_[i], why), at_submit);
+      finished_(i, failed_summary(runs_[i], why), at_submit);
       return true;
     }
     return false;
-  }
-
-  void finish(std::size_t i, engine::RunSummary s, bool from_cache) {
-    if (done_[i]) return;
-    done_[i] = true;
-    out_[i] = s;
-    if (finished_) finished_(i, out_[i], from_cache);
   }
 
   // POSTs runs `which` (in chunks); returns those still unfinished.
@@ -185,8 +175,7 @@ regime::RunElsewhere service_runs(ServiceRunsOptions options) {
   parse_url(options.server);  // a bad URL is refused here, before any run
   return [o = std::move(options)](const std::vector<engine::RunParams>& runs,
                                   const regime::FinishedRun& finished) {
-    Follower f(o, runs, finished);
-    return f.follow();
+    Follower(o, runs, finished).follow();
   };
 }
 

@@ -161,11 +161,7 @@ class Worker {
   }
 
  private:
-  std::string token() const {
-    if (!o_.token.empty()) return o_.token;
-    const char* t = std::getenv("REGIMEMAP_TOKEN");
-    return t ? t : "";
-  }
+  std::string token() const { return token_or_env(o_.token); }
 
   __attribute__((format(printf, 2, 3))) void log(const char* fmt, ...) {
     char msg[2048];
