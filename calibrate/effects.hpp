@@ -16,14 +16,14 @@ inline void switch_on_effect(engine::RunParams& p, const std::string& candidate,
                              double friction_fref) {
   if (candidate == "load_dependent_friction") {
     p.friction = "load_dependent";
-    p.friction_alpha = value;
-    p.friction_fref = friction_fref;
+    p.set_coefficient("friction_alpha", value);
+    p.set_coefficient("friction_fref", friction_fref);
   } else if (candidate == "cohesion") {
     p.cohesion = "constant";
-    p.cohesion_force = value;
+    p.set_coefficient("cohesion_force", value);
   } else if (candidate == "rolling_resistance") {
     p.rolling = "constant_torque";
-    p.rolling_mu = value;
+    p.set_coefficient("rolling_mu", value);
   } else if (candidate == "polydispersity") {
     p.polydispersity = value;
   }

@@ -51,15 +51,21 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
     CLI::Option* opt = nullptr;
     std::visit(
         [&](auto field) {
-          using T = std::decay_t<decltype(p.*field)>;
-          if constexpr (std::is_same_v<T, engine::Mode>)
-            opt = c->add_option(engine::flag_of(s), o.mode, flag_help(s));
-          else
-            opt = c->add_option(engine::flag_of(s), p.*field, flag_help(s));
-          if constexpr (std::is_same_v<T, std::string>) {
-            if (!(p.*field).empty()) opt->capture_default_str();
+          if constexpr (std::is_same_v<decltype(field), engine::StoredCoefficient>) {
+            // bound to its entry in the store (a map's entries stay where they are)
+            double& v = p.coefficients[s.name] = s.default_value;
+            opt = c->add_option(engine::flag_of(s), v, flag_help(s))->capture_default_str();
           } else {
-            opt->capture_default_str();
+            using T = std::decay_t<decltype(p.*field)>;
+            if constexpr (std::is_same_v<T, engine::Mode>)
+              opt = c->add_option(engine::flag_of(s), o.mode, flag_help(s));
+            else
+              opt = c->add_option(engine::flag_of(s), p.*field, flag_help(s));
+            if constexpr (std::is_same_v<T, std::string>) {
+              if (!(p.*field).empty()) opt->capture_default_str();
+            } else {
+              opt->capture_default_str();
+            }
           }
         },
         s.field);

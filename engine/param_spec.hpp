@@ -19,8 +19,11 @@ namespace regimemap::engine {
 enum class ParamKind { real, integer, seed, choice, mode };
 enum class ParamMode { any, volume, stress };  // the control mode a parameter is used in
 
+// A sub-model's own coefficient has no RunParams field: it lives in RunParams::coefficients under
+// its table name, so a new sub-model declares its coefficients in its own header and nothing else.
+struct StoredCoefficient {};
 using ParamField = std::variant<double RunParams::*, int RunParams::*, std::uint64_t RunParams::*,
-                                std::string RunParams::*, Mode RunParams::*>;
+                                std::string RunParams::*, Mode RunParams::*, StoredCoefficient>;
 // A parameter's value: real, integer, seed, or a name (choice, mode).
 using ParamValue = std::variant<double, long long, std::uint64_t, std::string>;
 
@@ -29,6 +32,9 @@ struct ParamSpec {
   ParamKind kind = ParamKind::real;
   ParamField field;
   std::string unit = "1";  // scaling in simulation units (d = rho = gamma = 1); "1": a pure number
+  // a stored coefficient's default (a field's default is RunParams{}'s); its unit says how it
+  // becomes simulation units: "1" and "d" as it is, "k_n d^n" times k_n (to_simulation_units)
+  double default_value = 0;
   std::string owner = "run";  // "run", "numerics", "execution", a slot ("friction") or a
                               // sub-model ("friction load_dependent")
   std::string help;
@@ -98,6 +104,13 @@ struct ParamSpec {
 inline ParamSpec real_param(std::string name, double RunParams::*f, std::string help) {
   ParamSpec s;
   s.name = std::move(name), s.kind = ParamKind::real, s.field = f, s.help = std::move(help);
+  return s;
+}
+// A sub-model's coefficient, stored by name (RunParams::coefficient), with its default.
+inline ParamSpec coefficient_param(std::string name, double default_value, std::string help) {
+  ParamSpec s;
+  s.name = std::move(name), s.kind = ParamKind::real, s.field = StoredCoefficient{};
+  s.default_value = default_value, s.help = std::move(help);
   return s;
 }
 inline ParamSpec integer_param(std::string name, int RunParams::*f, std::string help) {

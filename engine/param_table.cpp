@@ -204,15 +204,19 @@ bool used_in_mode(const ParamSpec& s, Mode m) {
 
 ParamValue value_as_given(const ParamSpec& s, const RunParams& p) {
   return std::visit(
-      [&p](auto field) -> ParamValue {
-        const auto& v = p.*field;
-        using T = std::decay_t<decltype(v)>;
-        if constexpr (std::is_same_v<T, Mode>)
-          return std::string(v == Mode::volume ? "volume" : "stress");
-        else if constexpr (std::is_same_v<T, int>)
-          return static_cast<long long>(v);
-        else
-          return v;
+      [&](auto field) -> ParamValue {
+        if constexpr (std::is_same_v<decltype(field), StoredCoefficient>) {
+          return p.coefficient(s.name);
+        } else {
+          const auto& v = p.*field;
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, Mode>)
+            return std::string(v == Mode::volume ? "volume" : "stress");
+          else if constexpr (std::is_same_v<T, int>)
+            return static_cast<long long>(v);
+          else
+            return v;
+        }
       },
       s.field);
 }
@@ -221,28 +225,43 @@ ParamValue canonical_value(const ParamSpec& s, const RunParams& p) {
   return s.canonical ? s.canonical(p) : value_as_given(s, p);
 }
 
+// A number of any of ParamValue's kinds as a double.
+static double as_real(const ParamValue& v) {
+  return std::holds_alternative<double>(v)      ? std::get<double>(v)
+         : std::holds_alternative<long long>(v) ? static_cast<double>(std::get<long long>(v))
+                                                : static_cast<double>(std::get<std::uint64_t>(v));
+}
+
 void assign(const ParamSpec& s, RunParams& p, const ParamValue& v) {
   std::visit(
       [&](auto field) {
-        auto& dst = p.*field;
-        using T = std::decay_t<decltype(dst)>;
-        if constexpr (std::is_same_v<T, Mode>)
-          dst = std::get<std::string>(v) == "stress" ? Mode::stress : Mode::volume;
-        else if constexpr (std::is_same_v<T, std::string>)
-          dst = std::get<std::string>(v);
-        else if constexpr (std::is_same_v<T, double>)
-          dst = std::holds_alternative<double>(v) ? std::get<double>(v)
-                : std::holds_alternative<long long>(v)
-                    ? static_cast<double>(std::get<long long>(v))
-                    : static_cast<double>(std::get<std::uint64_t>(v));
-        else if constexpr (std::is_same_v<T, int>)
-          dst = static_cast<int>(std::get<long long>(v));
-        else
-          dst = std::holds_alternative<std::uint64_t>(v)
-                    ? std::get<std::uint64_t>(v)
-                    : static_cast<std::uint64_t>(std::get<long long>(v));
+        if constexpr (std::is_same_v<decltype(field), StoredCoefficient>) {
+          p.coefficients[s.name] = as_real(v);
+        } else {
+          auto& dst = p.*field;
+          using T = std::decay_t<decltype(dst)>;
+          if constexpr (std::is_same_v<T, Mode>)
+            dst = std::get<std::string>(v) == "stress" ? Mode::stress : Mode::volume;
+          else if constexpr (std::is_same_v<T, std::string>)
+            dst = std::get<std::string>(v);
+          else if constexpr (std::is_same_v<T, double>)
+            dst = as_real(v);
+          else if constexpr (std::is_same_v<T, int>)
+            dst = static_cast<int>(std::get<long long>(v));
+          else
+            dst = std::holds_alternative<std::uint64_t>(v)
+                      ? std::get<std::uint64_t>(v)
+                      : static_cast<std::uint64_t>(std::get<long long>(v));
+        }
       },
       s.field);
+}
+
+double to_simulation_units(const ParamSpec& s, double value, double k_n) {
+  if (s.unit == "1" || s.unit == "d") return value;  // d = 1
+  if (s.unit == "k_n d^n") return value * k_n;       // a force on the elastic scale
+  throw std::logic_error("coefficient " + s.name + " has unit '" + s.unit +
+                         "', which resolve_contact cannot turn into simulation units");
 }
 
 std::string format_number(double v) {
@@ -288,10 +307,7 @@ void check_param(const ParamSpec& s, const RunParams& p) {
       if (c == name) return;
     fail("'" + name + "'");
   }
-  const double x = std::holds_alternative<double>(v) ? std::get<double>(v)
-                   : std::holds_alternative<long long>(v)
-                       ? static_cast<double>(std::get<long long>(v))
-                       : static_cast<double>(std::get<std::uint64_t>(v));
+  const double x = as_real(v);
   const double hi = s.hi_of ? s.hi_of(p) : s.hi;
   const bool ok =
       std::isfinite(x) && (s.lo_open ? x > s.lo : x >= s.lo) && (s.hi_open ? x < hi : x <= hi);

@@ -22,6 +22,10 @@ ParamValue value_as_given(const ParamSpec& s, const RunParams& p);
 // The value that enters the canonical parameters (a resolved default where the spec has one).
 ParamValue canonical_value(const ParamSpec& s, const RunParams& p);
 void assign(const ParamSpec& s, RunParams& p, const ParamValue& v);
+// A stored coefficient's value in simulation units, from the unit its row declares ("1", "d":
+// as given; "k_n d^n": times k_n). std::logic_error for a unit it cannot convert, so a new
+// sub-model with a new kind of unit is caught by the first run, not silently unscaled.
+double to_simulation_units(const ParamSpec& s, double value, double k_n);
 
 // "(0, 0.74)", "[0, inf)", "(0, 1.15 overlap_mean_limit^n]" or "one of linear, hertz, power";
 // with a run, a bound that depends on other parameters is given as its number.

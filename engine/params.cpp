@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <variant>
 
 #include "engine/contact/registry.hpp"
 #include "engine/neighbor_list.hpp"
@@ -20,20 +21,36 @@ contact::ContactSpec resolve_contact(const RunParams& p, double alpha) {
   s.alpha = alpha;
   s.kappa = p.kt_ratio;
   s.mu = p.mu;
-  // effect parameters are relative to the elastic force scale k_n d^n (d = 1)
-  s.friction_alpha = p.friction_alpha;
-  s.friction_fref = p.friction_fref * p.kstar;
   s.cohesion = p.cohesion;
-  s.cohesion_force = p.cohesion_force * p.kstar;
   s.rolling = p.rolling;
-  s.rolling_mu = p.rolling_mu;
+  for (const ParamSpec& c : param_table())
+    if (std::holds_alternative<StoredCoefficient>(c.field))
+      s.coefficients[c.name] = to_simulation_units(c, p.coefficient(c.name), p.kstar);
   return s;
 }
 
+namespace {
+const ParamSpec& stored_coefficient(std::string_view name) {
+  const ParamSpec* s = find_param(name);
+  if (!s || !std::holds_alternative<StoredCoefficient>(s->field))
+    throw ParamError(std::string(name),
+                     "no contact sub-model has a coefficient named '" + std::string(name) + "'");
+  return *s;
+}
+}  // namespace
+
+double RunParams::coefficient(std::string_view name) const {
+  const auto it = coefficients.find(name);
+  return it != coefficients.end() ? it->second : stored_coefficient(name).default_value;
+}
+
+void RunParams::set_coefficient(std::string_view name, double value) {
+  coefficients[stored_coefficient(name).name] = value;
+}
+
 double law_exponent(const RunParams& p) {
-  if (p.law == "linear") return 1.0;
-  if (p.law == "hertz") return 1.5;
-  return p.exponent;
+  const double fixed = contact::NormalModels::fixed_exponent(p.law);
+  return fixed > 0 ? fixed : p.exponent;
 }
 
 // The one place the default sub-models of a law are chosen: at n = 1 the Tsuji dashpot and the

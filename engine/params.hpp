@@ -1,8 +1,11 @@
 // Run parameters in simulation units (d = 1, rho = 1, gamma = 1; see docs/ARCHITECTURE.md).
 #pragma once
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace regimemap::engine {
 
@@ -23,13 +26,14 @@ struct RunParams {
   std::string friction = "coulomb";          // coulomb | load_dependent
   std::string torque_arm = "contact_point";  // contact_point (R - delta/2) | radius (R)
   std::string coulomb_cap = "abs";  // coulomb: slider load |F_n| (LAMMPS) | positive: max(F_n, 0)
-  double friction_alpha = 1.0;      // load_dependent: mu = mu (F_n/F_ref)^(alpha-1)
-  double friction_fref = 1e-3;      // load_dependent: F_ref / (k_n d^n)
   std::string cohesion = "none";    // none | constant
-  double cohesion_force = 0.0;      // constant: pull-off force F_c / (k_n d^n)
   std::string rolling = "none";     // none | constant_torque
-  double rolling_mu = 0.0;          // constant_torque: M_r = rolling_mu R* F_n
-  double kt_ratio = 2.0 / 7.0;      // kappa: tangential / normal (secant) stiffness
+  // The contact sub-models' own coefficients (friction_alpha, cohesion_force, rolling_mu, ...),
+  // by the names their headers in engine/contact/ declare, in the units declared there
+  // (relative to k_n d^n for forces). One not given is at its declared default: read them with
+  // coefficient(), write them with set_coefficient().
+  std::map<std::string, double, std::less<>> coefficients;
+  double kt_ratio = 2.0 / 7.0;  // kappa: tangential / normal (secant) stiffness
   int particles = 1000;
   double polydispersity = 0.0;  // half-width of uniform diameter distribution, relative to d
   std::uint64_t seed = 1;
@@ -51,6 +55,11 @@ struct RunParams {
   // Reorder particles by cell at each neighbour-list build: auto (from 1024 particles on, where
   // memory locality pays), on, off. Changes the floating-point trajectory, not the physics.
   std::string spatial_sort = "auto";
+
+  // A sub-model coefficient as given, or its declared default; ParamError for a name no
+  // sub-model declares.
+  double coefficient(std::string_view name) const;
+  void set_coefficient(std::string_view name, double value);  // ParamError as coefficient()
 };
 
 // A rejected parameter: field names it as the user wrote it, what() says the allowed range.

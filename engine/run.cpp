@@ -133,9 +133,8 @@ std::unique_ptr<ShearCell> start_shear_cell(const RunParams& prm) {
   const double alpha = damping_alpha_for_restitution(prm.eps, law_exponent(prm));
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::cell_hertz(prm, spec);
-  if (spec.normal == "power" && spec.exponent != 1.0) return detail::cell_power(prm, spec);
-  return detail::cell_linear(prm, spec);
+  return contact::NormalModels::with_chosen<std::unique_ptr<ShearCell>, void>(
+      spec.normal, spec, [&](const auto& law) { return detail::cell_law(law, prm, spec); });
 }
 
 // OpenMP's per-step synchronisation costs more than it saves below ~1500 particles a thread.
@@ -160,10 +159,9 @@ RunResult run_point(const RunParams& params, const RunHooks& hooks, const RunChe
   const double alpha = damping_alpha_for_restitution(prm.eps, n);
   const contact::ContactSpec spec = resolve_contact(prm, alpha);
   contact::validate(spec);
-  if (spec.normal == "hertz") return detail::run_hertz(prm, spec, hooks, resume);
-  if (spec.normal == "power" && spec.exponent != 1.0)
-    return detail::run_power(prm, spec, hooks, resume);
-  return detail::run_linear(prm, spec, hooks, resume);
+  return contact::NormalModels::with_chosen<RunResult, void>(
+      spec.normal, spec,
+      [&](const auto& law) { return detail::run_law(law, prm, spec, hooks, resume); });
 }
 
 }  // namespace regimemap::engine

@@ -3,13 +3,14 @@
 
 namespace regimemap::engine::detail {
 
-RunResult run_hertz(const RunParams& p, const contact::ContactSpec& s, const RunHooks& h,
-                    const RunCheckpoint* resume) {
-  return run_normal(contact::NormalHertz{s.k}, p, s, h, resume);
+RunResult run_law(const contact::NormalHertz& n, const RunParams& p, const contact::ContactSpec& s,
+                  const RunHooks& h, const RunCheckpoint* resume) {
+  return run_normal(n, p, s, h, resume);
 }
 
-std::unique_ptr<ShearCell> cell_hertz(const RunParams& p, const contact::ContactSpec& s) {
-  return cell_normal(contact::NormalHertz{s.k}, p, s);
+std::unique_ptr<ShearCell> cell_law(const contact::NormalHertz& n, const RunParams& p,
+                                    const contact::ContactSpec& s) {
+  return cell_normal(n, p, s);
 }
 
 }  // namespace regimemap::engine::detail

@@ -291,25 +291,27 @@ std::unique_ptr<ShearCell> cell_with_model(const Model& model, const RunParams& 
 template <class Normal>
 RunResult run_normal(const Normal& normal, const RunParams& prm, const contact::ContactSpec& spec,
                      const RunHooks& hooks, const RunCheckpoint* resume) {
-  return contact::detail::pick_damping(spec, normal, [&](const auto& model) {
+  return contact::with_contact_model_for(spec, normal, [&](const auto& model) {
     return run_with_model(model, prm, spec, hooks, resume);
   });
 }
 template <class Normal>
 std::unique_ptr<ShearCell> cell_normal(const Normal& normal, const RunParams& prm,
                                        const contact::ContactSpec& spec) {
-  return contact::detail::pick_damping(
+  return contact::with_contact_model_for(
       spec, normal, [&](const auto& model) { return cell_with_model(model, prm, spec); });
 }
 
-RunResult run_linear(const RunParams&, const contact::ContactSpec&, const RunHooks&,
-                     const RunCheckpoint*);
-RunResult run_hertz(const RunParams&, const contact::ContactSpec&, const RunHooks&,
-                    const RunCheckpoint*);
-RunResult run_power(const RunParams&, const contact::ContactSpec&, const RunHooks&,
-                    const RunCheckpoint*);
-std::unique_ptr<ShearCell> cell_linear(const RunParams&, const contact::ContactSpec&);
-std::unique_ptr<ShearCell> cell_hertz(const RunParams&, const contact::ContactSpec&);
-std::unique_ptr<ShearCell> cell_power(const RunParams&, const contact::ContactSpec&);
+// One overload per compiled normal law, each defined in its own translation unit
+// (run_<law>.cpp) so the force loops compile in parallel; run.cpp picks one by the law's type.
+#define REGIMEMAP_RUN_LAW(Law)                                                          \
+  RunResult run_law(const contact::Law&, const RunParams&, const contact::ContactSpec&, \
+                    const RunHooks&, const RunCheckpoint*);                             \
+  std::unique_ptr<ShearCell> cell_law(const contact::Law&, const RunParams&,            \
+                                      const contact::ContactSpec&);
+REGIMEMAP_RUN_LAW(NormalLinear)
+REGIMEMAP_RUN_LAW(NormalHertz)
+REGIMEMAP_RUN_LAW(NormalPower)
+#undef REGIMEMAP_RUN_LAW
 
 }  // namespace regimemap::engine::detail

@@ -162,8 +162,8 @@ TEST(ContactTimeRatio, EnduringAdhesiveContactIsLongAgainstFlooredCollisionTime)
   // approach speed (~0) it would come out ~160x smaller and read like a collision.
   contact::ContactSpec spec = spec_for("hertz", 1e5, 0.7, 0.5);
   spec.cohesion = "constant";
-  spec.cohesion_force = 10.0;
-  const double delta_eq = std::pow(spec.cohesion_force / spec.k, 1.0 / 1.5);
+  spec.coefficients["cohesion_force"] = 10.0;
+  const double delta_eq = std::pow(spec.coefficients["cohesion_force"] / spec.k, 1.0 / 1.5);
   const double x0 = 0.5 - 0.5 * delta_eq;
   Particles p = spheres({{-x0, 0, 0}, {x0, 0, 0}}, {{0, 0, 0}, {0, 0, 0}});
   contact::with_contact_model(spec, [&](const auto& model) {

@@ -41,11 +41,13 @@ TEST_P(LoadDependentFriction, SlidingImpulseFollowsPowerOfLoad) {
   const double alpha = GetParam(), k = 1e9, v0 = 1.0, vt = 5.0, mu0 = 0.3;
   contact::ContactSpec s = spec_for("linear", k, 1.0, mu0);
   s.friction = "load_dependent";
-  s.friction_alpha = alpha;
+  s.coefficients["friction_alpha"] = alpha;
   const double w = std::sqrt(k / kMeff), f0 = kMeff * v0 * w;
-  s.friction_fref = 0.2 * f0;  // reference load inside the range the contact passes through
-  const double jt = mu0 * std::pow(s.friction_fref, 1 - alpha) * std::pow(f0, alpha) / w *
-                    std::sqrt(M_PI) * std::tgamma(0.5 * (alpha + 1)) / std::tgamma(0.5 * alpha + 1);
+  s.coefficients["friction_fref"] =
+      0.2 * f0;  // reference load inside the range the contact passes through
+  const double jt = mu0 * std::pow(s.coefficients["friction_fref"], 1 - alpha) *
+                    std::pow(f0, alpha) / w * std::sqrt(M_PI) * std::tgamma(0.5 * (alpha + 1)) /
+                    std::tgamma(0.5 * alpha + 1);
   contact::with_contact_model(s, [&](const auto& model) {
     const double dt = M_PI / w / 200.0;
     auto sim = pair(model, 0.001 * v0, v0, vt, dt);
@@ -68,8 +70,8 @@ TEST(LoadDependentFriction, AlphaOneIsCoulomb) {
   // same limit mu F_n: identical trajectories to rounding
   contact::ContactSpec a = spec_for("hertz", 1e7, 0.7, 0.4), b = a;
   b.friction = "load_dependent";
-  b.friction_alpha = 1.0;
-  b.friction_fref = 3.7;
+  b.coefficients["friction_alpha"] = 1.0;
+  b.coefficients["friction_fref"] = 3.7;
   auto run = [](const contact::ContactSpec& s) {
     return contact::with_contact_model(s, [&](const auto& model) {
       auto sim = pair(model, 0.001, 1.0, 3.0, 1e-5);
@@ -90,7 +92,7 @@ TEST(Cohesion, ElasticReboundSpeedUnchanged) {
   s.cohesion = "constant";
   const double w = std::sqrt(k / kMeff);
   // well depth F_c^2/(2k) a quarter of the impact energy m_eff v0^2 / 2
-  s.cohesion_force = std::sqrt(0.25 * kMeff * v0 * v0 * k);
+  s.coefficients["cohesion_force"] = std::sqrt(0.25 * kMeff * v0 * v0 * k);
   contact::with_contact_model(s, [&](const auto& model) {
     auto sim = pair(model, 0.001, v0, 0, M_PI / w / 50.0);
     bool touched = false;
@@ -112,7 +114,7 @@ TEST_P(CohesionEquilibrium, BoundPairSettlesAtPullOffOverlap) {
   const double k = 1e6, f_c = 50.0;
   contact::ContactSpec s = spec_for(law, k, 0.3, 0.5);
   s.cohesion = "constant";
-  s.cohesion_force = f_c;
+  s.coefficients["cohesion_force"] = f_c;
   const double delta_eq = std::pow(f_c / k, 1.0 / s.exponent);
   contact::with_contact_model(s, [&](const auto& model) {
     auto sim = pair(model, -1e-6, 0, 0, 1e-5);  // touching, at rest
@@ -128,7 +130,7 @@ TEST(Cohesion, SlowImpactsAreCapturedFastOnesRebound) {
   const double k = 1e6;
   contact::ContactSpec s = spec_for("linear", k, 0.7, 0.0);
   s.cohesion = "constant";
-  s.cohesion_force = 100.0;
+  s.coefficients["cohesion_force"] = 100.0;
   const double w = std::sqrt(k / kMeff);
   auto bound_after = [&](double v0) {
     return contact::with_contact_model(s, [&](const auto& model) {
@@ -149,9 +151,9 @@ TEST(RollingResistance, ConstantTorqueStopsRollingLinearlyThenHolds) {
   const double k = 1e6, f_c = 50.0, mu_r = 0.1, w0 = 2.0;
   contact::ContactSpec s = spec_for("linear", k, 0.3, 0.5);
   s.cohesion = "constant";
-  s.cohesion_force = f_c;
+  s.coefficients["cohesion_force"] = f_c;
   s.rolling = "constant_torque";
-  s.rolling_mu = mu_r;
+  s.coefficients["rolling_mu"] = mu_r;
   contact::with_contact_model(s, [&](const auto& model) {
     const double delta_eq = f_c / k;
     auto sim = pair(model, -0.5 * delta_eq, 0, 0, 1e-5);
@@ -172,4 +174,122 @@ TEST(RollingResistance, ConstantTorqueStopsRollingLinearlyThenHolds) {
     EXPECT_LT(std::abs(sim.p.omega[0].z - sim.p.omega[1].z), 1e-6 * w0);
     return 0;
   });
+}
+
+// ---- a new sub-model is its header and its name in its slot's list (issue 17) --------------
+
+namespace {
+
+// Written as a new effect's header would be, but not in the registry: a constant pull-off given
+// as a fraction of the elastic force scale, with its own coefficient, range, check and make().
+struct CohesionTestPullOff {
+  static constexpr const char* name = "test_pull_off";
+  static std::vector<ParamSpec> coefficients() {
+    return {coefficient_param("test_pull_off_force", 0.0, "test cohesion: pull-off force")
+                .unit_of("k_n d^n")
+                .range(0, false, 1e-2, false)
+                .why("a test bound")};
+  }
+  static void check(const contact::ContactSpec& s) {
+    if (s.coefficient("test_pull_off_force") > 0.5 * s.k)
+      throw ParamError("test_pull_off_force", "test_pull_off_force deeper than half of k_n");
+  }
+  static CohesionTestPullOff make(const contact::ContactSpec& s) {
+    return {s.coefficient("test_pull_off_force")};
+  }
+  static constexpr bool active = true;
+  double f_c = 0;
+  double pull_off() const { return f_c; }
+  void switch_off() { f_c = 0; }
+};
+
+using CohesionSlotWithTest =
+    contact::SubModels<contact::CohesionNone, contact::CohesionConstant, CohesionTestPullOff>;
+
+}  // namespace
+
+TEST(ContactRegistry, ANewSubModelIsItsHeaderAndItsNameInItsSlotsList) {
+  using Slot = CohesionSlotWithTest;
+  EXPECT_EQ(Slot::names(), (std::vector<std::string>{"none", "constant", "test_pull_off"}));
+  // its coefficients become table rows owned by it
+  const std::vector<ParamSpec> rows = Slot::coefficients("cohesion");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1].name, "test_pull_off_force");
+  EXPECT_EQ(rows[1].owner, "cohesion test_pull_off");
+  EXPECT_TRUE(std::holds_alternative<StoredCoefficient>(rows[1].field));
+
+  contact::ContactSpec s = spec_for("linear", 1e6, 0.7, 0.0);
+  s.coefficients = {{"cohesion_force", 100.0}, {"test_pull_off_force", 100.0}};
+  // its own check runs when it is chosen; an unknown name lists it among the known
+  EXPECT_NO_THROW(Slot::check("cohesion", "test_pull_off", s));
+  s.k = 150;
+  try {
+    Slot::check("cohesion", "test_pull_off", s);
+    ADD_FAILURE() << "the sub-model's own check did not run";
+  } catch (const ParamError& e) {
+    EXPECT_EQ(e.field, "test_pull_off_force");
+  }
+  s.k = 1e6;
+  try {
+    Slot::check("cohesion", "jkr", s);
+    ADD_FAILURE() << "an unknown name was accepted";
+  } catch (const ParamError& e) {
+    EXPECT_NE(std::string(e.what()).find("none, constant, test_pull_off"), std::string::npos);
+  }
+
+  // the dispatch makes the chosen one from its own coefficient; "none" among acting slots is
+  // the first acting sub-model switched off
+  auto made = [&](const std::string& chosen) {
+    return Slot::with_acting<std::pair<std::string, double>>(chosen, s, [](auto m) {
+      return std::pair<std::string, double>{decltype(m)::name, m.pull_off()};
+    });
+  };
+  EXPECT_EQ(made("test_pull_off"), (std::pair<std::string, double>{"test_pull_off", 100.0}));
+  EXPECT_EQ(made("constant"), (std::pair<std::string, double>{"constant", 100.0}));
+  EXPECT_EQ(made("none"), (std::pair<std::string, double>{"constant", 0.0}));
+
+  // and the force loop runs it: the same pull-off gives the same trajectory, to the last bit,
+  // as the registered constant cohesion (a slow impact captured)
+  auto final_overlap = [&](const std::string& chosen) {
+    return Slot::with_acting<double>(chosen, s, [&](auto c) {
+      const contact::ContactModel<contact::NormalLinear, contact::DampingLinear,
+                                  contact::TangentialLinearHistory, contact::FrictionCoulomb,
+                                  decltype(c), contact::RollingConstantTorque>
+          model{contact::NormalLinear::make(s),
+                contact::DampingLinear::make(s),
+                contact::TangentialLinearHistory::make(s),
+                contact::FrictionCoulomb::make(s),
+                c,
+                {}};
+      const double w = std::sqrt(s.k / kMeff);
+      auto sim = pair(model, 0.001, 0.05, 0, M_PI / w / 50.0);
+      for (int n = 0; n < 20000; ++n) sim.step();
+      return overlap(sim.p);
+    });
+  };
+  const double captured = final_overlap("test_pull_off");
+  EXPECT_GT(captured, 0.0);
+  EXPECT_EQ(captured, final_overlap("constant"));
+  EXPECT_LT(final_overlap("none"), 0.0);  // no adhesion: the pair rebounds
+}
+
+TEST(ContactRegistry, LawsDeclareTheirExponentAndTheDampersTheLawsTheyCompileWith) {
+  EXPECT_EQ(contact::NormalModels::fixed_exponent("linear"), 1.0);
+  EXPECT_EQ(contact::NormalModels::fixed_exponent("hertz"), 1.5);
+  EXPECT_EQ(contact::NormalModels::fixed_exponent("power"), 0.0);  // a parameter of the run
+  RunParams p;
+  p.law = "hertz";
+  EXPECT_EQ(law_exponent(p), 1.5);
+  p.law = "power", p.exponent = 1.3;
+  EXPECT_EQ(law_exponent(p), 1.3);
+  // linear damping is compiled with the linear law only; Tsuji at n = 1 is compiled as linear
+  const contact::ContactSpec s = spec_for("linear", 1e6, 0.7, 0.5);
+  auto damper = [&](const std::string& name, auto law) {
+    return contact::DampingModels::with_chosen<std::string, decltype(law)>(
+        name, s, [](auto d) { return std::string(decltype(d)::name); });
+  };
+  EXPECT_EQ(damper("tsuji", contact::NormalLinear{}), "linear");
+  EXPECT_EQ(damper("tsuji", contact::NormalHertz{}), "tsuji");
+  EXPECT_EQ(damper("linear", contact::NormalLinear{}), "linear");
+  EXPECT_THROW(damper("linear", contact::NormalHertz{}), std::logic_error);
 }

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "cli/run_options.hpp"
+#include "engine/contact/contact_spec.hpp"
 #include "engine/param_table.hpp"
 #include "io/run_file.hpp"
 #include "schema/canonical.hpp"
@@ -124,10 +125,18 @@ TEST(ParamTable, EachParameterIsOneRowWithItsOwnField) {
   const engine::RunParams p;
   for (const ParamSpec& s : engine::param_table()) {
     EXPECT_TRUE(names.insert(s.name).second) << s.name << " twice";
+    // a sub-model's coefficient is stored under its own (unique) name, not in a field
+    if (std::holds_alternative<engine::StoredCoefficient>(s.field)) {
+      EXPECT_NE(s.owner.find(' '), std::string::npos) << s.name << " is not a sub-model's";
+      continue;
+    }
     const std::size_t offset = std::visit(
-        [&p](auto f) {
-          return static_cast<std::size_t>(reinterpret_cast<const char*>(&(p.*f)) -
-                                          reinterpret_cast<const char*>(&p));
+        [&p](auto f) -> std::size_t {
+          if constexpr (std::is_same_v<decltype(f), engine::StoredCoefficient>)
+            return 0;
+          else
+            return static_cast<std::size_t>(reinterpret_cast<const char*>(&(p.*f)) -
+                                            reinterpret_cast<const char*>(&p));
         },
         s.field);
     EXPECT_TRUE(fields.insert(offset).second) << s.name << " shares a field";
@@ -143,6 +152,58 @@ TEST(ParamTable, EachParameterIsOneRowWithItsOwnField) {
             (std::vector<std::string>{"coulomb", "load_dependent"}));
   // every field of RunParams is a row: the canonical parameters name all but the execution ones
   EXPECT_EQ(names.size(), 35u);
+}
+
+TEST(ParamTable, SubModelCoefficientsAreStoredByTheirDeclaredNames) {
+  std::vector<const ParamSpec*> stored;
+  for (const ParamSpec& s : engine::param_table())
+    if (std::holds_alternative<engine::StoredCoefficient>(s.field)) stored.push_back(&s);
+  std::set<std::string> names;
+  for (const ParamSpec* s : stored) names.insert(s->name);
+  EXPECT_EQ(names, (std::set<std::string>{"friction_alpha", "friction_fref", "cohesion_force",
+                                          "rolling_mu"}));
+  engine::RunParams p;
+  p.kstar = 3e4;
+  for (const ParamSpec* s : stored) {
+    // not given: the declared default, which is inside the declared range
+    EXPECT_EQ(p.coefficient(s->name), s->default_value) << s->name;
+    EXPECT_NO_THROW(engine::check_param(*s, p)) << s->name;
+  }
+  EXPECT_EQ(engine::RunParams{}.coefficient("friction_fref"), 1e-3);
+  EXPECT_EQ(engine::RunParams{}.coefficient("friction_alpha"), 1.0);
+
+  // a default given explicitly is the same run: same canonical parameters, same key
+  engine::RunParams explicit_defaults = p;
+  for (const ParamSpec* s : stored) explicit_defaults.set_coefficient(s->name, s->default_value);
+  EXPECT_EQ(schema::canonical_params(explicit_defaults).dump(), schema::canonical_params(p).dump());
+
+  // a name no sub-model declares is refused, naming it; so is a field that is not a coefficient
+  try {
+    p.set_coefficient("cohesion_forse", 1e-4);
+    ADD_FAILURE() << "an undeclared coefficient was stored";
+  } catch (const engine::ParamError& e) {
+    EXPECT_EQ(e.field, "cohesion_forse");
+  }
+  EXPECT_THROW(p.coefficient("mu"), engine::ParamError);
+  EXPECT_TRUE(p.coefficients.empty());
+
+  // the resolved contact has every coefficient, in simulation units from its declared unit:
+  // forces on the elastic scale k_n d^n are times k_n, pure numbers as given
+  p.set_coefficient("cohesion_force", 2e-4);
+  p.set_coefficient("friction_alpha", 0.7);
+  const engine::contact::ContactSpec c = engine::resolve_contact(p, 0.1);
+  EXPECT_EQ(c.coefficients.size(), stored.size());
+  EXPECT_DOUBLE_EQ(c.coefficient("cohesion_force"), 2e-4 * 3e4);
+  EXPECT_DOUBLE_EQ(c.coefficient("friction_fref"), 1e-3 * 3e4);
+  EXPECT_EQ(c.coefficient("friction_alpha"), 0.7);
+  EXPECT_EQ(c.coefficient("rolling_mu"), 0.0);
+  for (const ParamSpec* s : stored)
+    EXPECT_TRUE(s->unit == "1" || s->unit == "k_n d^n") << s->name << ": " << s->unit;
+  // and through a request and the CLI they land in the same place
+  json body = body_for(engine::Mode::volume);
+  body["cohesion"] = "constant", body["cohesion_force"] = 2e-4;
+  EXPECT_EQ(schema::params_from_json(body).coefficient("cohesion_force"), 2e-4);
+  EXPECT_EQ(from_cli(body).coefficient("cohesion_force"), 2e-4);
 }
 
 TEST(ParamTable, CliRequestsHdf5AndOpenApiAgreeOnEveryParameter) {
@@ -187,7 +248,9 @@ TEST(ParamTable, CliRequestsHdf5AndOpenApiAgreeOnEveryParameter) {
       EXPECT_EQ(p.at("type"), type) << s.name;
       EXPECT_EQ(p.at("x-in-run-key"), s.in_key) << s.name;
       EXPECT_EQ(p.at("x-owner"), s.owner) << s.name;
-      if (!s.choices.empty()) EXPECT_EQ(p.at("enum"), json(s.choices)) << s.name;
+      if (!s.choices.empty()) {
+        EXPECT_EQ(p.at("enum"), json(s.choices)) << s.name;
+      }
       if (s.kind == ParamKind::real || s.kind == ParamKind::integer) {
         EXPECT_EQ(p.at("minimum").get<double>(), s.lo) << s.name;
         EXPECT_EQ(p.value("exclusiveMinimum", false), s.lo_open) << s.name;
@@ -259,9 +322,10 @@ TEST(ParamTable, EveryValueTheEngineRefusesRequestsRefuseNamingTheField) {
         ADD_FAILURE() << s.name << " = " << v << " accepted by the engine";
       } catch (const engine::ParamError& e) {
         EXPECT_EQ(e.field, s.name) << e.what();
-        if (s.kind != ParamKind::choice)
+        if (s.kind != ParamKind::choice) {
           EXPECT_NE(std::string(e.what()).find(engine::range_text(s, &p)), std::string::npos)
               << e.what();
+        }
       }
       json b = body;
       b[s.name] = s.kind == ParamKind::real || s.kind == ParamKind::choice

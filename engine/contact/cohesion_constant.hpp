@@ -6,6 +6,7 @@
 #pragma once
 #include <cmath>
 
+#include "engine/contact/contact_spec.hpp"
 #include "engine/param_spec.hpp"
 
 namespace regimemap::engine::contact {
@@ -13,8 +14,8 @@ namespace regimemap::engine::contact {
 struct CohesionConstant {
   static constexpr const char* name = "constant";
   static std::vector<ParamSpec> coefficients() {
-    return {real_param("cohesion_force", &RunParams::cohesion_force,
-                       "constant cohesion: pull-off force F_c while surfaces touch")
+    return {coefficient_param("cohesion_force", 0.0,
+                              "constant cohesion: pull-off force F_c while surfaces touch")
                 .unit_of("k_n d^n")
                 .range(0, false, INFINITY, false)
                 .upper(
@@ -26,6 +27,7 @@ struct CohesionConstant {
                 .why("the adhesive equilibrium overlap (F_c/k_n)^(1/n) must lie inside the "
                      "overlap bound")};
   }
+  static CohesionConstant make(const ContactSpec& s) { return {s.coefficient("cohesion_force")}; }
   static constexpr bool active = true;
   double f_c = 0;  // pull-off force (simulation units)
   double pull_off() const { return f_c; }

@@ -1,7 +1,11 @@
 // Fully resolved contact description (names and numbers in simulation units) for one run: what
 // engine::resolve_contact makes of RunParams, and what the registry turns into a compiled model.
 #pragma once
+#include <functional>
+#include <map>
+#include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace regimemap::engine::contact {
 
@@ -19,10 +23,18 @@ struct ContactSpec {
   double mu = 0.5;
   std::string cohesion = "none";
   std::string rolling = "none";
-  double friction_alpha = 1.0;  // load_dependent: exponent of the friction force
-  double friction_fref = 1.0;   // load_dependent: reference force (simulation units)
-  double cohesion_force = 0.0;  // constant: pull-off force (simulation units)
-  double rolling_mu = 0.0;      // constant_torque: rolling friction coefficient
+  // The sub-models' own coefficients by their declared names, in simulation units
+  // (resolve_contact converts each by its declared unit); a sub-model reads its own in make().
+  std::map<std::string, double, std::less<>> coefficients;
+
+  // The coefficient a chosen sub-model needs; std::invalid_argument when the spec lacks it (a
+  // spec built by hand that chose the sub-model without its coefficient).
+  double coefficient(std::string_view name) const {
+    const auto it = coefficients.find(name);
+    if (it == coefficients.end())
+      throw std::invalid_argument("the contact spec has no coefficient " + std::string(name));
+    return it->second;
+  }
 };
 
 }  // namespace regimemap::engine::contact

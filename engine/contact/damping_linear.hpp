@@ -3,6 +3,7 @@
 // so the registry only pairs it with the linear law.
 #pragma once
 #include "engine/contact/contact_spec.hpp"
+#include "engine/contact/normal_linear.hpp"
 #include "engine/contact/normal_state.hpp"
 #include "engine/params.hpp"
 
@@ -16,6 +17,10 @@ struct DampingLinear {
                        "damping 'linear' with exponent != 1 makes restitution depend on impact "
                        "speed; use 'tsuji'");
   }
+  // compiled with the linear law only (check() refuses the others)
+  template <class Normal>
+  static constexpr bool fits = is_linear_law<Normal>;
+  static DampingLinear make(const ContactSpec& s) { return {s.alpha, 0.0}; }
   double alpha = 0;
   double beta = 0;  // overlap exponent of the coefficient
   double scale(const NormalState&) const { return 1.0; }

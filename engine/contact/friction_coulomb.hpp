@@ -4,13 +4,23 @@
 // default), or "positive", L = max(F_n, 0) (a contact pulled apart carries no friction).
 #pragma once
 #include <cmath>
+#include <string>
+#include <vector>
 
+#include "engine/contact/contact_spec.hpp"
 #include "engine/contact/normal_state.hpp"
 
 namespace regimemap::engine::contact {
 
+// The slider's load where the dashpot pulls: |F_n| ("abs", LAMMPS) or max(F_n, 0).
+inline const std::vector<std::string> kCoulombCaps = {"abs", "positive"};
+inline bool slider_load_is_magnitude(const ContactSpec& s) {
+  return s.coulomb_cap == kCoulombCaps[0];
+}
+
 struct FrictionCoulomb {
   static constexpr const char* name = "coulomb";
+  static FrictionCoulomb make(const ContactSpec& s) { return {s.mu, slider_load_is_magnitude(s)}; }
   double mu = 0;
   bool load_magnitude = true;  // coulomb_cap "abs"; false: "positive"
   double limit(double fn_total, const NormalState&) const {

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/contact/friction_coulomb.hpp"
 #include "engine/contact/normal_state.hpp"
 #include "engine/param_spec.hpp"
 
@@ -16,16 +17,20 @@ namespace regimemap::engine::contact {
 struct FrictionLoadDependent {
   static constexpr const char* name = "load_dependent";
   static std::vector<ParamSpec> coefficients() {
-    return {real_param("friction_alpha", &RunParams::friction_alpha,
-                       "load_dependent friction: alpha in mu (F_n/F_ref)^(alpha-1)")
+    return {coefficient_param("friction_alpha", 1.0,
+                              "load_dependent friction: alpha in mu (F_n/F_ref)^(alpha-1)")
                 .range(0, true, 2, false)
                 .why("alpha = 1 is Coulomb; beyond 2 the friction force grows faster than F_n^2, "
                      "outside any asperity model"),
-            real_param("friction_fref", &RunParams::friction_fref,
-                       "load_dependent friction: reference force F_ref at which mu applies")
+            coefficient_param("friction_fref", 1e-3,
+                              "load_dependent friction: reference force F_ref at which mu applies")
                 .unit_of("k_n d^n")
                 .range(0, true, 1, false)
                 .why("a reference force beyond k_n d^n would need overlaps of a diameter")};
+  }
+  static FrictionLoadDependent make(const ContactSpec& s) {
+    return {s.mu, s.coefficient("friction_alpha"), s.coefficient("friction_fref"),
+            slider_load_is_magnitude(s)};
   }
   double mu = 0;               // mu0: friction at the reference load
   double alpha = 1.0;          // load exponent of the friction force

@@ -3,12 +3,15 @@
 #pragma once
 #include <cmath>
 
+#include "engine/contact/contact_spec.hpp"
 #include "engine/contact/normal_state.hpp"
 
 namespace regimemap::engine::contact {
 
 struct NormalHertz {
   static constexpr const char* name = "hertz";
+  static constexpr double fixed_exponent = 1.5;
+  static NormalHertz make(const ContactSpec& s) { return {s.k}; }
   double k = 0;
   double exponent() const { return 1.5; }
   NormalState evaluate(double delta) const {

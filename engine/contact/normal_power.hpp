@@ -2,6 +2,7 @@
 #pragma once
 #include <cmath>
 
+#include "engine/contact/normal_linear.hpp"
 #include "engine/contact/normal_state.hpp"
 #include "engine/param_spec.hpp"
 
@@ -18,6 +19,12 @@ struct NormalPower {
                 .when([](const RunParams& p) { return p.law == name; })
                 .resolves([](const RunParams& p) { return law_exponent(p); },
                           "1 for linear, 1.5 for hertz")};
+  }
+  // n = 1 is the linear law: compiled as that, not as a pow per contact
+  template <class, class Fn>
+  static auto pick(const ContactSpec& s, Fn&& fn) {
+    if (s.exponent == 1.0) return fn(NormalLinear::make(s));
+    return fn(NormalPower{s.k, s.exponent});
   }
   double k = 0;
   double n = 1.0;

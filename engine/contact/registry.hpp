@@ -1,5 +1,8 @@
 // Run-time names -> compiled contact model. A new sub-model is one header (its name, its
-// coefficients, its checks) plus one line in its slot's list and one in the dispatch below;
+// coefficients with their defaults and ranges, its checks, make() from the resolved spec) plus
+// its name in its slot's list below (and the header's #include); the dispatch, the parameter
+// table's rows, the request fields, the CLI flags, the HDF5 attributes and the OpenAPI schema
+// follow from that.
 // validate() rejects names not listed and combinations that make no physical sense.
 #pragma once
 #include <stdexcept>
@@ -30,8 +33,16 @@ namespace regimemap::engine::contact {
 using SpecError = ParamError;
 
 // The sub-models of one slot, in the order users see them. Each declares its name, and may
-// declare its own coefficients (static coefficients(): rows of the parameter table) and its own
-// check of the resolved contact (static check(const ContactSpec&)).
+// declare
+// - its own coefficients (static coefficients(): rows of the parameter table, usually
+//   coefficient_param, stored by name in RunParams::coefficients);
+// - its own check of the resolved contact (static check(const ContactSpec&));
+// - how it is made from the resolved contact (static make(const ContactSpec&); without it the
+//   model is default-constructed);
+// - another type that gives the same physics for the normal law in use, to keep the compiled
+//   force loops few (template <class Normal, class Fn> static auto pick(spec, fn));
+// - the normal laws it compiles with (template <class Normal> static constexpr bool fits);
+// - for a normal law, the exponent it implies (static constexpr double fixed_exponent).
 template <class... Models>
 struct SubModels {
   static std::vector<std::string> names() { return {Models::name...}; }
@@ -53,6 +64,30 @@ struct SubModels {
     for (const std::string& n : names()) out += (out.empty() ? "" : ", ") + n;
     return out;
   }
+  // A normal law's implied exponent; 0 for a law that takes it as a parameter, or no law.
+  static double fixed_exponent(const std::string& chosen) {
+    double n = 0;
+    ((chosen == Models::name ? (n = exponent_of<Models>()) : 0.0), ...);
+    return n;
+  }
+  static bool active(const std::string& chosen) {
+    bool on = false;
+    ((chosen == Models::name ? (on = is_active<Models>()) : false), ...);
+    return on;
+  }
+
+  // Returns fn(model) for the chosen sub-model made from s, compiled with normal law Normal
+  // (void for the normal slot). R is what fn returns for every model.
+  template <class R, class Normal, class Fn>
+  static R with_chosen(const std::string& chosen, const ContactSpec& s, Fn&& fn) {
+    return pick_from<R, Normal, Models...>(chosen, s, fn);
+  }
+  // The same among the models that act (active); a chosen inactive one ("none") is handed on
+  // as the first acting model switched off, which gives the same forces.
+  template <class R, class Fn>
+  static R with_acting(const std::string& chosen, const ContactSpec& s, Fn&& fn) {
+    return act_from<R, Models...>(chosen, s, fn, true);
+  }
 
  private:
   template <class M>
@@ -64,16 +99,86 @@ struct SubModels {
   static void check_one(const ContactSpec& s) {
     if constexpr (requires { M::check(s); }) M::check(s);
   }
+  template <class M>
+  static constexpr double exponent_of() {
+    if constexpr (requires { M::fixed_exponent; })
+      return M::fixed_exponent;
+    else
+      return 0.0;
+  }
+  template <class M>
+  static constexpr bool is_active() {
+    if constexpr (requires { M::active; })
+      return M::active;
+    else
+      return true;
+  }
+  template <class M, class Normal>
+  static constexpr bool fits() {
+    if constexpr (requires { M::template fits<Normal>; })
+      return M::template fits<Normal>;
+    else
+      return true;
+  }
+  template <class M>
+  static M make(const ContactSpec& s) {
+    if constexpr (requires { M::make(s); })
+      return M::make(s);
+    else
+      return M{};
+  }
+  template <class R, class Normal, class M, class Fn>
+  static R pick_one(const ContactSpec& s, Fn& fn) {
+    if constexpr (requires { M::template pick<Normal>(s, fn); })
+      return M::template pick<Normal>(s, fn);
+    else
+      return fn(make<M>(s));
+  }
+  template <class R, class Normal, class... Ms, class Fn>
+  static R pick_from(const std::string& chosen, const ContactSpec& s, Fn& fn) {
+    if constexpr (sizeof...(Ms) == 0) {
+      throw std::logic_error("no compiled sub-model for '" + chosen + "'");  // validate() refused
+    } else {
+      return pick_first<R, Normal, Ms...>(chosen, s, fn);
+    }
+  }
+  template <class R, class Normal, class M, class... Rest, class Fn>
+  static R pick_first(const std::string& chosen, const ContactSpec& s, Fn& fn) {
+    if constexpr (fits<M, Normal>())
+      if (chosen == M::name) return pick_one<R, Normal, M>(s, fn);
+    return pick_from<R, Normal, Rest...>(chosen, s, fn);
+  }
+  template <class R, class... Ms, class Fn>
+  static R act_from(const std::string& chosen, const ContactSpec& s, Fn& fn, bool first) {
+    if constexpr (sizeof...(Ms) == 0) {
+      throw std::logic_error("no acting sub-model for '" + chosen + "'");
+    } else {
+      return act_first<R, Ms...>(chosen, s, fn, first);
+    }
+  }
+  template <class R, class M, class... Rest, class Fn>
+  static R act_first(const std::string& chosen, const ContactSpec& s, Fn& fn, bool first) {
+    if constexpr (is_active<M>()) {
+      if (chosen == M::name) return fn(make<M>(s));
+      if (first && !active(chosen)) {
+        M off{};
+        off.switch_off();
+        return fn(off);
+      }
+      return act_from<R, Rest...>(chosen, s, fn, false);
+    } else {
+      return act_from<R, Rest...>(chosen, s, fn, first);
+    }
+  }
 };
 
-// The registry: one line per sub-model. The dispatch below turns the chosen names into types.
+// The registry: each slot's sub-models, in the order users see them.
 using NormalModels = SubModels<NormalLinear, NormalHertz, NormalPower>;
 using DampingModels = SubModels<DampingLinear, DampingTsuji>;
 using TangentialModels = SubModels<TangentialLinearHistory, TangentialMindlin>;
 using FrictionModels = SubModels<FrictionCoulomb, FrictionLoadDependent>;
 using CohesionModels = SubModels<CohesionNone, CohesionConstant>;
 using RollingModels = SubModels<RollingNone, RollingConstantTorque>;
-inline const std::vector<std::string> kCoulombCaps = {"abs", "positive"};
 
 // Names known, and the chosen sub-models' own checks (such as Hertz with linear damping).
 inline void validate(const ContactSpec& s) {
@@ -92,78 +197,52 @@ inline void validate(const ContactSpec& s) {
 // in the order the slots compose (engine/param_table.cpp places them among the other rows).
 std::vector<ParamSpec> contact_params();
 
+// The model fn sees for the default spec; all models give fn's result the same type.
+using DefaultContactModel =
+    ContactModel<NormalLinear, DampingLinear, TangentialLinearHistory, FrictionCoulomb>;
+
 namespace detail {
-// Each pick_* resolves one slot and hands the chosen types on; the last builds the model.
-// Where two names give the same physics for this law (tsuji or mindlin at n = 1), only one type
-// is instantiated, which keeps the number of compiled force loops (and build time) down.
-// The rarely used slots, cohesion and rolling, are compiled as two cases, not four: both "none"
-// (the common run, its force loop free of either), or both present, a "none" among them being
-// the constant sub-model with a zero coefficient. A zero pull-off subtracts exactly nothing and
-// a zero rolling coefficient gives a torque of (signed) zero, so the forces are the ones the
-// "none" sub-model gives. That compiles 20 force loops instead of 40; build times and the cost
-// of the zero slot are in bench/README.md ("Fewer compiled force loops").
-template <class N, class D, class T, class F, class Fn>
-auto pick_cohesion_and_rolling(const ContactSpec& s, N n, D d, T t, F f, Fn&& fn) {
-  const bool cohesion = s.cohesion == CohesionConstant::name;
-  const bool rolling = s.rolling == RollingConstantTorque::name;
-  if (!cohesion && !rolling)
+// The rarely used slots, cohesion and rolling, are compiled as two cases, not one per pair of
+// sub-models: both "none" (the common run, its force loop free of either), or both acting, a
+// "none" among them being the slot's first acting sub-model switched off. A zero pull-off
+// subtracts exactly nothing and a zero rolling coefficient gives no torque (and is skipped), so
+// the forces are the ones the "none" sub-model gives. With one acting sub-model in each slot
+// that compiles 20 force loops instead of 40; build times and the cost of the zero slot are in
+// bench/README.md ("Fewer compiled force loops").
+template <class R, class N, class D, class T, class F, class Fn>
+R with_cohesion_and_rolling(const ContactSpec& s, N n, D d, T t, F f, Fn& fn) {
+  if (!CohesionModels::active(s.cohesion) && !RollingModels::active(s.rolling))
     return fn(ContactModel<N, D, T, F, CohesionNone, RollingNone>{n, d, t, f, {}, {}});
-  CohesionConstant c;
-  c.f_c = cohesion ? s.cohesion_force : 0.0;
-  RollingConstantTorque r;
-  r.mu_r = rolling ? s.rolling_mu : 0.0;
-  return fn(ContactModel<N, D, T, F, CohesionConstant, RollingConstantTorque>{n, d, t, f, c, r});
-}
-template <class N, class D, class T, class Fn>
-auto pick_friction(const ContactSpec& s, N n, D d, T t, Fn&& fn) {
-  if (s.friction == FrictionLoadDependent::name) {
-    FrictionLoadDependent f;
-    f.mu = s.mu;
-    f.alpha = s.friction_alpha;
-    f.f_ref = s.friction_fref;
-    f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
-    return pick_cohesion_and_rolling(s, n, d, t, f, fn);
-  }
-  FrictionCoulomb f;
-  f.mu = s.mu;
-  f.load_magnitude = s.coulomb_cap == kCoulombCaps[0];
-  return pick_cohesion_and_rolling(s, n, d, t, f, fn);
-}
-template <class N, class D, class Fn>
-auto pick_tangential(const ContactSpec& s, N n, D d, Fn&& fn) {
-  if constexpr (!std::is_same_v<N, NormalLinear>) {
-    if (s.tangential == TangentialMindlin::name) {
-      TangentialMindlin t;
-      t.kappa = s.kappa;
-      return pick_friction(s, n, d, t, fn);
-    }
-  }
-  // at n = 1 Mindlin's k_t = kappa k_n delta^0 is the linear spring
-  TangentialLinearHistory t;
-  t.kt = s.kappa * s.k;
-  return pick_friction(s, n, d, t, fn);
-}
-template <class N, class Fn>
-auto pick_damping(const ContactSpec& s, N n, Fn&& fn) {
-  if constexpr (std::is_same_v<N, NormalLinear>) {
-    // at n = 1 the Tsuji form delta^0 is the linear dashpot
-    return pick_tangential(s, n, DampingLinear{s.alpha, 0.0}, fn);
-  } else {
-    return pick_tangential(s, n, DampingTsuji{s.alpha, 0.5 * (s.exponent - 1.0)}, fn);
-  }
+  return CohesionModels::with_acting<R>(s.cohesion, s, [&](auto c) -> R {
+    return RollingModels::with_acting<R>(s.rolling, s, [&](auto r) -> R {
+      return fn(ContactModel<N, D, T, F, decltype(c), decltype(r)>{n, d, t, f, c, r});
+    });
+  });
 }
 }  // namespace detail
 
-// Calls fn(model) with the compiled ContactModel for spec; all branches must return one type.
+// Calls fn(model) with the compiled ContactModel for spec and normal law n (what the normal
+// slot made of spec); all branches must return one type. Each slot hands the chosen sub-model
+// on to the next, in the order the slots compose.
+template <class N, class Fn>
+auto with_contact_model_for(const ContactSpec& s, const N& n, Fn&& fn) {
+  using R = std::invoke_result_t<Fn&, const DefaultContactModel&>;
+  return DampingModels::with_chosen<R, N>(s.damping, s, [&](auto d) -> R {
+    return TangentialModels::with_chosen<R, N>(s.tangential, s, [&](auto t) -> R {
+      return FrictionModels::with_chosen<R, N>(s.friction, s, [&](auto f) -> R {
+        return detail::with_cohesion_and_rolling<R>(s, n, d, t, f, fn);
+      });
+    });
+  });
+}
+
+// The same from the spec alone (its normal law included), after the sub-models' checks.
 template <class Fn>
 auto with_contact_model(const ContactSpec& s, Fn&& fn) {
+  using R = std::invoke_result_t<Fn&, const DefaultContactModel&>;
   validate(s);
-  if (s.normal == NormalHertz::name) return detail::pick_damping(s, NormalHertz{s.k}, fn);
-  if (s.normal == NormalPower::name && s.exponent == 1.0)
-    return detail::pick_damping(s, NormalLinear{s.k}, fn);
-  if (s.normal == NormalPower::name)
-    return detail::pick_damping(s, NormalPower{s.k, s.exponent}, fn);
-  return detail::pick_damping(s, NormalLinear{s.k}, fn);
+  return NormalModels::with_chosen<R, void>(
+      s.normal, s, [&](const auto& n) -> R { return with_contact_model_for(s, n, fn); });
 }
 
 }  // namespace regimemap::engine::contact

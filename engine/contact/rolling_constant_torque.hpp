@@ -6,6 +6,7 @@
 #pragma once
 #include <cmath>
 
+#include "engine/contact/contact_spec.hpp"
 #include "engine/param_spec.hpp"
 #include "engine/vec3.hpp"
 
@@ -14,12 +15,13 @@ namespace regimemap::engine::contact {
 struct RollingConstantTorque {
   static constexpr const char* name = "constant_torque";
   static std::vector<ParamSpec> coefficients() {
-    return {real_param("rolling_mu", &RunParams::rolling_mu,
-                       "constant_torque rolling resistance: M_r = mu_r R* F_n")
+    return {coefficient_param("rolling_mu", 0.0,
+                              "constant_torque rolling resistance: M_r = mu_r R* F_n")
                 .range(0, false, 1, false)
                 .why("measured rolling friction of real grains is below 0.1; 1 is a lever arm "
                      "of a whole reduced radius")};
   }
+  static RollingConstantTorque make(const ContactSpec& s) { return {s.coefficient("rolling_mu")}; }
   static constexpr bool active = true;
   double mu_r = 0;  // rolling friction coefficient (dimensionless)
 
