@@ -791,17 +791,18 @@ SubmitResult Store::submit_point(const PointSpec& spec, Priority priority) {
   return res;
 }
 
-std::vector<RunRecord> Store::submit_runs(const std::vector<RunSpec>& runs, Priority priority) {
+Store::SubmittedRuns Store::submit_runs(const std::vector<RunSpec>& runs, Priority priority) {
   Impl& i = *impl_;
-  std::vector<RunRecord> out;
+  SubmittedRuns out;
   {
     Impl::Txn t(i);
     std::vector<const RunSpec*> ptrs;
     for (const RunSpec& r : runs) ptrs.push_back(&r);
     i.check_capacity(ptrs);
-    for (const RunSpec& r : runs) i.enqueue(r, priority);
-    out.reserve(runs.size());
-    for (const RunSpec& r : runs) out.push_back(*run(r.key));  // as committed
+    for (const RunSpec& r : runs)
+      if (i.enqueue(r, priority) == Impl::Enq::created) ++out.created;
+    out.runs.reserve(runs.size());
+    for (const RunSpec& r : runs) out.runs.push_back(*run(r.key));  // as committed
     t.commit();
   }
   return out;
@@ -1017,7 +1018,7 @@ Outcome Store::heartbeat(const std::string& key, const std::string& token, const
 }
 
 Outcome Store::complete(const std::string& key, const std::string& token, const json& summary,
-                        const std::string& h5_path, const std::function<void()>& before_commit) {
+                        const std::string& h5_path) {
   Impl& i = *impl_;
   Impl::Txn t(i);
   const Impl::Held h = i.held(key);
@@ -1028,7 +1029,6 @@ Outcome Store::complete(const std::string& key, const std::string& token, const 
     t.commit();
     return Outcome::stale;
   }
-  if (before_commit) before_commit();
   const double now = i.now();
   const json progress = {{"phase", "done"},
                          {"strain", summary.value("strain", json(nullptr))},

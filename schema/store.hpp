@@ -230,7 +230,11 @@ class Store {
   // lower) or answered from the cache (done or failed), as submit_point does for a point's
   // runs; a cancelled run is queued again. Returns the runs' records in the order given.
   // Throws QueueFull (nothing enqueued) when the new runs would exceed Options::max_queued.
-  std::vector<RunRecord> submit_runs(const std::vector<RunSpec>& runs, Priority priority);
+  struct SubmittedRuns {
+    std::vector<RunRecord> runs;  // in the order given, as committed
+    int created = 0;              // queued by this call (new, or revived after cancellation)
+  };
+  SubmittedRuns submit_runs(const std::vector<RunSpec>& runs, Priority priority);
 
   // Runs and leases.
   std::optional<RunRecord> run(const std::string& key);
@@ -241,10 +245,11 @@ class Store {
   bool lease_valid(const std::string& key, const std::string& token);
   Outcome heartbeat(const std::string& key, const std::string& token,
                     const nlohmann::json& progress, double lease_seconds = 0);
-  // before_commit runs inside the transaction once the token is accepted (the server moves the
-  // uploaded files into place there); if it throws, nothing changes and the exception propagates.
+  // Records the summary and the run file (h5_path, relative to the results folder) of the lease
+  // `token`; the file is already in place (the server moves it into the lease's own folder
+  // first, so no file is touched inside the transaction).
   Outcome complete(const std::string& key, const std::string& token, const nlohmann::json& summary,
-                   const std::string& h5_path, const std::function<void()>& before_commit = {});
+                   const std::string& h5_path);
   FailResult fail(const std::string& key, const std::string& token, const std::string& reason);
   // Returns a lease to the queue without counting the attempt (a worker told to stop).
   Outcome release(const std::string& key, const std::string& token);

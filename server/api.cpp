@@ -140,6 +140,10 @@ fs::path Api::checkpoint_file(const std::string& key) const {
   return cfg_.results_dir / ".checkpoints" / (key + ".h5");
 }
 
+fs::path Api::lease_results_dir(const std::string& key, const std::string& token) const {
+  return cfg_.results_dir / key / token;
+}
+
 fs::path Api::staging(const std::string& key, const std::string& token,
                       const std::string& kind) const {
   return cfg_.results_dir / ".staging" / (key + "-" + token + "." + kind);

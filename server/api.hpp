@@ -32,7 +32,8 @@ using Segments = std::vector<std::string>;         // a path's segments after /a
 using Query = std::map<std::string, std::string>;  // its query parameters
 
 struct ApiConfig {
-  // <key>.h5 and <key>.h5.xdmf; uploads in .staging/, runs' checkpoints in .checkpoints/
+  // a run's files in <key>/<lease token>/ (<key>.h5, <key>.h5.xdmf; runs done before
+  // 2026-12-22 as <key>.h5 at the top); uploads in .staging/, runs' checkpoints in .checkpoints/
   std::filesystem::path results_dir;
   std::filesystem::path web_dir;  // static files at /; empty: none
   std::string token;              // empty: no authentication
@@ -135,6 +136,8 @@ class Api {
 
   bool needs_auth(http::verb method, const std::string& path) const;
   std::filesystem::path checkpoint_file(const std::string& key) const;
+  // The folder a lease's result files move to before its completion is recorded.
+  std::filesystem::path lease_results_dir(const std::string& key, const std::string& token) const;
   std::filesystem::path staging(const std::string& key, const std::string& token,
                                 const std::string& kind) const;
 

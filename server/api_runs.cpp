@@ -39,10 +39,11 @@ boost::asio::awaitable<Reply> Api::post_runs(Request& req) {
   RunsRequest rr = runs_from_request(body, cfg_.engine_version);
   auto task =
       db_.run([rr = std::move(rr)](Store& s) { return s.submit_runs(rr.runs, rr.priority); });
-  const std::vector<schema::RunRecord> recs = co_await std::move(task);
+  const Store::SubmittedRuns got = co_await std::move(task);
+  metrics_.runs_enqueued += got.created;
   json runs = json::array();
   bool waiting = false;
-  for (const schema::RunRecord& r : recs) {
+  for (const schema::RunRecord& r : got.runs) {
     json j = {{"key", r.key}, {"status", r.status}};
     if (r.status == "done") j["summary"] = r.summary;
     if (r.status == "failed") j["error"] = r.error;

@@ -257,42 +257,70 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
     throw ApiError(400, "invalid_parameter", "summary.status",
                    "summary.status must be converged or strain_limit; report failures to "
                    "/api/v1/worker/fail");
-  const fs::path h5 = staging(key, token, "h5"), xdmf = staging(key, token, "xdmf");
-  const fs::path final_h5 = cfg_.results_dir / (key + ".h5");
-  // The staged file exists only if this token's holder uploaded it (the upload checks the
-  // lease). Before it becomes the run's result for good, the claim is checked; a result that
-  // does not hold up is a failed attempt, and the run goes back to the queue.
-  if (fs::exists(h5)) {
-    auto check = files_.run([&]() { return invalid_result(key, summary, h5); });
-    const std::string invalid = co_await std::move(check);
-    if (!invalid.empty()) {
-      auto task =
-          db_.run([=](Store& s) { return s.fail(key, token, "invalid result: " + invalid); });
-      co_await std::move(task);
-      std::error_code ec;
+  // The files, off the network threads and outside any transaction. The staged upload exists
+  // only if this token's holder uploaded it (the upload checks the lease). Before it can become
+  // the run's result the claim is checked (a result that does not hold up is a failed attempt,
+  // and the run goes back to the queue), and it moves into this lease's own folder,
+  // <results>/<key>/<token>/, which no other lease writes. The transaction then records whose
+  // files are the run's: the committed lease's folder is the result, a refused one's is removed
+  // after it, and a stale holder can never replace the files of the lease that won.
+  const fs::path lease_dir = lease_results_dir(key, token);
+  const std::string h5_name = key + ".h5";
+  struct Staged {
+    bool present = false;  // this lease's HDF5 file is in its folder
+    std::string invalid;   // what is wrong with the claim, if anything
+  };
+  auto stage = files_.run([this, key, token, summary, lease_dir, h5_name]() {
+    const fs::path h5 = staging(key, token, "h5"), xdmf = staging(key, token, "xdmf");
+    Staged st;
+    // (in its folder already: an earlier try of this completion moved it, then the server died)
+    const fs::path placed = lease_dir / h5_name;
+    const fs::path file = fs::exists(h5) ? h5 : placed;
+    if (!fs::exists(file)) return st;
+    st.invalid = invalid_result(key, summary, file);
+    std::error_code ec;
+    if (!st.invalid.empty()) {
       fs::remove(h5, ec);
       fs::remove(xdmf, ec);
-      ++metrics_.failures;
-      throw ApiError(422, "invalid_result", "summary", invalid);
+      fs::remove_all(lease_dir, ec);
+      return st;
     }
+    if (file == h5) {
+      fs::create_directories(lease_dir);
+      fs::rename(h5, placed);
+      if (fs::exists(xdmf)) fs::rename(xdmf, lease_dir / (h5_name + ".xdmf"));
+    }
+    st.present = true;
+    return st;
+  });
+  const Staged staged = co_await std::move(stage);
+  if (!staged.invalid.empty()) {
+    auto task =
+        db_.run([=](Store& s) { return s.fail(key, token, "invalid result: " + staged.invalid); });
+    co_await std::move(task);
+    ++metrics_.failures;
+    throw ApiError(422, "invalid_result", "summary", staged.invalid);
   }
+  const std::string h5_path = (fs::path(key) / token / h5_name).string();  // under results
   auto task11 = db_.run([=](Store& s) {
-    if (s.lease_valid(key, token) && !fs::exists(h5))
+    if (!staged.present && s.lease_valid(key, token))
       throw ApiError(409, "missing_upload", "h5",
                      "upload the HDF5 file (PUT /api/v1/worker/runs/{key}/h5) before completing");
-    return s.complete(key, token, summary, key + ".h5", [&]() {
-      fs::rename(h5, final_h5);
-      if (fs::exists(xdmf)) fs::rename(xdmf, final_h5.string() + ".xdmf");
-    });
+    return s.complete(key, token, summary, h5_path);
   });
   auto o = co_await std::move(task11);
-  std::error_code ec;
-  fs::remove(h5, ec);
-  fs::remove(xdmf, ec);
+  auto tidy = files_.run([this, o, key, lease_dir]() {
+    std::error_code ec;
+    if (o == schema::Outcome::ok) fs::remove(checkpoint_file(key), ec);  // nothing resumes it
+    // a refused completion's files are no run's result (a duplicate's are: the same lease won)
+    if (o == schema::Outcome::stale || o == schema::Outcome::not_found)
+      fs::remove_all(lease_dir, ec);
+    return 0;
+  });
+  co_await std::move(tidy);
   switch (o) {
     case schema::Outcome::ok:
       ++metrics_.completions;
-      fs::remove(checkpoint_file(key), ec);  // done for good: nothing resumes it
       co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
     case schema::Outcome::duplicate:
       co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});

@@ -116,18 +116,33 @@ inline std::string two_row_calibration_csv() {
          "volume,0.59,10,0.2,0.01,0.07,0.004\nvolume,0.62,10,1.0,0.05,0.35,0.02\n";
 }
 
-inline long long sql_int(const fs::path& db, const std::string& sql) {
+// The first column of the first row of a query, read on a connection of its own (-1 / "" when
+// there is none).
+template <class T>
+T sql_value(const fs::path& db, const std::string& sql, T none) {
   sqlite3* d = nullptr;
-  if (sqlite3_open_v2(db.c_str(), &d, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return -1;
+  if (sqlite3_open_v2(db.c_str(), &d, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return none;
   sqlite3_busy_timeout(d, 5000);
   sqlite3_stmt* s = nullptr;
-  long long n = -1;
+  T v = none;
   if (sqlite3_prepare_v2(d, sql.c_str(), -1, &s, nullptr) == SQLITE_OK &&
-      sqlite3_step(s) == SQLITE_ROW)
-    n = sqlite3_column_int64(s, 0);
+      sqlite3_step(s) == SQLITE_ROW) {
+    if constexpr (std::is_same_v<T, std::string>) {
+      const unsigned char* t = sqlite3_column_text(s, 0);
+      v = t ? reinterpret_cast<const char*>(t) : "";
+    } else {
+      v = sqlite3_column_int64(s, 0);
+    }
+  }
   sqlite3_finalize(s);
   sqlite3_close(d);
-  return n;
+  return v;
+}
+inline long long sql_int(const fs::path& db, const std::string& sql) {
+  return sql_value<long long>(db, sql, -1);
+}
+inline std::string sql_text(const fs::path& db, const std::string& sql) {
+  return sql_value<std::string>(db, sql, "");
 }
 
 inline std::string read_text(const fs::path& p) {

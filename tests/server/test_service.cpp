@@ -441,11 +441,59 @@ TEST(Service, StaleLeaseCannotCompleteAfterReLease) {
   EXPECT_EQ(run["status"], "done");
   EXPECT_EQ(run["attempts"], 2);
   EXPECT_EQ(c.get("/api/v1/runs/" + key + "/h5").body, hdf);
+  // the run's file is the winning lease's, in that lease's own folder, and the only one
+  EXPECT_EQ(sql_text(s.db(), "SELECT h5_path FROM runs WHERE key = '" + key + "'"),
+            key + "/" + tb + "/" + key + ".h5");
+  std::vector<std::string> leases_with_files;
+  for (const auto& e : fs::directory_iterator(s.results() / key))
+    leases_with_files.push_back(e.path().filename().string());
+  EXPECT_EQ(leases_with_files, std::vector<std::string>{tb});
   const std::string q =
       "SELECT count(*) FROM run_events WHERE run_key = '" + key + "' AND event = ";
   EXPECT_EQ(sql_int(s.db(), q + "'completed'"), 1);
   EXPECT_EQ(sql_int(s.db(), q + "'expired'"), 1);
   EXPECT_GE(sql_int(s.db(), q + "'stale'"), 2);
+  EXPECT_EQ(s.stop(), 0);
+}
+
+// The server moves a result's files into its lease's folder before the transaction records it.
+// If it dies between the two, the worker's retry of the completion finds them there (and checks
+// them again) instead of being told to upload a file it no longer has.
+TEST(Service, ACompletionRetriedAfterTheFilesMovedCompletes) {
+  Server s("moved");
+  s.start({"--workers", "0", "--retry-backoff", "0"});
+  HttpClient c = s.client();
+  json one = tiny_point(0.5);
+  one.erase("replicas");
+  ASSERT_EQ(c.post("/api/v1/runs", json{{"runs", {one}}}).status, 202);  // one run queued
+  const std::string ev = regimemap::engine::engine_version();
+  const json l = c.post("/api/v1/worker/lease", {{"worker", "A"}, {"engine_version", ev}}).json();
+  ASSERT_TRUE(l.contains("key")) << l.dump();
+  const std::string key = l["key"], token = l["token"];
+  const RealResult result = real_result(l, s.dir());
+  // as the first try left it: the file in the lease's folder, nothing staged, nothing recorded
+  const fs::path placed = s.results() / key / token / (key + ".h5");
+  fs::create_directories(placed.parent_path());
+  std::ofstream(placed, std::ios::binary) << result.h5;
+  // a forged summary is still refused, and the file with it
+  json forged = result.summary;
+  forged["stress"]["yy"] = forged["stress"]["yy"].get<double>() * 2;
+  HttpResponse r =
+      c.post("/api/v1/worker/complete", {{"key", key}, {"token", token}, {"summary", forged}});
+  EXPECT_EQ(r.status, 422) << r.body;
+  EXPECT_FALSE(fs::exists(placed));
+  // the honest retry completes from the placed file
+  const json l2 = c.post("/api/v1/worker/lease", {{"worker", "A"}, {"engine_version", ev}}).json();
+  ASSERT_EQ(l2.value("key", ""), key) << l2.dump();
+  const std::string token2 = l2["token"];
+  const fs::path placed2 = s.results() / key / token2 / (key + ".h5");
+  fs::create_directories(placed2.parent_path());
+  std::ofstream(placed2, std::ios::binary) << result.h5;
+  r = c.post("/api/v1/worker/complete",
+             {{"key", key}, {"token", token2}, {"summary", result.summary}});
+  EXPECT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(get_json(c, "/api/v1/runs/" + key)["status"], "done");
+  EXPECT_EQ(c.get("/api/v1/runs/" + key + "/h5").body, result.h5);
   EXPECT_EQ(s.stop(), 0);
 }
 
@@ -571,9 +619,17 @@ TEST(Service, KilledServerRestartsOnSameDatabaseAndFinishesTheMapExactlyOnce) {
   // the dead server's leases were handed back at start-up, not left to expire
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM run_events WHERE event = 'released'"),
             interrupted);
+  // one run file per run, each the one its row names (staged and scratch files aside)
   int files = 0;
-  for (const auto& e : fs::directory_iterator(s.results())) files += e.path().extension() == ".h5";
+  for (auto it = fs::recursive_directory_iterator(s.results()); it != decltype(it)(); ++it) {
+    if (it->path().filename().string()[0] == '.') {
+      it.disable_recursion_pending();
+      continue;
+    }
+    files += it->path().extension() == ".h5";
+  }
   EXPECT_EQ(files, 6);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(DISTINCT h5_path) FROM runs WHERE status = 'done'"), 6);
   const std::string csv = c2.get(target + "?format=csv").body;
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7) << csv;
   EXPECT_EQ(csv.substr(0, 19), "row,col,nu,kstar,po");
@@ -749,7 +805,9 @@ TEST(Service, MapListBoundaryLinesAndRunTimeSeriesForThePage) {
     if (r["role"] == "center") key = r["key"];
   ASSERT_FALSE(key.empty()) << point.dump();
   const json run = get_json(c, "/api/v1/runs/" + key);
-  const auto f = regimemap::io::read_run_file((s.results() / (key + ".h5")).string());
+  const auto f = regimemap::io::read_run_file(
+      (s.results() / sql_text(s.db(), "SELECT h5_path FROM runs WHERE key = '" + key + "'"))
+          .string());
   const std::vector<double>& strain = f.series.at("strain");
   json ts = get_json(c, "/api/v1/runs/" + key + "/timeseries");
   EXPECT_EQ(ts["key"], key);
@@ -819,6 +877,8 @@ TEST(Service, AClientsRunsQueueAtTheirPriorityOnceAndComeBackWithTheirSummaries)
   r = c.post("/api/v1/runs", json{{"runs", {a, b, a}}});
   EXPECT_EQ(r.status, 202) << r.body;
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 2);
+  // the metrics count the runs this route queued, once each
+  EXPECT_NE(c.get("/metrics").body.find("regimemap_runs_enqueued_total 2\n"), std::string::npos);
   r = c.post("/api/v1/runs", json{{"runs", {a}}, {"priority", "point"}});
   EXPECT_EQ(r.status, 202) << r.body;
   r = c.post("/api/v1/runs", json{{"runs", {a}}, {"priority", "map"}});
@@ -1275,7 +1335,10 @@ TEST(Service, ForgedResultsAreRefusedAndTheRunGoesBackToTheQueue) {
     EXPECT_EQ(r.json().value("error", ""), "invalid_result") << what;
     const json run = get_json(c, "/api/v1/runs/" + key);
     EXPECT_EQ(run["status"], "queued") << what << ": the run goes back to the queue";
-    EXPECT_FALSE(fs::exists(s.results() / (key + ".h5"))) << what;
+    // no file of the refused result is left, staged or in a lease's folder
+    EXPECT_FALSE(fs::exists(s.results() / key)) << what;
+    for (const auto& e : fs::directory_iterator(s.results() / ".staging"))
+      EXPECT_EQ(e.path().filename().string().rfind(key, 0), std::string::npos) << e.path();
   }
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), 0);
   // the holder's real result of a leased run is accepted
@@ -1482,7 +1545,9 @@ TEST(Service, KilledWorkersRunResumesFromItsCheckpointAndGivesTheUninterruptedSu
   }
   EXPECT_EQ(got.dump(), want.dump());
   // and the run file's time series is the uninterrupted one's, row for row
-  const auto file = regimemap::io::read_run_file((s.results() / (key + ".h5")).string());
+  const auto file = regimemap::io::read_run_file(
+      (s.results() / sql_text(s.db(), "SELECT h5_path FROM runs WHERE key = '" + key + "'"))
+          .string());
   ASSERT_EQ(file.series.at("stress_xy").size(), whole.series.find("stress_xy")->size());
   EXPECT_EQ(file.series.at("stress_xy"), *whole.series.find("stress_xy"));
   EXPECT_EQ(s.stop(), 0);

@@ -152,9 +152,11 @@ TEST_F(StoreTest, MigrationMovesCandidatesAndReasonOutOfTheEvidence) {
     ASSERT_EQ(sqlite3_open(path.c_str(), &d), SQLITE_OK);
     auto files = regimemap::embedded::migration_files();
     std::sort(files.begin(), files.end());
-    for (const auto& [name, sql] : files)
-      if (name < "004")
+    for (const auto& [name, sql] : files) {
+      if (name < "004") {
         ASSERT_EQ(sqlite3_exec(d, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << name;
+      }
+    }
     const std::string key = fake_key("old");
     const std::string rows =
         "PRAGMA user_version = 3;"
@@ -271,10 +273,7 @@ TEST_F(StoreTest, StaleTokenCannotHeartbeatCompleteOrFail) {
   EXPECT_EQ(s.fail(a.key, a.token, "late").outcome, Outcome::stale);
   EXPECT_EQ(s.release(a.key, a.token), Outcome::stale);
   EXPECT_EQ(s.run(a.key)->status, "running");  // untouched: B still holds it
-  bool moved = false;
-  EXPECT_EQ(s.complete(a.key, b->token, summary_for(a.key, 1), "b.h5", [&] { moved = true; }),
-            Outcome::ok);
-  EXPECT_TRUE(moved);
+  EXPECT_EQ(s.complete(a.key, b->token, summary_for(a.key, 1), "b.h5"), Outcome::ok);
   EXPECT_EQ(s.run(a.key)->h5_path, "b.h5");
   // completing again with the same token is a no-op success; the stale token stays refused
   EXPECT_EQ(s.complete(a.key, b->token, summary_for(a.key, 2), "other.h5"), Outcome::duplicate);
@@ -282,17 +281,6 @@ TEST_F(StoreTest, StaleTokenCannotHeartbeatCompleteOrFail) {
   EXPECT_EQ(s.run(a.key)->h5_path, "b.h5");
   EXPECT_EQ(s.count_events(a.key, "completed"), 1);
   EXPECT_EQ(s.complete(fake_key("nope"), b->token, summary_for("x", 1), "x"), Outcome::not_found);
-}
-
-TEST_F(StoreTest, FailedCompletionHookChangesNothing) {
-  Store s(options());
-  s.submit_point(point("a", "b", "c"), Priority::point);
-  const Lease l = *s.lease("A");
-  EXPECT_THROW(s.complete(l.key, l.token, summary_for(l.key, 1), "x.h5",
-                          [] { throw std::runtime_error("disk full"); }),
-               std::runtime_error);
-  EXPECT_EQ(s.run(l.key)->status, "running");
-  EXPECT_EQ(s.complete(l.key, l.token, summary_for(l.key, 1), "x.h5"), Outcome::ok);
 }
 
 TEST_F(StoreTest, PoisonRunFailsAfterThreeAttemptsWithBackoffAndDoesNotBlock) {
@@ -608,8 +596,10 @@ TEST_F(StoreTest, SubmittedRunsShareKeysCacheAndQueueWithPointsAndMaps) {
   Store s(o);
   const MapSpec m = one_run_map("m1");
   const long long map_id = s.create_map(m);
-  std::vector<RunRecord> got =
+  Store::SubmittedRuns sub =
       s.submit_runs({run("c1", 1, "run"), run("c2", 2, "run")}, Priority::calibration);
+  EXPECT_EQ(sub.created, 2);
+  std::vector<RunRecord> got = sub.runs;
   ASSERT_EQ(got.size(), 2u);
   EXPECT_EQ(got[0].key, fake_key("c1"));
   EXPECT_EQ(got[0].status, "queued");
@@ -629,14 +619,18 @@ TEST_F(StoreTest, SubmittedRunsShareKeysCacheAndQueueWithPointsAndMaps) {
   ASSERT_EQ(leases.size(), 6u);
   ASSERT_EQ(s.complete(leases[3].key, leases[3].token, summary_for(leases[3].key, 2.0), ""),
             Outcome::ok);
-  got = s.submit_runs({run("c1", 1, "run")}, Priority::calibration);
+  sub = s.submit_runs({run("c1", 1, "run"), run("c2", 2, "run")}, Priority::calibration);
+  EXPECT_EQ(sub.created, 0);  // one cached, one joined
+  got = sub.runs;
   EXPECT_EQ(got[0].status, "done");
   EXPECT_EQ(got[0].summary["stress_elastic_scaled"]["yy"], 2.0);
   EXPECT_EQ(s.count_events(fake_key("c1"), "enqueued"), 1);
   // a map's run that a calibration asks for after the map was cancelled runs again
   s.cancel_map(map_id);
   EXPECT_EQ(s.run(fake_key("m1"))->status, "cancelled");
-  got = s.submit_runs({run("m1", 1, "run")}, Priority::calibration);
+  sub = s.submit_runs({run("m1", 1, "run")}, Priority::calibration);
+  EXPECT_EQ(sub.created, 1);  // revived
+  got = sub.runs;
   EXPECT_EQ(got[0].status, "queued");
   EXPECT_EQ(got[0].priority, 5);
   // over the queue limit: nothing of the request is kept
