@@ -136,6 +136,13 @@ class Api {
 
   bool needs_auth(http::verb method, const std::string& path) const;
   std::filesystem::path checkpoint_file(const std::string& key) const;
+  // Removes a file on the blocking pool (off the network threads); true if it was there.
+  auto remove_on_pool(std::filesystem::path p) {
+    return files_.run([p = std::move(p)]() {
+      std::error_code e;
+      return std::filesystem::remove(p, e);
+    });
+  }
   // The folder a lease's result files move to before its completion is recorded.
   std::filesystem::path lease_results_dir(const std::string& key, const std::string& token) const;
   std::filesystem::path staging(const std::string& key, const std::string& token,

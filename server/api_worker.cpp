@@ -52,8 +52,11 @@ boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
     co_return r;
   }
   ++metrics_.leases;
-  std::error_code ec;
-  const bool resumable = fs::exists(checkpoint_file(l->key), ec);
+  auto probe = files_.run([f = checkpoint_file(l->key)]() {
+    std::error_code e;
+    return fs::exists(f, e);
+  });
+  const bool resumable = co_await std::move(probe);
   co_return json_ok(
       req, 200,
       {{"key", l->key},
@@ -119,14 +122,14 @@ boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api:
     co_return Result{
         error(v, false, 409, "lease_lost", "X-Lease-Token", "the lease on this run is gone")};
   static std::atomic<unsigned long> serial{0};
-  fs::create_directories(cfg_.results_dir / ".staging");
   u.part = staging(u.key, u.token, u.kind).string() + "." + std::to_string(++serial) + ".part";
   co_return Result{std::move(u)};
 }
 
 boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned version,
                                                  bool keep_alive) {
-  std::error_code ec;
+  // the file work on the pool, not on this network thread
+  auto discard = [this, part = u.part]() { return remove_on_pool(part); };
   auto head = files_.run([part = u.part]() {
     std::error_code e;
     const auto size = fs::file_size(part, e);
@@ -136,25 +139,30 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
     return std::make_pair(e ? std::uintmax_t(-1) : size, magic);
   });
   const auto [bytes, magic] = co_await std::move(head);
-  if (bytes == std::uintmax_t(-1)) ec = std::make_error_code(std::errc::io_error);
-  if (u.kind != "xdmf" && (ec || magic != std::string("\x89HDF\r\n\x1a\n", 8))) {
-    fs::remove(u.part, ec);
+  const bool unreadable = bytes == std::uintmax_t(-1);
+  if (u.kind != "xdmf" && (unreadable || magic != std::string("\x89HDF\r\n\x1a\n", 8))) {
+    auto gone = discard();
+    co_await std::move(gone);
     co_return error(version, keep_alive, 400, "invalid_parameter", "body",
                     "the body is not an HDF5 file");
   }
   auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
   const bool valid = co_await std::move(task);
   if (!valid) {
-    fs::remove(u.part, ec);
+    auto gone = discard();
+    co_await std::move(gone);
     co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
                     "the lease on this run is gone");
   }
   if (u.kind == "checkpoint") co_return co_await store_checkpoint(u, version, keep_alive, bytes);
-  fs::rename(u.part, staging(u.key, u.token, u.kind), ec);
-  if (ec) {
-    fs::remove(u.part, ec);
+  auto stage = files_.run([part = u.part, dest = staging(u.key, u.token, u.kind)]() {
+    std::error_code e;
+    fs::rename(part, dest, e);
+    if (e) fs::remove(part, e);
+    return !e;
+  });
+  if (!co_await std::move(stage))
     co_return error(version, keep_alive, 500, "internal", "", "cannot stage the upload");
-  }
   co_return json_response(version, keep_alive, 200, {{"stored", bytes}});
 }
 
@@ -163,7 +171,6 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
 // stays flat whatever the file claims) before it replaces the run's previous one.
 boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned version,
                                                     bool keep_alive, std::uintmax_t bytes) {
-  std::error_code ec;
   double strain = 0;
   std::string invalid;
   try {
@@ -174,13 +181,19 @@ boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned ve
   } catch (const std::exception&) {
     invalid = "the body is not a readable checkpoint";
   }
+  auto discard = [this, part = u.part]() { return remove_on_pool(part); };
   if (!invalid.empty()) {
-    fs::remove(u.part, ec);
+    auto gone = discard();
+    co_await std::move(gone);
     co_return error(version, keep_alive, 422, "invalid_checkpoint", "body", invalid);
   }
   const nlohmann::json detail = {{"strain", strain}, {"bytes", bytes}};
   const fs::path dest = checkpoint_file(u.key);
-  fs::create_directories(dest.parent_path(), ec);
+  auto folder = files_.run([d = dest.parent_path()]() {
+    std::error_code e;
+    return fs::create_directories(d, e);
+  });
+  co_await std::move(folder);
   auto task = db_.run([k = u.key, t = u.token, detail, part = u.part, dest](Store& st) {
     // on the DB thread, where leases change: a lease lost meanwhile leaves the checkpoint in
     // place alone, and a checkpoint in place has its event
@@ -190,7 +203,8 @@ boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned ve
     return !e && st.checkpoint(k, t, detail) == schema::Outcome::ok;
   });
   const bool stored = co_await std::move(task);
-  fs::remove(u.part, ec);
+  auto gone = discard();
+  co_await std::move(gone);
   if (!stored)
     co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
                     "the lease on this run is gone");
