@@ -3,14 +3,6 @@
 
 namespace regimemap::engine::detail {
 
-RunResult run_law(const contact::NormalHertz& n, const RunParams& p, const contact::ContactSpec& s,
-                  const RunHooks& h, const RunCheckpoint* resume) {
-  return run_normal(n, p, s, h, resume);
-}
-
-std::unique_ptr<ShearCell> cell_law(const contact::NormalHertz& n, const RunParams& p,
-                                    const contact::ContactSpec& s) {
-  return cell_normal(n, p, s);
-}
+REGIMEMAP_DEFINE_RUN_LAW(NormalHertz)
 
 }  // namespace regimemap::engine::detail

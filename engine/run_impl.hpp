@@ -314,4 +314,15 @@ REGIMEMAP_RUN_LAW(NormalHertz)
 REGIMEMAP_RUN_LAW(NormalPower)
 #undef REGIMEMAP_RUN_LAW
 
+// Their definitions, one law's in its translation unit: REGIMEMAP_DEFINE_RUN_LAW(NormalHertz).
+#define REGIMEMAP_DEFINE_RUN_LAW(Law)                                                         \
+  RunResult run_law(const contact::Law& n, const RunParams& p, const contact::ContactSpec& s, \
+                    const RunHooks& h, const RunCheckpoint* resume) {                         \
+    return run_normal(n, p, s, h, resume);                                                    \
+  }                                                                                           \
+  std::unique_ptr<ShearCell> cell_law(const contact::Law& n, const RunParams& p,              \
+                                      const contact::ContactSpec& s) {                        \
+    return cell_normal(n, p, s);                                                              \
+  }
+
 }  // namespace regimemap::engine::detail
