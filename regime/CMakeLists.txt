@@ -11,6 +11,13 @@ add_library(regimemap_regime STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/rheology.cpp)
 target_link_libraries(regimemap_regime PUBLIC regimemap_schema PRIVATE Boost::headers
                       Eigen3::Eigen)  # rheology fits: unsupported/NonLinearOptimization
+# GCC 12 reports 232 false "may be used uninitialized" warnings inside avx512fintrin.h for
+# Eigen's AVX-512 packets (-march=native on an AVX-512 CPU), here only; silenced for this file
+# alone so the rest of the build stays -Wall -Wextra clean and meaningful.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/rheology.cpp PROPERTIES
+                              COMPILE_OPTIONS -Wno-maybe-uninitialized)
+endif()
 
 add_library(regimemap_regime_runner STATIC ${CMAKE_CURRENT_SOURCE_DIR}/run_batch.cpp)
 target_link_libraries(regimemap_regime_runner PUBLIC regimemap_regime regimemap_io)
