@@ -391,7 +391,10 @@ void RunFileStream::append(const engine::TimeSeries& ts, std::size_t first_row) 
     c.fail("append at row " + std::to_string(first_row) + " after " + std::to_string(im.rows));
   const hsize_t n = ts.rows();
   const hsize_t end = first_row + n;
-  for (const auto& [name, values] : ts.columns) {
+  for (const auto& column : ts.columns) {
+    // (not a structured binding: clang 14, which builds the fuzzer, cannot capture one)
+    const std::string& name = column.first;
+    const auto& values = column.second;
     if (values.size() != n) c.fail("time-series column " + name + " has a different length");
     auto it = std::find_if(im.columns.begin(), im.columns.end(),
                            [&](const auto& col) { return col.first == name; });
