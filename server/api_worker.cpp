@@ -129,7 +129,6 @@ boost::asio::awaitable<std::optional<std::variant<Upload, StringResponse>>> Api:
 boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned version,
                                                  bool keep_alive) {
   // the file work on the pool, not on this network thread
-  auto discard = [this, part = u.part]() { return remove_on_pool(part); };
   auto head = files_.run([part = u.part]() {
     std::error_code e;
     const auto size = fs::file_size(part, e);
@@ -141,7 +140,7 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
   const auto [bytes, magic] = co_await std::move(head);
   const bool unreadable = bytes == std::uintmax_t(-1);
   if (u.kind != "xdmf" && (unreadable || magic != std::string("\x89HDF\r\n\x1a\n", 8))) {
-    auto gone = discard();
+    auto gone = remove_on_pool(u.part);
     co_await std::move(gone);
     co_return error(version, keep_alive, 400, "invalid_parameter", "body",
                     "the body is not an HDF5 file");
@@ -149,7 +148,7 @@ boost::asio::awaitable<Reply> Api::finish_upload(const Upload& u, unsigned versi
   auto task = db_.run([k = u.key, t = u.token](Store& st) { return st.lease_valid(k, t); });
   const bool valid = co_await std::move(task);
   if (!valid) {
-    auto gone = discard();
+    auto gone = remove_on_pool(u.part);
     co_await std::move(gone);
     co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",
                     "the lease on this run is gone");
@@ -181,9 +180,8 @@ boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned ve
   } catch (const std::exception&) {
     invalid = "the body is not a readable checkpoint";
   }
-  auto discard = [this, part = u.part]() { return remove_on_pool(part); };
   if (!invalid.empty()) {
-    auto gone = discard();
+    auto gone = remove_on_pool(u.part);
     co_await std::move(gone);
     co_return error(version, keep_alive, 422, "invalid_checkpoint", "body", invalid);
   }
@@ -203,7 +201,7 @@ boost::asio::awaitable<Reply> Api::store_checkpoint(const Upload& u, unsigned ve
     return !e && st.checkpoint(k, t, detail) == schema::Outcome::ok;
   });
   const bool stored = co_await std::move(task);
-  auto gone = discard();
+  auto gone = remove_on_pool(u.part);
   co_await std::move(gone);
   if (!stored)
     co_return error(version, keep_alive, 409, "lease_lost", "X-Lease-Token",

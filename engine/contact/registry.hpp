@@ -5,6 +5,7 @@
 // follow from that.
 // validate() rejects names not listed and combinations that make no physical sense.
 #pragma once
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -86,7 +87,13 @@ struct SubModels {
   // as the first acting model switched off, which gives the same forces.
   template <class R, class Fn>
   static R with_acting(const std::string& chosen, const ContactSpec& s, Fn&& fn) {
-    return act_from<R, Models...>(chosen, s, fn, true);
+    if (!active(chosen)) {
+      using FirstActing = typename decltype(first_acting<Models...>())::type;
+      FirstActing off{};
+      off.switch_off();
+      return fn(off);
+    }
+    return act_from<R, Models...>(chosen, s, fn);
   }
 
  private:
@@ -148,27 +155,26 @@ struct SubModels {
       if (chosen == M::name) return pick_one<R, Normal, M>(s, fn);
     return pick_from<R, Normal, Rest...>(chosen, s, fn);
   }
+  template <class M, class... Rest>
+  static constexpr auto first_acting() {
+    if constexpr (is_active<M>())
+      return std::type_identity<M>{};
+    else
+      return first_acting<Rest...>();
+  }
   template <class R, class... Ms, class Fn>
-  static R act_from(const std::string& chosen, const ContactSpec& s, Fn& fn, bool first) {
+  static R act_from(const std::string& chosen, const ContactSpec& s, Fn& fn) {
     if constexpr (sizeof...(Ms) == 0) {
       throw std::logic_error("no acting sub-model for '" + chosen + "'");
     } else {
-      return act_first<R, Ms...>(chosen, s, fn, first);
+      return act_first<R, Ms...>(chosen, s, fn);
     }
   }
   template <class R, class M, class... Rest, class Fn>
-  static R act_first(const std::string& chosen, const ContactSpec& s, Fn& fn, bool first) {
-    if constexpr (is_active<M>()) {
+  static R act_first(const std::string& chosen, const ContactSpec& s, Fn& fn) {
+    if constexpr (is_active<M>())
       if (chosen == M::name) return fn(make<M>(s));
-      if (first && !active(chosen)) {
-        M off{};
-        off.switch_off();
-        return fn(off);
-      }
-      return act_from<R, Rest...>(chosen, s, fn, false);
-    } else {
-      return act_from<R, Rest...>(chosen, s, fn, first);
-    }
+    return act_from<R, Rest...>(chosen, s, fn);
   }
 };
 
@@ -186,9 +192,9 @@ inline void validate(const ContactSpec& s) {
   DampingModels::check("damping", s.damping, s);
   TangentialModels::check("tangential", s.tangential, s);
   FrictionModels::check("friction", s.friction, s);
-  if (s.coulomb_cap != kCoulombCaps[0] && s.coulomb_cap != kCoulombCaps[1])
-    throw SpecError("coulomb_cap",
-                    "coulomb_cap must be one of abs, positive; got '" + s.coulomb_cap + "'");
+  if (std::find(kCoulombCaps.begin(), kCoulombCaps.end(), s.coulomb_cap) == kCoulombCaps.end())
+    throw SpecError("coulomb_cap", "coulomb_cap must be one of " + kCoulombCaps[0] + ", " +
+                                       kCoulombCaps[1] + "; got '" + s.coulomb_cap + "'");
   CohesionModels::check("cohesion", s.cohesion, s);
   RollingModels::check("rolling", s.rolling, s);
 }
