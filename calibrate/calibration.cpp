@@ -98,6 +98,8 @@ class Calibrator {
   }
 
   json run();
+  void split_rows();  // fit_rows_ and heldout_rows_ (the heldout column, else every third row)
+  BudgetNeeds needs() const;  // after split_rows
   // --plan: sensitivities of every candidate at the grid rows of this data set, and the rows
   // chosen from them (see plan_rows)
   json plan(std::size_t n_rows, double noise);
@@ -112,10 +114,9 @@ class Calibrator {
   std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
   std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
-  // LM steps of every fit: min_iterations, plus what the budget left after the loop's least and
-  // the replicas allows, the same for every model (a later candidate is not starved)
-  int planned_iterations_ = -1;
-  std::string phase_;
+  std::size_t error_model_shortfall_ = 0;  // runs the error model needed beyond its share
+  std::string phase_;                      // the budget's phase the runs go to
+  std::string step_;                       // what in it (a candidate's name), for the progress
 
   double elapsed() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
@@ -197,7 +198,7 @@ class Calibrator {
     bo.progress = [&](const regime::BatchProgress& bp) {
       if (!opt_.progress || !bp.run_finished) return;
       CalibrationProgress pr;
-      pr.phase = phase_;
+      pr.phase = step_.empty() ? phase_ : phase_ + " " + step_;
       pr.runs = runs0 + bp.done;
       pr.executed = ex0 + bp.executed;
       pr.cached = ca0 + bp.cached;
@@ -206,10 +207,7 @@ class Calibrator {
     };
     const regime::BatchResult res = regime::run_batch(runs, bo);
     runs_ += res.distinct;
-    const std::string where = phase_.rfind("candidate ", 0) == 0 ? "candidate fits"
-                              : phase_.rfind("final ", 0) == 0   ? "final evaluations"
-                                                                 : phase_;
-    phase_runs_[where] += res.distinct;
+    phase_runs_[phase_] += res.distinct;
     executed_ += res.executed;
     cached_ += res.cached;
     failed_ += res.failed;
@@ -296,25 +294,44 @@ class Calibrator {
     return e;
   }
 
-  // Runs one model takes at least: its sensitivity probe, min_iterations LM steps and the
-  // response-surface step on the fitted rows, its final evaluation at a second packing, and
-  // its held-out rows at two packings.
-  std::size_t model_runs_min() const {
-    const std::size_t nf = fit_rows_.size(), nh = heldout_rows_.size();
-    return nf * (3 + static_cast<std::size_t>(std::max(0, opt_.min_iterations))) + 2 * nh;
+  // ---- the run budget ----------------------------------------------------------------------
+  // Runs of each part of the loop, from the numbers of fitted (nf) and held-out (nh) rows: every
+  // model's fit ends with its fitted rows at a second packing and its held-out rows at two.
+  std::size_t nf() const { return fit_rows_.size(); }
+  std::size_t nh() const { return heldout_rows_.size(); }
+  // the base fit: mu's probe, `steps` LM steps (the response surface one of them), the ends
+  std::size_t base_fit_runs(int steps) const {
+    return nf() * (1 + static_cast<std::size_t>(steps)) + nf() + 2 * nh();
   }
-  // Runs the rest of the loop will take at least (every model), for the budget.
-  std::size_t projected_runs() const { return model_runs_min() * (1 + opt_.candidates.size()); }
+  // a candidate's fit: its probe, `steps` LM steps, the ends
+  std::size_t candidate_fit_runs(int steps) const {
+    return nf() * (1 + static_cast<std::size_t>(steps)) + nf() + 2 * nh();
+  }
+  long budget_left() const { return static_cast<long>(opt_.run_budget) - static_cast<long>(runs_); }
+  // the most steps in [min_iterations, max_iterations] a fit costing cost(steps) can take while
+  // `reserve` runs stay for what comes after it; min_iterations when none fits
+  template <class Cost>
+  int affordable_steps(Cost cost, long reserve) const {
+    const int lo = std::max(1, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
+    for (int s = hi; s > lo; --s)
+      if (static_cast<long>(cost(s)) + reserve <= budget_left()) return s;
+    return lo;
+  }
 
-  // The baseline's replicas (packings at seed shifts 0, 1, ...): every row at two; a row whose
-  // two disagree beyond their batch-means errors (3 s.e. in some quantity) gets two more; a row
-  // whose packings still scatter by more than max_packing_sd in ln (bistable near jamming: one
-  // packing jams, the other flows) is rerun at 4x N, up to max_particles. Both only within the
-  // run budget left after what the loop will still need. Sets scatter_, row_particles_; e_all
-  // and e_rep (the packing at shift 1) get the rows' new runs.
+  // ---- the error model ---------------------------------------------------------------------
+  // Settled before any fit (no candidate is fitted against errors the loop knows are
+  // unsettled). Every row at two packings (seed shifts 0 and 1); a row whose two disagree beyond
+  // their batch-means errors (3 s.e. in some quantity) gets two more; a row whose packings
+  // scatter by more than max_packing_sd in ln (bistable near jamming: one packing jams, the
+  // other flows), or whose stated noise exceeds max_row_noise, is rerun at 4x N (two packings),
+  // up to max_particles, in up to two rounds. All within `cap` runs (what the budget leaves after
+  // the loop's least). A row whose stated noise stays above max_row_noise is set aside with its
+  // reason (returned in `set_aside`). Sets scatter_, row_particles_; e_all and e_rep (packing
+  // at shift 1) get the rows' new runs.
   json measure_scatter(const Model& base, const std::vector<double>& declared,
-                       const std::vector<std::size_t>& all, Evaluation& e_all, Evaluation& e_rep) {
-    phase_ = "baseline replicas";
+                       const std::vector<std::size_t>& all, Evaluation& e_all, Evaluation& e_rep,
+                       long cap, std::vector<std::size_t>& set_aside) {
+    phase_ = "baseline";
     const std::vector<Quantity> q = quantities(all);
     // (row, quantity) -> per packing: ln value and the run's relative s.e.
     std::map<std::pair<std::size_t, std::string>, std::vector<std::pair<double, double>>> v;
@@ -338,16 +355,15 @@ class Calibrator {
       return out;
     }
     add(e_rep, all);
-    auto budget_left = [&]() -> long {
-      return static_cast<long>(opt_.run_budget) - static_cast<long>(runs_) -
-             static_cast<long>(projected_runs());
-    };
+    phase_ = "error model";
+    const long runs_at_start = static_cast<long>(runs_);
+    auto cap_left = [&]() { return cap - (static_cast<long>(runs_) - runs_at_start); };
     auto rows_where = [&](auto&& pred) {
       std::vector<std::size_t> rows;
       for (std::size_t i : all) {
         bool hit = false;
         for (const Quantity& qq : q)
-          if (qq.row == i) hit = hit || pred(v[{i, qq.what}]);
+          if (qq.row == i) hit = hit || pred(i, qq, v[{i, qq.what}]);
         if (hit) rows.push_back(i);
       }
       return rows;
@@ -360,11 +376,14 @@ class Calibrator {
     };
     json notes = json::array();
     std::size_t more_packings = 0, more_particles = 0;  // rows that got them
-    const std::vector<std::size_t> disagree = rows_where([](const auto& x) {
-      return std::abs(x[0].first - x[1].first) > 3.0 * std::hypot(x[0].second, x[1].second);
-    });
+    const std::vector<std::size_t> disagree =
+        rows_where([](std::size_t, const Quantity&, const auto& x) {
+          return std::abs(x[0].first - x[1].first) > 3.0 * std::hypot(x[0].second, x[1].second);
+        });
     if (!disagree.empty()) {
-      if (static_cast<long>(2 * disagree.size()) <= budget_left()) {
+      if (static_cast<long>(2 * disagree.size()) > cap_left())
+        error_model_shortfall_ += 2 * disagree.size() - std::max(0L, cap_left());
+      if (static_cast<long>(2 * disagree.size()) <= cap_left()) {
         for (std::uint64_t j : {2, 3}) {
           const Evaluation e = evaluate(base, {declared}, disagree, j * kReplicateSeedShift)[0];
           if (e.ok) add(e, disagree);
@@ -372,80 +391,140 @@ class Calibrator {
         more_packings = disagree.size();
       } else {
         notes.push_back("no budget for more packings at " + std::to_string(disagree.size()) +
-                        " disagreeing rows");
-      }
-    }
-    std::vector<std::size_t> bigger =
-        rows_where([&](const auto& x) { return x.size() >= 2 && ln_sd(x) > opt_.max_packing_sd; });
-    std::erase_if(bigger, [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; });
-    if (!bigger.empty()) {
-      // every later run at these rows is a larger one; the budget counts runs
-      if (static_cast<long>(2 * bigger.size()) <= budget_left()) {
-        for (std::size_t i : bigger) {
-          row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
-          for (const Quantity& qq : q)
-            if (qq.row == i) v[{i, qq.what}].clear();
-        }
-        const Evaluation b0 = evaluate(base, {declared}, bigger)[0];
-        const Evaluation b1 = evaluate(base, {declared}, bigger, kReplicateSeedShift)[0];
-        if (b0.ok && b1.ok) {
-          add(b0, bigger);
-          add(b1, bigger);
-          replace_runs(e_all, b0, bigger);
-          replace_runs(e_rep, b1, bigger);
-          more_particles = bigger.size();
-        } else {
-          throw std::runtime_error("the declared properties cannot be simulated at " +
-                                   (b0.ok ? b1.failure : b0.failure));
-        }
-      } else {
-        notes.push_back("no budget for more particles at " + std::to_string(bigger.size()) +
-                        " bistable rows");
+                        " disagreeing rows (they need " + std::to_string(2 * disagree.size()) +
+                        " runs, " + std::to_string(std::max(0L, cap_left())) + " left)");
       }
     }
     // kappa per quantity, shrunk towards the median of all quantities' (robust to the few rows
-    // that scatter; with 2 packings one row's estimate has 1 degree of freedom)
-    std::vector<double> raw;
-    std::map<std::pair<std::size_t, std::string>, std::pair<double, int>> est;
-    for (auto& [key, x] : v) {
-      if (x.size() < 2) continue;
-      double b2 = 0;
-      for (auto& [_, b] : x) b2 += b * b / x.size();
-      const double sd = ln_sd(x);
-      const double k = b2 > 0 ? sd * sd / b2 : 1.0;
-      raw.push_back(std::max(1.0, k));
-      est[key] = {k, static_cast<int>(x.size())};
-    }
+    // that scatter; with 2 packings one row's estimate has 1 degree of freedom); the stated
+    // noise of a quantity is sqrt(u_meas^2 + kappa s_run^2)
+    json rows;
     double kappa_pool = 1;
-    if (!raw.empty()) {
-      std::vector<double> sorted = raw;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      kappa_pool = sorted[sorted.size() / 2];
-    }
-    constexpr double prior_dof = 2;
-    json rows = json::array();
-    for (std::size_t i : all) {
-      json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
-      for (const Quantity& qq : q) {
-        if (qq.row != i) continue;
-        auto it = est.find({i, qq.what});
-        if (it == est.end()) continue;
-        const auto [k, n] = it->second;
-        Scatter sc;
-        sc.packings = n;
-        sc.kappa = std::max(1.0, ((n - 1) * k + prior_dof * kappa_pool) / (n - 1 + prior_dof));
-        const auto& x = v[{i, qq.what}];
+    auto settle = [&]() {
+      scatter_.clear();
+      std::vector<double> raw;
+      std::map<std::pair<std::size_t, std::string>, std::pair<double, int>> est;
+      for (auto& [key, x] : v) {
+        if (x.size() < 2) continue;
         double b2 = 0;
         for (auto& [_, b] : x) b2 += b * b / x.size();
-        sc.rel_sd = std::sqrt(sc.kappa * b2);
-        scatter_[{i, qq.what}] = sc;
-        rj["packings"] = n;
-        rj[qq.what] = {{"kappa", sc.kappa},
-                       {"kappa_row", k},
-                       {"sim_rel_sd", sc.rel_sd},
-                       {"packing_ln_sd", ln_sd(x)}};
+        const double sd = ln_sd(x);
+        const double k = b2 > 0 ? sd * sd / b2 : 1.0;
+        raw.push_back(std::max(1.0, k));
+        est[key] = {k, static_cast<int>(x.size())};
       }
-      rows.push_back(rj);
+      kappa_pool = 1;
+      if (!raw.empty()) {
+        std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
+        kappa_pool = raw[raw.size() / 2];
+      }
+      constexpr double prior_dof = 2;
+      rows = json::array();
+      for (std::size_t i : all) {
+        json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
+        double worst = 0;
+        for (const Quantity& qq : q) {
+          if (qq.row != i) continue;
+          auto it = est.find({i, qq.what});
+          if (it == est.end()) continue;
+          const auto [k, n] = it->second;
+          Scatter sc;
+          sc.packings = n;
+          sc.kappa = std::max(1.0, ((n - 1) * k + prior_dof * kappa_pool) / (n - 1 + prior_dof));
+          const auto& x = v[{i, qq.what}];
+          double b2 = 0;
+          for (auto& [_, b] : x) b2 += b * b / x.size();
+          sc.rel_sd = std::sqrt(sc.kappa * b2);
+          scatter_[{i, qq.what}] = sc;
+          const double meas = qq.u / qq.measured;
+          const double stated = std::hypot(meas, sc.rel_sd);
+          worst = std::max(worst, stated);
+          rj["packings"] = n;
+          rj[qq.what] = {{"kappa", sc.kappa},         {"kappa_row", k},
+                         {"sim_rel_sd", sc.rel_sd},   {"packing_ln_sd", ln_sd(x)},
+                         {"measurement_rel_u", meas}, {"stated_noise", stated}};
+        }
+        rj["stated_noise"] = worst;
+        rows.push_back(rj);
+      }
+    };
+    settle();
+    auto sim_sd = [&](std::size_t i, const Quantity& qq) {
+      const auto it = scatter_.find({i, qq.what});
+      return it == scatter_.end() ? 0.0 : it->second.rel_sd;
+    };
+    auto stated_noise = [&](std::size_t i, const Quantity& qq) {
+      return std::hypot(qq.u / qq.measured, sim_sd(i, qq));
+    };
+    // the simulation's error is what more packings or particles can lower: a row is too noisy
+    // when its stated noise is above the bound and the simulation's part of it is the larger
+    // (a measurement uncertain by 13% is the data's own error, not the loop's to settle)
+    auto too_noisy = [&](std::size_t i, const Quantity& qq) {
+      return stated_noise(i, qq) > opt_.max_row_noise && sim_sd(i, qq) > qq.u / qq.measured;
+    };
+    for (int round = 0; round < 2; ++round) {
+      std::vector<std::size_t> bigger =
+          rows_where([&](std::size_t i, const Quantity& qq, const auto& x) {
+            return (x.size() >= 2 && ln_sd(x) > opt_.max_packing_sd) || too_noisy(i, qq);
+          });
+      std::erase_if(bigger, [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; });
+      if (bigger.empty()) break;
+      // every later run at these rows is a larger one; the budget counts runs
+      if (static_cast<long>(2 * bigger.size()) > cap_left()) {
+        error_model_shortfall_ += 2 * bigger.size() - std::max(0L, cap_left());
+        notes.push_back("no budget for more particles at " + std::to_string(bigger.size()) +
+                        " bistable or noisy rows (they need " + std::to_string(2 * bigger.size()) +
+                        " runs, " + std::to_string(std::max(0L, cap_left())) + " left)");
+        break;
+      }
+      for (std::size_t i : bigger) {
+        row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
+        for (const Quantity& qq : q)
+          if (qq.row == i) v[{i, qq.what}].clear();
+      }
+      const Evaluation b0 = evaluate(base, {declared}, bigger)[0];
+      const Evaluation b1 = evaluate(base, {declared}, bigger, kReplicateSeedShift)[0];
+      if (!b0.ok || !b1.ok)
+        throw std::runtime_error("the declared properties cannot be simulated at " +
+                                 (b0.ok ? b1.failure : b0.failure));
+      add(b0, bigger);
+      add(b1, bigger);
+      replace_runs(e_all, b0, bigger);
+      replace_runs(e_rep, b1, bigger);
+      more_particles += bigger.size();
+      settle();
+    }
+    // rows whose stated noise is still above the bound leave the fit, with the reason
+    json aside = json::array();
+    std::size_t above_measurement = 0;
+    for (std::size_t k = 0; k < all.size(); ++k) {
+      const std::size_t i = all[k];
+      double worst = 0, sim_worst = 0, meas_of_worst = 0;
+      std::string what;
+      for (const Quantity& qq : q) {
+        if (qq.row != i) continue;
+        const double sim = sim_sd(i, qq);
+        if (sim > qq.u / qq.measured) ++above_measurement;
+        if (too_noisy(i, qq) && stated_noise(i, qq) > worst)
+          worst = stated_noise(i, qq), what = qq.what, sim_worst = sim,
+          meas_of_worst = qq.u / qq.measured;
+      }
+      if (worst == 0) continue;
+      set_aside.push_back(i);
+      rows[k]["set_aside"] = true;
+      aside.push_back(
+          {{"line", data_.rows[i].line},
+           {"quantity", what},
+           {"stated_noise", worst},
+           {"sim_rel_sd", sim_worst},
+           {"measurement_rel_u", meas_of_worst},
+           {"particles", row_particles_[i]},
+           {"reason",
+            "its packings scatter by " + fmt(sim_worst, 2) + " in ln (" + what +
+                ") at N = " + std::to_string(row_particles_[i]) + ": stated noise " +
+                fmt(worst, 2) + " above the bound " + fmt(opt_.max_row_noise, 2) +
+                (row_particles_[i] >= opt_.max_particles ? " at --max-particles"
+                                                         : " (a larger N needs more budget)")}});
     }
     double d2 = 0;
     for (auto& [key, x] : v)
@@ -455,6 +534,9 @@ class Calibrator {
     out["rms_log_difference"] = std::sqrt(d2 / std::max<std::size_t>(1, v.size()));
     out["rows_with_more_packings"] = more_packings;
     out["rows_with_more_particles"] = more_particles;
+    out["rows_set_aside"] = aside;
+    out["max_row_noise"] = opt_.max_row_noise;
+    out["quantities_with_sim_error_above_measurement"] = above_measurement;
     out["notes"] = notes;
     e_all = compare(all, e_all.runs);  // weights with the measured scatter
     e_rep = compare(all, e_rep.runs);
@@ -463,17 +545,24 @@ class Calibrator {
 
   // ---- fitting -----------------------------------------------------------------------------
 
+  using Seen = std::vector<std::pair<std::vector<double>, Evaluation>>;  // (theta, evaluation)
+
   struct Fit {
     Model model;
     std::vector<double> theta, se;
     std::vector<bool> resolved;  // per parameter: its sensitivity stands above the runs' noise
+    std::vector<std::string> se_from;  // per parameter: "sensitivities" | "chi2 profile" | ""
     Evaluation eval;
-    Evaluation final;   // the fitted rows at the fit's parameters at two packings: the criterion's
-    Eigen::MatrixXd J;  // d r / d theta at theta
+    Evaluation second;       // the fitted rows at the fit's parameters at the second packing
+    Evaluation final;        // mean of eval and second: the criterion's
+    Eigen::MatrixXd J;       // d r / d theta at theta
     Eigen::ArrayXd J_noise;  // per column: Var(J_ik) / (run variance of quantity i)
     int iterations = 0;
+    bool converged = false;
+    std::string stop;  // why the steps ended
     std::string note;
     json trace = json::array();  // (theta, chi2) of every LM trial
+    Seen seen;                   // every evaluation of this model, the start's included
   };
 
   std::vector<double> clamp(const Model& m, std::vector<double> th) const {
@@ -482,10 +571,13 @@ class Calibrator {
     return th;
   }
 
-  // Levenberg-Marquardt from theta0 (evaluated: e0). Columns of J0 that are NaN are found by
-  // forward differences (one batch); later steps update J by Broyden's rule, so each step costs
-  // one run per row.
-  Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0) {
+  // Levenberg-Marquardt from theta0 (evaluated: e0), `steps` evaluations at most, the last of
+  // them at the minimum of a response surface. Columns of J0 that are NaN are found by forward
+  // differences (one batch); later steps update J by Broyden's rule, so each step costs one run
+  // per row. seen0: evaluations of this model made before (the screening's probe, the base
+  // fit's points with the effect off), for the response surface and the chi2 profile.
+  Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0, int steps,
+          Seen seen0 = {}) {
     const std::size_t P = m.params.size();
     Fit f;
     f.model = m;
@@ -505,7 +597,8 @@ class Calibrator {
         probes.push_back(clamp(m, th));
         cols.push_back(k);
       }
-    std::vector<std::pair<std::vector<double>, Evaluation>> seen = {{theta0, e0}};
+    Seen seen = {{theta0, e0}};
+    for (auto& s : seen0) seen.push_back(std::move(s));
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(e0.r.size(), P);
     // per column: Var(J_ik) / s_i^2, what the runs' noise puts into it (see information());
     // a forward difference over h has 2 / h^2; columns taken from J0 came from one
@@ -530,9 +623,63 @@ class Calibrator {
     std::vector<double> theta = theta0;
     Evaluation best = e0;
     double lambda = 1e-3, trust = 1.0;
+    bool last_refused = false;
     const Eigen::VectorXd w = e0.sigma.array().inverse().square();
-    const int steps = planned_iterations_ >= 0 ? planned_iterations_ : opt_.max_iterations;
+    f.stop = "steps used up";
+    // the response surface: a linear model of r(theta) fitted to every evaluation near the best
+    // one. Runs at nearly equal parameters differ by their chaotic noise, so the minimum of the
+    // model is a better estimate than the luckiest run. Returns false when too few points.
+    auto response_surface = [&]() {
+      std::vector<std::size_t> near;
+      for (std::size_t i = 0; i < seen.size(); ++i) {
+        bool in = seen[i].second.ok;
+        for (std::size_t k = 0; k < P; ++k)
+          in = in && std::abs(seen[i].first[k] - theta[k]) <= 2.5 * std::abs(m.params[k].step);
+        if (in) near.push_back(i);
+      }
+      if (near.size() < P + 2) return false;
+      const long N = static_cast<long>(near.size()), Q = best.r.size();
+      Eigen::MatrixXd X(N, P + 1), Y(N, Q);
+      for (long i = 0; i < N; ++i) {
+        X(i, 0) = 1.0;
+        for (std::size_t k = 0; k < P; ++k) X(i, k + 1) = seen[near[i]].first[k] - theta[k];
+        Y.row(i) = seen[near[i]].second.r.transpose();
+      }
+      const Eigen::MatrixXd coef = X.colPivHouseholderQr().solve(Y);  // (P+1) x Q
+      const Eigen::VectorXd a = coef.row(0).transpose();
+      const Eigen::MatrixXd B = coef.bottomRows(P).transpose();  // Q x P
+      const Eigen::VectorXd wb = best.sigma.array().inverse().square();
+      const Eigen::MatrixXd H = B.transpose() * wb.asDiagonal() * B;
+      if (!(H.determinant() > 0)) return false;
+      Eigen::VectorXd d = -H.ldlt().solve(B.transpose() * wb.asDiagonal() * a);
+      std::vector<double> th = theta;
+      for (std::size_t k = 0; k < P; ++k)
+        th[k] += std::clamp(d[k], -2 * std::abs(m.params[k].step), 2 * std::abs(m.params[k].step));
+      th = clamp(m, th);
+      const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+      ++f.iterations;
+      f.trace.push_back({{"theta", th},
+                         {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
+                         {"response_surface", true}});
+      if (es.ok) seen.emplace_back(th, es);
+      if (es.ok && es.chi2 < 2.0 * best.chi2) {
+        theta = th;
+        best = es;
+        J = B;
+        // a regression slope's variance: s^2 (X'X)^-1 on the slope's diagonal
+        const Eigen::MatrixXd XtXi = (X.transpose() * X).inverse();
+        for (std::size_t k = 0; k < P; ++k) jn[k] = XtXi(k + 1, k + 1);
+      }
+      return true;
+    };
     for (int it = 0; it < steps; ++it) {
+      // the last evaluation goes to the response surface's minimum where it can be fitted
+      if (it == steps - 1 && it > 0 && response_surface()) {
+        f.stop = last_refused ? "chi2 stopped falling; ended at the response surface"
+                              : "steps used up; ended at the response surface";
+        f.converged = last_refused;
+        break;
+      }
       const Eigen::MatrixXd A = J.transpose() * w.asDiagonal() * J;
       const Eigen::VectorXd g = J.transpose() * w.asDiagonal() * best.r;
       Eigen::MatrixXd D = A.diagonal().asDiagonal();
@@ -553,7 +700,11 @@ class Calibrator {
       trial = clamp(m, trial);
       bool moved = false;
       for (std::size_t k = 0; k < P; ++k) moved = moved || std::abs(trial[k] - theta[k]) > 1e-9;
-      if (!moved) break;
+      if (!moved) {
+        f.stop = "the step did not move (gradient zero or held by a bound)";
+        f.converged = true;
+        break;
+      }
       const Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
       ++f.iterations;
       f.trace.push_back({{"theta", trial}, {"chi2", et.ok ? json(et.chi2) : json(nullptr)}});
@@ -570,71 +721,35 @@ class Calibrator {
         best = et;
         lambda *= 0.1;
         trust = std::min(2.0, trust * 1.5);
-        if (small_gain) break;  // converged to within the noise of the runs
+        last_refused = false;
+        if (small_gain) {  // converged to within the noise of the runs
+          f.stop = "chi2 fell by less than 1%";
+          f.converged = true;
+          break;
+        }
       } else {
         lambda *= 10.0;
         trust *= 0.4;
+        last_refused = true;
+        f.converged = true;  // unless a later step gains again
+        f.stop = "chi2 stopped falling (the last step was refused)";
         if (!et.ok) f.note += "trial step failed (" + et.failure + "); ";
       }
-    }
-    // Response surface: a linear model of r(theta) fitted to every evaluation near the best
-    // one. Runs at nearly equal parameters differ by their chaotic noise, so the minimum of the
-    // model is a better estimate than the luckiest run; one more evaluation there ends the fit.
-    {
-      std::vector<std::size_t> near;
-      for (std::size_t i = 0; i < seen.size(); ++i) {
-        bool in = true;
-        for (std::size_t k = 0; k < P; ++k)
-          in = in && std::abs(seen[i].first[k] - theta[k]) <= 2.5 * std::abs(m.params[k].step);
-        if (in) near.push_back(i);
-      }
-      if (near.size() >= P + 2) {
-        const long N = static_cast<long>(near.size()), Q = best.r.size();
-        Eigen::MatrixXd X(N, P + 1), Y(N, Q);
-        for (long i = 0; i < N; ++i) {
-          X(i, 0) = 1.0;
-          for (std::size_t k = 0; k < P; ++k) X(i, k + 1) = seen[near[i]].first[k] - theta[k];
-          Y.row(i) = seen[near[i]].second.r.transpose();
-        }
-        const Eigen::MatrixXd coef = X.colPivHouseholderQr().solve(Y);  // (P+1) x Q
-        const Eigen::VectorXd a = coef.row(0).transpose();
-        const Eigen::MatrixXd B = coef.bottomRows(P).transpose();  // Q x P
-        const Eigen::VectorXd w = best.sigma.array().inverse().square();
-        const Eigen::MatrixXd H = B.transpose() * w.asDiagonal() * B;
-        if (H.determinant() > 0) {
-          Eigen::VectorXd d = -H.ldlt().solve(B.transpose() * w.asDiagonal() * a);
-          std::vector<double> th = theta;
-          for (std::size_t k = 0; k < P; ++k)
-            th[k] +=
-                std::clamp(d[k], -2 * std::abs(m.params[k].step), 2 * std::abs(m.params[k].step));
-          th = clamp(m, th);
-          const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
-          ++f.iterations;
-          f.trace.push_back({{"theta", th},
-                             {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
-                             {"response_surface", true}});
-          if (es.ok && es.chi2 < 2.0 * best.chi2) {
-            theta = th;
-            best = es;
-            J = B;
-            // a regression slope's variance: s^2 (X'X)^-1 on the slope's diagonal
-            const Eigen::MatrixXd XtXi = (X.transpose() * X).inverse();
-            for (std::size_t k = 0; k < P; ++k) jn[k] = XtXi(k + 1, k + 1);
-          }
-        }
-      }
+      if (!last_refused) f.converged = false;
     }
     f.theta = theta;
     f.eval = best;
     f.J = J;
     f.J_noise = jn;
+    f.seen = seen;
     // covariance (J' W J)^-1 with the runs' noise taken out of J (information()), inflated by
-    // the misfit when chi2/dof > 1. A parameter whose measured sensitivity is all run noise is
-    // not resolved: its s.e. is infinite, and mu's then comes from mu's information alone.
+    // the misfit when chi2/dof > 1. A parameter whose local sensitivity is all run noise gets
+    // its s.e. from the chi2 profile of every evaluation instead (profile_se).
     const long n = best.r.size();
     const Information info = information(J, jn, best);
     const double scale = std::max(1.0, best.chi2 / std::max<long>(1, n - static_cast<long>(P)));
     f.se.assign(P, kInf);
+    f.se_from.assign(P, "");
     f.resolved = info.resolved;
     std::vector<long> kept;  // the resolved parameters' covariance, from their block alone
     for (std::size_t k = 0; k < P; ++k)
@@ -644,10 +759,52 @@ class Calibrator {
       for (std::size_t b = 0; b < kept.size(); ++b) Ak(a, b) = info.A(kept[a], kept[b]);
     if (!kept.empty() && Eigen::LLT<Eigen::MatrixXd>(Ak).info() == Eigen::Success) {
       const Eigen::MatrixXd cov = Ak.inverse() * scale;
-      for (std::size_t a = 0; a < kept.size(); ++a)
+      for (std::size_t a = 0; a < kept.size(); ++a) {
         f.se[kept[a]] = std::sqrt(std::max(0.0, cov(a, a)));
+        f.se_from[kept[a]] = "sensitivities";
+      }
+    }
+    if (P > 1 && !std::isfinite(f.se.back())) {
+      const double sp = profile_se(f, scale);
+      if (std::isfinite(sp)) {
+        f.se.back() = sp;
+        f.se_from.back() = "chi2 profile";
+      }
     }
     return f;
+  }
+
+  // The effect parameter's s.e. from the chi2 profile over every evaluation of the fit (mu
+  // profiled out along its sensitivity): a parabola through chi2_p(theta_1) by least squares,
+  // s.e. = sqrt(scale / c2) for chi2_p = c0 + c1 x + c2 x^2. The points span the screening's
+  // probe and the LM steps, a baseline far longer than a probe step, so the run noise that
+  // swamps a local difference is a small part of the curvature. Infinite when the parabola
+  // does not curve upwards or fewer than 3 distinct values were evaluated.
+  static double profile_se(const Fit& f, double scale) {
+    const long P = static_cast<long>(f.theta.size());
+    std::vector<std::pair<double, double>> pts;  // (theta_1 - fitted, profiled chi2)
+    for (const auto& [th, e] : f.seen) {
+      if (!e.ok || e.r.size() != f.J.rows()) continue;
+      const Eigen::VectorXd w = e.sigma.array().inverse().square();
+      const Eigen::VectorXd jm = f.J.col(0);
+      const double a = jm.dot(w.asDiagonal() * jm);
+      const double dmu = a > 0 ? -jm.dot(w.asDiagonal() * e.r) / a : 0.0;
+      const Eigen::VectorXd rp = e.r + dmu * jm;
+      pts.push_back({th[P - 1] - f.theta[P - 1], rp.dot(w.asDiagonal() * rp)});
+    }
+    std::vector<double> xs;
+    for (auto& [x, _] : pts)
+      if (std::none_of(xs.begin(), xs.end(), [&](double y) { return std::abs(y - x) < 1e-12; }))
+        xs.push_back(x);
+    if (xs.size() < 3) return kInf;
+    Eigen::MatrixXd X(pts.size(), 3);
+    Eigen::VectorXd y(pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      X(i, 0) = 1, X(i, 1) = pts[i].first, X(i, 2) = pts[i].first * pts[i].first;
+      y[i] = pts[i].second;
+    }
+    const Eigen::VectorXd c = X.colPivHouseholderQr().solve(y);
+    return c[2] > 0 ? std::sqrt(scale / c[2]) : kInf;
   }
 
   // The sensitivities in J are differences of runs a probe step h apart. The runs share their
@@ -809,7 +966,7 @@ class Calibrator {
     for (const MeasuredRow& r : data_.rows)
       for (const auto& [k, _] : r.covariates)
         if (std::find(covs.begin(), covs.end(), k) == covs.end()) covs.push_back(k);
-    json out = json::array();
+    json out = json::array(), offsets = json::array();
     json best;
     double best_t = 0;
     for (const std::string series : {"tau_yy", "tau_xy", "stress_ratio"}) {
@@ -833,6 +990,15 @@ class Calibrator {
         rid.push_back(i);
       }
       if (y.size() < 3) continue;
+      {  // the series' weighted mean: an offset no slope shows (mu refit leaves it in the ratio)
+        double sw = 0, sy1 = 0, chi = 0;
+        for (std::size_t k = 0; k < y.size(); ++k)
+          sw += 1 / (s[k] * s[k]), sy1 += y[k] / (s[k] * s[k]);
+        const double mean = sy1 / sw;
+        for (std::size_t k = 0; k < y.size(); ++k) chi += std::pow((y[k] - mean) / s[k], 2);
+        const double se = std::sqrt(std::max(1.0, chi / (y.size() - 1.0)) / sw);
+        offsets.push_back({{"residual", series}, {"mean", mean}, {"se", se}, {"t", mean / se}});
+      }
       for (const std::string& c : covs) {
         std::vector<double> x;
         bool ok = true;
@@ -867,7 +1033,7 @@ class Calibrator {
         if (std::abs(t) > best_t) best_t = std::abs(t), best = rel;
       }
     }
-    json d = {{"relations", out}};
+    json d = {{"relations", out}, {"offsets", offsets}};
     const bool strong = best_t >= 3.0 && best.value("r2", 0.0) >= 0.5;
     d["pattern"] = strong ? best : json(nullptr);
     d["summary"] = strong ? pattern_text(best)
@@ -941,7 +1107,22 @@ class Calibrator {
   }
 };
 
-json Calibrator::run() {
+// The residual patterns each candidate makes (covariates of the diagnosis, "offset" for a
+// series' weighted mean): the screening probes first the candidates the residual points to.
+static const std::vector<std::string>& signature(const std::string& candidate) {
+  static const std::map<std::string, std::vector<std::string>> table = {
+      {"load_dependent_friction", {"ln_contact_force", "ln_stress", "nu", "ln_inertial_number"}},
+      {"cohesion", {"ln_contact_force", "ln_stress", "nu", "ln_inertial_number"}},
+      {"rolling_resistance", {"offset", "nu", "ln_contact_force", "ln_stress"}},
+      {"restitution", {"ln_inertial_number", "ln_contact_time_ratio", "ln_shear_rate", "nu"}},
+      {"contact_exponent", {"ln_stress", "ln_contact_force", "ln_contact_time_ratio", "nu"}},
+      {"polydispersity", {"nu", "offset", "ln_stress"}}};
+  static const std::vector<std::string> none;
+  const auto it = table.find(candidate);
+  return it == table.end() ? none : it->second;
+}
+
+void Calibrator::split_rows() {
   const std::size_t R = data_.rows.size();
   for (const std::string& c : opt_.candidates) make_model(c);  // names checked before any run
   if (opt_.heldout != "auto" && opt_.heldout != "none")
@@ -967,8 +1148,70 @@ json Calibrator::run() {
   std::sort(heldout_rows_.begin(), heldout_rows_.end());
   if (fit_rows_.size() < 2)
     throw engine::ParamError("rows", "calibration needs at least 2 rows to fit");
+}
 
-  // 1. baseline: the declared properties at every row
+BudgetNeeds Calibrator::needs() const {
+  const std::size_t R = data_.rows.size(), C = opt_.candidates.size();
+  const int lo = std::max(1, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
+  BudgetNeeds b;
+  b.least = 2 * R + base_fit_runs(lo);
+  b.error_model_typical = 2 * ((R + 2) / 3);
+  b.full = 2 * R + b.error_model_typical + base_fit_runs(hi) + C * candidate_fit_runs(hi);
+  return b;
+}
+
+json Calibrator::run() {
+  split_rows();
+  const std::size_t R = data_.rows.size();
+  // 0. the budget, planned before any run. The least a calibration is: the baseline at two
+  // packings and the base fit; what every candidate fitted needs besides, with an error model
+  // that gives a third of the rows two more packings.
+  const std::size_t C = opt_.candidates.size();
+  const int lo_steps = std::max(1, opt_.min_iterations);
+  const int hi_steps = std::max(lo_steps, opt_.max_iterations);
+  const BudgetNeeds bn = needs();
+  const std::size_t least = bn.least, error_model_typical = bn.error_model_typical, full = bn.full;
+  if (opt_.run_budget < least)
+    throw engine::ParamError(
+        "run_budget", "run_budget must cover at least the baseline at two packings (" +
+                          std::to_string(2 * R) + " runs for " + std::to_string(R) +
+                          " rows) and the base fit (" + std::to_string(base_fit_runs(lo_steps)) +
+                          "): at least " + std::to_string(least) + ", got " +
+                          std::to_string(opt_.run_budget) +
+                          "; fitting every candidate needs about " + std::to_string(full));
+  json budget = {
+      {"limit", opt_.run_budget},
+      {"least", least},
+      {"full", full},
+      {"per_run_kind",
+       {{"baseline", 2 * R},
+        {"error_model_typical", error_model_typical},
+        {"base_fit", {{"min", base_fit_runs(lo_steps)}, {"max", base_fit_runs(hi_steps)}}},
+        {"candidate_fit",
+         {{"min", candidate_fit_runs(lo_steps)}, {"max", candidate_fit_runs(hi_steps)}}}}}};
+  {
+    std::string note = "budget " + std::to_string(opt_.run_budget) + " runs: baseline " +
+                       std::to_string(2 * R) + ", error model as needed (typically " +
+                       std::to_string(error_model_typical) + "), base fit " +
+                       std::to_string(base_fit_runs(lo_steps)) + "-" +
+                       std::to_string(base_fit_runs(hi_steps)) + ", " +
+                       std::to_string(candidate_fit_runs(lo_steps)) + "-" +
+                       std::to_string(candidate_fit_runs(hi_steps)) +
+                       " per candidate fitted, in the order the residual points to";
+    if (opt_.run_budget < full)
+      note += "; fitting all " + std::to_string(C) + " candidates would need about " +
+              std::to_string(full) + " (--run-budget " + std::to_string(full) +
+              "): the screening decides which are fitted";
+    budget["plan_note"] = note;
+    if (opt_.progress) {
+      CalibrationProgress pr;
+      pr.phase = "plan";
+      pr.note = note;
+      opt_.progress(pr);
+    }
+  }
+
+  // 1. baseline: the declared properties at every row, at two packings; 2. the error model
   phase_ = "baseline";
   Model base = make_model("base");
   const std::vector<double> declared = {data_.material.mu};
@@ -977,10 +1220,46 @@ json Calibrator::run() {
   Evaluation e_all = evaluate(base, {declared}, all)[0];
   if (!e_all.ok)
     throw std::runtime_error("the declared properties cannot be simulated at " + e_all.failure);
-  // the scatter between packings, per row; rows whose packings disagree get more
   row_particles_.assign(R, opt_.particles);
   Evaluation e_rep;
-  const json scatter_report = measure_scatter(base, declared, all, e_all, e_rep);
+  std::vector<std::size_t> aside;
+  // the error model may take what the budget leaves after the baseline's second packing and
+  // the loop's least (the base fit and one candidate probed and fitted)
+  const long error_cap = budget_left() - static_cast<long>(R) -
+                         static_cast<long>(base_fit_runs(lo_steps)) -
+                         static_cast<long>(C > 0 ? candidate_fit_runs(lo_steps) : 0);
+  const json scatter_report = measure_scatter(base, declared, all, e_all, e_rep, error_cap, aside);
+  if (!aside.empty()) {
+    auto drop = [&](std::vector<std::size_t>& rows) {
+      std::erase_if(rows, [&](std::size_t i) {
+        return std::find(aside.begin(), aside.end(), i) != aside.end();
+      });
+    };
+    std::vector<RunSummary> runs_all, runs_rep;
+    for (std::size_t k = 0; k < all.size(); ++k)
+      if (std::find(aside.begin(), aside.end(), all[k]) == aside.end()) {
+        runs_all.push_back(e_all.runs[k]);
+        if (e_rep.ok) runs_rep.push_back(e_rep.runs[k]);
+      }
+    drop(fit_rows_);
+    drop(heldout_rows_);
+    drop(all);
+    if (fit_rows_.size() < 2) {
+      const std::string what =
+          "fewer than 2 rows to fit are left once the rows whose simulation error stays above " +
+          fmt(opt_.max_row_noise, 2) + " in ln are set aside (" +
+          scatter_report["rows_set_aside"].dump() + ")";
+      if (error_model_shortfall_ > 0)  // a larger budget would have settled them
+        throw engine::ParamError("run_budget",
+                                 "run_budget " + std::to_string(opt_.run_budget) +
+                                     " cannot settle the error model: " + what + "; --run-budget " +
+                                     std::to_string(opt_.run_budget + error_model_shortfall_) +
+                                     " would give them their packings and particles");
+      throw std::runtime_error(what + "; a larger --max-particles may settle them");
+    }
+    e_all = compare(all, runs_all);
+    if (e_rep.ok) e_rep = compare(all, runs_rep);
+  }
   auto subset = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
     std::vector<RunSummary> s;
     for (std::size_t i : rows)
@@ -1003,52 +1282,150 @@ json Calibrator::run() {
   }
   const json diagnosis_before = diagnose(e_all, all, e_all.runs);
 
-  // 2. base fit: mu alone
-  {
-    const long left = static_cast<long>(opt_.run_budget) - static_cast<long>(runs_) -
-                      static_cast<long>(projected_runs());
-    const long per_step = static_cast<long>(fit_rows_.size() * (1 + opt_.candidates.size()));
-    const int lo = std::max(0, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
-    planned_iterations_ = std::clamp(lo + static_cast<int>(left > 0 ? left / per_step : 0), lo, hi);
-  }
+  // 3. base fit: mu alone, with as many steps as leave the screening and two full fits
   phase_ = "base fit";
-  Fit fb = fit(base, declared, e0, Eigen::MatrixXd());
+  const long after_base =
+      static_cast<long>(std::min<std::size_t>(C, 2) * candidate_fit_runs(std::min(2, hi_steps)));
+  const int base_steps = affordable_steps([&](int s) { return base_fit_runs(s); }, after_base);
+  Fit fb = fit(base, declared, e0, Eigen::MatrixXd(), base_steps);
   const long n = e0.r.size();
 
   // held-out rows at two packings (the same two for every model): a choice that rests on a
   // few rows must not rest on one chaotic realisation of each
   auto heldout_eval = [&](const Fit& f) {
     if (heldout_rows_.empty()) return Evaluation{};
+    phase_ = "held-out";
     return pair_mean(evaluate(f.model, {f.theta}, heldout_rows_)[0],
                      evaluate(f.model, {f.theta}, heldout_rows_, kReplicateSeedShift)[0]);
   };
   // The fit's own evaluation is the best of its trials, so the luckiest realisation of the
   // run noise; the criterion takes the mean of it and another packing at the same parameters
-  // (the same second packing for every model: common random numbers across candidates)
+  // (the same second packing for every model: common random numbers across candidates). The
+  // second packing alone never entered the fit: the candidates' evidence is taken there.
   auto final_eval = [&](Fit& f) {
-    phase_ = "final " + f.model.name;
-    f.final = pair_mean(f.eval, evaluate(f.model, {f.theta}, fit_rows_, kReplicateSeedShift)[0]);
+    phase_ = "final evaluations";
+    f.second = evaluate(f.model, {f.theta}, fit_rows_, kReplicateSeedShift)[0];
+    f.final = pair_mean(f.eval, f.second);
   };
   final_eval(fb);
-  phase_ = "held-out";
   const Evaluation hb = heldout_eval(fb);
 
-  // 3. candidates: mu and the effect's parameter, from the base fit with the effect off
+  // 4. screening: the budget goes first to what the residual points to. The base fit's residual
+  // (mu refit) is diagnosed; each candidate's signature (the covariates its effect moves the
+  // residual along) gives its strongest |t|, and the candidates are fitted in that order, while
+  // the budget lasts. Where no candidate's pattern reaches screen_min_t and the base fit's chi2
+  // is consistent with the errors (p >= 0.05), there is nothing to explain and none is fitted.
+  Evaluation fb_all;
+  {
+    std::vector<RunSummary> s = fb.eval.runs;
+    if (hb.ok) s.insert(s.end(), hb.runs.begin(), hb.runs.end());
+    fb_all = compare(all, s);
+  }
+  const json diagnosis_base = diagnose(fb_all, all, e_all.runs);
+  const double base_dof = static_cast<double>(n - 1);
+  const double base_p = base_dof > 0 && std::isfinite(fb.eval.chi2)
+                            ? boost::math::cdf(boost::math::complement(
+                                  boost::math::chi_squared(base_dof), fb.eval.chi2))
+                            : NAN;
+  const bool base_consistent = std::isfinite(base_p) && base_p >= 0.05;
+  struct Screen {
+    std::string name;
+    double pattern_t = 0;  // the strongest |t| of the residual among its signature's
+    std::string pattern;
+    bool fitted = false;
+    std::string reason;
+  };
+  std::vector<Screen> screens;
+  for (const std::string& c : opt_.candidates) {
+    Screen s;
+    s.name = c;
+    const auto& sig = signature(c);
+    for (const json& rel : diagnosis_base["relations"])
+      if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) != sig.end() &&
+          std::abs(rel["t"].get<double>()) > s.pattern_t) {
+        s.pattern_t = std::abs(rel["t"].get<double>());
+        s.pattern =
+            rel["residual"].get<std::string>() + " vs " + rel["covariate"].get<std::string>();
+      }
+    if (std::find(sig.begin(), sig.end(), "offset") != sig.end())
+      for (const json& off : diagnosis_base["offsets"])
+        if (off["residual"] == "stress_ratio" && std::abs(off["t"].get<double>()) > s.pattern_t) {
+          s.pattern_t = std::abs(off["t"].get<double>());
+          s.pattern = "offset of " + off["residual"].get<std::string>();
+        }
+    screens.push_back(s);
+  }
+  std::stable_sort(screens.begin(), screens.end(),
+                   [](const Screen& a, const Screen& b) { return a.pattern_t > b.pattern_t; });
+  std::vector<std::size_t> fit_order;
+  for (std::size_t k = 0; k < screens.size(); ++k) {
+    Screen& s = screens[k];
+    if (base_consistent && s.pattern_t < opt_.screen_min_t)
+      s.reason = "not fitted: the base fit's residual is consistent with the errors (p " +
+                 fmt(base_p, 2) + ") and shows no pattern this effect makes (strongest |t| " +
+                 fmt(s.pattern_t, 2) + " < " + fmt(opt_.screen_min_t, 2) + "); a fit would cost " +
+                 std::to_string(candidate_fit_runs(lo_steps)) + "-" +
+                 std::to_string(candidate_fit_runs(hi_steps)) + " runs";
+    else
+      fit_order.push_back(k);
+  }
+
+  // 5. full fits: mu and the effect's parameter, from the base fit with the effect off (mu's
+  // sensitivity carries over; the effect's is probed), the base fit's points beside it
   std::vector<Fit> fits;
   std::vector<Evaluation> held;
-  for (const std::string& c : opt_.candidates) {
-    phase_ = "candidate " + c;
-    Model m = make_model(c);
+  std::vector<std::size_t> fit_screen;  // fits[k] is screens[fit_screen[k]]
+  for (std::size_t pos = 0; pos < fit_order.size(); ++pos) {
+    Screen& s = screens[fit_order[pos]];
+    // the steps the budget leaves this fit once the next candidate's least is kept for it
+    const long next =
+        pos + 1 < fit_order.size() ? static_cast<long>(candidate_fit_runs(lo_steps)) : 0;
+    if (budget_left() < static_cast<long>(candidate_fit_runs(lo_steps))) {
+      s.reason = "not fitted: the budget left (" + std::to_string(std::max(0L, budget_left())) +
+                 " runs) is less than a fit (" + std::to_string(candidate_fit_runs(lo_steps)) +
+                 "); --run-budget " +
+                 std::to_string(opt_.run_budget + candidate_fit_runs(lo_steps) -
+                                std::max(0L, budget_left())) +
+                 " would fit it";
+      continue;
+    }
+    phase_ = "candidate fits";
+    step_ = s.name;
+    Model m = make_model(s.name);
     std::vector<double> th0 = {fb.theta[0], m.params[1].start};
     Eigen::MatrixXd J0 = Eigen::MatrixXd::Constant(n, 2, NAN);
     J0.col(0) = fb.J.col(0);  // mu's sensitivity carries over: the effect starts switched off
+    Seen seen0;
+    for (const auto& [th, e] : fb.seen)  // the base fit's points are this model's, effect off
+      if (th != fb.theta) seen0.push_back({{th[0], m.params[1].start}, e});
+    const int steps = affordable_steps([&](int st) { return candidate_fit_runs(st); }, next);
     // effects that start "off" reproduce the base fit exactly; restitution and exponent start
     // at the declared values, which is the base fit too
-    Fit f = fit(m, th0, fb.eval, J0);
+    Fit f = fit(m, th0, fb.eval, J0, steps, seen0);
     final_eval(f);
-    phase_ = "held-out";
     held.push_back(heldout_eval(f));
     fits.push_back(std::move(f));
+    fit_screen.push_back(fit_order[pos]);
+    s.fitted = true;
+    s.reason = s.pattern.empty() ? "fitted: the base fit's residual is not consistent with the "
+                                   "errors (p " +
+                                       fmt(base_p, 2) + ")"
+                                 : "fitted: the residual shows " + s.pattern + " (|t| " +
+                                       fmt(s.pattern_t, 2) + ")";
+    step_.clear();
+  }
+  json screening = json::array();
+  for (std::size_t k = 0; k < screens.size(); ++k) {
+    const Screen& s = screens[k];
+    screening.push_back(
+        {{"name", s.name},
+         {"order", k + 1},
+         {"pattern_t", s.pattern_t},
+         {"pattern", s.pattern.empty() ? json(nullptr) : json(s.pattern)},
+         {"fitted", s.fitted},
+         {"reason", s.reason},
+         {"fit_cost_runs",
+          {{"min", candidate_fit_runs(lo_steps)}, {"max", candidate_fit_runs(hi_steps)}}}});
   }
 
   // 4. choose: QAICc with the overdispersion of the best-fitting model, and held-out error.
@@ -1057,6 +1434,43 @@ json Calibrator::run() {
   // candidate whose runs happened to land close to a few noisy rows wins, as restitution did
   // over the true, load-dependent friction on another build of the engine); predictions of rows
   // the fit never saw weigh only what generalises, and over-fitting costs chi2 there.
+  // Packings that disagree at a model's fitted parameters: a row near jamming can be stable at
+  // the declared properties and bistable at a candidate's (one packing jams, the other flows;
+  // on the worked example the friction fit's second packing lost 6500 in chi2 at one such row).
+  // Each quantity's simulation variance in the comparison is at least what the two packings'
+  // difference d at the same parameters shows (d^2 / 2 for one packing, d^2 / 4 for their mean),
+  // the largest over the models compared, so that one row's bistability decides no choice.
+  Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(n);
+  auto widen_spread = [&](const Fit& f) {
+    if (f.eval.ok && f.second.ok && f.second.r.size() == n)
+      spread2 = spread2.max((f.eval.r - f.second.r).array().square());
+  };
+  widen_spread(fb);
+  for (const Fit& f : fits) widen_spread(f);
+  auto reweigh = [&](Evaluation& e, double share) {
+    if (!e.ok || e.r.size() != n) return;
+    for (long k = 0; k < n; ++k)
+      e.sigma[k] = std::sqrt(
+          std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
+    e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
+  };
+  for (Fit* f : [&] {
+         std::vector<Fit*> v = {&fb};
+         for (Fit& x : fits) v.push_back(&x);
+         return v;
+       }()) {
+    reweigh(f->final, 0.25);
+    reweigh(f->second, 0.5);
+  }
+  json bistable_at_fit = json::array();
+  {
+    const std::vector<Quantity> q = quantities(fit_rows_);
+    for (long k = 0; k < n; ++k)
+      if (std::sqrt(spread2[k]) > 3.0 * std::sqrt(2.0) * fb.eval.sigma[k])
+        bistable_at_fit.push_back({{"line", data_.rows[q[k].row].line},
+                                   {"quantity", q[k].what},
+                                   {"packing_difference_ln", std::sqrt(spread2[k])}});
+  }
   const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
   const long n_ic = n + n_held;
   auto chi2_ic = [&](const Fit& f, const Evaluation& h) {
@@ -1087,7 +1501,16 @@ json Calibrator::run() {
     // eps or n) by more than its uncertainty allows: a fit that lands on about the base model
     // (alpha 1.06 +- 0.08) is the base model with other run noise, not an effect
     const double z_off = std::abs(ev - ep.start) / f.se.back();
-    const bool significant = std::isfinite(z_off) && z_off >= opt_.adopt_min_parameter_z;
+    // the evidence from the fit: what moving the parameter from "off" to its fitted value did
+    // to the chi2 of the second packing, which the fit never saw (mu at each model's own fit):
+    // a likelihood-ratio z, sqrt(delta chi2 / c). A fit that merely followed its own runs'
+    // noise gains nothing there.
+    const double d_chi2_second = fb.second.ok && f.second.ok ? fb.second.chi2 - f.second.chi2 : NAN;
+    const double z_second =
+        std::isfinite(d_chi2_second) ? std::sqrt(std::max(0.0, d_chi2_second) / c_hat) : NAN;
+    const bool holds = std::isfinite(z_second) && z_second >= opt_.adopt_min_parameter_z;
+    const bool significant =
+        holds && (!std::isfinite(z_off) || z_off >= opt_.adopt_min_parameter_z);
     const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain && !at_bound && significant;
     // held out: clearly better than the base fit, and within a few noise levels of the data
     // (an effect that leaves most of the residual does not explain it)
@@ -1108,10 +1531,10 @@ json Calibrator::run() {
     std::string decided;
     if (at_bound)
       decided = "rejected: its parameter ends on a bound of its range";
-    else if (!std::isfinite(f.se.back()))
-      decided =
-          "rejected: the runs resolve no effect of its parameter (the stress change measured "
-          "for it is within the runs' noise)";
+    else if (!holds)
+      decided = "rejected: its fit does not hold at the second packing (delta chi2 " +
+                fmt(d_chi2_second) + " from the effect switched off, z " + fmt(z_second) +
+                "; needs " + fmt(opt_.adopt_min_parameter_z) + ")";
     else if (!significant)
       decided = "rejected: its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
                 " s.e. of the effect switched off (z " + fmt(z_off) + ")";
@@ -1148,6 +1571,14 @@ json Calibrator::run() {
         {"heldout_ratio_abstained", ratio_abstains},
         {"parameter_at_bound", at_bound},
         {"parameter_z_from_off", std::isfinite(z_off) ? json(z_off) : json(nullptr)},
+        {"se_from", f.se_from.back()},
+        {"chi2_second_packing", f.second.ok ? json(f.second.chi2) : json(nullptr)},
+        {"delta_chi2_second_packing",
+         std::isfinite(d_chi2_second) ? json(d_chi2_second) : json(nullptr)},
+        {"z_second_packing", std::isfinite(z_second) ? json(z_second) : json(nullptr)},
+        {"converged", f.converged},
+        {"stop", f.stop},
+        {"screening_pattern_t", screens[fit_screen[k]].pattern_t},
         {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
         {"iterations", f.iterations},
         {"trace", f.trace}};
@@ -1204,6 +1635,9 @@ json Calibrator::run() {
   if (!choice_note.empty()) j["choice_note"] = choice_note;
   j["base_fit"] = {{"parameters", parameters_json(fb)},
                    {"trace", fb.trace},
+                   {"converged", fb.converged},
+                   {"stop", fb.stop},
+                   {"chi2_second_packing", fb.second.ok ? json(fb.second.chi2) : json(nullptr)},
                    {"declared_mu", data_.material.mu},
                    {"aicc", base_ic},
                    {"bic", bic(base_chi2_ic, c_hat, n_ic, 1)},
@@ -1238,6 +1672,7 @@ json Calibrator::run() {
                         "(chi2/dof " +
                             fmt(chi2_dof) + ", p " + fmt(chi2_p, 2) + ")"}};
   j["diagnosis_before"] = diagnosis_before;
+  j["diagnosis_base_fit"] = diagnosis_base;
   j["diagnosis_after"] = diagnosis_after;
   json rows = row_table(fit_rows_, e0, final_fit.eval, false);
   if (!heldout_rows_.empty())
@@ -1263,11 +1698,19 @@ json Calibrator::run() {
                    {"adopt_min_ic_gain", opt_.adopt_min_ic_gain},
                    {"adopt_max_heldout_ratio", opt_.adopt_max_heldout_ratio},
                    {"adopt_max_heldout_noise", opt_.adopt_max_heldout_noise},
-                   {"adopt_min_parameter_z", opt_.adopt_min_parameter_z}};
+                   {"adopt_min_parameter_z", opt_.adopt_min_parameter_z},
+                   {"max_row_noise", opt_.max_row_noise},
+                   {"screen_min_t", opt_.screen_min_t},
+                   {"max_packing_sd", opt_.max_packing_sd}};
   j["runs"] = runs_;
   j["run_budget"] = opt_.run_budget;
   j["runs_by_phase"] = phase_runs_;
-  j["lm_steps_per_fit"] = planned_iterations_;
+  budget["used"] = phase_runs_;
+  budget["total"] = runs_;
+  j["budget"] = budget;
+  j["screening"] = screening;
+  j["packings_disagree_at_fit"] = bistable_at_fit;
+  j["lm_steps"] = {{"base_fit", base_steps}, {"max", hi_steps}, {"min", lo_steps}};
   j["runs_executed"] = executed_;
   j["runs_cached"] = cached_;
   j["runs_failed"] = failed_;
@@ -1498,6 +1941,12 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
   out["tau_ref_pa"] = tau_ref;
   out["shear_rates_s"] = rates;
   return out;
+}
+
+BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options) {
+  Calibrator c(data, options);
+  c.split_rows();
+  return c.needs();
 }
 
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options) {

@@ -24,6 +24,7 @@ struct CalibrationProgress {
   std::string phase;  // baseline | base fit | candidate <name> | held-out
   std::size_t runs = 0, executed = 0, cached = 0;
   double elapsed_seconds = 0;
+  std::string note;  // the budget's plan, said before the first run; empty otherwise
 };
 
 struct CalibrationOptions {
@@ -36,19 +37,26 @@ struct CalibrationOptions {
   std::vector<std::string> candidates = candidate_names();
   std::string heldout = "auto";  // auto (the heldout column, else every third row) | none
   int jobs = 1;
-  std::string cache_dir;   // run summaries <key>.json; empty: no cache
-  int max_iterations = 3;  // LM steps per fit after the sensitivities
-  // LM steps every fit gets; those up to max_iterations only within the run budget. With 2 on
-  // the 12-row +-30% size-spread set (budget 300: 264 runs) the polydispersity fit stopped
-  // short (mu 0.433, chi2 66 against 17 at 3 steps) and cohesion was adopted instead.
-  int min_iterations = 3;
-  // runs the whole calibration may take. The loop's least (every model fitted with
-  // min_iterations, evaluated at a second packing, its held-out rows at two) is reserved
-  // first; what remains goes to more packings (rows whose packings disagree) and more
-  // particles (rows that stay bistable), then to LM steps up to max_iterations.
-  std::size_t run_budget = 300;
+  std::string cache_dir;  // run summaries <key>.json; empty: no cache
+  // LM steps per fit (the response-surface step counts as one), as many as the run budget
+  // allows, at least min_iterations; a fit stops before when chi2 stops falling (< 1%)
+  int max_iterations = 3;
+  int min_iterations = 1;
+  // runs the whole calibration may take: a hard limit, planned before the first run (report.json
+  // `budget`: planned and used per phase). The error model (more packings where they disagree,
+  // more particles where they stay bistable) comes first; then the base fit and the fits of the
+  // candidates in the order the base fit's residual points to, while the budget lasts.
+  std::size_t run_budget = 200;
   int max_particles = 1000;     // the most a bistable row is raised to (4x per step)
   double max_packing_sd = 0.2;  // ln-scatter between packings that calls for more particles
+  // the largest stated noise (measurement and simulation, ln units) a kept row may carry where
+  // the simulation's part is the larger: such a row is rerun at more particles, and set aside
+  // with its reason where it stays above (a row whose measurement alone is less certain keeps
+  // the measurement's error)
+  double max_row_noise = 0.1;
+  // where the base fit's chi2 is consistent with the errors (p >= 0.05), a candidate is fitted
+  // only when the residual shows a pattern of its signature with at least this |t|
+  double screen_min_t = 2.0;
   // adoption: information criterion better by at least this much than the base fit, and the
   // held-out error at most this fraction of the base fit's
   double adopt_min_ic_gain = 10.0;
@@ -60,6 +68,15 @@ struct CalibrationOptions {
   // set: the runs go there instead (a server's queue: worker/service_runs.hpp), jobs unused
   regime::RunElsewhere elsewhere;
 };
+
+// The run budget these data need: at least `least` (the baseline at two packings and the base
+// fit at min_iterations steps; a smaller budget is refused before any run), about `full` to
+// probe and fully fit every candidate with an error model that gives a third of the rows two
+// more packings. Throws engine::ParamError where the rows cannot be calibrated at all.
+struct BudgetNeeds {
+  std::size_t least = 0, full = 0, error_model_typical = 0;
+};
+BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options);
 
 // Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the
 // declared properties cannot be simulated at some row (the message names its line).

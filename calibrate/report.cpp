@@ -267,8 +267,30 @@ void write_report(const json& rep, const std::string& dir) {
        << " |\n";
   }
   md << "\nWhat decided each candidate:\n\n";
-  for (const json& c : rep["candidates"])
-    md << "- " << c["name"].get<std::string>() << ": " << c.value("decided_by", "") << "\n";
+  for (const json& c : rep["candidates"]) {
+    md << "- " << c["name"].get<std::string>() << ": " << c.value("decided_by", "");
+    if (c.contains("z_second_packing"))
+      md << " (at the second packing, which the fit never saw: Δχ² "
+         << g(c.value("delta_chi2_second_packing", json(nullptr)), 3) << ", z "
+         << g(c["z_second_packing"], 3) << "; s.e. from the " << c.value("se_from", "") << "; fit "
+         << (c.value("converged", false) ? "converged" : "not converged") << ": "
+         << c.value("stop", "") << ")";
+    md << "\n";
+  }
+  if (rep.contains("screening")) {
+    md << "\n## Screening\n\nThe candidates were fitted in the order the base fit's residual "
+          "points to (the strongest |t| of a relation of its signature), while the budget "
+          "lasted; where the base fit's χ² is consistent with the errors, only those whose "
+          "pattern reaches |t| "
+       << g(rep["settings"].value("screen_min_t", json(nullptr)))
+       << ".\n\n| order | candidate | residual pattern | |t| | fitted | reason |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const json& sc : rep["screening"])
+      md << "| " << sc["order"] << " | " << sc["name"].get<std::string>() << " | "
+         << (sc["pattern"].is_string() ? sc["pattern"].get<std::string>() : std::string("none"))
+         << " | " << g(sc["pattern_t"], 2) << " | " << (sc["fitted"].get<bool>() ? "yes" : "no")
+         << " | " << sc["reason"].get<std::string>() << " |\n";
+  }
   md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
      << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "
      << g(rep["settings"]["adopt_max_heldout_ratio"])
@@ -311,8 +333,8 @@ void write_report(const json& rep, const std::string& dir) {
        << g(rp.value("kappa_median", json(nullptr)), 3)
        << "). Rows with more packings: " << rp.value("rows_with_more_packings", 0)
        << "; rows raised in N: " << rp.value("rows_with_more_particles", 0) << ".\n\n"
-       << "| line | N | packings | κ τ_xy | sim. error τ_xy | κ τ_yy or ν | sim. error |\n"
-          "|---|---|---|---|---|---|---|\n";
+       << "| line | N | packings | κ τ_xy | sim. error τ_xy | κ τ_yy or ν | sim. error | "
+          "stated noise (largest) |\n|---|---|---|---|---|---|---|---|\n";
     for (const json& r : rp.value("rows", json::array())) {
       const json& x = r.value("tau_xy", json::object());
       const json& y = r.contains("tau_yy") ? r["tau_yy"] : r.value("nu", json::object());
@@ -320,8 +342,12 @@ void write_report(const json& rep, const std::string& dir) {
          << g(x.value("kappa", json(nullptr)), 3) << " | "
          << g(x.value("sim_rel_sd", json(nullptr)), 2) << " | "
          << g(y.value("kappa", json(nullptr)), 3) << " | "
-         << g(y.value("sim_rel_sd", json(nullptr)), 2) << " |\n";
+         << g(y.value("sim_rel_sd", json(nullptr)), 2) << " | "
+         << g(r.value("stated_noise", json(nullptr)), 2)
+         << (r.value("set_aside", false) ? " (set aside)" : "") << " |\n";
     }
+    for (const json& a : rp.value("rows_set_aside", json::array()))
+      md << "\nSet aside: line " << a["line"] << ", " << a["reason"].get<std::string>() << ".\n";
     for (const json& n : rp.value("notes", json::array()))
       md << "\n" << n.get<std::string>() << ".\n";
     md << "\n";
@@ -338,11 +364,18 @@ void write_report(const json& rep, const std::string& dir) {
   md << "\nCost: " << rep["runs"] << " runs of a budget of "
      << rep.value("run_budget", json(nullptr)) << " (" << rep["runs_executed"] << " executed, "
      << rep["runs_cached"] << " from the cache; by phase "
-     << rep.value("runs_by_phase", json::object()).dump() << "; "
-     << rep.value("lm_steps_per_fit", json(nullptr)).dump()
-     << " LM steps per fit, what the budget left after the replicas), " << g(rep["wall_seconds"])
+     << rep.value("runs_by_phase", json::object()).dump() << "; LM steps "
+     << rep.value("lm_steps", json(nullptr)).dump() << "), " << g(rep["wall_seconds"])
      << " s wall; N = " << rep["settings"]["particles"] << ", seed " << rep["settings"]["seed"]
      << ", engine " << rep["settings"]["engine_version"].get<std::string>() << ".\n";
+  if (rep.contains("budget") && rep["budget"].contains("plan_note")) {
+    const json& b = rep["budget"];
+    md << "\n## Budget\n\nPlanned before the first run: " << b["plan_note"].get<std::string>()
+       << ".\n\n| phase | runs |\n|---|---|\n";
+    const json used = b.value("used", json::object());  // items() of a temporary dangles
+    for (auto& [phase, runs] : used.items()) md << "| " << phase << " | " << runs << " |\n";
+    md << "| total | " << b.value("total", json(nullptr)) << " of " << b["limit"] << " |\n";
+  }
   std::ofstream f(dir + "/report.md");
   f << md.str();
 }

@@ -131,7 +131,8 @@ void add_calibrate_command(CLI::App& app) {
     const bool say = !*quiet;
     const std::string pf = *progress_file;
     opt->progress = [say, pf](const calibrate::CalibrationProgress& p) {
-      if (say)
+      if (say && !p.note.empty()) std::fprintf(stderr, "calibrate: %s\n", p.note.c_str());
+      if (say && p.note.empty())
         std::fprintf(stderr, "calibrate: %-34s runs %zu (%zu executed, %zu cached) %.0f s\n",
                      p.phase.c_str(), p.runs, p.executed, p.cached, p.elapsed_seconds);
       if (!pf.empty()) {  // written whole, then renamed: a reader never sees half a file
@@ -139,7 +140,8 @@ void add_calibrate_command(CLI::App& app) {
                                   {"runs", p.runs},
                                   {"executed", p.executed},
                                   {"cached", p.cached},
-                                  {"elapsed_seconds", p.elapsed_seconds}};
+                                  {"elapsed_seconds", p.elapsed_seconds},
+                                  {"note", p.note}};
         const std::string tmp = pf + ".tmp";
         if (FILE* f = std::fopen(tmp.c_str(), "w")) {
           std::fputs(j.dump().c_str(), f);

@@ -312,8 +312,16 @@ boost::asio::awaitable<Reply> Api::openapi(Request& req) {
       if (name == "openapi.json") {
         nlohmann::json j = nlohmann::json::parse(text);
         j["components"]["schemas"]["RunParameters"] = schema::run_params_openapi();
-        j["paths"]["/api/v1/calibrations"]["post"]["requestBody"]["content"]["application/json"]
-         ["schema"]["properties"]["candidates"]["items"]["enum"] = calibrate::candidate_names();
+        nlohmann::json& cal = j["paths"]["/api/v1/calibrations"]["post"]["requestBody"]["content"]
+                               ["application/json"]["schema"]["properties"];
+        cal["candidates"]["items"]["enum"] = calibrate::candidate_names();
+        // the defaults are the calibration's own (calibrate/calibration.hpp)
+        const calibrate::CalibrationOptions dflt;
+        cal["particles"]["default"] = dflt.particles;
+        cal["max_strain"]["default"] = dflt.max_strain;
+        cal["target_se"]["default"] = dflt.target_se;
+        cal["run_budget"]["default"] = dflt.run_budget;
+        cal["max_particles"]["default"] = dflt.max_particles;
         return j.dump(1);
       }
     return std::string("{}");

@@ -96,23 +96,26 @@ json Calibrations::start(const json& body) {
     throw ApiError(400, "invalid_parameter", "data_csv",
                    "data_csv is required: the measured data as CSV text (docs/CALIBRATION.md)");
   const std::string csv = body["data_csv"].get<std::string>();
+  calibrate::Dataset data;
   try {
-    calibrate::parse_dataset(csv);  // refuse bad data now, with its line, not in the process
+    data = calibrate::parse_dataset(csv);  // refuse bad data now, with its line, not later
   } catch (const calibrate::DatasetError& e) {
     throw ApiError(400, "invalid_data", e.field.empty() ? "data_csv" : "data_csv." + e.field,
                    e.what());
   }
-  const long long particles = number_in(body, "particles", 50, 100000, 250);
-  const long long seed = number_in(body, "seed", 0, (1LL << 53), 1);
+  const calibrate::CalibrationOptions dflt;  // the defaults are the calibration's own
+  const long long particles = number_in(body, "particles", 50, 100000, dflt.particles);
+  const long long seed = number_in(body, "seed", 0, (1LL << 53), static_cast<long long>(dflt.seed));
   const long long jobs = number_in(body, "jobs", 1, 64, 1);
-  const long long run_budget = number_in(body, "run_budget", 1, 100000, 300);
-  const long long max_particles = number_in(body, "max_particles", 50, 100000, 1000);
+  const long long run_budget =
+      number_in(body, "run_budget", 1, 100000, static_cast<long long>(dflt.run_budget));
+  const long long max_particles = number_in(body, "max_particles", 50, 100000, dflt.max_particles);
   if (max_particles < particles)
     throw ApiError(400, "invalid_parameter", "max_particles",
                    "max_particles must be >= particles (" + std::to_string(particles) + "), got " +
                        std::to_string(max_particles));
-  const double max_strain = real_in(body, "max_strain", 0, 1e4, 30);
-  const double target_se = real_in(body, "target_se", 0, 1, 0.03);
+  const double max_strain = real_in(body, "max_strain", 0, 1e4, dflt.max_strain);
+  const double target_se = real_in(body, "target_se", 0, 1, dflt.target_se);
   std::string candidates;
   if (body.contains("candidates")) {
     const json& c = body["candidates"];
@@ -133,6 +136,28 @@ json Calibrations::start(const json& body) {
       if (!candidates.empty()) candidates += ',';
       candidates += n.get<std::string>();
     }
+  }
+  // a budget the loop's least does not fit is refused now, with what it would need
+  calibrate::BudgetNeeds needs;
+  {
+    calibrate::CalibrationOptions o;
+    if (!candidates.empty()) {
+      o.candidates.clear();
+      std::stringstream ss(candidates);
+      for (std::string c; std::getline(ss, c, ',');) o.candidates.push_back(c);
+    }
+    try {
+      needs = calibrate::budget_needs(data, o);
+    } catch (const engine::ParamError& e) {
+      throw ApiError(400, "invalid_data", "data_csv", e.what());
+    }
+    if (static_cast<std::size_t>(run_budget) < needs.least)
+      throw ApiError(400, "invalid_parameter", "run_budget",
+                     "run_budget must be at least " + std::to_string(needs.least) + " for these " +
+                         std::to_string(data.rows.size()) +
+                         " rows (the baseline at two packings and the base fit), got " +
+                         std::to_string(run_budget) + "; fitting every candidate needs about " +
+                         std::to_string(needs.full));
   }
   std::lock_guard<std::mutex> l(mu_);
   if (body.contains("jobs") && !service_url_.empty())
@@ -196,7 +221,10 @@ json Calibrations::start(const json& body) {
   const pid_t pid = spawn_child(spec);  // dies with the server; the run cache keeps its work
   if (pid < 0) throw ApiError(503, "unavailable", "", "could not start the calibration process");
   running_[id] = pid;
-  return {{"id", id}, {"status", "running"}, {"links", {{"self", "/api/v1/calibrations/" + id}}}};
+  return {{"id", id},
+          {"status", "running"},
+          {"budget", {{"run_budget", run_budget}, {"least", needs.least}, {"full", needs.full}}},
+          {"links", {{"self", "/api/v1/calibrations/" + id}}}};
 }
 
 std::optional<json> Calibrations::status(const std::string& id) {

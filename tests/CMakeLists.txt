@@ -89,7 +89,14 @@ add_executable(regimemap_calibration_power_tests test_calibration_power.cpp)
 target_link_libraries(regimemap_calibration_power_tests PRIVATE regimemap_calibrate GTest::gtest
                       GTest::gtest_main)
 target_compile_definitions(regimemap_calibration_power_tests PRIVATE
+  REGIMEMAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"
   REGIMEMAP_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts/calibration")
-add_test(NAME calibration_power COMMAND regimemap_calibration_power_tests)
+add_test(NAME calibration_power COMMAND regimemap_calibration_power_tests
+         --gtest_filter=-Settings/*)
 set_tests_properties(calibration_power PROPERTIES LABELS "calibration;long" TIMEOUT 7200)
+# the worked example at 12 settings (N 200/250/500 x seed 1/2 x max strain 20/30): hours
+add_test(NAME calibration_example_settings COMMAND regimemap_calibration_power_tests
+         --gtest_filter=Settings/*)
+set_tests_properties(calibration_example_settings PROPERTIES LABELS "calibration;long"
+                     TIMEOUT 21600)

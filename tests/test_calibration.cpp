@@ -120,7 +120,11 @@ TEST(Calibration, HiddenLoadDependentFrictionIsNamedAndAlphaRecovered) {
   EXPECT_LE(std::abs(alpha["value"].get<double>() - 0.7), 0.1 + 2 * alpha["se"].get<double>());
   EXPECT_LE(rep["heldout_rms_log_error_after"].get<double>(),
             rep["heldout_rms_log_error_before"].get<double>() / 3.0);
-  EXPECT_LT(rep["runs"].get<int>(), 300);
+  EXPECT_LE(rep["runs"].get<int>(), rep["run_budget"].get<int>());
+  EXPECT_LE(rep["runs"].get<int>(), 200);
+  // the fit arrived and said so; its evidence is the second packing, which it never saw
+  EXPECT_TRUE((*friction)["converged"].is_boolean());
+  EXPECT_GE((*friction)["z_second_packing"].get<double>(), 2.0) << friction->dump();
 }
 
 TEST(Calibration, HiddenCohesionIsNamedNotFriction) {
@@ -335,16 +339,74 @@ TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBud
   EXPECT_EQ(rich["replicate"]["rows_with_more_particles"], 3) << rich["replicate"].dump();
   for (const json& r : rich["replicate"]["rows"]) EXPECT_EQ(r["particles"], 240) << r.dump();
   EXPECT_LE(rich["runs"].get<int>(), 1000);
-  // a budget the loop's least already uses up: N stays, and the report says why
+  // a budget the loop's least already uses up: N stays at 60, where these rows' packings
+  // scatter by 0.27-0.33 in ln, above the 0.1 a kept row may carry; with every row set aside
+  // the calibration is refused, naming the budget that would settle them
   o.run_budget = 20;
-  const json poor = calibrate::run_calibration(d, o);
-  EXPECT_EQ(poor["replicate"]["rows_with_more_particles"], 0);
-  for (const json& r : poor["replicate"]["rows"]) EXPECT_EQ(r["particles"], 60) << r.dump();
-  EXPECT_NE(poor["replicate"]["notes"].dump().find("no budget for more particles"),
-            std::string::npos)
-      << poor["replicate"].dump();
-  std::printf("budget 1000: %d runs, budget 20: %d runs (the loop's least)\n",
-              rich["runs"].get<int>(), poor["runs"].get<int>());
+  try {
+    calibrate::run_calibration(d, o);
+    ADD_FAILURE() << "calibrated against rows whose errors it knew were unsettled";
+  } catch (const engine::ParamError& e) {
+    EXPECT_EQ(e.field, "run_budget");
+    EXPECT_NE(std::string(e.what()).find("--run-budget 2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("at N = 60"), std::string::npos) << e.what();
+  }
+  // at N = 240 every row is kept, the one whose measurement alone is less certain than the
+  // bound too: its error is the data's, not the loop's to settle
+  EXPECT_EQ(rich["replicate"]["rows_set_aside"].size(), 0u) << rich["replicate"].dump();
+  int above_bound = 0;
+  for (const json& r : rich["replicate"]["rows"]) above_bound += r["stated_noise"] > 0.1;
+  EXPECT_GE(above_bound, 1) << "these data have a row measured to worse than 0.1";
+  std::printf("budget 1000: %d runs\n", rich["runs"].get<int>());
+  // the budget binds, and the report says where every run went
+  for (const json* rep : {&rich}) {
+    EXPECT_LE((*rep)["runs"].get<int>(), (*rep)["run_budget"].get<int>());
+    int used = 0;
+    for (auto& [phase, runs] : (*rep)["budget"]["used"].items()) used += runs.get<int>();
+    EXPECT_EQ(used, (*rep)["runs"].get<int>()) << (*rep)["budget"].dump();
+    for (const json& sc : (*rep)["screening"])
+      EXPECT_FALSE(sc["reason"].get<std::string>().empty());
+  }
+  // a budget below the loop's least is refused before any run, naming the field and the least
+  o.run_budget = 5;
+  try {
+    calibrate::run_calibration(d, o);
+    ADD_FAILURE() << "a budget of 5 runs for 3 rows was accepted";
+  } catch (const engine::ParamError& e) {
+    EXPECT_EQ(e.field, "run_budget");
+    const calibrate::BudgetNeeds needs = calibrate::budget_needs(d, o);
+    EXPECT_NE(std::string(e.what()).find("at least " + std::to_string(needs.least)),
+              std::string::npos)
+        << e.what();
+    EXPECT_EQ(needs.least,
+              2u * 3 + 3 * 2 + 3);  // baseline at 2 packings, mu's probe and step, 2nd packing
+  }
+}
+
+// The worked example's README states what its committed report says (issue 32: it stated an
+// adopted effect the current code no longer found). The README's result line names the effect
+// and its parameter in a fixed form, read here and compared with report/report.json.
+TEST(CalibrationReport, TheWorkedExampleReadmeStatesWhatItsReportSays) {
+  const std::string dir = std::string(REGIMEMAP_SOURCE_DIR) + "/examples/calibration";
+  std::ifstream in(dir + "/report/report.json");
+  ASSERT_TRUE(in.good());
+  const json rep = json::parse(in);
+  std::ifstream md(dir + "/README.md");
+  const std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("Effect adopted: `([a-z_]+|none)`")))
+      << "the README's result line (Effect adopted: `name`) is missing";
+  EXPECT_EQ(m[1].str(), rep["effect"].is_null() ? "none" : rep["effect"].get<std::string>());
+  if (rep["effect"] == "load_dependent_friction") {
+    ASSERT_TRUE(std::regex_search(text, m, std::regex("α = ([0-9.]+) ± ([0-9.]+)")));
+    EXPECT_NEAR(std::stod(m[1].str()), rep["parameters"]["alpha"]["value"].get<double>(), 5e-4);
+    EXPECT_NEAR(std::stod(m[2].str()), rep["parameters"]["alpha"]["se"].get<double>(), 5e-4);
+  }
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("Cost: ([0-9]+) runs")));
+  EXPECT_EQ(std::stoi(m[1].str()), rep["runs"].get<int>());
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("engine (0\\.1\\.0\\+[0-9a-f]+)")));
+  EXPECT_EQ(rep["settings"]["engine_version"].get<std::string>().rfind(m[1].str(), 0), 0u)
+      << "README engine " << m[1].str() << ", report " << rep["settings"]["engine_version"];
 }
 
 TEST(CalibrationReport, PlotsHaveRoundLogTicksInsideTheFrame) {

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 
 #include "calibrate/calibration.hpp"
@@ -60,7 +61,6 @@ json calibrate_all(const calibrate::Dataset& d, const std::string& name) {
   o.max_strain = 20;
   o.target_se = 0.04;
   o.jobs = 2;
-  o.run_budget = 300;
   o.cache_dir = REGIMEMAP_TEST_CACHE;
   o.candidates = {"load_dependent_friction", "cohesion", "rolling_resistance", "polydispersity"};
   const json rep = calibrate::run_calibration(d, o);
@@ -77,7 +77,12 @@ json calibrate_all(const calibrate::Dataset& d, const std::string& name) {
   for (const json& c : rep["candidates"])
     std::printf("  %-24s dQAICc %7.1f  %s\n", c["name"].get<std::string>().c_str(),
                 c["delta_aicc"].get<double>(), c["decided_by"].get<std::string>().c_str());
-  EXPECT_LE(rep["runs"].get<int>(), 330) << "target 300 for 12 rows";
+  EXPECT_LE(rep["runs"].get<int>(), 200) << "12 rows, 4 candidates (issue 32: <= 200)";
+  // every kept row's stated noise below the bound
+  for (const json& r : rep["replicate"]["rows"])
+    if (!r.value("set_aside", false)) {
+      EXPECT_LT(r["stated_noise"].get<double>(), 0.1) << r.dump();
+    }
   return rep;
 }
 
@@ -109,8 +114,8 @@ TEST(CalibrationPower, NoiseOnlyAndWrongMuAdoptNothing) {
 // seeds per row and width, calibrate/measurements/size_spread_effect.py): at these 12 rows
 // w = 0.15 moves tau_xy by RMS 2.2% (mean -0.3%, every row within 0.07), against the 3.8% the
 // fitted rows resolve and 2-6% scatter between packings; w = 0.30 moves it by RMS 7.1%, tau_yy
-// by up to -19% at the dense rows. So the acceptance is split: a spread the runs can see must be named
-// (or flagged), and one they cannot must be neither absorbed by another effect nor ruled out.
+// by up to -19% at the dense rows. So the acceptance is split: a spread the runs can see must be
+// named (or flagged), and one they cannot must be neither absorbed by another effect nor ruled out.
 TEST(CalibrationPower, SizeDistributionDeclaredMonodisperseIsNamedOrFlagged) {
   const json rep = calibrate_all(make_data("polydispersity", 0.30, 0.0), "power_polydisperse_30");
   if (rep["effect"].is_string())
@@ -132,4 +137,62 @@ TEST(CalibrationPower, SizeSpreadBelowResolutionIsNeitherAbsorbedNorRuledOut) {
       EXPECT_GE(r[1].get<double>(), 0.15) << c.dump();
     }
   }
+}
+
+// The worked example (examples/calibration: plastic spheres, hidden load-dependent friction
+// alpha = 0.25) gives the same answer at other settings (issue 32): N 200, 250 and 500, seeds
+// 1 and 2, max strain 20 and 30, every candidate, the default budget. Load-dependent friction
+// each time, alpha within 2 s.e. of 0.25, within the budget.
+struct ExampleSetting {
+  int particles;
+  std::uint64_t seed;
+  double max_strain;
+};
+class WorkedExample : public ::testing::TestWithParam<ExampleSetting> {};
+
+TEST_P(WorkedExample, FindsTheLoadDependentFrictionItHides) {
+  const ExampleSetting s = GetParam();
+  const calibrate::Dataset d =
+      calibrate::read_dataset(std::string(REGIMEMAP_SOURCE_DIR) + "/examples/calibration/data.csv");
+  calibrate::CalibrationOptions o;
+  o.particles = s.particles;
+  o.seed = s.seed;
+  o.max_strain = s.max_strain;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.cache_dir = REGIMEMAP_TEST_CACHE;
+  const json rep = calibrate::run_calibration(d, o);
+  const std::string name = "example_N" + std::to_string(s.particles) + "_seed" +
+                           std::to_string(s.seed) + "_strain" +
+                           std::to_string(static_cast<int>(s.max_strain));
+  calibrate::write_report(rep, std::string(REGIMEMAP_TEST_ARTIFACTS) + "/" + name);
+  std::printf("%s: effect %s, %d runs, %.0f s\n", name.c_str(),
+              rep["effect"].is_null() ? "none" : rep["effect"].get<std::string>().c_str(),
+              rep["runs"].get<int>(), rep["wall_seconds"].get<double>());
+  for (const json& c : rep["candidates"])
+    std::printf("  %-24s dQAICc %7.1f  %s\n", c["name"].get<std::string>().c_str(),
+                c["delta_aicc"].get<double>(), c["decided_by"].get<std::string>().c_str());
+  EXPECT_LE(rep["runs"].get<int>(), 200);
+  ASSERT_TRUE(rep["effect"].is_string()) << name;
+  EXPECT_EQ(rep["effect"], "load_dependent_friction") << name;
+  if (rep["effect"] == "load_dependent_friction") {
+    const json& a = rep["parameters"]["alpha"];
+    EXPECT_LE(std::abs(a["value"].get<double>() - 0.25), 2 * a["se"].get<double>()) << a.dump();
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Settings, WorkedExample,
+                         ::testing::Values(ExampleSetting{200, 1, 20}, ExampleSetting{200, 2, 20},
+                                           ExampleSetting{200, 1, 30}, ExampleSetting{200, 2, 30},
+                                           ExampleSetting{250, 1, 20}, ExampleSetting{250, 2, 20},
+                                           ExampleSetting{250, 1, 30}, ExampleSetting{250, 2, 30},
+                                           ExampleSetting{500, 1, 20}, ExampleSetting{500, 2, 20},
+                                           ExampleSetting{500, 1, 30}, ExampleSetting{500, 2, 30}));
+
+// A weak rolling resistance (issue 32: one that moves tau_xy by 10-35% must be named). mu_r
+// = 0.1 at these 12 rows: measured in calibrate/measurements/rolling_effect.txt.
+TEST(CalibrationPower, WeakRollingResistanceIsNamed) {
+  const json rep = calibrate_all(make_data("rolling_resistance", 0.1), "power_rolling");
+  ASSERT_TRUE(rep["effect"].is_string());
+  EXPECT_EQ(rep["effect"], "rolling_resistance");
 }
