@@ -39,8 +39,9 @@ struct CalibrationOptions {
   int jobs = 1;
   std::string cache_dir;  // run summaries <key>.json; empty: no cache
   // LM steps per fit (the response-surface step counts as one), as many as the run budget
-  // allows, at least min_iterations; a fit stops before when chi2 stops falling (< 1%)
-  int max_iterations = 3;
+  // allows, at least min_iterations; a fit stops before when chi2 stops falling (< 1%). With 3
+  // the hidden-friction set's cohesion fit ended unconverged (held-out 0.103 against 0.084 at 5)
+  int max_iterations = 5;
   int min_iterations = 1;
   // runs the whole calibration may take: a hard limit, planned before the first run (report.json
   // `budget`: planned and used per phase). The error model (more packings where they disagree,
