@@ -394,7 +394,7 @@ TEST(CalibrationReport, TheWorkedExampleReadmeStatesWhatItsReportSays) {
   std::ifstream md(dir + "/README.md");
   const std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
   std::smatch m;
-  ASSERT_TRUE(std::regex_search(text, m, std::regex("Effect adopted: `([a-z_]+|none)`")))
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("Effect adopted:\\s+`([a-z_]+|none)`")))
       << "the README's result line (Effect adopted: `name`) is missing";
   EXPECT_EQ(m[1].str(), rep["effect"].is_null() ? "none" : rep["effect"].get<std::string>());
   if (rep["effect"] == "load_dependent_friction") {

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The worked calibration example: a data set made with the 6 mm 0.12 g plastic spheres and a
 # friction that falls with contact load (alpha = 0.25, Mullier et al.'s exponent -0.75), which the
-# calibration is not told about, then the calibration of all five candidates against it.
+# calibration is not told about, then the calibration of all six candidates against it.
 # About 10 minutes on 2 cores. Run from the repository root after scripts/build.sh.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
