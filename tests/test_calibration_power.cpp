@@ -189,10 +189,11 @@ INSTANTIATE_TEST_SUITE_P(Settings, WorkedExample,
                                            ExampleSetting{500, 1, 20}, ExampleSetting{500, 2, 20},
                                            ExampleSetting{500, 1, 30}, ExampleSetting{500, 2, 30}));
 
-// A weak rolling resistance (issue 32: one that moves tau_xy by 10-35% must be named). mu_r
-// = 0.1 at these 12 rows: measured in calibrate/measurements/rolling_effect.txt.
+// A weak rolling resistance (issue 32: one that moves tau_xy by 10-35% must be named). Measured
+// at these 12 rows (calibrate/measurements/rolling_effect.py, N 500, 2 seeds): mu_r 0.03 moves
+// tau_xy by +1.7% to +27.3% (RMS 13%), 0.05 by +4.2% to +42.0% (RMS 23%); so mu_r = 0.04.
 TEST(CalibrationPower, WeakRollingResistanceIsNamed) {
-  const json rep = calibrate_all(make_data("rolling_resistance", 0.1), "power_rolling");
+  const json rep = calibrate_all(make_data("rolling_resistance", 0.04), "power_rolling");
   ASSERT_TRUE(rep["effect"].is_string());
   EXPECT_EQ(rep["effect"], "rolling_resistance");
 }
