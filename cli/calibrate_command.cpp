@@ -12,6 +12,7 @@
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/synthetic.hpp"
+#include "calibrate/yield_locus.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "engine/units.hpp"
@@ -249,6 +250,39 @@ void add_synthesize_command(CLI::App& app) {
       std::fputs(csv.c_str(), f);
       std::fclose(f);
     }
+  });
+}
+
+void add_yieldlocus_command(CLI::App& app) {
+  auto file = std::make_shared<std::string>();
+  CLI::App* c = app.add_subcommand(
+      "yieldlocus",
+      "evaluate a powder shear tester's yield loci: cohesion, unconfined yield strength, major "
+      "principal stress, flow function, phi_e and phi_lin per preshear level "
+      "(docs/CALIBRATION.md)");
+  c->add_option("--export", *file,
+                "the tester's text export of its yield-locus report (e.g. RheoCompass)")
+      ->required();
+  c->callback([file]() {
+    std::ifstream in(*file);
+    if (!in) throw engine::ParamError("export", "cannot read " + *file);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::vector<calibrate::YieldLocusPoints> levels;
+    try {
+      levels = calibrate::read_tester_export(text);
+    } catch (const calibrate::ExportError& e) {
+      throw engine::ParamError("export", *file + ": " + e.what());
+    }
+    nlohmann::json out = {{"file", *file}, {"levels", nlohmann::json::array()}};
+    for (const calibrate::YieldLocusPoints& p : levels) {
+      try {
+        out["levels"].push_back(calibrate::yield_locus_json(p, calibrate::evaluate_yield_locus(p)));
+      } catch (const std::invalid_argument& e) {
+        throw engine::ParamError("export",
+                                 *file + ": line " + std::to_string(p.line) + ": " + e.what());
+      }
+    }
+    std::cout << out.dump(2) << std::endl;
   });
 }
 

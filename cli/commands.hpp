@@ -13,5 +13,6 @@ void add_serve_command(CLI::App& app);       // server/ layer
 void add_worker_command(CLI::App& app);      // worker/ layer
 void add_calibrate_command(CLI::App& app);   // calibrate/ layer
 void add_synthesize_command(CLI::App& app);  // calibrate/ layer
+void add_yieldlocus_command(CLI::App& app);  // calibrate/ layer
 
 }  // namespace regimemap::cli

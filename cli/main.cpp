@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   regimemap::cli::add_worker_command(app);
   regimemap::cli::add_calibrate_command(app);
   regimemap::cli::add_synthesize_command(app);
+  regimemap::cli::add_yieldlocus_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

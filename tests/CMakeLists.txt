@@ -64,6 +64,12 @@ add_test(NAME web_flowmap
                  --artifacts ${CMAKE_BINARY_DIR}/test-artifacts/web --chromium ${REGIMEMAP_CHROMIUM})
 set_tests_properties(web_flowmap PROPERTIES LABELS web TIMEOUT 300)
 
+# The shear-tester evaluation: yield loci, Mohr circles, the tester's export (label unit)
+add_executable(regimemap_yield_locus_tests test_yield_locus.cpp)
+target_link_libraries(regimemap_yield_locus_tests PRIVATE regimemap_calibrate GTest::gtest
+                      GTest::gtest_main)
+gtest_discover_tests(regimemap_yield_locus_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
 # Calibration against data sets with a hidden effect (issue 7): one process, runs cached in the
 # build tree between tests; label "calibration" (in the default run, ~5 min on 2 cores).
 add_executable(regimemap_calibration_tests test_calibration.cpp)

@@ -1,0 +1,56 @@
+// What a powder shear tester reports from one yield locus (Jenike; Schulze, ASTM D6773): the
+// points of shear to failure (sigma_S, tau_y) after a preshear to steady flow at (sigma_p,
+// tau_p) give the linearised yield locus tau = tau_c + tan(phi_lin) sigma, its cohesion tau_c,
+// the unconfined yield strength sigma_c (the Mohr circle through the origin tangent to the
+// locus), the major principal stress sigma_1 of steady flow (the Mohr circle through the
+// preshear point tangent to the locus), the effective angle of internal friction phi_e (the
+// line through the origin tangent to that circle) and the flow function ff_c = sigma_1 /
+// sigma_c. And a reader for the text export of a tester's yield-locus report.
+#pragma once
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace regimemap::calibrate {
+
+struct YieldLocusPoints {
+  double sigma_p = 0, tau_p = 0;         // preshear [Pa]
+  std::vector<double> sigma_s, tau_y;    // shear to failure [Pa], at least 2 points
+  std::optional<double> bulk_density;    // rho_b [kg/m^3], where the tester measured it
+  std::optional<double> tau_c_reported;  // the tester's own cohesion, for comparison
+  int line = 0;                          // where its preshear line is in the file
+};
+
+struct YieldLocus {
+  double tau_c = 0, tau_c_se = 0;  // cohesion [Pa]
+  double phi_lin_deg = 0, phi_lin_se_deg = 0;
+  double sigma_c = 0, sigma_c_se = 0;  // unconfined yield strength [Pa]
+  double sigma_1 = 0, sigma_1_se = 0;  // major principal stress of steady flow [Pa]
+  double phi_e_deg = 0, phi_e_se_deg = 0;
+  double ffc = 0, ffc_se = 0;
+  double residual_rms_pa = 0;  // of the linear fit
+};
+
+// Throws std::invalid_argument naming the problem (fewer than 2 points, a locus that does not
+// rise, a preshear point below the locus).
+YieldLocus evaluate_yield_locus(const YieldLocusPoints& p);
+
+struct ExportError : std::runtime_error {
+  int line;
+  ExportError(int l, const std::string& what)
+      : std::runtime_error("line " + std::to_string(l) + ": " + what), line(l) {}
+};
+
+// The text export of a tester's yield-locus report, as written by e.g. Anton Paar's RheoCompass
+// ("Yield locus function"): per preshear level the lines "Preshear normal stress σ_p: 2000 Pa",
+// "Preshear stress τ_p: 700 Pa", then pairs "Shear-to-failure normal stress σ_S: 900 Pa" /
+// "Yield shear stress τ_y: 610 Pa", optionally "Cohesion τ_c: …" and "Bulk solid density ρ_b:
+// 1.40 g/cm³". Units Pa, kPa, hPa, MPa; g/cm³, kg/m³. Other lines are ignored; a recognised
+// line with a bad value or unit, or out of order, is refused with its line number.
+std::vector<YieldLocusPoints> read_tester_export(const std::string& text);
+
+nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y);
+
+}  // namespace regimemap::calibrate
