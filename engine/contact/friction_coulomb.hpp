@@ -23,9 +23,15 @@ struct FrictionCoulomb {
   static FrictionCoulomb make(const ContactSpec& s) { return {s.mu, slider_load_is_magnitude(s)}; }
   double mu = 0;
   bool load_magnitude = true;  // coulomb_cap "abs"; false: "positive"
+  // Both limits, then one select on the choice (no early return). With `if (load_magnitude)
+  // return ...` GCC 12 threaded the zero limit (positive, F_n <= 0) into a copy of the slider
+  // code of its own, whose comparison ft2 > 0 may trap and so cannot be if-converted: the
+  // contact block loop kept its branches and stopped vectorising, 1.7x the time per step
+  // (issue 34; bench/README.md).
   double limit(double fn_total, const NormalState&) const {
-    if (load_magnitude) return mu * std::abs(fn_total);
-    return fn_total > 0 ? mu * fn_total : 0.0;
+    const double positive = fn_total > 0 ? mu * fn_total : 0.0;
+    const double magnitude = mu * std::abs(fn_total);
+    return load_magnitude ? magnitude : positive;
   }
 };
 
