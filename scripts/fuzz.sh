@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Fuzz the server's parsing of strangers' input (request JSON, point, map and runs validation,
-# calibration CSV) with libFuzzer, address and UB sanitizers, for MINUTES (default 10).
+# calibration CSV; and the HTTP bytes of a connection as a session reads them: header, body,
+# chunked trailers) with libFuzzer, address and UB sanitizers, MINUTES each (default 10).
 #   scripts/fuzz.sh [MINUTES]
 # Builds build-fuzz/ with clang (Debian: clang, libfuzzer-14-dev, libomp-dev), seeds the corpus
 # from examples/ and the API's own test bodies, prints executions and any crash; crashing
-# inputs are left in build-fuzz/crashes/. Not part of CI.
+# inputs are left in build-fuzz/crashes/. The CTest fuzz_targets_build keeps both building.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes="${1:-10}"
@@ -13,7 +14,7 @@ for p in clang libfuzzer-14-dev libomp-dev; do
 done
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DREGIMEMAP_FUZZ=ON -DREGIMEMAP_NATIVE=OFF >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target regimemap_fuzz_requests
+cmake --build build-fuzz -j"$(nproc)" --target regimemap_fuzz_requests regimemap_fuzz_http
 corpus=build-fuzz/corpus
 mkdir -p "$corpus" build-fuzz/crashes
 # seeds: route byte 0 (point), 1 (map), 2 (a client's runs), 3 (calibration CSV)
@@ -29,4 +30,10 @@ ASAN_OPTIONS=detect_leaks=1 build-fuzz/tests/fuzz/regimemap_fuzz_requests "$corp
   -max_total_time=$((minutes * 60)) -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
   -artifact_prefix=build-fuzz/crashes/ -print_final_stats=1 2>&1 | tee build-fuzz/fuzz.log |
   grep -E "^#[0-9]+ +(DONE|pulse)|stat::|ERROR|SUMMARY|crash-|Test unit written" || true
-echo "crashes: $(find build-fuzz/crashes -type f | wc -l) (build-fuzz/crashes/); log build-fuzz/fuzz.log"
+# the HTTP parser: inputs up to 256 KiB, so trailers and headers can pass every limit
+bash tests/fuzz/http_seeds.sh build-fuzz/corpus-http
+ASAN_OPTIONS=detect_leaks=1 build-fuzz/tests/fuzz/regimemap_fuzz_http build-fuzz/corpus-http \
+  -max_total_time=$((minutes * 60)) -max_len=262144 -timeout=10 -rss_limit_mb=2048 \
+  -artifact_prefix=build-fuzz/crashes/ -print_final_stats=1 2>&1 | tee build-fuzz/fuzz-http.log |
+  grep -E "^#[0-9]+ +(DONE|pulse)|stat::|ERROR|SUMMARY|crash-|Test unit written" || true
+echo "crashes: $(find build-fuzz/crashes -type f | wc -l) (build-fuzz/crashes/); logs build-fuzz/fuzz*.log"

@@ -8,6 +8,8 @@ pkgs=(build-essential cmake pkg-config git
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev)
 if [[ "${1:-}" == "--test" ]]; then
   pkgs+=(python3 python3-h5py python3-numpy chromium lammps slurm-wlm munge)
+  # the libFuzzer targets' build check (CTest fuzz_targets_build, scripts/fuzz.sh)
+  pkgs+=(clang libfuzzer-14-dev libomp-dev)
   # node/npm may come from another source (e.g. NodeSource); only ask Debian when absent
   command -v npm >/dev/null 2>&1 || pkgs+=(nodejs npm)
 fi

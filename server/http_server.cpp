@@ -41,6 +41,15 @@ bool is_parse_error(const beast::error_code& ec) {
          ec != beast::http::error::end_of_stream && ec != beast::http::error::partial_message;
 }
 
+const char* error_code_of(int status) {
+  return status == 413 ? "body_too_large" : status == 431 ? "header_too_large" : "bad_request";
+}
+std::string error_detail(const beast::error_code& ec) {
+  if (ec == http::error::buffer_overflow)
+    return "a chunk line or the chunked trailer is too large (at most the header limit)";
+  return ec.message();
+}
+
 int reply_status(const Reply& r) {
   return std::visit([](const auto& m) { return static_cast<int>(m.result_int()); }, r);
 }
@@ -107,10 +116,8 @@ asio::awaitable<void> HttpServer::accept_loop() {
       continue;
     }
     ++metrics_.connections_open;
-    asio::co_spawn(ex, session(std::move(socket)), [this](std::exception_ptr e) {
-      --metrics_.connections_open;
-      log_exception("session", e);
-    });
+    asio::co_spawn(ex, session(std::move(socket)),
+                   [](std::exception_ptr e) { log_exception("session", e); });
   }
 }
 
@@ -186,9 +193,16 @@ bool HttpServer::evict_longest_idle() {
 }
 
 asio::awaitable<void> HttpServer::session(tcp::socket socket) {
+  // the connection's place is given back when the frame goes, however it goes: an exception
+  // out of an operation's handler (caught by the network thread's loop, serve.cpp) destroys
+  // the frame without resuming it
+  struct Place {
+    std::atomic<long>& open;
+    ~Place() { --open; }
+  } place{metrics_.connections_open};
   const auto stream_owner = std::make_shared<beast::tcp_stream>(std::move(socket));
   beast::tcp_stream& stream = *stream_owner;
-  beast::flat_buffer buffer;
+  beast::flat_buffer buffer(buffer_limit(limits_));
   for (int served = 0; served < limits_.max_requests_per_connection; ++served) {
     const bool busy = metrics_.connections_open.load() > limits_.busy_connections;
     stream.expires_after(busy          ? limits_.busy_timeout
@@ -202,7 +216,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
     idle.reset();
     if (ec) {
       if (ec == http::error::header_limit || is_parse_error(ec)) {
-        const bool big = ec == http::error::header_limit;
+        const bool big = ec == http::error::header_limit || ec == http::error::buffer_overflow;
         auto res = Api::error(11, false, big ? 431 : 400, big ? "header_too_large" : "bad_request",
                               "header", big ? "the request header is too large" : ec.message());
         stream.expires_after(limits_.read_timeout);
@@ -253,13 +267,13 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
         std::error_code rec;
         std::filesystem::remove(u.part, rec);
         if (big || is_parse_error(fec)) {
+          const int st = big ? 413 : fec == http::error::buffer_overflow ? 431 : 400;
           auto res = Api::error(
-              fp.get().version(), false, big ? 413 : 400, big ? "body_too_large" : "bad_request",
-              "body",
+              fp.get().version(), false, st, error_code_of(st), "body",
               big ? "the upload exceeds " + std::to_string(api_.upload_limit()) + " bytes"
-                  : fec.message());
+                  : error_detail(fec));
           co_await http::async_write(stream, res, tuple_awaitable);
-          metrics_.observe_request(big ? 413 : 400, seconds());
+          metrics_.observe_request(st, seconds());
           co_await linger(stream);
         }
         co_return;
@@ -287,13 +301,13 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
     if (ec) {
       if (ec == http::error::body_limit || is_parse_error(ec)) {
         const bool big = ec == http::error::body_limit;
+        const int st = big ? 413 : ec == http::error::buffer_overflow ? 431 : 400;
         auto res = Api::error(
-            p.get().version(), false, big ? 413 : 400, big ? "body_too_large" : "bad_request",
-            "body",
+            p.get().version(), false, st, error_code_of(st), "body",
             big ? "the request body exceeds " + std::to_string(api_.body_limit(p.get())) + " bytes"
-                : ec.message());
+                : error_detail(ec));
         co_await http::async_write(stream, res, tuple_awaitable);
-        metrics_.observe_request(big ? 413 : 400, seconds());
+        metrics_.observe_request(st, seconds());
         co_await linger(stream);
       }
       co_return;

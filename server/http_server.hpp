@@ -12,24 +12,10 @@
 #include <mutex>
 
 #include "server/api.hpp"
+#include "server/http_limits.hpp"
 #include "server/metrics.hpp"
 
 namespace regimemap::server {
-
-struct HttpLimits {
-  std::size_t header_limit = 16 * 1024;
-  std::chrono::milliseconds read_timeout{30000};  // a whole request, header to body
-  std::chrono::milliseconds idle_timeout{60000};  // between keep-alive requests
-  int max_requests_per_connection = 100000;
-  // Connections served at once. A new connection beyond it closes the one that has waited
-  // longest for a request, or, when every connection is busy with one, gets a 503 and is
-  // closed. 0: the descriptor limit less a reserve (SQLite, run files), at most 16384.
-  int max_connections = 0;
-  // Above this many open connections (0: a quarter of the cap) every wait for a request
-  // uses busy_timeout: idle sockets cannot hold descriptors that requests need.
-  int busy_connections = 0;
-  std::chrono::milliseconds busy_timeout{1000};
-};
 
 class HttpServer {
  public:

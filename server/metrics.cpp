@@ -59,6 +59,10 @@ std::string Metrics::render(const Gauges& g) const {
   counter("regimemap_http_connections_evicted_total",
           "Connections waiting for a request, closed at the cap to make room for a new one.",
           connections_evicted.load());
+  counter("regimemap_http_handler_exceptions_total",
+          "Connections ended by an exception out of a network thread's handler (the server "
+          "serves on).",
+          handler_exceptions.load());
   {
     std::lock_guard<std::mutex> l(codes_mu_);
     o << "# HELP regimemap_http_requests_total HTTP requests by status code.\n"

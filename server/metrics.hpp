@@ -21,6 +21,7 @@ class Metrics {
   std::atomic<long> connections_open{0};     // HTTP connections being served now
   std::atomic<long> connections_refused{0};  // answered 503 and closed: over the cap
   std::atomic<long> connections_evicted{0};  // idle ones closed to make room at the cap
+  std::atomic<long> handler_exceptions{0};   // connections ended by an exception out of run()
 
   struct Gauges {
     std::map<std::string, long> runs_by_state;

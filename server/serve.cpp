@@ -237,9 +237,25 @@ int run_serve(const ServeOptions& o) {
         });
   });
 
+  // An exception out of a handler (a coroutine's are its session's and end only it) leaves
+  // run(): the connection whose operation threw is gone with its frame, the thread serves on.
+  auto network_thread = [&ioc, &metrics]() {
+    for (;;) {
+      try {
+        ioc.run();
+        return;
+      } catch (const std::exception& e) {
+        ++metrics.handler_exceptions;
+        std::fprintf(stderr, "regimemap serve: a connection ended on an exception: %s\n", e.what());
+      } catch (...) {
+        ++metrics.handler_exceptions;
+        std::fprintf(stderr, "regimemap serve: a connection ended on an exception\n");
+      }
+    }
+  };
   std::vector<std::thread> pool;
-  for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back([&ioc]() { ioc.run(); });
-  ioc.run();
+  for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back(network_thread);
+  network_thread();
   for (auto& t : pool) t.join();
   slurm.reset();  // submitted tasks are Slurm's: a restarted server adopts them
   sup.reset();

@@ -46,6 +46,12 @@ add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract
          $<TARGET_FILE:regimemap> ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(cli_contract PROPERTIES LABELS cli TIMEOUT 600)
 
+# The libFuzzer targets keep building (issue 35; skipped without clang and libFuzzer).
+add_test(NAME fuzz_targets_build COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_build.sh
+         ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(fuzz_targets_build PROPERTIES LABELS "service;fuzz" TIMEOUT 1800
+                     SKIP_RETURN_CODE 77)
+
 # Controlled stress (issue 3): one process. Its critical-state check (nu independent of k* at
 # fixed t*) was withdrawn as mis-posed; the critical state is regime/'s rheology_critical_state.
 add_executable(regimemap_stress_tests test_stress_control.cpp)

@@ -20,7 +20,8 @@ if(TARGET regimemap_server)
   add_executable(regimemap_service_tests
     ${CMAKE_SOURCE_DIR}/tests/server/test_store.cpp
     ${CMAKE_SOURCE_DIR}/tests/server/test_requests.cpp
-    ${CMAKE_SOURCE_DIR}/tests/server/test_service.cpp)
+    ${CMAKE_SOURCE_DIR}/tests/server/test_service.cpp
+    ${CMAKE_SOURCE_DIR}/tests/server/test_hardening.cpp)
   target_link_libraries(regimemap_service_tests PRIVATE regimemap_server regimemap_http_client
                         regimemap_io GTest::gtest GTest::gtest_main)
   target_compile_definitions(regimemap_service_tests PRIVATE
