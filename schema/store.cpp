@@ -1000,6 +1000,11 @@ bool Store::lease_valid(const std::string& key, const std::string& token) {
   return h.found && h.status == "running" && h.token == token;
 }
 
+bool Store::completed_by(const std::string& key, const std::string& token) {
+  auto h = impl_->held(key);
+  return h.found && h.status == "done" && h.token == token;
+}
+
 Outcome Store::heartbeat(const std::string& key, const std::string& token, const json& progress,
                          double lease_seconds) {
   Impl& i = *impl_;

@@ -243,6 +243,8 @@ class Store {
   std::optional<Lease> lease(const std::string& owner, double lease_seconds = 0,
                              const std::string& engine_version = "");
   bool lease_valid(const std::string& key, const std::string& token);
+  // True if this token's completion is the run's result (done, by that lease).
+  bool completed_by(const std::string& key, const std::string& token);
   Outcome heartbeat(const std::string& key, const std::string& token,
                     const nlohmann::json& progress, double lease_seconds = 0);
   // Records the summary and the run file (h5_path, relative to the results folder) of the lease

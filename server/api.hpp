@@ -4,11 +4,14 @@
 #include <boost/asio/awaitable.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <shared_mutex>
 #include <string>
 #include <unordered_map>
@@ -57,6 +60,31 @@ class ResponseCache {
  private:
   mutable std::shared_mutex mu_;
   std::unordered_map<std::string, std::string> map_;
+  std::size_t max_;
+};
+
+// Completions by lease (run key and token): one at a time, and a repeat (a worker retrying
+// after its client's timeout) answered as the first was, without touching a file. Only final
+// answers are kept (done, invalid result, lease lost, no such run); bounded, oldest first out.
+class CompletionLog {
+ public:
+  struct Answer {
+    int status = 200;
+    nlohmann::json body;
+  };
+  explicit CompletionLog(std::size_t max_entries = 10000) : max_(max_entries) {}
+  // The first answer to this lease's completion, if it is known.
+  std::optional<Answer> answer(const std::string& lease) const;
+  // False if a completion of the lease is in flight; otherwise this caller's now.
+  bool begin(const std::string& lease);
+  // Ends the caller's completion; a final answer is kept for the repeats.
+  void finish(const std::string& lease, const std::optional<Answer>& final_answer);
+
+ private:
+  mutable std::mutex mu_;
+  std::set<std::string> in_flight_;
+  std::unordered_map<std::string, Answer> answers_;
+  std::deque<std::string> order_;
   std::size_t max_;
 };
 
@@ -123,6 +151,10 @@ class Api {
   boost::asio::awaitable<Reply> worker_lease(Request& req);
   boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
   boost::asio::awaitable<Reply> worker_complete(Request& req);
+  // worker_complete's work once the lease is its alone: the answer, or an ApiError
+  boost::asio::awaitable<CompletionLog::Answer> complete_lease(const std::string& key,
+                                                               const std::string& token,
+                                                               const nlohmann::json& summary);
   boost::asio::awaitable<Reply> worker_get_checkpoint(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> store_checkpoint(const Upload& u, unsigned version, bool keep_alive,
                                                  std::uintmax_t bytes);
@@ -156,6 +188,7 @@ class Api {
   std::function<int()> workers_alive_;
   std::chrono::steady_clock::time_point started_;
   ResponseCache cache_;
+  CompletionLog completions_;
   // file and HDF5 reads of requests; last, so it is joined before the members its work uses
   BlockingPool files_{2};
 };

@@ -2,7 +2,9 @@
 #include <openssl/crypto.h>
 
 #include <algorithm>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/this_coro.hpp>
+#include <boost/asio/use_awaitable.hpp>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -269,6 +271,50 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
     throw ApiError(400, "invalid_parameter", "summary.status",
                    "summary.status must be converged or strain_limit; report failures to "
                    "/api/v1/worker/fail");
+  // A completion is idempotent: one of a lease at a time (a repeat waits for the one in
+  // flight), the first's answer for every repeat. Two at once used to race on the staged
+  // file, and the loser's failed check removed the winner's folder.
+  const std::string lease = key + "/" + token;
+  for (;;) {
+    if (auto first = completions_.answer(lease)) {
+      if (first->status == 200) first->body["duplicate"] = true;
+      co_return json_ok(req, first->status, first->body);
+    }
+    if (completions_.begin(lease)) break;
+    boost::asio::steady_timer wait(co_await boost::asio::this_coro::executor,
+                                   std::chrono::milliseconds(20));
+    co_await wait.async_wait(boost::asio::use_awaitable);
+  }
+  CompletionLog::Answer answer;
+  bool final_answer = true;
+  try {
+    auto task = complete_lease(key, token, summary);
+    answer = co_await std::move(task);
+  } catch (const ApiError& e) {
+    answer.status = e.status;
+    answer.body = {{"error", e.code},
+                   {"field", e.field.empty() ? json(nullptr) : json(e.field)},
+                   {"detail", e.what()}};
+    // a missing upload can still come; every other refusal is this lease's last word
+    final_answer = e.code != "missing_upload";
+  } catch (...) {
+    completions_.finish(lease, std::nullopt);
+    throw;
+  }
+  std::optional<CompletionLog::Answer> kept;
+  if (final_answer) kept = answer;
+  completions_.finish(lease, kept);
+  co_return json_ok(req, answer.status, answer.body);
+}
+
+boost::asio::awaitable<CompletionLog::Answer> Api::complete_lease(const std::string& key,
+                                                                  const std::string& token,
+                                                                  const json& summary) {
+  // Done by this lease already (an earlier try committed; this server may have restarted since,
+  // forgetting its answer): the run's files are its result and nothing here touches them.
+  auto done = db_.run([=](Store& s) { return s.completed_by(key, token); });
+  if (co_await std::move(done))
+    co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", true}}};
   // The files, off the network threads and outside any transaction. The staged upload exists
   // only if this token's holder uploaded it (the upload checks the lease). Before it can become
   // the run's result the claim is checked (a result that does not hold up is a failed attempt,
@@ -287,20 +333,23 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
     Staged st;
     // (in its folder already: an earlier try of this completion moved it, then the server died)
     const fs::path placed = lease_dir / h5_name;
-    const fs::path file = fs::exists(h5) ? h5 : placed;
-    if (!fs::exists(file)) return st;
-    st.invalid = invalid_result(key, summary, file);
     std::error_code ec;
+    const fs::path file = fs::exists(h5, ec) ? h5 : placed;
+    if (!fs::exists(file, ec)) return st;
+    st.invalid = invalid_result(key, summary, file);
     if (!st.invalid.empty()) {
+      // the run is not done by this lease (checked above, and no other completion of it runs):
+      // its folder is no run's result
       fs::remove(h5, ec);
       fs::remove(xdmf, ec);
       fs::remove_all(lease_dir, ec);
       return st;
     }
     if (file == h5) {
-      fs::create_directories(lease_dir);
-      fs::rename(h5, placed);
-      if (fs::exists(xdmf)) fs::rename(xdmf, lease_dir / (h5_name + ".xdmf"));
+      fs::create_directories(lease_dir, ec);
+      fs::rename(h5, placed, ec);
+      if (ec) return st;
+      if (fs::exists(xdmf, ec)) fs::rename(xdmf, lease_dir / (h5_name + ".xdmf"), ec);
     }
     st.present = true;
     return st;
@@ -333,9 +382,9 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
   switch (o) {
     case schema::Outcome::ok:
       ++metrics_.completions;
-      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
+      co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", false}}};
     case schema::Outcome::duplicate:
-      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});
+      co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", true}}};
     case schema::Outcome::stale:
       ++metrics_.stale_results;
       throw ApiError(409, "lease_lost", "token",

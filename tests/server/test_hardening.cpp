@@ -47,3 +47,61 @@ TEST(Hardening, OversizedChunkedTrailerEndsOnlyItsConnection) {
   EXPECT_EQ(c.get("/api/v1/health").status, 200);
   EXPECT_TRUE(s.running());
 }
+
+// Item 2: four identical completions of one lease at once (a worker retrying after its
+// client's timeout) raced on the staged file: 500s, and once the loser's failed check removed
+// the accepted run's folder. Now the first wins, the repeats get its answer, the file stays.
+TEST(Hardening, DuplicateCompletionsAtOnceAnswerAsTheFirstAndKeepTheFile) {
+  Server s("dupcomplete");
+  s.start({"--workers", "0", "--retry-backoff", "0"});
+  HttpClient c = s.client();
+  constexpr int kTrials = 6;
+  json runs = json::array();
+  for (int k = 0; k < kTrials; ++k) {
+    json one = tiny_point(0.5);
+    one.erase("replicas");
+    one["seed"] = 100 + k;
+    runs.push_back(one);
+  }
+  ASSERT_EQ(c.post("/api/v1/runs", json{{"runs", runs}}).status, 202);
+  int bad_answers = 0, winners = 0, files_lost = 0;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    const json l = c.post("/api/v1/worker/lease", {{"worker", "A"}}).json();
+    ASSERT_TRUE(l.contains("key")) << l.dump();
+    const std::string key = l["key"], token = l["token"];
+    const RealResult result = real_result(l, s.dir());
+    ASSERT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", result.h5,
+                        "application/x-hdf5", {{"X-Lease-Token", token}})
+                  .status,
+              200);
+    const json body = {{"key", key}, {"token", token}, {"summary", result.summary}};
+    std::vector<HttpResponse> answers(4);
+    std::vector<std::thread> senders;
+    std::atomic<int> ready{0};
+    for (int k = 0; k < 4; ++k)
+      senders.emplace_back([&, k] {
+        HttpClient mine = s.client();
+        ++ready;
+        while (ready.load() < 4) std::this_thread::yield();
+        answers[k] = mine.post("/api/v1/worker/complete", body);
+      });
+    for (auto& t : senders) t.join();
+    for (const HttpResponse& r : answers) {
+      if (r.status != 200) ++bad_answers;
+      if (r.status == 200 && !r.json().value("duplicate", true)) ++winners;
+      EXPECT_EQ(r.status, 200) << r.body;
+    }
+    EXPECT_EQ(get_json(c, "/api/v1/runs/" + key)["status"], "done");
+    const HttpResponse file = c.get("/api/v1/runs/" + key + "/h5");
+    if (file.status != 200 || file.body != result.h5) ++files_lost;
+    // a later repeat, after all of them, is the same answer again
+    const HttpResponse again = c.post("/api/v1/worker/complete", body);
+    EXPECT_EQ(again.status, 200) << again.body;
+    EXPECT_TRUE(again.json().value("duplicate", false)) << again.body;
+  }
+  EXPECT_EQ(bad_answers, 0);
+  EXPECT_EQ(winners, kTrials) << "each lease's completion is accepted exactly once";
+  EXPECT_EQ(files_lost, 0) << "a done run's file was removed";
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), kTrials);
+  EXPECT_EQ(s.stop(), 0);
+}
