@@ -60,6 +60,7 @@ void add_classify_command(CLI::App& app) {
     const std::size_t per = runs.size();
     for (int r = 1; r < flags->replicas; ++r)
       for (std::size_t i = 0; i < per; ++i) runs.push_back(regime::replica_params(runs[i], r));
+    check_run_cost(runs, opts->max_cpu_hours, flags->quiet, "classify");
     const regime::BatchResult res = regime::run_batch(runs, bo);
     regime::Neighbourhood n;
     n.lower = &res.summaries[0];

@@ -141,6 +141,7 @@ void add_map_command(CLI::App& app) {
     bo.cache_dir = flags->cache_dir;
     bo.jobs = flags->jobs;
     bo.progress = regime::command::progress_printer("map", flags->quiet);
+    check_run_cost(plan.runs, opts->max_cpu_hours, flags->quiet, "map");
     regime::BatchResult res = regime::run_batch(plan.runs, bo);
     regime::FlowMap map = regime::assemble_map(spec, plan, res.summaries);
     std::size_t midpoints = 0, refine_runs = 0;

@@ -39,6 +39,7 @@ void add_point_command(CLI::App& app) {
     finish_run_options(*opts);
     const engine::RunParams& p = opts->params;
     engine::validate(p);
+    check_run_cost({p}, opts->max_cpu_hours, *quiet, "point");
     if (*resume && out->empty()) throw CLI::ValidationError("--resume", "needs --out");
     engine::RunHooks hooks;
     const std::string params_json = schema::canonical_params_string(p);

@@ -142,6 +142,7 @@ void add_rheology_command(CLI::App& app) {
       bo.cache_dir = flags->cache_dir;
       bo.jobs = flags->jobs;
       bo.progress = regime::command::progress_printer("rheology", flags->quiet);
+      check_run_cost(plan.runs, opts->max_cpu_hours, flags->quiet, "rheology");
       res = regime::run_batch(plan.runs, bo);
     }
     const regime::RheologyReport rep = regime::fit_rheology(spec, plan, res.summaries);

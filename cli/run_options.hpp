@@ -2,13 +2,16 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <cstdio>
 #include <optional>
 #include <string>
 #include <type_traits>
 #include <variant>
+#include <vector>
 
 #include "engine/param_table.hpp"
 #include "engine/params.hpp"
+#include "engine/run_cost.hpp"
 #include "engine/units.hpp"
 
 namespace regimemap::cli {
@@ -20,6 +23,7 @@ struct RunOptions {
   std::string material;
   std::string shear_rate;  // one value (point) or, for map, min:max:count
   double tau0_pa = 0;
+  double max_cpu_hours = engine::kDefaultMaxRunCpuHours;  // one run's estimated cost at most
   std::optional<engine::Material> resolved;  // set by finish_run_options when --material given
   CLI::App* app = nullptr;                   // the subcommand, to ask which flags were given
   bool given(const char* flag) const {
@@ -75,6 +79,49 @@ inline void add_run_options(CLI::App* c, RunOptions& o) {
                     engine::material_preset_names());
   c->add_option("--shear-rate", o.shear_rate, "shear rate [1/s] with --material: gives k*");
   c->add_option("--tau0", o.tau0_pa, "applied normal stress [Pa] with --material (stress mode)");
+  c->add_option("--max-cpu-hours", o.max_cpu_hours,
+                "refuse (exit 2) a run whose estimated cost, up to its strain limit at this "
+                "build's measured speed, is over this many CPU-hours")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-6, 1e12));
+}
+
+// The estimated cost of a command's runs (each at most: up to its strain limit) on stderr
+// unless quiet; a run over max_cpu_hours, or one no limit lets start, is refused before
+// anything runs: ParamError naming cost (exit 2), with the estimate, the limit, the way out.
+inline void check_run_cost(const std::vector<engine::RunParams>& runs, double max_cpu_hours,
+                           bool quiet, const char* command) {
+  engine::RunCostEstimator estimate;
+  engine::RunCost dearest, total;
+  for (const engine::RunParams& p : runs) {
+    const engine::RunCost c = estimate(p);
+    total.steps += c.steps;
+    total.particle_steps += c.particle_steps;
+    total.cpu_hours += c.cpu_hours;
+    if (!(c.cpu_hours <= dearest.cpu_hours)) dearest = c;
+  }
+  engine::check_step_count(dearest);
+  char limit[32];
+  std::snprintf(limit, sizeof limit, "%g", max_cpu_hours);
+  if (!(dearest.cpu_hours <= max_cpu_hours))
+    throw engine::ParamError(
+        "cost", "a run needs an estimated " + engine::cost_text(dearest) +
+                    ", over --max-cpu-hours " + limit +
+                    ". Give fewer --particles or a lower --max-strain, a higher --max-cpu-hours "
+                    "if you mean it, or, for stiff particles, the rate-independent limit: a "
+                    "smaller --kstar where the flow is already quasistatic gives the same scaled "
+                    "stresses (docs/REGIMES.md, \"Stiff particles\")");
+  if (!quiet) {  // (a refusal is one line: the error, which has the estimate)
+    if (runs.size() == 1)
+      std::fprintf(stderr, "%s: estimated cost at most %s\n", command,
+                   engine::cost_text(dearest).c_str());
+    else
+      std::fprintf(stderr,
+                   "%s: estimated cost of %zu runs at most %.3g particle-steps, %.3g CPU-hours "
+                   "(the dearest run %.3g; at %g ns per particle-step)\n",
+                   command, runs.size(), total.particle_steps, total.cpu_hours, dearest.cpu_hours,
+                   engine::kNsPerParticleStep);
+  }
 }
 
 // A number as the user typed it; trailing spaces allowed, nothing else.

@@ -59,6 +59,11 @@ void add_serve_command(CLI::App& app) {
                 "HTTP connections served at once; beyond, 503 and close (default: the descriptor "
                 "limit less 256, at most 16384)")
       ->check(CLI::Range(16, 1 << 20));
+  c->add_option("--max-run-cpu-hours", o->max_run_cpu_hours,
+                "refuse a run whose estimated cost (up to its strain limit, at this build's "
+                "measured ns per particle-step) is over this many CPU-hours (422 naming cost)")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-6, 1e9));
   c->add_option("--max-calibrations", o->max_calibrations,
                 "calibration processes run at once; beyond, 503 (default 2)")
       ->check(CLI::Range(1, 64));

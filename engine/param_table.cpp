@@ -94,7 +94,10 @@ std::vector<ParamSpec> build_table() {
           .must_give());
   t.push_back(real_param("kstar", &RunParams::kstar,
                          "stiffness k_n / (rho d^(4-n) gamma^2); k_n in simulation units")
-                  .range(0, true, INFINITY, true)
+                  .range(0, true, 1e20, false)
+                  .why("at 1e20 one unit of strain takes 2.7e9 steps for hertz and 3e11 for "
+                       "linear; stiffer particles flow in the rate-independent limit, which a "
+                       "smaller kstar reaches (docs/REGIMES.md)")
                   .must_give());
   t.push_back(real_param("mu", &RunParams::mu, "surface friction coefficient")
                   .owned_by("friction")

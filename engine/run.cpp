@@ -7,6 +7,7 @@
 
 #include "engine/random.hpp"
 #include "engine/restitution.hpp"
+#include "engine/run_cost.hpp"
 #include "engine/run_impl.hpp"
 
 namespace regimemap::engine {
@@ -155,6 +156,9 @@ RunResult run_point(const RunParams& params, const RunHooks& hooks, const RunChe
       throw ParamError("resume", "the checkpoint was written by engine " + resume->engine_version +
                                      ", this is " + engine_version());
   }
+  // every step count of the run fits a long (the estimate's lightest sphere is the lightest
+  // there can be, so the run's own counts are at most these)
+  check_step_count(RunCostEstimator()(prm));
   const double n = law_exponent(prm);
   const double alpha = damping_alpha_for_restitution(prm.eps, n);
   const contact::ContactSpec spec = resolve_contact(prm, alpha);

@@ -49,6 +49,8 @@ struct RunSpec {
   std::string params_json;  // canonical parameter JSON
   double kstar = 0;
   std::string role;  // lower | center | upper
+  // its estimated cost at most (engine/run_cost.hpp), for the request's answer; not stored
+  double steps = 0, particle_steps = 0, cpu_hours = 0;
 };
 
 struct PointSpec {

@@ -47,6 +47,7 @@ struct ApiConfig {
   MapLimits map_limits;
   std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
   int max_calibrations = 2;                // calibration processes at once
+  double max_run_cpu_hours = 24;           // a run estimated over it is refused (422 cost)
 };
 
 // Finished answers never change (a classified point, a done run): their JSON is kept in memory

@@ -1,4 +1,5 @@
-// Maps and rheology sweeps: POST/GET /api/v1/maps, GET/DELETE /api/v1/maps/{id}, /api/v1/rheology.
+// Maps and rheology sweeps: POST/GET /api/v1/maps, GET/DELETE
+// /api/v1/maps/{id}, /api/v1/rheology.
 #include <openssl/crypto.h>
 
 #include <algorithm>
@@ -31,7 +32,8 @@ using schema::Store;
 
 namespace {
 
-// Creates the map (maps and rheology sweeps alike) on the DB thread and reads it back.
+// Creates the map (maps and rheology sweeps alike) on the DB thread and reads
+// it back.
 boost::asio::awaitable<std::optional<schema::MapRecord>> create_and_read(DbThread& db,
                                                                          schema::MapSpec spec) {
   auto task = db.run([spec = std::move(spec)](Store& s) {
@@ -41,19 +43,26 @@ boost::asio::awaitable<std::optional<schema::MapRecord>> create_and_read(DbThrea
   co_return co_await std::move(task);
 }
 
+// Every run of the map's points (a refined map's midpoints come later and are
+// not in it).
+json map_cost(const schema::MapSpec& spec, double limit) {
+  std::vector<const schema::RunSpec*> runs;
+  for (const schema::PointSpec& p : spec.points)
+    for (const schema::RunSpec& r : p.runs) runs.push_back(&r);
+  return request_cost(runs, limit);
+}
+
 }  // namespace
 
 boost::asio::awaitable<Reply> Api::post_map(Request& req) {
   const json body = parse_body(req);
   schema::MapSpec spec = map_from_request(body, cfg_.engine_version, cfg_.map_limits);
   const std::size_t npoints = spec.points.size();
+  const json cost = map_cost(spec, cfg_.max_run_cpu_hours);
   auto task3 = create_and_read(db_, std::move(spec));
   auto m = co_await std::move(task3);
-  json j = {{"id", m->id},
-            {"status", m->status},
-            {"points", npoints},
-            {"runs", m->runs_total},
-            {"runs_done", m->runs_done}};
+  json j = {{"id", m->id},           {"status", m->status},       {"points", npoints},
+            {"runs", m->runs_total}, {"runs_done", m->runs_done}, {"cost", cost}};
   StringResponse r = json_ok(req, 202, j);
   r.set(http::field::location, std::string(kApi) + "maps/" + std::to_string(m->id));
   co_return r;
@@ -63,6 +72,7 @@ boost::asio::awaitable<Reply> Api::post_rheology(Request& req) {
   const json body = parse_body(req);
   schema::MapSpec spec = rheology_from_request(body, cfg_.engine_version, cfg_.map_limits);
   const std::size_t levels = spec.points.size();
+  const json cost = map_cost(spec, cfg_.max_run_cpu_hours);
   auto task = create_and_read(db_, std::move(spec));
   auto m = co_await std::move(task);
   const std::string id = std::to_string(m->id);
@@ -72,7 +82,8 @@ boost::asio::awaitable<Reply> Api::post_rheology(Request& req) {
             {"runs", m->runs_total},
             {"runs_done", m->runs_done},
             {"map", std::string(kApi) + "maps/" + id},
-            {"rheology", std::string(kApi) + "rheology/" + id}};
+            {"rheology", std::string(kApi) + "rheology/" + id},
+            {"cost", cost}};
   StringResponse r = json_ok(req, 202, j);
   r.set(http::field::location, std::string(kApi) + "rheology/" + id);
   co_return r;
@@ -104,8 +115,8 @@ boost::asio::awaitable<Reply> Api::list_maps(Request& req,
                                              const std::map<std::string, std::string>& q) {
   const long limit = query_count(q, "limit", 50, 1, 500);
   const long long before = q.count("before") ? query_count(q, "before", 0, 1, 999999999) : 0;
-  // on the read connection: a page of big maps takes a while, and the leases, heartbeats and
-  // completions on the writer's thread must not wait for it
+  // on the read connection: a page of big maps takes a while, and the leases,
+  // heartbeats and completions on the writer's thread must not wait for it
   auto task = db_read_.run([limit, before](Store& s) { return s.list_maps(before, limit); });
   auto [total, maps] = co_await std::move(task);
   json list = json::array();

@@ -39,6 +39,9 @@ boost::asio::awaitable<Reply> Api::post_point(Request& req) {
     metrics_.run_cache_hits += static_cast<long>(spec.runs.size());
     co_return cached_json(req, *hit);
   }
+  std::vector<const schema::RunSpec*> needed;
+  for (const schema::RunSpec& r : spec.runs) needed.push_back(&r);
+  const json cost = request_cost(needed, cfg_.max_run_cpu_hours);  // 422 over the limit
   struct Out {
     schema::PointRecord point;
     bool fast = false;
@@ -74,6 +77,7 @@ boost::asio::awaitable<Reply> Api::post_point(Request& req) {
     j["cached"] = out.fast || (out.sub.runs_created == 0 && out.sub.runs_joined == 0);
     co_return json_ok(req, 200, j);
   }
+  j["cost"] = cost;
   StringResponse r = json_ok(req, 202, j);
   r.set(http::field::location, std::string(kApi) + "points/" + std::to_string(out.point.id));
   co_return r;

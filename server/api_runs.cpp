@@ -37,6 +37,9 @@ using schema::Store;
 boost::asio::awaitable<Reply> Api::post_runs(Request& req) {
   const json body = parse_body(req);
   RunsRequest rr = runs_from_request(body, cfg_.engine_version);
+  std::vector<const schema::RunSpec*> needed;
+  for (const schema::RunSpec& r : rr.runs) needed.push_back(&r);
+  const json cost = request_cost(needed, cfg_.max_run_cpu_hours);
   auto task =
       db_.run([rr = std::move(rr)](Store& s) { return s.submit_runs(rr.runs, rr.priority); });
   const Store::SubmittedRuns got = co_await std::move(task);
@@ -50,8 +53,9 @@ boost::asio::awaitable<Reply> Api::post_runs(Request& req) {
     waiting = waiting || (r.status != "done" && r.status != "failed");
     runs.push_back(std::move(j));
   }
-  co_return json_ok(req, waiting ? 202 : 200,
-                    {{"engine_version", cfg_.engine_version}, {"runs", std::move(runs)}});
+  co_return json_ok(
+      req, waiting ? 202 : 200,
+      {{"engine_version", cfg_.engine_version}, {"runs", std::move(runs)}, {"cost", cost}});
 }
 
 boost::asio::awaitable<Reply> Api::get_run(Request& req, const std::string& key) {

@@ -4,9 +4,11 @@
 #include <climits>
 #include <cmath>
 #include <cstdio>
+#include <set>
 
 #include "engine/param_table.hpp"
 #include "engine/params.hpp"
+#include "engine/run_cost.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
@@ -43,6 +45,55 @@ json parse_request_json(const std::string& body) {
   return j;
 }
 
+schema::RunSpec run_spec(const engine::RunParams& p, const std::string& role,
+                         const std::string& version) {
+  // one estimator a thread: the collision integrals of a request's (eps, n) are computed once
+  thread_local engine::RunCostEstimator estimate;
+  const engine::RunCost c = estimate(p);
+  return {schema::run_key(p, version),
+          schema::canonical_params_string(p),
+          p.kstar,
+          role,
+          c.steps,
+          c.particle_steps,
+          c.cpu_hours};
+}
+
+json request_cost(const std::vector<const schema::RunSpec*>& runs, double limit) {
+  std::set<std::string> seen;
+  double steps = 0, particle_steps = 0, cpu_hours = 0;
+  const schema::RunSpec* dearest = nullptr;
+  for (const schema::RunSpec* r : runs) {
+    if (!seen.insert(r->key).second) continue;
+    steps += r->steps;
+    particle_steps += r->particle_steps;
+    cpu_hours += r->cpu_hours;
+    if (!dearest || !(r->cpu_hours <= dearest->cpu_hours)) dearest = r;
+  }
+  const double max_run = dearest ? dearest->cpu_hours : 0;
+  if (dearest && (!(max_run <= limit) || !(dearest->steps <= engine::kMaxRunSteps))) {
+    char b[700];
+    std::snprintf(
+        b, sizeof b,
+        "the run at kstar = %.4g needs an estimated %.3g steps, %.3g particle-steps, %.3g "
+        "CPU-hours (at %g ns per particle-step, up to its strain limit); this server runs at "
+        "most %g CPU-hours per run (serve --max-run-cpu-hours) and no run more than %.0e steps. "
+        "Ask for fewer particles or a lower max_strain, or, for stiff particles, the "
+        "rate-independent limit: a smaller kstar where the flow is already quasistatic gives "
+        "the same scaled stresses (docs/REGIMES.md, \"Stiff particles\")",
+        dearest->kstar, dearest->steps, dearest->particle_steps, max_run,
+        engine::kNsPerParticleStep, limit, engine::kMaxRunSteps);
+    throw ApiError(422, "cost", "cost", b);
+  }
+  return {{"runs", seen.size()},
+          {"steps", steps},
+          {"particle_steps", particle_steps},
+          {"cpu_hours", cpu_hours},
+          {"max_run_cpu_hours", max_run},
+          {"limit_run_cpu_hours", limit},
+          {"ns_per_particle_step", engine::kNsPerParticleStep}};
+}
+
 namespace {
 
 void check_numbers_in(const json& j, const std::string& where) {
@@ -54,11 +105,6 @@ void check_numbers_in(const json& j, const std::string& where) {
   if (j.is_array())
     for (std::size_t i = 0; i < j.size(); ++i)
       check_numbers_in(j[i], where + "[" + std::to_string(i) + "]");
-}
-
-schema::RunSpec run_spec(const engine::RunParams& p, const std::string& role,
-                         const std::string& version) {
-  return {schema::run_key(p, version), schema::canonical_params_string(p), p.kstar, role};
 }
 
 std::string mode_of(const engine::RunParams& p) {

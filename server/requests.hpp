@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/params.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/store.hpp"
 
@@ -29,6 +30,18 @@ nlohmann::json parse_request_json(const std::string& body);
 // Rejects what params_from_json should never see: non-finite numbers anywhere, and integer
 // fields whose value does not fit an int (they would wrap). Throws engine::ParamError.
 void check_request_numbers(const nlohmann::json& body);
+
+// A run of a request: its key, canonical parameters, role and estimated cost.
+schema::RunSpec run_spec(const engine::RunParams& p, const std::string& role,
+                         const std::string& version);
+
+// The estimated cost of a request's runs (each key once; engine/run_cost.hpp): JSON {runs,
+// steps, particle_steps, cpu_hours, max_run_cpu_hours, limit_run_cpu_hours,
+// ns_per_particle_step}, for its 202. Throws ApiError 422 naming "cost" when one run's estimate
+// exceeds limit_run_cpu_hours, or its step count what any run may need, with the estimate, the
+// limit and the way out.
+nlohmann::json request_cost(const std::vector<const schema::RunSpec*>& runs,
+                            double limit_run_cpu_hours);
 
 // POST /api/v1/points: runs at k*/r, k*, k* r, each at "replicas" seeds (default
 // regime::kDefaultReplicas; replica 0 at the request's seed, replica r at

@@ -7,6 +7,7 @@
 #include "regime/regime_json.hpp"
 #include "regime/rheology.hpp"
 #include "schema/canonical.hpp"
+#include "server/requests.hpp"
 
 namespace regimemap::server {
 
@@ -123,10 +124,7 @@ schema::MapSpec rheology_from_request(const json& request, const std::string& ve
       for (int d : {-1, 0, 1}) {
         if (c + d < 0 || c + d >= cols) continue;
         const engine::RunParams& p = plan.runs[plan.run_index(0, c + d, r)];
-        pt.runs.push_back({schema::run_key(p, version), schema::canonical_params_string(p), p.kstar,
-                           d < 0   ? "lower"
-                           : d > 0 ? "upper"
-                                   : "center"});
+        pt.runs.push_back(run_spec(p, d < 0 ? "lower" : d > 0 ? "upper" : "center", version));
       }
     pt.key = schema::point_key(pt.runs);
     pt.mode = "stress";

@@ -125,6 +125,7 @@ int run_serve(const ServeOptions& o) {
   ac.body_limit = o.max_body_kib * 1024;
   ac.upload_limit = o.max_upload_mib * 1024 * 1024;
   ac.max_calibrations = o.max_calibrations;
+  ac.max_run_cpu_hours = o.max_run_cpu_hours;
 
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;

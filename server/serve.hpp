@@ -30,6 +30,8 @@ struct ServeOptions {
   double shutdown_grace_seconds = 10;
   int max_connections = 0;   // 0: from the descriptor limit (HttpLimits)
   int max_calibrations = 2;  // calibration processes at once
+  // a run estimated over this many CPU-hours is refused (engine/run_cost.hpp)
+  double max_run_cpu_hours = 24;
 };
 
 // Runs until SIGTERM or SIGINT; returns the process exit status.

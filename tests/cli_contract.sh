@@ -23,6 +23,9 @@ check_bad nu "${base[@]}" --nu 0.74
 check_bad nu "${base[@]}" --nu 0
 check_bad nu "${base[@]}" --nu abc
 check_bad kstar --mode volume --nu 0.5 --kstar -1 --mu 0.5 --eps 0.7
+check_bad kstar --mode volume --nu 0.5 --kstar 4e39 --mu 0.5 --eps 0.7
+# a legal run that would need years (issue 35): refused on its estimated cost
+check_bad cost --mode stress --tstar 1e-7 --kstar 1e18 --law hertz --mu 0.5 --eps 0.7
 check_bad mu --mode volume --nu 0.5 --kstar 1e4 --mu -0.2 --eps 0.7
 check_bad eps --mode volume --nu 0.5 --kstar 1e4 --mu 0.5 --eps 1.5
 check_bad exponent "${base[@]}" --nu 0.5 --law power --exponent 0

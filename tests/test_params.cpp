@@ -29,7 +29,8 @@ TEST(Params, RangesNameTheField) {
   expect_rejected([](RunParams& p) { p.nu = 0.0; }, "nu", "(0, 0.74)");
   expect_rejected([](RunParams& p) { p.nu = 0.74; }, "nu", "(0, 0.74)");
   expect_rejected([](RunParams& p) { p.nu = NAN; }, "nu", "(0, 0.74)");
-  expect_rejected([](RunParams& p) { p.kstar = 0; }, "kstar", "(0, inf)");
+  expect_rejected([](RunParams& p) { p.kstar = 0; }, "kstar", "(0, 1e+20]");
+  expect_rejected([](RunParams& p) { p.kstar = 4e39; }, "kstar", "(0, 1e+20]");
   expect_rejected([](RunParams& p) { p.mu = -0.1; }, "mu", "[0, inf)");
   expect_rejected([](RunParams& p) { p.eps = 0; }, "eps", "(0, 1]");
   expect_rejected([](RunParams& p) { p.eps = 1.01; }, "eps", "(0, 1]");

@@ -105,3 +105,68 @@ TEST(Hardening, DuplicateCompletionsAtOnceAnswerAsTheFirstAndKeepTheFile) {
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'done'"), kTrials);
   EXPECT_EQ(s.stop(), 0);
 }
+
+// Item 3: k* had no upper bound (from 4e39 the sample interval overflowed: a run that never
+// ends), and a legal request could need years. Every 202 now carries the estimated cost; a run
+// over --max-run-cpu-hours is 422 naming cost, with the estimate, the limit and the way out;
+// k* has an upper bound that names the field and its range; the CLI refuses with exit 2.
+TEST(Hardening, RunCostIsEstimatedAndRunsOverTheLimitAreRefused) {
+  Server s("cost");
+  s.start({"--workers", "0", "--max-run-cpu-hours", "24"});
+  HttpClient c = s.client();
+  // a point's 202: the sum of its runs
+  HttpResponse r = c.post("/api/v1/points", tiny_point(0.5));
+  ASSERT_EQ(r.status, 202) << r.body;
+  const json cost = r.json()["cost"];
+  EXPECT_EQ(cost.value("runs", 0), 3) << cost.dump();
+  EXPECT_GT(cost.value("particle_steps", 0.0), 0) << cost.dump();
+  EXPECT_GT(cost.value("cpu_hours", 0.0), 0) << cost.dump();
+  EXPECT_LT(cost.value("cpu_hours", 1.0), 0.1) << cost.dump();
+  EXPECT_EQ(cost.value("limit_run_cpu_hours", 0.0), 24) << cost.dump();
+  // a map's and a client's runs' answers too
+  r = c.post("/api/v1/maps", tiny_map());
+  ASSERT_EQ(r.status, 202) << r.body;
+  EXPECT_GT(r.json()["cost"].value("cpu_hours", 0.0), 0) << r.body;
+  json one = tiny_point(0.55);
+  one.erase("replicas");
+  r = c.post("/api/v1/runs", json{{"runs", {one}}});
+  ASSERT_EQ(r.status, 202) << r.body;
+  EXPECT_EQ(r.json()["cost"].value("runs", 0), 1) << r.body;
+  const long long runs_before = sql_int(s.db(), "SELECT count(*) FROM runs");
+  // the ring-shear tester's glass beads: about 1e9 steps per unit strain
+  const json beads = {{"mode", "stress"}, {"tstar", 1e-7},  {"kstar", 1e18}, {"mu", 0.5},
+                      {"eps", 0.7},       {"law", "hertz"}, {"replicas", 1}};
+  r = c.post("/api/v1/points", beads);
+  EXPECT_EQ(r.status, 422) << r.body;
+  EXPECT_EQ(r.json().value("field", ""), "cost") << r.body;
+  const std::string detail = r.json().value("detail", "");
+  EXPECT_NE(detail.find("CPU-hours"), std::string::npos) << detail;
+  EXPECT_NE(detail.find("24"), std::string::npos) << detail;
+  EXPECT_NE(detail.find("rate-independent"), std::string::npos) << detail;
+  json beads_runs = beads;
+  beads_runs.erase("replicas");
+  r = c.post("/api/v1/runs", json{{"runs", {beads_runs}}});
+  EXPECT_EQ(r.status, 422) << r.body;
+  EXPECT_EQ(r.json().value("field", ""), "cost") << r.body;
+  // k* beyond its bound: 400 naming kstar and its range, on every route
+  json huge = tiny_point(0.5);
+  huge["kstar"] = 4e39;
+  r = c.post("/api/v1/points", huge);
+  EXPECT_EQ(r.status, 400) << r.body;
+  EXPECT_EQ(r.json().value("field", ""), "kstar") << r.body;
+  EXPECT_NE(r.json().value("detail", "").find("1e+20"), std::string::npos) << r.body;
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), runs_before)
+      << "a refused run was queued";
+  // the CLI: exit 2, one line naming cost; nothing on stdout
+  const fs::path err = s.dir() / "cli.err", out = s.dir() / "cli.out";
+  const std::string cmd = std::string(REGIMEMAP_EXE) +
+                          " point --mode stress --tstar 1e-7 --kstar 1e18 --law hertz --mu 0.5 "
+                          "--eps 0.7 >" +
+                          out.string() + " 2>" + err.string();
+  const int rc = std::system(cmd.c_str());
+  EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 2) << rc << read_text(err);
+  EXPECT_NE(read_text(err).find("cost"), std::string::npos) << read_text(err);
+  EXPECT_NE(read_text(err).find("--max-cpu-hours"), std::string::npos) << read_text(err);
+  EXPECT_TRUE(read_text(out).empty());
+  EXPECT_EQ(s.stop(), 0);
+}
