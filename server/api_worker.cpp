@@ -232,7 +232,7 @@ boost::asio::awaitable<Reply> Api::worker_get_checkpoint(Request& req, const std
 
 // Empty if the completion holds up: the summary is a run summary, its parameters reproduce
 // the leased key (with this server's engine version), and the uploaded HDF5 file opens and
-// carries the same summary. Otherwise what is wrong, in words.
+// carries the same summary, field for field. Otherwise what is wrong, in words.
 std::string Api::invalid_result(const std::string& key, const json& summary,
                                 const fs::path& h5) const {
   engine::RunSummary rs;
@@ -250,10 +250,43 @@ std::string Api::invalid_result(const std::string& key, const json& summary,
   } catch (const std::exception&) {
     return "the uploaded HDF5 file is not a readable run file";
   }
-  for (const char* k : {"key", "status", "steps", "strain", "stress", "stress_se", "params"})
-    if (in_file.value(k, json()) != summary.value(k, json()))
-      return std::string("the run file's summary differs from the one sent (") + k + ")";
+  // every field: the classifier and the page read many (contact_time_ratio, nu, ...), and the
+  // summary stored is the one the run file carries, which downloads of it give
+  if (in_file != summary) {
+    std::string differ;
+    if (in_file.is_object())
+      for (auto it = summary.begin(); it != summary.end() && differ.empty(); ++it)
+        if (in_file.value(it.key(), json()) != it.value()) differ = it.key();
+    if (differ.empty() && in_file.is_object())
+      for (auto it = in_file.begin(); it != in_file.end() && differ.empty(); ++it)
+        if (!summary.contains(it.key())) differ = it.key();
+    return "the run file's summary differs from the one sent (" +
+           (differ.empty() ? std::string("not an object") : differ) + ")";
+  }
   return "";
+}
+
+std::optional<CompletionLog::Answer> CompletionLog::answer(const std::string& lease) const {
+  std::lock_guard<std::mutex> l(mu_);
+  const auto it = answers_.find(lease);
+  if (it == answers_.end()) return std::nullopt;
+  return it->second;
+}
+
+bool CompletionLog::begin(const std::string& lease) {
+  std::lock_guard<std::mutex> l(mu_);
+  return in_flight_.insert(lease).second;
+}
+
+void CompletionLog::finish(const std::string& lease, const std::optional<Answer>& final_answer) {
+  std::lock_guard<std::mutex> l(mu_);
+  in_flight_.erase(lease);
+  if (!final_answer || !answers_.emplace(lease, *final_answer).second) return;
+  order_.push_back(lease);
+  while (order_.size() > max_) {
+    answers_.erase(order_.front());
+    order_.pop_front();
+  }
 }
 
 boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {

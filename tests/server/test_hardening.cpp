@@ -170,3 +170,66 @@ TEST(Hardening, RunCostIsEstimatedAndRunsOverTheLimitAreRefused) {
   EXPECT_TRUE(read_text(out).empty());
   EXPECT_EQ(s.stop(), 0);
 }
+
+// Item 6: a completion compared 7 summary fields with the uploaded file's; contact_time_ratio
+// (which the classifier reads) and the rest could be forged with a genuine file, and were
+// stored. Now every field must match, and the summary stored is the file's.
+TEST(Hardening, ForgedSummaryFieldsWithAGenuineFileAreRefused) {
+  Server s("forgedfields");
+  s.start({"--workers", "0", "--retry-backoff", "0"});
+  HttpClient c = s.client();
+  json one = tiny_point(0.5);
+  one.erase("replicas");
+  ASSERT_EQ(c.post("/api/v1/runs", json{{"runs", {one}}}).status, 202);
+  json l = c.post("/api/v1/worker/lease", {{"worker", "A"}}).json();
+  ASSERT_TRUE(l.contains("key")) << l.dump();
+  const std::string key = l["key"];
+  const RealResult result = real_result(l, s.dir());
+  int stored_forged = 0, tried = 0;
+  // fields the classifier and the page read, each forged alone
+  for (const char* f : {"contact_time_ratio", "nu", "coordination", "inertial_number",
+                        "stress_ratio", "granular_temperature"}) {
+    ASSERT_TRUE(result.summary.contains(f)) << f;
+    if (tried > 0) l = c.post("/api/v1/worker/lease", {{"worker", "A"}}).json();
+    ASSERT_EQ(l.value("key", ""), key) << l.dump();
+    const std::string token = l["token"];
+    ++tried;
+    json forged = result.summary;
+    forged[f] = forged[f].get<double>() * 3 + 1;
+    ASSERT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", result.h5,
+                        "application/x-hdf5", {{"X-Lease-Token", token}})
+                  .status,
+              200);
+    const HttpResponse r =
+        c.post("/api/v1/worker/complete", {{"key", key}, {"token", token}, {"summary", forged}});
+    if (r.status == 200) {
+      ++stored_forged;
+      break;  // the run is done with the forgery: nothing more to try
+    }
+    EXPECT_EQ(r.status, 422) << f << ": " << r.body;
+    EXPECT_EQ(r.json().value("error", ""), "invalid_result") << r.body;
+    EXPECT_NE(r.json().value("detail", "").find(f), std::string::npos) << r.body;
+    // give the attempt back, so the run's three attempts last for every field
+    sqlite3* d = nullptr;
+    ASSERT_EQ(sqlite3_open(s.db().c_str(), &d), SQLITE_OK);
+    sqlite3_busy_timeout(d, 5000);
+    sqlite3_exec(d, "UPDATE runs SET attempts = 0, not_before = 0", nullptr, nullptr, nullptr);
+    sqlite3_close(d);
+  }
+  EXPECT_EQ(stored_forged, 0) << "a forged summary was stored";
+  // the honest completion is stored as the file has it
+  if (stored_forged == 0) {
+    l = c.post("/api/v1/worker/lease", {{"worker", "A"}}).json();
+    const std::string token = l["token"];
+    ASSERT_EQ(c.request("PUT", "/api/v1/worker/runs/" + key + "/h5", result.h5,
+                        "application/x-hdf5", {{"X-Lease-Token", token}})
+                  .status,
+              200);
+    const HttpResponse r = c.post("/api/v1/worker/complete",
+                                  {{"key", key}, {"token", token}, {"summary", result.summary}});
+    EXPECT_EQ(r.status, 200) << r.body;
+    const json run = get_json(c, "/api/v1/runs/" + key);
+    EXPECT_EQ(run["summary"]["contact_time_ratio"], result.summary["contact_time_ratio"]);
+  }
+  EXPECT_EQ(s.stop(), 0);
+}
