@@ -1,5 +1,6 @@
 #include "calibrate/dataset.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -127,6 +128,12 @@ Dataset parse_dataset(const std::string& text) {
         if (c.empty()) throw DatasetError(line, "", "empty column name in the header");
         if (!seen.insert(c).second) throw DatasetError(line, c, "column '" + c + "' repeated");
       }
+      const std::size_t covariates = static_cast<std::size_t>(std::count_if(
+          columns.begin(), columns.end(), [](const std::string& c) { return !kColumns.count(c); }));
+      if (covariates > kMaxCovariates)
+        throw DatasetError(line, "",
+                           "the header has " + std::to_string(covariates) +
+                               " covariate columns; at most " + std::to_string(kMaxCovariates));
       for (const char* need : {"shear_rate_s", "tau_xy_pa", "tau_xy_u_pa"})
         if (!seen.count(need))
           throw DatasetError(line, need, std::string("the column header needs '") + need + "'");
@@ -141,6 +148,9 @@ Dataset parse_dataset(const std::string& text) {
         throw DatasetError(line, "material.eps", "material.eps is missing from the header");
       continue;
     }
+    if (d.rows.size() >= kMaxRows)
+      throw DatasetError(line, "rows",
+                         "the data set has more than " + std::to_string(kMaxRows) + " rows");
     if (f.size() != columns.size())
       throw DatasetError(line, "",
                          "row has " + std::to_string(f.size()) + " fields, the header " +

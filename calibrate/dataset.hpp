@@ -2,6 +2,7 @@
 // SI units and the geometry, then one row per measured condition). Pure parsing and checks;
 // errors name the line and the field.
 #pragma once
+#include <cstddef>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -41,6 +42,9 @@ struct Dataset {
   std::vector<MeasuredRow> rows;
 };
 
+// At most kMaxCovariates covariate columns and kMaxRows rows (a covariate's value is kept per
+// row: 1.5 million cells of a 3 MB text once took 220 MB).
+inline constexpr std::size_t kMaxCovariates = 16, kMaxRows = 10000;
 Dataset parse_dataset(const std::string& text);
 Dataset read_dataset(const std::string& path);  // throws DatasetError (line 0) if unreadable
 std::string dataset_to_csv(const Dataset& d);   // writes the same format back

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <set>
+#include <type_traits>
 #include <variant>
 
 #include "engine/param_table.hpp"
@@ -17,7 +18,15 @@ using engine::RunParams;
 using nlohmann::json;
 
 json param_value_json(const engine::ParamValue& v) {
-  return std::visit([](const auto& x) { return json(x); }, v);
+  return std::visit(
+      [](const auto& x) {
+        // -0.0 is 0: one run, one key (its JSON would be "-0.0")
+        if constexpr (std::is_same_v<std::decay_t<decltype(x)>, double>)
+          return json(x == 0 ? 0.0 : x);
+        else
+          return json(x);
+      },
+      v);
 }
 
 json canonical_params(const RunParams& p) {

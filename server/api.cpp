@@ -177,10 +177,15 @@ boost::asio::awaitable<Reply> Api::handle(Request req) {
     code = "queue_full";
     detail = e.what();
   } catch (const json::exception& e) {
+    // nlohmann's words without its tag ("[json.exception.type_error.302] "): what was wrong
     status = 400;
     code = "bad_request";
     field = "body";
-    detail = e.what();
+    std::string what = e.what();
+    if (const auto tag = what.find("] ");
+        what.rfind("[json.exception.", 0) == 0 && tag != std::string::npos)
+      what = what.substr(tag + 2);
+    detail = "a value in the request body has the wrong type or shape: " + what;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "regimemap serve: internal error on %s: %s\n",
                  std::string(req.target()).c_str(), e.what());

@@ -36,8 +36,14 @@ using schema::Store;
 boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
   const json body = parse_body(req);
   const std::string worker = string_field(body, "worker", 200);
-  if (worker.empty() || worker.find_first_of("\r\n\t") != std::string::npos)
-    throw ApiError(400, "invalid_parameter", "worker", "worker must be a non-empty printable id");
+  // an id is logged and shown: no control characters (a newline forges a log line, an escape
+  // sequence rewrites a terminal)
+  if (worker.empty() || std::any_of(worker.begin(), worker.end(), [](char ch) {
+        const auto u = static_cast<unsigned char>(ch);
+        return u < 0x20 || u == 0x7f;
+      }))
+    throw ApiError(400, "invalid_parameter", "worker",
+                   "worker must be a non-empty id without control characters");
   const std::string ev = string_field(body, "engine_version", 200, false);
   if (!ev.empty() && ev != cfg_.engine_version)
     throw ApiError(409, "engine_version_mismatch", "engine_version",

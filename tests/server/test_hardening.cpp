@@ -233,3 +233,78 @@ TEST(Hardening, ForgedSummaryFieldsWithAGenuineFileAreRefused) {
   }
   EXPECT_EQ(s.stop(), 0);
 }
+
+// Item 9, the smaller ones: -0.0 and 0 are one run; no control characters in worker ids; no raw
+// nlohmann text in a 400; a 3 MB CSV costs no more than a few times its size; the OpenAPI entry
+// of /api/v1/maps/{id}/rheology has its get.
+TEST(Hardening, NegativeZeroControlCharactersJsonTextCsvMemoryAndOpenApi) {
+  Server s("smaller");
+  s.start({"--workers", "0"});
+  HttpClient c = s.client();
+  // -0.0 and 0: one key
+  json zero = tiny_point(0.5);
+  zero.erase("replicas");
+  zero["mu"] = 0.0;
+  json negative = zero;
+  negative["mu"] = -0.0;
+  ASSERT_TRUE(std::signbit(negative["mu"].get<double>()));
+  const HttpResponse a = c.post("/api/v1/runs", json{{"runs", {zero}}});
+  const HttpResponse b = c.post("/api/v1/runs", json{{"runs", {negative}}});
+  ASSERT_EQ(a.status, 202) << a.body;
+  ASSERT_EQ(b.status, 202) << b.body;
+  EXPECT_EQ(a.json()["runs"][0]["key"], b.json()["runs"][0]["key"]);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 1);
+  // worker ids: no control characters (log injection)
+  for (const std::string& id : {std::string("w\x1b[2Jx"), std::string("w\nFAKE log line"),
+                                std::string("w\x7f"), std::string("w\0x", 3)}) {
+    const HttpResponse r = c.post("/api/v1/worker/lease", {{"worker", id}});
+    EXPECT_EQ(r.status, 400) << r.body;
+    EXPECT_EQ(r.json().value("field", ""), "worker") << r.body;
+  }
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'running'"), 0);
+  // a value of the wrong type: a 400 in the API's words, not nlohmann's
+  const std::string key(64, 'a'), token(32, 'b');
+  for (const json& body :
+       {json{{"key", key}, {"token", token}, {"summary", {{"key", 5}}}},
+        json{{"key", key}, {"token", token}, {"summary", {{"key", key}, {"status", 3}}}}}) {
+    const HttpResponse r = c.post("/api/v1/worker/complete", body);
+    EXPECT_EQ(r.status, 400) << r.body;
+    EXPECT_EQ(r.body.find("json.exception"), std::string::npos) << r.body;
+  }
+  // a 3 MB data set of 1.5 million covariate cells
+  std::string csv =
+      "material.diameter_m,0.001\nmaterial.density_kg_m3,1000\nmaterial.exponent,1\n"
+      "material.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n"
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa";
+  constexpr int kCovariates = 1000;
+  for (int k = 0; k < kCovariates; ++k) csv += ",covariate_" + std::to_string(100000 + k);
+  csv += "\n";
+  std::string row = "volume,0.59,10,0.2,0.01,0.07,0.004";
+  for (int k = 0; k < kCovariates; ++k) row += ",1";
+  row += "\n";
+  while (csv.size() < 3000000) csv += row;
+  const long hwm0 = proc_status_kb(s.pid(), "VmHWM");
+  HttpClient slow = s.client();
+  slow.set_timeout(60s);
+  const HttpResponse r = slow.post("/api/v1/calibrations", {{"data_csv", csv}});
+  EXPECT_EQ(r.status, 400) << r.body.substr(0, 300);
+  const long grew_mb = (proc_status_kb(s.pid(), "VmHWM") - hwm0) / 1024;
+  std::fprintf(stderr, "3 MB CSV: peak RSS grew by %ld MB\n", grew_mb);
+  EXPECT_LT(grew_mb, 40) << "a 3 MB data set";
+  // the OpenAPI document: every path item's operations are under their methods
+  const json doc = get_json(c, "/api/v1/openapi.json");
+  const std::set<std::string> item_keys = {"get",         "put",     "post",      "delete",
+                                           "patch",       "head",    "options",   "summary",
+                                           "description", "servers", "parameters"};
+  for (auto it = doc["paths"].begin(); it != doc["paths"].end(); ++it) {
+    bool has_method = false;
+    for (auto k = it.value().begin(); k != it.value().end(); ++k) {
+      EXPECT_TRUE(item_keys.count(k.key())) << it.key() << " has " << k.key();
+      has_method = has_method || (k.key() != "summary" && k.key() != "description" &&
+                                  k.key() != "servers" && k.key() != "parameters");
+    }
+    EXPECT_TRUE(has_method) << it.key();
+  }
+  EXPECT_TRUE(doc["paths"]["/api/v1/maps/{id}/rheology"].contains("get"));
+  EXPECT_EQ(s.stop(), 0);
+}
