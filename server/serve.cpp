@@ -57,6 +57,30 @@ std::string hostname() {
   return h;
 }
 
+// Removes the staged uploads (<key>-<token>.<kind>[.<n>.part], Api::staging) whose lease is no
+// longer held; a name of another form is removed once it is a day old. At most 2000 files a
+// call, so a crowded folder cannot hold the DB thread.
+void remove_ended_uploads(schema::Store& s, const fs::path& dir) {
+  std::error_code ec;
+  int seen = 0;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end && seen < 2000;
+       it.increment(ec), ++seen) {
+    const fs::path f = it->path();
+    const std::string name = f.filename().string();
+    std::error_code rm;
+    const bool ours =
+        name.size() > 98 && name[64] == '-' && name[97] == '.' &&
+        valid_run_key(name.substr(0, 64)) &&
+        name.substr(65, 32).find_first_not_of("0123456789abcdef") == std::string::npos;
+    if (ours) {
+      if (!s.lease_valid(name.substr(0, 64), name.substr(65, 32))) fs::remove(f, rm);
+      continue;
+    }
+    const auto age = fs::file_time_type::clock::now() - fs::last_write_time(f, rm);
+    if (!rm && age > std::chrono::hours(24)) fs::remove(f, rm);
+  }
+}
+
 }  // namespace
 
 int run_serve(const ServeOptions& o) {
@@ -66,12 +90,6 @@ int run_serve(const ServeOptions& o) {
   fs::create_directories(fs::path(o.results) / ".staging");
   // local workers' scratch files: none of those workers is alive now
   fs::remove_all(fs::path(o.results) / ".scratch");
-  // uploads of workers that never completed (older than a day) are garbage
-  for (const auto& e : fs::directory_iterator(fs::path(o.results) / ".staging")) {
-    std::error_code ec;
-    const auto age = fs::file_time_type::clock::now() - fs::last_write_time(e.path(), ec);
-    if (!ec && age > std::chrono::hours(24)) fs::remove(e.path(), ec);
-  }
   const int nworkers = o.workers >= 0
                            ? o.workers
                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -98,6 +116,10 @@ int run_serve(const ServeOptions& o) {
   const auto reap_every = std::chrono::milliseconds(
       static_cast<long>(std::clamp(o.lease_seconds * 250.0, 100.0, 1000.0)));
   db.every(reap_every, [](schema::Store& s) { s.reap(); });
+  // staged uploads of leases that have ended (expired, released, failed, completed, cancelled;
+  // a worker or this server killed mid-upload): nothing will complete them
+  const fs::path staging_dir = fs::path(o.results) / ".staging";
+  db.every(reap_every, [staging_dir](schema::Store& s) { remove_ended_uploads(s, staging_dir); });
   // checkpoints of runs that nothing will resume (done, failed for good, cancelled, gone)
   const fs::path checkpoints = fs::path(o.results) / ".checkpoints";
   db.every(std::chrono::seconds(2), [checkpoints](schema::Store& s) {

@@ -234,6 +234,63 @@ TEST(Hardening, ForgedSummaryFieldsWithAGenuineFileAreRefused) {
   EXPECT_EQ(s.stop(), 0);
 }
 
+// Item 8: staged uploads left by a killed worker (or server) were removed only at a restart,
+// and only when a day old. Now they go when their lease ends; a held lease's stay.
+TEST(Hardening, StagedUploadsGoWhenTheirLeaseEnds) {
+  Server s("staging");
+  s.start({"--workers", "0", "--lease-seconds", "2", "--retry-backoff", "600"});
+  HttpClient c = s.client();
+  json runs = json::array();
+  for (int k = 0; k < 2; ++k) {
+    json one = tiny_point(0.5);
+    one.erase("replicas");
+    one["seed"] = 7 + k;
+    runs.push_back(one);
+  }
+  ASSERT_EQ(c.post("/api/v1/runs", json{{"runs", runs}}).status, 202);
+  const json dead = c.post("/api/v1/worker/lease", {{"worker", "killed"}}).json();
+  const json alive = c.post("/api/v1/worker/lease", {{"worker", "honest"}}).json();
+  ASSERT_TRUE(dead.contains("key") && alive.contains("key")) << dead.dump() << alive.dump();
+  const std::string hdf5_magic("\x89HDF\r\n\x1a\nrest", 12);
+  for (const json* l : {&dead, &alive})
+    ASSERT_EQ(c.request("PUT", "/api/v1/worker/runs/" + (*l)["key"].get<std::string>() + "/h5",
+                        hdf5_magic, "application/x-hdf5", {{"X-Lease-Token", (*l)["token"]}})
+                  .status,
+              200);
+  const fs::path staging = s.results() / ".staging";
+  // what a kill mid-upload leaves: a part file of the dead lease
+  const std::string dead_name =
+      dead["key"].get<std::string>() + "-" + dead["token"].get<std::string>();
+  std::ofstream(staging / (dead_name + ".h5.99.part")) << "partial";
+  auto staged = [&](const json& l) {
+    int n = 0;
+    const std::string prefix = l["key"].get<std::string>() + "-" + l["token"].get<std::string>();
+    for (const auto& e : fs::directory_iterator(staging))
+      if (e.path().filename().string().rfind(prefix, 0) == 0) ++n;
+    return n;
+  };
+  EXPECT_EQ(staged(dead), 2);
+  EXPECT_EQ(staged(alive), 1);
+  // the honest worker heartbeats; the killed one's lease expires after 2 s
+  const auto end = std::chrono::steady_clock::now() + 6s;
+  bool dead_gone = false;
+  while (std::chrono::steady_clock::now() < end && !dead_gone) {
+    EXPECT_EQ(c.post("/api/v1/worker/heartbeat", {{"key", alive["key"]}, {"token", alive["token"]}})
+                  .status,
+              200);
+    dead_gone = staged(dead) == 0;
+    std::this_thread::sleep_for(300ms);
+  }
+  EXPECT_TRUE(dead_gone) << "the expired lease's staged files are still there";
+  EXPECT_EQ(staged(alive), 1) << "a held lease's upload was removed";
+  // a lease given back: its upload goes too
+  ASSERT_EQ(
+      c.post("/api/v1/worker/release", {{"key", alive["key"]}, {"token", alive["token"]}}).status,
+      200);
+  EXPECT_TRUE(eventually([&] { return staged(alive) == 0; }, 3));
+  EXPECT_EQ(s.stop(), 0);
+}
+
 // Item 9, the smaller ones: -0.0 and 0 are one run; no control characters in worker ids; no raw
 // nlohmann text in a 400; a 3 MB CSV costs no more than a few times its size; the OpenAPI entry
 // of /api/v1/maps/{id}/rheology has its get.
