@@ -59,6 +59,10 @@ void add_serve_command(CLI::App& app) {
                 "HTTP connections served at once; beyond, 503 and close (default: the descriptor "
                 "limit less 256, at most 16384)")
       ->check(CLI::Range(16, 1 << 20));
+  c->add_option("--allowed-host", o->allowed_hosts,
+                "a name clients may reach the server by, besides its addresses, localhost and "
+                "this host's name (repeatable; \"*\": any name); other Host headers get 403 "
+                "(DNS rebinding)");
   c->add_option("--max-run-cpu-hours", o->max_run_cpu_hours,
                 "refuse a run whose estimated cost (up to its strain limit, at this build's "
                 "measured ns per particle-step) is over this many CPU-hours (422 naming cost)")

@@ -103,6 +103,25 @@ std::optional<StringResponse> Api::precheck(const http::request_header<>& h) con
                    "the only transfer coding accepted is chunked (last); send Content-Length or "
                    "Transfer-Encoding: chunked");
   }
+  // DNS rebinding: a page whose own name now resolves to this server would be same-origin
+  // with it; the Host header says which name the browser used
+  const std::string host(h[http::field::host]);
+  if ((h.version() >= 11 || !host.empty()) && !host_allowed(host, cfg_.allowed_hosts))
+    return error(h.version(), false, 403, "host_not_allowed", "Host",
+                 host.empty() ? "the request has no Host header"
+                              : "this server does not answer to the name '" + host.substr(0, 200) +
+                                    "'; use its address, localhost, or start it with "
+                                    "--allowed-host NAME");
+  // CSRF: a write from a page of another origin (browsers name it; other clients send none)
+  if (h.method() != http::verb::get && h.method() != http::verb::head) {
+    const auto origin = h.find(http::field::origin);
+    const std::string site(h["Sec-Fetch-Site"]);
+    if ((origin != h.end() && !same_origin(std::string(origin->value()), host)) ||
+        (origin == h.end() && (site == "cross-site" || site == "same-site")))
+      return error(h.version(), false, 403, "cross_origin", "Origin",
+                   "writes are taken from this server's own page or from clients that are not "
+                   "browsers, not from a page of another origin");
+  }
   const std::string target(h.target());
   const std::string path = target.substr(0, target.find('?'));
   if (needs_auth(h.method(), path)) {

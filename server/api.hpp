@@ -16,6 +16,7 @@
 #include <string>
 #include <unordered_map>
 #include <variant>
+#include <vector>
 
 #include "server/blocking_pool.hpp"
 #include "server/calibrations.hpp"
@@ -48,6 +49,8 @@ struct ApiConfig {
   std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
   int max_calibrations = 2;                // calibration processes at once
   double max_run_cpu_hours = 24;           // a run estimated over it is refused (422 cost)
+  // names the Host header may carry besides IP literals and localhost ("*": any)
+  std::vector<std::string> allowed_hosts;
 };
 
 // Finished answers never change (a classified point, a done run): their JSON is kept in memory

@@ -1,6 +1,9 @@
 // Request parsing and response building shared by the API's handler files.
 #include "server/api_util.hpp"
 
+#include <boost/asio/ip/address_v4.hpp>
+#include <boost/beast/core/string.hpp>
+#include <cctype>
 #include <map>
 #include <optional>
 
@@ -58,7 +61,53 @@ StringResponse text_response(const Request& req, int status, const std::string& 
 }
 
 json parse_body(const Request& req) {
+  // JSON only: a form or text/plain POST is what a page of another site can send without
+  // asking (CSRF); application/json from a page of another origin needs a CORS preflight,
+  // which this server never grants
+  const std::string type(req[http::field::content_type]);
+  const std::string media = type.substr(0, type.find(';'));
+  std::string bare;
+  for (char ch : media)
+    if (ch != ' ' && ch != '\t')
+      bare += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (bare != "application/json")
+    throw ApiError(415, "unsupported_media_type", "content-type",
+                   "send the body as Content-Type: application/json" +
+                       (type.empty() ? std::string() : " (not " + type.substr(0, 100) + ")"));
   return parse_request_json(req.body());
+}
+
+bool host_allowed(const std::string& host, const std::vector<std::string>& allowed) {
+  if (host.empty()) return false;
+  std::string name = host;
+  if (name.front() == '[') return name.find(']') != std::string::npos;  // an IPv6 literal
+  if (const auto colon = name.rfind(':'); colon != std::string::npos) {
+    const std::string port = name.substr(colon + 1);
+    if (port.empty() || port.find_first_not_of("0123456789") != std::string::npos) return false;
+    name.resize(colon);
+  }
+  for (char& ch : name) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (!name.empty() && name.back() == '.') name.pop_back();
+  boost::system::error_code ec;
+  boost::asio::ip::make_address_v4(name, ec);
+  if (!ec) return true;  // an address: no name to rebind
+  if (name == "localhost" ||
+      (name.size() > 10 && name.compare(name.size() - 10, 10, ".localhost") == 0))
+    return true;  // RFC 6761: browsers resolve it to loopback themselves
+  for (const std::string& a : allowed)
+    if (a == "*" || boost::beast::iequals(a, name)) return true;
+  return false;
+}
+
+bool same_origin(const std::string& origin, const std::string& host) {
+  for (const char* scheme : {"http://", "https://"}) {
+    const std::string s = scheme;
+    if (origin.size() == s.size() + host.size() &&
+        boost::beast::iequals(origin.substr(0, s.size()), s) &&
+        boost::beast::iequals(origin.substr(s.size()), host))
+      return true;
+  }
+  return false;
 }
 
 std::string string_field(const json& j, const char* f, std::size_t max_len, bool required) {

@@ -25,8 +25,14 @@ StringResponse text_response(const Request& req, int status, const std::string& 
                              std::string body);
 std::string dump(const nlohmann::json& j);
 
-// The body as a JSON object (ApiError 400 naming "body").
+// The body as a JSON object: Content-Type application/json (ApiError 415 naming content-type),
+// then JSON (ApiError 400 naming "body").
 nlohmann::json parse_body(const Request& req);
+// The Host header names this server: an IP literal (no name to rebind), localhost (RFC 6761),
+// or one of allowed ("*": any name). DNS rebinding makes a page's own name resolve here.
+bool host_allowed(const std::string& host, const std::vector<std::string>& allowed);
+// An Origin header (scheme://host[:port]) of the page that the Host header names.
+bool same_origin(const std::string& origin, const std::string& host);
 // A string field of at most max_len bytes (ApiError 400 naming it).
 std::string string_field(const nlohmann::json& j, const char* f, std::size_t max_len = 256,
                          bool required = true);

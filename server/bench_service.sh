@@ -11,12 +11,12 @@ pid=$!
 for _ in $(seq 100); do grep -q listening "$dir/out" 2>/dev/null && break; sleep 0.1; done
 url=$(grep -o 'http://[0-9.]*:[0-9]*' "$dir/out")
 point='{"nu":0.55,"kstar":1000,"mu":0.5,"eps":0.7,"particles":100,"max_strain":2,"growth_strain":0.5,"min_blocks":4}'
-curl -s -XPOST "$url/api/v1/points" -d "$point" >/dev/null
+curl -s -XPOST "$url/api/v1/points" -H 'content-type: application/json' -d "$point" >/dev/null
 for _ in $(seq 300); do
-  [[ $(curl -s -o /dev/null -w '%{http_code}' -XPOST "$url/api/v1/points" -d "$point") == 200 ]] && break
+  [[ $(curl -s -o /dev/null -w '%{http_code}' -XPOST "$url/api/v1/points" -H 'content-type: application/json' -d "$point") == 200 ]] && break
   sleep 0.2
 done
 # keep both workers busy: a map of larger runs
-curl -s -XPOST "$url/api/v1/maps" -d '{"nu":[0.5,0.6],"kstar":{"min":1e4,"max":1e6,"count":5},"mu":0.5,"eps":0.7,"particles":2000,"max_strain":50}' >/dev/null
+curl -s -XPOST "$url/api/v1/maps" -H 'content-type: application/json' -d '{"nu":[0.5,0.6],"kstar":{"min":1e4,"max":1e6,"count":5},"mu":0.5,"eps":0.7,"particles":2000,"max_strain":50}' >/dev/null
 sleep 1
 "$build/worker/regimemap_service_load" "$url" "$point" "$secs" "$clients"

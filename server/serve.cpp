@@ -148,6 +148,10 @@ int run_serve(const ServeOptions& o) {
   ac.upload_limit = o.max_upload_mib * 1024 * 1024;
   ac.max_calibrations = o.max_calibrations;
   ac.max_run_cpu_hours = o.max_run_cpu_hours;
+  ac.allowed_hosts = o.allowed_hosts;
+  // this host's own name, short and full (workers on other machines use it)
+  ac.allowed_hosts.push_back(hostname());
+  ac.allowed_hosts.push_back(hostname().substr(0, hostname().find('.')));
 
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;

@@ -1,6 +1,7 @@
 // `regimemap serve`: the HTTP server, its DB thread and its supervised local workers.
 #pragma once
 #include <string>
+#include <vector>
 
 namespace regimemap::server {
 
@@ -32,6 +33,9 @@ struct ServeOptions {
   int max_calibrations = 2;  // calibration processes at once
   // a run estimated over this many CPU-hours is refused (engine/run_cost.hpp)
   double max_run_cpu_hours = 24;
+  // --allowed-host: names clients may reach the server by (besides addresses, localhost and
+  // this host's own name); "*" allows any
+  std::vector<std::string> allowed_hosts;
 };
 
 // Runs until SIGTERM or SIGINT; returns the process exit status.

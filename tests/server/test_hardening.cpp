@@ -365,3 +365,56 @@ TEST(Hardening, NegativeZeroControlCharactersJsonTextCsvMemoryAndOpenApi) {
   EXPECT_TRUE(doc["paths"]["/api/v1/maps/{id}/rheology"].contains("get"));
   EXPECT_EQ(s.stop(), 0);
 }
+
+// Item 7: in the default no-token mode a page of any site could queue work with a text/plain
+// POST (CSRF) or drive the API through DNS rebinding. Now JSON bodies need application/json,
+// writes from another origin are 403, and a Host that is not an address, localhost or an
+// --allowed-host name is 403.
+TEST(Hardening, CrossOriginWritesOtherContentTypesAndRebindingHostsAreRefused) {
+  Server s("csrf");
+  s.start({"--workers", "0", "--allowed-host", "lab.example"});
+  const std::string port = std::to_string(s.port());
+  const std::string body = tiny_point(0.5).dump();
+  auto raw = [&](const std::string& method, const std::string& path, const std::string& host,
+                 const std::string& headers, const std::string& payload) {
+    const std::string req =
+        method + " " + path + " HTTP/1.1\r\nHost: " + host + "\r\nConnection: close\r\n" + headers +
+        "Content-Length: " + std::to_string(payload.size()) + "\r\n\r\n" + payload;
+    const std::string got = raw_exchange(s.port(), req);
+    return got.size() > 12 ? std::stoi(got.substr(9, 3)) : 0;
+  };
+  const std::string self = "127.0.0.1:" + port;
+  // what a page elsewhere can send without a preflight
+  EXPECT_EQ(raw("POST", "/api/v1/points", self, "Content-Type: text/plain\r\n", body), 415);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self,
+                "Content-Type: application/x-www-form-urlencoded\r\n", body),
+            415);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self, "", body), 415);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self,
+                "Content-Type: application/json\r\nOrigin: http://evil.example\r\n", body),
+            403);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self,
+                "Content-Type: application/json\r\nOrigin: null\r\n", body),
+            403);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self,
+                "Content-Type: application/json\r\nSec-Fetch-Site: cross-site\r\n", body),
+            403);
+  // DNS rebinding: evil.example now resolves to 127.0.0.1, the page is same-origin with itself
+  EXPECT_EQ(
+      raw("POST", "/api/v1/points", "evil.example:" + port,
+          "Content-Type: application/json\r\nOrigin: http://evil.example:" + port + "\r\n", body),
+      403);
+  EXPECT_EQ(raw("GET", "/api/v1/maps", "evil.example:" + port, "", ""), 403);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 0) << "a refused write queued runs";
+  // the server's own page, its addresses, localhost and an allowed name are served
+  EXPECT_EQ(raw("GET", "/api/v1/health", "localhost:" + port, "", ""), 200);
+  EXPECT_EQ(raw("GET", "/api/v1/health", "lab.example:" + port, "", ""), 200);
+  EXPECT_EQ(raw("GET", "/api/v1/health", "[::1]:" + port, "", ""), 200);
+  EXPECT_EQ(raw("POST", "/api/v1/points", self,
+                "Content-Type: application/json; charset=utf-8\r\nOrigin: http://" + self +
+                    "\r\nSec-Fetch-Site: same-origin\r\n",
+                body),
+            202);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 3);
+  EXPECT_EQ(s.stop(), 0);
+}

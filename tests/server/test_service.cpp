@@ -1089,9 +1089,10 @@ TEST(Service, TransferCodingOtherThanChunkedIsRefusedAndNothingIsSmuggled) {
   for (const std::string te : {"gzip", "chunked, gzip", "identity"}) {
     const int fd = tcp_connect(s.port());
     ASSERT_GE(fd, 0);
-    const std::string req = "POST /api/v1/points HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: " + te +
-                            "\r\nContent-Type: application/json\r\n\r\n"
-                            "GET /api/v1/health HTTP/1.1\r\nHost: x\r\n\r\n";
+    const std::string req =
+        "POST /api/v1/points HTTP/1.1\r\nHost: 127.0.0.1\r\nTransfer-Encoding: " + te +
+        "\r\nContent-Type: application/json\r\n\r\n"
+        "GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
     ASSERT_EQ(send(fd, req.data(), req.size(), MSG_NOSIGNAL), static_cast<ssize_t>(req.size()));
     const std::string got = read_until_closed(fd);
     close(fd);
@@ -1109,7 +1110,7 @@ TEST(Service, TransferCodingOtherThanChunkedIsRefusedAndNothingIsSmuggled) {
   char size[16];
   std::snprintf(size, sizeof size, "%zx", body.size());
   const std::string req =
-      "POST /api/v1/points HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n"
+      "POST /api/v1/points HTTP/1.1\r\nHost: 127.0.0.1\r\nTransfer-Encoding: chunked\r\n"
       "Content-Type: application/json\r\nConnection: close\r\n\r\n" +
       std::string(size) + "\r\n" + body + "\r\n0\r\n\r\n";
   ASSERT_EQ(send(fd, req.data(), req.size(), MSG_NOSIGNAL), static_cast<ssize_t>(req.size()));
