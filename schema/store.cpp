@@ -825,14 +825,65 @@ std::optional<PointRecord> Store::classified_point(const std::string& key) {
 }
 
 long long Store::create_map(const MapSpec& spec) {
+  const double started = begin_map(spec);
+  for (std::size_t next = 0; next < spec.points.size();)
+    next = add_map_points(spec, next, INFINITY);
+  return finish_map(spec, started);
+}
+
+double Store::begin_map(const MapSpec& spec) {
   Impl& i = *impl_;
   if (spec.points.size() != spec.axis_values.size() * spec.kstar_values.size())
     throw std::invalid_argument("map points do not fill the grid");
-  Impl::Txn t(i);
+  std::set<std::string> keys;
   std::vector<const RunSpec*> runs;
   for (const PointSpec& p : spec.points)
-    for (const RunSpec& r : p.runs) runs.push_back(&r);
-  i.check_capacity(runs);
+    for (const RunSpec& r : p.runs)
+      if (keys.insert(r.key).second) runs.push_back(&r);
+  // room for every run as if each were new: one count; only near the limit each run is looked
+  // up (an exact check of 20,000 runs holds the writer for a tenth of a second)
+  if (i.queued_count() + static_cast<long>(runs.size()) > i.opt.max_queued) {
+    Impl::Txn t(i);
+    i.check_capacity(runs);
+    t.commit();
+  }
+  return i.now();
+}
+
+std::size_t Store::add_map_points(const MapSpec& spec, std::size_t from, double budget_seconds) {
+  Impl& i = *impl_;
+  const auto t0 = std::chrono::steady_clock::now();
+  Impl::Txn t(i);
+  i.defer_refine = true;  // the map does not exist yet; finish_map refines it
+  std::size_t k = from;
+  try {
+    while (k < spec.points.size()) {
+      const PointSpec& p = spec.points[k++];
+      for (const RunSpec& r : p.runs) i.enqueue(r, Priority::map);
+      i.maybe_classify(i.upsert_point(p, false).first);
+      if (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() >=
+          budget_seconds)
+        break;
+    }
+  } catch (...) {
+    i.defer_refine = false;
+    throw;
+  }
+  i.defer_refine = false;
+  t.commit();
+  return k;
+}
+
+long long Store::finish_map(const MapSpec& spec, double started) {
+  Impl& i = *impl_;
+  Impl::Txn t(i);
+  // runs of this map that a map cancelled since it began had taken away
+  std::set<std::string> cancelled;
+  {
+    auto s = i.q("SELECT key FROM runs WHERE status = 'cancelled' AND updated_at >= ?1");
+    s.bind(1, started);
+    while (s.step()) cancelled.insert(s.text(0));
+  }
   i.q("INSERT INTO maps (request, mode, axis, axis_values, kstar_values, created_at) "
       "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
       .bind(1, spec.request_json)
@@ -845,22 +896,22 @@ long long Store::create_map(const MapSpec& spec) {
   const long long map_id = sqlite3_last_insert_rowid(i.db);
   const std::size_t cols = spec.kstar_values.size();
   i.defer_refine = true;  // until the grid is complete
-  for (std::size_t k = 0; k < spec.points.size(); ++k) {
-    const PointSpec& p = spec.points[k];
-    for (const RunSpec& r : p.runs) i.enqueue(r, Priority::map);
-    const long long pid = i.upsert_point(p, false).first;
-    i.q("INSERT INTO map_points (map_id, grid_row, grid_col, point_id) VALUES (?1, ?2, ?3, ?4)")
-        .bind(1, map_id)
-        .bind(2, static_cast<long long>(k / cols))
-        .bind(3, static_cast<long long>(k % cols))
-        .bind(4, pid)
-        .run();
-    try {
-      i.maybe_classify(pid);
-    } catch (...) {
-      i.defer_refine = false;
-      throw;
+  try {
+    for (std::size_t k = 0; k < spec.points.size(); ++k) {
+      const PointSpec& p = spec.points[k];
+      for (const RunSpec& r : p.runs)
+        if (cancelled.count(r.key)) i.enqueue(r, Priority::map);
+      const long long pid = i.upsert_point(p, false).first;
+      i.q("INSERT INTO map_points (map_id, grid_row, grid_col, point_id) VALUES (?1, ?2, ?3, ?4)")
+          .bind(1, map_id)
+          .bind(2, static_cast<long long>(k / cols))
+          .bind(3, static_cast<long long>(k % cols))
+          .bind(4, pid)
+          .run();
     }
+  } catch (...) {
+    i.defer_refine = false;
+    throw;
   }
   i.defer_refine = false;
   i.refine_map(map_id);

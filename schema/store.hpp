@@ -221,6 +221,17 @@ class Store {
   // A read-only look-up for the cache fast path: the point if it exists and is classified.
   std::optional<PointRecord> classified_point(const std::string& key);
   long long create_map(const MapSpec& spec);
+  // The same in steps, each its own short transaction, so that leases, heartbeats and health
+  // go on between them (a 50 x 50 map at 8 replicas is 20,000 runs): begin_map checks the
+  // queue's room for all of it (QueueFull) and returns its start time; add_map_points enqueues
+  // the runs and points of spec.points from `from` on for about `budget` seconds and returns
+  // where it stopped; finish_map (once add_map_points reached the end) records the map and its
+  // grid in one transaction, queues again the map's runs that a cancellation took meanwhile,
+  // and refines it. Until then no map is visible; a server that dies between the steps leaves
+  // queued runs that no map names (they run, like any other).
+  double begin_map(const MapSpec& spec);
+  std::size_t add_map_points(const MapSpec& spec, std::size_t from, double budget_seconds);
+  long long finish_map(const MapSpec& spec, double started);
   std::optional<MapRecord> map(long long id);
   // A page of maps, newest first: ids below `before` (0: from the newest), at most `limit`;
   // with the number of maps in all.

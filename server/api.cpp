@@ -55,10 +55,11 @@ void ResponseCache::put(const std::string& key, std::string body) {
 }
 
 Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
-         DbThread* db_read)
+         DbThread* db_read, DbThread* db_health)
     : cfg_(std::move(c)),
       db_(db),
       db_read_(db_read ? *db_read : db),
+      db_health_(db_health ? *db_health : db),
       metrics_(m),
       workers_alive_(std::move(workers_alive)),
       started_(std::chrono::steady_clock::now()) {

@@ -101,9 +101,11 @@ struct Upload {
 
 class Api {
  public:
-  // db_read: a second connection for the long reads (map pages, whole maps); default db
+  // db_read: a second connection for the long reads (map pages, whole maps); db_health: a third
+  // for health and metrics, so that they answer while the writer commits a map's steps and
+  // the reader loads big maps; both default db
   Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
-      DbThread* db_read = nullptr);
+      DbThread* db_read = nullptr, DbThread* db_health = nullptr);
 
   // After the header: a response to send at once (401, 413) before reading the body, or none.
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
@@ -188,6 +190,7 @@ class Api {
   std::unique_ptr<Calibrations> calibrations_;
   DbThread& db_;
   DbThread& db_read_;
+  DbThread& db_health_;  // health and metrics: a connection nothing else waits on
   Metrics& metrics_;
   std::function<int()> workers_alive_;
   std::chrono::steady_clock::time_point started_;

@@ -1,5 +1,4 @@
-// Maps and rheology sweeps: POST/GET /api/v1/maps, GET/DELETE
-// /api/v1/maps/{id}, /api/v1/rheology.
+// Maps and rheology sweeps: POST/GET /api/v1/maps, GET/DELETE /api/v1/maps/{id}, /api/v1/rheology.
 #include <openssl/crypto.h>
 
 #include <algorithm>
@@ -32,19 +31,27 @@ using schema::Store;
 
 namespace {
 
-// Creates the map (maps and rheology sweeps alike) on the DB thread and reads
-// it back.
-boost::asio::awaitable<std::optional<schema::MapRecord>> create_and_read(DbThread& db,
-                                                                         schema::MapSpec spec) {
-  auto task = db.run([spec = std::move(spec)](Store& s) {
-    const long long id = s.create_map(spec);
-    return s.map(id);
-  });
-  co_return co_await std::move(task);
+// Creates the map (maps and rheology sweeps alike) on the DB thread and reads it back: in
+// steps of at most kMapStepSeconds of the writer's time each, so that the leases, heartbeats
+// and health queued meanwhile go between them (a 50 x 50 map at 8 replicas held the writer
+// for 3.9 s in one transaction).
+constexpr double kMapStepSeconds = 0.002;
+boost::asio::awaitable<std::optional<schema::MapRecord>> create_and_read(
+    DbThread& db, DbThread& db_read, std::shared_ptr<const schema::MapSpec> spec) {
+  auto begin = db.run([spec](Store& s) { return s.begin_map(*spec); });
+  const double started = co_await std::move(begin);
+  for (std::size_t next = 0; next < spec->points.size();) {
+    auto step =
+        db.run([spec, next](Store& s) { return s.add_map_points(*spec, next, kMapStepSeconds); });
+    next = co_await std::move(step);
+  }
+  auto finish = db.run([spec, started](Store& s) { return s.finish_map(*spec, started); });
+  const long long id = co_await std::move(finish);
+  auto read = db_read.run([id](Store& s) { return s.map(id); });  // (WAL: sees the commit)
+  co_return co_await std::move(read);
 }
 
-// Every run of the map's points (a refined map's midpoints come later and are
-// not in it).
+// Every run of the map's points (a refined map's midpoints come later and are not in it).
 json map_cost(const schema::MapSpec& spec, double limit) {
   std::vector<const schema::RunSpec*> runs;
   for (const schema::PointSpec& p : spec.points)
@@ -56,10 +63,15 @@ json map_cost(const schema::MapSpec& spec, double limit) {
 
 boost::asio::awaitable<Reply> Api::post_map(Request& req) {
   const json body = parse_body(req);
-  schema::MapSpec spec = map_from_request(body, cfg_.engine_version, cfg_.map_limits);
-  const std::size_t npoints = spec.points.size();
-  const json cost = map_cost(spec, cfg_.max_run_cpu_hours);
-  auto task3 = create_and_read(db_, std::move(spec));
+  // 20,000 run keys to hash: on the pool, not on a network thread
+  auto build = files_.run([&body, this]() {
+    auto spec = std::make_shared<const schema::MapSpec>(
+        map_from_request(body, cfg_.engine_version, cfg_.map_limits));
+    return std::make_pair(spec, map_cost(*spec, cfg_.max_run_cpu_hours));
+  });
+  const auto [spec, cost] = co_await std::move(build);
+  const std::size_t npoints = spec->points.size();
+  auto task3 = create_and_read(db_, db_read_, spec);
   auto m = co_await std::move(task3);
   json j = {{"id", m->id},           {"status", m->status},       {"points", npoints},
             {"runs", m->runs_total}, {"runs_done", m->runs_done}, {"cost", cost}};
@@ -70,10 +82,14 @@ boost::asio::awaitable<Reply> Api::post_map(Request& req) {
 
 boost::asio::awaitable<Reply> Api::post_rheology(Request& req) {
   const json body = parse_body(req);
-  schema::MapSpec spec = rheology_from_request(body, cfg_.engine_version, cfg_.map_limits);
-  const std::size_t levels = spec.points.size();
-  const json cost = map_cost(spec, cfg_.max_run_cpu_hours);
-  auto task = create_and_read(db_, std::move(spec));
+  auto build = files_.run([&body, this]() {
+    auto spec = std::make_shared<const schema::MapSpec>(
+        rheology_from_request(body, cfg_.engine_version, cfg_.map_limits));
+    return std::make_pair(spec, map_cost(*spec, cfg_.max_run_cpu_hours));
+  });
+  const auto [spec, cost] = co_await std::move(build);
+  const std::size_t levels = spec->points.size();
+  auto task = create_and_read(db_, db_read_, spec);
   auto m = co_await std::move(task);
   const std::string id = std::to_string(m->id);
   json j = {{"id", m->id},
@@ -115,8 +131,8 @@ boost::asio::awaitable<Reply> Api::list_maps(Request& req,
                                              const std::map<std::string, std::string>& q) {
   const long limit = query_count(q, "limit", 50, 1, 500);
   const long long before = q.count("before") ? query_count(q, "before", 0, 1, 999999999) : 0;
-  // on the read connection: a page of big maps takes a while, and the leases,
-  // heartbeats and completions on the writer's thread must not wait for it
+  // on the read connection: a page of big maps takes a while, and the leases, heartbeats and
+  // completions on the writer's thread must not wait for it
   auto task = db_read_.run([limit, before](Store& s) { return s.list_maps(before, limit); });
   auto [total, maps] = co_await std::move(task);
   json list = json::array();

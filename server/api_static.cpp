@@ -61,8 +61,10 @@ Reply Api::calibration_files(Request& req, const std::vector<std::string>& s) {
 // ---- health, metrics, static files ---------------------------------------------------------
 
 boost::asio::awaitable<Reply> Api::health(Request& req) {
-  auto task14 =
-      db_.run([](Store& s) { return std::make_pair(s.run_counts(), s.slurm_task_counts()); });
+  // on a connection of its own: health answers while the writer works (a map's steps and
+  // their commits) and the reader loads big maps, and says whether the database can be read
+  auto task14 = db_health_.run(
+      [](Store& s) { return std::make_pair(s.run_counts(), s.slurm_task_counts()); });
   auto [counts, slurm] = co_await std::move(task14);
   const double up =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
@@ -76,7 +78,7 @@ boost::asio::awaitable<Reply> Api::health(Request& req) {
 }
 
 boost::asio::awaitable<Reply> Api::metrics(Request& req) {
-  auto task15 = db_.run([](Store& s) {
+  auto task15 = db_health_.run([](Store& s) {
     Metrics::Gauges x;
     x.runs_by_state = s.run_counts();
     x.lease_owners = s.active_lease_owners();

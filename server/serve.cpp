@@ -104,6 +104,8 @@ int run_serve(const ServeOptions& o) {
   DbThread db([so]() { return std::make_unique<schema::Store>(so); });
   // a second connection for the long reads (WAL: readers do not wait for the writer)
   DbThread db_read([so]() { return std::make_unique<schema::Store>(so); });
+  // a third for health and metrics, which nothing else waits on
+  DbThread db_health([so]() { return std::make_unique<schema::Store>(so); });
 
   // local workers of an earlier server on this host died with it (PR_SET_PDEATHSIG): give their
   // runs back now instead of waiting for the leases to expire
@@ -156,7 +158,7 @@ int run_serve(const ServeOptions& o) {
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;
   Api api(
-      ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; }, &db_read);
+      ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; }, &db_read, &db_health);
   const asio::ip::tcp::endpoint ep(asio::ip::make_address(o.host),
                                    static_cast<unsigned short>(o.port));
   HttpLimits limits;

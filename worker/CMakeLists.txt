@@ -27,8 +27,12 @@ if(TARGET regimemap_server)
   target_compile_definitions(regimemap_service_tests PRIVATE
     REGIMEMAP_EXE="$<TARGET_FILE:regimemap>")
   add_dependencies(regimemap_service_tests regimemap)
-  gtest_discover_tests(regimemap_service_tests DISCOVERY_TIMEOUT 60
+  # tests named Long* (tens of seconds) are label long instead (a list of labels does not pass
+  # through gtest_discover_tests PROPERTIES): out of the default run and of -L service
+  gtest_discover_tests(regimemap_service_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-*.Long*"
                        PROPERTIES LABELS service TIMEOUT 300)
+  gtest_discover_tests(regimemap_service_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "*.Long*"
+                       PROPERTIES LABELS long TIMEOUT 600)
 
   # Slurm as the executor, on a single-node cluster the tests start (scripts/slurm-local.sh)
   add_executable(regimemap_slurm_tests ${CMAKE_SOURCE_DIR}/tests/server/test_slurm.cpp)

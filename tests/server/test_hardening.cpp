@@ -1,4 +1,6 @@
 // Issue 35: the second audit's attacks, each as a service test that failed before its fix.
+#include <mutex>
+
 #include "service_fixture.hpp"
 
 namespace {
@@ -416,5 +418,126 @@ TEST(Hardening, CrossOriginWritesOtherContentTypesAndRebindingHostsAreRefused) {
                 body),
             202);
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 3);
+  EXPECT_EQ(s.stop(), 0);
+}
+
+// Item 4: a 50 x 50 map at 8 replicas (20,000 runs) held the database writer for 3.9 s; four at
+// once took 18 s, health timed out, and with --lease-seconds 3 an honest worker heartbeating
+// every second lost its lease. Now a map is accepted in bounded transactions.
+TEST(Hardening, LongBigMapsAcceptedAtOnceDelayNeitherHealthNorHeartbeats) {
+  Server s("bigmaps");
+  s.start({"--workers", "0", "--lease-seconds", "3"});
+  HttpClient c = s.client();
+  json one = tiny_point(0.5);
+  one.erase("replicas");
+  ASSERT_EQ(c.post("/api/v1/runs", json{{"runs", {one}}}).status, 202);
+  const json l = c.post("/api/v1/worker/lease", {{"worker", "honest"}}).json();
+  ASSERT_TRUE(l.contains("key")) << l.dump();
+  std::atomic<bool> stop{false};
+  std::atomic<int> lost{0}, beats{0};
+  std::atomic<long> beat_us_max{0};
+  std::thread worker([&] {  // the honest worker: a heartbeat every second
+    HttpClient wc = s.client();
+    wc.set_timeout(30s);
+    while (!stop) {
+      const auto t0 = std::chrono::steady_clock::now();
+      HttpResponse r;
+      try {
+        r = wc.post("/api/v1/worker/heartbeat", {{"key", l["key"]}, {"token", l["token"]}});
+      } catch (const std::exception&) {
+        r.status = 0;
+      }
+      const long us = static_cast<long>(
+          std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+      if (us > beat_us_max) beat_us_max = us;
+      if (r.status == 200)
+        ++beats;
+      else
+        ++lost;
+      std::this_thread::sleep_until(t0 + 1s);
+    }
+  });
+  std::vector<double> health_ms;
+  std::mutex health_mu;
+  std::thread pinger([&] {
+    HttpClient hc = s.client();
+    hc.set_timeout(30s);
+    while (!stop) {
+      const auto t0 = std::chrono::steady_clock::now();
+      int st = 0;
+      try {
+        st = hc.get("/api/v1/health").status;
+      } catch (const std::exception&) {
+      }
+      const double ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      {
+        std::lock_guard<std::mutex> g(health_mu);
+        health_ms.push_back(st == 200 ? ms : 1e9);
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+  });
+  std::this_thread::sleep_for(500ms);
+  std::vector<double> idle_ms;
+  {
+    std::lock_guard<std::mutex> g(health_mu);
+    idle_ms = health_ms;  // before the maps: what this machine's load alone costs
+    health_ms.clear();
+  }
+  std::sort(idle_ms.begin(), idle_ms.end());
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> posters;
+  std::atomic<int> accepted{0};
+  for (int m = 0; m < 4; ++m)
+    posters.emplace_back([&, m] {
+      json nu = json::array();
+      for (int i = 0; i < 50; ++i) nu.push_back(0.30 + 0.006 * i);
+      const json req = {{"nu", nu},
+                        {"kstar", {{"min", 1e3}, {"max", 1e6}, {"count", 50}}},
+                        {"mu", 0.1 + 0.05 * m},
+                        {"eps", 0.7},
+                        {"particles", 100},
+                        {"max_strain", 2},
+                        {"replicas", 8}};
+      HttpClient pc = s.client();
+      pc.set_timeout(300s);
+      const HttpResponse r = pc.post("/api/v1/maps", req);
+      EXPECT_EQ(r.status, 202) << r.body.substr(0, 300);
+      if (r.status == 202) ++accepted;
+    });
+  for (auto& t : posters) t.join();
+  const double accept_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::size_t during = 0;
+  {
+    std::lock_guard<std::mutex> g(health_mu);
+    during = health_ms.size();
+  }
+  std::this_thread::sleep_for(1500ms);  // a heartbeat after the last map
+  stop = true;
+  worker.join();
+  pinger.join();
+  std::vector<double> after(health_ms.begin() + static_cast<long>(during), health_ms.end());
+  std::sort(after.begin(), after.end());
+  health_ms.resize(during);
+  std::sort(health_ms.begin(), health_ms.end());
+  ASSERT_FALSE(health_ms.empty());
+  std::printf("health after the maps, 80,000 runs queued: median %.1f ms\n",
+              after.empty() ? 0.0 : after[after.size() / 2]);
+  const double p95 = health_ms[health_ms.size() * 95 / 100], worst = health_ms.back();
+  std::printf(
+      "4 maps of 20,000 runs accepted in %.1f s; health: %zu requests, median %.1f ms, 95th "
+      "percentile %.1f ms, max %.1f ms (before the maps: median %.1f ms, max %.1f ms); "
+      "heartbeats %d ok (slowest %.0f ms), %d lost; server peak RSS %ld MB\n",
+      accept_s, health_ms.size(), health_ms[health_ms.size() / 2], p95, worst,
+      idle_ms.empty() ? 0.0 : idle_ms[idle_ms.size() / 2], idle_ms.empty() ? 0.0 : idle_ms.back(),
+      beats.load(), beat_us_max.load() / 1000.0, lost.load(),
+      proc_status_kb(s.pid(), "VmHWM") / 1024);
+  EXPECT_EQ(accepted.load(), 4);
+  EXPECT_EQ(lost.load(), 0) << "an honest worker lost its lease";
+  EXPECT_LE(p95, 50.0);
+  EXPECT_LT(worst, 1000.0);
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'queued'"), 80000);
   EXPECT_EQ(s.stop(), 0);
 }
