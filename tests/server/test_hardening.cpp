@@ -161,7 +161,7 @@ TEST(Hardening, RunCostIsEstimatedAndRunsOverTheLimitAreRefused) {
       << "a refused run was queued";
   // the CLI: exit 2, one line naming cost; nothing on stdout
   const fs::path err = s.dir() / "cli.err", out = s.dir() / "cli.out";
-  const std::string cmd = std::string(REGIMEMAP_EXE) +
+  const std::string cmd = "timeout 60 " + std::string(REGIMEMAP_EXE) +
                           " point --mode stress --tstar 1e-7 --kstar 1e18 --law hertz --mu 0.5 "
                           "--eps 0.7 >" +
                           out.string() + " 2>" + err.string();
