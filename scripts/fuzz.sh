@@ -5,7 +5,8 @@
 #   scripts/fuzz.sh [MINUTES]
 # Builds build-fuzz/ with clang (Debian: clang, libfuzzer-14-dev, libomp-dev), seeds the corpus
 # from examples/ and the API's own test bodies, prints executions and any crash; crashing
-# inputs are left in build-fuzz/crashes/. The CTest fuzz_targets_build keeps both building.
+# inputs are left in build-fuzz/crashes/. The CTests fuzz_http_target_build
+# (default run) and fuzz_targets_build (label long) keep them building.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes="${1:-10}"

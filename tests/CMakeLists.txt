@@ -46,11 +46,17 @@ add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract
          $<TARGET_FILE:regimemap> ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(cli_contract PROPERTIES LABELS cli TIMEOUT 600)
 
-# The libFuzzer targets keep building (issue 35; skipped without clang and libFuzzer).
-add_test(NAME fuzz_targets_build COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_build.sh
-         ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
-set_tests_properties(fuzz_targets_build PROPERTIES LABELS "service;fuzz" TIMEOUT 1800
+# The libFuzzer targets keep building (issue 35; skipped without clang and libFuzzer): the HTTP
+# one in the default run (one file), both under label long (the requests target compiles the
+# libraries with the sanitizers: 14 min the first time on 2 busy cores, seconds with ccache).
+add_test(NAME fuzz_http_target_build COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_build.sh
+         ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR} http)
+set_tests_properties(fuzz_http_target_build PROPERTIES LABELS "service;fuzz" TIMEOUT 600
                      SKIP_RETURN_CODE 77)
+add_test(NAME fuzz_targets_build COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_build.sh
+         ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR} all)
+set_tests_properties(fuzz_targets_build PROPERTIES LABELS "fuzz;long" TIMEOUT 3600
+                     SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 
 # Controlled stress (issue 3): one process. Its critical-state check (nu independent of k* at
 # fixed t*) was withdrawn as mis-posed; the critical state is regime/'s rheology_critical_state.

@@ -1,14 +1,20 @@
 #!/usr/bin/env bash
-# CTest fuzz_targets_build: the libFuzzer targets must keep building (scripts/fuzz.sh broke once
-# unseen: clang 14 rejected what GCC took). Configures BUILD_DIR/fuzz with clang and the
-# fuzzer's sanitizers at -O0 (ccache when present, so a rebuild costs only what changed), builds both
-# targets and runs each once over its seeds, the HTTP one also 10 s of fuzzing (issue 35's
-# chunked-trailer attack is a seed). Exit 77 (skipped) without clang++ and libFuzzer
-# (scripts/install-deps.sh --test installs them).
-#   tests/fuzz_build.sh SOURCE_DIR BUILD_DIR
+# CTests fuzz_http_target_build and fuzz_targets_build: the libFuzzer targets must keep building
+# (scripts/fuzz.sh broke once unseen: clang 14 rejected what GCC took). Configures
+# BUILD_DIR/fuzz with clang and the fuzzer's sanitizers at -O0 (ccache when present, so a
+# rebuild costs only what changed), builds WHICH and runs each target once over its seeds, the
+# HTTP one also 10 s of fuzzing (issue 35's chunked-trailer attack is a seed). Exit 77
+# (skipped) without clang++ and libFuzzer (scripts/install-deps.sh --test installs them).
+# WHICH: http (the HTTP target alone, one file: label service) or all (both; the requests
+# target compiles the engine, regime, calibrate, io and the store with the sanitizers, 14 min
+# the first time on 2 busy cores: label long).
+#   tests/fuzz_build.sh SOURCE_DIR BUILD_DIR [http|all]
 set -euo pipefail
 src="$1"
 out="$2/fuzz"
+which="${3:-all}"
+targets=(regimemap_fuzz_http)
+[[ "$which" == all ]] && targets+=(regimemap_fuzz_requests)
 if ! command -v clang++ >/dev/null 2>&1 || ! compgen -G "/usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a" >/dev/null; then
   echo "skipped: clang++ or libFuzzer (libfuzzer-14-dev) missing"
   exit 77
@@ -21,10 +27,11 @@ CC=clang CXX=clang++ cmake -S "$src" -B "$out" -DCMAKE_BUILD_TYPE=None -DCMAKE_C
   -DREGIMEMAP_FUZZ=ON -DREGIMEMAP_NATIVE=OFF "${launcher[@]}" >"$out.configure.log" 2>&1 ||
   { cat "$out.configure.log"; exit 1; }
 jobs="${REGIMEMAP_FUZZ_BUILD_JOBS:-2}"
-cmake --build "$out" -j"$jobs" --target regimemap_fuzz_http regimemap_fuzz_requests 2>&1 |
-  grep -E "error|warning: unused|Error" || true
-test -x "$out/tests/fuzz/regimemap_fuzz_http" && test -x "$out/tests/fuzz/regimemap_fuzz_requests" ||
-  { echo "a fuzz target did not build"; cmake --build "$out" --target regimemap_fuzz_http regimemap_fuzz_requests 2>&1 | tail -40; exit 1; }
+if ! cmake --build "$out" -j"$jobs" --target "${targets[@]}" >"$out.build.log" 2>&1; then
+  echo "a fuzz target did not build:"
+  grep -E "error" -A3 "$out.build.log" | head -60
+  exit 1
+fi
 seeds="$out/seeds"
 rm -rf "$seeds"
 bash "$src/tests/fuzz/http_seeds.sh" "$seeds/http"
@@ -32,7 +39,9 @@ mkdir -p "$seeds/requests" "$seeds/http-new"
 printf '\x00{"mode":"volume","nu":0.55,"kstar":1000,"mu":0.5,"eps":0.7}' >"$seeds/requests/point"
 { printf '\x03'; cat "$src/examples/calibration/data.csv"; } >"$seeds/requests/csv"
 export ASAN_OPTIONS=detect_leaks=1
-"$out/tests/fuzz/regimemap_fuzz_requests" -runs=0 "$seeds/requests" 2>&1 | tail -2
+if [[ "$which" == all ]]; then
+  "$out/tests/fuzz/regimemap_fuzz_requests" -runs=0 "$seeds/requests" 2>&1 | tail -2
+fi
 "$out/tests/fuzz/regimemap_fuzz_http" -max_total_time=10 -max_len=200000 -timeout=10 \
   -artifact_prefix="$out/" "$seeds/http-new" "$seeds/http" 2>&1 | grep -E "DONE|ERROR|SUMMARY|deadly" || true
 "$out/tests/fuzz/regimemap_fuzz_http" -runs=0 "$seeds/http" "$seeds/http-new" >/dev/null 2>&1 ||

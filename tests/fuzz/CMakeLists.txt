@@ -1,7 +1,8 @@
 # libFuzzer targets for what the server parses from strangers: request bodies (JSON, nesting
 # limit, point and map validation) and calibration data (CSV), and the HTTP bytes of a
 # connection as a session reads them (header, body, chunked trailers). scripts/fuzz.sh runs
-# them; the CTest fuzz_targets_build (tests/fuzz_build.sh) builds them whenever clang is there.
+# them; the CTests fuzz_http_target_build and fuzz_targets_build (tests/fuzz_build.sh) build them
+# whenever clang is there.
 # server/requests.cpp is compiled in directly rather than linking the server library: clang 14
 # cannot assemble coroutines (api.cpp, http_server.cpp) with the fuzzer's coverage
 # instrumentation ("Cannot represent a difference across sections"), and the fuzzer needs none.
