@@ -352,7 +352,7 @@ TEST(ParamTable, EveryValueTheEngineRefusesRequestsRefuseNamingTheField) {
   } catch (const engine::ParamError& e) {
     EXPECT_EQ(e.field, "damping");
   }
-  EXPECT_EQ(refused, 62);  // 46 bounds and 16 names
+  EXPECT_EQ(refused, 63);  // 47 bounds (kstar has an upper one, issue 35) and 16 names
 }
 
 // The t* bound is one rule (1.15 overlap_mean_limit^n), stated the same way everywhere.
