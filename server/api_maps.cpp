@@ -71,6 +71,8 @@ boost::asio::awaitable<Reply> Api::post_map(Request& req) {
   });
   const auto [spec, cost] = co_await std::move(build);
   const std::size_t npoints = spec->points.size();
+  if (estimate_only(req))
+    co_return json_ok(req, 200, {{"estimate", true}, {"points", npoints}, {"cost", cost}});
   auto task3 = create_and_read(db_, db_read_, spec);
   auto m = co_await std::move(task3);
   json j = {{"id", m->id},           {"status", m->status},       {"points", npoints},
@@ -89,6 +91,8 @@ boost::asio::awaitable<Reply> Api::post_rheology(Request& req) {
   });
   const auto [spec, cost] = co_await std::move(build);
   const std::size_t levels = spec->points.size();
+  if (estimate_only(req))
+    co_return json_ok(req, 200, {{"estimate", true}, {"levels", levels}, {"cost", cost}});
   auto task = create_and_read(db_, db_read_, spec);
   auto m = co_await std::move(task);
   const std::string id = std::to_string(m->id);

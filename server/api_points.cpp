@@ -34,6 +34,12 @@ using schema::Store;
 boost::asio::awaitable<Reply> Api::post_point(Request& req) {
   const json body = parse_body(req);
   schema::PointSpec spec = point_from_request(body, cfg_.engine_version);
+  if (estimate_only(req)) {
+    std::vector<const schema::RunSpec*> all;
+    for (const schema::RunSpec& r : spec.runs) all.push_back(&r);
+    co_return json_ok(req, 200,
+                      {{"estimate", true}, {"cost", request_cost(all, cfg_.max_run_cpu_hours)}});
+  }
   if (auto hit = cache_.get("pk:" + spec.key)) {  // classified before: no database at all
     ++metrics_.point_cache_hits;
     metrics_.run_cache_hits += static_cast<long>(spec.runs.size());

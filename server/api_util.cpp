@@ -77,6 +77,15 @@ json parse_body(const Request& req) {
   return parse_request_json(req.body());
 }
 
+bool estimate_only(const Request& req) {
+  const std::string target(req.target());
+  const auto q = target.find('?');
+  if (q == std::string::npos) return false;
+  const auto params = parse_query(target.substr(q + 1));
+  const auto it = params.find("estimate");
+  return it != params.end() && (it->second == "1" || it->second == "true");
+}
+
 bool host_allowed(const std::string& host, const std::vector<std::string>& allowed) {
   if (host.empty()) return false;
   std::string name = host;

@@ -49,5 +49,7 @@ std::optional<std::string> percent_decode(const std::string& s);
 // "/a/b" -> {"a", "b"}
 std::vector<std::string> split_path(const std::string& path);
 std::map<std::string, std::string> parse_query(const std::string& q);
+// POST ...?estimate=1: validate and estimate the cost (engine/run_cost.hpp), queue nothing
+bool estimate_only(const Request& req);
 
 }  // namespace regimemap::server

@@ -44,6 +44,8 @@ export const api = {
   maps: () => call("GET", "/api/v1/maps?limit=50"),
   map: (id) => call("GET", `/api/v1/maps/${id}`),
   createMap: (req) => call("POST", "/api/v1/maps", req),
+  estimateMap: (req) => call("POST", "/api/v1/maps?estimate=1", req),
+  estimatePoint: (req) => call("POST", "/api/v1/points?estimate=1", req),
   cancelMap: (id) => call("DELETE", `/api/v1/maps/${id}`),
   point: (id) => call("GET", `/api/v1/points/${id}`),
   createPoint: (req) => call("POST", "/api/v1/points", req),

@@ -105,6 +105,30 @@ export function setupForm(form, { onMap, onPoint }) {
     return b;
   }
 
+  // the cost of what the form asks, before it is sent (the server's estimate; queues nothing)
+  let estimateTimer = null, estimateSeq = 0;
+  function estimate() {
+    clearTimeout(estimateTimer);
+    estimateTimer = setTimeout(async () => {
+      const seq = ++estimateSeq;
+      const out = form.querySelector("#form-estimate");
+      try {
+        const res = kind() === "map" ? await api.estimateMap(body()) : await api.estimatePoint(body());
+        if (seq !== estimateSeq) return;
+        const c = res.cost;
+        out.textContent = `Estimated: ${c.runs} runs, at most ${c.cpu_hours.toPrecision(2)} CPU-hours ` +
+          `(dearest run ${c.max_run_cpu_hours.toPrecision(2)}; limit ${c.limit_run_cpu_hours} a run).`;
+      } catch (err) {
+        if (seq !== estimateSeq) return;
+        // a refusal on cost is worth saying now; other errors show when the form is sent
+        out.textContent = err instanceof ApiError && err.field === "cost" ? err.message : "";
+      }
+    }, 400);
+  }
+  form.addEventListener("input", estimate);
+  form.addEventListener("change", estimate);
+  estimate();
+
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     clearErrors();

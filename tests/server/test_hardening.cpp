@@ -116,8 +116,16 @@ TEST(Hardening, RunCostIsEstimatedAndRunsOverTheLimitAreRefused) {
   Server s("cost");
   s.start({"--workers", "0", "--max-run-cpu-hours", "24"});
   HttpClient c = s.client();
+  // the estimate alone (what the page shows before a request is sent): nothing queued
+  HttpResponse r = c.post("/api/v1/points?estimate=1", tiny_point(0.5));
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.json()["cost"].value("runs", 0), 3) << r.body;
+  r = c.post("/api/v1/maps?estimate=1", tiny_map());
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_GT(r.json()["cost"].value("cpu_hours", 0.0), 0) << r.body;
+  EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs"), 0);
   // a point's 202: the sum of its runs
-  HttpResponse r = c.post("/api/v1/points", tiny_point(0.5));
+  r = c.post("/api/v1/points", tiny_point(0.5));
   ASSERT_EQ(r.status, 202) << r.body;
   const json cost = r.json()["cost"];
   EXPECT_EQ(cost.value("runs", 0), 3) << cost.dump();
