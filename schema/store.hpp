@@ -49,6 +49,8 @@ struct RunSpec {
   std::string params_json;  // canonical parameter JSON
   double kstar = 0;
   std::string role;  // lower | center | upper
+  // its estimated cost at most (engine/run_cost.hpp), for the request's answer; not stored
+  double steps = 0, particle_steps = 0, cpu_hours = 0;
 };
 
 struct PointSpec {
@@ -219,6 +221,17 @@ class Store {
   // A read-only look-up for the cache fast path: the point if it exists and is classified.
   std::optional<PointRecord> classified_point(const std::string& key);
   long long create_map(const MapSpec& spec);
+  // The same in steps, each its own short transaction, so that leases, heartbeats and health
+  // go on between them (a 50 x 50 map at 8 replicas is 20,000 runs): begin_map checks the
+  // queue's room for all of it (QueueFull) and returns its start time; add_map_points enqueues
+  // the runs and points of spec.points from `from` on for about `budget` seconds and returns
+  // where it stopped; finish_map (once add_map_points reached the end) records the map and its
+  // grid in one transaction, queues again the map's runs that a cancellation took meanwhile,
+  // and refines it. Until then no map is visible; a server that dies between the steps leaves
+  // queued runs that no map names (they run, like any other).
+  double begin_map(const MapSpec& spec);
+  std::size_t add_map_points(const MapSpec& spec, std::size_t from, double budget_seconds);
+  long long finish_map(const MapSpec& spec, double started);
   std::optional<MapRecord> map(long long id);
   // A page of maps, newest first: ids below `before` (0: from the newest), at most `limit`;
   // with the number of maps in all.
@@ -243,6 +256,8 @@ class Store {
   std::optional<Lease> lease(const std::string& owner, double lease_seconds = 0,
                              const std::string& engine_version = "");
   bool lease_valid(const std::string& key, const std::string& token);
+  // True if this token's completion is the run's result (done, by that lease).
+  bool completed_by(const std::string& key, const std::string& token);
   Outcome heartbeat(const std::string& key, const std::string& token,
                     const nlohmann::json& progress, double lease_seconds = 0);
   // Records the summary and the run file (h5_path, relative to the results folder) of the lease

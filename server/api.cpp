@@ -55,10 +55,11 @@ void ResponseCache::put(const std::string& key, std::string body) {
 }
 
 Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
-         DbThread* db_read)
+         DbThread* db_read, DbThread* db_health)
     : cfg_(std::move(c)),
       db_(db),
       db_read_(db_read ? *db_read : db),
+      db_health_(db_health ? *db_health : db),
       metrics_(m),
       workers_alive_(std::move(workers_alive)),
       started_(std::chrono::steady_clock::now()) {
@@ -102,6 +103,25 @@ std::optional<StringResponse> Api::precheck(const http::request_header<>& h) con
       return error(h.version(), false, 400, "bad_request", "Transfer-Encoding",
                    "the only transfer coding accepted is chunked (last); send Content-Length or "
                    "Transfer-Encoding: chunked");
+  }
+  // DNS rebinding: a page whose own name now resolves to this server would be same-origin
+  // with it; the Host header says which name the browser used
+  const std::string host(h[http::field::host]);
+  if ((h.version() >= 11 || !host.empty()) && !host_allowed(host, cfg_.allowed_hosts))
+    return error(h.version(), false, 403, "host_not_allowed", "Host",
+                 host.empty() ? "the request has no Host header"
+                              : "this server does not answer to the name '" + host.substr(0, 200) +
+                                    "'; use its address, localhost, or start it with "
+                                    "--allowed-host NAME");
+  // CSRF: a write from a page of another origin (browsers name it; other clients send none)
+  if (h.method() != http::verb::get && h.method() != http::verb::head) {
+    const auto origin = h.find(http::field::origin);
+    const std::string site(h["Sec-Fetch-Site"]);
+    if ((origin != h.end() && !same_origin(std::string(origin->value()), host)) ||
+        (origin == h.end() && (site == "cross-site" || site == "same-site")))
+      return error(h.version(), false, 403, "cross_origin", "Origin",
+                   "writes are taken from this server's own page or from clients that are not "
+                   "browsers, not from a page of another origin");
   }
   const std::string target(h.target());
   const std::string path = target.substr(0, target.find('?'));
@@ -177,10 +197,15 @@ boost::asio::awaitable<Reply> Api::handle(Request req) {
     code = "queue_full";
     detail = e.what();
   } catch (const json::exception& e) {
+    // nlohmann's words without its tag ("[json.exception.type_error.302] "): what was wrong
     status = 400;
     code = "bad_request";
     field = "body";
-    detail = e.what();
+    std::string what = e.what();
+    if (const auto tag = what.find("] ");
+        what.rfind("[json.exception.", 0) == 0 && tag != std::string::npos)
+      what = what.substr(tag + 2);
+    detail = "a value in the request body has the wrong type or shape: " + what;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "regimemap serve: internal error on %s: %s\n",
                  std::string(req.target()).c_str(), e.what());

@@ -4,15 +4,19 @@
 #include <boost/asio/awaitable.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <shared_mutex>
 #include <string>
 #include <unordered_map>
 #include <variant>
+#include <vector>
 
 #include "server/blocking_pool.hpp"
 #include "server/calibrations.hpp"
@@ -44,6 +48,9 @@ struct ApiConfig {
   MapLimits map_limits;
   std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
   int max_calibrations = 2;                // calibration processes at once
+  double max_run_cpu_hours = 24;           // a run estimated over it is refused (422 cost)
+  // names the Host header may carry besides IP literals and localhost ("*": any)
+  std::vector<std::string> allowed_hosts;
 };
 
 // Finished answers never change (a classified point, a done run): their JSON is kept in memory
@@ -60,6 +67,31 @@ class ResponseCache {
   std::size_t max_;
 };
 
+// Completions by lease (run key and token): one at a time, and a repeat (a worker retrying
+// after its client's timeout) answered as the first was, without touching a file. Only final
+// answers are kept (done, invalid result, lease lost, no such run); bounded, oldest first out.
+class CompletionLog {
+ public:
+  struct Answer {
+    int status = 200;
+    nlohmann::json body;
+  };
+  explicit CompletionLog(std::size_t max_entries = 10000) : max_(max_entries) {}
+  // The first answer to this lease's completion, if it is known.
+  std::optional<Answer> answer(const std::string& lease) const;
+  // False if a completion of the lease is in flight; otherwise this caller's now.
+  bool begin(const std::string& lease);
+  // Ends the caller's completion; a final answer is kept for the repeats.
+  void finish(const std::string& lease, const std::optional<Answer>& final_answer);
+
+ private:
+  mutable std::mutex mu_;
+  std::set<std::string> in_flight_;
+  std::unordered_map<std::string, Answer> answers_;
+  std::deque<std::string> order_;
+  std::size_t max_;
+};
+
 // A PUT of a run file by the lease holder, checked on its header (route, key, token, lease)
 // before a byte of the body is read; the body then streams to `part`.
 struct Upload {
@@ -69,9 +101,11 @@ struct Upload {
 
 class Api {
  public:
-  // db_read: a second connection for the long reads (map pages, whole maps); default db
+  // db_read: a second connection for the long reads (map pages, whole maps); db_health: a third
+  // for health and metrics, so that they answer while the writer commits a map's steps and
+  // the reader loads big maps; both default db
   Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_alive,
-      DbThread* db_read = nullptr);
+      DbThread* db_read = nullptr, DbThread* db_health = nullptr);
 
   // After the header: a response to send at once (401, 413) before reading the body, or none.
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
@@ -123,6 +157,10 @@ class Api {
   boost::asio::awaitable<Reply> worker_lease(Request& req);
   boost::asio::awaitable<Reply> worker_heartbeat(Request& req);
   boost::asio::awaitable<Reply> worker_complete(Request& req);
+  // worker_complete's work once the lease is its alone: the answer, or an ApiError
+  boost::asio::awaitable<CompletionLog::Answer> complete_lease(const std::string& key,
+                                                               const std::string& token,
+                                                               const nlohmann::json& summary);
   boost::asio::awaitable<Reply> worker_get_checkpoint(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> store_checkpoint(const Upload& u, unsigned version, bool keep_alive,
                                                  std::uintmax_t bytes);
@@ -152,10 +190,12 @@ class Api {
   std::unique_ptr<Calibrations> calibrations_;
   DbThread& db_;
   DbThread& db_read_;
+  DbThread& db_health_;  // health and metrics: a connection nothing else waits on
   Metrics& metrics_;
   std::function<int()> workers_alive_;
   std::chrono::steady_clock::time_point started_;
   ResponseCache cache_;
+  CompletionLog completions_;
   // file and HDF5 reads of requests; last, so it is joined before the members its work uses
   BlockingPool files_{2};
 };

@@ -2,7 +2,9 @@
 #include <openssl/crypto.h>
 
 #include <algorithm>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/this_coro.hpp>
+#include <boost/asio/use_awaitable.hpp>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -34,8 +36,14 @@ using schema::Store;
 boost::asio::awaitable<Reply> Api::worker_lease(Request& req) {
   const json body = parse_body(req);
   const std::string worker = string_field(body, "worker", 200);
-  if (worker.empty() || worker.find_first_of("\r\n\t") != std::string::npos)
-    throw ApiError(400, "invalid_parameter", "worker", "worker must be a non-empty printable id");
+  // an id is logged and shown: no control characters (a newline forges a log line, an escape
+  // sequence rewrites a terminal)
+  if (worker.empty() || std::any_of(worker.begin(), worker.end(), [](char ch) {
+        const auto u = static_cast<unsigned char>(ch);
+        return u < 0x20 || u == 0x7f;
+      }))
+    throw ApiError(400, "invalid_parameter", "worker",
+                   "worker must be a non-empty id without control characters");
   const std::string ev = string_field(body, "engine_version", 200, false);
   if (!ev.empty() && ev != cfg_.engine_version)
     throw ApiError(409, "engine_version_mismatch", "engine_version",
@@ -230,7 +238,7 @@ boost::asio::awaitable<Reply> Api::worker_get_checkpoint(Request& req, const std
 
 // Empty if the completion holds up: the summary is a run summary, its parameters reproduce
 // the leased key (with this server's engine version), and the uploaded HDF5 file opens and
-// carries the same summary. Otherwise what is wrong, in words.
+// carries the same summary, field for field. Otherwise what is wrong, in words.
 std::string Api::invalid_result(const std::string& key, const json& summary,
                                 const fs::path& h5) const {
   engine::RunSummary rs;
@@ -248,10 +256,43 @@ std::string Api::invalid_result(const std::string& key, const json& summary,
   } catch (const std::exception&) {
     return "the uploaded HDF5 file is not a readable run file";
   }
-  for (const char* k : {"key", "status", "steps", "strain", "stress", "stress_se", "params"})
-    if (in_file.value(k, json()) != summary.value(k, json()))
-      return std::string("the run file's summary differs from the one sent (") + k + ")";
+  // every field: the classifier and the page read many (contact_time_ratio, nu, ...), and the
+  // summary stored is the one the run file carries, which downloads of it give
+  if (in_file != summary) {
+    std::string differ;
+    if (in_file.is_object())
+      for (auto it = summary.begin(); it != summary.end() && differ.empty(); ++it)
+        if (in_file.value(it.key(), json()) != it.value()) differ = it.key();
+    if (differ.empty() && in_file.is_object())
+      for (auto it = in_file.begin(); it != in_file.end() && differ.empty(); ++it)
+        if (!summary.contains(it.key())) differ = it.key();
+    return "the run file's summary differs from the one sent (" +
+           (differ.empty() ? std::string("not an object") : differ) + ")";
+  }
   return "";
+}
+
+std::optional<CompletionLog::Answer> CompletionLog::answer(const std::string& lease) const {
+  std::lock_guard<std::mutex> l(mu_);
+  const auto it = answers_.find(lease);
+  if (it == answers_.end()) return std::nullopt;
+  return it->second;
+}
+
+bool CompletionLog::begin(const std::string& lease) {
+  std::lock_guard<std::mutex> l(mu_);
+  return in_flight_.insert(lease).second;
+}
+
+void CompletionLog::finish(const std::string& lease, const std::optional<Answer>& final_answer) {
+  std::lock_guard<std::mutex> l(mu_);
+  in_flight_.erase(lease);
+  if (!final_answer || !answers_.emplace(lease, *final_answer).second) return;
+  order_.push_back(lease);
+  while (order_.size() > max_) {
+    answers_.erase(order_.front());
+    order_.pop_front();
+  }
 }
 
 boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
@@ -269,6 +310,50 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
     throw ApiError(400, "invalid_parameter", "summary.status",
                    "summary.status must be converged or strain_limit; report failures to "
                    "/api/v1/worker/fail");
+  // A completion is idempotent: one of a lease at a time (a repeat waits for the one in
+  // flight), the first's answer for every repeat. Two at once used to race on the staged
+  // file, and the loser's failed check removed the winner's folder.
+  const std::string lease = key + "/" + token;
+  for (;;) {
+    if (auto first = completions_.answer(lease)) {
+      if (first->status == 200) first->body["duplicate"] = true;
+      co_return json_ok(req, first->status, first->body);
+    }
+    if (completions_.begin(lease)) break;
+    boost::asio::steady_timer wait(co_await boost::asio::this_coro::executor,
+                                   std::chrono::milliseconds(20));
+    co_await wait.async_wait(boost::asio::use_awaitable);
+  }
+  CompletionLog::Answer answer;
+  bool final_answer = true;
+  try {
+    auto task = complete_lease(key, token, summary);
+    answer = co_await std::move(task);
+  } catch (const ApiError& e) {
+    answer.status = e.status;
+    answer.body = {{"error", e.code},
+                   {"field", e.field.empty() ? json(nullptr) : json(e.field)},
+                   {"detail", e.what()}};
+    // a missing upload can still come; every other refusal is this lease's last word
+    final_answer = e.code != "missing_upload";
+  } catch (...) {
+    completions_.finish(lease, std::nullopt);
+    throw;
+  }
+  std::optional<CompletionLog::Answer> kept;
+  if (final_answer) kept = answer;
+  completions_.finish(lease, kept);
+  co_return json_ok(req, answer.status, answer.body);
+}
+
+boost::asio::awaitable<CompletionLog::Answer> Api::complete_lease(const std::string& key,
+                                                                  const std::string& token,
+                                                                  const json& summary) {
+  // Done by this lease already (an earlier try committed; this server may have restarted since,
+  // forgetting its answer): the run's files are its result and nothing here touches them.
+  auto done = db_.run([=](Store& s) { return s.completed_by(key, token); });
+  if (co_await std::move(done))
+    co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", true}}};
   // The files, off the network threads and outside any transaction. The staged upload exists
   // only if this token's holder uploaded it (the upload checks the lease). Before it can become
   // the run's result the claim is checked (a result that does not hold up is a failed attempt,
@@ -287,20 +372,23 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
     Staged st;
     // (in its folder already: an earlier try of this completion moved it, then the server died)
     const fs::path placed = lease_dir / h5_name;
-    const fs::path file = fs::exists(h5) ? h5 : placed;
-    if (!fs::exists(file)) return st;
-    st.invalid = invalid_result(key, summary, file);
     std::error_code ec;
+    const fs::path file = fs::exists(h5, ec) ? h5 : placed;
+    if (!fs::exists(file, ec)) return st;
+    st.invalid = invalid_result(key, summary, file);
     if (!st.invalid.empty()) {
+      // the run is not done by this lease (checked above, and no other completion of it runs):
+      // its folder is no run's result
       fs::remove(h5, ec);
       fs::remove(xdmf, ec);
       fs::remove_all(lease_dir, ec);
       return st;
     }
     if (file == h5) {
-      fs::create_directories(lease_dir);
-      fs::rename(h5, placed);
-      if (fs::exists(xdmf)) fs::rename(xdmf, lease_dir / (h5_name + ".xdmf"));
+      fs::create_directories(lease_dir, ec);
+      fs::rename(h5, placed, ec);
+      if (ec) return st;
+      if (fs::exists(xdmf, ec)) fs::rename(xdmf, lease_dir / (h5_name + ".xdmf"), ec);
     }
     st.present = true;
     return st;
@@ -333,9 +421,9 @@ boost::asio::awaitable<Reply> Api::worker_complete(Request& req) {
   switch (o) {
     case schema::Outcome::ok:
       ++metrics_.completions;
-      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", false}});
+      co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", false}}};
     case schema::Outcome::duplicate:
-      co_return json_ok(req, 200, {{"status", "done"}, {"duplicate", true}});
+      co_return CompletionLog::Answer{200, {{"status", "done"}, {"duplicate", true}}};
     case schema::Outcome::stale:
       ++metrics_.stale_results;
       throw ApiError(409, "lease_lost", "token",

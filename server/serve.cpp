@@ -57,6 +57,30 @@ std::string hostname() {
   return h;
 }
 
+// Removes the staged uploads (<key>-<token>.<kind>[.<n>.part], Api::staging) whose lease is no
+// longer held; a name of another form is removed once it is a day old. At most 2000 files a
+// call, so a crowded folder cannot hold the DB thread.
+void remove_ended_uploads(schema::Store& s, const fs::path& dir) {
+  std::error_code ec;
+  int seen = 0;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end && seen < 2000;
+       it.increment(ec), ++seen) {
+    const fs::path f = it->path();
+    const std::string name = f.filename().string();
+    std::error_code rm;
+    const bool ours =
+        name.size() > 98 && name[64] == '-' && name[97] == '.' &&
+        valid_run_key(name.substr(0, 64)) &&
+        name.substr(65, 32).find_first_not_of("0123456789abcdef") == std::string::npos;
+    if (ours) {
+      if (!s.lease_valid(name.substr(0, 64), name.substr(65, 32))) fs::remove(f, rm);
+      continue;
+    }
+    const auto age = fs::file_time_type::clock::now() - fs::last_write_time(f, rm);
+    if (!rm && age > std::chrono::hours(24)) fs::remove(f, rm);
+  }
+}
+
 }  // namespace
 
 int run_serve(const ServeOptions& o) {
@@ -66,12 +90,6 @@ int run_serve(const ServeOptions& o) {
   fs::create_directories(fs::path(o.results) / ".staging");
   // local workers' scratch files: none of those workers is alive now
   fs::remove_all(fs::path(o.results) / ".scratch");
-  // uploads of workers that never completed (older than a day) are garbage
-  for (const auto& e : fs::directory_iterator(fs::path(o.results) / ".staging")) {
-    std::error_code ec;
-    const auto age = fs::file_time_type::clock::now() - fs::last_write_time(e.path(), ec);
-    if (!ec && age > std::chrono::hours(24)) fs::remove(e.path(), ec);
-  }
   const int nworkers = o.workers >= 0
                            ? o.workers
                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -86,6 +104,8 @@ int run_serve(const ServeOptions& o) {
   DbThread db([so]() { return std::make_unique<schema::Store>(so); });
   // a second connection for the long reads (WAL: readers do not wait for the writer)
   DbThread db_read([so]() { return std::make_unique<schema::Store>(so); });
+  // a third for health and metrics, which nothing else waits on
+  DbThread db_health([so]() { return std::make_unique<schema::Store>(so); });
 
   // local workers of an earlier server on this host died with it (PR_SET_PDEATHSIG): give their
   // runs back now instead of waiting for the leases to expire
@@ -98,6 +118,10 @@ int run_serve(const ServeOptions& o) {
   const auto reap_every = std::chrono::milliseconds(
       static_cast<long>(std::clamp(o.lease_seconds * 250.0, 100.0, 1000.0)));
   db.every(reap_every, [](schema::Store& s) { s.reap(); });
+  // staged uploads of leases that have ended (expired, released, failed, completed, cancelled;
+  // a worker or this server killed mid-upload): nothing will complete them
+  const fs::path staging_dir = fs::path(o.results) / ".staging";
+  db.every(reap_every, [staging_dir](schema::Store& s) { remove_ended_uploads(s, staging_dir); });
   // checkpoints of runs that nothing will resume (done, failed for good, cancelled, gone)
   const fs::path checkpoints = fs::path(o.results) / ".checkpoints";
   db.every(std::chrono::seconds(2), [checkpoints](schema::Store& s) {
@@ -125,11 +149,16 @@ int run_serve(const ServeOptions& o) {
   ac.body_limit = o.max_body_kib * 1024;
   ac.upload_limit = o.max_upload_mib * 1024 * 1024;
   ac.max_calibrations = o.max_calibrations;
+  ac.max_run_cpu_hours = o.max_run_cpu_hours;
+  ac.allowed_hosts = o.allowed_hosts;
+  // this host's own name, short and full (workers on other machines use it)
+  ac.allowed_hosts.push_back(hostname());
+  ac.allowed_hosts.push_back(hostname().substr(0, hostname().find('.')));
 
   auto sup_strand = asio::make_strand(ioc);
   std::unique_ptr<Supervisor> sup;
   Api api(
-      ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; }, &db_read);
+      ac, db, metrics, [&sup]() { return sup ? sup->alive() : 0; }, &db_read, &db_health);
   const asio::ip::tcp::endpoint ep(asio::ip::make_address(o.host),
                                    static_cast<unsigned short>(o.port));
   HttpLimits limits;
@@ -237,9 +266,25 @@ int run_serve(const ServeOptions& o) {
         });
   });
 
+  // An exception out of a handler (a coroutine's are its session's and end only it) leaves
+  // run(): the connection whose operation threw is gone with its frame, the thread serves on.
+  auto network_thread = [&ioc, &metrics]() {
+    for (;;) {
+      try {
+        ioc.run();
+        return;
+      } catch (const std::exception& e) {
+        ++metrics.handler_exceptions;
+        std::fprintf(stderr, "regimemap serve: a connection ended on an exception: %s\n", e.what());
+      } catch (...) {
+        ++metrics.handler_exceptions;
+        std::fprintf(stderr, "regimemap serve: a connection ended on an exception\n");
+      }
+    }
+  };
   std::vector<std::thread> pool;
-  for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back([&ioc]() { ioc.run(); });
-  ioc.run();
+  for (int i = 1; i < std::max(1, o.threads); ++i) pool.emplace_back(network_thread);
+  network_thread();
   for (auto& t : pool) t.join();
   slurm.reset();  // submitted tasks are Slurm's: a restarted server adopts them
   sup.reset();
