@@ -12,6 +12,7 @@
 
 #include "calibrate/effects.hpp"
 #include "engine/run.hpp"
+#include "engine/run_cost.hpp"
 
 namespace regimemap::calibrate {
 
@@ -1202,6 +1203,13 @@ json Calibrator::run() {
       note += "; fitting all " + std::to_string(C) + " candidates would need about " +
               std::to_string(full) + " (--run-budget " + std::to_string(full) +
               "): the screening decides which are fitted";
+    const json cost = calibration_cost(data_, opt_);
+    char cb[160];
+    std::snprintf(cb, sizeof cb,
+                  "; estimated at most %.3g CPU-hours (%.3g per run at the dearest row)",
+                  cost["cpu_hours"].get<double>(), cost["dearest_row_cpu_hours"].get<double>());
+    note += cb;
+    budget["cost_estimate"] = cost;
     budget["plan_note"] = note;
     if (opt_.progress) {
       CalibrationProgress pr;
@@ -1947,6 +1955,23 @@ BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options)
   Calibrator c(data, options);
   c.split_rows();
   return c.needs();
+}
+
+nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& options) {
+  engine::RunCostEstimator estimate;
+  double dearest = 0, mean = 0;
+  for (const MeasuredRow& row : data.rows) {
+    RunParams p = run_settings(options);
+    set_condition(p, data.material, row.mode, row.nu, row.tau0_pa, row.shear_rate);
+    const engine::RunCost c = estimate(p);
+    dearest = std::max(dearest, c.cpu_hours);
+    mean += c.cpu_hours / static_cast<double>(data.rows.size());
+  }
+  return {{"runs", options.run_budget},
+          {"cpu_hours", dearest * static_cast<double>(options.run_budget)},
+          {"mean_row_cpu_hours", mean},
+          {"dearest_row_cpu_hours", dearest},
+          {"ns_per_particle_step", engine::kNsPerParticleStep}};
 }
 
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options) {

@@ -79,6 +79,12 @@ struct BudgetNeeds {
 };
 BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options);
 
+// What the budget's runs cost at most, estimated before any run (engine/run_cost.hpp): every row
+// at the calibration's N and strain limit with the declared properties, the budget's runs at
+// the dearest row's cost (rows raised to more particles cost more, so this is the first
+// estimate, not a bound). JSON {runs, cpu_hours, dearest_row_cpu_hours, ns_per_particle_step}.
+nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& options);
+
 // Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the
 // declared properties cannot be simulated at some row (the message names its line).
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options);

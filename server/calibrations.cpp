@@ -139,6 +139,7 @@ json Calibrations::start(const json& body) {
   }
   // a budget the loop's least does not fit is refused now, with what it would need
   calibrate::BudgetNeeds needs;
+  json cost;
   {
     calibrate::CalibrationOptions o;
     if (!candidates.empty()) {
@@ -148,6 +149,15 @@ json Calibrations::start(const json& body) {
     }
     try {
       needs = calibrate::budget_needs(data, o);
+    } catch (const engine::ParamError& e) {
+      throw ApiError(400, "invalid_data", "data_csv", e.what());
+    }
+    o.particles = static_cast<int>(particles);
+    o.max_strain = max_strain;
+    o.target_se = target_se;
+    o.run_budget = static_cast<std::size_t>(run_budget);
+    try {
+      cost = calibrate::calibration_cost(data, o);  // in the 202: what the budget's runs cost
     } catch (const engine::ParamError& e) {
       throw ApiError(400, "invalid_data", "data_csv", e.what());
     }
@@ -224,6 +234,7 @@ json Calibrations::start(const json& body) {
   return {{"id", id},
           {"status", "running"},
           {"budget", {{"run_budget", run_budget}, {"least", needs.least}, {"full", needs.full}}},
+          {"cost", cost},
           {"links", {{"self", "/api/v1/calibrations/" + id}}}};
 }
 
