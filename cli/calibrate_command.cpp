@@ -73,6 +73,11 @@ void add_calibrate_command(CLI::App& app) {
                 "runs the calibration may take; what the loop does not need buys more packings "
                 "and particles at rows whose packings disagree")
       ->capture_default_str();
+  c->add_option("--max-row-noise", opt->max_row_noise,
+                "the largest stated noise (ln) a row may keep where the simulation's part of it is "
+                "the larger; such rows get more particles, and are set aside where it stays above")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-3, 10.0));
   c->add_option("--max-particles", opt->max_particles,
                 "the most particles a row whose packings stay bistable is raised to")
       ->capture_default_str();

@@ -59,6 +59,12 @@ void add_serve_command(CLI::App& app) {
                 "HTTP connections served at once; beyond, 503 and close (default: the descriptor "
                 "limit less 256, at most 16384)")
       ->check(CLI::Range(16, 1 << 20));
+  c->add_option("--read-timeout", o->read_timeout_seconds,
+                "seconds a request's header may take, and the longest gap between two pieces "
+                "of a body or a response (a slow upload or download goes on while it moves at "
+                "least 8 KiB/s on average)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 3600.0));
   c->add_option("--allowed-host", o->allowed_hosts,
                 "a name clients may reach the server by, besides its addresses, localhost and "
                 "this host's name (repeatable; \"*\": any name); other Host headers get 403 "

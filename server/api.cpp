@@ -347,6 +347,7 @@ boost::asio::awaitable<Reply> Api::openapi(Request& req) {
         cal["target_se"]["default"] = dflt.target_se;
         cal["run_budget"]["default"] = dflt.run_budget;
         cal["max_particles"]["default"] = dflt.max_particles;
+        cal["max_row_noise"]["default"] = dflt.max_row_noise;
         return j.dump(1);
       }
     return std::string("{}");

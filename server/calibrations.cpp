@@ -86,9 +86,9 @@ Calibrations::~Calibrations() {
 
 json Calibrations::start(const json& body) {
   if (!body.is_object()) throw ApiError(400, "bad_request", "body", "body must be a JSON object");
-  static const std::vector<std::string> known = {"data_csv",   "particles",  "seed",
-                                                 "candidates", "max_strain", "target_se",
-                                                 "jobs",       "run_budget", "max_particles"};
+  static const std::vector<std::string> known = {
+      "data_csv",  "particles", "seed",       "candidates",    "max_strain",
+      "target_se", "jobs",      "run_budget", "max_particles", "max_row_noise"};
   for (auto it = body.begin(); it != body.end(); ++it)
     if (std::find(known.begin(), known.end(), it.key()) == known.end())
       throw ApiError(400, "invalid_parameter", it.key(), "unknown field '" + it.key() + "'");
@@ -110,6 +110,7 @@ json Calibrations::start(const json& body) {
   const long long run_budget =
       number_in(body, "run_budget", 1, 100000, static_cast<long long>(dflt.run_budget));
   const long long max_particles = number_in(body, "max_particles", 50, 100000, dflt.max_particles);
+  const double max_row_noise = real_in(body, "max_row_noise", 0, 10, dflt.max_row_noise);
   if (max_particles < particles)
     throw ApiError(400, "invalid_parameter", "max_particles",
                    "max_particles must be >= particles (" + std::to_string(particles) + "), got " +
@@ -215,6 +216,8 @@ json Calibrations::start(const json& body) {
                                    std::to_string(run_budget),
                                    "--max-particles",
                                    std::to_string(max_particles),
+                                   "--max-row-noise",
+                                   std::to_string(max_row_noise),
                                    "--quiet"};
   if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
   ChildSpec spec;

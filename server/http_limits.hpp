@@ -9,7 +9,13 @@ namespace regimemap::server {
 
 struct HttpLimits {
   std::size_t header_limit = 16 * 1024;
-  std::chrono::milliseconds read_timeout{30000};  // a whole request, header to body
+  // a request's header, and the longest gap between two pieces of its body or of a response
+  // (uploads and downloads of run files take minutes on a slow link; a gap is what times out)
+  std::chrono::milliseconds read_timeout{30000};
+  // below this average rate, once read_timeout has passed since a body began, the transfer is
+  // cut: a client trickling a byte per gap cannot hold a connection for the length of a 1 GiB
+  // upload (a 64 KB/s link is 8 times above it)
+  double min_bytes_per_second = 8192;
   std::chrono::milliseconds idle_timeout{60000};  // between keep-alive requests
   int max_requests_per_connection = 100000;
   // Connections served at once. A new connection beyond it closes the one that has waited

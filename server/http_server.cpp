@@ -27,6 +27,65 @@ constexpr auto tuple_awaitable = asio::as_tuple(asio::use_awaitable);
 
 namespace {
 
+// A body read or written piece by piece, the timer restarted for each piece (a gap times out,
+// not the whole transfer), cut when its average rate falls below the limits' minimum once
+// read_timeout has passed: a slow honest link gets through, a trickle does not.
+class Pace {
+ public:
+  Pace(beast::tcp_stream& s, const HttpLimits& l)
+      : stream_(s), limits_(l), t0_(std::chrono::steady_clock::now()) {}
+  // before each piece; false when the transfer so far is too slow
+  bool next(std::size_t moved) {
+    total_ += moved;
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    const double grace = std::chrono::duration<double>(limits_.read_timeout).count();
+    if (el > grace && static_cast<double>(total_) < limits_.min_bytes_per_second * el) return false;
+    stream_.expires_after(limits_.read_timeout);
+    return true;
+  }
+
+ private:
+  beast::tcp_stream& stream_;
+  const HttpLimits& limits_;
+  std::chrono::steady_clock::time_point t0_;
+  std::size_t total_ = 0;
+};
+
+template <class Parser>
+asio::awaitable<std::tuple<beast::error_code, std::size_t>> read_body(beast::tcp_stream& stream,
+                                                                      beast::flat_buffer& buffer,
+                                                                      Parser& parser,
+                                                                      const HttpLimits& limits) {
+  Pace pace(stream, limits);
+  std::size_t total = 0, n = 0;
+  while (!parser.is_done()) {
+    if (!pace.next(n)) co_return std::tuple{beast::error_code(beast::error::timeout), total};
+    beast::error_code ec;
+    std::tie(ec, n) =
+        co_await http::async_read_some(stream, buffer, parser, asio::as_tuple(asio::use_awaitable));
+    total += n;
+    if (ec) co_return std::tuple{ec, total};
+  }
+  co_return std::tuple{beast::error_code{}, total};
+}
+
+template <class Message>
+asio::awaitable<std::tuple<beast::error_code, std::size_t>> write_message(
+    beast::tcp_stream& stream, Message& m, const HttpLimits& limits) {
+  http::serializer<false, typename Message::body_type, typename Message::fields_type> sr{m};
+  Pace pace(stream, limits);
+  std::size_t total = 0, n = 0;
+  while (!sr.is_done()) {
+    if (!pace.next(n)) co_return std::tuple{beast::error_code(beast::error::timeout), total};
+    beast::error_code ec;
+    std::tie(ec, n) =
+        co_await http::async_write_some(stream, sr, asio::as_tuple(asio::use_awaitable));
+    total += n;
+    if (ec) co_return std::tuple{ec, total};
+  }
+  co_return std::tuple{beast::error_code{}, total};
+}
+
 void log_exception(const char* what, std::exception_ptr e) {
   if (!e) return;
   try {
@@ -261,7 +320,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
       fp.body_limit(api_.upload_limit());
       beast::error_code fec;
       fp.get().body().open(u.part.c_str(), beast::file_mode::write, fec);
-      if (!fec) std::tie(fec, n) = co_await http::async_read(stream, buffer, fp, tuple_awaitable);
+      if (!fec) std::tie(fec, n) = co_await read_body(stream, buffer, fp, limits_);
       const bool big = fec == http::error::body_limit;
       if (fec) {
         std::error_code rec;
@@ -288,7 +347,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
           [&](auto& m) {
             m.keep_alive(keep_alive && m.keep_alive());
             eof = m.need_eof();
-            return http::async_write(stream, m, tuple_awaitable);
+            return write_message(stream, m, limits_);
           },
           reply);
       metrics_.observe_request(status, seconds());
@@ -297,7 +356,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
     }
     http::request_parser<http::string_body> p(std::move(hp));
     p.body_limit(api_.body_limit(p.get()));
-    std::tie(ec, n) = co_await http::async_read(stream, buffer, p, tuple_awaitable);
+    std::tie(ec, n) = co_await read_body(stream, buffer, p, limits_);
     if (ec) {
       if (ec == http::error::body_limit || is_parse_error(ec)) {
         const bool big = ec == http::error::body_limit;
@@ -322,7 +381,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
         [&](auto& m) {
           m.keep_alive(keep_alive && m.keep_alive());
           eof = m.need_eof();
-          return http::async_write(stream, m, tuple_awaitable);
+          return write_message(stream, m, limits_);
         },
         reply);
     metrics_.observe_request(status, seconds());

@@ -163,6 +163,8 @@ int run_serve(const ServeOptions& o) {
                                    static_cast<unsigned short>(o.port));
   HttpLimits limits;
   limits.max_connections = o.max_connections;
+  limits.read_timeout =
+      std::chrono::milliseconds(static_cast<long long>(o.read_timeout_seconds * 1000));
   HttpServer http(ioc, ep, api, metrics, limits);
   const auto bound = http.endpoint();
   if (token.empty() && !bound.address().is_loopback())

@@ -29,8 +29,9 @@ struct ServeOptions {
   std::size_t max_body_kib = 64;
   std::size_t max_upload_mib = 1024;
   double shutdown_grace_seconds = 10;
-  int max_connections = 0;   // 0: from the descriptor limit (HttpLimits)
-  int max_calibrations = 2;  // calibration processes at once
+  int max_connections = 0;           // 0: from the descriptor limit (HttpLimits)
+  double read_timeout_seconds = 30;  // a header, and the longest gap in a body (HttpLimits)
+  int max_calibrations = 2;          // calibration processes at once
   // a run estimated over this many CPU-hours is refused (engine/run_cost.hpp)
   double max_run_cpu_hours = 24;
   // --allowed-host: names clients may reach the server by (besides addresses, localhost and

@@ -25,7 +25,7 @@ if(TARGET regimemap_server)
   target_link_libraries(regimemap_service_tests PRIVATE regimemap_server regimemap_http_client
                         regimemap_io GTest::gtest GTest::gtest_main)
   target_compile_definitions(regimemap_service_tests PRIVATE
-    REGIMEMAP_EXE="$<TARGET_FILE:regimemap>")
+    REGIMEMAP_EXE="$<TARGET_FILE:regimemap>" REGIMEMAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(regimemap_service_tests regimemap)
   # tests named Long* (tens of seconds) are label long instead (a list of labels does not pass
   # through gtest_discover_tests PROPERTIES): out of the default run and of -L service

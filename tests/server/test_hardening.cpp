@@ -549,3 +549,105 @@ TEST(Hardening, LongBigMapsAcceptedAtOnceDelayNeitherHealthNorHeartbeats) {
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE status = 'queued'"), 80000);
   EXPECT_EQ(s.stop(), 0);
 }
+
+// Item 5: one 30 s timer covered a whole request, bodies included: a valid 3 MB checkpoint at
+// 64 KB/s was cut at 30.1 s, a 63 MB download to a slow reader at 18.7 MB. Now the timer covers
+// a gap between two pieces, and a transfer is cut only when its average rate falls below
+// 8 KiB/s once the timeout has passed. Here at --read-timeout 2: an 8 s upload at 40 KB/s and
+// an 8 MiB download to a reader taking about 6 s go through; a trickle of a byte every 0.5 s
+// (inside every gap) is cut soon after the 2 s.
+TEST(Hardening, SlowTransfersGoOnWhileTheyMoveAndATrickleIsCut) {
+  Server s("pace");
+  s.start({"--workers", "0", "--read-timeout", "2"});
+  HttpClient c = s.client();
+  ASSERT_EQ(c.post("/api/v1/points", tiny_point(0.5)).status, 202);
+  const json l = c.post("/api/v1/worker/lease",
+                        {{"worker", "W"}, {"engine_version", regimemap::engine::engine_version()}})
+                     .json();
+  const std::string key = l["key"], token = l["token"];
+  auto put_header = [&](std::size_t length) {
+    return "PUT /api/v1/worker/runs/" + key +
+           "/h5 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/x-hdf5\r\n"
+           "X-Lease-Token: " +
+           token + "\r\nContent-Length: " + std::to_string(length) +
+           "\r\nConnection: close\r\n\r\n";
+  };
+  auto send_all = [](int fd, const char* p, std::size_t n) {
+    while (n > 0) {
+      const ssize_t k = send(fd, p, n, MSG_NOSIGNAL);
+      if (k <= 0) return false;
+      p += k, n -= static_cast<std::size_t>(k);
+    }
+    return true;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  auto since = [&](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
+  {  // 320 KiB at 40 KiB/s
+    std::string body(320u << 10, 'y');
+    std::memcpy(body.data(), "\x89HDF\r\n\x1a\n", 8);
+    const int fd = tcp_connect(s.port());
+    ASSERT_GE(fd, 0);
+    const std::string h = put_header(body.size());
+    ASSERT_TRUE(send_all(fd, h.data(), h.size()));
+    bool sent = true;
+    for (std::size_t at = 0; at < body.size() && sent; at += 4096) {
+      sent = send_all(fd, body.data() + at, std::min<std::size_t>(4096, body.size() - at));
+      std::this_thread::sleep_for(100ms);
+    }
+    const std::string got = read_until_closed(fd);
+    close(fd);
+    EXPECT_TRUE(sent) << "the slow upload was cut after " << since(t0) << " s";
+    EXPECT_EQ(got.rfind("HTTP/1.1 200", 0), 0u) << got.substr(0, 300);
+    EXPECT_GT(since(t0), 6.0);
+  }
+  {  // a byte every 0.5 s: inside every gap, far below the rate
+    const auto t1 = std::chrono::steady_clock::now();
+    const int fd = tcp_connect(s.port());
+    ASSERT_GE(fd, 0);
+    const std::string h = put_header(100000);
+    ASSERT_TRUE(send_all(fd, h.data(), h.size()));
+    bool open = true;
+    while (open && since(t1) < 15) {
+      std::this_thread::sleep_for(500ms);
+      open = send_all(fd, "z", 1);
+      char b;
+      if (open && recv(fd, &b, 1, MSG_DONTWAIT) == 0) open = false;  // closed by the server
+    }
+    close(fd);
+    EXPECT_FALSE(open) << "a trickle held the connection for 15 s";
+    EXPECT_LT(since(t1), 8.0);
+  }
+  {  // an 8 MiB file (twice what the kernel's socket buffers hold) read at about 1.3 MB/s
+    const fs::path file = s.results().parent_path() / "web" / "big.bin";
+    fs::create_directories(file.parent_path());
+    std::ofstream(file, std::ios::binary) << std::string(8u << 20, 'b');
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    const int window = 64 << 10;
+    setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &window, sizeof window);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<unsigned short>(s.port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const std::string req = "GET /big.bin HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
+    ASSERT_TRUE(send_all(fd, req.data(), req.size()));
+    const auto t2 = std::chrono::steady_clock::now();
+    std::string got;
+    std::vector<char> b(64 << 10);
+    for (;;) {
+      const ssize_t n = recv(fd, b.data(), b.size(), 0);
+      if (n <= 0) break;
+      got.append(b.data(), static_cast<std::size_t>(n));
+      std::this_thread::sleep_for(50ms);
+    }
+    close(fd);
+    const auto body_at = got.find("\r\n\r\n");
+    ASSERT_NE(body_at, std::string::npos);
+    EXPECT_EQ(got.size() - body_at - 4, 8u << 20)
+        << "the download ended after " << since(t2) << " s: " << got.substr(0, 200);
+    EXPECT_GT(since(t2), 3.0) << "the reader was not slow enough to test the timer";
+  }
+  EXPECT_EQ(c.get("/api/v1/health").status, 200);
+}

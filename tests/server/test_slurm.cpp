@@ -215,7 +215,10 @@ TEST(Slurm, CalibrationRunsAreRunBySlurmTasks) {
                                                              {"particles", 60},
                                                              {"max_strain", 2},
                                                              {"candidates", {"cohesion"}},
-                                                             {"run_budget", 12}});
+                                                             {"run_budget", 12},
+                                                             // two rows at N 60 and strain 2
+                                                             // scatter by ~0.2: kept here
+                                                             {"max_row_noise", 1.0}});
   ASSERT_EQ(r.status, 202) << r.body;
   const std::string id = r.json()["id"];
   const json done = wait_status(c, "/api/v1/calibrations/" + id, {"done", "failed"}, 300);
