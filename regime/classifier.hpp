@@ -53,7 +53,7 @@ namespace regimemap::regime {
 struct Thresholds {
   // Local slope s of ln tau^_yy against ln K^: quasistatic above the first, inertial below the
   // second, elastic-inertial between. Measured (N = 300, linear, mu = 0.5, eps = 0.7, see
-  // regime/README.md): the quasistatic plateau s = -0.04..+0.02 (nu = 0.62, k* >= 1e4; nu = 0.6,
+  // docs/REGIMES.md): the quasistatic plateau s = -0.04..+0.02 (nu = 0.62, k* >= 1e4; nu = 0.6,
   // k* >= 1e5); the intermediate scaling of soft dense flows -0.20..-0.24 (nu = 0.6,
   // k* = 1e2..3e3) and -0.32..-0.61 (nu = 0.58); Bagnold -0.98..-1.03 (nu = 0.5, k* >= 1e4).
   // -0.15 (tau^ changes by less than 30% per decade of K^) sits in the gap between the plateau
