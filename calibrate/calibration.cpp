@@ -1462,14 +1462,12 @@ json Calibrator::run() {
           std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
     e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
   };
-  for (Fit* f : [&] {
-         std::vector<Fit*> v = {&fb};
-         for (Fit& x : fits) v.push_back(&x);
-         return v;
-       }()) {
-    reweigh(f->final, 0.25);
-    reweigh(f->second, 0.5);
-  }
+  auto reweigh_fit = [&](Fit& f) {
+    reweigh(f.final, 0.25);
+    reweigh(f.second, 0.5);
+  };
+  reweigh_fit(fb);
+  for (Fit& f : fits) reweigh_fit(f);
   json bistable_at_fit = json::array();
   {
     const std::vector<Quantity> q = quantities(fit_rows_);

@@ -117,7 +117,8 @@ json Calibrations::start(const json& body) {
                        std::to_string(max_particles));
   const double max_strain = real_in(body, "max_strain", 0, 1e4, dflt.max_strain);
   const double target_se = real_in(body, "target_se", 0, 1, dflt.target_se);
-  std::string candidates;
+  std::string candidates;  // for the process's --candidates
+  std::vector<std::string> chosen;
   if (body.contains("candidates")) {
     const json& c = body["candidates"];
     if (!c.is_array() || c.empty())
@@ -136,6 +137,7 @@ json Calibrations::start(const json& body) {
       }
       if (!candidates.empty()) candidates += ',';
       candidates += n.get<std::string>();
+      chosen.push_back(n.get<std::string>());
     }
   }
   // a budget the loop's least does not fit is refused now, with what it would need
@@ -143,11 +145,7 @@ json Calibrations::start(const json& body) {
   json cost;
   {
     calibrate::CalibrationOptions o;
-    if (!candidates.empty()) {
-      o.candidates.clear();
-      std::stringstream ss(candidates);
-      for (std::string c; std::getline(ss, c, ',');) o.candidates.push_back(c);
-    }
+    if (!chosen.empty()) o.candidates = chosen;
     try {
       needs = calibrate::budget_needs(data, o);
     } catch (const engine::ParamError& e) {
