@@ -805,7 +805,45 @@ class Calibrator {
       }
       return true;
     };
-    for (int it = 0; it < steps; ++it) {
+    // A coarse scan before the local steps (a candidate's fit: mu and the effect): one
+    // evaluation at twice the probe's distance from "off", mu moved along its sensitivity to
+    // keep the mean stress, then the response surface through it, the probe, the start and the
+    // base fit's points. One probe's difference is a noisy slope: on the weak-rolling set the
+    // first Gauss-Newton step from it went to mu_r 0.011 (truth 0.04, probe 0.05), the next
+    // trials were refused on run noise alone (chi2 23 -> 48 at a 1e-2 change of mu) and the fit
+    // ended at 0.020 +- 0.011, rejected at z 1.84. The scan's baseline, twice as long, is the
+    // slope the steps need, and its point stays in the response surface after.
+    int first_step = 0;
+    if (P == 2 && steps >= 2 && probes.size() == 1 && cols[0] == 1 && J.col(1).norm() > 0) {
+      const Parameter& ep = m.params[1];
+      const double h = probes[0][1] - theta0[1];
+      double x = std::clamp(theta0[1] + 2.0 * h, ep.lo, ep.hi);
+      if (std::abs(x - theta0[1]) >= 1.5 * std::abs(h)) {
+        const Eigen::VectorXd jm = J.col(0), jx = J.col(1);
+        const double a = jm.dot(w.asDiagonal() * jm);
+        const Eigen::VectorXd r_at = e0.r + jx * (x - theta0[1]);
+        double dmu = a > 0 ? -jm.dot(w.asDiagonal() * r_at) / a : 0.0;
+        const double mu_step = std::abs(m.params[0].step);
+        dmu = std::clamp(dmu, -2.0 * mu_step, 2.0 * mu_step);  // within the response surface
+        const std::vector<double> th = clamp(m, {theta0[0] + dmu, x});
+        const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+        ++f.iterations;
+        f.trace.push_back({{"theta", th}, {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
+                           {"scan", true}});
+        first_step = 1;
+        if (es.ok) {
+          seen.emplace_back(th, es);
+          if (response_surface()) first_step = 2;
+          if (first_step == steps) {
+            f.stop = "steps used up; ended at the response surface";
+            f.converged = false;
+          }
+        } else {
+          f.note += "scan run failed (" + es.failure + "); ";
+        }
+      }
+    }
+    for (int it = first_step; it < steps; ++it) {
       // the last evaluation goes to the response surface's minimum where it can be fitted
       if (it == steps - 1 && it > 0 && response_surface()) {
         f.stop = last_refused ? "chi2 stopped falling; ended at the response surface"
