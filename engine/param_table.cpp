@@ -83,10 +83,7 @@ std::vector<ParamSpec> build_table() {
       real_param("tstar", &RunParams::tstar, "applied normal stress tau0 d^(2-n) / k_n")
           .range(0, true, INFINITY, false)
           .upper(
-              [](const RunParams& p) {
-                const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
-                return 1.15 * std::pow(p.overlap_mean_limit, n);
-              },
+              [](const RunParams& p) { return 1.15 * overlap_bound_force(p); },
               "1.15 overlap_mean_limit^n")
           .why("the mean overlap (pi t* / (Z nu))^(1/n), Z nu ~ 3.6, must stay inside "
                "overlap_mean_limit; 0.0575 for linear, 0.0129 for hertz at the default limit")

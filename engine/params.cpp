@@ -53,6 +53,11 @@ double law_exponent(const RunParams& p) {
   return fixed > 0 ? fixed : p.exponent;
 }
 
+double overlap_bound_force(const RunParams& p) {
+  const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
+  return std::pow(p.overlap_mean_limit, n);
+}
+
 // The one place the default sub-models of a law are chosen: at n = 1 the Tsuji dashpot and the
 // Mindlin spring reduce to the linear ones, so the linear names are the defaults there.
 std::string damping_name(const RunParams& p) {

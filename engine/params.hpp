@@ -87,6 +87,11 @@ int spatial_sort_threshold(const std::string& spatial_sort);
 // The normal-law exponent a law implies (linear 1, hertz 1.5, power: p.exponent).
 double law_exponent(const RunParams& p);
 
+// A contact's force F / (k_n d^n) at the overlap bound: overlap_mean_limit^n (n = 1 while the law
+// gives none). The one upper bound of every force coefficient whose equilibrium overlap must lie
+// inside the bound (pull-off forces), and, times the packing's factor, of t*.
+double overlap_bound_force(const RunParams& p);
+
 // The damping and tangential sub-models in effect: as given, or the law's default (linear and
 // linear_history for n = 1, tsuji and mindlin otherwise).
 std::string damping_name(const RunParams& p);

@@ -19,10 +19,7 @@ struct CohesionConstant {
                 .unit_of("k_n d^n")
                 .range(0, false, INFINITY, false)
                 .upper(
-                    [](const RunParams& p) {
-                      const double n = law_exponent(p) > 0 ? law_exponent(p) : 1.0;
-                      return std::pow(p.overlap_mean_limit, n);
-                    },
+                    overlap_bound_force,
                     "overlap_mean_limit^n (0.05^n by default)")
                 .why("the adhesive equilibrium overlap (F_c/k_n)^(1/n) must lie inside the "
                      "overlap bound")};
