@@ -201,6 +201,20 @@ class Calibrator {
     return res;
   }
 
+  // Each held-out quantity's log residual and its error at a model's fit: which rows a model
+  // fails to predict (the criterion and the held-out rules see only their sum)
+  json heldout_residuals_json(const Evaluation& h) const {
+    json out = json::array();
+    if (!h.ok) return out;
+    const std::vector<Quantity> q = quantities(heldout_rows_);
+    for (std::size_t k = 0; k < q.size() && static_cast<long>(k) < h.r.size(); ++k)
+      out.push_back({{"line", data_.rows[q[k].row].line},
+                     {"quantity", q[k].what},
+                     {"residual_ln", h.r[k]},
+                     {"sigma_ln", h.sigma[k]}});
+    return out;
+  }
+
   std::vector<Quantity> quantities(const std::vector<std::size_t>& rows) const {
     std::vector<Quantity> q;
     for (std::size_t i : rows) {
@@ -1778,6 +1792,7 @@ json Calibrator::run() {
         {"chi2_heldout", held[k].ok ? json(held[k].chi2) : json(nullptr)},
         {"rms_log_error", rms(f.eval.r)},
         {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
+        {"heldout_residuals", heldout_residuals_json(held[k])},
         {"supported", ic_ok && held_ok},
         {"decided_by", decided},
         {"heldout_ratio_abstained", ratio_abstains},
@@ -1858,7 +1873,8 @@ json Calibrator::run() {
                    {"chi2_two_packings", fb.final.chi2},
                    {"chi2_heldout", hb.ok ? json(hb.chi2) : json(nullptr)},
                    {"rms_log_error", rms(fb.eval.r)},
-                   {"heldout_rms_log_error", hb.ok ? json(rms(hb.r)) : json(nullptr)}};
+                   {"heldout_rms_log_error", hb.ok ? json(rms(hb.r)) : json(nullptr)},
+                   {"heldout_residuals", heldout_residuals_json(hb)}};
   j["rms_log_error_before"] = rms(e0.r);
   j["rms_log_error_after"] = rms(final_fit.eval.r);
   j["heldout_rms_log_error_before"] = h0.ok ? json(rms(h0.r)) : json(nullptr);
