@@ -1,8 +1,5 @@
 #include "server/calibrations.hpp"
 
-#include <signal.h>
-#include <sys/wait.h>
-
 #include <fstream>
 #include <sstream>
 #include <vector>
@@ -10,7 +7,6 @@
 #include "calibrate/calibration.hpp"
 #include "calibrate/dataset.hpp"
 #include "server/requests.hpp"
-#include "server/spawn.hpp"
 
 namespace regimemap::server {
 
@@ -18,13 +14,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 long long number_in(const json& b, const char* f, long long lo, long long hi, long long dflt) {
   if (!b.contains(f)) return dflt;
@@ -49,39 +38,13 @@ double real_in(const json& b, const char* f, double lo, double hi, double dflt) 
 }  // namespace
 
 Calibrations::Calibrations(fs::path dir, std::string exe, int max_running)
-    : dir_(std::move(dir)), exe_(std::move(exe)), max_running_(max_running) {
-  fs::create_directories(dir_);
-}
+    : processes_(std::move(dir), std::move(exe), max_running,
+                 {"calibration", "calibrations", "report.json", "report"}) {}
 
 void Calibrations::set_service(std::string url, std::string token) {
   std::lock_guard<std::mutex> l(mu_);
   service_url_ = std::move(url);
   service_token_ = std::move(token);
-}
-
-void Calibrations::reap() {
-  std::lock_guard<std::mutex> l(mu_);
-  reap_locked();
-}
-
-void Calibrations::reap_locked() {
-  for (auto it = running_.begin(); it != running_.end();) {
-    int st = 0;
-    if (waitpid(it->second, &st, WNOHANG) == it->second) {
-      exit_codes_[it->first] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-      it = running_.erase(it);
-    } else {
-      ++it;
-    }
-  }
-}
-
-Calibrations::~Calibrations() {
-  std::lock_guard<std::mutex> l(mu_);
-  for (auto& [id, pid] : running_) {
-    kill(pid, SIGTERM);
-    waitpid(pid, nullptr, 0);
-  }
 }
 
 json Calibrations::start(const json& body) {
@@ -168,70 +131,54 @@ json Calibrations::start(const json& body) {
                          std::to_string(run_budget) + "; fitting every candidate needs about " +
                          std::to_string(needs.full));
   }
-  std::lock_guard<std::mutex> l(mu_);
-  if (body.contains("jobs") && !service_url_.empty())
+  std::string service_url, service_token;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    service_url = service_url_;
+    service_token = service_token_;
+  }
+  if (body.contains("jobs") && !service_url.empty())
     throw ApiError(400, "invalid_parameter", "jobs",
                    "jobs is not used by this server: a calibration's runs go to its queue and "
                    "its workers run them (serve --workers, remote workers, --slurm)");
-  reap_locked();
-  // each calibration is a process running up to `jobs` simulations: a cap keeps a burst of
-  // requests from taking the machine from the map's workers
-  if (static_cast<int>(running_.size()) >= max_running_)
-    throw ApiError(503, "busy", "",
-                   std::to_string(running_.size()) +
-                       " calibrations are running, the most this server runs at once; retry "
-                       "when one has finished");
-  int next = 1;
-  for (const auto& e : fs::directory_iterator(dir_)) {
-    try {
-      next = std::max(next, std::stoi(e.path().filename().string()) + 1);
-    } catch (const std::exception&) {
-    }
-  }
-  const std::string id = std::to_string(next);
-  const fs::path d = dir_ / id;
-  fs::create_directories(d);
-  std::ofstream(d / "data.csv") << csv;
   json request = body;
   request.erase("data_csv");
-  std::ofstream(d / "request.json") << request.dump(2);
-  std::vector<std::string> args = {exe_,
-                                   "calibrate",
-                                   (d / "data.csv").string(),
-                                   "--out",
-                                   d.string(),
-                                   "--progress-file",
-                                   (d / "progress.json").string(),
-                                   "--particles",
-                                   std::to_string(particles),
-                                   "--seed",
-                                   std::to_string(seed),
-                                   "--max-strain",
-                                   std::to_string(max_strain),
-                                   "--target-se",
-                                   std::to_string(target_se),
-                                   "--run-budget",
-                                   std::to_string(run_budget),
-                                   "--max-particles",
-                                   std::to_string(max_particles),
-                                   "--max-row-noise",
-                                   std::to_string(max_row_noise),
-                                   "--quiet"};
-  if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
-  ChildSpec spec;
-  if (service_url_.empty()) {
-    args.insert(args.end(), {"--jobs", std::to_string(jobs)});
-  } else {
-    args.insert(args.end(), {"--server", service_url_});
-    if (!service_token_.empty()) spec.env.push_back("REGIMEMAP_TOKEN=" + service_token_);
-  }
-  spec.exe = exe_;
-  spec.argv = std::move(args);
-  spec.stdout_path = (d / "stdout.json").string();
-  spec.stderr_path = (d / "stderr.log").string();
-  const pid_t pid = spawn_child(spec);  // dies with the server; the run cache keeps its work
-  if (pid < 0) throw ApiError(503, "unavailable", "", "could not start the calibration process");
-  running_[id] = pid;
+  const std::string id = processes_.start(request, [&](const fs::path& d) {
+    std::ofstream(d / "data.csv") << csv;
+    std::vector<std::string> args = {"regimemap",
+                                     "calibrate",
+                                     (d / "data.csv").string(),
+                                     "--out",
+                                     d.string(),
+                                     "--progress-file",
+                                     (d / "progress.json").string(),
+                                     "--particles",
+                                     std::to_string(particles),
+                                     "--seed",
+                                     std::to_string(seed),
+                                     "--max-strain",
+                                     std::to_string(max_strain),
+                                     "--target-se",
+                                     std::to_string(target_se),
+                                     "--run-budget",
+                                     std::to_string(run_budget),
+                                     "--max-particles",
+                                     std::to_string(max_particles),
+                                     "--max-row-noise",
+                                     std::to_string(max_row_noise),
+                                     "--quiet"};
+    if (!candidates.empty()) args.insert(args.end(), {"--candidates", candidates});
+    ChildSpec spec;
+    if (service_url.empty()) {
+      args.insert(args.end(), {"--jobs", std::to_string(jobs)});
+    } else {
+      args.insert(args.end(), {"--server", service_url});
+      if (!service_token.empty()) spec.env.push_back("REGIMEMAP_TOKEN=" + service_token);
+    }
+    spec.argv = std::move(args);
+    spec.stdout_path = (d / "stdout.json").string();
+    return spec;  // the process dies with the server; the run cache keeps its work
+  });
   return {{"id", id},
           {"status", "running"},
           {"budget", {{"run_budget", run_budget}, {"least", needs.least}, {"full", needs.full}}},
@@ -240,31 +187,9 @@ json Calibrations::start(const json& body) {
 }
 
 std::optional<json> Calibrations::status(const std::string& id) {
-  if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
-  const fs::path d = dir_ / id;
-  if (!fs::is_directory(d)) return std::nullopt;
-  std::lock_guard<std::mutex> l(mu_);
-  reap_locked();
-  json j = {{"id", id}};
-  if (fs::exists(d / "request.json"))
-    j["request"] = json::parse(slurp(d / "request.json"), nullptr, false);
-  if (fs::exists(d / "progress.json"))
-    j["progress"] = json::parse(slurp(d / "progress.json"), nullptr, false);
-  if (running_.count(id)) {
-    j["status"] = "running";
-  } else if (fs::exists(d / "report.json")) {
-    j["status"] = "done";
-    j["report"] = json::parse(slurp(d / "report.json"), nullptr, false);
-    j["links"] = {{"report_md", "/api/v1/calibrations/" + id + "/report.md"}};
-  } else if (exit_codes_.count(id)) {
-    j["status"] = "failed";
-    std::string err = slurp(d / "stderr.log");
-    if (err.size() > 2000) err = err.substr(err.size() - 2000);
-    j["error"] = err;
-    j["exit_code"] = exit_codes_[id];
-  } else {
-    j["status"] = "interrupted";  // started by an earlier server that stopped before it ended
-  }
+  std::optional<json> j = processes_.status(id);
+  if (j && j->value("status", "") == "done")
+    (*j)["links"] = {{"report_md", "/api/v1/calibrations/" + id + "/report.md"}};
   return j;
 }
 

@@ -7,15 +7,15 @@
 // nothing: the directory says what happened, the queue keeps the runs, and a resubmitted
 // calibration finds them done. (Without set_service, before the server listens, the process
 // runs its runs itself, `jobs` at a time, with a cache in its directory.)
+// The process, its directory and its status are server/study_processes.hpp's.
 #pragma once
-#include <sys/types.h>
-
 #include <filesystem>
-#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+
+#include "server/study_processes.hpp"
 
 namespace regimemap::server {
 
@@ -23,8 +23,8 @@ class Calibrations {
  public:
   explicit Calibrations(std::filesystem::path dir, std::string exe = "/proc/self/exe",
                         int max_running = 2);
-  ~Calibrations();  // stops running calibrations (SIGTERM)
-  void reap();      // collects finished processes (no zombies); the server calls it periodically
+  // (destroying it stops running calibrations: SIGTERM)
+  void reap() { processes_.reap(); }  // collects finished processes; the server calls it often
   // Where calibrations send their runs: this server's URL and bearer token.
   void set_service(std::string url, std::string token);
 
@@ -35,14 +35,9 @@ class Calibrations {
   std::optional<nlohmann::json> status(const std::string& id);
 
  private:
-  std::filesystem::path dir_;
-  std::string exe_;
-  int max_running_;
+  StudyProcesses processes_;
   std::string service_url_, service_token_;  // guarded by mu_
   std::mutex mu_;
-  std::map<std::string, pid_t> running_;  // id -> process
-  std::map<std::string, int> exit_codes_;
-  void reap_locked();
 };
 
 }  // namespace regimemap::server
