@@ -9,10 +9,14 @@ add_library(regimemap_calibrate STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/simulated_yield_locus.cpp)
 target_link_libraries(regimemap_calibrate PUBLIC regimemap_regime_runner Eigen3::Eigen)
 
-# `regimemap calibrate` and `regimemap synthesize`
-target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/calibrate_command.cpp
-                                 ${CMAKE_SOURCE_DIR}/cli/yieldlocus_simulate.cpp)
-target_link_libraries(regimemap PRIVATE regimemap_calibrate)
+# `regimemap yieldlocus --simulate`, its settings' table and planning: a library, since the
+# server plans a POST /api/v1/yieldloci request with the same code (server/yield_loci.cpp)
+add_library(regimemap_yieldlocus_simulate STATIC ${CMAKE_SOURCE_DIR}/cli/yieldlocus_simulate.cpp)
+target_link_libraries(regimemap_yieldlocus_simulate PUBLIC regimemap_calibrate CLI11::CLI11)
+
+# `regimemap calibrate`, `regimemap synthesize` and `regimemap yieldlocus`
+target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/calibrate_command.cpp)
+target_link_libraries(regimemap PRIVATE regimemap_calibrate regimemap_yieldlocus_simulate)
 # GCC 12 reports uninitialised lanes inside its own AVX-512 intrinsics when Eigen's small
 # matrix code is built with -march=native; the warning is in the compiler's headers, not here.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/calibration.cpp

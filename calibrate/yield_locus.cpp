@@ -266,6 +266,18 @@ nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y) 
   return j;
 }
 
+nlohmann::json yield_loci_json(const std::vector<YieldLocusPoints>& levels) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const YieldLocusPoints& p : levels) {
+    try {
+      out.push_back(yield_locus_json(p, evaluate_yield_locus(p)));
+    } catch (const std::invalid_argument& e) {
+      throw ExportError(p.line, e.what());
+    }
+  }
+  return out;
+}
+
 Dataset preshear_rows(const std::vector<YieldLocusPoints>& levels, const engine::Material& m,
                       double shear_rate, double rel_uncertainty) {
   if (!(shear_rate > 0)) throw std::invalid_argument("shear-rate must be > 0 [1/s]");

@@ -69,5 +69,9 @@ Dataset preshear_rows(const std::vector<YieldLocusPoints>& levels, const engine:
                       double shear_rate, double rel_uncertainty);
 
 nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y);
+// Every level evaluated, each as yield_locus_json gives it: what `yieldlocus --export` prints
+// and POST /api/v1/yieldloci answers. A level evaluate_yield_locus refuses is an ExportError
+// at its preshear line.
+nlohmann::json yield_loci_json(const std::vector<YieldLocusPoints>& levels);
 
 }  // namespace regimemap::calibrate

@@ -345,14 +345,11 @@ void add_yieldlocus_command(CLI::App& app) {
       std::fprintf(stderr, "yieldlocus: %zu preshear rows written to %s\n", d.rows.size(),
                    to_csv->c_str());
     }
-    nlohmann::json out = {{"file", *file}, {"levels", nlohmann::json::array()}};
-    for (const calibrate::YieldLocusPoints& p : levels) {
-      try {
-        out["levels"].push_back(calibrate::yield_locus_json(p, calibrate::evaluate_yield_locus(p)));
-      } catch (const std::invalid_argument& e) {
-        throw engine::ParamError("export",
-                                 *file + ": line " + std::to_string(p.line) + ": " + e.what());
-      }
+    nlohmann::json out = {{"file", *file}};
+    try {
+      out["levels"] = calibrate::yield_loci_json(levels);
+    } catch (const calibrate::ExportError& e) {
+      throw engine::ParamError("export", *file + ": " + e.what());
     }
     std::cout << out.dump(2) << std::endl;
   });
