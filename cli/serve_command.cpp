@@ -77,6 +77,9 @@ void add_serve_command(CLI::App& app) {
   c->add_option("--max-calibrations", o->max_calibrations,
                 "calibration processes run at once; beyond, 503 (default 2)")
       ->check(CLI::Range(1, 64));
+  c->add_option("--max-yieldloci", o->max_yieldloci,
+                "simulated yield-locus processes run at once; beyond, 503 (default 2)")
+      ->check(CLI::Range(1, 64));
   c->add_option("--shutdown-grace", o->shutdown_grace_seconds,
                 "seconds workers get to stop on SIGTERM before SIGKILL (default 10)")
       ->check(CLI::Range(0.0, 3600.0));

@@ -29,11 +29,13 @@ regimemap_embed(${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp openapi_files
 add_library(regimemap_server STATIC
   api.cpp api_util.cpp views.cpp api_points.cpp api_maps.cpp api_runs.cpp api_worker.cpp
   api_static.cpp classify_point.cpp db_thread.cpp http_server.cpp metrics.cpp requests.cpp serve.cpp
-  supervisor.cpp spawn.cpp slurm.cpp study_processes.cpp calibrations.cpp rheology.cpp
+  supervisor.cpp spawn.cpp slurm.cpp study_processes.cpp calibrations.cpp yield_loci.cpp
+  rheology.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.cpp)
 # io: GET /api/v1/runs/{key}/timeseries reads the run files back (the page plots them)
 target_link_libraries(regimemap_server PUBLIC regimemap_store regimemap_regime regimemap_io
-                      regimemap_calibrate Boost::headers Threads::Threads)
+                      regimemap_calibrate regimemap_yieldlocus_simulate Boost::headers
+                      Threads::Threads)
 target_compile_definitions(regimemap_server PRIVATE
   REGIMEMAP_DEFAULT_WEB_DIR="${CMAKE_SOURCE_DIR}/web")
 

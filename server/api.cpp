@@ -66,10 +66,15 @@ Api::Api(ApiConfig c, DbThread& db, Metrics& m, std::function<int()> workers_ali
   if (!cfg_.calibrations_dir.empty())
     calibrations_ = std::make_unique<Calibrations>(cfg_.calibrations_dir, "/proc/self/exe",
                                                    cfg_.max_calibrations);
+  if (!cfg_.yieldloci_dir.empty())
+    yield_loci_ =
+        std::make_unique<YieldLoci>(cfg_.yieldloci_dir, "/proc/self/exe", cfg_.max_yieldloci,
+                                    cfg_.max_run_cpu_hours, cfg_.engine_version);
 }
 
 void Api::reap_children() {
   if (calibrations_) calibrations_->reap();
+  if (yield_loci_) yield_loci_->reap();
 }
 
 void Api::set_self_url(const std::string& url) {
@@ -152,6 +157,8 @@ std::size_t Api::body_limit(const http::request_header<>& h) const {
     return cfg_.upload_limit;
   if (target.rfind(std::string(kApi) + "calibrations", 0) == 0)  // the data set travels inline
     return std::max<std::size_t>(cfg_.body_limit, 4 * 1024 * 1024);
+  if (target.rfind(std::string(kApi) + "yieldloci", 0) == 0)  // so does a tester's export
+    return std::max<std::size_t>(cfg_.body_limit, 1024 * 1024);
   return cfg_.body_limit;
 }
 
@@ -293,6 +300,10 @@ boost::asio::awaitable<Reply> Api::route(Request& req) {
        {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.calibration(r, s); }}}},
       {{"calibrations", "{}", "{}"},
        {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.calibration(r, s); }}}},
+      {{"yieldloci"},
+       {{V::post, [](Api& a, R& r, const S& s, const Q&) { return a.yield_locus(r, s); }}}},
+      {{"yieldloci", "{}"},
+       {{V::get, [](Api& a, R& r, const S& s, const Q&) { return a.yield_locus(r, s); }}}},
       {{"worker", "lease"},
        {{V::post, [](Api& a, R& r, const S&, const Q&) { return a.worker_lease(r); }}}},
       {{"worker", "heartbeat"},
@@ -352,6 +363,9 @@ boost::asio::awaitable<Reply> Api::openapi(Request& req) {
         cal["run_budget"]["default"] = dflt.run_budget;
         cal["max_particles"]["default"] = dflt.max_particles;
         cal["max_row_noise"]["default"] = dflt.max_row_noise;
+        // the simulated yield locus' settings: the table `yieldlocus --simulate` makes its
+        // flags from (cli/yieldlocus_simulate.cpp), and the run parameters it takes
+        j["components"]["schemas"]["YieldLocusSimulate"] = YieldLoci::simulate_openapi();
         return j.dump(1);
       }
     return std::string("{}");

@@ -23,6 +23,7 @@
 #include "server/db_thread.hpp"
 #include "server/metrics.hpp"
 #include "server/requests.hpp"
+#include "server/yield_loci.hpp"
 
 namespace regimemap::server {
 
@@ -48,6 +49,8 @@ struct ApiConfig {
   MapLimits map_limits;
   std::filesystem::path calibrations_dir;  // one folder per calibration; empty: endpoint off
   int max_calibrations = 2;                // calibration processes at once
+  std::filesystem::path yieldloci_dir;     // one folder per simulated yield locus; empty: off
+  int max_yieldloci = 2;                   // simulated yield-locus processes at once
   double max_run_cpu_hours = 24;           // a run estimated over it is refused (422 cost)
   // names the Host header may carry besides IP literals and localhost ("*": any)
   std::vector<std::string> allowed_hosts;
@@ -109,7 +112,7 @@ class Api {
 
   // After the header: a response to send at once (401, 413) before reading the body, or none.
   std::optional<StringResponse> precheck(const http::request_header<>& h) const;
-  // collects finished calibration processes; the server calls it every second
+  // collects finished calibration and yield-locus processes; the server calls it every second
   void reap_children();
   // The server's own address, once it listens: calibrations send their runs there (its queue).
   void set_self_url(const std::string& url);
@@ -134,12 +137,13 @@ class Api {
  private:
   // The route table (api.cpp); each handler lives in the file of its resource: api_points.cpp,
   // api_maps.cpp (maps and rheology), api_runs.cpp, api_worker.cpp, api_static.cpp (health,
-  // metrics, calibrations, the page's files). Views of the records: views.hpp.
+  // metrics, calibrations, yield loci, the page's files). Views of the records: views.hpp.
   boost::asio::awaitable<Reply> route(Request& req);
   boost::asio::awaitable<Reply> openapi(Request& req);
   boost::asio::awaitable<Reply> post_point(Request& req);
   boost::asio::awaitable<Reply> calibration(Request& req, const std::vector<std::string>& path);
   Reply calibration_files(Request& req, const std::vector<std::string>& path);  // blocking
+  boost::asio::awaitable<Reply> yield_locus(Request& req, const std::vector<std::string>& path);
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> post_map(Request& req);
   boost::asio::awaitable<Reply> post_rheology(Request& req);
@@ -188,6 +192,7 @@ class Api {
 
   ApiConfig cfg_;
   std::unique_ptr<Calibrations> calibrations_;
+  std::unique_ptr<YieldLoci> yield_loci_;
   DbThread& db_;
   DbThread& db_read_;
   DbThread& db_health_;  // health and metrics: a connection nothing else waits on

@@ -1,4 +1,4 @@
-// Health, metrics, the calibrations and the static files of the page.
+// Health, metrics, the calibrations, the yield loci and the static files of the page.
 #include <openssl/crypto.h>
 
 #include <algorithm>
@@ -56,6 +56,23 @@ Reply Api::calibration_files(Request& req, const std::vector<std::string>& s) {
   std::stringstream ss;
   ss << in.rdbuf();
   return text_response(req, 200, f->second, ss.str());
+}
+
+// ---- yield loci (an export evaluated now; a simulated test a process each) ---------------
+
+boost::asio::awaitable<Reply> Api::yield_locus(Request& req, const std::vector<std::string>& s) {
+  // planning a simulated test and spawning it, or reading its directory: off the network threads
+  co_return co_await files_.run([&]() -> Reply {
+    if (!yield_loci_)
+      throw ApiError(404, "not_found", "path", "yield loci are not enabled on this server");
+    if (s.size() == 1) {
+      auto [status, body] = yield_loci_->post(parse_body(req));
+      return json_ok(req, status, body);
+    }
+    auto st = yield_loci_->status(s[1]);
+    if (!st) throw ApiError(404, "not_found", "id", "no yield locus " + s[1]);
+    return json_ok(req, 200, *st);
+  });
 }
 
 // ---- health, metrics, static files ---------------------------------------------------------

@@ -142,6 +142,7 @@ int run_serve(const ServeOptions& o) {
   ApiConfig ac;
   ac.results_dir = o.results;
   ac.calibrations_dir = std::filesystem::path(o.results).parent_path() / "calibrations";
+  ac.yieldloci_dir = std::filesystem::path(o.results).parent_path() / "yieldloci";
   ac.web_dir = o.web.empty() ? default_web_dir() : o.web;
   ac.token = token;
   ac.lease_seconds = o.lease_seconds;
@@ -149,6 +150,7 @@ int run_serve(const ServeOptions& o) {
   ac.body_limit = o.max_body_kib * 1024;
   ac.upload_limit = o.max_upload_mib * 1024 * 1024;
   ac.max_calibrations = o.max_calibrations;
+  ac.max_yieldloci = o.max_yieldloci;
   ac.max_run_cpu_hours = o.max_run_cpu_hours;
   ac.allowed_hosts = o.allowed_hosts;
   // this host's own name, short and full (workers on other machines use it)

@@ -32,6 +32,7 @@ struct ServeOptions {
   int max_connections = 0;           // 0: from the descriptor limit (HttpLimits)
   double read_timeout_seconds = 30;  // a header, and the longest gap in a body (HttpLimits)
   int max_calibrations = 2;          // calibration processes at once
+  int max_yieldloci = 2;             // simulated yield-locus processes at once
   // a run estimated over this many CPU-hours is refused (engine/run_cost.hpp)
   double max_run_cpu_hours = 24;
   // --allowed-host: names clients may reach the server by (besides addresses, localhost and
