@@ -21,7 +21,8 @@ if(TARGET regimemap_server)
     ${CMAKE_SOURCE_DIR}/tests/server/test_store.cpp
     ${CMAKE_SOURCE_DIR}/tests/server/test_requests.cpp
     ${CMAKE_SOURCE_DIR}/tests/server/test_service.cpp
-    ${CMAKE_SOURCE_DIR}/tests/server/test_hardening.cpp)
+    ${CMAKE_SOURCE_DIR}/tests/server/test_hardening.cpp
+    ${CMAKE_SOURCE_DIR}/tests/server/test_yield_loci.cpp)
   target_link_libraries(regimemap_service_tests PRIVATE regimemap_server regimemap_http_client
                         regimemap_io GTest::gtest GTest::gtest_main)
   target_compile_definitions(regimemap_service_tests PRIVATE
