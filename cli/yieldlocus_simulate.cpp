@@ -206,7 +206,9 @@ std::string setting_range_text(const YieldLocusSetting& s) {
 }
 
 bool yieldlocus_takes_run_param(const engine::ParamSpec& s) {
-  return s.in_requests && s.kind != engine::ParamKind::mode;
+  // not the execution's rows (threads): a study's replicas run one thread each, `jobs` at once,
+  // so a request cannot ask for more of the machine than its jobs
+  return s.in_requests && s.kind != engine::ParamKind::mode && s.owner != "execution";
 }
 
 void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o) {

@@ -58,7 +58,7 @@ const std::vector<YieldLocusSetting>& yieldlocus_settings();
 // "(0, 1)", "[1, 1000]", "one of glass_beads, ..."
 std::string setting_range_text(const YieldLocusSetting& s);
 // The run parameters (engine/param_table.hpp) a request may give beside the settings: those of
-// requests but the mode (the protocol's is stress).
+// requests but the mode (the protocol's is stress) and the execution's (threads).
 bool yieldlocus_takes_run_param(const engine::ParamSpec& s);
 
 // The flags (on the yieldlocus subcommand, beside --export).

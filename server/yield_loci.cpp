@@ -99,8 +99,9 @@ json YieldLoci::simulate_openapi() {
           {"additionalProperties", false},
           {"description",
            "The settings of `regimemap yieldlocus --simulate` (the same table makes its flags: "
-           "x-flag) and the run parameters it takes (RunParameters' rows, mode aside: the "
-           "protocol runs in stress mode). In simulation units give tstar and load_ratios; in "
+           "x-flag) and the run parameters it takes (RunParameters' rows but mode, the "
+           "protocol's being stress, and threads: each replica runs on one, jobs at once). In "
+           "simulation units give tstar and load_ratios; in "
            "physical units material, shear_rate, sigma_p_pa and sigma_s_pa or load_ratios. "
            "Unknown fields, and values out of range, are refused with 400 naming the field "
            "(simulate.<name>)"},

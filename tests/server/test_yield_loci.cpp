@@ -176,6 +176,7 @@ TEST(YieldLoci, SettingsAreDescribedOnceAndCheckedBeforeAnythingRuns) {
   EXPECT_EQ(props["load_ratios"]["items"]["maximum"], 1);
   EXPECT_TRUE(props.contains("particles"));  // the run parameters' rows, from their table
   EXPECT_FALSE(props.contains("mode"));
+  EXPECT_FALSE(props.contains("threads"));  // a study's machine share is its jobs
   EXPECT_EQ(props["particles"],
             api["components"]["schemas"]["RunParameters"]["properties"]["particles"]);
 
@@ -202,6 +203,9 @@ TEST(YieldLoci, SettingsAreDescribedOnceAndCheckedBeforeAnythingRuns) {
   sim = cheap_simulate();
   sim["colour"] = "red";
   refused(sim, "simulate.colour", "unknown field");
+  sim = cheap_simulate();
+  sim["threads"] = 1024;
+  refused(sim, "simulate.threads", "unknown field");
   sim = cheap_simulate();
   sim["material"] = "glass-0.5mm";  // physical units need sigma_p_pa
   sim.erase("kstar");
