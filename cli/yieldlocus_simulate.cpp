@@ -440,12 +440,14 @@ std::vector<std::string> yieldlocus_simulate_flags(const nlohmann::json& simulat
       if (x.name == k) s = &x;
     if (s) {
       switch (s->kind) {
-        case Kind::real:
+        case Kind::real:  // an optional one given is in its range too (0 is not "unset")
           if (!v.is_number()) throw wrong("a number in " + setting_range_text(*s));
+          check_in_range(*s, v.get<double>());
           flags.push_back(s->flag + "=" + exact(v.get<double>()));
           break;
         case Kind::integer:
           if (!v.is_number_integer()) throw wrong("an integer in " + setting_range_text(*s));
+          check_in_range(*s, static_cast<double>(v.get<long long>()));
           flags.push_back(s->flag + "=" + std::to_string(v.get<long long>()));
           break;
         case Kind::list: {
@@ -455,6 +457,7 @@ std::vector<std::string> yieldlocus_simulate_flags(const nlohmann::json& simulat
           for (const nlohmann::json& x : v) {
             if (!x.is_number())
               throw wrong("a non-empty array of numbers each in " + setting_range_text(*s));
+            check_in_range(*s, x.get<double>());
             text += (text.empty() ? "" : ",") + exact(x.get<double>());
           }
           flags.push_back(s->flag + "=" + text);
@@ -499,6 +502,14 @@ std::vector<std::string> yieldlocus_simulate_flags(const nlohmann::json& simulat
     }
   }
   return flags;
+}
+
+std::string api_field(const std::string& field) {
+  for (const YieldLocusSetting& s : yieldlocus_settings())
+    if (s.flag == "--" + field) return s.name;
+  for (const engine::ParamSpec& p : engine::param_table())
+    if (engine::flag_of(p) == "--" + field) return p.name;
+  return field;
 }
 
 YieldLocusSimulatePlan plan_from_flags(const std::vector<std::string>& flags) {

@@ -82,6 +82,9 @@ std::vector<std::string> yieldlocus_simulate_flags(const nlohmann::json& simulat
 // The flags parsed and planned exactly as `regimemap yieldlocus --simulate FLAGS` would
 // (quiet): what the server checks before it starts that process.
 YieldLocusSimulatePlan plan_from_flags(const std::vector<std::string>& flags);
+// A field as the API names it: "shear-rate" (a flag's name, as some checks say it) is
+// shear_rate.
+std::string api_field(const std::string& field);
 // The settings' OpenAPI properties (the run parameters' come from schema::run_params_openapi).
 nlohmann::json yieldlocus_settings_openapi();
 

@@ -51,7 +51,7 @@ std::pair<int, json> YieldLoci::post(const json& body) {
     flags = cli::yieldlocus_simulate_flags(body["simulate"]);
     plan = cli::plan_from_flags(flags);
   } catch (const engine::ParamError& e) {
-    const std::string f = e.field == "simulate" ? e.field : "simulate." + e.field;
+    const std::string f = e.field == "simulate" ? e.field : "simulate." + cli::api_field(e.field);
     throw ApiError(400, "invalid_parameter", f, e.what());
   }
   // its cost against this server's limit, as map and point requests are costed

@@ -212,6 +212,14 @@ TEST(YieldLoci, SettingsAreDescribedOnceAndCheckedBeforeAnythingRuns) {
   sim.erase("tstar");
   sim["shear_rate"] = 1;
   refused(sim, "simulate.sigma_p_pa", "sigma-p");
+  sim.erase("shear_rate");  // a check that names it by its flag, named as the API names it
+  sim["sigma_p_pa"] = 1000;
+  refused(sim, "simulate.shear_rate", "shear-rate");
+  sim["shear_rate"] = 0;
+  refused(sim, "simulate.shear_rate", "(0, inf)");
+  sim["shear_rate"] = 1;
+  sim["tstar_sim"] = 0;  // an optional setting given is in its range too
+  refused(sim, "simulate.tstar_sim", "(0, inf)");
   sim["material"] = "cheese";
   refused(sim, "simulate.material", "one of");
 
@@ -283,6 +291,18 @@ TEST(YieldLoci, ASimulatedTestRunsAsItsOwnProcessAndSurvivesARestart) {
                locus["ffc"]["value"].get<double>(), locus["ffc"]["se"].get<double>());
   EXPECT_EQ(done["request"]["simulate"], cheap_simulate());
 
+  // a preshear that cannot reach steady flow in its strain fails, saying why, with no result
+  json short_preshear = cheap_simulate();
+  short_preshear["max_strain"] = 6;  // fewer than the 8 blocks the steady state needs
+  const HttpResponse r3 = c.post("/api/v1/yieldloci", json{{"simulate", short_preshear}});
+  ASSERT_EQ(r3.status, 202) << r3.body;
+  const json failed = wait_status(c, "/api/v1/yieldloci/" + r3.json()["id"].get<std::string>(),
+                                  {"done", "failed"}, 120);
+  EXPECT_EQ(failed.value("status", ""), "failed") << failed.dump();
+  EXPECT_NE(failed.value("error", "").find("did not reach steady flow"), std::string::npos)
+      << failed.dump();
+  EXPECT_FALSE(failed.contains("result"));
+
   // a second, longer study dies with its server (kill -9); the restarted server reads both
   json longer = cheap_simulate();
   longer["max_strain"] = 400;
@@ -296,7 +316,17 @@ TEST(YieldLoci, ASimulatedTestRunsAsItsOwnProcessAndSurvivesARestart) {
   const HttpResponse busy = c.post("/api/v1/yieldloci", json{{"simulate", cheap_simulate()}});
   EXPECT_EQ(busy.status, 503) << busy.body;
   EXPECT_NE(busy.body.find("1 yield locus studies are running"), std::string::npos) << busy.body;
-  std::this_thread::sleep_for(1s);
+  // while it runs, its progress is read from its directory
+  json running;
+  const bool progressing = eventually(
+      [&] {
+        running = c.get("/api/v1/yieldloci/" + id2).json();
+        return running.contains("progress") && running["progress"].contains("strain");
+      },
+      20);
+  EXPECT_TRUE(progressing) << running.dump();
+  EXPECT_EQ(running.value("status", ""), "running");
+  EXPECT_EQ(running["progress"]["runs_total"], 8);
   s.kill9();
   s.start({"--workers", "0"});
   HttpClient c2 = s.client();
