@@ -1,6 +1,7 @@
 #include "calibrate/dataset.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -53,7 +54,21 @@ const std::set<std::string> kMaterialKeys = {
     "mu",   "eps",        "temperature_c", "preset",   "polydispersity"};
 const std::set<std::string> kColumns = {"mode",        "nu",          "tau0_pa",   "shear_rate_s",
                                         "tau_yy_pa",   "tau_yy_u_pa", "tau_xy_pa", "tau_xy_u_pa",
-                                        "nu_measured", "nu_u",        "heldout"};
+                                        "nu_measured", "nu_u",        "heldout",   "sigma_s_pa"};
+
+// The shortest text that reads back as the same double (so a written data set is the data set).
+std::string shortest(double v) {
+  char b[32];
+  const auto [end, ec] = std::to_chars(b, b + sizeof b, v);
+  return ec == std::errc() ? std::string(b, end) : std::to_string(v);
+}
+
+// A preshear level is its applied normal stress and shear rate (the same to rounding).
+bool same_level(const MeasuredRow& a, const MeasuredRow& b) {
+  auto same = [](double x, double y) { return std::abs(x - y) <= 1e-9 * std::max(x, y); };
+  return a.mode == engine::Mode::stress && b.mode == engine::Mode::stress &&
+         same(a.tau0_pa, b.tau0_pa) && same(a.shear_rate, b.shear_rate);
+}
 
 }  // namespace
 
@@ -157,7 +172,7 @@ Dataset parse_dataset(const std::string& text) {
                              std::to_string(columns.size()));
     MeasuredRow r;
     r.line = line;
-    bool has_nu = false, has_tau0 = false, has_yy = false;
+    bool has_nu = false, has_tau0 = false, has_yy = false, has_sigma_s = false;
     for (std::size_t c = 0; c < columns.size(); ++c) {
       const std::string& col = columns[c];
       const std::string& v = f[c];
@@ -190,6 +205,8 @@ Dataset parse_dataset(const std::string& text) {
         r.nu_measured = x;
       else if (col == "nu_u")
         r.nu_u = x;
+      else if (col == "sigma_s_pa")
+        r.sigma_s_pa = x, has_sigma_s = true;
       else if (col == "heldout") {
         if (x != 0 && x != 1) throw DatasetError(line, col, "heldout must be 0 or 1, got " + v);
         r.heldout = static_cast<int>(x);
@@ -211,6 +228,22 @@ Dataset parse_dataset(const std::string& text) {
         bad("nu_measured", "must be in (0, 0.74)");
       if (r.nu_measured > 0 && !(r.nu_u > 0)) bad("nu_u", "must be > 0 when nu_measured is given");
     }
+    if (has_sigma_s) {  // a point of shear to failure: tau_y at sigma_S after the preshear
+      if (r.mode != engine::Mode::stress)
+        bad("sigma_s_pa",
+            "needs mode stress (a point of shear to failure of the level "
+            "presheared at tau0_pa)");
+      if (!(r.sigma_s_pa > 0 && r.sigma_s_pa < r.tau0_pa))
+        bad("sigma_s_pa", "must be in (0, tau0_pa = sigma_p) [Pa], got " + shortest(r.sigma_s_pa));
+      if (has_yy)
+        bad("tau_yy_pa",
+            "must be blank on a point of shear to failure (its normal stress is "
+            "the applied sigma_s_pa)");
+      if (r.nu_measured > 0)
+        bad("nu_measured",
+            "must be blank on a point of shear to failure (the level's bulk "
+            "density goes on its preshear row)");
+    }
     if (!(r.tau_xy > 0)) bad("tau_xy_pa", "must be > 0 [Pa]");
     if (!(r.tau_xy_u > 0)) bad("tau_xy_u_pa", "must be > 0 [Pa] (standard uncertainty)");
     for (const auto& [k, _] : r.covariates)
@@ -219,6 +252,13 @@ Dataset parse_dataset(const std::string& text) {
   }
   if (columns.empty()) throw DatasetError(0, "mode", "no column header (a line starting 'mode,')");
   if (d.rows.empty()) throw DatasetError(0, "rows", "the data set has no rows");
+  for (std::size_t i = 0; i < d.rows.size(); ++i)
+    if (d.rows[i].sigma_s_pa > 0 && preshear_row_of(d, i) == d.rows.size())
+      throw DatasetError(d.rows[i].line, "tau0_pa",
+                         "tau0_pa a point of shear to failure needs its level's preshear: a "
+                         "stress row without sigma_s_pa at tau0_pa " +
+                             shortest(d.rows[i].tau0_pa) + " and shear_rate_s " +
+                             shortest(d.rows[i].shear_rate));
   if (d.material.name.empty()) d.material.name = "unnamed";
   return d;
 }
@@ -231,41 +271,56 @@ Dataset read_dataset(const std::string& path) {
   return parse_dataset(ss.str());
 }
 
+std::size_t preshear_row_of(const Dataset& d, std::size_t failure_row) {
+  const MeasuredRow& f = d.rows.at(failure_row);
+  for (std::size_t i = 0; i < d.rows.size(); ++i)
+    if (d.rows[i].sigma_s_pa == 0 && same_level(d.rows[i], f)) return i;
+  return d.rows.size();
+}
+
 std::string dataset_to_csv(const Dataset& d) {
   std::ostringstream o;
-  o.precision(10);
+  auto num = [](double v) { return shortest(v); };
   const engine::Material& m = d.material;
   o << "# regimemap measured data (docs/CALIBRATION.md)\n";
   o << "material.name," << m.name << "\n";
-  o << "material.diameter_m," << m.diameter_m << "\n";
-  o << "material.density_kg_m3," << m.density_kg_m3 << "\n";
-  o << "material.exponent," << m.exponent << "\n";
-  o << "material.k_n," << m.k_n << "\n";
-  o << "material.mu," << m.mu << "\n";
-  o << "material.eps," << m.eps << "\n";
-  if (m.polydispersity > 0) o << "material.polydispersity," << m.polydispersity << "\n";
+  o << "material.diameter_m," << num(m.diameter_m) << "\n";
+  o << "material.density_kg_m3," << num(m.density_kg_m3) << "\n";
+  o << "material.exponent," << num(m.exponent) << "\n";
+  o << "material.k_n," << num(m.k_n) << "\n";
+  o << "material.mu," << num(m.mu) << "\n";
+  o << "material.eps," << num(m.eps) << "\n";
+  if (m.polydispersity > 0) o << "material.polydispersity," << num(m.polydispersity) << "\n";
   for (const auto& [k, v] : d.geometry) o << "geometry." << k << ",\"" << v << "\"\n";
   std::set<std::string> cov;
-  for (const MeasuredRow& r : d.rows)
+  bool failure_points = false;
+  for (const MeasuredRow& r : d.rows) {
     for (const auto& [k, _] : r.covariates) cov.insert(k);
-  o << "mode,nu,tau0_pa,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa,nu_measured,nu_u,"
-       "heldout";
+    failure_points = failure_points || r.sigma_s_pa > 0;
+  }
+  // sigma_s_pa only where the set has points of shear to failure (steady-flow sets unchanged)
+  o << "mode,nu,tau0_pa," << (failure_points ? "sigma_s_pa," : "")
+    << "shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa,nu_measured,nu_u,heldout";
   for (const std::string& k : cov) o << "," << k;
   o << "\n";
   for (const MeasuredRow& r : d.rows) {
     const bool vol = r.mode == engine::Mode::volume;
     o << (vol ? "volume" : "stress") << ",";
-    if (vol) o << r.nu;
+    if (vol) o << num(r.nu);
     o << ",";
-    if (!vol) o << r.tau0_pa;
-    o << "," << r.shear_rate << ",";
+    if (!vol) o << num(r.tau0_pa);
+    if (failure_points) {
+      o << ",";
+      if (r.sigma_s_pa > 0) o << num(r.sigma_s_pa);
+    }
+    o << "," << num(r.shear_rate) << ",";
     if (vol || r.tau_yy > 0)
-      o << r.tau_yy << "," << r.tau_yy_u;
+      o << num(r.tau_yy) << "," << num(r.tau_yy_u);
     else
       o << ",";
-    o << "," << r.tau_xy << "," << r.tau_xy_u << ",";
+    o << "," << num(r.tau_xy) << "," << num(r.tau_xy_u) << ",";
     if (r.nu_measured > 0)
-      o << r.nu_measured << "," << r.nu_u;
+      o << num(r.nu_measured) << "," << num(r.nu_u);
     else
       o << ",";
     o << ",";
@@ -273,7 +328,7 @@ std::string dataset_to_csv(const Dataset& d) {
     for (const std::string& k : cov) {
       o << ",";
       auto it = r.covariates.find(k);
-      if (it != r.covariates.end()) o << it->second;
+      if (it != r.covariates.end()) o << num(it->second);
     }
     o << "\n";
   }

@@ -30,7 +30,13 @@ struct MeasuredRow {
   double shear_rate = 0;
   double tau_yy = 0, tau_yy_u = 0;  // measured [Pa] and standard uncertainty
   double tau_xy = 0, tau_xy_u = 0;
-  double nu_measured = 0, nu_u = 0;          // stress mode: measured solid fraction (0: not given)
+  double nu_measured = 0, nu_u = 0;  // stress mode: measured solid fraction (0: not given)
+  // > 0: a point of shear to failure (column sigma_s_pa) of the yield locus preconsolidated at
+  // tau0_pa = sigma_p: the sample, presheared at sigma_p, is sheared to failure under the lower
+  // normal stress sigma_S and tau_xy is its peak tau_y. Its level's preshear is the stress row
+  // without sigma_s_pa at the same tau0_pa and shear rate (its tau_xy tau_p, its nu_measured
+  // rho_b / rho_s where given), which the data set must hold. 0: a row of steady flow.
+  double sigma_s_pa = 0;
   std::map<std::string, double> covariates;  // optional numeric columns (temperature_c, order...)
   int heldout = -1;                          // -1 not said, 0 fit, 1 held out
 };
@@ -47,6 +53,8 @@ struct Dataset {
 inline constexpr std::size_t kMaxCovariates = 16, kMaxRows = 10000;
 Dataset parse_dataset(const std::string& text);
 Dataset read_dataset(const std::string& path);  // throws DatasetError (line 0) if unreadable
-std::string dataset_to_csv(const Dataset& d);   // writes the same format back
+std::string dataset_to_csv(const Dataset& d);   // writes the same format back (lossless)
+// The index of the preshear row of a point of shear to failure's level (rows.size() if none).
+std::size_t preshear_row_of(const Dataset& d, std::size_t failure_row);
 
 }  // namespace regimemap::calibrate
