@@ -6,6 +6,7 @@ add_library(regimemap_calibrate STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/synthetic.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/report.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/yield_locus.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/yield_rows.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/simulated_yield_locus.cpp)
 target_link_libraries(regimemap_calibrate PUBLIC regimemap_regime_runner Eigen3::Eigen)
 

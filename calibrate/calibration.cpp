@@ -12,6 +12,7 @@
 
 #include "calibrate/candidates.hpp"
 #include "calibrate/effects.hpp"
+#include "calibrate/yield_rows.hpp"
 #include "engine/param_table.hpp"
 #include "engine/run.hpp"
 #include "engine/run_cost.hpp"
@@ -99,6 +100,7 @@ class Calibrator {
   // --plan: sensitivities of every candidate at the grid rows of this data set, and the rows
   // chosen from them (see plan_rows)
   json plan(std::size_t n_rows, double noise);
+  json declared_rows();  // evaluate_declared
 
  private:
   const Dataset& data_;
@@ -109,6 +111,7 @@ class Calibrator {
   std::vector<int> row_particles_;  // per data row: N (raised where packings disagree)
   std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
   std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
+  std::map<std::string, std::size_t> shear_phase_runs_;  // of them, shear tests' stage runs
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
   std::size_t error_model_shortfall_ = 0;  // runs the error model needed beyond its share
   std::size_t reserved_ = 0;               // kept for the end: the probe of the limit
@@ -161,14 +164,28 @@ class Calibrator {
   std::vector<Evaluation> evaluate(const Model& m, const std::vector<std::vector<double>>& thetas,
                                    const std::vector<std::size_t>& rows,
                                    std::uint64_t seed_shift = 0) {
+    // a point of shear to failure gets its level's preshear run, the same a stress row at
+    // sigma_p gets, run through the shear-cell protocol (one test per level and theta)
     std::vector<RunParams> runs;
+    FailurePointPlan plan;
+    std::vector<std::pair<bool, std::size_t>> at;  // per (theta, row): (failure point, index)
     for (const auto& th : thetas)
-      for (std::size_t i : rows) runs.push_back(params_for(i, m, th, seed_shift));
-    const regime::BatchResult res = run_all(runs);
+      for (std::size_t i : rows) {
+        RunParams p = params_for(i, m, th, seed_shift);
+        if (is_failure_point(data_.rows[i])) {
+          at.push_back({true, plan.add(p, load_ratio(data_.rows[i]))});
+        } else {
+          at.push_back({false, runs.size()});
+          runs.push_back(std::move(p));
+        }
+      }
+    const regime::BatchResult res = runs.empty() ? regime::BatchResult{} : run_all(runs);
+    const std::vector<RunSummary> points = run_failure_points(plan);
     std::vector<Evaluation> out;
     for (std::size_t t = 0; t < thetas.size(); ++t) {
-      std::vector<RunSummary> s(res.summaries.begin() + t * rows.size(),
-                                res.summaries.begin() + (t + 1) * rows.size());
+      std::vector<RunSummary> s;
+      for (std::size_t k = t * rows.size(); k < (t + 1) * rows.size(); ++k)
+        s.push_back(at[k].first ? points[at[k].second] : res.summaries[at[k].second]);
       out.push_back(compare(rows, std::move(s)));
     }
     return out;
@@ -199,6 +216,35 @@ class Calibrator {
     cached_ += res.cached;
     failed_ += res.failed;
     return res;
+  }
+
+  // The plan's shear tests, in this process J at a time (their stages chain: not for a queue),
+  // counted in the budget's phase as 1 + points stage runs each.
+  std::vector<RunSummary> run_failure_points(const FailurePointPlan& plan) {
+    if (plan.points() == 0) return {};
+    const std::vector<engine::ShearTestParams> tests = plan.tests(opt_.shear_test);
+    const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
+    const ShearTestBatch b =
+        run_shear_tests(tests, opt_.cache_dir, opt_.jobs, [&](std::size_t done, std::size_t) {
+          if (!opt_.progress) return;
+          CalibrationProgress pr;
+          pr.phase = (step_.empty() ? phase_ : phase_ + " " + step_) + " (shear tests)";
+          std::size_t r = 0;
+          for (std::size_t k = 0; k < done && k < tests.size(); ++k)
+            r += shear_test_runs(tests[k].load_ratios.size());
+          pr.runs = runs0 + r;
+          pr.executed = ex0;
+          pr.cached = ca0;
+          pr.elapsed_seconds = elapsed();
+          opt_.progress(pr);
+        });
+    runs_ += b.stage_runs;
+    phase_runs_[phase_] += b.stage_runs;
+    shear_phase_runs_[phase_] += b.stage_runs;
+    executed_ += b.executed_runs;
+    cached_ += b.cached_runs;
+    failed_ += b.failed_tests;
+    return plan.summaries(b.results);
   }
 
   std::vector<Quantity> quantities(const std::vector<std::size_t>& rows) const {
@@ -300,8 +346,14 @@ class Calibrator {
   // ---- the run budget ----------------------------------------------------------------------
   // Runs of each part of the loop, from the numbers of fitted (nf) and held-out (nh) rows: every
   // model's fit ends with its fitted rows at a second packing and its held-out rows at two.
-  std::size_t nf() const { return fit_rows_.size(); }
-  std::size_t nh() const { return heldout_rows_.size(); }
+  // (in runs: a level's points of shear to failure cost 1 + points, calibrate/yield_rows.hpp)
+  std::size_t nf() const { return evaluation_runs(data_, fit_rows_); }
+  std::size_t nh() const { return evaluation_runs(data_, heldout_rows_); }
+  std::size_t all_runs() const {
+    std::vector<std::size_t> all(data_.rows.size());
+    std::iota(all.begin(), all.end(), 0);
+    return evaluation_runs(data_, all);
+  }
   // the base fit: mu's probe, `steps` LM steps (the response surface one of them), the ends
   std::size_t base_fit_runs(int steps) const {
     return nf() * (1 + static_cast<std::size_t>(steps)) + nf() + 2 * nh();
@@ -627,7 +679,9 @@ class Calibrator {
                       {"given", {{"tstar", lm.tstar_given}, {"inertial_number", lm.inertial_given}}},
                       {"simulated", {{"tstar", lm.tstar_sim}, {"inertial_number", lm.inertial_sim},
                                      {"kstar", lm.kstar_sim}}}});
-      const bool fitted = std::find(fit_rows_.begin(), fit_rows_.end(), i) != fit_rows_.end();
+      // the probe reruns a steady row's run; a point of shear to failure's is a shear test
+      const bool fitted = std::find(fit_rows_.begin(), fit_rows_.end(), i) != fit_rows_.end() &&
+                          !is_failure_point(data_.rows[i]);
       if (fitted && (probe_row == data_.rows.size() ||
                      data_.rows[i].tau0_pa < data_.rows[probe_row].tau0_pa))
         probe_row = i;
@@ -1110,12 +1164,18 @@ class Calibrator {
       if (c == "nu") return r.mode == engine::Mode::volume ? r.nu : s.nu;
       if (c == "ln_inertial_number") return std::log(inertial_number(s, r));
       if (c == "ln_contact_time_ratio") return std::log(std::max(s.contact_time_ratio, 1e-3));
+      if (c == "load_ratio") return load_ratio(r);
+      if (c == "failure_point") return is_failure_point(r) ? 1.0 : 0.0;
       auto it = r.covariates.find(c);
       return it == r.covariates.end() ? NAN : it->second;
     };
     std::vector<std::string> covs = {"ln_contact_force",   "ln_stress",
                                      "ln_shear_rate",      "nu",
                                      "ln_inertial_number", "ln_contact_time_ratio"};
+    // points of shear to failure: sigma_S/sigma_p (1 for steady flow) and which rows they are
+    if (std::any_of(data_.rows.begin(), data_.rows.end(),
+                    [](const MeasuredRow& r) { return is_failure_point(r); }))
+      covs.insert(covs.end(), {"load_ratio", "failure_point"});
     for (const MeasuredRow& r : data_.rows)
       for (const auto& [k, _] : r.covariates)
         if (std::find(covs.begin(), covs.end(), k) == covs.end()) covs.push_back(k);
@@ -1248,6 +1308,7 @@ class Calibrator {
         e["nu"] = r.nu;
       else
         e["tau0_pa"] = r.tau0_pa;
+      if (is_failure_point(r)) e["sigma_s_pa"] = r.sigma_s_pa, e["quantity"] = "tau_y";
       for (const auto& [c, v] : r.covariates) e[c] = v;
       if (after.ok) {
         e["simulated_after"] = simulated(after.runs[pos[q[k].row]], r, q[k].what).first;
@@ -1296,13 +1357,14 @@ void Calibrator::split_rows() {
 }
 
 BudgetNeeds Calibrator::needs() const {
-  const std::size_t R = data_.rows.size(), C = opt_.candidates.size();
+  const std::size_t C = opt_.candidates.size();
   const int lo = std::max(1, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
   BudgetNeeds b;
   const std::size_t probe = probe_runs();
-  b.least = 2 * R + base_fit_runs(lo) + probe;
-  b.error_model_typical = 2 * ((R + 2) / 3);
-  b.full = 2 * R + b.error_model_typical + base_fit_runs(hi) + C * candidate_fit_runs(hi) + probe;
+  const std::size_t RR = all_runs();  // one evaluation of every row, in runs
+  b.least = 2 * RR + base_fit_runs(lo) + probe;
+  b.error_model_typical = 2 * ((RR + 2) / 3);
+  b.full = 2 * RR + b.error_model_typical + base_fit_runs(hi) + C * candidate_fit_runs(hi) + probe;
   return b;
 }
 
@@ -1310,6 +1372,7 @@ json Calibrator::run() {
   split_rows();
   reserved_ = probe_runs();
   const std::size_t R = data_.rows.size();
+  const std::size_t RR = all_runs();  // one evaluation of every row, in runs
   // 0. the budget, planned before any run. The least a calibration is: the baseline at two
   // packings and the base fit; what every candidate fitted needs besides, with an error model
   // that gives a third of the rows two more packings.
@@ -1321,7 +1384,7 @@ json Calibrator::run() {
   if (opt_.run_budget < least)
     throw engine::ParamError(
         "run_budget", "run_budget must cover at least the baseline at two packings (" +
-                          std::to_string(2 * R) + " runs for " + std::to_string(R) +
+                          std::to_string(2 * RR) + " runs for " + std::to_string(R) +
                           " rows) and the base fit (" + std::to_string(base_fit_runs(lo_steps)) +
                           "): at least " + std::to_string(least) + ", got " +
                           std::to_string(opt_.run_budget) +
@@ -1331,14 +1394,14 @@ json Calibrator::run() {
       {"least", least},
       {"full", full},
       {"per_run_kind",
-       {{"baseline", 2 * R},
+       {{"baseline", 2 * RR},
         {"error_model_typical", error_model_typical},
         {"base_fit", {{"min", base_fit_runs(lo_steps)}, {"max", base_fit_runs(hi_steps)}}},
         {"candidate_fit",
          {{"min", candidate_fit_runs(lo_steps)}, {"max", candidate_fit_runs(hi_steps)}}}}}};
   {
     std::string note = "budget " + std::to_string(opt_.run_budget) + " runs: baseline " +
-                       std::to_string(2 * R) + ", error model as needed (typically " +
+                       std::to_string(2 * RR) + ", error model as needed (typically " +
                        std::to_string(error_model_typical) + "), base fit " +
                        std::to_string(base_fit_runs(lo_steps)) + "-" +
                        std::to_string(base_fit_runs(hi_steps)) + ", " +
@@ -1379,7 +1442,7 @@ json Calibrator::run() {
   std::vector<std::size_t> aside;
   // the error model may take what the budget leaves after the baseline's second packing and
   // the loop's least (the base fit and one candidate probed and fitted)
-  const long error_cap = budget_left() - static_cast<long>(R) -
+  const long error_cap = budget_left() - static_cast<long>(RR) -
                          static_cast<long>(base_fit_runs(lo_steps)) -
                          static_cast<long>(C > 0 ? candidate_fit_runs(lo_steps) : 0);
   const json scatter_report = measure_scatter(base, declared, all, e_all, e_rep, error_cap, aside);
@@ -1887,6 +1950,12 @@ json Calibrator::run() {
   j["run_budget"] = opt_.run_budget;
   j["runs_by_phase"] = phase_runs_;
   budget["used"] = phase_runs_;
+  // points of shear to failure: their shear tests' stage runs per phase (within "used"), run in
+  // this process even where the other runs went to a server
+  if (!shear_phase_runs_.empty()) {
+    budget["shear_test_stage_runs"] = shear_phase_runs_;
+    budget["shear_tests_ran_here"] = true;
+  }
   budget["total"] = runs_;
   j["budget"] = budget;
   j["screening"] = screening;
@@ -2068,6 +2137,38 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
   return out;
 }
 
+json Calibrator::declared_rows() {
+  split_rows();
+  phase_ = "baseline";
+  std::vector<std::size_t> all(data_.rows.size());
+  std::iota(all.begin(), all.end(), 0);
+  const Evaluation e = evaluate(make_model("base"), {{data_.material.mu}}, all)[0];
+  json out = {{"runs", runs_},
+              {"executed", executed_},
+              {"cached", cached_},
+              {"shear_test_stage_runs", shear_phase_runs_[phase_]}};
+  if (!e.ok) {
+    out["failure"] = e.failure;
+    return out;
+  }
+  const std::vector<Quantity> q = quantities(all);
+  json rows = json::array();
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const MeasuredRow& r = data_.rows[q[k].row];
+    json j = {{"line", r.line},
+              {"quantity", is_failure_point(r) ? "tau_y" : q[k].what},
+              {"measured", q[k].measured},
+              {"simulated", simulated(e.runs[q[k].row], r, q[k].what).first},
+              {"residual", e.r[k]},
+              {"sigma", e.sigma[k]},
+              {"sim_rel_se", e.sim_rel_se[k]}};
+    if (is_failure_point(r)) j["sigma_s_pa"] = r.sigma_s_pa;
+    rows.push_back(j);
+  }
+  out["rows"] = rows;
+  return out;
+}
+
 }  // namespace
 
 nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
@@ -2140,6 +2241,10 @@ nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& o
     RunParams p = run_settings(options);
     set_condition(p, data.material, row.mode, row.nu, row.tau0_pa, row.shear_rate);
     into_limit(p, options);
+    if (is_failure_point(row)) {  // its stage 2: at sigma_S, the protocol's strain limit
+      p.tstar *= load_ratio(row);
+      p.max_strain = options.shear_test.failure_strain;
+    }
     const engine::RunCost c = estimate(p);
     dearest = std::max(dearest, c.cpu_hours);
     mean += c.cpu_hours / static_cast<double>(data.rows.size());
@@ -2149,6 +2254,11 @@ nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& o
           {"mean_row_cpu_hours", mean},
           {"dearest_row_cpu_hours", dearest},
           {"ns_per_particle_step", engine::kNsPerParticleStep}};
+}
+
+nlohmann::json evaluate_declared(const Dataset& data, const CalibrationOptions& options) {
+  Calibrator c(data, options);
+  return c.declared_rows();
 }
 
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options) {

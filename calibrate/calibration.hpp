@@ -14,10 +14,10 @@
 #include "calibrate/candidates.hpp"
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
+#include "engine/shear_test.hpp"
 #include "regime/run_batch.hpp"
 
 namespace regimemap::calibrate {
-
 
 struct CalibrationProgress {
   std::string phase;  // baseline | base fit | candidate <name> | held-out
@@ -68,6 +68,13 @@ struct CalibrationOptions {
   // (engine/rate_independent_limit.hpp); false: every row at its own values
   bool rate_independent_limit = true;
   engine::RateIndependentLimit limit;
+  // The shear-cell protocol's settings for rows of shear to failure (calibrate/yield_rows.hpp);
+  // its preshear and load_ratios are each level's, set per evaluation, but for the preshear's
+  // target_se_nu: stage 2 starts only from a stage 1 that converged in nu too, which at the
+  // calibration's small N may need a looser target than the engine's (the steady rows' runs
+  // count at their strain limit). Shear tests run in this process `jobs` at a time, also where
+  // `elsewhere` is set (their stages chain), cached in cache_dir as shear-<key>.json.
+  engine::ShearTestParams shear_test;
   std::function<void(const CalibrationProgress&)> progress;
   regime::Runner runner;  // empty: the engine
   // set: the runs go there instead (a server's queue: worker/service_runs.hpp), jobs unused
@@ -99,6 +106,11 @@ inline engine::LimitMapping into_limit(engine::RunParams& p, const CalibrationOp
 // Throws DatasetError / engine::ParamError for unusable input, std::runtime_error when the
 // declared properties cannot be simulated at some row (the message names its line).
 nlohmann::json run_calibration(const Dataset& data, const CalibrationOptions& options);
+
+// The declared properties at every row, one packing: the runs (and cache keys) the baseline
+// makes and its comparison, per quantity {line, quantity, measured, simulated, residual (ln
+// sim/measured), sigma, sim_rel_se}, and the runs it took (shear tests' stage runs apart).
+nlohmann::json evaluate_declared(const Dataset& data, const CalibrationOptions& options);
 
 // calibrate --plan: which rows would best separate the candidates. A pilot of the baseline and
 // of one probe step of mu and of each candidate (one packing each, common random numbers) at

@@ -35,7 +35,11 @@ const std::vector<Candidate>& candidate_table() {
     c.meaning = "constant pull-off force";
     c.search_hi_fraction = 0.9;
     c.search_why = "a margin inside the overlap bound, where a step would leave the range";
-    c.signature = {"ln_contact_force", "ln_stress", "nu", "ln_inertial_number"};
+    // on a yield locus a pull-off force holds shear at any load (the intercept tau_c), so a
+    // cohesionless model's ln residual at points of shear to failure rises with sigma_S/sigma_p
+    // and sets them apart from the steady rows (calibrate/yield_rows.hpp)
+    c.signature = {"ln_contact_force",   "ln_stress",  "nu",
+                   "ln_inertial_number", "load_ratio", "failure_point"};
     t.push_back(c);
     c = Candidate{};
     c.name = "capillary_cohesion";
@@ -49,7 +53,8 @@ const std::vector<Candidate>& candidate_table() {
                 "contact angle at the engine's defaults";
     c.search_hi_fraction = 0.9;
     c.search_why = "a margin inside the overlap bound, where a step would leave the range";
-    c.signature = {"ln_contact_force", "ln_stress", "nu", "ln_inertial_number"};
+    c.signature = {"ln_contact_force",   "ln_stress",  "nu",
+                   "ln_inertial_number", "load_ratio", "failure_point"};  // as cohesion's
     t.push_back(c);
     c = Candidate{};
     c.name = "rolling_resistance";

@@ -1,0 +1,252 @@
+#include "calibrate/yield_rows.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "io/summary_json.hpp"
+#include "schema/canonical.hpp"
+
+namespace regimemap::calibrate {
+
+using nlohmann::json;
+
+std::size_t evaluation_runs(const Dataset& d, const std::vector<std::size_t>& rows) {
+  std::size_t runs = 0;
+  std::set<std::size_t> levels;  // by the index of the level's preshear row
+  for (std::size_t i : rows) {
+    ++runs;  // a steady row's run, or a point's stage 2
+    if (is_failure_point(d.rows.at(i))) levels.insert(preshear_row_of(d, i));
+  }
+  return runs + levels.size();  // each level's stage 1
+}
+
+namespace {
+
+// Every protocol setting that changes a result (the preshear and the ratios are keyed apart).
+json protocol_json(const engine::ShearTestParams& t) {
+  return {{"failure_rate", t.failure_rate},
+          {"pause_strain", t.pause_strain},
+          {"failure_strain", t.failure_strain},
+          {"failure_block_strain", t.failure_block_strain},
+          {"failure_min_blocks", t.failure_min_blocks},
+          {"stress_relax_collisions", t.stress_relax_collisions},
+          {"smoothing_strain", t.smoothing_strain},
+          {"peak_search_strain", t.peak_search_strain}};
+}
+
+// What the calibration reads of a result; the traces are left out (megabytes per test).
+json result_json(const engine::ShearTestResult& r, const std::string& key) {
+  json pts = json::array();
+  for (const engine::FailurePoint& p : r.points)
+    pts.push_back({{"load_ratio", p.load_ratio},
+                   {"sigma_s", p.sigma_s},
+                   {"paused_sigma", p.paused_sigma},
+                   {"paused_tau", p.paused_tau},
+                   {"paused_nu", p.paused_nu},
+                   {"tau_y", p.tau_y},
+                   {"strain_at_peak", p.strain_at_peak},
+                   {"sigma_at_peak", p.sigma_at_peak},
+                   {"nu_at_peak", p.nu_at_peak},
+                   {"peak", p.peak},
+                   {"tau_steady", p.tau_steady},
+                   {"tau_steady_se", p.tau_steady_se},
+                   {"sigma_steady", p.sigma_steady},
+                   {"nu_steady", p.nu_steady},
+                   {"steady_start_strain", p.steady_start_strain},
+                   {"smoothed_sd", p.smoothed_sd},
+                   {"status", p.status},
+                   {"reason", p.reason},
+                   {"load_held", p.load_held}});
+  return {{"key", key},           {"preshear", io::summary_to_json(r.preshear, key)},
+          {"sigma_p", r.sigma_p}, {"points", pts},
+          {"ok", r.ok},           {"reason", r.reason}};
+}
+
+engine::ShearTestResult result_from_json(const json& j) {
+  engine::ShearTestResult r;
+  r.preshear = io::summary_from_json(j.at("preshear"));
+  r.sigma_p = j.at("sigma_p");
+  r.ok = j.at("ok");
+  r.reason = j.at("reason");
+  for (const json& p : j.at("points")) {
+    engine::FailurePoint f;
+    f.load_ratio = p.at("load_ratio");
+    f.sigma_s = p.at("sigma_s");
+    f.paused_sigma = p.at("paused_sigma");
+    f.paused_tau = p.at("paused_tau");
+    f.paused_nu = p.at("paused_nu");
+    f.tau_y = p.at("tau_y");
+    f.strain_at_peak = p.at("strain_at_peak");
+    f.sigma_at_peak = p.at("sigma_at_peak");
+    f.nu_at_peak = p.at("nu_at_peak");
+    f.peak = p.at("peak");
+    f.tau_steady = p.at("tau_steady");
+    f.tau_steady_se = p.at("tau_steady_se");
+    f.sigma_steady = p.at("sigma_steady");
+    f.nu_steady = p.at("nu_steady");
+    f.steady_start_strain = p.at("steady_start_strain");
+    f.smoothed_sd = p.at("smoothed_sd");
+    f.status = p.at("status");
+    f.reason = p.at("reason");
+    f.load_held = p.at("load_held");
+    r.points.push_back(std::move(f));
+  }
+  return r;
+}
+
+std::string cache_file(const std::string& dir, const std::string& key) {
+  return (std::filesystem::path(dir) / ("shear-" + key + ".json")).string();
+}
+
+}  // namespace
+
+std::string shear_test_key(const engine::ShearTestParams& t, const std::string& engine_version) {
+  const json j = {{"preshear", schema::canonical_params(t.preshear)},
+                  {"load_ratios", t.load_ratios},
+                  {"protocol", protocol_json(t)},
+                  {"engine_version", engine_version}};
+  return schema::sha256_hex(j.dump());
+}
+
+std::size_t FailurePointPlan::add(const engine::RunParams& preshear, double ratio) {
+  const std::string key = schema::canonical_params_string(preshear);
+  std::size_t level = std::find(level_keys_.begin(), level_keys_.end(), key) - level_keys_.begin();
+  if (level == level_keys_.size()) {
+    level_keys_.push_back(key);
+    preshear_.push_back(preshear);
+    ratios_.emplace_back();
+  }
+  std::vector<double>& r = ratios_[level];
+  std::size_t at = std::find(r.begin(), r.end(), ratio) - r.begin();
+  if (at == r.size()) r.push_back(ratio);  // the same point twice is one stage run
+  slots_.push_back({level, at});
+  return slots_.size() - 1;
+}
+
+std::vector<engine::ShearTestParams> FailurePointPlan::tests(
+    const engine::ShearTestParams& protocol) const {
+  std::vector<engine::ShearTestParams> out;
+  for (std::size_t l = 0; l < preshear_.size(); ++l) {
+    engine::ShearTestParams t = protocol;
+    t.preshear = preshear_[l];
+    // stage 2 needs a stage 1 that converged, nu too: the protocol's own nu target (a steady
+    // row's run may end at its strain limit and still count; a preshear may not)
+    t.preshear.target_se_nu = protocol.preshear.target_se_nu;
+    t.load_ratios = ratios_[l];
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+std::vector<engine::RunSummary> FailurePointPlan::summaries(
+    const std::vector<engine::ShearTestResult>& results) const {
+  std::vector<engine::RunSummary> out;
+  for (const auto& [level, at] : slots_)
+    out.push_back(failure_point_summary(results.at(level), at));
+  return out;
+}
+
+engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::size_t point) {
+  engine::RunSummary s = r.preshear;
+  if (point >= r.points.size()) {  // the preshear never reached steady flow: no point ran
+    s.status = "failed";
+    s.reason = r.reason.empty() ? "the shear test ran no point" : r.reason;
+    return s;
+  }
+  const engine::FailurePoint& p = r.points[point];
+  if (p.status == "failed" && p.load_held) {
+    s.status = "failed";
+    s.reason =
+        "shear to failure at sigma_S/sigma_p " + std::to_string(p.load_ratio) + ": " + p.reason;
+    return s;
+  }
+  s.status = p.status;
+  s.reason = p.reason;
+  const double own_se =
+      std::max(p.smoothed_sd, std::isfinite(p.tau_steady_se) ? p.tau_steady_se : 0);
+  s.stress.xy = p.tau_y;
+  s.stress_se.xy = own_se;
+  s.stress.yy = p.sigma_at_peak;
+  s.stress_se.yy = 0;
+  s.stress_ratio = p.sigma_at_peak > 0 ? p.tau_y / p.sigma_at_peak : 0;
+  s.stress_ratio_se = p.sigma_at_peak > 0 ? own_se / p.sigma_at_peak : 0;
+  s.nu = p.nu_at_peak;
+  s.nu_se = 0;
+  s.contact_force_mean *= p.load_ratio;
+  return s;
+}
+
+ShearTestBatch run_shear_tests(const std::vector<engine::ShearTestParams>& tests,
+                               const std::string& cache_dir, int jobs,
+                               const std::function<void(std::size_t, std::size_t)>& progress) {
+  ShearTestBatch out;
+  out.results.resize(tests.size());
+  const std::string version = engine::engine_version();
+  if (!cache_dir.empty()) std::filesystem::create_directories(cache_dir);
+  std::vector<char> cached(tests.size(), 0), threw(tests.size(), 0);
+  std::vector<std::size_t> todo;
+  std::vector<std::string> keys;
+  for (std::size_t k = 0; k < tests.size(); ++k) {
+    keys.push_back(shear_test_key(tests[k], version));
+    if (!cache_dir.empty()) {
+      std::ifstream f(cache_file(cache_dir, keys[k]));
+      if (f) {
+        try {
+          out.results[k] = result_from_json(json::parse(f));
+          cached[k] = 1;
+          continue;
+        } catch (const std::exception&) {  // unreadable: run it again
+        }
+      }
+    }
+    todo.push_back(k);
+  }
+  std::atomic<std::size_t> next{0}, done{tests.size() - todo.size()};
+  std::mutex mu;  // serialises progress and the cache's writes
+  auto worker = [&]() {
+    for (std::size_t n; (n = next++) < todo.size();) {
+      const std::size_t k = todo[n];
+      engine::ShearTestParams t = tests[k];
+      t.preshear.threads = 1;  // J tests at a time, each on one core
+      try {
+        out.results[k] = engine::run_shear_test(t);
+      } catch (const std::exception& e) {
+        out.results[k] = engine::ShearTestResult{};
+        out.results[k].reason = std::string("the engine threw: ") + e.what();
+        threw[k] = 1;
+      }
+      std::lock_guard<std::mutex> lock(mu);
+      if (!cache_dir.empty() && !threw[k]) {
+        const std::string path = cache_file(cache_dir, keys[k]);
+        std::ofstream f(path + ".tmp");
+        f << result_json(out.results[k], keys[k]).dump();
+        f.close();
+        if (f) std::filesystem::rename(path + ".tmp", path);
+      }
+      ++done;
+      if (progress) progress(done, tests.size());
+    }
+  };
+  std::vector<std::thread> pool;
+  const std::size_t n_threads = std::min<std::size_t>(std::max(1, jobs), todo.size());
+  for (std::size_t j = 0; j < n_threads; ++j) pool.emplace_back(worker);
+  for (std::thread& th : pool) th.join();
+  for (std::size_t k = 0; k < tests.size(); ++k) {
+    const std::size_t runs = shear_test_runs(tests[k].load_ratios.size());
+    out.stage_runs += runs;
+    (cached[k] ? out.cached_runs : out.executed_runs) += runs;
+    if (!out.results[k].ok) ++out.failed_tests;
+  }
+  return out;
+}
+
+}  // namespace regimemap::calibrate

@@ -1,0 +1,86 @@
+// Points of shear to failure as calibration rows (docs/CALIBRATION.md, "Yield-locus rows"): a
+// row with sigma_s_pa is predicted by the shear-cell protocol (engine/shear_test.hpp) at its
+// level's preshear, the same run a stress row at tau0 = sigma_p gets, and compared in ln tau_y.
+// One shear test per level and parameter set serves all its points; it costs 1 + points stage
+// runs. Shear tests chain their stages (stage 2 starts from stage 1's end state), so they run in
+// this process, J at a time, even where the calibration sends its other runs to a server; their
+// results are cached by a key of every parameter, the load ratios, the protocol and the engine.
+#pragma once
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "calibrate/dataset.hpp"
+#include "engine/run.hpp"
+#include "engine/shear_test.hpp"
+
+namespace regimemap::calibrate {
+
+inline bool is_failure_point(const MeasuredRow& r) {
+  return r.sigma_s_pa > 0;
+}
+
+// sigma_S / sigma_p of a point of shear to failure; 1 for a row of steady flow (it flows at the
+// load it was brought to), so the diagnosis can set the two kinds of row against each other.
+inline double load_ratio(const MeasuredRow& r) {
+  return is_failure_point(r) ? r.sigma_s_pa / r.tau0_pa : 1.0;
+}
+
+// Stage runs one shear test costs in the run budget: its preshear and one per point.
+inline std::size_t shear_test_runs(std::size_t points) {
+  return 1 + points;
+}
+
+// Runs one evaluation of these rows costs: one per row of steady flow, and per level of the
+// points of shear to failure among them 1 + its points.
+std::size_t evaluation_runs(const Dataset& d, const std::vector<std::size_t>& rows);
+
+// The content key of a shear test's result: every run parameter, the load ratios, the protocol
+// settings and the engine version.
+std::string shear_test_key(const engine::ShearTestParams& t, const std::string& engine_version);
+
+// The points of one evaluation, gathered into shear tests: points whose preshear runs agree
+// (same canonical parameters: the same level, model, N and seed) share one test.
+class FailurePointPlan {
+ public:
+  // the point's slot in the plan's summaries
+  std::size_t add(const engine::RunParams& preshear, double load_ratio);
+  std::size_t points() const { return slots_.size(); }
+  // one per level, the protocol's settings with the level's preshear and load ratios; the
+  // preshear's nu target is the protocol's (protocol.preshear.target_se_nu)
+  std::vector<engine::ShearTestParams> tests(const engine::ShearTestParams& protocol) const;
+  // per slot: the point's result as a run summary (failure_point_summary)
+  std::vector<engine::RunSummary> summaries(
+      const std::vector<engine::ShearTestResult>& results) const;
+
+ private:
+  std::vector<std::string> level_keys_;
+  std::vector<engine::RunParams> preshear_;
+  std::vector<std::vector<double>> ratios_;
+  std::vector<std::pair<std::size_t, std::size_t>> slots_;  // (level, ratio index)
+};
+
+// A point's result as the summary the calibration compares: the preshear's (its params give
+// the stress unit tau0 = t* k*, as any stress row's), with stress.xy = tau_y and stress_se.xy
+// its own error in the protocol (the smoothed trace's scatter in the stage's steady window,
+// how far a smoothed maximum strays by chance; the stage's batch-means s.e. where larger),
+// stress.yy and nu at the peak, the mean contact force scaled by the load ratio (the stage
+// logs none; at the preshear's structure the load per contact goes with the applied stress).
+// status "failed" where the preshear or the point failed (a point that only missed its load
+// stands, as in the protocol).
+engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::size_t point);
+
+struct ShearTestBatch {
+  std::vector<engine::ShearTestResult> results;  // per test, in order (traces not kept)
+  std::size_t stage_runs = 0, executed_runs = 0, cached_runs = 0, failed_tests = 0;
+};
+
+// Runs the tests jobs at a time in this process (each single-threaded), reading and writing
+// cache_dir/shear-<key>.json (empty: no cache). A failed test is cached too (the engine is
+// deterministic); one whose engine threw is not. progress(done, total) after each test.
+ShearTestBatch run_shear_tests(const std::vector<engine::ShearTestParams>& tests,
+                               const std::string& cache_dir, int jobs,
+                               const std::function<void(std::size_t, std::size_t)>& progress = {});
+
+}  // namespace regimemap::calibrate
