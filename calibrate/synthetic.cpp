@@ -7,6 +7,7 @@
 
 #include "calibrate/candidates.hpp"
 #include "calibrate/effects.hpp"
+#include "calibrate/yield_rows.hpp"
 #include "engine/random.hpp"
 
 namespace regimemap::calibrate {
@@ -18,8 +19,8 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
     std::string names;
     for (const Candidate& c : candidate_table())
       if (c.hideable) names += c.name + ", ";
-    throw engine::ParamError("hidden", "hidden must be one of " + names + "or wear_drift; got '" +
-                                           h + "'");
+    throw engine::ParamError("hidden",
+                             "hidden must be one of " + names + "or wear_drift; got '" + h + "'");
   }
   if (h == "polydispersity" && !(s.hidden_value >= 0 && s.hidden_value < 0.5))
     throw engine::ParamError("hidden", "hidden polydispersity must be in [0, 0.5), got " +
@@ -32,6 +33,8 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
   for (std::size_t i = n; i > 1; --i)
     std::swap(order[i - 1], order[static_cast<std::size_t>(rng.uniform() * i) % i]);
   std::vector<engine::RunParams> runs;
+  std::vector<std::size_t> run_of(n, 0), slot_of(n, 0);  // per condition: its run or point
+  FailurePointPlan plan;
   std::size_t in_limit = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Condition& c = s.conditions[i];
@@ -50,9 +53,25 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
     if (hidden) apply_to_run(*hidden, s.hidden_value, p, s.friction_fref);
     if (s.rate_independent_limit && engine::map_into_rate_independent_limit(p, s.limit).mapped)
       ++in_limit;
-    runs.push_back(p);
+    if (c.sigma_s_pa > 0) {
+      const bool level = std::any_of(s.conditions.begin(), s.conditions.end(), [&](auto& o) {
+        return o.mode == engine::Mode::stress && o.sigma_s_pa == 0 && o.tau0_pa == c.tau0_pa &&
+               o.shear_rate == c.shear_rate;
+      });
+      if (c.mode != engine::Mode::stress || !(c.sigma_s_pa < c.tau0_pa) || !level)
+        throw engine::ParamError("conditions",
+                                 "a point of shear to failure needs stress mode, sigma_S in (0, "
+                                 "tau0) and its level's preshear among the conditions");
+      slot_of[i] = plan.add(p, c.sigma_s_pa / c.tau0_pa);
+    } else {
+      run_of[i] = runs.size();
+      runs.push_back(p);
+    }
   }
   const regime::BatchResult res = regime::run_batch(runs, batch);
+  const ShearTestBatch tests =
+      run_shear_tests(plan.tests(s.shear_test), batch.cache_dir, std::max(1, batch.jobs));
+  const std::vector<engine::RunSummary> points = plan.summaries(tests.results);
   Dataset d;
   d.material = s.declared;
   d.geometry["source"] = "synthetic: regimemap synthesize, hidden " + (h.empty() ? "none" : h) +
@@ -63,10 +82,10 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
                                    : std::string());
   auto noisy = [&](double v) { return v * std::exp(s.noise * rng.normal()); };
   for (std::size_t i = 0; i < n; ++i) {
-    const engine::RunSummary& r = res.summaries[i];
+    const Condition& c = s.conditions[i];
+    const engine::RunSummary& r = c.sigma_s_pa > 0 ? points[slot_of[i]] : res.summaries[run_of[i]];
     if (r.status == "failed")
       throw std::runtime_error("synthetic row " + std::to_string(i + 1) + " failed: " + r.reason);
-    const Condition& c = s.conditions[i];
     // stress rows scale with their applied stress (right inside the limit too)
     const double unit = c.mode == engine::Mode::stress
                             ? c.tau0_pa / (r.params.tstar * r.params.kstar)
@@ -76,14 +95,17 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
     row.mode = c.mode;
     row.nu = c.nu;
     row.tau0_pa = c.tau0_pa;
+    row.sigma_s_pa = c.sigma_s_pa;
     row.shear_rate = c.shear_rate;
     // uncertainty: the noise level combined with the run's own standard error
     auto u = [&](double v, double se_rel) { return v * std::hypot(s.noise, se_rel); };
-    row.tau_yy = noisy(r.stress.yy * unit);
-    row.tau_yy_u = u(row.tau_yy, r.stress_se.yy / r.stress.yy);
+    if (c.sigma_s_pa == 0) {  // a tester measures a point's tau_y only (its load is applied)
+      row.tau_yy = noisy(r.stress.yy * unit);
+      row.tau_yy_u = u(row.tau_yy, r.stress_se.yy / r.stress.yy);
+    }
     row.tau_xy = noisy(r.stress.xy * unit);
     row.tau_xy_u = u(row.tau_xy, r.stress_se.xy / r.stress.xy);
-    if (c.mode == engine::Mode::stress) {
+    if (c.mode == engine::Mode::stress && c.sigma_s_pa == 0) {
       row.nu_measured = r.nu * std::exp(0.25 * s.noise * rng.normal());
       row.nu_u = row.nu_measured * std::hypot(0.25 * s.noise, r.nu_se / r.nu);
     }
@@ -91,6 +113,17 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
     d.rows.push_back(row);
   }
   return d;
+}
+
+std::vector<Condition> yield_locus_conditions(const std::vector<double>& sigma_p_pa,
+                                              const std::vector<double>& load_ratios,
+                                              double shear_rate) {
+  std::vector<Condition> out;
+  for (double sp : sigma_p_pa) {
+    out.push_back({engine::Mode::stress, 0, sp, shear_rate, 0});
+    for (double r : load_ratios) out.push_back({engine::Mode::stress, 0, sp, shear_rate, r * sp});
+  }
+  return out;
 }
 
 }  // namespace regimemap::calibrate

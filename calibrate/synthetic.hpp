@@ -8,6 +8,7 @@
 
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
+#include "engine/shear_test.hpp"
 #include "regime/run_batch.hpp"
 
 namespace regimemap::calibrate {
@@ -15,6 +16,9 @@ namespace regimemap::calibrate {
 struct Condition {
   engine::Mode mode = engine::Mode::volume;
   double nu = 0, tau0_pa = 0, shear_rate = 0;
+  // > 0: a point of shear to failure at this normal stress [Pa] of the level presheared at
+  // tau0_pa (stress mode; the set must hold the level's preshear, a condition without it)
+  double sigma_s_pa = 0;
 };
 
 struct SyntheticSpec {
@@ -34,9 +38,20 @@ struct SyntheticSpec {
   // does (engine/rate_independent_limit.hpp)
   bool rate_independent_limit = true;
   engine::RateIndependentLimit limit;
+  // the protocol of the points of shear to failure, as the calibration's (its preshear and
+  // load ratios are each level's): one shear test per level, the hidden effect in it
+  engine::ShearTestParams shear_test;
 };
 
-// Throws engine::ParamError for an unknown hidden effect, std::runtime_error when a run fails.
+// Throws engine::ParamError for an unknown hidden effect or a point of shear to failure
+// without its level's preshear, std::runtime_error when a run fails. Shear tests run in this
+// process (batch.jobs at a time, batch.cache_dir their cache).
 Dataset synthesize(const SyntheticSpec& spec, const regime::BatchOptions& batch);
+
+// The conditions of yield loci as a tester runs them: per preshear normal stress sigma_p [Pa]
+// its preshear and a point of shear to failure at each sigma_S = ratio sigma_p.
+std::vector<Condition> yield_locus_conditions(const std::vector<double>& sigma_p_pa,
+                                              const std::vector<double>& load_ratios,
+                                              double shear_rate);
 
 }  // namespace regimemap::calibrate

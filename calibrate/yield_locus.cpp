@@ -290,7 +290,8 @@ Dataset preshear_rows(const std::vector<YieldLocusPoints>& levels, const engine:
       r.nu_measured = *p.bulk_density / m.density_kg_m3;
       if (!(r.nu_measured > 0 && r.nu_measured < 0.74))
         throw std::invalid_argument("line " + std::to_string(p.line) + ": bulk density " +
-                                    std::to_string(*p.bulk_density) + " kg/m^3 over the particle "
+                                    std::to_string(*p.bulk_density) +
+                                    " kg/m^3 over the particle "
                                     "density gives a solid fraction outside (0, 0.74)");
       r.nu_u = rel_uncertainty * r.nu_measured;
     }
@@ -298,6 +299,68 @@ Dataset preshear_rows(const std::vector<YieldLocusPoints>& levels, const engine:
   }
   if (d.rows.empty()) throw std::invalid_argument("the export has no preshear levels");
   return d;
+}
+
+Dataset tester_rows(const std::vector<YieldLocusPoints>& levels, const engine::Material& m,
+                    double shear_rate, double rel_uncertainty) {
+  const Dataset pre = preshear_rows(levels, m, shear_rate, rel_uncertainty);
+  Dataset d = pre;
+  d.rows.clear();
+  std::size_t points = 0;
+  for (std::size_t k = 0; k < levels.size(); ++k) {
+    const YieldLocusPoints& p = levels[k];
+    d.rows.push_back(pre.rows[k]);
+    for (std::size_t j = 0; j < p.sigma_s.size(); ++j) {
+      if (!(p.sigma_s[j] > 0))
+        throw std::invalid_argument(
+            "line " + std::to_string(p.line) +
+            ": a point of shear to failure at sigma_S = 0 (unconfined) cannot be simulated "
+            "under controlled stress");
+      MeasuredRow r;
+      r.line = p.line;  // the export names a point by its level
+      r.mode = engine::Mode::stress;
+      r.tau0_pa = p.sigma_p;
+      r.sigma_s_pa = p.sigma_s[j];
+      r.shear_rate = shear_rate;
+      r.tau_xy = p.tau_y[j];
+      r.tau_xy_u = rel_uncertainty * p.tau_y[j];
+      d.rows.push_back(r);
+      ++points;
+    }
+  }
+  d.geometry["source"] = "a powder shear tester's export: " + std::to_string(levels.size()) +
+                         " preshear levels and " + std::to_string(points) +
+                         " points of shear to failure";
+  return d;
+}
+
+std::string tester_export_text(const Dataset& d) {
+  std::ostringstream o;
+  o.precision(17);  // the reader's values are the data set's, to the last digit
+  o << "Yield locus function\n";
+  o << "Material: " << d.material.name << "\n";
+  std::size_t levels = 0;
+  for (std::size_t i = 0; i < d.rows.size(); ++i) {
+    const MeasuredRow& p = d.rows[i];
+    if (p.mode != engine::Mode::stress || p.sigma_s_pa > 0) continue;
+    std::vector<std::size_t> pts;
+    for (std::size_t j = 0; j < d.rows.size(); ++j)
+      if (d.rows[j].sigma_s_pa > 0 && preshear_row_of(d, j) == i) pts.push_back(j);
+    if (pts.size() < 2) continue;
+    ++levels;
+    o << "\nYield locus " << levels << "\n";
+    o << "Preshear normal stress σ_p: " << p.tau0_pa << " Pa\n";
+    o << "Preshear stress τ_p: " << p.tau_xy << " Pa\n";
+    if (p.nu_measured > 0)
+      o << "Bulk solid density ρ_b: " << p.nu_measured * d.material.density_kg_m3 << " kg/m³\n";
+    for (std::size_t j : pts) {
+      o << "Shear-to-failure normal stress σ_S: " << d.rows[j].sigma_s_pa << " Pa\n";
+      o << "Yield shear stress τ_y: " << d.rows[j].tau_xy << " Pa\n";
+    }
+  }
+  if (levels == 0)
+    throw std::invalid_argument("no preshear level with at least 2 points of shear to failure");
+  return o.str();
 }
 
 }  // namespace regimemap::calibrate

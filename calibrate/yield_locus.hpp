@@ -62,11 +62,24 @@ std::vector<YieldLocusPoints> read_tester_export(const std::string& text);
 // The preshear points of a tester's levels as calibration rows (docs/CALIBRATION.md): each
 // preshear is steady flow at controlled stress, tau0 = sigma_p, tau_xy = tau_p and, where the
 // tester measured the bulk density, nu = rho_b / rho_s. A tester's export states no errors:
-// rel_uncertainty (the instrument's repeatability, said by the user) gives each. The shear to
-// failure points are not rows yet (they need the shear-cell protocol in the calibration).
+// rel_uncertainty (the instrument's repeatability, said by the user) gives each.
 // Throws std::invalid_argument naming the field.
 Dataset preshear_rows(const std::vector<YieldLocusPoints>& levels, const engine::Material& m,
                       double shear_rate, double rel_uncertainty);
+
+// Every point of the export as calibration rows: each level's preshear row (preshear_rows)
+// followed by its points of shear to failure, tau0 = sigma_p, sigma_s_pa = sigma_S, tau_xy =
+// tau_y (u = rel_uncertainty tau_y), which the calibration compares with the shear-cell
+// protocol (calibrate/yield_rows.hpp). A point at sigma_S = 0 (an unconfined test) cannot be
+// simulated under controlled stress and is refused, naming its level's line.
+Dataset tester_rows(const std::vector<YieldLocusPoints>& levels, const engine::Material& m,
+                    double shear_rate, double rel_uncertainty);
+
+// The converse of tester_rows: a data set's preshear rows with their points of shear to
+// failure in the export's layout (read_tester_export reads it back), the material named in a
+// line the reader skips ("Material: <name>", the preset to give --material). Rows of steady
+// flow of no level are left out. Throws std::invalid_argument where no level has two points.
+std::string tester_export_text(const Dataset& d);
 
 nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y);
 

@@ -224,10 +224,23 @@ void add_synthesize_command(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   auto cache = std::make_shared<std::string>();
   auto jobs = std::make_shared<int>(0);
+  auto preshear = std::make_shared<std::string>();
+  auto ratios = std::make_shared<std::string>();
+  auto tester_export = std::make_shared<std::string>();
   CLI::App* c = app.add_subcommand(
       "synthesize", "make a measured-data CSV with the engine and a hidden effect (for checks)");
   c->add_option("--material", *material, "declared material preset")->required();
-  c->add_option("--nu", *nu, "solid fractions, comma-separated")->required();
+  c->add_option("--nu", *nu, "solid fractions, comma-separated (volume rows)");
+  c->add_option("--preshear-pa", *preshear,
+                "yield loci: preshear normal stresses sigma_p [Pa], comma-separated; each a "
+                "preshear row and a point of shear to failure per --load-ratios (the shear-cell "
+                "protocol, at every --shear-rate)");
+  c->add_option("--load-ratios", *ratios,
+                "with --preshear-pa: sigma_S/sigma_p of the points of shear to failure, each in "
+                "(0, 1)");
+  c->add_option("--tester-export", *tester_export,
+                "with --preshear-pa: also write the yield loci as a tester's text export "
+                "(RheoCompass layout, read by yieldlocus --export with --material)");
   c->add_option("--shear-rate", *rates, "shear rates [1/s], comma-separated (every nu at each)")
       ->required();
   c->add_option("--hidden", *hidden,
@@ -244,7 +257,8 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--out", *out, "CSV to write (default: stdout)");
   c->add_option("--cache", *cache, "run summary cache directory");
   c->add_option("--jobs", *jobs, "concurrent runs (default: cores)");
-  c->callback([spec, material, nu, rates, hidden, out, cache, jobs]() {
+  c->callback([spec, material, nu, rates, hidden, out, cache, jobs, preshear, ratios,
+               tester_export]() {
     auto m = engine::material_preset(*material);
     if (!m)
       throw engine::ParamError("material",
@@ -261,14 +275,31 @@ void add_synthesize_command(CLI::App& app) {
       else
         spec->hidden = name, spec->hidden_value = v;
     }
-    for (double g : numbers("shear-rate", *rates))
-      for (double x : numbers("nu", *nu))
-        spec->conditions.push_back({engine::Mode::volume, x, 0, g});
+    if (nu->empty() && preshear->empty())
+      throw engine::ParamError("nu", "give --nu (volume rows) or --preshear-pa (yield loci)");
+    if (preshear->empty() != ratios->empty())
+      throw engine::ParamError("load-ratios", "--preshear-pa and --load-ratios go together");
+    if (!tester_export->empty() && preshear->empty())
+      throw engine::ParamError("tester-export", "--tester-export needs --preshear-pa");
+    for (double g : numbers("shear-rate", *rates)) {
+      if (!nu->empty())
+        for (double x : numbers("nu", *nu))
+          spec->conditions.push_back({engine::Mode::volume, x, 0, g});
+      if (!preshear->empty())
+        for (const calibrate::Condition& y : calibrate::yield_locus_conditions(
+                 numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
+          spec->conditions.push_back(y);
+    }
     regime::BatchOptions bo;
     bo.cache_dir = *cache;
     bo.jobs = *jobs > 0 ? *jobs : default_jobs();
     const calibrate::Dataset d = calibrate::synthesize(*spec, bo);
     const std::string csv = calibrate::dataset_to_csv(d);
+    if (!tester_export->empty()) {
+      std::ofstream e(*tester_export);
+      e << calibrate::tester_export_text(d);
+      if (!e) throw engine::ParamError("tester-export", "cannot write " + *tester_export);
+    }
     if (out->empty()) {
       std::cout << csv;
     } else {
@@ -298,11 +329,12 @@ void add_yieldlocus_command(CLI::App& app) {
   auto to_csv = std::make_shared<std::string>();
   auto rel_u = std::make_shared<double>(0);
   c->add_option("--to-calibration-csv", *to_csv,
-                "with --export, --material and --shear-rate: write the preshear points as the "
-                "stress rows of a calibration CSV (docs/CALIBRATION.md)");
+                "with --export, --material and --shear-rate: write every point as calibration "
+                "rows: each preshear a stress row, each shear to failure a row with sigma_s_pa "
+                "(docs/CALIBRATION.md)");
   c->add_option("--rel-uncertainty", *rel_u,
                 "with --to-calibration-csv: the tester's relative repeatability, the standard "
-                "uncertainty of each tau_p and bulk density (the export states none)");
+                "uncertainty of each tau_p, tau_y and bulk density (the export states none)");
   c->callback([file, simulate, sim, to_csv, rel_u]() {
     if (*simulate == !file->empty())
       throw engine::ParamError("export", "give --export FILE or --simulate, one of them");
@@ -328,10 +360,9 @@ void add_yieldlocus_command(CLI::App& app) {
                                                  ro.material + "'");
       calibrate::Dataset d;
       try {
-        d = calibrate::preshear_rows(levels, *m,
-                                     ro.shear_rate.empty() ? 0 : parse_positive("shear-rate",
-                                                                                ro.shear_rate),
-                                     *rel_u);
+        d = calibrate::tester_rows(
+            levels, *m, ro.shear_rate.empty() ? 0 : parse_positive("shear-rate", ro.shear_rate),
+            *rel_u);
       } catch (const std::invalid_argument& e) {
         const std::string w = e.what();
         throw engine::ParamError(w.rfind("rel-uncertainty", 0) == 0 ? "rel-uncertainty"
@@ -342,8 +373,10 @@ void add_yieldlocus_command(CLI::App& app) {
       std::ofstream o(*to_csv);
       o << calibrate::dataset_to_csv(d);
       if (!o) throw engine::ParamError("to-calibration-csv", "cannot write " + *to_csv);
-      std::fprintf(stderr, "yieldlocus: %zu preshear rows written to %s\n", d.rows.size(),
-                   to_csv->c_str());
+      std::fprintf(stderr,
+                   "yieldlocus: %zu preshear rows and %zu points of shear to failure written to "
+                   "%s\n",
+                   levels.size(), d.rows.size() - levels.size(), to_csv->c_str());
     }
     nlohmann::json out = {{"file", *file}, {"levels", nlohmann::json::array()}};
     for (const calibrate::YieldLocusPoints& p : levels) {
