@@ -91,6 +91,17 @@ target_link_libraries(regimemap_yield_locus_tests PRIVATE regimemap_calibrate GT
                       GTest::gtest_main)
 gtest_discover_tests(regimemap_yield_locus_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# Points of shear to failure as calibration rows (issue 33 §3): parsing, the export's rows and
+# the budget are label unit; the prediction by the shear-cell protocol runs small cells (N 60),
+# label calibration
+add_executable(regimemap_yield_rows_tests test_yield_rows.cpp)
+target_link_libraries(regimemap_yield_rows_tests PRIVATE regimemap_calibrate GTest::gtest
+                      GTest::gtest_main)
+gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "YieldRows.*"
+                     PROPERTIES LABELS unit)
+gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "YieldRowsSim.*"
+                     PROPERTIES LABELS calibration TIMEOUT 300)
+
 # The calibration's one table of candidates (label unit)
 add_executable(regimemap_candidates_tests test_candidates.cpp)
 target_link_libraries(regimemap_candidates_tests PRIVATE regimemap_calibrate GTest::gtest

@@ -1,0 +1,370 @@
+// Points of shear to failure as calibration rows (issue 33 §3; docs/CALIBRATION.md, "Yield-locus
+// rows"): the data as a tester writes it (sigma_p, tau_p; sigma_S, tau_y; rho_b), read, checked
+// and written back; the export turned into rows with every point kept; the calibration's
+// prediction of a point is the shear-cell protocol's (engine/shear_test.hpp) at the level's
+// preshear run, compared in ln tau_y; a shear test costs 1 + points runs. YieldRows.* are label
+// unit; YieldRowsSim.* run small cells (N 60, soft linear spheres at t* 1e-2, I 0.02), label
+// calibration.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include "calibrate/calibration.hpp"
+#include "calibrate/dataset.hpp"
+#include "calibrate/effects.hpp"
+#include "calibrate/synthetic.hpp"
+#include "calibrate/yield_locus.hpp"
+#include "calibrate/yield_rows.hpp"
+#include "engine/shear_test.hpp"
+
+using namespace regimemap;
+using calibrate::Dataset;
+using calibrate::DatasetError;
+using calibrate::MeasuredRow;
+
+namespace {
+
+const char* kHeader =
+    "material.name,wet glass\n"
+    "material.diameter_m,0.0005\n"
+    "material.density_kg_m3,2500\n"
+    "material.exponent,1.5\n"
+    "material.k_n,1e6\n"
+    "material.mu,0.3\n"
+    "material.eps,0.9\n";
+const char* kColumns =
+    "mode,tau0_pa,sigma_s_pa,shear_rate_s,tau_xy_pa,tau_xy_u_pa,nu_measured,nu_u\n";
+
+// the line and field a bad file is refused with
+std::pair<int, std::string> refusal(const std::string& rows) {
+  try {
+    calibrate::parse_dataset(std::string(kHeader) + kColumns + rows);
+  } catch (const DatasetError& e) {
+    return {e.line, e.field};
+  }
+  return {-1, ""};
+}
+
+}  // namespace
+
+TEST(YieldRows, FailurePointsParseAndWriteBackExactly) {
+  // line 9 the preshear of the level sigma_p 2 kPa (tau_p, rho_b / rho_s), then its points
+  const Dataset d = calibrate::parse_dataset(std::string(kHeader) + kColumns +
+                                             "stress,2000,,0.003,812.5,24.4,0.61,0.006\n"
+                                             "stress,2000,400,0.003,301.7,9.05,,\n"
+                                             "stress,2000,1300.3000000000002,0.003,640,19.2,,\n");
+  ASSERT_EQ(d.rows.size(), 3u);
+  EXPECT_EQ(d.rows[0].sigma_s_pa, 0);  // steady flow: the level's preshear
+  EXPECT_FALSE(calibrate::is_failure_point(d.rows[0]));
+  EXPECT_EQ(d.rows[1].line, 10);
+  EXPECT_EQ(d.rows[1].sigma_s_pa, 400);
+  EXPECT_EQ(d.rows[1].tau0_pa, 2000);  // the run's applied load is the level's sigma_p
+  EXPECT_EQ(d.rows[1].tau_xy, 301.7);  // tau_y
+  EXPECT_DOUBLE_EQ(calibrate::load_ratio(d.rows[1]), 0.2);
+  EXPECT_EQ(calibrate::preshear_row_of(d, 1), 0u);
+  EXPECT_EQ(calibrate::preshear_row_of(d, 2), 0u);
+  // written and read back: every value to the last bit (1300.3000000000002 is not 1300.3)
+  const Dataset back = calibrate::parse_dataset(calibrate::dataset_to_csv(d));
+  ASSERT_EQ(back.rows.size(), d.rows.size());
+  for (std::size_t i = 0; i < d.rows.size(); ++i) {
+    EXPECT_EQ(back.rows[i].sigma_s_pa, d.rows[i].sigma_s_pa);
+    EXPECT_EQ(back.rows[i].tau0_pa, d.rows[i].tau0_pa);
+    EXPECT_EQ(back.rows[i].tau_xy, d.rows[i].tau_xy);
+    EXPECT_EQ(back.rows[i].tau_xy_u, d.rows[i].tau_xy_u);
+    EXPECT_EQ(back.rows[i].nu_measured, d.rows[i].nu_measured);
+  }
+  EXPECT_EQ(back.rows[2].sigma_s_pa, 1300.3000000000002);
+  EXPECT_EQ(calibrate::dataset_to_csv(back), calibrate::dataset_to_csv(d));
+  // a set of steady rows only is written without the column
+  Dataset steady = d;
+  steady.rows.resize(1);
+  EXPECT_EQ(calibrate::dataset_to_csv(steady).find("sigma_s_pa"), std::string::npos);
+}
+
+TEST(YieldRows, BadFailureRowsAreRefusedNamingLineAndField) {
+  const std::string pre = "stress,2000,,0.003,812.5,24.4,,\n";  // line 9
+  using R = std::pair<int, std::string>;
+  // sigma_S must lie in (0, sigma_p)
+  EXPECT_EQ(refusal(pre + "stress,2000,2000,0.003,700,21,,\n"), R(10, "sigma_s_pa"));
+  EXPECT_EQ(refusal(pre + "stress,2000,2500,0.003,700,21,,\n"), R(10, "sigma_s_pa"));
+  EXPECT_EQ(refusal(pre + "stress,2000,0,0.003,700,21,,\n"), R(10, "sigma_s_pa"));
+  EXPECT_EQ(refusal(pre + "stress,2000,-5,0.003,700,21,,\n"), R(10, "sigma_s_pa"));
+  // the level's bulk density goes on its preshear row
+  EXPECT_EQ(refusal(pre + "stress,2000,900,0.003,700,21,0.6,0.006\n"), R(10, "nu_measured"));
+  // a point whose level has no preshear row: another sigma_p, another shear rate
+  EXPECT_EQ(refusal(pre + "stress,2000,900,0.003,700,21,,\n" + "stress,4000,900,0.003,900,27,,\n"),
+            R(11, "tau0_pa"));
+  EXPECT_EQ(refusal(pre + "stress,2000,900,0.01,700,21,,\n"), R(10, "tau0_pa"));
+  EXPECT_EQ(refusal("stress,2000,900,0.003,700,21,,\n"), R(9, "tau0_pa"));
+  // a failure point measures tau_y only (tau_yy is its applied sigma_S); volume mode has no
+  // preshear load
+  try {
+    calibrate::parse_dataset(std::string(kHeader) +
+                             "mode,nu,tau0_pa,sigma_s_pa,shear_rate_s,tau_yy_pa,tau_yy_u_pa,"
+                             "tau_xy_pa,tau_xy_u_pa\n"
+                             "stress,,2000,,0.003,,,812.5,24.4\n"
+                             "stress,,2000,900,0.003,900,27,700,21\n"
+                             "volume,0.6,,900,0.003,900,27,700,21\n");
+    ADD_FAILURE() << "not refused";
+  } catch (const DatasetError& e) {
+    EXPECT_EQ(e.line, 10);
+    EXPECT_EQ(e.field, "tau_yy_pa");
+  }
+  try {
+    calibrate::parse_dataset(std::string(kHeader) +
+                             "mode,nu,tau0_pa,sigma_s_pa,shear_rate_s,tau_yy_pa,tau_yy_u_pa,"
+                             "tau_xy_pa,tau_xy_u_pa\n"
+                             "volume,0.6,,900,0.003,900,27,700,21\n");
+    ADD_FAILURE() << "not refused";
+  } catch (const DatasetError& e) {
+    EXPECT_EQ(e.line, 9);
+    EXPECT_EQ(e.field, "sigma_s_pa");
+  }
+}
+
+// A tester's export (the RheoCompass layout of calibrate/yield_locus.hpp): two levels, 3 and 2
+// points; the conversion keeps every point, and the data set written back in that layout
+// reads back as the same levels.
+TEST(YieldRows, ExportToCalibrationRowsKeepsEveryPoint) {
+  const std::string text =
+      "Yield locus function\n"
+      "Preshear normal stress σ_p: 2 kPa\n"
+      "Preshear stress τ_p: 812.5 Pa\n"
+      "Bulk solid density ρ_b: 1.52 g/cm³\n"
+      "Shear-to-failure normal stress σ_S: 400 Pa\n"
+      "Yield shear stress τ_y: 301.7 Pa\n"
+      "Shear-to-failure normal stress σ_S: 900 Pa\n"
+      "Yield shear stress τ_y: 489 Pa\n"
+      "Shear-to-failure normal stress σ_S: 1.4 kPa\n"
+      "Yield shear stress τ_y: 655 Pa\n"
+      "Preshear normal stress σ_p: 6000 Pa\n"
+      "Preshear stress τ_p: 2.21 kPa\n"
+      "Shear-to-failure normal stress σ_S: 1500 Pa\n"
+      "Yield shear stress τ_y: 1010 Pa\n"
+      "Shear-to-failure normal stress σ_S: 4500 Pa\n"
+      "Yield shear stress τ_y: 1900 Pa\n";
+  const auto levels = calibrate::read_tester_export(text);
+  const engine::Material glass = *engine::material_preset("glass-0.5mm");
+  const Dataset d = calibrate::parse_dataset(
+      calibrate::dataset_to_csv(calibrate::tester_rows(levels, glass, 3e-3, 0.03)));
+  ASSERT_EQ(d.rows.size(), 2u + 5u);
+  std::size_t k = 0;
+  for (const auto& lv : levels) {
+    const MeasuredRow& pre = d.rows[k];
+    EXPECT_FALSE(calibrate::is_failure_point(pre));
+    EXPECT_EQ(pre.tau0_pa, lv.sigma_p);
+    EXPECT_EQ(pre.tau_xy, lv.tau_p);
+    EXPECT_NEAR(pre.tau_xy_u, 0.03 * lv.tau_p, 1e-9);
+    EXPECT_EQ(pre.nu_measured > 0, lv.bulk_density.has_value());
+    const std::size_t level_row = k++;
+    for (std::size_t j = 0; j < lv.sigma_s.size(); ++j, ++k) {
+      const MeasuredRow& r = d.rows[k];
+      EXPECT_TRUE(calibrate::is_failure_point(r));
+      EXPECT_EQ(r.sigma_s_pa, lv.sigma_s[j]);
+      EXPECT_EQ(r.tau0_pa, lv.sigma_p);
+      EXPECT_EQ(r.tau_xy, lv.tau_y[j]);
+      EXPECT_NEAR(r.tau_xy_u, 0.03 * lv.tau_y[j], 1e-9);
+      EXPECT_EQ(r.shear_rate, 3e-3);
+      EXPECT_EQ(calibrate::preshear_row_of(d, k), level_row);
+    }
+  }
+  // and back into the tester's layout
+  const auto again = calibrate::read_tester_export(calibrate::tester_export_text(d));
+  ASSERT_EQ(again.size(), levels.size());
+  for (std::size_t l = 0; l < levels.size(); ++l) {
+    EXPECT_EQ(again[l].sigma_p, levels[l].sigma_p);
+    EXPECT_EQ(again[l].tau_p, levels[l].tau_p);
+    EXPECT_EQ(again[l].sigma_s, levels[l].sigma_s);
+    EXPECT_EQ(again[l].tau_y, levels[l].tau_y);
+    EXPECT_EQ(again[l].bulk_density.has_value(), levels[l].bulk_density.has_value());
+    if (levels[l].bulk_density) {
+      EXPECT_NEAR(*again[l].bulk_density, *levels[l].bulk_density, 1e-9);
+    }
+  }
+}
+
+// The plan counts a level's shear test as 1 + points runs: one evaluation of 2 levels of 1
+// preshear row and 3 points each is 2 + 2 x (1 + 3) runs, and the least budget (two packings
+// of the baseline and a one-step base fit: probe, step, second packing) five of them.
+TEST(YieldRows, BudgetCountsAShearTestAsOnePlusPoints) {
+  std::string rows;
+  for (const char* sp : {"2000", "6000"}) {
+    const double p = std::stod(sp);
+    rows += "stress," + std::string(sp) + ",,0.003,700,21,,\n";
+    for (double r : {0.2, 0.45, 0.7})
+      rows += "stress," + std::string(sp) + "," + std::to_string(r * p) + ",0.003,500,15,,\n";
+  }
+  const Dataset d = calibrate::parse_dataset(std::string(kHeader) + kColumns + rows);
+  std::vector<std::size_t> all(d.rows.size()), level1 = {1, 2}, steady = {0, 4};
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+  EXPECT_EQ(calibrate::evaluation_runs(d, all), 2u + 2u * (1u + 3u));
+  EXPECT_EQ(calibrate::evaluation_runs(d, level1), 1u + 2u);  // the stage 1 is still run
+  EXPECT_EQ(calibrate::evaluation_runs(d, steady), 2u);
+  calibrate::CalibrationOptions o;
+  o.heldout = "none";
+  o.rate_independent_limit = false;  // no probe of the limit
+  o.candidates = {};
+  EXPECT_EQ(calibrate::budget_needs(d, o).least, 5u * (2u + 2u * (1u + 3u)));
+  Dataset only_preshear = d;
+  std::erase_if(only_preshear.rows, [](const MeasuredRow& r) { return r.sigma_s_pa > 0; });
+  EXPECT_EQ(calibrate::budget_needs(only_preshear, o).least, 5u * 2u);
+}
+
+namespace {
+
+// Soft linear spheres, d 1 mm: at sigma_p 1 kPa t* = sigma_p d / k_n = 1e-2, and at 12.65 /s
+// I = 0.02 (the small cells of tests/test_shear_test.cpp), each row at its own values.
+engine::Material soft_spheres() {
+  engine::Material m;
+  m.name = "soft";
+  m.diameter_m = 1e-3;
+  m.density_kg_m3 = 2500;
+  m.exponent = 1.0;
+  m.k_n = 100;
+  m.mu = 0.5;
+  m.eps = 0.7;
+  m.polydispersity = 0.2;
+  return m;
+}
+constexpr double kSigmaP = 1000, kRate = 12.65;
+
+calibrate::CalibrationOptions small_options() {
+  calibrate::CalibrationOptions o;
+  o.particles = 60;
+  o.seed = 3;
+  o.target_se = 0.1;
+  o.max_strain = 12;
+  o.min_blocks = 4;
+  o.block_strain = 0.5;
+  o.heldout = "none";
+  o.candidates = {};
+  o.rate_independent_limit = false;
+  o.shear_test.pause_strain = 0.5;
+  o.shear_test.failure_strain = 1.0;
+  o.shear_test.failure_block_strain = 0.1;
+  o.shear_test.preshear.target_se_nu = 0.004;  // N 60 reaches 1e-3 in 12 strains
+  return o;
+}
+
+// The shear test a level's points get, built here from its parts: the options' run settings,
+// the row's condition, the protocol.
+engine::ShearTestParams level_test(const calibrate::CalibrationOptions& o,
+                                   std::vector<double> ratios) {
+  engine::ShearTestParams t = o.shear_test;
+  engine::RunParams& p = t.preshear;
+  p.particles = o.particles;
+  p.seed = o.seed;
+  p.target_se = o.target_se;
+  p.max_strain = o.max_strain;
+  p.min_blocks = o.min_blocks;
+  p.block_strain = o.block_strain;
+  p.threads = 1;
+  calibrate::set_condition(p, soft_spheres(), engine::Mode::stress, 0, kSigmaP, kRate);
+  p.target_se_nu = o.shear_test.preshear.target_se_nu;
+  t.load_ratios = std::move(ratios);
+  return t;
+}
+
+MeasuredRow stress_row(int line, double sigma_s, double tau_xy) {
+  MeasuredRow r;
+  r.line = line;
+  r.mode = engine::Mode::stress;
+  r.tau0_pa = kSigmaP;
+  r.sigma_s_pa = sigma_s;
+  r.shear_rate = kRate;
+  r.tau_xy = tau_xy;
+  r.tau_xy_u = 0.03 * tau_xy;
+  return r;
+}
+
+}  // namespace
+
+// The calibration predicts a point by the protocol itself: its simulated tau_y is
+// engine::run_shear_test's at the same parameters times sigma_p; a row made from that result
+// has ln residual 0, one with tau_y doubled ln(1/2); the two points at the same sigma_S share a
+// stage run, and a cached shear test gives the same prediction with no run executed.
+TEST(YieldRowsSim, PredictionIsTheShearTestAndResidualIsLnTau) {
+  const calibrate::CalibrationOptions o = small_options();
+  const engine::ShearTestResult ref = engine::run_shear_test(level_test(o, {0.5, 0.3}));
+  ASSERT_TRUE(ref.ok) << ref.reason;
+  const double unit = kSigmaP / ref.sigma_p;  // stresses scale with the applied sigma_p
+  const double tau_p = ref.preshear.stress.xy * unit;
+  const double tau_y5 = ref.points[0].tau_y * unit, tau_y3 = ref.points[1].tau_y * unit;
+  std::printf("tau_p %.4g Pa, tau_y %.4g Pa at 0.5 sigma_p, %.4g Pa at 0.3 (peaks %d %d)\n", tau_p,
+              tau_y5, tau_y3, ref.points[0].peak, ref.points[1].peak);
+  Dataset d;
+  d.material = soft_spheres();
+  d.rows = {stress_row(1, 0, tau_p), stress_row(2, 0.5 * kSigmaP, tau_y5),
+            stress_row(3, 0.5 * kSigmaP, 2 * tau_y5), stress_row(4, 0.3 * kSigmaP, tau_y3)};
+  const nlohmann::json j = calibrate::evaluate_declared(d, o);
+  ASSERT_FALSE(j.contains("failure")) << j.dump();
+  const nlohmann::json& rows = j["rows"];
+  ASSERT_EQ(rows.size(), 4u);
+  EXPECT_EQ(rows[1]["quantity"], "tau_y");
+  EXPECT_NEAR(rows[1]["simulated"].get<double>() / tau_y5, 1.0, 1e-12);
+  EXPECT_NEAR(rows[3]["simulated"].get<double>() / tau_y3, 1.0, 1e-12);
+  EXPECT_NEAR(rows[1]["residual"].get<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(rows[3]["residual"].get<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(rows[2]["residual"].get<double>(), -std::log(2.0), 1e-12);
+  // the preshear row's own run (the engine's nu target, so not stage 1's key) is the same
+  // packing presheared to the same steady flow: its tau_p agrees within their errors
+  EXPECT_LT(std::abs(rows[0]["residual"].get<double>()), 3 * rows[0]["sim_rel_se"].get<double>());
+  // the point's error: the measurement's 3 % and the protocol's own, both in
+  const double own = rows[1]["sim_rel_se"];
+  EXPECT_GT(own, 0.0);
+  EXPECT_NEAR(rows[1]["sigma"].get<double>(), std::hypot(0.03, own), 1e-12);
+  // runs: the preshear row's, and the shear test's 1 + 2 distinct points
+  EXPECT_EQ(j["runs"], 1 + 3);
+  EXPECT_EQ(j["shear_test_stage_runs"], 3);
+
+  // the cache: the same prediction, read, not run
+  calibrate::CalibrationOptions c = o;
+  c.cache_dir = (std::filesystem::temp_directory_path() / "regimemap_yield_rows_cache").string();
+  std::filesystem::remove_all(c.cache_dir);
+  const nlohmann::json first = calibrate::evaluate_declared(d, c);
+  const nlohmann::json again = calibrate::evaluate_declared(d, c);
+  EXPECT_EQ(first["executed"], 4);
+  EXPECT_EQ(again["executed"], 0);
+  EXPECT_EQ(again["cached"], 4);
+  for (std::size_t k = 0; k < 4; ++k)
+    EXPECT_EQ(again["rows"][k]["simulated"], rows[k]["simulated"]);
+  std::filesystem::remove_all(c.cache_dir);
+}
+
+// synthesize makes points of shear to failure with a hidden effect: capillary bridges hold
+// shear at any load, so against the dry set at the same packing (same seed) they add a
+// cohesion: tau_y rises by more at the lower sigma_S in relative terms.
+TEST(YieldRowsSim, SynthesizedCapillaryPointsCarryCohesion) {
+  calibrate::SyntheticSpec s;
+  s.declared = soft_spheres();
+  s.conditions = calibrate::yield_locus_conditions({kSigmaP}, {0.25, 0.6}, kRate);
+  s.noise = 0;
+  s.particles = 60;
+  s.seed = 3;
+  s.target_se = 0.1;
+  s.max_strain = 30;  // bridges slow the approach to steady flow (nu drifts for longer)
+  s.rate_independent_limit = false;
+  s.shear_test = small_options().shear_test;
+  const Dataset dry = calibrate::synthesize(s, {});
+  s.hidden = "capillary_cohesion";
+  s.hidden_value = 2e-3;  // F_cap / (k_n d): 0.2 of sigma_p d^2 at t* 1e-2
+  const Dataset wet = calibrate::synthesize(s, {});
+  ASSERT_EQ(dry.rows.size(), 3u);
+  ASSERT_EQ(wet.rows.size(), 3u);
+  EXPECT_FALSE(calibrate::is_failure_point(wet.rows[0]));
+  EXPECT_EQ(wet.rows[1].sigma_s_pa, 0.25 * kSigmaP);
+  EXPECT_EQ(wet.rows[2].sigma_s_pa, 0.6 * kSigmaP);
+  const double gain_low = wet.rows[1].tau_xy / dry.rows[1].tau_xy;
+  const double gain_high = wet.rows[2].tau_xy / dry.rows[2].tau_xy;
+  std::printf("tau_y wet/dry: %.3f at 0.25 sigma_p, %.3f at 0.6; tau_p %.3f\n", gain_low, gain_high,
+              wet.rows[0].tau_xy / dry.rows[0].tau_xy);
+  EXPECT_GT(gain_low, 1.1);
+  EXPECT_GT(gain_low, gain_high);
+  // and the set reads back through the tester's layout with every point
+  const auto levels = calibrate::read_tester_export(calibrate::tester_export_text(wet));
+  ASSERT_EQ(levels.size(), 1u);
+  EXPECT_EQ(levels[0].sigma_s.size(), 2u);
+  EXPECT_EQ(levels[0].tau_y[0], wet.rows[1].tau_xy);
+}
