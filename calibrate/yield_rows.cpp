@@ -5,11 +5,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <set>
-#include <sstream>
+#include <system_error>
 #include <thread>
 
 #include "io/summary_json.hpp"
@@ -169,7 +168,8 @@ engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::
         "shear to failure at sigma_S/sigma_p " + std::to_string(p.load_ratio) + ": " + p.reason;
     return s;
   }
-  s.status = p.status;
+  // a point that only missed its load stands, marked (its run's "failed" is the load's)
+  s.status = p.status == "failed" ? "load_missed" : p.status;
   s.reason = p.reason;
   const double own_se =
       std::max(p.smoothed_sd, std::isfinite(p.tau_steady_se) ? p.tau_steady_se : 0);
@@ -230,7 +230,8 @@ ShearTestBatch run_shear_tests(const std::vector<engine::ShearTestParams>& tests
         std::ofstream f(path + ".tmp");
         f << result_json(out.results[k], keys[k]).dump();
         f.close();
-        if (f) std::filesystem::rename(path + ".tmp", path);
+        std::error_code ec;  // a cache that cannot be written costs a rerun, not the result
+        if (f) std::filesystem::rename(path + ".tmp", path, ec);
       }
       ++done;
       if (progress) progress(done, tests.size());

@@ -67,8 +67,8 @@ class FailurePointPlan {
 // how far a smoothed maximum strays by chance; the stage's batch-means s.e. where larger),
 // stress.yy and nu at the peak, the mean contact force scaled by the load ratio (the stage
 // logs none; at the preshear's structure the load per contact goes with the applied stress).
-// status "failed" where the preshear or the point failed (a point that only missed its load
-// stands, as in the protocol).
+// status "failed" where the preshear or the point failed; a point that only missed its load
+// stands, as in the protocol, with status "load_missed" and the engine's reason.
 engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::size_t point);
 
 struct ShearTestBatch {
