@@ -46,6 +46,15 @@ int default_jobs() {
 
 }  // namespace
 
+// Points of shear to failure (calibrate/yield_rows.hpp): the protocol's flags, and the nu target
+// of each level's preshear (its stage 2 starts only from a converged preshear).
+static void add_failure_point_options(CLI::App* c, engine::ShearTestParams& t) {
+  add_shear_protocol_options(c, t);
+  c->add_option("--preshear-nu-target", t.preshear.target_se_nu,
+                "rows of shear to failure: the s.e. of nu each level's preshear must reach")
+      ->capture_default_str();
+}
+
 void add_calibrate_command(CLI::App& app) {
   auto opt = std::make_shared<calibrate::CalibrationOptions>();
   auto data = std::make_shared<std::string>();
@@ -67,6 +76,7 @@ void add_calibrate_command(CLI::App& app) {
   c->add_option("--target-se", opt->target_se, "relative standard error target per run")
       ->capture_default_str();
   c->add_option("--max-strain", opt->max_strain, "strain limit per run")->capture_default_str();
+  add_failure_point_options(c, opt->shear_test);
   c->add_option("--candidates", *cands,
                 "comma-separated candidate effects (default: all of " +
                     calibrate::candidate_names_text() + ")");
@@ -241,7 +251,8 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--tester-export", *tester_export,
                 "with --preshear-pa: also write the yield loci as a tester's text export "
                 "(RheoCompass layout, read by yieldlocus --export with --material)");
-  c->add_option("--shear-rate", *rates, "shear rates [1/s], comma-separated (every nu at each)")
+  c->add_option("--shear-rate", *rates,
+                "shear rates [1/s], comma-separated (every nu and yield locus at each)")
       ->required();
   c->add_option("--hidden", *hidden,
                 "hidden effect NAME=VALUE: " + hideable_text() +
@@ -254,6 +265,7 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--particles", spec->particles, "particles per run")->capture_default_str();
   c->add_option("--seed", spec->seed, "seed of the runs")->capture_default_str();
   c->add_option("--max-strain", spec->max_strain, "strain limit per run")->capture_default_str();
+  add_failure_point_options(c, spec->shear_test);  // with --preshear-pa
   c->add_option("--out", *out, "CSV to write (default: stdout)");
   c->add_option("--cache", *cache, "run summary cache directory");
   c->add_option("--jobs", *jobs, "concurrent runs (default: cores)");

@@ -38,6 +38,23 @@ std::string pm(double v, double se, int prec = 4) {
 
 }  // namespace
 
+void add_shear_protocol_options(CLI::App* c, engine::ShearTestParams& t) {
+  c->add_option("--failure-rate", t.failure_rate,
+                "shear rate of the shear to failure / that of the preshear (I scales with it)")
+      ->capture_default_str();
+  c->add_option("--pause-strain", t.pause_strain,
+                "the pause at the lowered load, shear stopped, in preshear strain units")
+      ->capture_default_str();
+  c->add_option("--failure-strain", t.failure_strain, "strain of each shear to failure")
+      ->capture_default_str();
+  c->add_option("--smoothing-strain", t.smoothing_strain,
+                "moving-average window of the peak rule (strain)")
+      ->capture_default_str();
+  c->add_option("--peak-search-strain", t.peak_search_strain,
+                "the peak is sought in this first strain of each shear to failure")
+      ->capture_default_str();
+}
+
 void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o) {
   add_run_options(c, o.run);
   c->add_option("--sigma-p", o.sigma_p_pa, "preshear normal stress [Pa] (with --material)");
@@ -53,20 +70,7 @@ void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o) 
   c->add_flag("--own-rate", o.own_rate,
               "with --material: run at the material's own t* and I even below the "
               "rate-independent limit (by default the preshear is simulated inside it)");
-  c->add_option("--failure-rate", o.test.failure_rate,
-                "shear rate of the shear to failure / that of the preshear (I scales with it)")
-      ->capture_default_str();
-  c->add_option("--pause-strain", o.test.pause_strain,
-                "the pause at the lowered load, shear stopped, in preshear strain units")
-      ->capture_default_str();
-  c->add_option("--failure-strain", o.test.failure_strain, "strain of each shear to failure")
-      ->capture_default_str();
-  c->add_option("--smoothing-strain", o.test.smoothing_strain,
-                "moving-average window of the peak rule (strain)")
-      ->capture_default_str();
-  c->add_option("--peak-search-strain", o.test.peak_search_strain,
-                "the peak is sought in this first strain of each shear to failure")
-      ->capture_default_str();
+  add_shear_protocol_options(c, o.test);
   c->add_option("--replicas", o.replicas, "independent packings (seeds seed, seed+1, ...)")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));

@@ -25,6 +25,9 @@ struct YieldLocusSimulateOptions {
   bool own_rate = false;  // with a material: no mapping into the rate-independent limit
 };
 
+// The shear-cell protocol's flags (failure rate, pause, failure strain, peak rule), one set for
+// yieldlocus --simulate, calibrate and synthesize (their points of shear to failure).
+void add_shear_protocol_options(CLI::App* c, engine::ShearTestParams& t);
 // The flags (on the yieldlocus subcommand, beside --export).
 void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o);
 // Resolves, checks the cost, runs, prints (text, or JSON with --json). ParamError for bad input.
