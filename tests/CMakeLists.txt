@@ -93,7 +93,7 @@ gtest_discover_tests(regimemap_yield_locus_tests DISCOVERY_TIMEOUT 60 PROPERTIES
 
 # Points of shear to failure as calibration rows (issue 33 §3): parsing, the export's rows and
 # the budget are label unit; the prediction by the shear-cell protocol runs small cells (N 60),
-# label calibration
+# label calibration (17 s and 41 s on 2 loaded cores)
 add_executable(regimemap_yield_rows_tests test_yield_rows.cpp)
 target_link_libraries(regimemap_yield_rows_tests PRIVATE regimemap_calibrate GTest::gtest
                       GTest::gtest_main)
@@ -101,6 +101,9 @@ gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER
                      PROPERTIES LABELS unit)
 gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "YieldRowsSim.*"
                      PROPERTIES LABELS calibration TIMEOUT 300)
+# a small blind calibration of hidden capillary bridges and of the dry set: minutes, label long
+gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60
+                     TEST_FILTER "YieldRowsLong.*" PROPERTIES LABELS "calibration;long" TIMEOUT 3600)
 
 # The calibration's one table of candidates (label unit)
 add_executable(regimemap_candidates_tests test_candidates.cpp)

@@ -212,6 +212,43 @@ TEST(YieldRows, BudgetCountsAShearTestAsOnePlusPoints) {
   EXPECT_EQ(calibrate::budget_needs(only_preshear, o).least, 5u * 2u);
 }
 
+// A point's result as the comparison reads it: tau_y with its own error, in the preshear's
+// units; a point that only missed its load (a sample still dilating at the stage's end) stands,
+// marked, as in the protocol; a point whose run failed otherwise, or a level whose preshear never
+// reached steady flow, is a failed run (the calibration refuses to compare it).
+TEST(YieldRows, FailurePointSummaryStandsUnlessItsRunFailed) {
+  engine::ShearTestResult r;
+  r.ok = true;
+  r.preshear.status = "converged";
+  r.preshear.params.tstar = 1e-2;
+  r.preshear.params.kstar = 2.5e5;
+  r.preshear.contact_force_mean = 2.0;
+  engine::FailurePoint missed, broken;
+  missed.load_ratio = 0.25;
+  missed.tau_y = 700;
+  missed.sigma_at_peak = 750;
+  missed.smoothed_sd = 14;
+  missed.tau_steady_se = 7;
+  missed.status = "failed";
+  missed.reason = "could not hold tau0: mean tau_yy/tau0 = 1.11 +- 0.022";
+  missed.load_held = false;
+  broken = missed;
+  broken.reason = "exploded";
+  broken.load_held = true;
+  r.points = {missed, broken};
+  const engine::RunSummary a = calibrate::failure_point_summary(r, 0);
+  EXPECT_EQ(a.status, "load_missed");
+  EXPECT_EQ(a.stress.xy, 700);
+  EXPECT_EQ(a.stress_se.xy, 14);  // the larger of the smoothed scatter and the batch-means s.e.
+  EXPECT_EQ(a.stress.yy, 750);
+  EXPECT_EQ(a.params.tstar * a.params.kstar, 2500);  // the preshear's stress unit
+  EXPECT_DOUBLE_EQ(a.contact_force_mean, 0.5);       // scaled by sigma_S / sigma_p
+  EXPECT_EQ(calibrate::failure_point_summary(r, 1).status, "failed");
+  engine::ShearTestResult unsteady;
+  unsteady.reason = "preshear did not reach steady flow";
+  EXPECT_EQ(calibrate::failure_point_summary(unsteady, 0).status, "failed");
+}
+
 namespace {
 
 // Soft linear spheres, d 1 mm: at sigma_p 1 kPa t* = sigma_p d / k_n = 1e-2, and at 12.65 /s
@@ -367,4 +404,50 @@ TEST(YieldRowsSim, SynthesizedCapillaryPointsCarryCohesion) {
   ASSERT_EQ(levels.size(), 1u);
   EXPECT_EQ(levels[0].sigma_s.size(), 2u);
   EXPECT_EQ(levels[0].tau_y[0], wet.rows[1].tau_xy);
+}
+
+// The calibration half end to end, small: yield loci of soft spheres made with hidden capillary
+// bridges (two levels, three points each, 3 % noise) calibrate blind against the one candidate
+// capillary_cohesion, whose fitted bridge force comes back near the hidden one, and the dry set
+// gives none beyond its error. Minutes on 2 cores: label long.
+TEST(YieldRowsLong, HiddenCapillaryBridgesAreRecoveredFromYieldLoci) {
+  calibrate::SyntheticSpec s;
+  s.declared = soft_spheres();
+  s.conditions =
+      calibrate::yield_locus_conditions({kSigmaP, 2 * kSigmaP}, {0.25, 0.5, 0.75}, kRate);
+  s.noise = 0.03;
+  s.particles = 60;
+  s.seed = 11;  // not the calibration's: the data's packing is another
+  s.target_se = 0.1;
+  s.max_strain = 30;
+  s.rate_independent_limit = false;
+  s.shear_test = small_options().shear_test;
+  calibrate::CalibrationOptions o = small_options();
+  o.max_strain = 30;
+  o.candidates = {"capillary_cohesion"};
+  o.run_budget = 260;
+  o.max_iterations = 3;
+  o.jobs = 2;
+  o.cache_dir =
+      (std::filesystem::temp_directory_path() / "regimemap_yield_rows_long_cache").string();
+  for (const double hidden : {2e-3, 0.0}) {
+    s.hidden = hidden > 0 ? "capillary_cohesion" : "";
+    s.hidden_value = hidden;
+    const Dataset d = calibrate::synthesize(s, {});
+    const nlohmann::json rep = calibrate::run_calibration(d, o);
+    const nlohmann::json& fit = rep["candidates"][0];
+    std::printf("hidden %.3g: effect %s, budget %s\n  %s\n", hidden, rep["effect"].dump().c_str(),
+                rep["budget"].dump().c_str(), fit.dump().substr(0, 1500).c_str());
+    ASSERT_TRUE(fit.contains("parameters")) << fit.dump();
+    const double f = fit["parameters"]["capillary_force"]["value"];
+    const double se = fit["parameters"]["capillary_force"]["se"];
+    if (hidden > 0) {
+      EXPECT_EQ(rep["effect"], "capillary_cohesion");
+      EXPECT_NEAR(f, hidden, std::max(3 * se, 0.3 * hidden));
+    } else {
+      EXPECT_NE(rep["effect"], "capillary_cohesion");
+      EXPECT_LT(f, 3 * se + 2e-4);
+    }
+  }
+  std::filesystem::remove_all(o.cache_dir);
 }
