@@ -414,7 +414,8 @@ TEST(YieldRowsSim, SynthesizedCapillaryPointsCarryCohesion) {
 // runs of 260, 120 of them shear-test stage runs): the base fit took mu from 0.5 to 1.05 (RMS
 // 0.14 in ln), the candidate was screened in (pattern |t| 3.0) but fitted 6.4e-4 +- 4.6e-4
 // against the hidden 2e-3 and rejected (z 1.39 from off): the points' packing scatter at N 60
-// swamps the 3 % data. Run it with --gtest_also_run_disabled_tests when trying larger N.
+// swamps the 3 % data. The dry half holds: no effect, the candidate not even screened in (103
+// runs). 15 min in all. Run it with --gtest_also_run_disabled_tests when trying larger N.
 TEST(YieldRowsLong, DISABLED_HiddenCapillaryBridgesAreRecoveredFromYieldLoci) {
   calibrate::SyntheticSpec s;
   s.declared = soft_spheres();
