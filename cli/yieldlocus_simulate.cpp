@@ -65,6 +65,12 @@ YieldLocusSetting list(std::string name, std::string flag, std::string unit, std
   return s;
 }
 
+// A setting of the shear-cell protocol: its field in engine::ShearTestParams as well
+YieldLocusSetting protocol(YieldLocusSetting s, double engine::ShearTestParams::*field) {
+  s.protocol = field;
+  return s;
+}
+
 YieldLocusSetting switch_(std::string name, std::string flag, std::string help,
                           std::function<bool*(YieldLocusSimulateOptions&)> at) {
   YieldLocusSetting s;
@@ -155,26 +161,36 @@ const std::vector<YieldLocusSetting>& yieldlocus_settings() {
                         "with material: run at the material's own t* and I even below the "
                         "rate-independent limit (by default the preshear is simulated inside it)",
                         [](O& o) { return &o.own_rate; }));
-    t.push_back(number(
-        "failure_rate", "--failure-rate", "1",
-        "shear rate of the shear to failure / that of the preshear (I scales with "
-        "it)",
-        [](O& o) { return &o.test.failure_rate; }, 0, true, INFINITY, false));
-    t.push_back(number(
-        "pause_strain", "--pause-strain", "1",
-        "the pause at the lowered load, shear stopped, in preshear strain units",
-        [](O& o) { return &o.test.pause_strain; }, 0, false, INFINITY, false));
-    t.push_back(number(
-        "failure_strain", "--failure-strain", "1", "strain of each shear to failure",
-        [](O& o) { return &o.test.failure_strain; }, 0, true, INFINITY, false));
-    t.push_back(number(
-        "smoothing_strain", "--smoothing-strain", "1",
-        "moving-average window of the peak rule (strain)",
-        [](O& o) { return &o.test.smoothing_strain; }, 0, true, INFINITY, false));
-    t.push_back(number(
-        "peak_search_strain", "--peak-search-strain", "1",
-        "the peak is sought in this first strain of each shear to failure",
-        [](O& o) { return &o.test.peak_search_strain; }, 0, true, INFINITY, false));
+    t.push_back(
+        protocol(number(
+                     "failure_rate", "--failure-rate", "1",
+                     "shear rate of the shear to failure / that of the preshear (I scales with "
+                     "it)",
+                     [](O& o) { return &o.test.failure_rate; }, 0, true, INFINITY, false),
+                 &engine::ShearTestParams::failure_rate));
+    t.push_back(
+        protocol(number(
+                     "pause_strain", "--pause-strain", "1",
+                     "the pause at the lowered load, shear stopped, in preshear strain units",
+                     [](O& o) { return &o.test.pause_strain; }, 0, false, INFINITY, false),
+                 &engine::ShearTestParams::pause_strain));
+    t.push_back(
+        protocol(number(
+                     "failure_strain", "--failure-strain", "1", "strain of each shear to failure",
+                     [](O& o) { return &o.test.failure_strain; }, 0, true, INFINITY, false),
+                 &engine::ShearTestParams::failure_strain));
+    t.push_back(
+        protocol(number(
+                     "smoothing_strain", "--smoothing-strain", "1",
+                     "moving-average window of the peak rule (strain)",
+                     [](O& o) { return &o.test.smoothing_strain; }, 0, true, INFINITY, false),
+                 &engine::ShearTestParams::smoothing_strain));
+    t.push_back(
+        protocol(number(
+                     "peak_search_strain", "--peak-search-strain", "1",
+                     "the peak is sought in this first strain of each shear to failure",
+                     [](O& o) { return &o.test.peak_search_strain; }, 0, true, INFINITY, false),
+                 &engine::ShearTestParams::peak_search_strain));
     YieldLocusSetting replicas;
     replicas.name = "replicas", replicas.flag = "--replicas", replicas.kind = Kind::integer;
     replicas.help = "independent packings (seeds seed, seed+1, ...); 2 or more for errors";
@@ -211,13 +227,25 @@ bool yieldlocus_takes_run_param(const engine::ParamSpec& s) {
   return s.in_requests && s.kind != engine::ParamKind::mode && s.owner != "execution";
 }
 
+namespace {
+std::string flag_help(const YieldLocusSetting& s) {
+  std::string help = s.help;
+  if (s.unit != "1") help += " [" + s.unit + "]";
+  if (s.kind == Kind::list) help += ", comma-separated, each in " + setting_range_text(s);
+  if (s.kind == Kind::real || s.kind == Kind::integer) help += ", " + setting_range_text(s);
+  return help;
+}
+}  // namespace
+
+void add_shear_protocol_options(CLI::App* c, engine::ShearTestParams& t) {
+  for (const YieldLocusSetting& s : yieldlocus_settings())
+    if (s.protocol) c->add_option(s.flag, t.*s.protocol, flag_help(s))->capture_default_str();
+}
+
 void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o) {
   add_run_options(c, o.run);  // the run parameters' flags, --material and --shear-rate
   for (const YieldLocusSetting& s : yieldlocus_settings()) {
-    std::string help = s.help;
-    if (s.unit != "1") help += " [" + s.unit + "]";
-    if (s.kind == Kind::list) help += ", comma-separated, each in " + setting_range_text(s);
-    if (s.kind == Kind::real || s.kind == Kind::integer) help += ", " + setting_range_text(s);
+    const std::string help = flag_help(s);
     if (s.real) {
       CLI::Option* opt = c->add_option(s.flag, *s.real(o), help);
       if (!s.optional) opt->capture_default_str();

@@ -53,6 +53,9 @@ struct YieldLocusSetting {
   std::function<int*(YieldLocusSimulateOptions&)> integer;
   std::function<std::string*(YieldLocusSimulateOptions&)> text;  // a list, comma-separated
   std::function<bool*(YieldLocusSimulateOptions&)> on;
+  // the shear-cell protocol's settings: their field, so calibrate and synthesize (which hold a
+  // ShearTestParams, not these options) get the same flags
+  double engine::ShearTestParams::*protocol = nullptr;
 };
 const std::vector<YieldLocusSetting>& yieldlocus_settings();
 // "(0, 1)", "[1, 1000]", "one of glass_beads, ..."
@@ -61,6 +64,9 @@ std::string setting_range_text(const YieldLocusSetting& s);
 // requests but the mode (the protocol's is stress) and the execution's (threads).
 bool yieldlocus_takes_run_param(const engine::ParamSpec& s);
 
+// The shear-cell protocol's flags (failure rate, pause, failure strain, peak rule), one set for
+// yieldlocus --simulate, calibrate and synthesize (their points of shear to failure).
+void add_shear_protocol_options(CLI::App* c, engine::ShearTestParams& t);
 // The flags (on the yieldlocus subcommand, beside --export).
 void add_yieldlocus_simulate_options(CLI::App* c, YieldLocusSimulateOptions& o);
 
