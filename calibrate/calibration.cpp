@@ -23,12 +23,6 @@ using engine::RunParams;
 using engine::RunSummary;
 using nlohmann::json;
 
-namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// What every calibration run takes from the options (one place: the cache keys of the loop and
-// of the plan's pilot must agree): N, seed, the steady-state settings, one thread.
 RunParams run_settings(const CalibrationOptions& o) {
   RunParams p;
   p.particles = o.particles;
@@ -40,6 +34,11 @@ RunParams run_settings(const CalibrationOptions& o) {
   p.threads = 1;
   return p;
 }
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
 constexpr std::uint64_t kReplicateSeedShift = 1000003;
 
 // One fitted parameter: value in its natural units, finite-difference step, bounds.

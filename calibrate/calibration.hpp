@@ -96,6 +96,11 @@ BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options)
 // estimate, not a bound). JSON {runs, cpu_hours, dearest_row_cpu_hours, ns_per_particle_step}.
 nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& options);
 
+// What every calibration run takes from the options (one place: the cache keys of the loop, of
+// the plan's pilot and of the shear tests must agree): N, seed, the steady-state settings, one
+// thread.
+engine::RunParams run_settings(const CalibrationOptions& o);
+
 // Maps a row's run into the rate-independent limit where the options ask for it and it lies
 // below (a volume row, or one above either limit, is left as it is).
 inline engine::LimitMapping into_limit(engine::RunParams& p, const CalibrationOptions& o) {

@@ -291,13 +291,7 @@ engine::ShearTestParams level_test(const calibrate::CalibrationOptions& o,
                                    std::vector<double> ratios) {
   engine::ShearTestParams t = o.shear_test;
   engine::RunParams& p = t.preshear;
-  p.particles = o.particles;
-  p.seed = o.seed;
-  p.target_se = o.target_se;
-  p.max_strain = o.max_strain;
-  p.min_blocks = o.min_blocks;
-  p.block_strain = o.block_strain;
-  p.threads = 1;
+  p = calibrate::run_settings(o);
   calibrate::set_condition(p, soft_spheres(), engine::Mode::stress, 0, kSigmaP, kRate);
   p.target_se_nu = o.shear_test.preshear.target_se_nu;
   t.load_ratios = std::move(ratios);
