@@ -173,7 +173,7 @@ nlohmann::json simulated_yield_locus_json(const SimulatedYieldLocus& y, bool wit
                            {"tau_steady", stat_json(p.tau_steady, u)},
                            {"solid_fraction_at_peak", stat_json(p.nu_at_peak, "1")}});
   if (y.locus) {
-    nlohmann::json l = yield_locus_json(y.locus_points, *y.locus);
+    nlohmann::json l = yield_locus_json(y.locus_points, *y.locus, u);
     l.erase("line");
     j["locus"] = l;
   } else {

@@ -235,7 +235,11 @@ std::vector<YieldLocusPoints> read_tester_export(const std::string& text) {
   return levels;
 }
 
-nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y) {
+nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y,
+                                const std::string& stress_unit) {
+  // a stress key carries _pa only where the stresses are in Pa (a simulation's own units: none)
+  const std::string pa = stress_unit == "Pa" ? "_pa" : "";
+  const char* su = stress_unit.c_str();
   auto v = [](double x, double se, const char* unit) {
     nlohmann::json j = {{"value", x}, {"unit", unit}};
     j["se"] = std::isfinite(se) ? nlohmann::json(se) : nlohmann::json(nullptr);
@@ -243,16 +247,16 @@ nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y) 
   };
   nlohmann::json j = {
       {"line", p.line},
-      {"sigma_p_pa", p.sigma_p},
-      {"tau_p_pa", p.tau_p},
+      {"sigma_p" + pa, p.sigma_p},
+      {"tau_p" + pa, p.tau_p},
       {"points", p.sigma_s.size()},
-      {"tau_c", v(y.tau_c, y.tau_c_se, "Pa")},
+      {"tau_c", v(y.tau_c, y.tau_c_se, su)},
       {"phi_lin", v(y.phi_lin_deg, y.phi_lin_se_deg, "deg")},
-      {"sigma_c", v(y.sigma_c, y.sigma_c_se, "Pa")},
-      {"sigma_1", v(y.sigma_1, y.sigma_1_se, "Pa")},
+      {"sigma_c", v(y.sigma_c, y.sigma_c_se, su)},
+      {"sigma_1", v(y.sigma_1, y.sigma_1_se, su)},
       {"phi_e", v(y.phi_e_deg, y.phi_e_se_deg, "deg")},
       {"ffc", v(y.ffc, y.ffc_se, "1")},
-      {"fit_residual_rms_pa", y.residual_rms_pa},
+      {"fit_residual_rms" + pa, y.residual_rms_pa},
       {"se_note",
        !p.tau_y_se.empty()
            ? "from the points' own errors (weighted fit, covariance scaled by the reduced chi^2 "

@@ -81,7 +81,10 @@ Dataset tester_rows(const std::vector<YieldLocusPoints>& levels, const engine::M
 // flow of no level are left out. Throws std::invalid_argument where no level has two points.
 std::string tester_export_text(const Dataset& d);
 
-nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y);
+// Stresses in stress_unit: "Pa" for a tester's, a simulation's own unit where it stands for no
+// material (its keys then lose their _pa).
+nlohmann::json yield_locus_json(const YieldLocusPoints& p, const YieldLocus& y,
+                                const std::string& stress_unit = "Pa");
 // Every level evaluated, each as yield_locus_json gives it: what `yieldlocus --export` prints
 // and POST /api/v1/yieldloci answers. A level evaluate_yield_locus refuses is an ExportError
 // at its preshear line.
