@@ -21,7 +21,7 @@ endif()
 # source and libm alone, not from the code around the force loop or the CPU's FMA units: a
 # refactor of the engine can be checked to compute the same numbers (scripts/same-numbers.sh),
 # and workers on other CPUs compute the same run to the same digits. Its cost is measured in
-# bench/README.md ("Contraction off").
+# bench/README.md ("Fewer compiled force loops, and contraction off").
 add_compile_options(-ffp-contract=off)
 # libFuzzer targets (tests/fuzz, clang only; scripts/fuzz.sh configures, builds and runs them):
 # everything compiled with coverage for the fuzzer and with address and UB sanitizers

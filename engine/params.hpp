@@ -39,7 +39,7 @@ struct RunParams {
   std::uint64_t seed = 1;
   double target_se = 0.03;  // relative standard error target for tau_yy and tau_xy
   // stress mode: absolute standard error target for nu (a relative target of 3% is +-0.018 in
-  // nu and never decided when a run stops); see docs/REGIMES.md "Stopping a stress-mode run"
+  // nu and never decided when a run stops); see docs/RHEOLOGY.md "Stopping a stress-mode run"
   double target_se_nu = 5e-4;
   double max_strain = 200.0;  // strain limit of the shear phase
   // Numerical settings (part of the canonical parameters: they change results).
