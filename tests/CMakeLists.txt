@@ -50,6 +50,12 @@ foreach(law linear hertz)
                        ENVIRONMENT LMP=${REGIMEMAP_LMP})
 endforeach()
 
+# One fact, one place (issue 37): no section of a docs/ or README file repeated in another, no
+# link or "path.md, \"Heading\"" reference to a missing file or heading; a second, label unit.
+add_test(NAME docs_one_place COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_docs.py
+         ${CMAKE_SOURCE_DIR})
+set_tests_properties(docs_one_place PROPERTIES LABELS unit TIMEOUT 60)
+
 # The command line as a user runs it (exit codes, messages, HDF5 file read by h5py).
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh
          $<TARGET_FILE:regimemap> ${CMAKE_CURRENT_SOURCE_DIR})
