@@ -1,6 +1,6 @@
 # server/: the regime-map service (issue 5): `regimemap serve`, its HTTP API and the SQLite queue
-# and cache (schema/store.*, defined here because only the server links it). worker/ adds the
-# worker, the HTTP client and the service tests.
+# and cache (server/store/: the store and its migrations, the server's alone). worker/ adds the
+# worker and the HTTP client.
 find_package(Threads REQUIRED)
 find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)  # header-only: Asio, Beast
 
@@ -15,12 +15,19 @@ function(regimemap_embed out symbol)
     COMMENT "Embedding ${symbol}" VERBATIM)
 endfunction()
 
-# schema/store: the queue and cache; migrations from schema/migrations/NNN_name.sql
-file(GLOB REGIMEMAP_MIGRATIONS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/schema/migrations/*.sql)
+# server/store: the queue and cache; migrations from server/store/migrations/NNN_name.sql
+file(GLOB REGIMEMAP_MIGRATIONS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/store/migrations/*.sql)
+# they lived in schema/migrations/ until issue 37: one added there (a branch from before the
+# move) would be silently left out of the program
+file(GLOB REGIMEMAP_OLD_MIGRATIONS ${CMAKE_SOURCE_DIR}/schema/migrations/*.sql)
+if(REGIMEMAP_OLD_MIGRATIONS)
+  message(FATAL_ERROR "SQL migrations live in server/store/migrations/ (issue 37); move "
+                      "${REGIMEMAP_OLD_MIGRATIONS} there")
+endif()
 list(SORT REGIMEMAP_MIGRATIONS)
 regimemap_embed(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp migration_files
                 ${REGIMEMAP_MIGRATIONS})
-add_library(regimemap_store STATIC ${CMAKE_SOURCE_DIR}/schema/store.cpp
+add_library(regimemap_store STATIC ${CMAKE_CURRENT_SOURCE_DIR}/store/store.cpp
             ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.cpp)
 target_link_libraries(regimemap_store PUBLIC regimemap_schema SQLite::SQLite3)
 

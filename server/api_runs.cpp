@@ -16,7 +16,7 @@
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 #include "server/api.hpp"
 #include "server/api_util.hpp"
 #include "server/classify_point.hpp"

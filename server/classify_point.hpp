@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

@@ -15,7 +15,7 @@
 #include <thread>
 #include <type_traits>
 
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 #include "server/hand_off.hpp"
 
 namespace regimemap::server {

@@ -6,7 +6,7 @@
 
 #include "engine/params.hpp"
 #include "regime/regime_json.hpp"
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

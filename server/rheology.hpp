@@ -7,7 +7,7 @@
 #include <optional>
 #include <string>
 
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 #include "server/requests.hpp"
 
 namespace regimemap::server {

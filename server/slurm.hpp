@@ -16,7 +16,7 @@
 #include <thread>
 #include <vector>
 
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

@@ -6,7 +6,7 @@
 #include <optional>
 #include <string>
 
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

@@ -12,7 +12,7 @@
 #include <thread>
 
 #include "schema/canonical.hpp"
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

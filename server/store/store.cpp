@@ -1,4 +1,4 @@
-#include "schema/store.hpp"
+#include "server/store/store.hpp"
 
 #include <openssl/rand.h>
 #include <sqlite3.h>
@@ -13,7 +13,7 @@
 
 #include "schema/canonical.hpp"
 
-// The numbered SQL files of schema/migrations, compiled in by server/embed.cmake.
+// The numbered SQL files of server/store/migrations, compiled in by server/embed.cmake.
 namespace regimemap::embedded {
 std::vector<std::pair<std::string, std::string>> migration_files();
 }
