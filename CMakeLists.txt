@@ -89,7 +89,7 @@ add_subdirectory(tests)
 
 # Further layers each bring their own CMakeLists.txt (library, CLI sources, tests); a layer's
 # file adds its subcommand sources to the regimemap target with target_sources/target_link.
-foreach(layer regime server worker web calibrate)
+foreach(layer batch regime server worker web calibrate)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${layer}/CMakeLists.txt)
     add_subdirectory(${layer})
   endif()

@@ -7,7 +7,8 @@ add_library(regimemap_calibrate STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/report.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/yield_locus.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/simulated_yield_locus.cpp)
-target_link_libraries(regimemap_calibrate PUBLIC regimemap_regime_runner Eigen3::Eigen)
+# regime: the Student-t quantile of simulated_yield_locus
+target_link_libraries(regimemap_calibrate PUBLIC regimemap_batch regimemap_regime Eigen3::Eigen)
 
 # `regimemap calibrate` and `regimemap synthesize`
 target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/calibrate_command.cpp

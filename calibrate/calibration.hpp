@@ -14,7 +14,7 @@
 #include "calibrate/candidates.hpp"
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::calibrate {
 

@@ -8,7 +8,7 @@
 
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::calibrate {
 

@@ -264,7 +264,7 @@ void add_synthesize_command(CLI::App& app) {
     for (double g : numbers("shear-rate", *rates))
       for (double x : numbers("nu", *nu))
         spec->conditions.push_back({engine::Mode::volume, x, 0, g});
-    regime::BatchOptions bo;
+    batch::BatchOptions bo;
     bo.cache_dir = *cache;
     bo.jobs = *jobs > 0 ? *jobs : default_jobs();
     const calibrate::Dataset d = calibrate::synthesize(*spec, bo);

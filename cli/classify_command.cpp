@@ -10,7 +10,7 @@
 #include "regime/command_options.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::cli {
 
@@ -52,7 +52,7 @@ void add_classify_command(CLI::App& app) {
         runs.push_back(q);
       }
     }
-    regime::BatchOptions bo;
+    batch::BatchOptions bo;
     bo.cache_dir = flags->cache_dir;
     bo.jobs = flags->jobs;
     bo.progress = regime::command::progress_printer("classify", flags->quiet);
@@ -61,7 +61,7 @@ void add_classify_command(CLI::App& app) {
     for (int r = 1; r < flags->replicas; ++r)
       for (std::size_t i = 0; i < per; ++i) runs.push_back(regime::replica_params(runs[i], r));
     check_run_cost(runs, opts->max_cpu_hours, flags->quiet, "classify");
-    const regime::BatchResult res = regime::run_batch(runs, bo);
+    const batch::BatchResult res = batch::run_batch(runs, bo);
     regime::Neighbourhood n;
     n.lower = &res.summaries[0];
     n.center = &res.summaries[1];

@@ -10,7 +10,7 @@
 #include "regime/command_options.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::cli {
 
@@ -137,17 +137,17 @@ void add_map_command(CLI::App& app) {
     regime::command::check_writable("out", *out);
     regime::command::check_writable("csv", *csv);
 
-    regime::BatchOptions bo;
+    batch::BatchOptions bo;
     bo.cache_dir = flags->cache_dir;
     bo.jobs = flags->jobs;
     bo.progress = regime::command::progress_printer("map", flags->quiet);
     check_run_cost(plan.runs, opts->max_cpu_hours, flags->quiet, "map");
-    regime::BatchResult res = regime::run_batch(plan.runs, bo);
+    batch::BatchResult res = batch::run_batch(plan.runs, bo);
     regime::FlowMap map = regime::assemble_map(spec, plan, res.summaries);
     std::size_t midpoints = 0, refine_runs = 0;
     if (spec.refine_levels > 0) {
       midpoints = regime::refine_map(map, [&](const std::vector<engine::RunParams>& runs) {
-        regime::BatchResult r = regime::run_batch(runs, bo);
+        batch::BatchResult r = batch::run_batch(runs, bo);
         refine_runs += r.distinct;
         res.distinct += r.distinct;
         res.executed += r.executed;

@@ -10,7 +10,7 @@
 #include "regime/command_options.hpp"
 #include "regime/regime_json.hpp"
 #include "regime/rheology.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 #include "schema/canonical.hpp"
 
 namespace regimemap::cli {
@@ -118,7 +118,7 @@ void add_rheology_command(CLI::App& app) {
     }
     if (!runs_version->empty() && !*cached_only)
       throw engine::ParamError("runs-engine-version", "--runs-engine-version needs --cached-only");
-    regime::BatchResult res;
+    batch::BatchResult res;
     std::string version = engine::engine_version();
     if (*cached_only) {
       if (flags->cache_dir.empty())
@@ -127,7 +127,7 @@ void add_rheology_command(CLI::App& app) {
       for (const engine::RunParams& rp : plan.runs) {
         const std::string key = schema::run_key(rp, version);
         engine::RunSummary s;
-        if (regime::read_cached(flags->cache_dir, key, s)) {
+        if (batch::read_cached(flags->cache_dir, key, s)) {
           ++res.cached;
         } else {
           s = engine::RunSummary{};
@@ -138,12 +138,12 @@ void add_rheology_command(CLI::App& app) {
       }
       res.distinct = plan.runs.size();
     } else {
-      regime::BatchOptions bo;
+      batch::BatchOptions bo;
       bo.cache_dir = flags->cache_dir;
       bo.jobs = flags->jobs;
       bo.progress = regime::command::progress_printer("rheology", flags->quiet);
       check_run_cost(plan.runs, opts->max_cpu_hours, flags->quiet, "rheology");
-      res = regime::run_batch(plan.runs, bo);
+      res = batch::run_batch(plan.runs, bo);
     }
     const regime::RheologyReport rep = regime::fit_rheology(spec, plan, res.summaries);
     nlohmann::json j = regime::rheology_to_json(rep);

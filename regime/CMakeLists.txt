@@ -1,6 +1,6 @@
-# regime/: flow-regime classification and flow maps (issue 4).
-#   regimemap_regime         pure computation: classifier, map plan/assembly/boundaries, JSON/CSV
-#   regimemap_regime_runner  runs a batch of runs on a thread pool with a local summary cache
+# regime/: flow-regime classification and flow maps (issue 4): regimemap_regime, pure
+# computation (classifier, map plan/assembly/boundaries, rheology fits, JSON/CSV). Its runs are
+# run by batch/ (regimemap_batch).
 find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)  # Boost.Math: Student-t
 
 add_library(regimemap_regime STATIC
@@ -19,14 +19,11 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
                               COMPILE_OPTIONS -Wno-maybe-uninitialized)
 endif()
 
-add_library(regimemap_regime_runner STATIC ${CMAKE_CURRENT_SOURCE_DIR}/run_batch.cpp)
-target_link_libraries(regimemap_regime_runner PUBLIC regimemap_regime regimemap_io)
-
 # `regimemap classify` and `regimemap map`
 target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/classify_command.cpp
                                  ${CMAKE_SOURCE_DIR}/cli/map_command.cpp
                                  ${CMAKE_SOURCE_DIR}/cli/rheology_command.cpp)
-target_link_libraries(regimemap PRIVATE regimemap_regime_runner)
+target_link_libraries(regimemap PRIVATE regimemap_regime regimemap_batch)
 
 include(GoogleTest)
 
@@ -35,21 +32,21 @@ add_executable(regimemap_regime_tests
   ${CMAKE_SOURCE_DIR}/tests/test_regime_classifier.cpp
   ${CMAKE_SOURCE_DIR}/tests/test_regime_map.cpp
   ${CMAKE_SOURCE_DIR}/tests/test_regime_rheology.cpp)
-target_link_libraries(regimemap_regime_tests PRIVATE regimemap_regime_runner GTest::gtest
-                      GTest::gtest_main)
+target_link_libraries(regimemap_regime_tests PRIVATE regimemap_regime regimemap_batch
+                      GTest::gtest GTest::gtest_main)
 gtest_discover_tests(regimemap_regime_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # Classification of real runs (small N, short runs): one process so runs are shared; "physics".
 add_executable(regimemap_regime_physics_tests ${CMAKE_SOURCE_DIR}/tests/test_regime_physics.cpp)
-target_link_libraries(regimemap_regime_physics_tests PRIVATE regimemap_regime_runner GTest::gtest
-                      GTest::gtest_main)
+target_link_libraries(regimemap_regime_physics_tests PRIVATE regimemap_regime regimemap_batch
+                      GTest::gtest GTest::gtest_main)
 add_test(NAME regime_physics COMMAND regimemap_regime_physics_tests)
 set_tests_properties(regime_physics PROPERTIES LABELS physics TIMEOUT 900)
 
 # Coverage of the slope's 90 % interval over 20 map points and 3 seed sets (~120 runs); "long".
 add_executable(regimemap_regime_coverage_tests ${CMAKE_SOURCE_DIR}/tests/test_regime_coverage.cpp)
-target_link_libraries(regimemap_regime_coverage_tests PRIVATE regimemap_regime_runner GTest::gtest
-                      GTest::gtest_main)
+target_link_libraries(regimemap_regime_coverage_tests PRIVATE regimemap_regime regimemap_batch
+                      GTest::gtest GTest::gtest_main)
 add_test(NAME regime_coverage COMMAND regimemap_regime_coverage_tests)
 set_tests_properties(regime_coverage PROPERTIES LABELS long TIMEOUT 5400)
 
@@ -61,8 +58,8 @@ set_tests_properties(regime_map_cli PROPERTIES LABELS cli TIMEOUT 600)
 # The cheap critical-state check on real runs (N = 500, I = 0.05 to 0.3, one seed; ~2 min on 2
 # cores): label "physics". The full measurement is examples/rheology/run.sh (label long).
 add_executable(regimemap_rheology_tests ${CMAKE_SOURCE_DIR}/tests/test_rheology.cpp)
-target_link_libraries(regimemap_rheology_tests PRIVATE regimemap_regime_runner GTest::gtest
-                      GTest::gtest_main)
+target_link_libraries(regimemap_rheology_tests PRIVATE regimemap_regime regimemap_batch
+                      GTest::gtest GTest::gtest_main)
 target_compile_definitions(regimemap_rheology_tests PRIVATE
                            REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/rheology")
 add_test(NAME rheology_runs COMMAND regimemap_rheology_tests)

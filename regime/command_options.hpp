@@ -14,7 +14,7 @@
 #include "engine/params.hpp"
 #include "regime/classifier.hpp"
 #include "regime/flow_map.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::regime::command {
 
@@ -88,11 +88,11 @@ inline std::string duration(double s) {
 }
 
 // Progress on stderr: one \r-updated line on a terminal, a line per finished run otherwise.
-inline std::function<void(const BatchProgress&)> progress_printer(const std::string& what,
+inline std::function<void(const batch::BatchProgress&)> progress_printer(const std::string& what,
                                                                   bool quiet) {
   if (quiet) return {};
   const bool tty = isatty(STDERR_FILENO);
-  return [what, tty](const BatchProgress& p) {
+  return [what, tty](const batch::BatchProgress& p) {
     if (!tty && !p.run_finished) return;
     std::fprintf(stderr, "%s%s: %zu/%zu runs done (%zu cached, %zu failed), %s elapsed, ETA %s%s",
                  tty ? "\r" : "", what.c_str(), p.done, p.total, p.cached, p.failed,

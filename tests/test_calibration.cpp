@@ -54,7 +54,7 @@ calibrate::Dataset make_data(const std::string& hidden, double value, double tru
   s.max_strain = 20;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   return calibrate::synthesize(s, bo);
@@ -181,7 +181,7 @@ TEST(Calibration, StressModeRowsFromTheCsvAreRunAtControlledStress) {
   s.max_strain = 20;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const std::string csv = calibrate::dataset_to_csv(calibrate::synthesize(s, bo));
@@ -321,7 +321,7 @@ TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBud
   sp.max_strain = 6;
   sp.target_se = 0.05;
   sp.seed = 5;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const calibrate::Dataset d = calibrate::synthesize(sp, bo);
@@ -467,7 +467,7 @@ TEST(Calibration, TesterRowsAreSimulatedInsideTheRateIndependentLimitAndProbed) 
   s.max_strain = 10;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const calibrate::Dataset d = calibrate::synthesize(s, bo);

@@ -48,7 +48,7 @@ calibrate::Dataset make_data(const std::string& hidden, double value, double dec
   s.max_strain = 20;
   s.target_se = 0.03;
   s.seed = 91;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = REGIMEMAP_TEST_CACHE;
   bo.jobs = 2;
   return calibrate::synthesize(s, bo);

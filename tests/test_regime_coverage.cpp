@@ -22,10 +22,11 @@
 
 #include "regime/classifier.hpp"
 #include "regime/flow_map.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 using namespace regimemap;
 using namespace regimemap::regime;
+using namespace regimemap::batch;
 
 TEST(SlopeCoverage, NinetyPercentIntervalsHoldAcrossSeedSets) {
   const std::vector<std::uint64_t> seed_sets = {101, 202, 303};

@@ -12,11 +12,12 @@
 #include "io/summary_json.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 #include "schema/canonical.hpp"
 
 using namespace regimemap;
 using namespace regimemap::regime;
+using namespace regimemap::batch;
 using engine::RunParams;
 using engine::RunSummary;
 

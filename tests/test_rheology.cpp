@@ -9,7 +9,7 @@
 
 #include "regime/flow_map.hpp"
 #include "regime/rheology.hpp"
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 using namespace regimemap;
 
@@ -18,7 +18,7 @@ namespace {
 struct Sweep {
   regime::RheologySpec spec;
   regime::MapPlan plan;
-  regime::BatchResult runs;
+  batch::BatchResult runs;
   regime::RheologyReport report;
 };
 
@@ -38,10 +38,10 @@ const Sweep& sweep() {
     w.spec.base.max_strain = 40;
     w.spec.base.threads = 1;
     w.plan = regime::plan_rheology(w.spec);
-    regime::BatchOptions o;
+    batch::BatchOptions o;
     o.cache_dir = REGIMEMAP_TEST_CACHE;
     o.jobs = 2;
-    w.runs = regime::run_batch(w.plan.runs, o);
+    w.runs = batch::run_batch(w.plan.runs, o);
     w.report = regime::fit_rheology(w.spec, w.plan, w.runs.summaries);
     for (const auto& l : w.report.levels)
       std::printf(

@@ -8,7 +8,7 @@ target_link_libraries(regimemap_http_client PUBLIC Boost::headers nlohmann_json:
                       Threads::Threads)
 
 add_library(regimemap_worker STATIC worker.cpp service_runs.cpp)
-target_link_libraries(regimemap_worker PUBLIC regimemap_http_client regimemap_io)
+target_link_libraries(regimemap_worker PUBLIC regimemap_http_client regimemap_batch)
 
 target_sources(regimemap PRIVATE ${CMAKE_SOURCE_DIR}/cli/worker_command.cpp)
 target_link_libraries(regimemap PRIVATE regimemap_worker)

@@ -33,7 +33,7 @@ engine::RunSummary failed_summary(const engine::RunParams& p, const std::string&
 class Follower {
  public:
   Follower(const ServiceRunsOptions& o, const std::vector<engine::RunParams>& runs,
-           const regime::FinishedRun& finished)
+           const batch::FinishedRun& finished)
       : o_(o),
         runs_(runs),
         finished_(finished),
@@ -78,7 +78,7 @@ class Follower {
  private:
   const ServiceRunsOptions& o_;
   const std::vector<engine::RunParams>& runs_;
-  const regime::FinishedRun& finished_;
+  const batch::FinishedRun& finished_;
   HttpClient client_;
   std::string version_;
   std::vector<std::string> keys_;
@@ -171,10 +171,10 @@ class Follower {
 
 }  // namespace
 
-regime::RunElsewhere service_runs(ServiceRunsOptions options) {
+batch::RunElsewhere service_runs(ServiceRunsOptions options) {
   parse_url(options.server);  // a bad URL is refused here, before any run
   return [o = std::move(options)](const std::vector<engine::RunParams>& runs,
-                                  const regime::FinishedRun& finished) {
+                                  const batch::FinishedRun& finished) {
     Follower(o, runs, finished).follow();
   };
 }

@@ -5,7 +5,7 @@
 #pragma once
 #include <string>
 
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 namespace regimemap::worker {
 
@@ -20,11 +20,11 @@ struct ServiceRunsOptions {
   double unreachable_seconds = 300;
 };
 
-// A regime::RunElsewhere that submits the runs, follows them to the end and reports each one's
+// A batch::RunElsewhere that submits the runs, follows them to the end and reports each one's
 // summary as it finishes. It refuses (std::runtime_error) a server of another engine version: its
 // results would be other runs than the ones named by this build's keys. A run the queue cancelled
 // (a map that shared it was deleted) is asked for again; one that failed for good comes back as a
 // failed summary with the queue's reason.
-regime::RunElsewhere service_runs(ServiceRunsOptions options);
+batch::RunElsewhere service_runs(ServiceRunsOptions options);
 
 }  // namespace regimemap::worker

@@ -3,8 +3,9 @@
 // <cache>/<key>.json with key = schema::run_key(params, engine_version), the same key the server's
 // cache uses. Finished runs are cached, failed ones too (the engine is deterministic, so a rerun
 // fails the same way) unless they were cancelled or the engine threw.
-// This is the I/O side of the regime layer (library regimemap_regime_runner); the classifier and
-// map assembly in regimemap_regime stay pure.
+// Batch execution has a layer of its own (batch/, library regimemap_batch): the regime layer's
+// maps, the rheology sweeps, calibrations and the worker's service_runs all hand their runs here,
+// and the classifier and map assembly in regimemap_regime stay pure.
 #pragma once
 #include <functional>
 #include <string>
@@ -12,7 +13,7 @@
 
 #include "engine/run.hpp"
 
-namespace regimemap::regime {
+namespace regimemap::batch {
 
 struct BatchProgress {
   std::size_t done = 0, total = 0;  // distinct runs
@@ -59,4 +60,19 @@ BatchResult run_batch(const std::vector<engine::RunParams>& runs, const BatchOpt
 std::string cache_path(const std::string& cache_dir, const std::string& key);
 bool read_cached(const std::string& cache_dir, const std::string& key, engine::RunSummary& out);
 
+}  // namespace regimemap::batch
+
+// Until issue 37 this was regime/run_batch, in namespace regime. calibrate/calibration.* and
+// calibrate/synthetic.* still name it so (they were being edited on other branches when it
+// moved); change them to batch:: and delete these lines.
+namespace regimemap::regime {
+using batch::BatchOptions;
+using batch::BatchProgress;
+using batch::BatchResult;
+using batch::FinishedRun;
+using batch::RunElsewhere;
+using batch::Runner;
+using batch::cache_path;
+using batch::read_cached;
+using batch::run_batch;
 }  // namespace regimemap::regime

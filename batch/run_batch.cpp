@@ -1,4 +1,4 @@
-#include "regime/run_batch.hpp"
+#include "batch/run_batch.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -13,10 +13,9 @@
 #include <thread>
 
 #include "io/summary_json.hpp"
-#include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
 
-namespace regimemap::regime {
+namespace regimemap::batch {
 
 namespace fs = std::filesystem;
 using engine::RunParams;
@@ -227,4 +226,4 @@ BatchResult run_batch(const std::vector<RunParams>& runs, const BatchOptions& op
   return res;
 }
 
-}  // namespace regimemap::regime
+}  // namespace regimemap::batch
