@@ -84,16 +84,17 @@ add_executable(regimemap cli/main.cpp cli/point_command.cpp cli/bench_command.cp
 target_link_libraries(regimemap PRIVATE regimemap_io regimemap_bench CLI11::CLI11)
 set_target_properties(regimemap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
-enable_testing()
-add_subdirectory(tests)
-
-# Further layers each bring their own CMakeLists.txt (library, CLI sources, tests); a layer's
-# file adds its subcommand sources to the regimemap target with target_sources/target_link.
+# Further layers each bring their own CMakeLists.txt (library, CLI sources); a layer's file adds
+# its subcommand sources to the regimemap target with target_sources/target_link.
 foreach(layer batch regime server worker web calibrate)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${layer}/CMakeLists.txt)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+# Every test is registered under tests/, after the layers so that their targets exist.
+enable_testing()
+add_subdirectory(tests)
 
 if(REGIMEMAP_FUZZ)
   add_subdirectory(tests/fuzz)

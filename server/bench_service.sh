@@ -19,4 +19,4 @@ done
 # keep both workers busy: a map of larger runs
 curl -s -XPOST "$url/api/v1/maps" -H 'content-type: application/json' -d '{"nu":[0.5,0.6],"kstar":{"min":1e4,"max":1e6,"count":5},"mu":0.5,"eps":0.7,"particles":2000,"max_strain":50}' >/dev/null
 sleep 1
-"$build/worker/regimemap_service_load" "$url" "$point" "$secs" "$clients"
+"$build/tests/server/regimemap_service_load" "$url" "$point" "$secs" "$clients"

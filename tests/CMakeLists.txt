@@ -1,5 +1,10 @@
 include(GoogleTest)
 
+# the regime layer's tests and the service's (their own CMakeLists.txt; this folder is added after
+# the layers, so every library target exists here)
+add_subdirectory(regime)
+add_subdirectory(server)
+
 # Fast unit and physics tests (default run).
 add_executable(regimemap_unit_tests
   test_restitution.cpp test_collisions.cpp test_neighbor_list.cpp test_energy.cpp

@@ -11,7 +11,7 @@ trap 'rm -rf "$tmp"' EXIT
 fail=0
 py=/usr/bin/python3
 # one replica: the run counts below are the grid's (replicas are tested in tests/server/ and
-# tests/test_regime_*.cpp)
+# tests/regime/test_regime_*.cpp)
 runopts=(--mu 0.5 --eps 0.7 --particles 200 --max-strain 4 --growth-strain 1 --min-blocks 4
          --replicas 1)
 grid=(--mode volume --nu 0.5,0.55 --kstar 10:1e3:3 "${runopts[@]}")
