@@ -13,27 +13,14 @@
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/synthetic.hpp"
+#include "test_support.hpp"
 
 using namespace regimemap;
 using nlohmann::json;
 
 namespace {
 
-// A soft linear material: k* = 1e4 at 10/s and 2.5e3 at 20/s, so runs take about a second.
-engine::Material test_material() {
-  engine::Material m;
-  m.name = "test-linear-1mm";
-  m.diameter_m = 1e-3;
-  m.density_kg_m3 = 1000;
-  m.exponent = 1.0;
-  m.k_n = 1.0;
-  m.mu = 0.5;
-  m.eps = 0.7;
-  // +-10% sizes: exactly equal spheres at nu 0.62 can order into sliding layers, and one such
-  // data row (tau_yy 6x below the disordered packings of every other seed) decided the fits
-  m.polydispersity = 0.1;
-  return m;
-}
+engine::Material test_material() { return test::soft_test_material(); }
 
 std::string cache_dir() {
   return std::string(REGIMEMAP_TEST_CACHE);

@@ -13,6 +13,7 @@
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/synthetic.hpp"
+#include "test_support.hpp"
 
 using namespace regimemap;
 using nlohmann::json;
@@ -20,16 +21,7 @@ using nlohmann::json;
 namespace {
 
 engine::Material material(double polydispersity) {
-  engine::Material m;  // soft linear spheres: k* = 1e4 at 10/s, runs of about a second
-  m.name = "test-linear-1mm";
-  m.diameter_m = 1e-3;
-  m.density_kg_m3 = 1000;
-  m.exponent = 1.0;
-  m.k_n = 1.0;
-  m.mu = 0.5;
-  m.eps = 0.7;
-  m.polydispersity = polydispersity;
-  return m;
+  return test::soft_test_material(polydispersity);
 }
 
 calibrate::Dataset make_data(const std::string& hidden, double value, double declared_poly = 0.1,

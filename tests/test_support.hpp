@@ -1,5 +1,5 @@
-// Small builders shared by the engine tests: a compiled contact model from names, and
-// hand-placed particle systems.
+// Small builders shared by the tests: a compiled contact model from names, hand-placed particle
+// systems, and the soft material of the calibration tests.
 #pragma once
 #include <cmath>
 #include <string>
@@ -10,6 +10,7 @@
 #include "engine/restitution.hpp"
 #include "engine/shear_box.hpp"
 #include "engine/shear_simulation.hpp"
+#include "engine/units.hpp"
 
 namespace regimemap::test {
 
@@ -47,6 +48,23 @@ inline ShearBox still_box(double l) {
   b.lx = b.ly = b.lz = l;
   b.shear_rate = 0.0;
   return b;
+}
+
+// The calibration tests' soft linear spheres: k* = 1e4 at 10/s and 2.5e3 at 20/s, so runs take
+// about a second. Their default +-10% sizes: exactly equal spheres at nu 0.62 can order into
+// sliding layers, and one such data row (tau_yy 6x below the disordered packings of every other
+// seed) decided the fits.
+inline Material soft_test_material(double polydispersity = 0.1) {
+  Material m;
+  m.name = "test-linear-1mm";
+  m.diameter_m = 1e-3;
+  m.density_kg_m3 = 1000;
+  m.exponent = 1.0;
+  m.k_n = 1.0;
+  m.mu = 0.5;
+  m.eps = 0.7;
+  m.polydispersity = polydispersity;
+  return m;
 }
 
 }  // namespace regimemap::test
