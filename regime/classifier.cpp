@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "schema/canonical.hpp"
 
@@ -511,15 +512,30 @@ Slope weighted_slope(const std::vector<double>& x, const std::vector<double>& y,
   return {sxy / sxx, 1.0 / std::sqrt(sxx)};
 }
 
+// What both modes start from: the centre's values filled in (fill_centre), its usable runs, and
+// the three levels along k* with their runs.
+struct AlongKstar {
+  std::vector<const RunSummary*> centres;
+  Role roles[3];
+};
+
+AlongKstar start_classification(Classification& c, const Neighbourhood& n, const char* who) {
+  if (!n.center) throw std::invalid_argument(std::string(who) + ": no centre run");
+  AlongKstar a;
+  a.centres = usable_centres(n);
+  fill_centre(c, n, a.centres);
+  a.roles[0] = role_of("lower", n.lower, n.more.lower);
+  a.roles[1] = role_of("center", n.center, n.more.center);
+  a.roles[2] = role_of("upper", n.upper, n.more.upper);
+  return a;
+}
+
 Classification classify_volume(const Neighbourhood& n, const Thresholds& t) {
-  if (!n.center) throw std::invalid_argument("classify_volume: no centre run");
-  const std::vector<const RunSummary*> centres = usable_centres(n);
   Classification c;
-  fill_centre(c, n, centres);
+  const AlongKstar along = start_classification(c, n, "classify_volume");
+  const std::vector<const RunSummary*>& centres = along.centres;
+  const auto& roles = along.roles;
   Evidence& ev = c.evidence;
-  const Role roles[3] = {role_of("lower", n.lower, n.more.lower),
-                         role_of("center", n.center, n.more.center),
-                         role_of("upper", n.upper, n.more.upper)};
   const Fit f = fit_along(roles, extract_elastic, t, ev, "slope");
   if (!f.ok) return fail(c, f.why_not);
   ev.method = f.method;
@@ -560,14 +576,11 @@ Classification classify_volume(const Neighbourhood& n, const Thresholds& t) {
 }
 
 Classification classify_stress(const Neighbourhood& n, const Thresholds& t) {
-  if (!n.center) throw std::invalid_argument("classify_stress: no centre run");
-  const std::vector<const RunSummary*> centres = usable_centres(n);
   Classification c;
-  fill_centre(c, n, centres);
+  const AlongKstar along = start_classification(c, n, "classify_stress");
+  const std::vector<const RunSummary*>& centres = along.centres;
+  const auto& roles = along.roles;
   Evidence& ev = c.evidence;
-  const Role roles[3] = {role_of("lower", n.lower, n.more.lower),
-                         role_of("center", n.center, n.more.center),
-                         role_of("upper", n.upper, n.more.upper)};
   const Fit fnu = fit_along(roles, extract_nu, t, ev, "d nu/d ln k*");
   if (!fnu.ok) return fail(c, fnu.why_not);
   ev.method = fnu.method;
