@@ -251,6 +251,48 @@ bool HttpServer::evict_longest_idle() {
   return true;
 }
 
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+asio::awaitable<void> HttpServer::answer_and_linger(beast::tcp_stream& stream, StringResponse& res,
+                                                    std::chrono::steady_clock::time_point t0) {
+  const int st = static_cast<int>(res.result_int());
+  co_await http::async_write(stream, res, tuple_awaitable);
+  metrics_.observe_request(st, seconds_since(t0));
+  co_await linger(stream);
+}
+
+asio::awaitable<void> HttpServer::refuse_body(beast::tcp_stream& stream, unsigned version,
+                                              const beast::error_code& ec, const char* what,
+                                              std::size_t limit,
+                                              std::chrono::steady_clock::time_point t0) {
+  const bool big = ec == http::error::body_limit;
+  const int st = big ? 413 : ec == http::error::buffer_overflow ? 431 : 400;
+  auto res = Api::error(
+      version, false, st, error_code_of(st), "body",
+      big ? std::string(what) + " exceeds " + std::to_string(limit) + " bytes" : error_detail(ec));
+  co_await answer_and_linger(stream, res, t0);
+}
+
+asio::awaitable<bool> HttpServer::write_reply(beast::tcp_stream& stream, Reply& reply,
+                                              bool keep_alive,
+                                              std::chrono::steady_clock::time_point t0) {
+  const int status = reply_status(reply);
+  bool eof = false;
+  auto [wec, wn] = co_await std::visit(
+      [&](auto& m) {
+        m.keep_alive(keep_alive && m.keep_alive());
+        eof = m.need_eof();
+        return write_message(stream, m, limits_);
+      },
+      reply);
+  metrics_.observe_request(status, seconds_since(t0));
+  co_return wec || eof;
+}
+
 asio::awaitable<void> HttpServer::session(tcp::socket socket) {
   // the connection's place is given back when the frame goes, however it goes: an exception
   // out of an operation's handler (caught by the network thread's loop, serve.cpp) destroys
@@ -286,15 +328,9 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
       co_return;  // end of stream, timeout, reset
     }
     const auto t0 = std::chrono::steady_clock::now();
-    auto seconds = [&] {
-      return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    };
     stream.expires_after(limits_.read_timeout);
     if (auto early = api_.precheck(hp.get())) {
-      const int st = static_cast<int>(early->result_int());
-      co_await http::async_write(stream, *early, tuple_awaitable);
-      metrics_.observe_request(st, seconds());
-      co_await linger(stream);
+      co_await answer_and_linger(stream, *early, t0);
       co_return;
     }
     if (beast::iequals(hp.get()[http::field::expect], "100-continue")) {
@@ -307,11 +343,7 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
     auto upload_task = api_.begin_upload(hp.get());
     auto upload = co_await std::move(upload_task);
     if (upload && std::holds_alternative<StringResponse>(*upload)) {
-      auto& res = std::get<StringResponse>(*upload);
-      const int st = static_cast<int>(res.result_int());
-      co_await http::async_write(stream, res, tuple_awaitable);
-      metrics_.observe_request(st, seconds());
-      co_await linger(stream);
+      co_await answer_and_linger(stream, std::get<StringResponse>(*upload), t0);
       co_return;
     }
     if (upload) {
@@ -325,67 +357,32 @@ asio::awaitable<void> HttpServer::session(tcp::socket socket) {
       if (fec) {
         std::error_code rec;
         std::filesystem::remove(u.part, rec);
-        if (big || is_parse_error(fec)) {
-          const int st = big ? 413 : fec == http::error::buffer_overflow ? 431 : 400;
-          auto res = Api::error(
-              fp.get().version(), false, st, error_code_of(st), "body",
-              big ? "the upload exceeds " + std::to_string(api_.upload_limit()) + " bytes"
-                  : error_detail(fec));
-          co_await http::async_write(stream, res, tuple_awaitable);
-          metrics_.observe_request(st, seconds());
-          co_await linger(stream);
-        }
+        if (big || is_parse_error(fec))
+          co_await refuse_body(stream, fp.get().version(), fec, "the upload", api_.upload_limit(),
+                               t0);
         co_return;
       }
       fp.get().body().close();
       const bool keep_alive = fp.get().keep_alive();
       auto finish = api_.finish_upload(u, fp.get().version(), keep_alive);
       Reply reply = co_await std::move(finish);
-      const int status = reply_status(reply);
-      bool eof = false;
-      auto [wec, wn] = co_await std::visit(
-          [&](auto& m) {
-            m.keep_alive(keep_alive && m.keep_alive());
-            eof = m.need_eof();
-            return write_message(stream, m, limits_);
-          },
-          reply);
-      metrics_.observe_request(status, seconds());
-      if (wec || eof) break;
+      if (co_await write_reply(stream, reply, keep_alive, t0)) break;
       continue;
     }
     http::request_parser<http::string_body> p(std::move(hp));
     p.body_limit(api_.body_limit(p.get()));
     std::tie(ec, n) = co_await read_body(stream, buffer, p, limits_);
     if (ec) {
-      if (ec == http::error::body_limit || is_parse_error(ec)) {
-        const bool big = ec == http::error::body_limit;
-        const int st = big ? 413 : ec == http::error::buffer_overflow ? 431 : 400;
-        auto res = Api::error(
-            p.get().version(), false, st, error_code_of(st), "body",
-            big ? "the request body exceeds " + std::to_string(api_.body_limit(p.get())) + " bytes"
-                : error_detail(ec));
-        co_await http::async_write(stream, res, tuple_awaitable);
-        metrics_.observe_request(st, seconds());
-        co_await linger(stream);
-      }
+      if (ec == http::error::body_limit || is_parse_error(ec))
+        co_await refuse_body(stream, p.get().version(), ec, "the request body",
+                             api_.body_limit(p.get()), t0);
       co_return;
     }
     Request req = p.release();
     const bool keep_alive = req.keep_alive();
     auto handled = api_.handle(std::move(req));  // own statement: see the note in api.cpp
     Reply reply = co_await std::move(handled);
-    const int status = reply_status(reply);
-    bool eof = false;
-    auto [wec, wn] = co_await std::visit(
-        [&](auto& m) {
-          m.keep_alive(keep_alive && m.keep_alive());
-          eof = m.need_eof();
-          return write_message(stream, m, limits_);
-        },
-        reply);
-    metrics_.observe_request(status, seconds());
-    if (wec || eof) break;
+    if (co_await write_reply(stream, reply, keep_alive, t0)) break;
   }
   beast::error_code ec;
   stream.socket().shutdown(tcp::socket::shutdown_send, ec);

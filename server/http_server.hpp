@@ -32,6 +32,21 @@ class HttpServer {
   boost::asio::awaitable<void> session(boost::asio::ip::tcp::socket socket);
   boost::asio::awaitable<void> linger(boost::beast::tcp_stream& stream);
   boost::asio::awaitable<void> refuse(boost::asio::ip::tcp::socket socket);
+  // A request's answer that ends its connection (an error, an early refusal): written, counted
+  // from t0 in the metrics, then the connection lingers.
+  boost::asio::awaitable<void> answer_and_linger(boost::beast::tcp_stream& stream,
+                                                 StringResponse& res,
+                                                 std::chrono::steady_clock::time_point t0);
+  // 413 for a body over `limit` ("<what> exceeds N bytes"), 431 or 400 for a malformed one.
+  boost::asio::awaitable<void> refuse_body(boost::beast::tcp_stream& stream, unsigned version,
+                                           const boost::beast::error_code& ec, const char* what,
+                                           std::size_t limit,
+                                           std::chrono::steady_clock::time_point t0);
+  // Writes a handler's reply; true when the connection is to end (a write error, or the reply
+  // needs end-of-stream).
+  boost::asio::awaitable<bool> write_reply(boost::beast::tcp_stream& stream, Reply& reply,
+                                           bool keep_alive,
+                                           std::chrono::steady_clock::time_point t0);
   bool evict_longest_idle();  // false: no connection is waiting for a request
 
   struct Idle {
