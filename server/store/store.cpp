@@ -180,6 +180,15 @@ struct Store::Impl {
     return Query(db, it->second);
   }
 
+  // A statement without results: sql with its parameters ?1, ?2, ... bound to args in order.
+  template <class... Args>
+  void exec(const char* sql, const Args&... args) {
+    Query s = q(sql);
+    int i = 0;
+    (s.bind(++i, args), ...);
+    s.run();
+  }
+
   // One write transaction: BEGIN IMMEDIATE takes the write lock up front (no upgrade deadlock).
   class Txn {
    public:
@@ -285,35 +294,24 @@ struct Store::Impl {
       }
     }
     if (status.empty()) {
-      q("INSERT INTO runs (key, params, engine_version, status, priority, max_attempts, "
-        "created_at, updated_at) VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?6, ?6)")
-          .bind(1, r.key)
-          .bind(2, r.params_json)
-          .bind(3, opt.engine_version)
-          .bind(4, p)
-          .bind(5, opt.max_attempts)
-          .bind(6, t)
-          .run();
+      exec(
+          "INSERT INTO runs (key, params, engine_version, status, priority, max_attempts, "
+          "created_at, updated_at) VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?6, ?6)",
+          r.key, r.params_json, opt.engine_version, p, opt.max_attempts, t);
       event(r.key, "enqueued", "", "", "priority " + std::to_string(p));
       return Enq::created;
     }
     if (status == "cancelled") {
-      q("UPDATE runs SET status = 'queued', attempts = 0, not_before = 0, error = NULL, "
-        "lease_token = NULL, lease_expires = NULL, progress = NULL, priority = ?2, "
-        "updated_at = ?3 WHERE key = ?1")
-          .bind(1, r.key)
-          .bind(2, p)
-          .bind(3, t)
-          .run();
+      exec(
+          "UPDATE runs SET status = 'queued', attempts = 0, not_before = 0, error = NULL, "
+          "lease_token = NULL, lease_expires = NULL, progress = NULL, priority = ?2, "
+          "updated_at = ?3 WHERE key = ?1",
+          r.key, p, t);
       event(r.key, "requeued", "", "", "requested again after cancellation");
       return Enq::created;
     }
     if ((status == "queued" || status == "running") && cur_prio < p)
-      q("UPDATE runs SET priority = ?2, updated_at = ?3 WHERE key = ?1")
-          .bind(1, r.key)
-          .bind(2, p)
-          .bind(3, t)
-          .run();
+      exec("UPDATE runs SET priority = ?2, updated_at = ?3 WHERE key = ?1", r.key, p, t);
     return status == "done" || status == "failed" ? Enq::cached : Enq::joined;
   }
 
@@ -325,9 +323,7 @@ struct Store::Impl {
       if (s.step()) {
         const long long id = s.integer(0);
         if (interactive)
-          q("UPDATE points SET interactive = 1 WHERE id = ?1 AND interactive = 0")
-              .bind(1, id)
-              .run();
+          exec("UPDATE points SET interactive = 1 WHERE id = ?1 AND interactive = 0", id);
         return {id, false};
       }
     }
@@ -335,25 +331,16 @@ struct Store::Impl {
     for (const RunSpec& r : spec.runs)
       if (r.role == "center") centre = r.key;
     if (centre.empty()) throw std::invalid_argument("point " + spec.key + " has no center run");
-    q("INSERT INTO points (key, mode, params, centre_run, kstar, interactive, created_at) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)")
-        .bind(1, spec.key)
-        .bind(2, spec.mode)
-        .bind(3, spec.params_json)
-        .bind(4, centre)
-        .bind(5, spec.kstar)
-        .bind(6, interactive ? 1 : 0)
-        .bind(7, now())
-        .run();
+    exec(
+        "INSERT INTO points (key, mode, params, centre_run, kstar, interactive, created_at) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+        spec.key, spec.mode, spec.params_json, centre, spec.kstar, interactive ? 1 : 0, now());
     const long long id = sqlite3_last_insert_rowid(db);
     for (const RunSpec& r : spec.runs)
-      q("INSERT OR IGNORE INTO point_runs (point_id, run_key, kstar, role) "
-        "VALUES (?1, ?2, ?3, ?4)")
-          .bind(1, id)
-          .bind(2, r.key)
-          .bind(3, r.kstar)
-          .bind(4, r.role)
-          .run();
+      exec(
+          "INSERT OR IGNORE INTO point_runs (point_id, run_key, kstar, role) "
+          "VALUES (?1, ?2, ?3, ?4)",
+          id, r.key, r.kstar, r.role);
     return {id, true};
   }
 
@@ -648,24 +635,20 @@ struct Store::Impl {
     FailResult r;
     r.outcome = Outcome::ok;
     if (attempts >= max_attempts) {
-      q("UPDATE runs SET status = 'failed', error = ?2, lease_expires = NULL, finished_at = ?3, "
-        "updated_at = ?3 WHERE key = ?1")
-          .bind(1, key)
-          .bind(2, reason)
-          .bind(3, t)
-          .run();
+      exec(
+          "UPDATE runs SET status = 'failed', error = ?2, lease_expires = NULL, finished_at = ?3, "
+          "updated_at = ?3 WHERE key = ?1",
+          key, reason, t);
       event(key, "failed", token, owner,
             "after " + std::to_string(attempts) + " attempts: " + reason);
       r.status = "failed";
     } else {
       r.retry_at = t + backoff(attempts);
-      q("UPDATE runs SET status = 'queued', error = ?2, lease_token = NULL, lease_expires = NULL, "
-        "not_before = ?3, updated_at = ?4 WHERE key = ?1")
-          .bind(1, key)
-          .bind(2, reason)
-          .bind(3, r.retry_at)
-          .bind(4, t)
-          .run();
+      exec(
+          "UPDATE runs SET status = 'queued', error = ?2, lease_token = NULL, lease_expires = "
+          "NULL, "
+          "not_before = ?3, updated_at = ?4 WHERE key = ?1",
+          key, reason, r.retry_at, t);
       event(key, "retry", token, owner, reason);
       r.status = "queued";
     }
@@ -719,11 +702,10 @@ struct Store::Impl {
 
   void release_locked(const std::string& key, const std::string& token, const std::string& owner,
                       const std::string& why) {
-    q("UPDATE runs SET status = 'queued', attempts = max(0, attempts - 1), not_before = 0, "
-      "lease_token = NULL, lease_expires = NULL, updated_at = ?2 WHERE key = ?1")
-        .bind(1, key)
-        .bind(2, now())
-        .run();
+    exec(
+        "UPDATE runs SET status = 'queued', attempts = max(0, attempts - 1), not_before = 0, "
+        "lease_token = NULL, lease_expires = NULL, updated_at = ?2 WHERE key = ?1",
+        key, now());
     event(key, "released", token, owner, why);
   }
 };
@@ -884,15 +866,11 @@ long long Store::finish_map(const MapSpec& spec, double started) {
     s.bind(1, started);
     while (s.step()) cancelled.insert(s.text(0));
   }
-  i.q("INSERT INTO maps (request, mode, axis, axis_values, kstar_values, created_at) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6)")
-      .bind(1, spec.request_json)
-      .bind(2, spec.mode)
-      .bind(3, spec.axis)
-      .bind(4, json(spec.axis_values).dump())
-      .bind(5, json(spec.kstar_values).dump())
-      .bind(6, i.now())
-      .run();
+  i.exec(
+      "INSERT INTO maps (request, mode, axis, axis_values, kstar_values, created_at) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+      spec.request_json, spec.mode, spec.axis, json(spec.axis_values).dump(),
+      json(spec.kstar_values).dump(), i.now());
   const long long map_id = sqlite3_last_insert_rowid(i.db);
   const std::size_t cols = spec.kstar_values.size();
   i.defer_refine = true;  // until the grid is complete
@@ -902,12 +880,9 @@ long long Store::finish_map(const MapSpec& spec, double started) {
       for (const RunSpec& r : p.runs)
         if (cancelled.count(r.key)) i.enqueue(r, Priority::map);
       const long long pid = i.upsert_point(p, false).first;
-      i.q("INSERT INTO map_points (map_id, grid_row, grid_col, point_id) VALUES (?1, ?2, ?3, ?4)")
-          .bind(1, map_id)
-          .bind(2, static_cast<long long>(k / cols))
-          .bind(3, static_cast<long long>(k % cols))
-          .bind(4, pid)
-          .run();
+      i.exec(
+          "INSERT INTO map_points (map_id, grid_row, grid_col, point_id) VALUES (?1, ?2, ?3, ?4)",
+          map_id, static_cast<long long>(k / cols), static_cast<long long>(k % cols), pid);
     }
   } catch (...) {
     i.defer_refine = false;
@@ -955,7 +930,7 @@ CancelResult Store::cancel_map(long long id) {
   }
   if (res.already) return res;
   const double now = i.now();
-  i.q("UPDATE maps SET cancelled_at = ?2 WHERE id = ?1").bind(1, id).bind(2, now).run();
+  i.exec("UPDATE maps SET cancelled_at = ?2 WHERE id = ?1", id, now);
   // the map's unfinished runs that no interactive point and no live map needs
   std::vector<std::pair<std::string, std::string>> victims;  // key, token
   {
@@ -971,11 +946,10 @@ CancelResult Store::cancel_map(long long id) {
     while (s.step()) victims.emplace_back(s.text(0), s.text(1));
   }
   for (auto& [key, token] : victims) {
-    i.q("UPDATE runs SET status = 'cancelled', lease_expires = NULL, updated_at = ?2 "
-        "WHERE key = ?1")
-        .bind(1, key)
-        .bind(2, now)
-        .run();
+    i.exec(
+        "UPDATE runs SET status = 'cancelled', lease_expires = NULL, updated_at = ?2 "
+        "WHERE key = ?1",
+        key, now);
     i.event(key, "cancelled", token, "", "map " + std::to_string(id) + " cancelled");
   }
   res.runs_cancelled = static_cast<int>(victims.size());
@@ -1061,14 +1035,10 @@ Outcome Store::heartbeat(const std::string& key, const std::string& token, const
   Impl& i = *impl_;
   if (lease_seconds <= 0) lease_seconds = i.opt.lease_seconds;
   const double now = i.now();
-  i.q("UPDATE runs SET lease_expires = ?3, progress = ?4, updated_at = ?5 "
-      "WHERE key = ?1 AND lease_token = ?2 AND status = 'running'")
-      .bind(1, key)
-      .bind(2, token)
-      .bind(3, now + lease_seconds)
-      .bind(4, progress.dump())
-      .bind(5, now)
-      .run();
+  i.exec(
+      "UPDATE runs SET lease_expires = ?3, progress = ?4, updated_at = ?5 "
+      "WHERE key = ?1 AND lease_token = ?2 AND status = 'running'",
+      key, token, now + lease_seconds, progress.dump(), now);
   if (sqlite3_changes(i.db) == 1) return Outcome::ok;
   return i.held(key).found ? Outcome::stale : Outcome::not_found;
 }
@@ -1089,14 +1059,10 @@ Outcome Store::complete(const std::string& key, const std::string& token, const 
   const json progress = {{"phase", "done"},
                          {"strain", summary.value("strain", json(nullptr))},
                          {"status", summary.value("status", json(nullptr))}};
-  i.q("UPDATE runs SET status = 'done', summary = ?2, h5_path = ?3, error = NULL, "
-      "lease_expires = NULL, progress = ?5, finished_at = ?4, updated_at = ?4 WHERE key = ?1")
-      .bind(1, key)
-      .bind(2, summary.dump())
-      .bind(3, h5_path)
-      .bind(4, now)
-      .bind(5, progress.dump())
-      .run();
+  i.exec(
+      "UPDATE runs SET status = 'done', summary = ?2, h5_path = ?3, error = NULL, "
+      "lease_expires = NULL, progress = ?5, finished_at = ?4, updated_at = ?4 WHERE key = ?1",
+      key, summary.dump(), h5_path, now, progress.dump());
   i.event(key, "completed", token, h.owner, "");
   std::vector<long long> points;
   {
@@ -1176,14 +1142,11 @@ void Store::slurm_submitted(const std::string& job_id, int tasks, const std::str
   i.exec("BEGIN IMMEDIATE");
   try {
     for (int t = 0; t < tasks; ++t)
-      i.q("INSERT OR IGNORE INTO slurm_tasks "
+      i.exec(
+          "INSERT OR IGNORE INTO slurm_tasks "
           "(job_id, task, state, server_url, submitted_at, updated_at) "
-          "VALUES (?1, ?2, 'PENDING', ?3, ?4, ?4)")
-          .bind(1, job_id)
-          .bind(2, t)
-          .bind(3, server_url)
-          .bind(4, now)
-          .run();
+          "VALUES (?1, ?2, 'PENDING', ?3, ?4, ?4)",
+          job_id, t, server_url, now);
     i.exec("COMMIT");
   } catch (...) {
     i.exec("ROLLBACK");
@@ -1217,14 +1180,10 @@ std::vector<Store::SlurmTask> Store::slurm_live_tasks() {
 }
 
 void Store::slurm_set_state(const std::string& job_id, int task, const std::string& state) {
-  impl_
-      ->q("UPDATE slurm_tasks SET state = ?3, updated_at = ?4 "
-          "WHERE job_id = ?1 AND task = ?2 AND state != ?3")
-      .bind(1, job_id)
-      .bind(2, task)
-      .bind(3, state)
-      .bind(4, impl_->now())
-      .run();
+  impl_->exec(
+      "UPDATE slurm_tasks SET state = ?3, updated_at = ?4 "
+      "WHERE job_id = ?1 AND task = ?2 AND state != ?3",
+      job_id, task, state, impl_->now());
 }
 
 std::map<std::string, long> Store::slurm_task_counts() {
