@@ -11,10 +11,10 @@
 
 namespace regimemap::engine {
 
-// This build's speed, one thread: the README's Benchmarks measured 86.7-96.0 ns per
-// particle-step at N = 8000 (2026-12-17) and 118-129 ns at N = 2000 (controlled stress and
-// volume, linear), on the project's 2-vCPU AMD EPYC VM with g++ 12 -O3. Small runs are the
-// slower ones per particle-step; the estimate takes the upper end.
+// This build's speed, one thread: bench/README.md ("Steady-shear throughput") measured
+// 86.7-96.0 ns per particle-step at N = 8000 (2026-12-17) and 118-129 ns at N = 2000 (controlled
+// stress and volume, linear), on the project's 2-vCPU AMD EPYC VM with g++ 12 -O3. Small runs
+// are the slower ones per particle-step; the estimate takes the upper end.
 inline constexpr double kNsPerParticleStep = 130;
 // The most steps any run may need (start-up and shear phase together): far beyond any run one
 // can wait for (1e15 steps of 50 spheres at 130 ns are 200 years), and well inside a long, so no

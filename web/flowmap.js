@@ -12,7 +12,7 @@ const d3 = globalThis.d3;
 export const EXPORT_SIZE = { width: 720, height: 480 };
 const M = { top: 20, right: 24, bottom: 58, left: 84 };
 
-// Axis titles with the scalings (README "Units"); the general forms for a law with n ≠ 1.
+// Axis titles with the scalings (docs/RUNS.md, "What a run does": units); the general forms for a law with n ≠ 1.
 export function axisTitles(mode, exponent = 1) {
   const linear = Math.abs(exponent - 1) < 1e-12;
   const kstar = linear ? "stiffness k* = k/(ρd³γ²)" : "stiffness k* = kₙ/(ρd⁴⁻ⁿγ²)";

@@ -41,7 +41,7 @@ add_test(NAME rheology_runs COMMAND regimemap_rheology_tests)
 set_tests_properties(rheology_runs PROPERTIES LABELS physics TIMEOUT 1200)
 
 # The critical-state acceptance of issue 19 (hours on 2 cores): label "long". Its committed
-# result is examples/rheology/ (README: "The constitutive law").
+# result is examples/rheology/ (docs/RHEOLOGY.md, "In short").
 add_test(NAME rheology_critical_state
          COMMAND bash ${CMAKE_SOURCE_DIR}/examples/rheology/run.sh $<TARGET_FILE:regimemap>
                  ${CMAKE_BINARY_DIR}/rheology-critical-state)
