@@ -69,10 +69,10 @@ namespace regimemap::regime {
 using batch::BatchOptions;
 using batch::BatchProgress;
 using batch::BatchResult;
-using batch::FinishedRun;
-using batch::RunElsewhere;
-using batch::Runner;
 using batch::cache_path;
+using batch::FinishedRun;
 using batch::read_cached;
 using batch::run_batch;
+using batch::RunElsewhere;
+using batch::Runner;
 }  // namespace regimemap::regime

@@ -3,6 +3,7 @@
 #include <iostream>
 #include <memory>
 
+#include "batch/run_batch.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "engine/run.hpp"
@@ -10,7 +11,6 @@
 #include "regime/command_options.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "batch/run_batch.hpp"
 
 namespace regimemap::cli {
 

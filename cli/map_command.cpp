@@ -5,12 +5,12 @@
 #include <memory>
 #include <sstream>
 
+#include "batch/run_batch.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_options.hpp"
 #include "regime/command_options.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "batch/run_batch.hpp"
 
 namespace regimemap::cli {
 

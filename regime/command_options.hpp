@@ -11,10 +11,10 @@
 #include <thread>
 #include <vector>
 
+#include "batch/run_batch.hpp"
 #include "engine/params.hpp"
 #include "regime/classifier.hpp"
 #include "regime/flow_map.hpp"
-#include "batch/run_batch.hpp"
 
 namespace regimemap::regime::command {
 
@@ -89,7 +89,7 @@ inline std::string duration(double s) {
 
 // Progress on stderr: one \r-updated line on a terminal, a line per finished run otherwise.
 inline std::function<void(const batch::BatchProgress&)> progress_printer(const std::string& what,
-                                                                  bool quiet) {
+                                                                         bool quiet) {
   if (quiet) return {};
   const bool tty = isatty(STDERR_FILENO);
   return [what, tty](const batch::BatchProgress& p) {

@@ -21,10 +21,10 @@
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
-#include "server/store/store.hpp"
 #include "server/api_util.hpp"
 #include "server/classify_point.hpp"
 #include "server/rheology.hpp"
+#include "server/store/store.hpp"
 #include "server/views.hpp"
 
 namespace regimemap::embedded {

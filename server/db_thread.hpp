@@ -15,8 +15,8 @@
 #include <thread>
 #include <type_traits>
 
-#include "server/store/store.hpp"
 #include "server/hand_off.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

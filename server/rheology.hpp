@@ -7,8 +7,8 @@
 #include <optional>
 #include <string>
 
-#include "server/store/store.hpp"
 #include "server/requests.hpp"
+#include "server/store/store.hpp"
 
 namespace regimemap::server {
 

@@ -20,7 +20,9 @@ using nlohmann::json;
 
 namespace {
 
-engine::Material test_material() { return test::soft_test_material(); }
+engine::Material test_material() {
+  return test::soft_test_material();
+}
 
 std::string cache_dir() {
   return std::string(REGIMEMAP_TEST_CACHE);

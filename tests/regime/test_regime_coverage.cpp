@@ -20,9 +20,9 @@
 #include <thread>
 #include <vector>
 
+#include "batch/run_batch.hpp"
 #include "regime/classifier.hpp"
 #include "regime/flow_map.hpp"
-#include "batch/run_batch.hpp"
 
 using namespace regimemap;
 using namespace regimemap::regime;

@@ -9,10 +9,10 @@
 #include <map>
 #include <sstream>
 
+#include "batch/run_batch.hpp"
 #include "io/summary_json.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "batch/run_batch.hpp"
 #include "schema/canonical.hpp"
 
 using namespace regimemap;

@@ -14,10 +14,10 @@
 #include <cstdlib>
 #include <thread>
 
+#include "batch/run_batch.hpp"
 #include "regime/classifier.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
-#include "batch/run_batch.hpp"
 
 using namespace regimemap;
 using namespace regimemap::regime;

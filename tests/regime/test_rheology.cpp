@@ -7,9 +7,9 @@
 #include <cmath>
 #include <cstdio>
 
+#include "batch/run_batch.hpp"
 #include "regime/flow_map.hpp"
 #include "regime/rheology.hpp"
-#include "batch/run_batch.hpp"
 
 using namespace regimemap;
 
