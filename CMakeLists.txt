@@ -21,7 +21,7 @@ endif()
 # source and libm alone, not from the code around the force loop or the CPU's FMA units: a
 # refactor of the engine can be checked to compute the same numbers (scripts/same-numbers.sh),
 # and workers on other CPUs compute the same run to the same digits. Its cost is measured in
-# bench/README.md ("Contraction off").
+# bench/README.md ("Fewer compiled force loops, and contraction off").
 add_compile_options(-ffp-contract=off)
 # libFuzzer targets (tests/fuzz, clang only; scripts/fuzz.sh configures, builds and runs them):
 # everything compiled with coverage for the fuzzer and with address and UB sanitizers
@@ -84,16 +84,17 @@ add_executable(regimemap cli/main.cpp cli/point_command.cpp cli/bench_command.cp
 target_link_libraries(regimemap PRIVATE regimemap_io regimemap_bench CLI11::CLI11)
 set_target_properties(regimemap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
-enable_testing()
-add_subdirectory(tests)
-
-# Further layers each bring their own CMakeLists.txt (library, CLI sources, tests); a layer's
-# file adds its subcommand sources to the regimemap target with target_sources/target_link.
-foreach(layer regime server worker web calibrate)
+# Further layers each bring their own CMakeLists.txt (library, CLI sources); a layer's file adds
+# its subcommand sources to the regimemap target with target_sources/target_link.
+foreach(layer batch regime server worker web calibrate)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${layer}/CMakeLists.txt)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+# Every test is registered under tests/, after the layers so that their targets exist.
+enable_testing()
+add_subdirectory(tests)
 
 if(REGIMEMAP_FUZZ)
   add_subdirectory(tests/fuzz)

@@ -8,7 +8,8 @@ add_library(regimemap_calibrate STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/yield_locus.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/yield_rows.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/simulated_yield_locus.cpp)
-target_link_libraries(regimemap_calibrate PUBLIC regimemap_regime_runner Eigen3::Eigen)
+# regime: the Student-t quantile of simulated_yield_locus
+target_link_libraries(regimemap_calibrate PUBLIC regimemap_batch regimemap_regime Eigen3::Eigen)
 
 # `regimemap yieldlocus --simulate`, its settings' table and planning: a library, since the
 # server plans a POST /api/v1/yieldloci request with the same code (server/yield_loci.cpp)

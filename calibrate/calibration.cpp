@@ -178,7 +178,7 @@ class Calibrator {
           runs.push_back(std::move(p));
         }
       }
-    const regime::BatchResult res = runs.empty() ? regime::BatchResult{} : run_all(runs);
+    const batch::BatchResult res = runs.empty() ? batch::BatchResult{} : run_all(runs);
     const std::vector<RunSummary> points = run_failure_points(plan);
     std::vector<Evaluation> out;
     for (std::size_t t = 0; t < thetas.size(); ++t) {
@@ -191,14 +191,14 @@ class Calibrator {
   }
 
   // Runs a batch (cached, J at a time or elsewhere) and counts it in the budget's phase.
-  regime::BatchResult run_all(const std::vector<RunParams>& runs) {
-    regime::BatchOptions bo;
+  batch::BatchResult run_all(const std::vector<RunParams>& runs) {
+    batch::BatchOptions bo;
     bo.cache_dir = opt_.cache_dir;
     bo.jobs = std::max(1, opt_.jobs);
     bo.runner = opt_.runner;
     bo.elsewhere = opt_.elsewhere;
     const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
-    bo.progress = [&](const regime::BatchProgress& bp) {
+    bo.progress = [&](const batch::BatchProgress& bp) {
       if (!opt_.progress || !bp.run_finished) return;
       CalibrationProgress pr;
       pr.phase = step_.empty() ? phase_ : phase_ + " " + step_;
@@ -208,7 +208,7 @@ class Calibrator {
       pr.elapsed_seconds = elapsed();
       opt_.progress(pr);
     };
-    const regime::BatchResult res = regime::run_batch(runs, bo);
+    const batch::BatchResult res = batch::run_batch(runs, bo);
     runs_ += res.distinct;
     phase_runs_[phase_] += res.distinct;
     executed_ += res.executed;
@@ -724,7 +724,7 @@ class Calibrator {
     phase_ = "limit probe";
     reserved_ = 0;  // the run kept for it since the plan
     const RunParams q = engine::probe_deeper_in_limit(p, lm);
-    const regime::BatchResult res = run_all({q});
+    const batch::BatchResult res = run_all({q});
     const RunSummary& deeper = res.summaries.at(0);
     json probe = {{"line", data_.rows[probe_row].line},
                   {"at",
@@ -2270,11 +2270,11 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
     const double g = rates[rates.size() / 2];
     engine::RunParams rp = run_settings(options);  // the base model's run at this condition
     set_condition(rp, data.material, engine::Mode::volume, 0.57, 0, g);
-    regime::BatchOptions bo;
+    batch::BatchOptions bo;
     bo.cache_dir = options.cache_dir;
     bo.runner = options.runner;
     bo.elsewhere = options.elsewhere;
-    const regime::BatchResult res = regime::run_batch({rp}, bo);
+    const batch::BatchResult res = batch::run_batch({rp}, bo);
     if (!res.summaries.empty() && res.summaries[0].status != "failed")
       tau_ref = res.summaries[0].stress.yy * engine::stress_unit_pa(data.material, g);
   }

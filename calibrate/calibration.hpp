@@ -2,7 +2,7 @@
 // residual against covariates, fits of the base parameter (mu) and of each candidate effect
 // (Levenberg-Marquardt on log residuals, finite-difference sensitivities from runs with common
 // random numbers), choice by information criterion and held-out error, and the report as JSON.
-// Runs go through regime::run_batch, so they are cached on disk and run J at a time, or go to a
+// Runs go through batch::run_batch, so they are cached on disk and run J at a time, or go to a
 // server's queue (CalibrationOptions::elsewhere).
 #pragma once
 #include <cstdint>
@@ -14,8 +14,8 @@
 #include "calibrate/candidates.hpp"
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
+#include "batch/run_batch.hpp"
 #include "engine/shear_test.hpp"
-#include "regime/run_batch.hpp"
 
 namespace regimemap::calibrate {
 
@@ -76,9 +76,9 @@ struct CalibrationOptions {
   // `elsewhere` is set (their stages chain), cached in cache_dir as shear-<key>.json.
   engine::ShearTestParams shear_test;
   std::function<void(const CalibrationProgress&)> progress;
-  regime::Runner runner;  // empty: the engine
+  batch::Runner runner;  // empty: the engine
   // set: the runs go there instead (a server's queue: worker/service_runs.hpp), jobs unused
-  regime::RunElsewhere elsewhere;
+  batch::RunElsewhere elsewhere;
 };
 
 // The run budget these data need: at least `least` (the baseline at two packings and the base

@@ -12,7 +12,7 @@
 
 namespace regimemap::calibrate {
 
-Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
+Dataset synthesize(const SyntheticSpec& s, const batch::BatchOptions& batch) {
   const std::string& h = s.hidden;
   const Candidate* hidden = h.empty() || h == "wear_drift" ? nullptr : find_candidate(h);
   if (!h.empty() && h != "wear_drift" && !(hidden && hidden->hideable)) {
@@ -68,7 +68,7 @@ Dataset synthesize(const SyntheticSpec& s, const regime::BatchOptions& batch) {
       runs.push_back(p);
     }
   }
-  const regime::BatchResult res = regime::run_batch(runs, batch);
+  const batch::BatchResult res = batch::run_batch(runs, batch);
   const ShearTestBatch tests =
       run_shear_tests(plan.tests(s.shear_test), batch.cache_dir, std::max(1, batch.jobs));
   const std::vector<engine::RunSummary> points = plan.summaries(tests.results);

@@ -8,8 +8,8 @@
 
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
+#include "batch/run_batch.hpp"
 #include "engine/shear_test.hpp"
-#include "regime/run_batch.hpp"
 
 namespace regimemap::calibrate {
 
@@ -46,7 +46,7 @@ struct SyntheticSpec {
 // Throws engine::ParamError for an unknown hidden effect or a point of shear to failure
 // without its level's preshear, std::runtime_error when a run fails. Shear tests run in this
 // process (batch.jobs at a time, batch.cache_dir their cache).
-Dataset synthesize(const SyntheticSpec& spec, const regime::BatchOptions& batch);
+Dataset synthesize(const SyntheticSpec& spec, const batch::BatchOptions& batch);
 
 // The conditions of yield loci as a tester runs them: per preshear normal stress sigma_p [Pa]
 // its preshear and a point of shear to failure at each sigma_S = ratio sigma_p.

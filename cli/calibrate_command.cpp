@@ -302,7 +302,7 @@ void add_synthesize_command(CLI::App& app) {
                  numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
           spec->conditions.push_back(y);
     }
-    regime::BatchOptions bo;
+    batch::BatchOptions bo;
     bo.cache_dir = *cache;
     bo.jobs = *jobs > 0 ? *jobs : default_jobs();
     const calibrate::Dataset d = calibrate::synthesize(*spec, bo);

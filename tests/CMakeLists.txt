@@ -1,5 +1,10 @@
 include(GoogleTest)
 
+# the regime layer's tests and the service's (their own CMakeLists.txt; this folder is added after
+# the layers, so every library target exists here)
+add_subdirectory(regime)
+add_subdirectory(server)
+
 # Fast unit and physics tests (default run).
 add_executable(regimemap_unit_tests
   test_restitution.cpp test_collisions.cpp test_neighbor_list.cpp test_energy.cpp
@@ -49,6 +54,12 @@ foreach(law linear hertz)
   set_tests_properties(peer_lammps_${law} PROPERTIES LABELS peer TIMEOUT 900
                        ENVIRONMENT LMP=${REGIMEMAP_LMP})
 endforeach()
+
+# One fact, one place (issue 37): no section of a docs/ or README file repeated in another, no
+# link or "path.md, \"Heading\"" reference to a missing file or heading; a second, label unit.
+add_test(NAME docs_one_place COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_docs.py
+         ${CMAKE_SOURCE_DIR})
+set_tests_properties(docs_one_place PROPERTIES LABELS unit TIMEOUT 60)
 
 # The command line as a user runs it (exit codes, messages, HDF5 file read by h5py).
 add_test(NAME cli_contract COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_contract.sh

@@ -13,26 +13,15 @@
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/synthetic.hpp"
+#include "test_support.hpp"
 
 using namespace regimemap;
 using nlohmann::json;
 
 namespace {
 
-// A soft linear material: k* = 1e4 at 10/s and 2.5e3 at 20/s, so runs take about a second.
 engine::Material test_material() {
-  engine::Material m;
-  m.name = "test-linear-1mm";
-  m.diameter_m = 1e-3;
-  m.density_kg_m3 = 1000;
-  m.exponent = 1.0;
-  m.k_n = 1.0;
-  m.mu = 0.5;
-  m.eps = 0.7;
-  // +-10% sizes: exactly equal spheres at nu 0.62 can order into sliding layers, and one such
-  // data row (tau_yy 6x below the disordered packings of every other seed) decided the fits
-  m.polydispersity = 0.1;
-  return m;
+  return test::soft_test_material();
 }
 
 std::string cache_dir() {
@@ -54,7 +43,7 @@ calibrate::Dataset make_data(const std::string& hidden, double value, double tru
   s.max_strain = 20;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   return calibrate::synthesize(s, bo);
@@ -181,7 +170,7 @@ TEST(Calibration, StressModeRowsFromTheCsvAreRunAtControlledStress) {
   s.max_strain = 20;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const std::string csv = calibrate::dataset_to_csv(calibrate::synthesize(s, bo));
@@ -321,7 +310,7 @@ TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBud
   sp.max_strain = 6;
   sp.target_se = 0.05;
   sp.seed = 5;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const calibrate::Dataset d = calibrate::synthesize(sp, bo);
@@ -467,7 +456,7 @@ TEST(Calibration, TesterRowsAreSimulatedInsideTheRateIndependentLimitAndProbed) 
   s.max_strain = 10;
   s.target_se = 0.04;
   s.seed = 77;
-  regime::BatchOptions bo;
+  batch::BatchOptions bo;
   bo.cache_dir = cache_dir();
   bo.jobs = 2;
   const calibrate::Dataset d = calibrate::synthesize(s, bo);
