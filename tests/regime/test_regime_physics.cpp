@@ -70,7 +70,7 @@ struct Batch {
 };
 
 // All runs of this file, run once, in parallel.
-const Batch& batch() {
+const Batch& coarse_map_batch() {
   static const Batch b = [] {
     Batch out;
     std::vector<RunParams> runs;
@@ -95,7 +95,7 @@ const Batch& batch() {
 }
 
 Classification classify_point(int i) {
-  const std::vector<RunSummary>& s = batch().points;
+  const std::vector<RunSummary>& s = coarse_map_batch().points;
   for (int k = 0; k < 3; ++k) EXPECT_NE(s[3 * i + k].status, "failed") << s[3 * i + k].reason;
   const Classification c = classify_volume({&s[3 * i], &s[3 * i + 1], &s[3 * i + 2]});
   std::printf(
@@ -144,7 +144,7 @@ TEST(RegimePhysics, SoftDenseFlowIsElasticInertial) {
 }
 
 TEST(RegimePhysics, CoarseMapHasCampbellsStructure) {
-  const FlowMap& m = batch().map;
+  const FlowMap& m = coarse_map_batch().map;
   const std::size_t rows = m.values.size(), cols = m.kstars.size();
   auto family = [&](std::size_t i, std::size_t j) {
     return std::string(regime_family(m.at(i, j).classification.best));
