@@ -1,4 +1,4 @@
-// Points of shear to failure as calibration rows (docs/CALIBRATION.md, "Yield-locus rows"): a
+// Points of shear to failure as calibration rows (docs/CALIBRATION.md, "The data format"): a
 // row with sigma_s_pa is predicted by the shear-cell protocol (engine/shear_test.hpp) at its
 // level's preshear, the same run a stress row at tau0 = sigma_p gets, and compared in ln tau_y.
 // One shear test per level and parameter set serves all its points; it costs 1 + points stage

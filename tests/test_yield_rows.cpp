@@ -1,5 +1,5 @@
-// Points of shear to failure as calibration rows (issue 33 §3; docs/CALIBRATION.md, "Yield-locus
-// rows"): the data as a tester writes it (sigma_p, tau_p; sigma_S, tau_y; rho_b), read, checked
+// Points of shear to failure as calibration rows (issue 33 §3; docs/CALIBRATION.md, "The data
+// format"): the data as a tester writes it (sigma_p, tau_p; sigma_S, tau_y; rho_b), read, checked
 // and written back; the export turned into rows with every point kept; the calibration's
 // prediction of a point is the shear-cell protocol's (engine/shear_test.hpp) at the level's
 // preshear run, compared in ln tau_y; a shear test costs 1 + points runs. YieldRows.* are label
