@@ -113,8 +113,10 @@ gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER
 gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "YieldRowsSim.*"
                      PROPERTIES LABELS calibration TIMEOUT 300)
 # a small blind calibration of hidden capillary bridges and of the dry set: minutes, label long
+# (one label: a list does not pass through gtest_discover_tests PROPERTIES, and "calibration;long"
+# arrived as calibration alone, in the default run)
 gtest_discover_tests(regimemap_yield_rows_tests DISCOVERY_TIMEOUT 60
-                     TEST_FILTER "YieldRowsLong.*" PROPERTIES LABELS "calibration;long" TIMEOUT 3600)
+                     TEST_FILTER "YieldRowsLong.*" PROPERTIES LABELS long TIMEOUT 3600)
 
 # The calibration's one table of candidates (label unit)
 add_executable(regimemap_candidates_tests test_candidates.cpp)
