@@ -38,6 +38,12 @@ HEADING = re.compile(r"^(#{1,6})\s+(.*?)\s*#*\s*$")
 LEAD_IN = re.compile(r"^\s*[-*]\s+\*\*(.+?)\*\*")
 
 
+
+def inside(path):
+    # only the repository's own files count: a path that leaves it (../shared/) exists on a
+    # developer's machine and in CI but not in a user's clone
+    return os.path.realpath(path).startswith(os.path.realpath(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))) + os.sep)
+
 def tracked_files(root):
     try:
         out = subprocess.run(["git", "-C", root, "ls-files"], check=True,
@@ -133,9 +139,9 @@ def check_references(root, files, texts):
                     continue  # a bare file name (an output file, report.md): not a reference
                 full = next((c for c in (os.path.join(root, path),
                                          os.path.join(root, os.path.dirname(f), path))
-                             if os.path.isfile(c)), None)
+                             if os.path.isfile(c) and inside(c)), None)
                 if full is None:
-                    if path.split("/")[0] not in top:
+                    if path.split("/")[0] not in top or path.startswith(".."):
                         continue  # not a repository path (OUT/summary.md, ../shared/)
                     problems.append(f"{f}:{i + 1}: reference to a missing file: {path}")
                     continue
