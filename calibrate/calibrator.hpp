@@ -1,0 +1,323 @@
+#pragma once
+// The calibration loop's own parts (not an interface: calibrate/calibration.hpp is). One
+// Calibrator runs one calibration; its member functions live in the file of what they do:
+//   calibration.cpp         the loop (run) and its phases: baseline, base fit, candidate fits
+//   calibration_budget.cpp  the run budget: what each part costs, the plan said up front
+//   calibrator_runs.cpp     parameters -> runs: a model's runs at rows, batches, shear tests
+//   comparison.cpp          runs -> residuals: quantities, units, weights, two packings
+//   error_model.cpp         the simulation's scatter between packings, settled before any fit
+//   fitting.cpp             Levenberg-Marquardt with a scan and a response surface, the s.e.
+//   selection.cpp           screening by the residual's pattern and the adoption rules
+//   diagnosis.cpp           the residual against the covariates
+//   limit_probe.cpp         the rate-independent limit's rows and its probe
+//   calibration_report.cpp  the report's tables: parameters, rows, power, held-out residuals
+//   calibration_plan.cpp    --plan and the declared properties' rows
+
+#include <Eigen/Dense>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "batch/run_batch.hpp"
+#include "calibrate/calibration.hpp"
+#include "calibrate/yield_rows.hpp"
+#include "engine/rate_independent_limit.hpp"
+
+namespace regimemap::calibrate::internal {
+
+using engine::RunParams;
+using engine::RunSummary;
+using nlohmann::json;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+constexpr std::uint64_t kReplicateSeedShift = 1000003;
+
+// One fitted parameter: value in its natural units, finite-difference step, bounds.
+struct Parameter {
+  std::string name, unit, meaning;
+  double start = 0, step = 0, lo = -kInf, hi = kInf;
+};
+
+// A model = the declared material with mu refitted, plus at most one effect. theta[0] is mu
+// (mu0 at the reference load for load-dependent friction), theta[1] the effect's parameter.
+struct Model {
+  std::string name;  // "base" or a candidate name
+  std::vector<Parameter> params;
+};
+
+// Facts from the baseline runs that set scales of the candidates.
+struct Scales {
+  double force_ref = 0;    // geometric mean contact force / (k_n d^n) over rows
+  double overlap_ref = 0;  // geometric mean overlap / d
+};
+
+// The scatter of one quantity between independent packings at one row, from the baseline's
+// replicas: kappa = (variance of one run's ln value about the packings' mean) / (the run's own
+// batch-means variance), >= 1. Per row, not pooled: one bistable row near jamming (one packing
+// jams, the other flows) must not inflate the errors of the rows whose packings agree.
+struct Scatter {
+  double kappa = 1;
+  int packings = 1;
+  double rel_sd = 0;  // standard deviation of ln(value) between the packings
+};
+
+// One quantity compared: ln(sim / measured) and its standard deviation.
+struct Quantity {
+  std::size_t row;     // index into the data set's rows
+  std::string what;    // tau_yy | tau_xy | nu
+  double measured, u;  // measured value and standard uncertainty
+};
+
+struct Evaluation {
+  bool ok = false;
+  std::string failure;
+  Eigen::VectorXd r, sigma;      // per quantity
+  Eigen::VectorXd sim_rel_se;    // per quantity: the run's own relative standard error
+  Eigen::VectorXd meas_rel;      // per quantity: the measurement's relative uncertainty
+  std::vector<RunSummary> runs;  // per row of the subset
+  double chi2 = kInf;
+};
+
+using Seen = std::vector<std::pair<std::vector<double>, Evaluation>>;  // (theta, evaluation)
+
+struct Fit {
+  Model model;
+  std::vector<double> theta, se;
+  std::vector<bool> resolved;        // per parameter: its sensitivity stands above the runs' noise
+  std::vector<std::string> se_from;  // per parameter: "sensitivities" | "chi2 profile" | ""
+  Evaluation eval;
+  Evaluation second;       // the fitted rows at the fit's parameters at the second packing
+  Evaluation final;        // mean of eval and second: the criterion's
+  Eigen::MatrixXd J;       // d r / d theta at theta
+  Eigen::ArrayXd J_noise;  // per column: Var(J_ik) / (run variance of quantity i)
+  int iterations = 0;
+  bool converged = false;
+  std::string stop;  // why the steps ended
+  std::string note;
+  // not empty: rejected by its own fit (a bound, or no distance from "off"), so neither its
+  // second packing nor its held-out rows were run; the runs went to the next candidate
+  std::string rejected_early;
+  json trace = json::array();  // (theta, chi2) of every LM trial
+  Seen seen;                   // every evaluation of this model, the start's included
+};
+
+// What a fit alone says of its effect parameter, before any evaluation beyond it: one that
+// ends on a bound of its range is not an optimum (within its physical range the candidate
+// cannot follow the residual, whatever part of it the bound soaks up); and it must differ
+// from its "off" value (its start: alpha 1, no pull-off, the declared eps or n) by more than
+// its uncertainty allows (a fit that lands on about the base model, alpha 1.06 +- 0.08, is the
+// base model with other run noise, not an effect).
+struct OwnVerdict {
+  bool at_bound = false;
+  double z_off = NAN;
+};
+
+// The sensitivities in J are differences of runs a probe step h apart. The runs share their
+// seed, but the trajectory is chaotic, so each difference carries up to twice one run's
+// variance s^2, and J'WJ gains sum_i w_i 2 s_i^2 / h^2 that no parameter caused. On a
+// parameter the stresses barely feel (a +-15% size spread of soft spheres moves tau_xy by
+// about 2%, less than the packings' own scatter) that noise is all J holds, and J'WJ claimed
+// an s.e. of w of 0.033 where w = 0.15 could not be told from 0. The expected noise (at its
+// bound for independent runs) is subtracted; a parameter whose remaining information is not
+// 2 standard deviations of that noise term above zero is not resolved, and its information
+// is set to 0. The covariance of two columns' noise (it depends on the runs they share) is
+// left out.
+struct Information {
+  Eigen::MatrixXd A;
+  std::vector<bool> resolved;
+};
+
+// One candidate in the screening: the residual's strongest pattern among those its effect
+// makes, and whether it was fitted and why (or why not).
+struct Screen {
+  std::string name;
+  double pattern_t = 0;  // the strongest |t| of the residual among its signature's
+  std::string pattern;
+  bool fitted = false;
+  std::string reason;
+};
+
+// One calibration's state between the phases of Calibrator::run(), in the order they fill it.
+struct Loop {
+  // 0. the budget
+  int lo_steps = 1, hi_steps = 1;  // the LM steps a fit may take
+  json budget;                     // planned up front; "used" is added at the end
+  // 1-2. baseline and error model
+  std::vector<std::size_t> all;  // the fitted rows, then the held-out ones (the rows kept)
+  Evaluation e_all, e_rep;       // the declared properties at every kept row, two packings
+  Evaluation e0, h0;             // of them: the fitted rows; the held-out rows (their mean)
+  json scatter_report, diagnosis_before;
+  // 3. base fit
+  int base_steps = 0;
+  long n = 0;  // quantities fitted
+  Fit fb;
+  Evaluation hb;  // its held-out rows
+  // 4-5. screening and candidate fits
+  json diagnosis_base;
+  double base_p = NAN;  // the base fit's chi2 p-value
+  std::vector<Screen> screens;
+  std::vector<std::size_t> fit_order;  // indices into screens, in the order they are fitted
+  std::vector<Fit> fits;
+  std::vector<Evaluation> held;         // per fit: its held-out rows
+  std::vector<std::size_t> fit_screen;  // fits[k] is screens[fit_screen[k]]
+  // 6. the choice
+  json candidates, alternatives, bistable_at_fit;
+  std::string choice_note;
+  int chosen = -1;  // index into fits, -1: no effect adopted
+  long n_ic = 0;    // quantities the criterion counts (fitted and held out)
+  double c_hat = 1, base_ic = 0, base_chi2_ic = 0;
+  json limit;  // the rate-independent limit's rows and probe (null: no row mapped)
+};
+
+class Calibrator {
+ public:
+  Calibrator(const Dataset& d, const CalibrationOptions& o) : data_(d), opt_(o) {
+    t0_ = std::chrono::steady_clock::now();
+  }
+
+  json run();
+  void split_rows();  // fit_rows_ and heldout_rows_ (the heldout column, else every third row)
+  BudgetNeeds needs() const;  // after split_rows
+  // --plan: sensitivities of every candidate at the grid rows of this data set, and the rows
+  // chosen from them (see plan_rows)
+  json plan(std::size_t n_rows, double noise);
+  json declared_rows();  // evaluate_declared
+
+ private:
+  const Dataset& data_;
+  const CalibrationOptions& opt_;
+  std::chrono::steady_clock::time_point t0_;
+  std::vector<std::size_t> fit_rows_, heldout_rows_;
+  Scales scales_;
+  std::vector<int> row_particles_;  // per data row: N (raised where packings disagree)
+  std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
+  std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
+  std::map<std::string, std::size_t> shear_phase_runs_;  // of them, shear tests' stage runs
+  std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
+  std::size_t error_model_shortfall_ = 0;  // runs the error model needed beyond its share
+  std::size_t reserved_ = 0;               // kept for the end: the probe of the limit
+  std::string phase_;                      // the budget's phase the runs go to
+  std::string step_;                       // what in it (a candidate's name), for the progress
+
+  double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+
+  // ---- the loop's phases (calibration.cpp unless said) -------------------------------------
+  void plan_budget(Loop& loop);  // calibration_budget.cpp
+  void settle_baseline(Loop& loop);
+  void fit_base(Loop& loop);
+  void screen(Loop& loop);  // selection.cpp
+  void fit_candidates(Loop& loop);
+  void choose(Loop& loop);                      // selection.cpp
+  json report(const Loop& loop) const;          // calibration_report.cpp
+  json screening_json(const Loop& loop) const;  // selection.cpp
+  Evaluation subset(const Loop& loop, const Evaluation& e,
+                    const std::vector<std::size_t>& rows) const;
+  Evaluation heldout_eval(const Fit& f);
+  void final_eval(Fit& f);
+
+  // ---- parameters -> runs (calibrator_runs.cpp) --------------------------------------------
+  // mapping: where the row lies below the rate-independent limit, what was simulated instead
+  RunParams params_for(std::size_t i, const Model& m, const std::vector<double>& th,
+                       std::uint64_t seed_shift, engine::LimitMapping* mapping = nullptr) const;
+  Model make_model(const std::string& name) const;
+  std::vector<Evaluation> evaluate(const Model& m, const std::vector<std::vector<double>>& thetas,
+                                   const std::vector<std::size_t>& rows,
+                                   std::uint64_t seed_shift = 0);
+  batch::BatchResult run_all(const std::vector<RunParams>& runs);
+  std::vector<RunSummary> run_failure_points(const FailurePointPlan& plan);
+
+  // ---- runs -> residuals (comparison.cpp) --------------------------------------------------
+  std::vector<Quantity> quantities(const std::vector<std::size_t>& rows) const;
+  double stress_unit_pa(const RunSummary& s, const MeasuredRow& row) const;
+  double force_unit_n(const RunSummary& s, const MeasuredRow& row) const;
+  double inertial_number(const RunSummary& s, const MeasuredRow& row) const;
+  std::pair<double, double> simulated(const RunSummary& s, const MeasuredRow& row,
+                                      const std::string& what) const;
+  double kappa(std::size_t row, const std::string& what) const;
+  Evaluation pair_mean(const Evaluation& a, const Evaluation& b) const;
+  Evaluation compare(const std::vector<std::size_t>& rows, std::vector<RunSummary> runs) const;
+  double limit_factor(const RunSummary& s, std::size_t row) const;
+
+  // ---- the run budget (calibration_budget.cpp) ---------------------------------------------
+  // Runs of each part of the loop, from the numbers of fitted (nf) and held-out (nh) rows: every
+  // model's fit ends with its fitted rows at a second packing and its held-out rows at two.
+  // (in runs: a level's points of shear to failure cost 1 + points, calibrate/yield_rows.hpp)
+  std::size_t nf() const { return evaluation_runs(data_, fit_rows_); }
+  std::size_t nh() const { return evaluation_runs(data_, heldout_rows_); }
+  std::size_t all_runs() const;
+  std::size_t base_fit_runs(int steps) const;
+  std::size_t candidate_fit_runs(int steps) const;
+  // what the loop may still spend: the budget less the runs made and those kept for the end
+  long budget_left() const {
+    return static_cast<long>(opt_.run_budget) - static_cast<long>(runs_ + reserved_);
+  }
+  // the most steps in [min_iterations, max_iterations] a fit costing cost(steps) can take while
+  // `reserve` runs stay for what comes after it; min_iterations when none fits
+  template <class Cost>
+  int affordable_steps(Cost cost, long reserve) const {
+    const int lo = std::max(1, opt_.min_iterations), hi = std::max(lo, opt_.max_iterations);
+    for (int s = hi; s > lo; --s)
+      if (static_cast<long>(cost(s)) + reserve <= budget_left()) return s;
+    return lo;
+  }
+
+  // ---- the error model (error_model.cpp) ---------------------------------------------------
+  json measure_scatter(const Model& base, const std::vector<double>& declared,
+                       const std::vector<std::size_t>& all, Evaluation& e_all, Evaluation& e_rep,
+                       long cap, std::vector<std::size_t>& set_aside);
+
+  // ---- fitting (fitting.cpp) ---------------------------------------------------------------
+  static OwnVerdict own_verdict(const Fit& f);
+  std::vector<double> clamp(const Model& m, std::vector<double> th) const;
+  Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0, int steps,
+          Seen seen0 = {});
+  static double profile_se(const Fit& f, double scale);
+  static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
+                                 const Evaluation& e);
+  static Eigen::ArrayXd run_noise_weights(const Evaluation& e);
+
+  // ---- the rate-independent limit (limit_probe.cpp) ----------------------------------------
+  std::vector<std::pair<std::size_t, engine::LimitMapping>> mapped_rows() const;
+  std::size_t probe_runs() const { return mapped_rows().empty() ? 0 : 1; }
+  json limit_report(const Fit& final_fit);
+
+  // ---- the residual against the covariates (diagnosis.cpp) ---------------------------------
+  json diagnose(const Evaluation& e, const std::vector<std::size_t>& rows,
+                const std::vector<RunSummary>& baseline) const;
+  static std::string pattern_text(const json& rel);
+
+  // ---- the report's tables (calibration_report.cpp) ----------------------------------------
+  json heldout_residuals_json(const Evaluation& h) const;
+  json stated_power(const Fit& fb, const std::vector<Fit>& fits, int chosen) const;
+  json parameters_json(const Fit& f) const;
+  json row_table(const std::vector<std::size_t>& rows, const Evaluation& before,
+                 const Evaluation& after, bool heldout) const;
+
+  // ---- statistics and formatting -----------------------------------------------------------
+  static double rms(const Eigen::VectorXd& r) {
+    return r.size() ? std::sqrt(r.squaredNorm() / r.size()) : NAN;
+  }
+  // small-sample corrected criteria on chi2 scaled by the overdispersion c (QAICc)
+  static double aicc(double chi2, double c, long n, long k) {
+    return chi2 / c + 2.0 * k + (n - k - 1 > 0 ? 2.0 * k * (k + 1) / (n - k - 1) : kInf);
+  }
+  static double bic(double chi2, double c, long n, long k) {
+    return chi2 / c + k * std::log(static_cast<double>(n));
+  }
+  static std::string fmt(double v, int p = 3) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*g", p, v);
+    return b;
+  }
+};
+
+}  // namespace regimemap::calibrate::internal

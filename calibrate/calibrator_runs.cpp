@@ -1,0 +1,137 @@
+// Parameters -> runs: a model's runs at the data's rows (inside the rate-independent limit
+// where a row lies below it), in batches counted by the budget, and the shear tests of the
+// points of shear to failure.
+#include <algorithm>
+#include <cmath>
+
+#include "calibrate/calibrator.hpp"
+#include "calibrate/candidates.hpp"
+#include "calibrate/effects.hpp"
+
+namespace regimemap::calibrate::internal {
+
+// mapping: where the row lies below the rate-independent limit, what was simulated instead
+RunParams Calibrator::params_for(std::size_t i, const Model& m, const std::vector<double>& th,
+                                 std::uint64_t seed_shift, engine::LimitMapping* mapping) const {
+  const MeasuredRow& row = data_.rows[i];
+  engine::Material mat = data_.material;
+  RunParams p = run_settings(opt_);
+  p.particles = row_particles_.empty() ? opt_.particles : row_particles_[i];
+  p.seed = opt_.seed + seed_shift;
+  const Candidate* c = find_candidate(m.name);  // nullptr: the base model
+  if (c) apply_to_material(*c, th[1], mat, scales_.overlap_ref);
+  mat.mu = th[0];
+  set_condition(p, mat, row.mode, row.nu, row.tau0_pa, row.shear_rate);
+  if (c) apply_to_run(*c, th[1], p, scales_.force_ref);
+  const engine::LimitMapping lm = into_limit(p, opt_);
+  if (mapping) *mapping = lm;
+  return p;
+}
+
+Model Calibrator::make_model(const std::string& name) const {
+  Model m;
+  m.name = name;
+  const engine::Material& mat = data_.material;
+  m.params.push_back({"mu", "", "sliding friction (at the reference load for load-dependent)",
+                      mat.mu, std::max(0.05, 0.3 * mat.mu), 0.0, 2.0});
+  if (name == "base") return m;
+  const Candidate* c = find_candidate(name);
+  if (!c)
+    throw engine::ParamError(
+        "candidates", "unknown candidate '" + name + "' (known: " + candidate_names_text() + ")");
+  const auto [lo, hi] = candidate_bounds(*c, mat);
+  m.params.push_back({c->parameter_name, c->unit, c->meaning, candidate_off_value(*c, mat),
+                      candidate_probe_step(*c, mat, scales_.force_ref), lo, hi});
+  return m;
+}
+
+// Runs every (theta, row) pair in one batch; returns the evaluations in order.
+// seed_shift: another packing (the baseline replicate); otherwise common random numbers
+std::vector<Evaluation> Calibrator::evaluate(const Model& m,
+                                             const std::vector<std::vector<double>>& thetas,
+                                             const std::vector<std::size_t>& rows,
+                                             std::uint64_t seed_shift) {
+  // a point of shear to failure gets its level's preshear run, the same a stress row at
+  // sigma_p gets, run through the shear-cell protocol (one test per level and theta)
+  std::vector<RunParams> runs;
+  FailurePointPlan plan;
+  std::vector<std::pair<bool, std::size_t>> at;  // per (theta, row): (failure point, index)
+  for (const auto& th : thetas)
+    for (std::size_t i : rows) {
+      RunParams p = params_for(i, m, th, seed_shift);
+      if (is_failure_point(data_.rows[i])) {
+        at.push_back({true, plan.add(p, load_ratio(data_.rows[i]))});
+      } else {
+        at.push_back({false, runs.size()});
+        runs.push_back(std::move(p));
+      }
+    }
+  const batch::BatchResult res = runs.empty() ? batch::BatchResult{} : run_all(runs);
+  const std::vector<RunSummary> points = run_failure_points(plan);
+  std::vector<Evaluation> out;
+  for (std::size_t t = 0; t < thetas.size(); ++t) {
+    std::vector<RunSummary> s;
+    for (std::size_t k = t * rows.size(); k < (t + 1) * rows.size(); ++k)
+      s.push_back(at[k].first ? points[at[k].second] : res.summaries[at[k].second]);
+    out.push_back(compare(rows, std::move(s)));
+  }
+  return out;
+}
+
+// Runs a batch (cached, J at a time or elsewhere) and counts it in the budget's phase.
+batch::BatchResult Calibrator::run_all(const std::vector<RunParams>& runs) {
+  batch::BatchOptions bo;
+  bo.cache_dir = opt_.cache_dir;
+  bo.jobs = std::max(1, opt_.jobs);
+  bo.runner = opt_.runner;
+  bo.elsewhere = opt_.elsewhere;
+  const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
+  bo.progress = [&](const batch::BatchProgress& bp) {
+    if (!opt_.progress || !bp.run_finished) return;
+    CalibrationProgress pr;
+    pr.phase = step_.empty() ? phase_ : phase_ + " " + step_;
+    pr.runs = runs0 + bp.done;
+    pr.executed = ex0 + bp.executed;
+    pr.cached = ca0 + bp.cached;
+    pr.elapsed_seconds = elapsed();
+    opt_.progress(pr);
+  };
+  const batch::BatchResult res = batch::run_batch(runs, bo);
+  runs_ += res.distinct;
+  phase_runs_[phase_] += res.distinct;
+  executed_ += res.executed;
+  cached_ += res.cached;
+  failed_ += res.failed;
+  return res;
+}
+
+// The plan's shear tests, in this process J at a time (their stages chain: not for a queue),
+// counted in the budget's phase as 1 + points stage runs each.
+std::vector<RunSummary> Calibrator::run_failure_points(const FailurePointPlan& plan) {
+  if (plan.points() == 0) return {};
+  const std::vector<engine::ShearTestParams> tests = plan.tests(opt_.shear_test);
+  const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
+  const ShearTestBatch b =
+      run_shear_tests(tests, opt_.cache_dir, opt_.jobs, [&](std::size_t done, std::size_t) {
+        if (!opt_.progress) return;
+        CalibrationProgress pr;
+        pr.phase = (step_.empty() ? phase_ : phase_ + " " + step_) + " (shear tests)";
+        std::size_t r = 0;
+        for (std::size_t k = 0; k < done && k < tests.size(); ++k)
+          r += shear_test_runs(tests[k].load_ratios.size());
+        pr.runs = runs0 + r;
+        pr.executed = ex0;
+        pr.cached = ca0;
+        pr.elapsed_seconds = elapsed();
+        opt_.progress(pr);
+      });
+  runs_ += b.stage_runs;
+  phase_runs_[phase_] += b.stage_runs;
+  shear_phase_runs_[phase_] += b.stage_runs;
+  executed_ += b.executed_runs;
+  cached_ += b.cached_runs;
+  failed_ += b.failed_tests;
+  return plan.summaries(b.results);
+}
+
+}  // namespace regimemap::calibrate::internal

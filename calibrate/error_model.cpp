@@ -1,0 +1,234 @@
+// The error model: the simulation's scatter between independent packings at every row,
+// settled before any fit.
+#include <algorithm>
+#include <cmath>
+
+#include "calibrate/calibrator.hpp"
+
+namespace regimemap::calibrate::internal {
+
+// Settled before any fit (no candidate is fitted against errors the loop knows are
+// unsettled). Every row at two packings (seed shifts 0 and 1); a row whose two disagree beyond
+// their batch-means errors (3 s.e. in some quantity) gets two more; a row whose packings
+// scatter by more than max_packing_sd in ln (bistable near jamming: one packing jams, the
+// other flows), or whose stated noise exceeds max_row_noise, is rerun at 4x N (two packings),
+// up to max_particles, in up to two rounds. All within `cap` runs (what the budget leaves after
+// the loop's least). A row whose stated noise stays above max_row_noise is set aside with its
+// reason (returned in `set_aside`). Sets scatter_, row_particles_; e_all and e_rep (packing
+// at shift 1) get the rows' new runs.
+json Calibrator::measure_scatter(const Model& base, const std::vector<double>& declared,
+                                 const std::vector<std::size_t>& all, Evaluation& e_all,
+                                 Evaluation& e_rep, long cap, std::vector<std::size_t>& set_aside) {
+  phase_ = "baseline";
+  const std::vector<Quantity> q = quantities(all);
+  // (row, quantity) -> per packing: ln value and the run's relative s.e.
+  std::map<std::pair<std::size_t, std::string>, std::vector<std::pair<double, double>>> v;
+  auto add = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
+    const std::vector<Quantity> qq = quantities(rows);
+    for (std::size_t k = 0; k < qq.size(); ++k)
+      v[{qq[k].row, qq[k].what}].push_back({e.r[k], e.sim_rel_se[k]});
+  };
+  auto replace_runs = [&](Evaluation& target, const Evaluation& e,
+                          const std::vector<std::size_t>& rows) {
+    std::vector<RunSummary> runs = target.runs;
+    for (std::size_t k = 0; k < rows.size(); ++k)
+      runs[std::find(all.begin(), all.end(), rows[k]) - all.begin()] = e.runs[k];
+    target = compare(all, runs);
+  };
+  add(e_all, all);
+  e_rep = evaluate(base, {declared}, all, kReplicateSeedShift)[0];
+  json out = {{"seeds", {opt_.seed, opt_.seed + kReplicateSeedShift}}};
+  if (!e_rep.ok) {
+    out["failure"] = e_rep.failure;
+    return out;
+  }
+  add(e_rep, all);
+  phase_ = "error model";
+  const long runs_at_start = static_cast<long>(runs_);
+  auto cap_left = [&]() { return cap - (static_cast<long>(runs_) - runs_at_start); };
+  auto rows_where = [&](auto&& pred) {
+    std::vector<std::size_t> rows;
+    for (std::size_t i : all) {
+      bool hit = false;
+      for (const Quantity& qq : q)
+        if (qq.row == i) hit = hit || pred(i, qq, v[{i, qq.what}]);
+      if (hit) rows.push_back(i);
+    }
+    return rows;
+  };
+  auto ln_sd = [](const std::vector<std::pair<double, double>>& x) {
+    double m = 0, s2 = 0;
+    for (auto& [r, _] : x) m += r / x.size();
+    for (auto& [r, _] : x) s2 += (r - m) * (r - m) / (x.size() - 1);
+    return std::sqrt(s2);
+  };
+  json notes = json::array();
+  std::size_t more_packings = 0, more_particles = 0;  // rows that got them
+  const std::vector<std::size_t> disagree =
+      rows_where([](std::size_t, const Quantity&, const auto& x) {
+        return std::abs(x[0].first - x[1].first) > 3.0 * std::hypot(x[0].second, x[1].second);
+      });
+  if (!disagree.empty()) {
+    if (static_cast<long>(2 * disagree.size()) > cap_left())
+      error_model_shortfall_ += 2 * disagree.size() - std::max(0L, cap_left());
+    if (static_cast<long>(2 * disagree.size()) <= cap_left()) {
+      for (std::uint64_t j : {2, 3}) {
+        const Evaluation e = evaluate(base, {declared}, disagree, j * kReplicateSeedShift)[0];
+        if (e.ok) add(e, disagree);
+      }
+      more_packings = disagree.size();
+    } else {
+      notes.push_back("no budget for more packings at " + std::to_string(disagree.size()) +
+                      " disagreeing rows (they need " + std::to_string(2 * disagree.size()) +
+                      " runs, " + std::to_string(std::max(0L, cap_left())) + " left)");
+    }
+  }
+  // kappa per quantity, shrunk towards the median of all quantities' (robust to the few rows
+  // that scatter; with 2 packings one row's estimate has 1 degree of freedom); the stated
+  // noise of a quantity is sqrt(u_meas^2 + kappa s_run^2)
+  json rows;
+  double kappa_pool = 1;
+  auto settle = [&]() {
+    scatter_.clear();
+    std::vector<double> raw;
+    std::map<std::pair<std::size_t, std::string>, std::pair<double, int>> est;
+    for (auto& [key, x] : v) {
+      if (x.size() < 2) continue;
+      double b2 = 0;
+      for (auto& [_, b] : x) b2 += b * b / x.size();
+      const double sd = ln_sd(x);
+      const double k = b2 > 0 ? sd * sd / b2 : 1.0;
+      raw.push_back(std::max(1.0, k));
+      est[key] = {k, static_cast<int>(x.size())};
+    }
+    kappa_pool = 1;
+    if (!raw.empty()) {
+      std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
+      kappa_pool = raw[raw.size() / 2];
+    }
+    constexpr double prior_dof = 2;
+    rows = json::array();
+    for (std::size_t i : all) {
+      json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
+      double worst = 0;
+      for (const Quantity& qq : q) {
+        if (qq.row != i) continue;
+        auto it = est.find({i, qq.what});
+        if (it == est.end()) continue;
+        const auto [k, n] = it->second;
+        Scatter sc;
+        sc.packings = n;
+        sc.kappa = std::max(1.0, ((n - 1) * k + prior_dof * kappa_pool) / (n - 1 + prior_dof));
+        const auto& x = v[{i, qq.what}];
+        double b2 = 0;
+        for (auto& [_, b] : x) b2 += b * b / x.size();
+        sc.rel_sd = std::sqrt(sc.kappa * b2);
+        scatter_[{i, qq.what}] = sc;
+        const double meas = qq.u / qq.measured;
+        const double stated = std::hypot(meas, sc.rel_sd);
+        worst = std::max(worst, stated);
+        rj["packings"] = n;
+        rj[qq.what] = {{"kappa", sc.kappa},         {"kappa_row", k},
+                       {"sim_rel_sd", sc.rel_sd},   {"packing_ln_sd", ln_sd(x)},
+                       {"measurement_rel_u", meas}, {"stated_noise", stated}};
+      }
+      rj["stated_noise"] = worst;
+      rows.push_back(rj);
+    }
+  };
+  settle();
+  auto sim_sd = [&](std::size_t i, const Quantity& qq) {
+    const auto it = scatter_.find({i, qq.what});
+    return it == scatter_.end() ? 0.0 : it->second.rel_sd;
+  };
+  auto stated_noise = [&](std::size_t i, const Quantity& qq) {
+    return std::hypot(qq.u / qq.measured, sim_sd(i, qq));
+  };
+  // the simulation's error is what more packings or particles can lower: a row is too noisy
+  // when its stated noise is above the bound and the simulation's part of it is the larger
+  // (a measurement uncertain by 13% is the data's own error, not the loop's to settle)
+  auto too_noisy = [&](std::size_t i, const Quantity& qq) {
+    return stated_noise(i, qq) > opt_.max_row_noise && sim_sd(i, qq) > qq.u / qq.measured;
+  };
+  for (int round = 0; round < 2; ++round) {
+    std::vector<std::size_t> bigger =
+        rows_where([&](std::size_t i, const Quantity& qq, const auto& x) {
+          return (x.size() >= 2 && ln_sd(x) > opt_.max_packing_sd) || too_noisy(i, qq);
+        });
+    std::erase_if(bigger, [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; });
+    if (bigger.empty()) break;
+    // every later run at these rows is a larger one; the budget counts runs
+    if (static_cast<long>(2 * bigger.size()) > cap_left()) {
+      error_model_shortfall_ += 2 * bigger.size() - std::max(0L, cap_left());
+      notes.push_back("no budget for more particles at " + std::to_string(bigger.size()) +
+                      " bistable or noisy rows (they need " + std::to_string(2 * bigger.size()) +
+                      " runs, " + std::to_string(std::max(0L, cap_left())) + " left)");
+      break;
+    }
+    for (std::size_t i : bigger) {
+      row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
+      for (const Quantity& qq : q)
+        if (qq.row == i) v[{i, qq.what}].clear();
+    }
+    const Evaluation b0 = evaluate(base, {declared}, bigger)[0];
+    const Evaluation b1 = evaluate(base, {declared}, bigger, kReplicateSeedShift)[0];
+    if (!b0.ok || !b1.ok)
+      throw std::runtime_error("the declared properties cannot be simulated at " +
+                               (b0.ok ? b1.failure : b0.failure));
+    add(b0, bigger);
+    add(b1, bigger);
+    replace_runs(e_all, b0, bigger);
+    replace_runs(e_rep, b1, bigger);
+    more_particles += bigger.size();
+    settle();
+  }
+  // rows whose stated noise is still above the bound leave the fit, with the reason
+  json aside = json::array();
+  std::size_t above_measurement = 0;
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    const std::size_t i = all[k];
+    double worst = 0, sim_worst = 0, meas_of_worst = 0;
+    std::string what;
+    for (const Quantity& qq : q) {
+      if (qq.row != i) continue;
+      const double sim = sim_sd(i, qq);
+      if (sim > qq.u / qq.measured) ++above_measurement;
+      if (too_noisy(i, qq) && stated_noise(i, qq) > worst)
+        worst = stated_noise(i, qq), what = qq.what, sim_worst = sim,
+        meas_of_worst = qq.u / qq.measured;
+    }
+    if (worst == 0) continue;
+    set_aside.push_back(i);
+    rows[k]["set_aside"] = true;
+    aside.push_back(
+        {{"line", data_.rows[i].line},
+         {"quantity", what},
+         {"stated_noise", worst},
+         {"sim_rel_sd", sim_worst},
+         {"measurement_rel_u", meas_of_worst},
+         {"particles", row_particles_[i]},
+         {"reason",
+          "its packings scatter by " + fmt(sim_worst, 2) + " in ln (" + what +
+              ") at N = " + std::to_string(row_particles_[i]) + ": stated noise " + fmt(worst, 2) +
+              " above the bound " + fmt(opt_.max_row_noise, 2) +
+              (row_particles_[i] >= opt_.max_particles ? " at --max-particles"
+                                                       : " (a larger N needs more budget)")}});
+  }
+  double d2 = 0;
+  for (auto& [key, x] : v)
+    if (x.size() >= 2) d2 += std::pow(x[0].first - x[1].first, 2);
+  out["rows"] = rows;
+  out["kappa_median"] = kappa_pool;
+  out["rms_log_difference"] = std::sqrt(d2 / std::max<std::size_t>(1, v.size()));
+  out["rows_with_more_packings"] = more_packings;
+  out["rows_with_more_particles"] = more_particles;
+  out["rows_set_aside"] = aside;
+  out["max_row_noise"] = opt_.max_row_noise;
+  out["quantities_with_sim_error_above_measurement"] = above_measurement;
+  out["notes"] = notes;
+  e_all = compare(all, e_all.runs);  // weights with the measured scatter
+  e_rep = compare(all, e_rep.runs);
+  return out;
+}
+
+}  // namespace regimemap::calibrate::internal

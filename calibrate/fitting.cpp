@@ -1,0 +1,344 @@
+// Fitting: Levenberg-Marquardt with a coarse scan and a response surface, and standard errors
+// with the runs' noise taken out of the sensitivities.
+#include <algorithm>
+#include <cmath>
+
+#include "calibrate/calibrator.hpp"
+
+namespace regimemap::calibrate::internal {
+
+OwnVerdict Calibrator::own_verdict(const Fit& f) {
+  const Parameter& ep = f.model.params.back();
+  const double ev = f.theta.back();
+  return {std::abs(ev - ep.lo) < 1e-9 || std::abs(ev - ep.hi) < 1e-9,
+          std::abs(ev - ep.start) / f.se.back()};
+}
+
+std::vector<double> Calibrator::clamp(const Model& m, std::vector<double> th) const {
+  for (std::size_t k = 0; k < th.size(); ++k)
+    th[k] = std::clamp(th[k], m.params[k].lo, m.params[k].hi);
+  return th;
+}
+
+// Levenberg-Marquardt from theta0 (evaluated: e0), `steps` evaluations at most, the last of
+// them at the minimum of a response surface. Columns of J0 that are NaN are found by forward
+// differences (one batch); later steps update J by Broyden's rule, so each step costs one run
+// per row. seen0: evaluations of this model made before (the screening's probe, the base
+// fit's points with the effect off), for the response surface and the chi2 profile.
+Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0,
+                    int steps, Seen seen0) {
+  const std::size_t P = m.params.size();
+  Fit f;
+  f.model = m;
+  std::vector<std::vector<double>> probes;
+  std::vector<std::size_t> cols;
+  // friction raises every stress: probe mu towards where the residual says it should go
+  const double mean_r = e0.r.size() ? e0.r.mean() : 0.0;
+  auto probe_step = [&](std::size_t k) {
+    const double h = m.params[k].step;
+    return m.params[k].name == "mu" && mean_r > 0 ? -std::abs(h) : h;
+  };
+  for (std::size_t k = 0; k < P; ++k)
+    if (J0.cols() <= static_cast<long>(k) || std::isnan(J0(0, k))) {
+      std::vector<double> th = theta0;
+      th[k] += probe_step(k);
+      if (th[k] > m.params[k].hi || th[k] < m.params[k].lo) th[k] = theta0[k] - probe_step(k);
+      probes.push_back(clamp(m, th));
+      cols.push_back(k);
+    }
+  Seen seen = {{theta0, e0}};
+  for (auto& s : seen0) seen.push_back(std::move(s));
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(e0.r.size(), P);
+  // per column: Var(J_ik) / s_i^2, what the runs' noise puts into it (see information());
+  // a forward difference over h has 2 / h^2; columns taken from J0 came from one
+  Eigen::ArrayXd jn(P);
+  for (std::size_t k = 0; k < P; ++k) jn[k] = 2.0 / std::pow(m.params[k].step, 2);
+  for (std::size_t k = 0; k < P && static_cast<long>(k) < J0.cols(); ++k)
+    if (!std::isnan(J0(0, k))) J.col(k) = J0.col(k);
+  if (!probes.empty()) {
+    const std::vector<Evaluation> pe = evaluate(m, probes, fit_rows_);
+    for (std::size_t c = 0; c < cols.size(); ++c) {
+      const std::size_t k = cols[c];
+      const double h = probes[c][k] - theta0[k];
+      if (!pe[c].ok) {
+        f.note += "sensitivity run for " + m.params[k].name + " failed (" + pe[c].failure + "); ";
+        continue;  // column stays 0: the parameter is not moved
+      }
+      J.col(k) = (pe[c].r - e0.r) / h;
+      jn[k] = 2.0 / (h * h);
+      seen.emplace_back(probes[c], pe[c]);
+    }
+  }
+  std::vector<double> theta = theta0;
+  Evaluation best = e0;
+  double lambda = 1e-3, trust = 1.0;
+  bool last_refused = false;
+  const Eigen::VectorXd w = e0.sigma.array().inverse().square();
+  f.stop = "steps used up";
+  // the response surface: a linear model of r(theta) fitted to every evaluation near the best
+  // one. Runs at nearly equal parameters differ by their chaotic noise, so the minimum of the
+  // model is a better estimate than the luckiest run. Returns false when too few points.
+  auto response_surface = [&]() {
+    std::vector<std::size_t> near;
+    for (std::size_t i = 0; i < seen.size(); ++i) {
+      bool in = seen[i].second.ok;
+      for (std::size_t k = 0; k < P; ++k)
+        in = in && std::abs(seen[i].first[k] - theta[k]) <= 2.5 * std::abs(m.params[k].step);
+      if (in) near.push_back(i);
+    }
+    if (near.size() < P + 2) return false;
+    const long N = static_cast<long>(near.size()), Q = best.r.size();
+    Eigen::MatrixXd X(N, P + 1), Y(N, Q);
+    for (long i = 0; i < N; ++i) {
+      X(i, 0) = 1.0;
+      for (std::size_t k = 0; k < P; ++k) X(i, k + 1) = seen[near[i]].first[k] - theta[k];
+      Y.row(i) = seen[near[i]].second.r.transpose();
+    }
+    const Eigen::MatrixXd coef = X.colPivHouseholderQr().solve(Y);  // (P+1) x Q
+    const Eigen::VectorXd a = coef.row(0).transpose();
+    const Eigen::MatrixXd B = coef.bottomRows(P).transpose();  // Q x P
+    const Eigen::VectorXd wb = best.sigma.array().inverse().square();
+    const Eigen::MatrixXd H = B.transpose() * wb.asDiagonal() * B;
+    if (!(H.determinant() > 0)) return false;
+    Eigen::VectorXd d = -H.ldlt().solve(B.transpose() * wb.asDiagonal() * a);
+    std::vector<double> th = theta;
+    for (std::size_t k = 0; k < P; ++k)
+      th[k] += std::clamp(d[k], -2 * std::abs(m.params[k].step), 2 * std::abs(m.params[k].step));
+    th = clamp(m, th);
+    const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+    ++f.iterations;
+    f.trace.push_back({{"theta", th},
+                       {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
+                       {"response_surface", true}});
+    if (es.ok) seen.emplace_back(th, es);
+    if (es.ok && es.chi2 < 2.0 * best.chi2) {
+      theta = th;
+      best = es;
+      J = B;
+      // a regression slope's variance: s^2 (X'X)^-1 on the slope's diagonal
+      const Eigen::MatrixXd XtXi = (X.transpose() * X).inverse();
+      for (std::size_t k = 0; k < P; ++k) jn[k] = XtXi(k + 1, k + 1);
+    }
+    return true;
+  };
+  // A coarse scan before the local steps (a candidate's fit: mu and the effect): one
+  // evaluation at twice the probe's distance from "off", mu moved along its sensitivity to
+  // keep the mean stress, then the response surface through it, the probe, the start and the
+  // base fit's points. One probe's difference is a noisy slope: on the weak-rolling set the
+  // first Gauss-Newton step from it went to mu_r 0.011 (truth 0.04, probe 0.05), the next
+  // trials were refused on run noise alone (chi2 23 -> 48 at a 1e-2 change of mu) and the fit
+  // ended at 0.020 +- 0.011, rejected at z 1.84. The scan's baseline, twice as long, is the
+  // slope the steps need, and its point stays in the response surface after.
+  int first_step = 0;
+  if (P == 2 && steps >= 2 && probes.size() == 1 && cols[0] == 1 && J.col(1).norm() > 0) {
+    const Parameter& ep = m.params[1];
+    const double h = probes[0][1] - theta0[1];
+    double x = std::clamp(theta0[1] + 2.0 * h, ep.lo, ep.hi);
+    if (std::abs(x - theta0[1]) >= 1.5 * std::abs(h)) {
+      const Eigen::VectorXd jm = J.col(0), jx = J.col(1);
+      const double a = jm.dot(w.asDiagonal() * jm);
+      const Eigen::VectorXd r_at = e0.r + jx * (x - theta0[1]);
+      double dmu = a > 0 ? -jm.dot(w.asDiagonal() * r_at) / a : 0.0;
+      const double mu_step = std::abs(m.params[0].step);
+      dmu = std::clamp(dmu, -2.0 * mu_step, 2.0 * mu_step);  // within the response surface
+      const std::vector<double> th = clamp(m, {theta0[0] + dmu, x});
+      const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+      ++f.iterations;
+      f.trace.push_back(
+          {{"theta", th}, {"chi2", es.ok ? json(es.chi2) : json(nullptr)}, {"scan", true}});
+      first_step = 1;
+      if (es.ok) {
+        seen.emplace_back(th, es);
+        if (response_surface()) first_step = 2;
+        if (first_step == steps) {
+          f.stop = "steps used up; ended at the response surface";
+          f.converged = false;
+        }
+      } else {
+        f.note += "scan run failed (" + es.failure + "); ";
+      }
+    }
+  }
+  for (int it = first_step; it < steps; ++it) {
+    // the last evaluation goes to the response surface's minimum where it can be fitted
+    if (it == steps - 1 && it > 0 && response_surface()) {
+      f.stop = last_refused ? "chi2 stopped falling; ended at the response surface"
+                            : "steps used up; ended at the response surface";
+      f.converged = last_refused;
+      break;
+    }
+    const Eigen::MatrixXd A = J.transpose() * w.asDiagonal() * J;
+    const Eigen::VectorXd g = J.transpose() * w.asDiagonal() * best.r;
+    Eigen::MatrixXd D = A.diagonal().asDiagonal();
+    for (std::size_t k = 0; k < P; ++k)
+      if (D(k, k) <= 0) D(k, k) = 1;  // a parameter with no sensitivity stays put
+    const Eigen::VectorXd step = (A + lambda * D).ldlt().solve(-g);
+    // trust region: at most twice the probed step per parameter, where the linear model was
+    // seen to hold; runs are too noisy and the response too curved to trust it further
+    std::vector<double> trial = theta;
+    double shrink = 1.0;
+    for (std::size_t k = 0; k < P; ++k) {
+      const double radius = 2.0 * std::abs(m.params[k].step) * trust;
+      if (A(k, k) > 0 && std::abs(step[k]) > radius)
+        shrink = std::min(shrink, radius / std::abs(step[k]));
+    }
+    for (std::size_t k = 0; k < P; ++k)
+      if (A(k, k) > 0) trial[k] += shrink * step[k];
+    trial = clamp(m, trial);
+    bool moved = false;
+    for (std::size_t k = 0; k < P; ++k) moved = moved || std::abs(trial[k] - theta[k]) > 1e-9;
+    if (!moved) {
+      f.stop = "the step did not move (gradient zero or held by a bound)";
+      f.converged = true;
+      break;
+    }
+    const Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
+    ++f.iterations;
+    f.trace.push_back({{"theta", trial}, {"chi2", et.ok ? json(et.chi2) : json(nullptr)}});
+    if (et.ok) seen.emplace_back(trial, et);
+    if (et.ok && et.chi2 < best.chi2) {
+      const bool small_gain = best.chi2 - et.chi2 < 0.01 * best.chi2;
+      Eigen::VectorXd dth(P);
+      for (std::size_t k = 0; k < P; ++k) dth[k] = trial[k] - theta[k];
+      J += ((et.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
+      // the secant replaces J along u = dth / |dth| by a difference over |dth|
+      const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
+      jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
+      theta = trial;
+      best = et;
+      lambda *= 0.1;
+      trust = std::min(2.0, trust * 1.5);
+      last_refused = false;
+      if (small_gain) {  // converged to within the noise of the runs
+        f.stop = "chi2 fell by less than 1%";
+        f.converged = true;
+        break;
+      }
+    } else {
+      lambda *= 10.0;
+      trust *= 0.4;
+      last_refused = true;
+      f.converged = true;  // unless a later step gains again
+      f.stop = "chi2 stopped falling (the last step was refused)";
+      if (!et.ok) f.note += "trial step failed (" + et.failure + "); ";
+    }
+    if (!last_refused) f.converged = false;
+    // a candidate whose effect, two evaluations on, still sits within 1.5 s.e. of "off" has
+    // no optimum away from it for the remaining steps to reach (it could not be adopted at
+    // 2 s.e.); its steps go to the next candidate. (On the weak-rolling set load-dependent
+    // friction took 5 steps, 40 runs, to end at alpha 1.07 +- 0.06.)
+    if (P == 2 && it >= 1 && it + 1 < steps) {
+      const Information now = information(J, jn, best);
+      const double a = now.A(P - 1, P - 1), c = now.A(0, P - 1), b = now.A(0, 0);
+      const double det = a * b - c * c;
+      const double scale = std::max(1.0, best.chi2 / std::max<long>(1, best.r.size() - 2));
+      if (now.resolved.back() && det > 0) {
+        const double se = std::sqrt(b / det * scale);
+        const double z = std::abs(theta.back() - m.params.back().start) / se;
+        if (z < 0.75 * opt_.adopt_min_parameter_z) {
+          f.stop = "the effect stays within " + fmt(0.75 * opt_.adopt_min_parameter_z, 2) +
+                   " s.e. of off after " + std::to_string(it + 1) + " steps (z " + fmt(z, 2) +
+                   "): no optimum away from it to reach";
+          f.converged = true;
+          break;
+        }
+      }
+    }
+  }
+  f.theta = theta;
+  f.eval = best;
+  f.J = J;
+  f.J_noise = jn;
+  f.seen = seen;
+  // covariance (J' W J)^-1 with the runs' noise taken out of J (information()), inflated by
+  // the misfit when chi2/dof > 1. A parameter whose local sensitivity is all run noise gets
+  // its s.e. from the chi2 profile of every evaluation instead (profile_se).
+  const long n = best.r.size();
+  const Information info = information(J, jn, best);
+  const double scale = std::max(1.0, best.chi2 / std::max<long>(1, n - static_cast<long>(P)));
+  f.se.assign(P, kInf);
+  f.se_from.assign(P, "");
+  f.resolved = info.resolved;
+  std::vector<long> kept;  // the resolved parameters' covariance, from their block alone
+  for (std::size_t k = 0; k < P; ++k)
+    if (info.resolved[k]) kept.push_back(static_cast<long>(k));
+  Eigen::MatrixXd Ak(kept.size(), kept.size());
+  for (std::size_t a = 0; a < kept.size(); ++a)
+    for (std::size_t b = 0; b < kept.size(); ++b) Ak(a, b) = info.A(kept[a], kept[b]);
+  if (!kept.empty() && Eigen::LLT<Eigen::MatrixXd>(Ak).info() == Eigen::Success) {
+    const Eigen::MatrixXd cov = Ak.inverse() * scale;
+    for (std::size_t a = 0; a < kept.size(); ++a) {
+      f.se[kept[a]] = std::sqrt(std::max(0.0, cov(a, a)));
+      f.se_from[kept[a]] = "sensitivities";
+    }
+  }
+  if (P > 1 && !std::isfinite(f.se.back())) {
+    const double sp = profile_se(f, scale);
+    if (std::isfinite(sp)) {
+      f.se.back() = sp;
+      f.se_from.back() = "chi2 profile";
+    }
+  }
+  return f;
+}
+
+// The effect parameter's s.e. from the chi2 profile over every evaluation of the fit (mu
+// profiled out along its sensitivity): a parabola through chi2_p(theta_1) by least squares,
+// s.e. = sqrt(scale / c2) for chi2_p = c0 + c1 x + c2 x^2. The points span the screening's
+// probe and the LM steps, a baseline far longer than a probe step, so the run noise that
+// swamps a local difference is a small part of the curvature. Infinite when the parabola
+// does not curve upwards or fewer than 3 distinct values were evaluated.
+double Calibrator::profile_se(const Fit& f, double scale) {
+  const long P = static_cast<long>(f.theta.size());
+  std::vector<std::pair<double, double>> pts;  // (theta_1 - fitted, profiled chi2)
+  for (const auto& [th, e] : f.seen) {
+    if (!e.ok || e.r.size() != f.J.rows()) continue;
+    const Eigen::VectorXd w = e.sigma.array().inverse().square();
+    const Eigen::VectorXd jm = f.J.col(0);
+    const double a = jm.dot(w.asDiagonal() * jm);
+    const double dmu = a > 0 ? -jm.dot(w.asDiagonal() * e.r) / a : 0.0;
+    const Eigen::VectorXd rp = e.r + dmu * jm;
+    pts.push_back({th[P - 1] - f.theta[P - 1], rp.dot(w.asDiagonal() * rp)});
+  }
+  std::vector<double> xs;
+  for (auto& [x, _] : pts)
+    if (std::none_of(xs.begin(), xs.end(), [&](double y) { return std::abs(y - x) < 1e-12; }))
+      xs.push_back(x);
+  if (xs.size() < 3) return kInf;
+  Eigen::MatrixXd X(pts.size(), 3);
+  Eigen::VectorXd y(pts.size());
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    X(i, 0) = 1, X(i, 1) = pts[i].first, X(i, 2) = pts[i].first * pts[i].first;
+    y[i] = pts[i].second;
+  }
+  const Eigen::VectorXd c = X.colPivHouseholderQr().solve(y);
+  return c[2] > 0 ? std::sqrt(scale / c[2]) : kInf;
+}
+
+// jn: per column, Var(J_ik) / s_i^2 (2 / h^2 for a forward difference over h, less where
+// later secant steps or the response surface measured the slope over a longer baseline).
+Information Calibrator::information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
+                                    const Evaluation& e) {
+  const Eigen::VectorXd w = e.sigma.array().inverse().square();
+  Information info{J.transpose() * w.asDiagonal() * J, {}};
+  const Eigen::ArrayXd noise = run_noise_weights(e);  // w_i s_i^2
+  for (long k = 0; k < info.A.rows(); ++k) {
+    const double expected = jn[k] * noise.sum();
+    const double sd = std::sqrt(2.0 * (jn[k] * noise).square().sum());  // chi2_1 per row
+    info.A(k, k) -= expected;
+    info.resolved.push_back(info.A(k, k) > 2.0 * sd);
+    if (!info.resolved.back()) {
+      info.A.row(k).setZero();
+      info.A.col(k).setZero();
+    }
+  }
+  return info;
+}
+
+// per quantity w_i s_i^2: the runs' variance (sigma^2 less the measurement's) in the weights
+Eigen::ArrayXd Calibrator::run_noise_weights(const Evaluation& e) {
+  const Eigen::ArrayXd s2 = e.sigma.array().square(), a2 = e.meas_rel.array().square();
+  return (s2 - a2).max(0.0) / s2;
+}
+
+}  // namespace regimemap::calibrate::internal

@@ -1,0 +1,301 @@
+// Model selection: which candidates the base fit's residual points to (screening), and the
+// rules that adopt an effect or reject it, each with its reason.
+#include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <cmath>
+
+#include "calibrate/calibrator.hpp"
+
+namespace regimemap::calibrate::internal {
+
+namespace {
+
+// The residual patterns each candidate makes (covariates of the diagnosis, "offset" for a
+// series' weighted mean): the screening probes first the candidates the residual points to.
+const std::vector<std::string>& signature(const std::string& candidate) {
+  static const std::vector<std::string> none;
+  const Candidate* c = find_candidate(candidate);
+  return c ? c->signature : none;
+}
+
+}  // namespace
+
+// 4. screening: the budget goes first to what the residual points to. The base fit's residual
+// (mu refit) is diagnosed; each candidate's signature (the covariates its effect moves the
+// residual along) gives its strongest |t|, and the candidates are fitted in that order, while
+// the budget lasts. Where no candidate's pattern reaches screen_min_t and the base fit's chi2
+// is consistent with the errors (p >= 0.05), there is nothing to explain and none is fitted.
+void Calibrator::screen(Loop& loop) {
+  const int lo_steps = loop.lo_steps, hi_steps = loop.hi_steps;
+  const Fit& fb = loop.fb;
+  const Evaluation& hb = loop.hb;
+  const std::vector<std::size_t>& all = loop.all;
+  const Evaluation& e_all = loop.e_all;
+  const long n = loop.n;
+  Evaluation fb_all;
+  {
+    std::vector<RunSummary> s = fb.eval.runs;
+    if (hb.ok) s.insert(s.end(), hb.runs.begin(), hb.runs.end());
+    fb_all = compare(all, s);
+  }
+  const json diagnosis_base = diagnose(fb_all, all, e_all.runs);
+  const double base_dof = static_cast<double>(n - 1);
+  const double base_p = base_dof > 0 && std::isfinite(fb.eval.chi2)
+                            ? boost::math::cdf(boost::math::complement(
+                                  boost::math::chi_squared(base_dof), fb.eval.chi2))
+                            : NAN;
+  const bool base_consistent = std::isfinite(base_p) && base_p >= 0.05;
+  std::vector<Screen> screens;
+  for (const std::string& c : opt_.candidates) {
+    Screen s;
+    s.name = c;
+    const auto& sig = signature(c);
+    for (const json& rel : diagnosis_base["relations"])
+      if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) != sig.end() &&
+          std::abs(rel["t"].get<double>()) > s.pattern_t) {
+        s.pattern_t = std::abs(rel["t"].get<double>());
+        s.pattern =
+            rel["residual"].get<std::string>() + " vs " + rel["covariate"].get<std::string>();
+      }
+    if (std::find(sig.begin(), sig.end(), "offset") != sig.end())
+      for (const json& off : diagnosis_base["offsets"])
+        if (off["residual"] == "stress_ratio" && std::abs(off["t"].get<double>()) > s.pattern_t) {
+          s.pattern_t = std::abs(off["t"].get<double>());
+          s.pattern = "offset of " + off["residual"].get<std::string>();
+        }
+    screens.push_back(s);
+  }
+  std::stable_sort(screens.begin(), screens.end(),
+                   [](const Screen& a, const Screen& b) { return a.pattern_t > b.pattern_t; });
+  std::vector<std::size_t> fit_order;
+  for (std::size_t k = 0; k < screens.size(); ++k) {
+    Screen& s = screens[k];
+    if (base_consistent && s.pattern_t < opt_.screen_min_t)
+      s.reason = "not fitted: the base fit's residual is consistent with the errors (p " +
+                 fmt(base_p, 2) + ") and shows no pattern this effect makes (strongest |t| " +
+                 fmt(s.pattern_t, 2) + " < " + fmt(opt_.screen_min_t, 2) + "); a fit would cost " +
+                 std::to_string(candidate_fit_runs(lo_steps)) + "-" +
+                 std::to_string(candidate_fit_runs(hi_steps)) + " runs";
+    else
+      fit_order.push_back(k);
+  }
+  loop.diagnosis_base = diagnosis_base;
+  loop.base_p = base_p;
+  loop.screens = std::move(screens);
+  loop.fit_order = std::move(fit_order);
+}
+
+// the screening in the report: every candidate in its order, fitted or not, and why
+json Calibrator::screening_json(const Loop& loop) const {
+  const int lo_steps = loop.lo_steps, hi_steps = loop.hi_steps;
+  const std::vector<Screen>& screens = loop.screens;
+  json screening = json::array();
+  for (std::size_t k = 0; k < screens.size(); ++k) {
+    const Screen& s = screens[k];
+    screening.push_back(
+        {{"name", s.name},
+         {"order", k + 1},
+         {"pattern_t", s.pattern_t},
+         {"pattern", s.pattern.empty() ? json(nullptr) : json(s.pattern)},
+         {"fitted", s.fitted},
+         {"reason", s.reason},
+         {"fit_cost_runs",
+          {{"min", candidate_fit_runs(lo_steps)}, {"max", candidate_fit_runs(hi_steps)}}}});
+  }
+  return screening;
+}
+
+// 4. choose: QAICc with the overdispersion of the best-fitting model, and held-out error.
+// The criterion's chi2 counts every row: the fitted rows plus the held-out rows as
+// predictions at the fitted parameters. Fitted rows alone let the chaotic run noise decide (a
+// candidate whose runs happened to land close to a few noisy rows wins, as restitution did
+// over the true, load-dependent friction on another build of the engine); predictions of rows
+// the fit never saw weigh only what generalises, and over-fitting costs chi2 there.
+// Packings that disagree at a model's fitted parameters: a row near jamming can be stable at
+// the declared properties and bistable at a candidate's (one packing jams, the other flows;
+// on the worked example the friction fit's second packing lost 6500 in chi2 at one such row).
+// Each quantity's simulation variance in the comparison is at least what the two packings'
+// difference d at the same parameters shows (d^2 / 2 for one packing, d^2 / 4 for their mean),
+// the largest over the models compared, so that one row's bistability decides no choice.
+void Calibrator::choose(Loop& loop) {
+  Fit& fb = loop.fb;
+  std::vector<Fit>& fits = loop.fits;
+  const std::vector<Evaluation>& held = loop.held;
+  const Evaluation& hb = loop.hb;
+  const long n = loop.n;
+  const std::vector<Screen>& screens = loop.screens;
+  const std::vector<std::size_t>& fit_screen = loop.fit_screen;
+  Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(n);
+  auto widen_spread = [&](const Fit& f) {
+    if (f.eval.ok && f.second.ok && f.second.r.size() == n)
+      spread2 = spread2.max((f.eval.r - f.second.r).array().square());
+  };
+  widen_spread(fb);
+  for (const Fit& f : fits) widen_spread(f);
+  auto reweigh = [&](Evaluation& e, double share) {
+    if (!e.ok || e.r.size() != n) return;
+    for (long k = 0; k < n; ++k)
+      e.sigma[k] = std::sqrt(
+          std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
+    e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
+  };
+  auto reweigh_fit = [&](Fit& f) {
+    reweigh(f.final, 0.25);
+    reweigh(f.second, 0.5);
+  };
+  reweigh_fit(fb);
+  for (Fit& f : fits) reweigh_fit(f);
+  json bistable_at_fit = json::array();
+  {
+    const std::vector<Quantity> q = quantities(fit_rows_);
+    for (long k = 0; k < n; ++k)
+      if (std::sqrt(spread2[k]) > 3.0 * std::sqrt(2.0) * fb.eval.sigma[k])
+        bistable_at_fit.push_back({{"line", data_.rows[q[k].row].line},
+                                   {"quantity", q[k].what},
+                                   {"packing_difference_ln", std::sqrt(spread2[k])}});
+  }
+  const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
+  const long n_ic = n + n_held;
+  auto chi2_ic = [&](const Fit& f, const Evaluation& h) {
+    if (!f.final.ok) return kInf;  // rejected by its own fit, never evaluated at two packings
+    return f.final.chi2 + (n_held > 0 ? (h.ok ? h.chi2 : kInf) : 0.0);
+  };
+  const double base_chi2_ic = chi2_ic(fb, hb);
+  double c_hat = base_chi2_ic / std::max<long>(1, n_ic - 1);
+  for (std::size_t k = 0; k < fits.size(); ++k)
+    c_hat = std::min(c_hat, chi2_ic(fits[k], held[k]) / std::max<long>(1, n_ic - 2));
+  c_hat = std::max(1.0, c_hat);
+  const double base_ic = aicc(base_chi2_ic, c_hat, n_ic, 1);
+  const double base_heldout = hb.ok ? rms(hb.r) : NAN;
+  json candidates = json::array();
+  std::vector<std::size_t> supported;
+  int chosen = -1;
+  double chosen_ic = base_ic;
+  for (std::size_t k = 0; k < fits.size(); ++k) {
+    const Fit& f = fits[k];
+    const double chi2_all = chi2_ic(f, held[k]);
+    const double ic = aicc(chi2_all, c_hat, n_ic, 2), b = bic(chi2_all, c_hat, n_ic, 2);
+    const double hr = held[k].ok ? rms(held[k].r) : NAN;
+    const OwnVerdict own = own_verdict(f);
+    const bool at_bound = own.at_bound;
+    const double z_off = own.z_off;
+    // the evidence from the fit: what moving the parameter from "off" to its fitted value did
+    // to the chi2 of the second packing, which the fit never saw (mu at each model's own fit):
+    // a likelihood-ratio z, sqrt(delta chi2 / c). A fit that merely followed its own runs'
+    // noise gains nothing there.
+    const double d_chi2_second = fb.second.ok && f.second.ok ? fb.second.chi2 - f.second.chi2 : NAN;
+    const double z_second =
+        std::isfinite(d_chi2_second) ? std::sqrt(std::max(0.0, d_chi2_second) / c_hat) : NAN;
+    const bool holds = std::isfinite(z_second) && z_second >= opt_.adopt_min_parameter_z;
+    const bool significant =
+        holds && (!std::isfinite(z_off) || z_off >= opt_.adopt_min_parameter_z);
+    const bool ic_ok = ic <= base_ic - opt_.adopt_min_ic_gain && !at_bound && significant;
+    // held out: clearly better than the base fit, and within a few noise levels of the data
+    // (an effect that leaves most of the residual does not explain it)
+    const double held_noise =
+        held[k].ok ? std::sqrt(held[k].sigma.squaredNorm() / held[k].sigma.size()) : NAN;
+    // The ratio rule has power only where the two held-out RMS errors differ by more than the
+    // noise of an RMS over the held-out quantities, ~ noise sqrt(2 / n): on 3 rows at noise 0.05
+    // that is 0.04, and 0.062 against 0.059 vetoed a candidate that won the criterion (which
+    // counts the held-out rows too) by 18.8. There the ratio rule abstains and says so.
+    const double ratio_resolution =
+        held[k].ok ? held_noise * std::sqrt(2.0 / std::max<long>(1, held[k].r.size())) : NAN;
+    const bool ratio_abstains = std::isfinite(hr) && std::abs(hr - base_heldout) < ratio_resolution;
+    const bool ratio_ok =
+        std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout || ratio_abstains);
+    const bool noise_ok = std::isfinite(hr) && hr <= opt_.adopt_max_heldout_noise * held_noise;
+    const bool held_ok = heldout_rows_.empty() || (ratio_ok && noise_ok);
+    // which rule decided, in words
+    std::string decided;
+    if (!f.rejected_early.empty())
+      decided = "rejected: " + f.rejected_early;
+    else if (at_bound)
+      decided = "rejected: its parameter ends on a bound of its range";
+    else if (!holds)
+      decided = "rejected: its fit does not hold at the second packing (delta chi2 " +
+                fmt(d_chi2_second) + " from the effect switched off, z " + fmt(z_second) +
+                "; needs " + fmt(opt_.adopt_min_parameter_z) + ")";
+    else if (!significant)
+      decided = "rejected: its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
+                " s.e. of the effect switched off (z " + fmt(z_off) + ")";
+    else if (!(ic <= base_ic - opt_.adopt_min_ic_gain))
+      decided = "rejected by the criterion: delta QAICc " + fmt(ic - base_ic) + " (needs <= -" +
+                fmt(opt_.adopt_min_ic_gain) + ")";
+    else if (!heldout_rows_.empty() && !ratio_ok)
+      decided = "rejected by the held-out rows: RMS " + fmt(hr) + " against the base fit's " +
+                fmt(base_heldout) + " (needs <= " + fmt(opt_.adopt_max_heldout_ratio) +
+                "x, resolvable to " + fmt(ratio_resolution, 2) + ")";
+    else if (!heldout_rows_.empty() && !noise_ok)
+      decided = "rejected by the held-out rows: RMS " + fmt(hr) + " is more than " +
+                fmt(opt_.adopt_max_heldout_noise) + "x their noise " + fmt(held_noise, 2);
+    else
+      decided = "supported by the criterion (delta QAICc " + fmt(ic - base_ic) + ")" +
+                (heldout_rows_.empty() ? std::string()
+                 : ratio_abstains      ? "; the held-out ratio rule abstained: RMS " + fmt(hr) +
+                                        " against " + fmt(base_heldout) +
+                                        " is within their resolution " + fmt(ratio_resolution, 2)
+                                  : "; held-out RMS " + fmt(hr) + " against " + fmt(base_heldout));
+    json cj = {
+        {"name", f.model.name},
+        {"parameters", parameters_json(f)},
+        {"aicc", std::isfinite(ic) ? json(ic) : json(nullptr)},
+        {"bic", std::isfinite(b) ? json(b) : json(nullptr)},
+        {"delta_aicc", std::isfinite(ic) ? json(ic - base_ic) : json(nullptr)},
+        {"chi2", f.eval.chi2},
+        {"chi2_two_packings", f.final.ok ? json(f.final.chi2) : json(nullptr)},
+        {"rejected_early", !f.rejected_early.empty()},
+        {"chi2_heldout", held[k].ok ? json(held[k].chi2) : json(nullptr)},
+        {"rms_log_error", rms(f.eval.r)},
+        {"heldout_rms_log_error", std::isfinite(hr) ? json(hr) : json(nullptr)},
+        {"heldout_residuals", heldout_residuals_json(held[k])},
+        {"supported", ic_ok && held_ok},
+        {"decided_by", decided},
+        {"heldout_ratio_abstained", ratio_abstains},
+        {"parameter_at_bound", at_bound},
+        {"parameter_z_from_off", std::isfinite(z_off) ? json(z_off) : json(nullptr)},
+        {"se_from", f.se_from.back()},
+        {"chi2_second_packing", f.second.ok ? json(f.second.chi2) : json(nullptr)},
+        {"delta_chi2_second_packing",
+         std::isfinite(d_chi2_second) ? json(d_chi2_second) : json(nullptr)},
+        {"z_second_packing", std::isfinite(z_second) ? json(z_second) : json(nullptr)},
+        {"converged", f.converged},
+        {"stop", f.stop},
+        {"screening_pattern_t", screens[fit_screen[k]].pattern_t},
+        {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
+        {"iterations", f.iterations},
+        {"trace", f.trace}};
+    if (!f.note.empty()) cj["note"] = f.note;
+    candidates.push_back(cj);
+    if (ic_ok && held_ok) supported.push_back(k);
+  }
+  // Of the supported candidates the best by QAICc. One within the margin is named as an
+  // alternative the data cannot rule out. (The held-out RMS used to break such ties: an
+  // unweighted statistic of 3 rows whose weighted chi2 is already in the criterion, it flipped
+  // with the run noise, 0.067 against 0.071, and named cohesion for hidden friction.)
+  std::string choice_note;
+  for (std::size_t k : supported) {
+    const double ic = candidates[k]["aicc"].get<double>();
+    if (chosen < 0 || ic < chosen_ic) chosen = static_cast<int>(k), chosen_ic = ic;
+  }
+  json alternatives = json::array();
+  for (std::size_t k : supported)
+    if (static_cast<int>(k) != chosen &&
+        candidates[k]["aicc"].get<double>() - candidates[chosen]["aicc"].get<double>() <
+            opt_.adopt_min_ic_gain)
+      alternatives.push_back(candidates[k]["name"]);
+  if (!alternatives.empty())
+    choice_note = "within " + fmt(opt_.adopt_min_ic_gain) +
+                  " of the chosen QAICc: " + alternatives.dump() +
+                  "; the data barely tell them apart";
+  loop.bistable_at_fit = bistable_at_fit;
+  loop.n_ic = n_ic;
+  loop.base_chi2_ic = base_chi2_ic;
+  loop.c_hat = c_hat;
+  loop.base_ic = base_ic;
+  loop.candidates = candidates;
+  loop.chosen = chosen;
+  loop.alternatives = alternatives;
+  loop.choice_note = choice_note;
+}
+
+}  // namespace regimemap::calibrate::internal
