@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
+#include "batch/run_batch.hpp"
 #include "calibrate/candidates.hpp"
 #include "calibrate/dataset.hpp"
 #include "engine/rate_independent_limit.hpp"
-#include "batch/run_batch.hpp"
 #include "engine/shear_test.hpp"
 
 namespace regimemap::calibrate {
@@ -120,14 +120,20 @@ nlohmann::json evaluate_declared(const Dataset& data, const CalibrationOptions& 
 // calibrate --plan: which rows would best separate the candidates. A pilot of the baseline and
 // of one probe step of mu and of each candidate (one packing each, common random numbers) at
 // a grid of conditions: nu at the lowest, middle and highest shear rate of the data, and
-// controlled stress tau0 over 1.5 decades about the baseline's stress at nu 0.57. Rows are
+// controlled stress tau0 over 1.5 decades about the baseline's stress at nu 0.57, and points of
+// shear to failure at those levels (PlanOptions::load_ratios; a point comes with its level's
+// preshear row, each counted as a row of the design). Rows are
 // chosen greedily to maximise the smallest separation: for each candidate, against no effect
 // and against each other candidate, the noise units of its probe-sized pattern left once mu
-// (and the other's parameter) are refit. The data's own rows give only the material.
+// (and the other's parameter) are refit. The data's own rows give the material, the rates and
+// the load ratios of its points of shear to failure.
 struct PlanOptions {
   std::size_t rows = 12;
   double noise = 0.04;  // the measurement's relative uncertainty assumed
   std::vector<double> nu = {0.50, 0.54, 0.57, 0.60, 0.62};
+  // points of shear to failure at sigma_S/sigma_p, at every stress level of the lowest rate;
+  // empty: the data's own load ratios (none when the data has no such points)
+  std::vector<double> load_ratios;
 };
 nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
                          const PlanOptions& plan);

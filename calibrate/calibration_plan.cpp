@@ -6,6 +6,7 @@
 
 #include "calibrate/calibrator.hpp"
 #include "calibrate/effects.hpp"
+#include "calibrate/yield_rows.hpp"
 
 namespace regimemap::calibrate::internal {
 
@@ -55,7 +56,9 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
   std::vector<double> steps;
   phase_ = "plan mu";
   const double mu_step = base.params[0].step;
-  sens.push_back(ln_values(evaluate(base, {{mu + mu_step}}, fit_rows_)[0]) - ln0);
+  std::vector<Evaluation> evals = {e0};  // every pilot evaluation, for the reasons of failures
+  evals.push_back(evaluate(base, {{mu + mu_step}}, fit_rows_)[0]);
+  sens.push_back(ln_values(evals.back()) - ln0);
   steps.push_back(mu_step);
   for (const std::string& c : opt_.candidates) {
     phase_ = "plan " + c;
@@ -63,7 +66,8 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
     const Parameter& ep = m.params[1];
     const double probe = std::clamp(ep.start + ep.step, ep.lo, ep.hi);
     names.push_back(c);
-    sens.push_back(ln_values(evaluate(m, {{mu, probe}}, fit_rows_)[0]) - ln0);
+    evals.push_back(evaluate(m, {{mu, probe}}, fit_rows_)[0]);
+    sens.push_back(ln_values(evals.back()) - ln0);
     steps.push_back(probe - ep.start);
   }
   // rows where some model failed leave the pool
@@ -80,11 +84,17 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
       pool.push_back(i);
     } else {
       const MeasuredRow& r = data_.rows[i];
-      dropped.push_back({{"mode", r.mode == engine::Mode::volume ? "volume" : "stress"},
-                         {"nu", r.nu},
-                         {"tau0_pa", r.tau0_pa},
-                         {"shear_rate_s", r.shear_rate},
-                         {"failed_for", who}});
+      std::string reason;  // the first failed run's
+      for (const Evaluation& e : evals)
+        if (reason.empty() && e.runs[i].status == "failed") reason = e.runs[i].reason;
+      json dj = {{"mode", r.mode == engine::Mode::volume ? "volume" : "stress"},
+                 {"nu", r.nu},
+                 {"tau0_pa", r.tau0_pa},
+                 {"shear_rate_s", r.shear_rate},
+                 {"failed_for", who},
+                 {"reason", reason}};
+      if (is_failure_point(r)) dj["sigma_s_pa"] = r.sigma_s_pa;
+      dropped.push_back(dj);
     }
   }
   // noise per quantity: the measurement's (assumed) and the run's own error, doubled for the
@@ -129,24 +139,40 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
       }
     return worst;
   };
-  // greedy forward selection of rows
+  // greedy forward selection of rows. A point of shear to failure comes with its level's
+  // preshear row (the point is measured after it, and the calibration refuses a point without
+  // it); the pair counts two rows of the design.
+  auto with_level = [&](std::vector<std::size_t> d, std::size_t i) {
+    if (is_failure_point(data_.rows[i])) {
+      const std::size_t pre = preshear_row_of(data_, i);
+      if (std::find(d.begin(), d.end(), pre) == d.end()) d.push_back(pre);
+    }
+    d.push_back(i);
+    return d;
+  };
   std::vector<std::size_t> chosen;
   const std::size_t want = std::min(n_rows, pool.size());
   while (chosen.size() < want) {
     double best = -1;
-    std::size_t pick = pool.front();
+    std::vector<std::size_t> pick;
     for (std::size_t i : pool) {
-      std::vector<std::size_t> d = chosen;
-      d.push_back(i);
+      const std::vector<std::size_t> d = with_level(chosen, i);
+      if (d.size() > want) continue;
+      if (std::any_of(d.begin(), d.end(), [&](std::size_t r) {
+            return std::find(pool.begin(), pool.end(), r) == pool.end() &&
+                   std::find(chosen.begin(), chosen.end(), r) == chosen.end();
+          }))
+        continue;  // its preshear row left the pool (some model failed there)
       const double sc = separation(d, nullptr);
-      if (sc > best) best = sc, pick = i;
+      if (sc > best) best = sc, pick = d;
     }
-    chosen.push_back(pick);
-    pool.erase(std::find(pool.begin(), pool.end(), pick));
+    if (pick.empty()) break;
+    for (std::size_t r : pick)
+      if (const auto it = std::find(pool.begin(), pool.end(), r); it != pool.end()) pool.erase(it);
+    chosen = std::move(pick);
   }
   json out;
-  json rows = json::array();
-  for (std::size_t i : chosen) {
+  auto row_json = [&](std::size_t i) {
     const MeasuredRow& r = data_.rows[i];
     json e = {{"mode", r.mode == engine::Mode::volume ? "volume" : "stress"},
               {"shear_rate_s", r.shear_rate},
@@ -155,13 +181,24 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
       e["nu"] = r.nu;
     else
       e["tau0_pa"] = r.tau0_pa;
+    if (is_failure_point(r)) e["sigma_s_pa"] = r.sigma_s_pa, e["load_ratio"] = load_ratio(r);
     json sj = json::object();
     for (std::size_t k = 0; k < q.size(); ++k)
       if (q[k].row == i && q[k].what == "tau_xy")
-        for (std::size_t c = 0; c < names.size(); ++c) sj[names[c]] = sens[c][k];
-    e["tau_xy_ln_change_per_probe"] = sj;
-    rows.push_back(e);
+        for (std::size_t c = 0; c < names.size(); ++c)
+          sj[names[c]] = std::isfinite(sens[c][k]) ? json(sens[c][k]) : json(nullptr);
+    e["tau_xy_ln_change_per_probe"] = sj;  // of a point of shear to failure: of tau_y
+    return e;
+  };
+  json rows = json::array(), grid = json::array();
+  for (std::size_t i : chosen) rows.push_back(row_json(i));
+  // every grid row with its changes, so a user sees why the design is what it is
+  for (std::size_t i : fit_rows_) {
+    json e = row_json(i);
+    e["proposed"] = std::find(chosen.begin(), chosen.end(), i) != chosen.end();
+    grid.push_back(e);
   }
+  out["grid"] = grid;
   json detail = json::array();
   out["rows"] = rows;
   out["separation_noise_units"] = separation(chosen, &detail);
@@ -235,16 +272,19 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
   Dataset grid;
   grid.material = data.material;
   grid.header = data.header;
-  auto add = [&](engine::Mode mode, double nu, double tau0, double g) {
+  // sigma_s > 0: a point of shear to failure at sigma_s of the level at tau0
+  auto add = [&](engine::Mode mode, double nu, double tau0, double g, double sigma_s = 0) {
     MeasuredRow r;
     r.line = static_cast<int>(grid.rows.size()) + 1;  // the grid's own numbering
     r.mode = mode;
     r.nu = nu;
     r.tau0_pa = tau0;
+    r.sigma_s_pa = sigma_s;
     r.shear_rate = g;
     r.tau_yy = r.tau_xy = 1.0;  // placeholders: the plan compares simulations with each other
     r.tau_yy_u = r.tau_xy_u = plan.noise;
-    if (mode == engine::Mode::stress) r.nu_measured = 0.5, r.nu_u = 0.25 * plan.noise * 0.5;
+    if (mode == engine::Mode::stress && sigma_s == 0)  // a tester reads no fraction at failure
+      r.nu_measured = 0.5, r.nu_u = 0.25 * plan.noise * 0.5;
     grid.rows.push_back(r);
   };
   for (double g : rates)
@@ -264,13 +304,34 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
     if (!res.summaries.empty() && res.summaries[0].status != "failed")
       tau_ref = res.summaries[0].stress.yy * engine::stress_unit_pa(data.material, g);
   }
+  const std::vector<double> levels = {0.1, 0.316, 1.0, 3.16};  // times tau_ref
   if (tau_ref > 0)
     for (double g : rates)
-      for (double f : {0.1, 0.316, 1.0, 3.16}) add(engine::Mode::stress, 0, f * tau_ref, g);
+      for (double f : levels) add(engine::Mode::stress, 0, f * tau_ref, g);
+  // points of shear to failure (a shear tester's yield loci): at every stress level of the
+  // lowest rate (testers shear slowly), at the load ratios asked for, else at the data's own
+  std::vector<double> ratios = plan.load_ratios;
+  if (ratios.empty())
+    for (const MeasuredRow& r : data.rows)
+      if (is_failure_point(r)) ratios.push_back(load_ratio(r));
+  std::sort(ratios.begin(), ratios.end());
+  ratios.erase(std::unique(ratios.begin(), ratios.end(),
+                           [](double a, double b) { return std::abs(a - b) < 1e-6; }),
+               ratios.end());
+  for (double lr : ratios)
+    if (!(lr > 0 && lr < 1))
+      throw engine::ParamError(
+          "plan_load_ratios",
+          "a load ratio sigma_S/sigma_p must lie in (0, 1), got " + std::to_string(lr));
+  if (tau_ref > 0)
+    for (double f : levels)
+      for (double lr : ratios)
+        add(engine::Mode::stress, 0, f * tau_ref, rates.front(), lr * f * tau_ref);
   internal::Calibrator c(grid, options);
   json out = c.plan(plan.rows, plan.noise);
   out["tau_ref_pa"] = tau_ref;
   out["shear_rates_s"] = rates;
+  out["load_ratios"] = ratios;
   return out;
 }
 

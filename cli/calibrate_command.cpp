@@ -130,6 +130,12 @@ void add_calibrate_command(CLI::App& app) {
   c->add_option("--plan-noise", plan->noise, "relative measurement uncertainty the plan assumes")
       ->check(CLI::Range(0.001, 1.0))
       ->capture_default_str();
+  c->add_option("--plan-load-ratios", plan->load_ratios,
+                "with --plan: points of shear to failure (a shear tester's yield loci) at these "
+                "sigma_S/sigma_p, each in (0, 1), comma-separated, at every stress level of the "
+                "lowest rate; default: the data's own load ratios, none without such points")
+      ->delimiter(',')
+      ->check(CLI::Range(0.0, 1.0));
   c->add_flag("--quiet", *quiet, "no progress on stderr");
   c->add_option("--progress-file", *progress_file,
                 "keep the latest progress as JSON in this file (the server polls it)");
@@ -184,10 +190,11 @@ void add_calibrate_command(CLI::App& app) {
       std::filesystem::create_directories(*out);
       std::ofstream(*out + "/plan.json") << p.dump(2) << "\n";
       std::ofstream csv(*out + "/plan.csv");
-      csv << "mode,nu,tau0_pa,shear_rate_s\n";
+      csv << "mode,nu,tau0_pa,sigma_s_pa,shear_rate_s\n";
       for (const nlohmann::json& r : p["rows"])
         csv << r["mode"].get<std::string>() << "," << (r.contains("nu") ? r["nu"].dump() : "")
             << "," << (r.contains("tau0_pa") ? r["tau0_pa"].dump() : "") << ","
+            << (r.contains("sigma_s_pa") ? r["sigma_s_pa"].dump() : "") << ","
             << r["shear_rate_s"].dump() << "\n";
       nlohmann::json brief = {{"rows", p["rows"].size()},
                               {"separation_noise_units", p["separation_noise_units"]},

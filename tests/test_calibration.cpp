@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <set>
 
@@ -243,6 +244,71 @@ TEST(CalibrationPlan, ProposesRowsThatSeparateTheCandidates) {
   std::set<double> rates;
   for (const json& e : p["rows"]) rates.insert(e["shear_rate_s"].get<double>());
   EXPECT_GE(rates.size(), 2u) << "a design at one rate cannot see what changes with the load";
+}
+
+// calibrate --plan for a shear tester (issue 33): points of shear to failure at every stress
+// level of the lowest rate, each proposed only with its level's preshear row. Cohesion adds a
+// roughly constant shear strength, so it raises the yield stress of a point most where the
+// normal stress is lowest: at the lowest level, more at sigma_S/sigma_p 0.3 than at 0.7.
+TEST(CalibrationPlan, ProposesYieldLocusPointsWithTheirPreshearRows) {
+  calibrate::Dataset d;
+  d.material = test_material();
+  calibrate::MeasuredRow r;
+  r.shear_rate = 10;  // one rate: the grid has 5 volume rows, 4 levels, 8 points
+  d.rows.push_back(r);
+  calibrate::CalibrationOptions o;
+  o.particles = 150;
+  o.max_strain = 15;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.cache_dir = cache_dir();
+  o.candidates = {"cohesion"};
+  o.shear_test.preshear.target_se_nu = 0.003;  // N 150 reaches ~1e-3 in 15 strains
+  calibrate::PlanOptions po;
+  po.rows = 6;
+  po.load_ratios = {0.7, 0.3};
+  const json p = calibrate::plan_rows(d, o, po);
+  std::printf("plan: %zu rows, separation %.1f noise units, %d runs\n", p["rows"].size(),
+              p["separation_noise_units"].get<double>(), p["runs"].get<int>());
+  auto change = [](const json& e, const char* model) {
+    const json& c = e["tau_xy_ln_change_per_probe"];
+    return c.contains(model) && c[model].is_number() ? c[model].get<double>() : NAN;
+  };
+  for (const json& e : p["grid"])
+    std::printf("  %s tau0 %g sigma_s %g: cohesion %+.3f mu %+.3f%s\n",
+                e["mode"].get<std::string>().c_str(), e.value("tau0_pa", 0.0),
+                e.value("sigma_s_pa", 0.0), change(e, "cohesion"), change(e, "mu"),
+                e["proposed"].get<bool>() ? "  proposed" : "");
+  for (const json& e : p["rows_dropped"]) std::printf("  dropped: %s\n", e.dump().c_str());
+  EXPECT_EQ(p["load_ratios"], json::array({0.3, 0.7}));
+  std::size_t points = 0;
+  for (const json& e : p["grid"]) points += e.contains("sigma_s_pa");
+  EXPECT_EQ(points, 8u) << "4 stress levels x 2 load ratios";
+  ASSERT_LE(p["rows"].size(), 6u);
+  for (const json& e : p["rows"]) {
+    if (!e.contains("sigma_s_pa")) continue;
+    bool preshear = false;  // the level's steady row at the same tau0 and rate
+    for (const json& o2 : p["rows"])
+      preshear = preshear ||
+                 (!o2.contains("sigma_s_pa") && o2.contains("tau0_pa") &&
+                  std::abs(o2["tau0_pa"].get<double>() / e["tau0_pa"].get<double>() - 1) < 1e-12 &&
+                  o2["shear_rate_s"] == e["shear_rate_s"]);
+    EXPECT_TRUE(preshear) << "a point without its preshear row: " << e.dump();
+  }
+  // the lowest level whose two points ran (at N 150 the lowest levels' preshears do not all
+  // settle within 15 strains; rows_dropped says so)
+  std::map<double, std::map<double, double>> by_level;  // tau0 -> load ratio -> change
+  for (const json& e : p["grid"])
+    if (e.contains("sigma_s_pa") && std::isfinite(change(e, "cohesion")))
+      by_level[e["tau0_pa"].get<double>()][e["load_ratio"].get<double>()] = change(e, "cohesion");
+  double at_03 = NAN, at_07 = NAN;
+  for (const auto& [tau0, points] : by_level)
+    if (points.size() == 2) {
+      at_03 = points.begin()->second, at_07 = points.rbegin()->second;
+      break;
+    }
+  EXPECT_GT(at_03, 0.0) << "cohesion raises the yield stress";
+  EXPECT_GT(at_03, at_07) << "cohesion shows most at the lowest normal stress";
 }
 
 // Bad rows are refused with their line number and the field.
