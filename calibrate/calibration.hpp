@@ -55,7 +55,8 @@ struct CalibrationOptions {
   // the measurement's error)
   double max_row_noise = 0.1;
   // where the base fit's chi2 is consistent with the errors (p >= 0.05), a candidate is fitted
-  // only when the residual shows a pattern of its signature with at least this |t|
+  // only when the residual shows a pattern of its signature with at least this |t|, corrected
+  // for the number of relations the strongest is taken from (Sidak: for one relation, this)
   double screen_min_t = 2.0;
   // adoption: information criterion better by at least this much than the base fit, and the
   // held-out error at most this fraction of the base fit's

@@ -139,6 +139,8 @@ struct Information {
 struct Screen {
   std::string name;
   double pattern_t = 0;  // the strongest |t| of the residual among its signature's
+  int relations = 0;     // how many relations that strongest |t| was taken from
+  double min_t = 0;      // the |t| it must reach: screen_min_t corrected for them (Sidak)
   std::string pattern;
   bool fitted = false;
   std::string reason;

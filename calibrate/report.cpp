@@ -283,13 +283,16 @@ void write_report(const json& rep, const std::string& dir) {
           "lasted; where the base fit's χ² is consistent with the errors, only those whose "
           "pattern reaches |t| "
        << g(rep["settings"].value("screen_min_t", json(nullptr)))
-       << ".\n\n| order | candidate | residual pattern | |t| | fitted | reason |\n"
-          "|---|---|---|---|---|---|\n";
+       << " for one relation, raised for the number of relations its strongest |t| is taken "
+          "from (Šidák; the threshold column).\n\n| order | candidate | residual pattern | |t| "
+          "| threshold | fitted | reason |\n"
+          "|---|---|---|---|---|---|---|\n";
     for (const json& sc : rep["screening"])
       md << "| " << sc["order"] << " | " << sc["name"].get<std::string>() << " | "
          << (sc["pattern"].is_string() ? sc["pattern"].get<std::string>() : std::string("none"))
-         << " | " << g(sc["pattern_t"], 2) << " | " << (sc["fitted"].get<bool>() ? "yes" : "no")
-         << " | " << sc["reason"].get<std::string>() << " |\n";
+         << " | " << g(sc["pattern_t"], 2) << " | " << g(sc.value("min_t", json(nullptr)), 3)
+         << " | " << (sc["fitted"].get<bool>() ? "yes" : "no") << " | "
+         << sc["reason"].get<std::string>() << " |\n";
   }
   md << "\nAn effect is adopted when its QAICc beats the base fit's by at least "
      << g(rep["settings"]["adopt_min_ic_gain"]) << ", its held-out error is at most "

@@ -2,6 +2,7 @@
 // rules that adopt an effect or reject it, each with its reason.
 #include <algorithm>
 #include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/normal.hpp>
 #include <cmath>
 
 #include "calibrate/calibrator.hpp"
@@ -18,13 +19,29 @@ const std::vector<std::string>& signature(const std::string& candidate) {
   return c ? c->signature : none;
 }
 
+// The |t| the largest of m relations must reach to stand for what one relation at |t| = t1
+// stands for (Sidak: the chance that any of m independent normal |t| exceeds it equals the chance
+// that one exceeds t1). On noise alone the largest of the 6-12 relations a signature covers
+// passes 2 far more often than 5 % of the time: the 12-row noise-only set put every candidate
+// into a fit at |t| 2.1 (178 runs for no effect, against 74). The relations share their rows
+// and correlate, so this is conservative for the budget, never for a verdict (the adoption
+// rules decide those).
+double sidak_t(double t1, int m) {
+  if (m <= 1) return t1;
+  const boost::math::normal z;
+  const double alpha1 = 2 * boost::math::cdf(boost::math::complement(z, t1));
+  const double alpha_m = -std::expm1(std::log1p(-alpha1) / m);
+  return boost::math::quantile(boost::math::complement(z, alpha_m / 2));
+}
+
 }  // namespace
 
 // 4. screening: the budget goes first to what the residual points to. The base fit's residual
 // (mu refit) is diagnosed; each candidate's signature (the covariates its effect moves the
 // residual along) gives its strongest |t|, and the candidates are fitted in that order, while
-// the budget lasts. Where no candidate's pattern reaches screen_min_t and the base fit's chi2
-// is consistent with the errors (p >= 0.05), there is nothing to explain and none is fitted.
+// the budget lasts. Where a candidate's pattern stays below screen_min_t, corrected for the
+// number of relations its strongest |t| was taken from (sidak_t), and the base fit's chi2 is
+// consistent with the errors (p >= 0.05), there is nothing for it to explain: it is not fitted.
 void Calibrator::screen(Loop& loop) {
   const int lo_steps = loop.lo_steps, hi_steps = loop.hi_steps;
   const Fit& fb = loop.fb;
@@ -50,19 +67,28 @@ void Calibrator::screen(Loop& loop) {
     Screen s;
     s.name = c;
     const auto& sig = signature(c);
-    for (const json& rel : diagnosis_base["relations"])
-      if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) != sig.end() &&
-          std::abs(rel["t"].get<double>()) > s.pattern_t) {
+    int looked_at = 0;  // relations whose largest |t| is taken
+    for (const json& rel : diagnosis_base["relations"]) {
+      if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) == sig.end())
+        continue;
+      ++looked_at;
+      if (std::abs(rel["t"].get<double>()) > s.pattern_t) {
         s.pattern_t = std::abs(rel["t"].get<double>());
         s.pattern =
             rel["residual"].get<std::string>() + " vs " + rel["covariate"].get<std::string>();
       }
+    }
     if (std::find(sig.begin(), sig.end(), "offset") != sig.end())
-      for (const json& off : diagnosis_base["offsets"])
-        if (off["residual"] == "stress_ratio" && std::abs(off["t"].get<double>()) > s.pattern_t) {
+      for (const json& off : diagnosis_base["offsets"]) {
+        if (off["residual"] != "stress_ratio") continue;
+        ++looked_at;
+        if (std::abs(off["t"].get<double>()) > s.pattern_t) {
           s.pattern_t = std::abs(off["t"].get<double>());
           s.pattern = "offset of " + off["residual"].get<std::string>();
         }
+      }
+    s.relations = looked_at;
+    s.min_t = sidak_t(opt_.screen_min_t, looked_at);
     screens.push_back(s);
   }
   std::stable_sort(screens.begin(), screens.end(),
@@ -70,12 +96,14 @@ void Calibrator::screen(Loop& loop) {
   std::vector<std::size_t> fit_order;
   for (std::size_t k = 0; k < screens.size(); ++k) {
     Screen& s = screens[k];
-    if (base_consistent && s.pattern_t < opt_.screen_min_t)
+    if (base_consistent && s.pattern_t < s.min_t)
       s.reason = "not fitted: the base fit's residual is consistent with the errors (p " +
                  fmt(base_p, 2) + ") and shows no pattern this effect makes (strongest |t| " +
-                 fmt(s.pattern_t, 2) + " < " + fmt(opt_.screen_min_t, 2) + "); a fit would cost " +
-                 std::to_string(candidate_fit_runs(lo_steps)) + "-" +
-                 std::to_string(candidate_fit_runs(hi_steps)) + " runs";
+                 fmt(s.pattern_t, 3) + " of " + std::to_string(s.relations) + " relations, below " +
+                 fmt(s.min_t, 3) + ": |t| " + fmt(opt_.screen_min_t, 2) +
+                 " for one relation, corrected for the " + std::to_string(s.relations) +
+                 " looked at); a fit would cost " + std::to_string(candidate_fit_runs(lo_steps)) +
+                 "-" + std::to_string(candidate_fit_runs(hi_steps)) + " runs";
     else
       fit_order.push_back(k);
   }
@@ -97,6 +125,8 @@ json Calibrator::screening_json(const Loop& loop) const {
          {"order", k + 1},
          {"pattern_t", s.pattern_t},
          {"pattern", s.pattern.empty() ? json(nullptr) : json(s.pattern)},
+         {"relations", s.relations},
+         {"min_t", s.min_t},
          {"fitted", s.fitted},
          {"reason", s.reason},
          {"fit_cost_runs",
