@@ -256,6 +256,22 @@ using nlohmann::json;
 
 nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
                          const PlanOptions& plan) {
+  // points of shear to failure (a shear tester's yield loci), added below at every stress level
+  // of the lowest rate (testers shear slowly): at the load ratios asked for, else at the data's
+  // own; checked before any run
+  std::vector<double> ratios = plan.load_ratios;
+  if (ratios.empty())
+    for (const MeasuredRow& r : data.rows)
+      if (is_failure_point(r)) ratios.push_back(load_ratio(r));
+  std::sort(ratios.begin(), ratios.end());
+  ratios.erase(std::unique(ratios.begin(), ratios.end(),
+                           [](double a, double b) { return std::abs(a - b) < 1e-6; }),
+               ratios.end());
+  for (double lr : ratios)
+    if (!(lr > 0 && lr < 1))
+      throw engine::ParamError(
+          "plan_load_ratios",
+          "a load ratio sigma_S/sigma_p must lie in (0, 1), got " + std::to_string(lr));
   // the grid: nu over the flow map's range and tau0 over 1.5 decades about the stress of the
   // baseline at nu 0.57, each at the lowest, middle and highest shear rate of the data (or at
   // 10, 31.6, 100 1/s without rows)
@@ -308,21 +324,6 @@ nlohmann::json plan_rows(const Dataset& data, const CalibrationOptions& options,
   if (tau_ref > 0)
     for (double g : rates)
       for (double f : levels) add(engine::Mode::stress, 0, f * tau_ref, g);
-  // points of shear to failure (a shear tester's yield loci): at every stress level of the
-  // lowest rate (testers shear slowly), at the load ratios asked for, else at the data's own
-  std::vector<double> ratios = plan.load_ratios;
-  if (ratios.empty())
-    for (const MeasuredRow& r : data.rows)
-      if (is_failure_point(r)) ratios.push_back(load_ratio(r));
-  std::sort(ratios.begin(), ratios.end());
-  ratios.erase(std::unique(ratios.begin(), ratios.end(),
-                           [](double a, double b) { return std::abs(a - b) < 1e-6; }),
-               ratios.end());
-  for (double lr : ratios)
-    if (!(lr > 0 && lr < 1))
-      throw engine::ParamError(
-          "plan_load_ratios",
-          "a load ratio sigma_S/sigma_p must lie in (0, 1), got " + std::to_string(lr));
   if (tau_ref > 0)
     for (double f : levels)
       for (double lr : ratios)
