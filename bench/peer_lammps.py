@@ -24,7 +24,10 @@ coefficient whose tsuji polynomial gives the engine's damping alpha; time step =
 
 Usage:
   bench/peer_lammps.py [--regimemap build/regimemap] [--particles 8000] [--steps 600]
-      [--rounds 5] [--workdir DIR] [--out results.json]
+      [--ours-steps S] [--rounds 5] [--serial-only] [--min-ratio R] [--workdir DIR]
+      [--out results.json]
+With --min-ratio it is the speed guard (CTest peer_speed_ratio): exit 1 when LAMMPS / ours on
+one thread falls below R.
 The lmp executable is $LMP, else `lmp` on PATH.
 """
 import argparse
@@ -77,13 +80,13 @@ def load_average():
 
 # ---------------------------------------------------------------- ours
 
-def bench_command(exe, particles, steps):
+def bench_command(exe, particles, steps, threads=(1, 2)):
     return [exe, "bench", "--particles", str(particles), "--law", PROBLEM["law"],
             "--nu", repr(PROBLEM["nu"]), "--kstar", repr(PROBLEM["kstar"]),
-            "--threads", "1,2", "--steps", str(steps)]
+            "--threads", ",".join(str(t) for t in threads), "--steps", str(steps)]
 
 
-def run_ours(cmd, workdir, tag):
+def run_ours(cmd, workdir, tag, threads=(1, 2)):
     """One `regimemap bench`: its JSON records by thread count."""
     res = subprocess.run(cmd, capture_output=True, text=True)
     with open(os.path.join(workdir, tag + ".out"), "w") as f:
@@ -95,9 +98,9 @@ def run_ours(cmd, workdir, tag):
                            % (res.returncode, res.stderr[-2000:]))
     records = [json.loads(line) for line in res.stdout.splitlines() if line.startswith("{")]
     by_threads = {r["threads"]: r for r in records}
-    if set(by_threads) != {1, 2}:
-        raise RuntimeError("regimemap bench gave thread counts %s, not 1 and 2"
-                           % sorted(by_threads))
+    if set(by_threads) != set(threads):
+        raise RuntimeError("regimemap bench gave thread counts %s, not %s"
+                           % (sorted(by_threads), sorted(threads)))
     return by_threads
 
 
@@ -378,9 +381,19 @@ def main(argv):
                     help="LAMMPS steps before the timed run (the contact history builds up)")
     ap.add_argument("--workdir", default="peer_lammps_work")
     ap.add_argument("--out", help="results JSON (also kept as WORKDIR/result.json)")
+    ap.add_argument("--ours-steps", type=int,
+                    help="timed steps of ours (default --steps): ours is several times faster, "
+                         "so as many steps as LAMMPS time it for a fraction of LAMMPS's seconds")
+    ap.add_argument("--serial-only", action="store_true",
+                    help="one thread and one LAMMPS process only (the speed guard)")
+    ap.add_argument("--min-ratio", type=float,
+                    help="exit 1 when LAMMPS / ours on one thread (median of the rounds) is "
+                         "below this: the speed guard of issue 34 (a ratio of two codes timed "
+                         "in the same run holds across machines; an absolute time does not)")
     a = ap.parse_args(argv)
-    if a.rounds < 1 or a.steps < 1 or a.lammps_warmup < 0:
-        ap.error("--rounds and --steps must be >= 1, --lammps-warmup >= 0")
+    if a.rounds < 1 or a.steps < 1 or a.lammps_warmup < 0 or (a.ours_steps or 1) < 1:
+        ap.error("--rounds, --steps and --ours-steps must be >= 1, --lammps-warmup >= 0")
+    threads = (1,) if a.serial_only else (1, 2)
     exe = os.path.abspath(a.regimemap)
     if not os.access(exe, os.X_OK):
         ap.error("no regimemap executable at %s" % exe)
@@ -398,13 +411,16 @@ def main(argv):
     deck = write_bench_deck(os.path.join(workdir, "in.bench"), summary, a.lammps_warmup,
                             a.steps)
     serial, two_core, two_mode = lammps_commands()
-    ours_cmd = bench_command(exe, a.particles, a.steps)
+    if a.serial_only:
+        two_core, two_mode = None, None
+    ours_cmd = bench_command(exe, a.particles, a.ours_steps or a.steps, threads)
 
     result = {
         "what": "regimemap bench against LAMMPS, interleaved rounds (bench/peer_lammps.py)",
         "started_utc": datetime.datetime.utcnow().isoformat(timespec="seconds") + "Z",
         "command": [sys.executable, os.path.abspath(__file__)] + argv,
-        "problem": PROBLEM, "particles": a.particles, "steps": a.steps, "rounds_asked": a.rounds,
+        "problem": PROBLEM, "particles": a.particles, "steps": a.steps,
+        "ours_steps": a.ours_steps or a.steps, "rounds_asked": a.rounds,
         "machine": machine(),
         "ours": {"command": ours_cmd, "executable_copied_from": exe_given,
                  "engine_version": summary.get("engine_version")},
@@ -429,14 +445,15 @@ def main(argv):
                "load_before": load_average()}
         for code in order:
             if code == "ours":
-                rec = run_ours(ours_cmd, workdir, "round%d_ours" % (r + 1))
+                rec = run_ours(ours_cmd, workdir, "round%d_ours" % (r + 1), threads)
                 log_progress(workdir, {"round": r + 1, "code": "ours", "records": rec})
+                two = rec.get(2, {})
                 row["ours_1"] = rec[1]["ns_per_particle_step"]
-                row["ours_2"] = rec[2]["ns_per_particle_step"]
-                row["ours_speedup"] = rec[2].get("speedup")
-                row["ours_ceiling"] = rec[2].get("speedup_ceiling")
-                row["ours_share_of_ceiling"] = rec[2].get("share_of_ceiling")
-                row["ours_core_to_core_latency_ns"] = rec[2].get("core_to_core_latency_ns")
+                row["ours_2"] = two.get("ns_per_particle_step")
+                row["ours_speedup"] = two.get("speedup")
+                row["ours_ceiling"] = two.get("speedup_ceiling")
+                row["ours_share_of_ceiling"] = two.get("share_of_ceiling")
+                row["ours_core_to_core_latency_ns"] = two.get("core_to_core_latency_ns")
                 row["ours_steps_per_neighbor_build"] = rec[1].get("steps_per_neighbor_build")
                 row["ours_skin"] = rec[1].get("skin")
                 row["ours_dt"] = rec[1].get("dt")
@@ -472,6 +489,12 @@ def main(argv):
         with open(a.out, "w") as f:
             f.write(text)
     print_table(result)
+    if a.min_ratio is not None:
+        q = result["summary"]["ratio_lammps_over_ours"]["1_threads"]["median_of_rounds"]
+        print("speed guard: LAMMPS / ours on one thread %s, needs >= %g: %s"
+              % (fmt(q, ".2f"), a.min_ratio, "holds" if q and q >= a.min_ratio else "FAILS"))
+        if not (q and q >= a.min_ratio):
+            return 1
     return 0
 
 

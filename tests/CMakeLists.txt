@@ -55,6 +55,18 @@ foreach(law linear hertz)
                        ENVIRONMENT LMP=${REGIMEMAP_LMP})
 endforeach()
 
+# The speed guard (issue 34): the engine and the same LAMMPS timed on the same problem in the
+# same run (Hertz + Mindlin, N 8000, nu 0.6, one thread, bench/peer_lammps.py; about 20 s each
+# after a shared steady state), failing when LAMMPS / ours falls below 3. A ratio of two codes
+# holds across machines; an absolute time does not. RUN_SERIAL: nothing else runs beside it.
+add_test(NAME peer_speed_ratio
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/bench/peer_lammps.py
+                 --regimemap $<TARGET_FILE:regimemap> --particles 8000 --steps 6000
+                 --ours-steps 25000 --rounds 1 --serial-only --min-ratio 3
+                 --workdir ${CMAKE_CURRENT_BINARY_DIR}/peer_speed)
+set_tests_properties(peer_speed_ratio PROPERTIES LABELS peer TIMEOUT 600 RUN_SERIAL TRUE
+                     ENVIRONMENT LMP=${REGIMEMAP_LMP})
+
 # One fact, one place (issue 37): no section of a docs/ or README file repeated in another, no
 # link or "path.md, \"Heading\"" reference to a missing file or heading; a second, label unit.
 add_test(NAME docs_one_place COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_docs.py
