@@ -208,6 +208,18 @@ TEST(Calibration, StressModeRowsFromTheCsvAreRunAtControlledStress) {
   EXPECT_EQ(xy_rows, 8);
 }
 
+// The settings of a --plan pilot in these tests: small and quick (N 150, 15 strains).
+static calibrate::CalibrationOptions plan_pilot(std::vector<std::string> candidates) {
+  calibrate::CalibrationOptions o;
+  o.particles = 150;
+  o.max_strain = 15;
+  o.target_se = 0.04;
+  o.jobs = 2;
+  o.cache_dir = cache_dir();
+  o.candidates = std::move(candidates);
+  return o;
+}
+
 // calibrate --plan (issue 21): from the material alone (no measured rows), rows that tell
 // load-dependent friction and cohesion apart from no effect and from each other.
 TEST(CalibrationPlan, ProposesRowsThatSeparateTheCandidates) {
@@ -218,13 +230,7 @@ TEST(CalibrationPlan, ProposesRowsThatSeparateTheCandidates) {
   d.rows.push_back(r);
   r.shear_rate = 40;
   d.rows.push_back(r);
-  calibrate::CalibrationOptions o;
-  o.particles = 150;
-  o.max_strain = 15;
-  o.target_se = 0.04;
-  o.jobs = 2;
-  o.cache_dir = cache_dir();
-  o.candidates = {"load_dependent_friction", "cohesion"};
+  const calibrate::CalibrationOptions o = plan_pilot({"load_dependent_friction", "cohesion"});
   calibrate::PlanOptions po;
   po.rows = 8;
   const json p = calibrate::plan_rows(d, o, po);
@@ -256,13 +262,7 @@ TEST(CalibrationPlan, ProposesYieldLocusPointsWithTheirPreshearRows) {
   calibrate::MeasuredRow r;
   r.shear_rate = 10;  // one rate: the grid has 5 volume rows, 4 levels, 8 points
   d.rows.push_back(r);
-  calibrate::CalibrationOptions o;
-  o.particles = 150;
-  o.max_strain = 15;
-  o.target_se = 0.04;
-  o.jobs = 2;
-  o.cache_dir = cache_dir();
-  o.candidates = {"cohesion"};
+  calibrate::CalibrationOptions o = plan_pilot({"cohesion"});
   o.shear_test.preshear.target_se_nu = 0.003;  // N 150 reaches ~1e-3 in 15 strains
   calibrate::PlanOptions po;
   po.rows = 6;
