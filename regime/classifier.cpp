@@ -148,6 +148,11 @@ void record_use(Evidence& ev, const char* role, int replica, const RunSummary& s
   u.status = s.status;
   u.reason = reason;
   u.used = reason.empty();
+  u.seed = s.params.seed;
+  u.strain = s.strain;
+  u.max_strain = s.params.max_strain;
+  u.relative_se_yy = s.stress.yy != 0 ? std::abs(s.stress_se.yy / s.stress.yy) : kNaN;
+  u.target_se = s.params.target_se;
   ev.runs.push_back(u);
 }
 
@@ -161,6 +166,7 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
   bool have[3] = {false, false, false};
   std::string why[3];
   std::vector<Measured> got[3];
+  int strain_limited = 0, runs_used = 0;
   for (int i = 0; i < 3; ++i) {
     if (roles[i].runs.empty()) {
       why[i] = "no neighbour";
@@ -177,6 +183,11 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
         continue;
       }
       m.dof = block_dof(run);
+      if (run.status == "strain_limit") {
+        m.sigma *= t.strain_limit_se_factor;
+        ++strain_limited;
+      }
+      ++runs_used;
       got[i].push_back(m);
     }
     // a failed centre replica fails the point (the point's parameters are beyond what the
@@ -195,6 +206,12 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
     f.why_not = "centre run unusable: " + why[1];
     return f;
   }
+  if (strain_limited > 0)
+    ev.notes.push_back(std::string(what) + ": " + std::to_string(strain_limited) + " of " +
+                       std::to_string(runs_used) +
+                       " runs stopped at the strain limit short of their s.e. target: their s.e. "
+                       "counted x" +
+                       fmt("%g", t.strain_limit_se_factor));
   for (int i : {0, 2})
     if (!roles[i].runs.empty() && !have[i])
       ev.notes.push_back(std::string(what) + ": " + roles[i].name + " run (k* " +

@@ -39,8 +39,11 @@
 // likely first. t_c/T_bc and I carry no s.e. in the summary: their distance from a threshold is
 // measured in ln units of a relative band (e.g. 10%), or of the replicas' s.e. of the mean of
 // ln x (Student-t, replicas - 1 dof) when that is wider. The confidence of a classification is
-// the smallest over the decisions it took.
+// the smallest over the decisions it took. A run that stopped at its strain limit short of its
+// s.e. target enters every fit with its s.e. multiplied by Thresholds::strain_limit_se_factor,
+// so the same evidence from strain-limited runs is less confident than from converged ones.
 #pragma once
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
@@ -85,6 +88,12 @@ struct Thresholds {
   double uncertain_se = 1.0;
   // Floor on the relative s.e. of a run's measured value (keeps weights finite).
   double min_relative_se = 0.002;
+  // A run that stopped at its strain limit (status "strain_limit") did not reach its s.e.
+  // target: its batch-means s.e. rests on fewer blocks than asked for and may still hold a slow
+  // drift the transient detector did not remove, so its s.e. counts this many times in every fit
+  // it enters. Evidence that a converged run puts z s.e. from a threshold is then z / 2 s.e.
+  // away, and its confidence lower (a decision resting on it is uncertain sooner).
+  double strain_limit_se_factor = 2.0;
 };
 
 // One run that was looked at, whether or not it was used.
@@ -96,6 +105,10 @@ struct RunUse {
   std::string status;  // the run's status, or "missing"
   std::string reason;  // why it was not used (empty when used)
   bool used = false;
+  // its quality: the seed, the shear strain reached, the strain limit, the relative s.e. of
+  // tau_yy reached and the target it was run to (status "strain_limit": stopped short of it)
+  std::uint64_t seed = 0;
+  double strain = 0, max_strain = 0, relative_se_yy = 0, target_se = 0;
 };
 
 struct Evidence {

@@ -29,6 +29,11 @@ json run_use_to_json(const RunUse& u, Mode mode) {
             {"key", u.key},   {"status", u.status},   {"used", u.used}};
   if (mode == Mode::stress) j["tstar"] = u.tstar;
   if (!u.reason.empty()) j["reason"] = u.reason;
+  j["seed"] = u.seed;
+  j["strain"] = number(u.strain);
+  j["max_strain"] = number(u.max_strain);
+  j["relative_se_yy"] = number(u.relative_se_yy);
+  j["target_se"] = number(u.target_se);
   return j;
 }
 
@@ -83,6 +88,10 @@ json classification_to_json(const Classification& c) {
   json runs = json::array();
   for (const RunUse& u : e.runs) runs.push_back(run_use_to_json(u, c.mode));
   ev["runs"] = runs;
+  // runs the decisions rest on that stopped at their strain limit short of the s.e. target
+  ev["strain_limited_runs"] = std::count_if(e.runs.begin(), e.runs.end(), [](const RunUse& u) {
+    return u.used && u.status == "strain_limit";
+  });
   ev["notes"] = e.notes;
   j["evidence"] = ev;
   return j;
@@ -97,7 +106,8 @@ json thresholds_to_json(const Thresholds& t) {
           {"stress_ratio_sensitivity", t.stress_ratio_sensitivity},
           {"rigid_tstar", t.rigid_tstar},
           {"uncertain_se", t.uncertain_se},
-          {"min_relative_se", t.min_relative_se}};
+          {"min_relative_se", t.min_relative_se},
+          {"strain_limit_se_factor", t.strain_limit_se_factor}};
 }
 
 json map_spec_to_json(const MapSpec& s) {

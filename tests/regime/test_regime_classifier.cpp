@@ -278,6 +278,54 @@ TEST(RegimeClassifier, InsideTheErrorBandIsUncertainWithBothCandidates) {
   EXPECT_EQ(c.candidates[1], Regime::inertial_collisional);
 }
 
+// Runs that stopped at their strain limit short of their s.e. target: the same evidence
+// (slope -0.30 +- 0.05, 3 s.e. from the quasistatic threshold -0.15) is less confident than
+// from converged runs, and evidence 1.4 s.e. from a threshold becomes uncertain.
+TEST(RegimeClassifier, StrainLimitedRunsAreLessConfidentThanTheSameEvidenceConverged) {
+  auto strain_limited = [](Three t) {
+    for (RunSummary* s : {&t.lo, &t.c, &t.hi}) {
+      s->status = "strain_limit";
+      s->strain = 30;
+      s->params.max_strain = 30;
+      s->params.target_se = 0.03;
+    }
+    return t;
+  };
+  const Three converged = around(1e4, -0.30, 0.0814, 8);
+  const Classification cc = classify_volume(converged.n());
+  const Classification cs = classify_volume(strain_limited(converged).n());
+  EXPECT_EQ(cc.regime, Regime::elastic_inertial) << cc.reason;
+  EXPECT_EQ(cs.regime, Regime::elastic_inertial) << cs.reason;
+  EXPECT_NEAR(cs.evidence.slope, cc.evidence.slope, 1e-12);            // the same slope...
+  EXPECT_NEAR(cs.evidence.slope_se, 2 * cc.evidence.slope_se, 1e-12);  // ...twice the s.e.
+  EXPECT_GT(cc.confidence, 0.99);
+  EXPECT_LT(cs.confidence, 0.9);
+  EXPECT_NEAR(cs.confidence, reported_confidence(confidence_from_z(1.5)), 0.002);
+  // the evidence says so: a count, a note, and each run's strain, limit, s.e. and target
+  const nlohmann::json j = classification_to_json(cs);
+  EXPECT_EQ(j["evidence"]["strain_limited_runs"], 3);
+  EXPECT_EQ(classification_to_json(cc)["evidence"]["strain_limited_runs"], 0);
+  bool noted = false;
+  for (const std::string& n : cs.evidence.notes)
+    noted |= n.find("strain limit") != std::string::npos;
+  EXPECT_TRUE(noted);
+  const nlohmann::json& centre = j["evidence"]["runs"][1];
+  EXPECT_EQ(centre["status"], "strain_limit");
+  EXPECT_DOUBLE_EQ(centre["strain"].get<double>(), 30.0);
+  EXPECT_DOUBLE_EQ(centre["max_strain"].get<double>(), 30.0);
+  EXPECT_NEAR(centre["relative_se_yy"].get<double>(), 0.0814, 1e-9);
+  EXPECT_DOUBLE_EQ(centre["target_se"].get<double>(), 0.03);
+  // 1.4 s.e. from the threshold converged, 0.7 s.e. strain-limited: uncertain
+  const Three near = around(1e4, -0.22, 0.0814, 8);
+  EXPECT_EQ(classify_volume(near.n()).regime, Regime::elastic_inertial);
+  const Classification cn = classify_volume(strain_limited(near).n());
+  EXPECT_EQ(cn.regime, Regime::uncertain) << cn.reason;
+  // a factor of 1 restores the converged confidence (the factor is a threshold like the others)
+  Thresholds one;
+  one.strain_limit_se_factor = 1;
+  EXPECT_DOUBLE_EQ(classify_volume(strain_limited(converged).n(), one).confidence, cc.confidence);
+}
+
 TEST(RegimeClassifier, MapEndsUseOneSidedSlopes) {
   const Three t = around(1e5, -0.5);
   Classification lo_end = classify_volume({nullptr, &t.c, &t.hi});
