@@ -141,8 +141,13 @@ class Api {
   boost::asio::awaitable<Reply> route(Request& req);
   boost::asio::awaitable<Reply> openapi(Request& req);
   boost::asio::awaitable<Reply> post_point(Request& req);
-  boost::asio::awaitable<Reply> calibration(Request& req, const std::vector<std::string>& path);
-  Reply calibration_files(Request& req, const std::vector<std::string>& path);  // blocking
+  boost::asio::awaitable<Reply> calibration(Request& req, const std::vector<std::string>& path,
+                                            bool estimate = false);
+  Reply calibration_files(Request& req, const std::vector<std::string>& path,
+                          bool estimate);  // blocking
+  // DELETE /api/v1/calibrations/{id}: ends its process and cancels the runs it sent that nothing
+  // else needs
+  boost::asio::awaitable<Reply> cancel_calibration(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> yield_locus(Request& req, const std::vector<std::string>& path);
   boost::asio::awaitable<Reply> get_point(Request& req, const std::string& id);
   boost::asio::awaitable<Reply> post_map(Request& req);
@@ -152,7 +157,8 @@ class Api {
                                           const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id, const Query& q);
   boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
-  boost::asio::awaitable<Reply> post_runs(Request& req);
+  // calibration: the id whose process sent them (its prefix, Calibrations::record_runs)
+  boost::asio::awaitable<Reply> post_runs(Request& req, const std::string& calibration = "");
   boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,
                                              const std::string& kind);

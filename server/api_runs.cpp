@@ -34,16 +34,34 @@ using schema::Store;
 // A client's own runs (a calibration's): queued at their priority, joined or answered from the
 // cache like a point's runs; the answer gives each run's key and state, with the summary of the
 // ones already done. Polling GET /api/v1/runs/{key} follows the rest.
-boost::asio::awaitable<Reply> Api::post_runs(Request& req) {
+boost::asio::awaitable<Reply> Api::post_runs(Request& req, const std::string& calibration) {
+  // a calibration's process sends under its own prefix: refused once it is cancelled (or done),
+  // so no run of a cancelled calibration is queued after its runs were cancelled
+  if (!calibration.empty() && !(calibrations_ && calibrations_->accepting(calibration)))
+    throw ApiError(409, "not_running", "id",
+                   "calibration " + calibration + " is not running; its runs are not taken");
   const json body = parse_body(req);
   RunsRequest rr = runs_from_request(body, cfg_.engine_version);
   std::vector<const schema::RunSpec*> needed;
   for (const schema::RunSpec& r : rr.runs) needed.push_back(&r);
   const json cost = request_cost(needed, cfg_.max_run_cpu_hours);
+  // recorded before they are queued, so a cancellation from now on finds them
+  std::vector<std::string> keys;
+  for (const schema::RunSpec& r : rr.runs) keys.push_back(r.key);
+  if (!calibration.empty()) calibrations_->record_runs(calibration, keys);
   auto task =
       db_.run([rr = std::move(rr)](Store& s) { return s.submit_runs(rr.runs, rr.priority); });
   const Store::SubmittedRuns got = co_await std::move(task);
   metrics_.runs_enqueued += got.created;
+  if (!calibration.empty() && !calibrations_->accepting(calibration)) {
+    // cancelled while they were being queued: take them back
+    auto undo = db_.run([keys, calibration](Store& s) {
+      return s.cancel_runs(keys, "calibration " + calibration + " cancelled");
+    });
+    co_await std::move(undo);
+    throw ApiError(409, "not_running", "id",
+                   "calibration " + calibration + " was cancelled; its runs are not taken");
+  }
   json runs = json::array();
   bool waiting = false;
   for (const schema::RunRecord& r : got.runs) {

@@ -16,11 +16,11 @@
 #include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "schema/canonical.hpp"
-#include "server/store/store.hpp"
 #include "server/api.hpp"
 #include "server/api_util.hpp"
 #include "server/classify_point.hpp"
 #include "server/rheology.hpp"
+#include "server/store/store.hpp"
 #include "server/views.hpp"
 
 namespace regimemap::server {
@@ -31,15 +31,42 @@ using schema::Store;
 
 // ---- calibrations (a process each; see server/calibrations.hpp) ---------------------------
 
-boost::asio::awaitable<Reply> Api::calibration(Request& req, const std::vector<std::string>& s) {
+boost::asio::awaitable<Reply> Api::calibration(Request& req, const std::vector<std::string>& s,
+                                               bool estimate) {
   // starting one writes its data set and spawns a process; status and reports read files
-  co_return co_await files_.run([&]() -> Reply { return calibration_files(req, s); });
+  co_return co_await files_.run([&]() -> Reply { return calibration_files(req, s, estimate); });
 }
 
-Reply Api::calibration_files(Request& req, const std::vector<std::string>& s) {
+boost::asio::awaitable<Reply> Api::cancel_calibration(Request& req, const std::string& id) {
   if (!calibrations_)
     throw ApiError(404, "not_found", "path", "calibrations are not enabled on this server");
-  if (s.size() == 1) return json_ok(req, 202, calibrations_->start(parse_body(req)));
+  // ending the process waits for it (up to a few seconds): off the network threads
+  auto end = files_.run([this, id]() { return calibrations_->cancel(id); });
+  const std::optional<Calibrations::Cancelled> c = co_await std::move(end);
+  if (!c) throw ApiError(404, "not_found", "id", "no calibration " + id);
+  if (c->status != "running" && c->status != "cancelled")
+    throw ApiError(
+        409, "not_running", "id",
+        "calibration " + id + " is " + c->status + "; only a running one can be cancelled");
+  auto task = db_.run([keys = c->run_keys, id](Store& st) {
+    return st.cancel_runs(keys, "calibration " + id + " cancelled");
+  });
+  const schema::CancelResult r = co_await std::move(task);
+  co_return json_ok(req, 200,
+                    {{"id", id},
+                     {"status", "cancelled"},
+                     {"already", c->status == "cancelled"},
+                     {"runs_sent", c->run_keys.size()},
+                     {"runs_cancelled", r.runs_cancelled}});
+}
+
+Reply Api::calibration_files(Request& req, const std::vector<std::string>& s, bool estimate) {
+  if (!calibrations_)
+    throw ApiError(404, "not_found", "path", "calibrations are not enabled on this server");
+  if (s.size() == 1) {
+    if (estimate) return json_ok(req, 200, calibrations_->start(parse_body(req), true));
+    return json_ok(req, 202, calibrations_->start(parse_body(req)));
+  }
   auto st = calibrations_->status(s[1]);
   if (!st) throw ApiError(404, "not_found", "id", "no calibration " + s[1]);
   if (s.size() == 2) return json_ok(req, 200, *st);

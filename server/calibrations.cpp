@@ -1,6 +1,7 @@
 #include "server/calibrations.hpp"
 
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -47,7 +48,7 @@ void Calibrations::set_service(std::string url, std::string token) {
   service_token_ = std::move(token);
 }
 
-json Calibrations::start(const json& body) {
+json Calibrations::start(const json& body, bool estimate_only) {
   if (!body.is_object()) throw ApiError(400, "bad_request", "body", "body must be a JSON object");
   static const std::vector<std::string> known = {
       "data_csv",  "particles", "seed",       "candidates",    "max_strain",
@@ -131,6 +132,8 @@ json Calibrations::start(const json& body) {
                          std::to_string(run_budget) + "; fitting every candidate needs about " +
                          std::to_string(needs.full));
   }
+  const json budget = {{"run_budget", run_budget}, {"least", needs.least}, {"full", needs.full}};
+  if (estimate_only) return {{"estimate", true}, {"budget", budget}, {"cost", cost}};
   std::string service_url, service_token;
   {
     std::lock_guard<std::mutex> l(mu_);
@@ -172,7 +175,9 @@ json Calibrations::start(const json& body) {
     if (service_url.empty()) {
       args.insert(args.end(), {"--jobs", std::to_string(jobs)});
     } else {
-      args.insert(args.end(), {"--server", service_url});
+      // its runs arrive under the calibration's own prefix (record_runs)
+      args.insert(args.end(),
+                  {"--server", service_url + "/api/v1/calibrations/" + d.filename().string()});
       if (!service_token.empty()) spec.env.push_back("REGIMEMAP_TOKEN=" + service_token);
     }
     spec.argv = std::move(args);
@@ -181,7 +186,7 @@ json Calibrations::start(const json& body) {
   });
   return {{"id", id},
           {"status", "running"},
-          {"budget", {{"run_budget", run_budget}, {"least", needs.least}, {"full", needs.full}}},
+          {"budget", budget},
           {"cost", cost},
           {"links", {{"self", "/api/v1/calibrations/" + id}}}};
 }
@@ -191,6 +196,30 @@ std::optional<json> Calibrations::status(const std::string& id) {
   if (j && j->value("status", "") == "done")
     (*j)["links"] = {{"report_md", "/api/v1/calibrations/" + id + "/report.md"}};
   return j;
+}
+
+void Calibrations::record_runs(const std::string& id, const std::vector<std::string>& keys) {
+  std::lock_guard<std::mutex> l(mu_);
+  const fs::path f = processes_.dir() / id / "runs.keys";
+  std::set<std::string> have;
+  {
+    std::ifstream in(f);
+    for (std::string k; std::getline(in, k);) have.insert(k);
+  }
+  std::ofstream out(f, std::ios::app);
+  for (const std::string& k : keys)
+    if (have.insert(k).second) out << k << '\n';
+}
+
+std::optional<Calibrations::Cancelled> Calibrations::cancel(const std::string& id) {
+  const std::optional<std::string> was = processes_.cancel(id);
+  if (!was) return std::nullopt;
+  Cancelled c{*was, {}};
+  std::lock_guard<std::mutex> l(mu_);
+  std::ifstream in(processes_.dir() / id / "runs.keys");
+  for (std::string k; std::getline(in, k);)
+    if (!k.empty()) c.run_keys.push_back(k);
+  return c;
 }
 
 }  // namespace regimemap::server

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "server/study_processes.hpp"
 
@@ -29,10 +30,27 @@ class Calibrations {
   void set_service(std::string url, std::string token);
 
   // Validates the request (throws ApiError naming the field), writes the data and starts the
-  // process; returns {id, status, links}.
-  nlohmann::json start(const nlohmann::json& body);
-  // {id, status: running|done|failed|interrupted, progress, report (when done), error}
+  // process; returns {id, status, budget, cost, links}. estimate_only: validates and returns
+  // {estimate: true, budget, cost} and starts nothing (POST ...?estimate=1).
+  nlohmann::json start(const nlohmann::json& body, bool estimate_only = false);
+  // {id, status: running|done|failed|interrupted|cancelled, progress, report (when done), error,
+  // reason (failed, interrupted, cancelled)}
   std::optional<nlohmann::json> status(const std::string& id);
+
+  // The process sends its runs to <server>/api/v1/calibrations/<id>/api/v1/runs (its --server
+  // is this server's URL with that prefix), so the server knows which runs are whose.
+  // accepting: the calibration runs and has not been cancelled (its runs are taken).
+  bool accepting(const std::string& id) { return processes_.running(id); }
+  // Adds keys to the calibration's runs (<dir>/<id>/runs.keys, one per line, each once).
+  void record_runs(const std::string& id, const std::vector<std::string>& keys);
+  // Cancels a running calibration: ends its process (SIGTERM, then SIGKILL) and returns the
+  // keys of the runs it sent, for the caller to cancel in the queue. nullopt: no such id;
+  // status: what it was before ("running" when cancelled now).
+  struct Cancelled {
+    std::string status;
+    std::vector<std::string> run_keys;
+  };
+  std::optional<Cancelled> cancel(const std::string& id);
 
  private:
   StudyProcesses processes_;

@@ -3,8 +3,11 @@
 #include <signal.h>
 #include <sys/wait.h>
 
+#include <chrono>
+#include <cstring>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "server/requests.hpp"
 
@@ -20,6 +23,24 @@ std::string slurp(const fs::path& p) {
   std::stringstream ss;
   ss << f.rdbuf();
   return ss.str();
+}
+
+// Why a study's process failed, in one line: the last line it wrote to stderr, or what ended it.
+std::string failure_reason(const std::string& err, int exit_code) {
+  std::string last;
+  std::istringstream in(err);
+  for (std::string line; std::getline(in, line);)
+    if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
+  if (exit_code > 128) {
+    const int sig = exit_code - 128;
+    const char* name = strsignal(sig);
+    std::string why = "the process was killed by signal " + std::to_string(sig) + " (" +
+                      (name ? name : "unknown") + ")";
+    if (sig == SIGKILL) why += ": out of memory, or killed by hand";
+    return last.empty() ? why : why + "; its last message: " + last;
+  }
+  if (!last.empty()) return last;
+  return "the process exited with status " + std::to_string(exit_code) + " without a message";
 }
 
 }  // namespace
@@ -99,12 +120,16 @@ std::optional<json> StudyProcesses::status(const std::string& id) {
   std::lock_guard<std::mutex> l(mu_);
   reap_locked();
   json j = {{"id", id}};
+  const bool cancelled = fs::exists(d / "cancelled");
   if (fs::exists(d / "request.json"))
     j["request"] = json::parse(slurp(d / "request.json"), nullptr, false);
   if (fs::exists(d / "progress.json"))
     j["progress"] = json::parse(slurp(d / "progress.json"), nullptr, false);
-  if (running_.count(id)) {
+  if (running_.count(id) && !cancelled) {
     j["status"] = "running";
+  } else if (cancelled) {
+    j["status"] = "cancelled";
+    j["reason"] = slurp(d / "cancelled");
   } else if (fs::exists(d / kind_.result_file)) {  // written whole (renamed into place)
     j["status"] = "done";
     j[kind_.result_key] = json::parse(slurp(d / kind_.result_file), nullptr, false);
@@ -114,10 +139,45 @@ std::optional<json> StudyProcesses::status(const std::string& id) {
     if (err.size() > 2000) err = err.substr(err.size() - 2000);
     j["error"] = err;
     j["exit_code"] = exit_codes_[id];
+    j["reason"] = failure_reason(err, exit_codes_[id]);
   } else {
     j["status"] = "interrupted";  // started by an earlier server that stopped before it ended
+    j["reason"] = "the server that started this " + kind_.singular +
+                  " stopped before it ended; submit it again (its finished runs are cached)";
   }
   return j;
+}
+
+bool StudyProcesses::running(const std::string& id) {
+  std::lock_guard<std::mutex> l(mu_);
+  reap_locked();
+  return running_.count(id) && !fs::exists(dir_ / id / "cancelled");
+}
+
+std::optional<std::string> StudyProcesses::cancel(const std::string& id, int grace_ms) {
+  const std::optional<json> before = status(id);
+  if (!before) return std::nullopt;
+  const std::string was = before->value("status", "");
+  if (was != "running") return was;
+  std::lock_guard<std::mutex> l(mu_);
+  const auto it = running_.find(id);
+  if (it == running_.end()) return std::string("done");  // it ended meanwhile
+  const pid_t pid = it->second;
+  std::ofstream(dir_ / id / "cancelled") << "cancelled on request (DELETE) while it ran";
+  kill(pid, SIGTERM);
+  int st = 0;
+  bool gone = false;
+  for (int waited = 0; waited < grace_ms && !gone; waited += 20) {
+    gone = waitpid(pid, &st, WNOHANG) == pid;
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (!gone) {
+    kill(pid, SIGKILL);
+    waitpid(pid, &st, 0);
+  }
+  exit_codes_[id] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  running_.erase(it);
+  return was;
 }
 
 }  // namespace regimemap::server

@@ -36,9 +36,18 @@ class StudyProcesses {
   // inputs into the directory it is given; stderr goes to stderr.log) and starts it. The id.
   std::string start(const nlohmann::json& request,
                     const std::function<ChildSpec(const std::filesystem::path&)>& make_child);
-  // {id, request, progress, status: running|done|failed|interrupted, <result_key> (done),
-  // error and exit_code (failed)}; nullopt for an id with no directory.
+  // {id, request, progress, status: running|done|failed|interrupted|cancelled, <result_key>
+  // (done), error (stderr's tail), exit_code and reason (failed: the last line of stderr, or the
+  // signal that ended the process), reason (interrupted, cancelled)}; nullopt for an id with no
+  // directory.
   std::optional<nlohmann::json> status(const std::string& id);
+  // Ends a running study: records the cancellation in its directory (so the status says
+  // cancelled, also after a restart), sends SIGTERM, and SIGKILL after `grace_ms` if it has not
+  // ended, and collects it. Returns the status before: "running" when it was cancelled now, or
+  // done|failed|interrupted|cancelled (nothing done); nullopt for an unknown id.
+  std::optional<std::string> cancel(const std::string& id, int grace_ms = 3000);
+  // True while the study runs and has not been cancelled.
+  bool running(const std::string& id);
   const std::filesystem::path& dir() const { return dir_; }
   const StudyKind& kind() const { return kind_; }
 

@@ -957,6 +957,37 @@ CancelResult Store::cancel_map(long long id) {
   return res;
 }
 
+CancelResult Store::cancel_runs(const std::vector<std::string>& keys, const std::string& why) {
+  Impl& i = *impl_;
+  CancelResult res;
+  res.found = true;
+  Impl::Txn t(i);
+  const double now = i.now();
+  for (const std::string& key : keys) {
+    std::string token;
+    {
+      auto s =
+          i.q("SELECT r.lease_token FROM runs r WHERE r.key = ?1 AND r.status IN ('queued', "
+              "'running') AND NOT EXISTS ("
+              "  SELECT 1 FROM point_runs pr2 JOIN points p2 ON p2.id = pr2.point_id "
+              "  WHERE pr2.run_key = r.key AND (p2.interactive = 1 OR EXISTS ("
+              "    SELECT 1 FROM map_all_points mp2 JOIN maps m2 ON m2.id = mp2.map_id "
+              "    WHERE mp2.point_id = p2.id AND m2.cancelled_at IS NULL)))");
+      s.bind(1, key);
+      if (!s.step()) continue;
+      token = s.text(0);
+    }
+    i.exec(
+        "UPDATE runs SET status = 'cancelled', lease_expires = NULL, updated_at = ?2 "
+        "WHERE key = ?1",
+        key, now);
+    i.event(key, "cancelled", token, "", why);
+    ++res.runs_cancelled;
+  }
+  t.commit();
+  return res;
+}
+
 std::optional<RunRecord> Store::run(const std::string& key) {
   auto s = impl_->q(
       "SELECT key, status, params, engine_version, error, lease_owner, h5_path, attempts, "

@@ -237,6 +237,10 @@ class Store {
   // with the number of maps in all.
   std::pair<long long, std::vector<MapRecord>> list_maps(long long before, long limit);
   CancelResult cancel_map(long long id);
+  // Cancels the runs of `keys` that are queued or running and that no interactive point and no
+  // live map needs (a cancelled calibration's runs); `why` goes into each run's event. Returns
+  // how many it cancelled (found: true).
+  CancelResult cancel_runs(const std::vector<std::string>& keys, const std::string& why);
 
   // Runs on their own, not as a point (POST /api/v1/runs: a calibration is a client of the
   // queue). Each is created, joined (queued or running; its priority raised to `priority` if
