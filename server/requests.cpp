@@ -418,6 +418,16 @@ regime::StoredMap stored_map(const schema::MapRecord& m) {
   return sm;
 }
 
+engine::RunParams map_run_settings(const schema::MapRecord& m) {
+  // the request's run parameters only (a rheology sweep's request also has its kind and I range)
+  json base = json::object();
+  const std::set<std::string> fields = schema::run_param_fields();
+  for (auto it = m.request.begin(); it != m.request.end(); ++it)
+    if (fields.count(it.key()) && it.key() != "nu" && it.key() != "tstar" && it.key() != "kstar")
+      base[it.key()] = it.value();
+  return params_at(base, m.axis, m.axis_values.at(0), m.kstar_values.at(0), m.axis);
+}
+
 std::vector<schema::RefinedPointSpec> refinement_points(const schema::MapRecord& m,
                                                         const std::string& version) {
   std::vector<schema::RefinedPointSpec> out;
@@ -428,11 +438,9 @@ std::vector<schema::RefinedPointSpec> refinement_points(const schema::MapRecord&
   const std::vector<regime::Midpoint> mids = regime::refinement_midpoints(fm);
   if (mids.empty()) return out;
   // the runs' parameters as the grid's: the request's own fields at the midpoint's coordinates
-  json base = req;
-  for (const char* f : {"nu", "tstar", "kstar", "replicas", "refine"}) base.erase(f);
   regime::MapSpec spec;
   spec.mode = m.mode == "stress" ? engine::Mode::stress : engine::Mode::volume;
-  spec.base = params_at(base, m.axis, m.axis_values.front(), m.kstar_values.front(), m.axis);
+  spec.base = map_run_settings(m);
   spec.replicas = req.value("replicas", regime::kDefaultReplicas);
   for (const regime::Midpoint& mp : mids) {
     const std::vector<regime::RoleRun> runs = regime::midpoint_runs(spec, mp);

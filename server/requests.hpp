@@ -73,6 +73,10 @@ schema::MapSpec map_from_request(const nlohmann::json& body, const std::string& 
 // request asked for).
 regime::StoredMap stored_map(const schema::MapRecord& m);
 
+// The run settings every run of a stored map shares (its request with the defaults applied), at
+// its first grid point; its replica count and refinement levels are in m.request.
+engine::RunParams map_run_settings(const schema::MapRecord& m);
+
 // The midpoints a refined map needs next (regime::refinement_midpoints on the stored map) as
 // points to add: their runs are the request's own parameters at the midpoint's coordinates, so
 // they share run keys with the grid, with other maps and with `regimemap map --refine`.

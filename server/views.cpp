@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "regime/classifier.hpp"
+#include "regime/flow_map.hpp"
 #include "regime/regime_json.hpp"
 #include "server/api_util.hpp"
 #include "server/requests.hpp"
@@ -22,6 +23,27 @@ json progress_json(const json& p) {
 json confidence_json(const std::optional<double>& c) {
   return c ? json(regime::reported_confidence(*c)) : json(nullptr);
 }
+
+int strain_limited_runs(const json& e) {
+  if (!e.is_object() || !e.contains("runs")) return 0;
+  if (e.contains("strain_limited_runs") && e["strain_limited_runs"].is_number_integer())
+    return e["strain_limited_runs"].get<int>();
+  int n = 0;  // stored before the count was part of the evidence
+  for (const json& r : e["runs"])
+    n += r.value("used", false) && r.value("status", "") == "strain_limit";
+  return n;
+}
+
+namespace {
+
+// A point's run quality from its evidence: "converged", "strain_limit" (some run its decisions
+// rest on stopped at the strain limit short of its s.e. target), or "" when not classified.
+std::string run_quality(const json& e) {
+  if (!e.is_object() || !e.contains("runs")) return "";
+  return strain_limited_runs(e) > 0 ? "strain_limit" : "converged";
+}
+
+}  // namespace
 
 json point_json(const schema::PointRecord& p) {
   json runs = json::array();
@@ -44,6 +66,7 @@ json point_json(const schema::PointRecord& p) {
   j["candidates"] = p.candidates;
   if (!p.reason.empty()) j["reason"] = p.reason;
   j["evidence"] = p.evidence;
+  if (p.classified) j["quality"] = run_quality(p.evidence);
   if (!p.error.empty()) j["reason"] = p.error;
   return j;
 }
@@ -72,6 +95,7 @@ static json map_point_json(const schema::MapPointState& p) {
   jp["candidates"] = p.candidates;
   if (!p.reason.empty()) jp["reason"] = p.reason;
   jp["evidence"] = p.evidence;
+  if (p.status == "done") jp["quality"] = run_quality(p.evidence);
   if (!p.error.empty()) jp["reason"] = p.error;
   return jp;
 }
@@ -116,6 +140,7 @@ json map_json(const schema::MapRecord& m) {
   j["refined"] = std::move(refined);
   j["boundaries"] = std::move(bounds);
   j["boundary_lines"] = boundary_lines(m);
+  j["settings"] = map_settings_json(m);
   return j;
 }
 
@@ -148,28 +173,66 @@ static std::string csv_number(const json& j) {
   return o.str();
 }
 
+// The settings every run of a map shares, as the JSON view and the CSV give them.
+json map_settings_json(const schema::MapRecord& m) {
+  const engine::RunParams p = map_run_settings(m);
+  const json refine = m.request.value("refine", json{{"levels", 0}, {"along", "both"}});
+  return {{"particles", p.particles},
+          {"max_strain", p.max_strain},
+          {"target_se", p.target_se},
+          {"mu", p.mu},
+          {"eps", p.eps},
+          {"law", p.law},
+          {"exponent", p.exponent},
+          {"seed", p.seed},
+          {"replicas", m.request.value("replicas", regime::kDefaultReplicas)},
+          {"refine_levels", refine.value("levels", 0)}};
+}
+
+// One line per grid point, then the refined points (no row or col): the classification, its
+// quality, the evidence (stresses scaled both ways, Z, I, nu, stress ratio) and the map's run
+// settings, so that the file alone says how its numbers were made.
 std::string map_csv(const schema::MapRecord& m) {
   std::ostringstream o;
   o.precision(12);
+  const json set = map_settings_json(m);
   o << "row,col," << m.axis
-    << ",kstar,point_id,status,regime,confidence,slope,slope_se,contact_time_ratio\n";
-  for (const auto& p : m.points) {
+    << ",kstar,point_id,status,regime,confidence,quality,strain_limited_runs,slope,slope_se,"
+       "contact_time_ratio,coordination,inertial_number,nu_measured,stress_ratio,"
+       "stress_elastic_scaled_yy,stress_elastic_scaled_xy,stress_inertial_scaled_yy,"
+       "stress_inertial_scaled_xy,particles,max_strain,target_se,mu,eps,law,replicas,"
+       "refine_levels\n";
+  std::ostringstream tail;
+  tail.precision(12);
+  tail << ',' << set["particles"] << ',' << csv_number(set["max_strain"]) << ','
+       << csv_number(set["target_se"]) << ',' << csv_number(set["mu"]) << ','
+       << csv_number(set["eps"]) << ',' << set["law"].get<std::string>() << ',' << set["replicas"]
+       << ',' << set["refine_levels"] << '\n';
+  auto line = [&](const std::string& row, const std::string& col, double value, double kstar,
+                  const auto& p) {
     const json& e = p.evidence;
     auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
-    o << p.row << ',' << p.col << ',' << m.axis_values.at(p.row) << ',' << m.kstar_values.at(p.col)
-      << ',' << p.point_id << ',' << p.status << ',' << (p.status == "done" ? p.regime : "") << ','
-      << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ',' << ev("slope")
-      << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
-  }
+    auto ev2 = [&](const char* f, const char* g) {
+      return e.is_object() && e.contains(f) && e[f].is_object() && e[f].contains(g)
+                 ? csv_number(e[f][g])
+                 : "";
+    };
+    const bool done = p.status == "done";
+    o << row << ',' << col << ',' << value << ',' << kstar << ',' << p.point_id << ',' << p.status
+      << ',' << (done ? p.regime : "") << ','
+      << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ','
+      << (done ? run_quality(e) : "") << ',' << (done ? std::to_string(strain_limited_runs(e)) : "")
+      << ',' << ev("slope") << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << ','
+      << ev("coordination") << ',' << ev("inertial_number") << ',' << ev("nu") << ','
+      << ev("stress_ratio") << ',' << ev2("stress_elastic_scaled", "yy") << ','
+      << ev2("stress_elastic_scaled", "xy") << ',' << ev2("stress_inertial_scaled", "yy") << ','
+      << ev2("stress_inertial_scaled", "xy") << tail.str();
+  };
+  for (const auto& p : m.points)
+    line(std::to_string(p.row), std::to_string(p.col), m.axis_values.at(p.row),
+         m.kstar_values.at(p.col), p);
   // refined points: no grid place (row and col empty)
-  for (const auto& p : m.refined) {
-    const json& e = p.evidence;
-    auto ev = [&](const char* f) { return e.is_object() && e.contains(f) ? csv_number(e[f]) : ""; };
-    o << ",," << p.value << ',' << p.kstar << ',' << p.point_id << ',' << p.status << ','
-      << (p.status == "done" ? p.regime : "") << ','
-      << (p.confidence ? csv_number(confidence_json(p.confidence)) : "") << ',' << ev("slope")
-      << ',' << ev("slope_se") << ',' << ev("contact_time_ratio") << '\n';
-  }
+  for (const auto& p : m.refined) line("", "", p.value, p.kstar, p);
   return o.str();
 }
 

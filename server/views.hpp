@@ -16,6 +16,12 @@ nlohmann::json confidence_json(const std::optional<double>& c);
 nlohmann::json point_json(const schema::PointRecord& p);
 nlohmann::json map_json(const schema::MapRecord& m);
 nlohmann::json map_list_entry(const schema::MapRecord& m);  // without the points
+// The run settings a map's runs share: particles, max_strain, target_se, mu, eps, law, exponent,
+// seed (replica 0), replicas, refine_levels.
+nlohmann::json map_settings_json(const schema::MapRecord& m);
+// Runs a point's decisions rest on that stopped at the strain limit (its evidence's
+// strain_limited_runs, or counted from its runs when stored before that field existed).
+int strain_limited_runs(const nlohmann::json& evidence);
 std::string map_csv(const schema::MapRecord& m);
 nlohmann::json run_json(const schema::RunRecord& r);
 

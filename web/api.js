@@ -53,6 +53,11 @@ export const api = {
   // μ(I), φ(I) and their fits of a stress-mode map (422 for a volume-mode one)
   rheology: (id) => call("GET", `/api/v1/maps/${id}/rheology`),
   createCalibration: (req) => call("POST", "/api/v1/calibrations", req),
+  // the budget and cost of a calibration, nothing started
+  estimateCalibration: (req) => call("POST", "/api/v1/calibrations?estimate=1", req),
+  // ends its process and the runs it sent that nothing else needs
+  cancelCalibration: (id) => call("DELETE", `/api/v1/calibrations/${id}`),
+  health: () => call("GET", "/api/v1/health"),
   calibration: (id) => call("GET", `/api/v1/calibrations/${id}`),
   openapi: () => call("GET", "/api/v1/openapi.json"),
 };

@@ -163,11 +163,13 @@ export function drawResidual(svg, report) {
   return { covariate: cov, points: pts.length };
 }
 
+// A parameter without a standard error was fitted but its s.e. could not be determined (e.g. at
+// a bound, or a flat direction of χ²): said so, not called fixed.
 const paramText = (ps) => Object.entries(ps ?? {})
-  .map(([n, p]) => `${n} = ${num(p.value, 4)}${finite(p.se) ? ` ± ${num(p.se, 2)}` : " (fixed)"}`).join(", ");
+  .map(([n, p]) => `${n} = ${num(p.value, 4)}${finite(p.se) ? ` ± ${num(p.se, 2)}` : " (s.e. not determined)"}`).join(", ");
 
 function candidatesTable(report) {
-  const head = el("tr", {}, ...["candidate", "ΔAICc", "parameters", "rms log error (fit)", "held-out rms log error", "supported"]
+  const head = el("tr", {}, ...["candidate", "ΔAICc", "parameters", "rms log error (fit)", "held-out rms log error", "supported", "why (decided by)"]
     .map((h) => el("th", { scope: "col" }, h)));
   const body = (report.candidates ?? []).map((c) => el("tr", { "data-candidate": c.name, class: c.name === report.effect ? "adopted" : null },
     el("td", {}, c.name === report.effect ? `${c.name} (adopted)` : c.name),
@@ -175,8 +177,29 @@ function candidatesTable(report) {
     el("td", {}, paramText(c.parameters)),
     el("td", {}, num(c.rms_log_error, 3)),
     el("td", {}, num(c.heldout_rms_log_error, 3)),
-    el("td", {}, c.supported ? "yes" : "no")));
+    el("td", {}, c.supported ? "yes" : "no"),
+    el("td", { class: "cal-decided-by" }, c.decided_by ?? "—")));
   return el("table", { class: "cal-candidates" }, el("thead", {}, head), el("tbody", {}, ...body));
+}
+
+// What the calibration spent of its run budget.
+function budgetText(rep) {
+  const total = rep.budget?.total ?? rep.runs;
+  const used = Object.entries(rep.budget?.used ?? rep.runs_by_phase ?? {}).map(([k, v]) => `${k} ${v}`).join(", ");
+  return `Runs: ${total ?? "—"} of a budget of ${rep.run_budget ?? "—"} (${rep.runs_executed ?? "—"} executed, ` +
+    `${rep.runs_cached ?? "—"} from the cache${used ? `; by phase: ${used}` : ""}).`;
+}
+
+// The estimate of POST …?estimate=1 in words: runs and time before the click.
+export function estimateText(est, workers) {
+  const b = est.budget, c = est.cost;
+  const runs = Math.min(b.run_budget, b.full);
+  const cpuH = c.dearest_row_cpu_hours * runs;
+  const w = Math.max(1, workers || 1);
+  const minutes = (cpuH * 60) / w;
+  return `This starts about ${runs} runs (budget ${b.run_budget}; all candidates need about ${b.full}, ` +
+    `the least is ${b.least}): at most ${num(cpuH, 2)} CPU-hours, about ${minutes < 1 ? "< 1" : num(minutes, 2)} min ` +
+    `on ${w} worker${w === 1 ? "" : "s"}.`;
 }
 
 function renderReport(box, cal) {
@@ -192,6 +215,7 @@ function renderReport(box, cal) {
       `held out (${rep.heldout_rows} rows) ${num(rep.heldout_rms_log_error_before, 3)} → ${num(rep.heldout_rms_log_error_after, 3)}; ` +
       `χ²/dof ${num(rep.chi2_per_dof_before, 3)} → ${num(rep.chi2_per_dof_after, 3)}. ${rep.diagnosis_before?.summary ?? ""}`),
     rep.parameters ? el("p", {}, `Fitted: ${paramText(rep.parameters)}.`) : "",
+    el("p", { class: "cal-budget" }, budgetText(rep)),
   );
   const plots = el("div", { class: "cal-plots" });
   const f1 = el("figure", { class: "cal-figure" });
@@ -248,7 +272,24 @@ export function setupCalibration(section) {
       li.querySelector(".open").textContent = `Calibration ${id}${c.report?.material?.name ? `: ${c.report.material.name}` : ""}`;
       li.querySelector(".status").textContent = c.status === "running" && pr
         ? `running: ${pr.phase ?? ""}, ${pr.runs ?? 0} runs, ${num(pr.elapsed_seconds ?? 0, 3)} s`
-        : c.status === "failed" ? `failed: ${(c.error ?? "").split("\n").filter(Boolean).pop() ?? ""}` : c.status;
+        : c.reason ? `${c.status}: ${c.reason}` : c.status ?? "";
+      let cancel = li.querySelector(".cancel");
+      if (c.status === "running" && !cancel) {
+        cancel = el("button", { type: "button", class: "cancel", "aria-label": `Cancel calibration ${id}` }, "Cancel");
+        cancel.addEventListener("click", async () => {
+          cancel.disabled = true;
+          try {
+            await api.cancelCalibration(id);
+          } catch (err) {
+            li.querySelector(".status").textContent = `cancel: ${err.message}`;
+          }
+          cals.set(id, await api.calibration(id));
+          drawList();
+        });
+        li.append(cancel);
+      } else if (c.status !== "running" && cancel) {
+        cancel.remove();
+      }
       list.append(li);
     }
     section.querySelector("#calibrations-empty").hidden = cals.size > 0;
@@ -275,6 +316,49 @@ export function setupCalibration(section) {
     drawList();
   }
 
+  // the settings typed, as sent: a value that is not a number is sent as typed, so the server's
+  // message names the field and its range
+  const settings = () => {
+    const body = {};
+    for (const [name, key, int] of [["cal-particles", "particles", true], ["cal-max-strain", "max_strain", false],
+      ["cal-seed", "seed", true], ["cal-run-budget", "run_budget", true]]) {
+      const v = form.querySelector(`#${name}`).value.trim();
+      if (!v) continue;
+      const n = Number(v);
+      body[key] = Number.isFinite(n) && (!int || Number.isInteger(n)) ? n : v;
+    }
+    return body;
+  };
+  // the estimate, before the click: whenever the file or a setting changes
+  const estimate = section.querySelector("#cal-estimate");
+  let workers = 1;
+  api.health().then((h) => { workers = h.workers || 1; }).catch(() => {});
+  let asked = 0;
+  async function refreshEstimate() {
+    const file = form.querySelector("#cal-file").files[0];
+    if (!file) {
+      estimate.textContent = "";
+      return;
+    }
+    const n = ++asked;
+    const body = { data_csv: await file.text(), ...settings() };
+    const cands = [...form.querySelectorAll('input[name="candidate"]:checked')].map((i) => i.value);
+    if (cands.length) body.candidates = cands;
+    try {
+      const est = await api.estimateCalibration(body);
+      if (n === asked) {
+        estimate.textContent = estimateText(est, workers);
+        estimate.dataset.runs = String(Math.min(est.budget.run_budget, est.budget.full));
+      }
+    } catch (err) {
+      if (n === asked) {
+        estimate.textContent = err.field ? `${err.field}: ${err.message}` : err.message;
+        delete estimate.dataset.runs;
+      }
+    }
+  }
+  form.addEventListener("change", refreshEstimate);
+
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     error.textContent = "";
@@ -288,10 +372,7 @@ export function setupCalibration(section) {
     const body = { data_csv: await file.text() };
     const cands = [...form.querySelectorAll('input[name="candidate"]:checked')].map((i) => i.value);
     if (cands.length) body.candidates = cands;
-    for (const [name, key, int] of [["cal-particles", "particles", true], ["cal-max-strain", "max_strain", false], ["cal-seed", "seed", true]]) {
-      const v = form.querySelector(`#${name}`).value.trim();
-      if (v) body[key] = int ? Number.parseInt(v, 10) : Number(v);
-    }
+    Object.assign(body, settings());
     try {
       const r = await api.createCalibration(body);
       remember(r.id);

@@ -14,6 +14,7 @@ text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
 .constant-inertial path { fill: none; stroke: #8a8a8a; stroke-width: 1; stroke-dasharray: 5 4; }
 .constant-inertial-label { font-size: 11px; fill: #4a4a4a; }
 .marker.selected { stroke: #000; stroke-width: 3; }
+.strain-limited { fill: none; stroke: #1a1a1a; stroke-width: 1.4; stroke-dasharray: 1.5 2.2; }
 .empty-note { fill: #666; }
 .map-title { font-size: 14px; font-weight: bold; }
 `;

@@ -1,7 +1,7 @@
 // The flow map: one marker per point in the (ν or t*) × k* plane, regime boundaries as lines.
 // d3 comes from vendor/d3.min.js (a classic script: d3's npm package ships no single-file ES
 // module), so it is read from the global here.
-import { markerStyle, regimeLabel } from "./regimes.js";
+import { markerStyle, qualityText, regimeLabel, runQuality } from "./regimes.js";
 import { num, plusMinus, sci } from "./format.js";
 import { plotFrame } from "./dom.js";
 
@@ -59,7 +59,7 @@ export function describe(p, axis) {
     ? `uncertain (${(p.candidates ?? []).map(regimeLabel).join(" or ")})`
     : regimeLabel(p.regime);
   return `${where}: ${regime}, confidence ${num(p.confidence, 2)}, slope ${plusMinus(e.slope, e.slope_se, 2)}, ` +
-    `t_c/T_bc ${num(e.contact_time_ratio, 3)}, Z ${num(e.coordination, 3)}`;
+    `t_c/T_bc ${num(e.contact_time_ratio, 3)}, Z ${num(e.coordination, 3)}; ${qualityText(runQuality(p))}`;
 }
 
 // Lines of constant inertial number I = (t* k*)^(-1/2) across a stress-mode map, k* = 1/(t* I^2)
@@ -214,7 +214,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "quality", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -317,10 +317,12 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
       el.attr("class", `marker state-${st.state}${p.single ? " single" : ""}${p.refined ? " refined" : ""}${p.key === selectedKey ? " selected" : ""}`)
         .attr("data-status", p.status)
         .attr("data-regime", p.regime ?? "")
+        .attr("data-likely", p.regime === "uncertain" ? p.candidates?.[0] ?? null : null)
         .attr("data-point-id", p.id)
         .attr("data-key", p.key)
         .attr("d", symbolPath(st.shape, p.single ? 190 : p.refined ? 80 : 150))
         .attr("data-refined", p.refined ? p.level : null)
+        .attr("data-quality", runQuality(p).state)
         .attr("transform", `translate(${x(p.value)},${y(p.kstar)})`)
         .attr("fill", st.hollow ? "#ffffff" : st.colour)
         .attr("stroke", st.hollow || st.state === "failed" ? st.colour : "#1a1a1a")
@@ -328,5 +330,13 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
         .attr("stroke-dasharray", st.state === "queued" ? "2 2" : null)
         .attr("aria-label", describe(p, model.axis));
     });
+  // strain-limited points: a dotted ring around the marker (its s.e. did not reach the target)
+  frame.select("g.quality").selectAll("circle.strain-limited")
+    .data(model.points.filter((p) => runQuality(p).state === "strain_limit"), (p) => p.key)
+    .join("circle")
+    .attr("class", "strain-limited")
+    .attr("data-key", (p) => p.key)
+    .attr("cx", (p) => x(p.value)).attr("cy", (p) => y(p.kstar))
+    .attr("r", (p) => (p.single ? 13 : p.refined ? 9 : 12));
   return { x, y, width: WIDTH, height: HEIGHT };
 }

@@ -3,7 +3,7 @@
 // next to the field the API names.
 import { api, ApiError, setToken } from "./api.js";
 
-const OPTIONAL = ["particles", "max_strain", "target_se", "seed", "growth_strain", "min_blocks"];
+const OPTIONAL = ["particles", "max_strain", "target_se", "seed", "growth_strain", "min_blocks", "replicas"];
 
 // A typed value: a number when it reads as one, else the text itself; undefined when empty.
 function typed(text) {
@@ -140,7 +140,9 @@ export function setupForm(form, { onMap, onPoint }) {
     try {
       if (kind() === "map") {
         const res = await api.createMap(body());
-        status.textContent = `Map ${res.id} queued: ${res.points} points, ${res.runs} runs.`;
+        // what the request started; the map's own status line (above the plot) follows its runs
+        status.textContent = `Map ${res.id} requested (${res.points} grid points, ${res.runs} runs to start` +
+          `${body().refine ? "; refinement adds runs where neighbours disagree" : ""}); shown above.`;
         onMap(res.id);
       } else {
         const res = await api.createPoint(body());

@@ -40,3 +40,22 @@ export function markerStyle(point) {
   if (!r) return { state: "failed", colour: FAILED_COLOUR, shape: "cross", hollow: false };
   return { state: "done", colour: r.colour, shape: r.shape, hollow: false };
 }
+
+// A point's run quality: how many of the runs its decisions rest on stopped at their strain
+// limit short of their s.e. target (the classifier counts their s.e. twice, docs/REGIMES.md).
+// state: "strain_limit", "converged", or null while the point is not classified.
+export function runQuality(point) {
+  const e = point.evidence;
+  if (point.status !== "done" || !e?.runs) return { state: null, limited: 0, used: 0 };
+  const used = e.runs.filter((r) => r.used);
+  const limited = Number.isInteger(e.strain_limited_runs) ? e.strain_limited_runs
+    : used.filter((r) => r.status === "strain_limit").length;
+  return { state: limited > 0 ? "strain_limit" : "converged", limited, used: used.length };
+}
+
+// The quality in words, for tooltips and the detail.
+export function qualityText(q) {
+  if (!q.state) return "";
+  if (q.state === "converged") return `all ${q.used} runs reached their s.e. target`;
+  return `strain-limited: ${q.limited} of ${q.used} runs stopped at the strain limit short of their s.e. target`;
+}

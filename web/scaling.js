@@ -4,7 +4,8 @@
 // k*^(−1) (τ ∝ γ̇², Bagnold); in inertial scaling τ/(ρd²γ̇²) = (τd/k)·k* the same regimes have
 // slopes 1, ½ and 0. Then t_c/T_bc (collisional below ~1) and the coordination number Z. One
 // curve per row (ν or t*), each point in its regime's colour and shape (regimes.js), from the
-// map's own points (GET /api/v1/maps/{id}: each point's evidence).
+// map's own points (GET /api/v1/maps/{id}: each point's evidence). Stress-mode maps plot ν and
+// τ_xy/τ_yy instead (STRESS_SCALING_PLOTS).
 import { markerStyle, regimeLabel } from "./regimes.js";
 import { finite, num, sci } from "./format.js";
 import { plotFrame } from "./dom.js";
@@ -14,14 +15,28 @@ import { symbolPath } from "./flowmap.js";
 const d3 = globalThis.d3;
 const M = { top: 12, right: 58, bottom: 44, left: 66 };
 
-// The plots: id, y title, the value of a point (from its evidence), log y, guide slopes.
+// The plots of a volume-mode map: id, y title, the value of a point (from its evidence), log y,
+// guide slopes.
 export const SCALING_PLOTS = [
   { id: "scaling-elastic-yy", title: "τ_yy d/k", get: (e) => e.stress_elastic_scaled?.yy, log: true, guides: [0, -0.5, -1] },
   { id: "scaling-elastic-xy", title: "τ_xy d/k", get: (e) => e.stress_elastic_scaled?.xy, log: true, guides: [0, -0.5, -1] },
   { id: "scaling-inertial-yy", title: "τ_yy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.yy, log: true, guides: [1, 0.5, 0] },
   { id: "scaling-inertial-xy", title: "τ_xy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.xy, log: true, guides: [1, 0.5, 0] },
   { id: "scaling-contact-time", title: "t_c/T_bc", get: (e) => e.contact_time_ratio, log: true, guides: [] },
-  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, log: false, guides: [] },
+  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, log: false, guides: [], min: 0 },
+];
+
+// A stress-mode map imposes τ_yy d/k = t*, so the elastic scaling is flat by construction and
+// says nothing. Campbell (2005) reads the regimes at fixed t* from the solid fraction ν and the
+// stress ratio τ_xy/τ_yy against k*: both flat in the elastic-quasistatic regime (the flow
+// forgets the shear rate), changing with k* where it is rate dependent. Then the inertial
+// number I (I = (t* k*)^(−1/2) for rigid flow: slope −½), t_c/T_bc and Z.
+export const STRESS_SCALING_PLOTS = [
+  { id: "scaling-nu", title: "solid fraction ν", get: (e) => e.nu, log: false, guides: [] },
+  { id: "scaling-stress-ratio", title: "τ_xy/τ_yy", get: (e) => e.stress_ratio, log: false, guides: [] },
+  { id: "scaling-inertial-number", title: "inertial number I", get: (e) => e.inertial_number, log: true, guides: [-0.5] },
+  { id: "scaling-contact-time", title: "t_c/T_bc", get: (e) => e.contact_time_ratio, log: true, guides: [] },
+  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, log: false, guides: [], min: 0 },
 ];
 
 const SLOPE_TEXT = { 0: "0", "-0.5": "−½", "-1": "−1", 1: "1", 0.5: "½" };
@@ -39,6 +54,20 @@ export function scalingCurves(points, rows, get, log) {
   }));
 }
 
+// Label positions ys (baselines) moved apart to at least `gap` px, within [lo, hi], keeping
+// their order: each pushed down from the one above it, then the stack pulled back up from hi.
+export function spreadLabels(ys, gap, lo, hi) {
+  const order = ys.map((v, i) => [Math.max(lo, Math.min(hi, v)), i]).sort((a, b) => a[0] - b[0]);
+  for (let k = 1; k < order.length; k++) order[k][0] = Math.max(order[k][0], order[k - 1][0] + gap);
+  for (let k = order.length - 1; k >= 0; k--) {
+    const limit = k === order.length - 1 ? hi : order[k + 1][0] - gap;
+    order[k][0] = Math.min(order[k][0], limit);
+  }
+  const out = new Array(ys.length);
+  for (const [v, i] of order) out[i] = v;
+  return out;
+}
+
 function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   const W = Math.round(Math.min(520, Math.max(280, svg.parentElement?.clientWidth || 380)));
   const H = Math.round(Math.max(210, Math.min(280, W * 0.66)));
@@ -54,8 +83,9 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   } else {
     const ys = pts.map((q) => q.y);
     const [a, b] = ys.length ? d3.extent(ys) : [0, 10];
-    const pad = Math.max((b - a) * 0.12, 0.2);
-    y = d3.scaleLinear([a - pad, b + pad], [ph, 0]).nice(5);
+    const pad = Math.max((b - a) * 0.12, Math.abs(b) * 0.01, 1e-3);
+    // a quantity that cannot be negative (Z) never gets a negative axis
+    y = d3.scaleLinear([plot.min !== undefined ? Math.max(plot.min, a - pad) : a - pad, b + pad], [ph, 0]).nice(5);
   }
   root.selectAll("defs").data([0]).join((e) => e.append("defs").call((d) => d.append("clipPath").append("rect")));
   root.select("defs clipPath").attr("id", `${svg.id}-clip`).select("rect").attr("width", pw).attr("height", ph);
@@ -85,8 +115,10 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   g.select("path").attr("clip-path", `url(#${svg.id}-clip)`).attr("d", (s) => `M${x(k0)},${y(y0)}L${x(end(s)[0])},${y(end(s)[1])}`);
   // the label where the line leaves the plot (or ends), kept inside the frame vertically
   const kEnd = k0 ? Math.min(x.invert(pw), k0 * 10) : 1;
+  // the labels where the lines leave the plot (or end), pushed apart so that none overlaps
+  const labelY = spreadLabels(guides.map((s) => y(y0 * (kEnd / k0) ** s) + 4), 13, 8, ph - 2);
   g.select("text").attr("x", x(kEnd) + 3)
-    .attr("y", (s) => Math.max(8, Math.min(ph - 2, y(y0 * (kEnd / k0) ** s) + 4)))
+    .attr("y", (s, i) => labelY[i])
     .text((s) => `slope ${SLOPE_TEXT[s] ?? s}`);
 
   // one curve per row, labelled at its right end
@@ -136,12 +168,38 @@ export function renderScaling(panel, model, { onHover, highlighted } = {}) {
   const stress = model.mode === "stress";
   const rowLabel = (v) => (stress ? `t* = ${sci(v, 2)}` : `ν = ${num(v, 3)}`);
   const mapPoints = model.points.filter((p) => !p.single);
-  for (const plot of SCALING_PLOTS) {
-    const svg = panel.querySelector(`#${plot.id}`);
+  const plots = stress ? STRESS_SCALING_PLOTS : SCALING_PLOTS;
+  // one figure per plot of this mode, in order (a map of the other mode had other plots)
+  const box = panel.querySelector(".scaling-plots");
+  const want = new Set(plots.map((p) => p.id));
+  for (const f of [...box.children]) if (!want.has(f.querySelector("svg")?.id)) f.remove();
+  for (const plot of plots) {
+    let svg = box.querySelector(`#${plot.id}`);
+    if (!svg) {
+      const fig = document.createElement("figure");
+      fig.className = "scaling-figure";
+      svg = document.createElementNS("http://www.w3.org/2000/svg", "svg");
+      svg.id = plot.id;
+      svg.setAttribute("class", "scaling-plot");
+      svg.setAttribute("role", "img");
+      fig.append(svg);
+      box.append(fig);
+    }
+    box.append(svg.parentElement);
     const curves = scalingCurves(mapPoints, rows, plot.get, plot.log);
     drawOne(svg, plot, curves, { rowLabel, onHover: onHover ?? (() => {}), highlighted });
     svg.setAttribute("aria-label", `${plot.title} against k*, one curve per ${stress ? "t*" : "ν"}`);
   }
+  panel.querySelector("#scaling-title").textContent = stress
+    ? "How ν and τ_xy/τ_yy change with stiffness at fixed t*"
+    : "How the stresses scale with stiffness";
+  panel.querySelector("#scaling-hint").textContent = stress
+    ? "One curve per t* of the map, points in their regime's colour and shape. At fixed applied stress, ν and " +
+      "τ_xy/τ_yy do not change with k* in the elastic-quasistatic regime and change where the flow is rate " +
+      "dependent (Campbell 2005); τ_yy d/k is the imposed t* and not plotted. Hover a point to find it on the map."
+    : "One curve per row of the map, points in their regime's colour and shape. Elastic scaling τd/k: slope 0 " +
+      "elastic-quasistatic, −½ elastic-inertial, −1 inertial; inertial scaling τ/(ρd²γ̇²): 1, ½, 0. Hover a " +
+      "point to find it on the map.";
 }
 
 // Marks every element of the page drawn for the point with this key (the map's marker, the

@@ -37,7 +37,10 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 // The palette of the four physical regimes (web/regimes.js): a done marker is one of these, or
 // white (hollow: uncertain), or black (failed).
 const PALETTE = ["#0072B2", "#009E73", "#E69F00", "#D55E00"].map((c) => c.toLowerCase());
-const CSV_HEADER = "row,col,nu,kstar,point_id,status,regime,confidence,slope,slope_se,contact_time_ratio";
+const CSV_HEADER = "row,col,nu,kstar,point_id,status,regime,confidence,quality,strain_limited_runs,slope,slope_se," +
+  "contact_time_ratio,coordination,inertial_number,nu_measured,stress_ratio,stress_elastic_scaled_yy," +
+  "stress_elastic_scaled_xy,stress_inertial_scaled_yy,stress_inertial_scaled_xy,particles,max_strain,target_se,mu,eps," +
+  "law,replicas,refine_levels";
 const TINY = { particles: "100", max_strain: "4", growth_strain: "0.5", min_blocks: "4" };
 
 // ---- the server ------------------------------------------------------------------------------
@@ -97,10 +100,38 @@ await context.addInitScript(() => {
 const page = await context.newPage();
 const pageErrors = [];
 page.on("pageerror", (e) => pageErrors.push(String(e)));
+// the page's own files (not the API, whose 4xx the page shows): none missing (a /favicon.ico too)
+const missing = [];
+page.on("response", (r) => {
+  const u = new URL(r.url());
+  if (!u.pathname.startsWith("/api/") && r.status() >= 400) missing.push(`${u.pathname} ${r.status()}`);
+});
 const shot = async (name, opts = {}) => {
   await page.screenshot({ path: path.join(ART, name), ...opts });
   log(`screenshot ${name}`);
 };
+
+// The WCAG contrast ratio of two computed colours "rgb(r, g, b)".
+function contrast(a, b) {
+  const lum = (c) => {
+    const [r, g, bl] = c.match(/[\d.]+/g).slice(0, 3).map((v) => {
+      const x = Number(v) / 255;
+      return x <= 0.03928 ? x / 12.92 : ((x + 0.055) / 1.055) ** 2.4;
+    });
+    return 0.2126 * r + 0.7152 * g + 0.0722 * bl;
+  };
+  const [hi, lo] = [lum(a), lum(b)].sort((x, y) => y - x);
+  return (hi + 0.05) / (lo + 0.05);
+}
+
+// Text boxes [{text, x0, x1, y0, y1}] that must not overlap (1 px of tolerance).
+function assertNoOverlap(boxes, what) {
+  for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+    const a = boxes[i], b = boxes[j];
+    const ox = Math.min(a.x1, b.x1) - Math.max(a.x0, b.x0), oy = Math.min(a.y1, b.y1) - Math.max(a.y0, b.y0);
+    assert.ok(ox <= 1 || oy <= 1, `${what}: "${a.text}" and "${b.text}" overlap`);
+  }
+}
 
 async function fill(fields) {
   for (const [name, value] of Object.entries(fields)) await page.fill(`[name="${name}"]`, value);
@@ -117,6 +148,15 @@ try {
   const unlabelled = await page.$$eval("#request-form input, #request-form select",
     (els) => els.filter((e) => e.labels.length === 0).map((e) => e.name));
   assert.deepEqual(unlabelled, [], "form controls without a label");
+  // buttons keep their contrast when hovered (WCAG AA: 4.5 for text), the primary ones too
+  for (const sel of ['#request-form button[type="submit"]', '#calibration-form button[type="submit"]']) {
+    await page.hover(sel);
+    await sleep(50);
+    const [fg, bg] = await page.$eval(sel, (b) => [getComputedStyle(b).color, getComputedStyle(b).backgroundColor]);
+    const ratio = contrast(fg, bg);
+    assert.ok(ratio >= 4.5, `${sel} hovered: ${fg} on ${bg} is ${ratio.toFixed(2)}:1`);
+  }
+  await page.mouse.move(0, 0);
   log("page loaded");
 
   // ---- a bad value shows the server's message next to the field ----
@@ -214,6 +254,29 @@ try {
   assert.equal(await page.locator("#rheology").isHidden(), true, "no rheology panel for a volume-mode map");
   await shot("map-done-1280.png");
 
+  // ---- run quality: a point whose runs stopped at the strain limit (strain 4 is short of the
+  // 3 % s.e. target at N = 100) is flagged on its marker, in its tooltip, detail and CSV ----
+  const limitedPts = map.points.filter((p) => p.quality === "strain_limit");
+  assert.ok(limitedPts.length >= 1, `map 1 has strain-limited points: ${map.points.map((p) => p.quality)}`);
+  for (const p of map.points) {
+    const used = p.evidence.runs.filter((r) => r.used);
+    const limited = used.filter((r) => r.status === "strain_limit").length;
+    assert.equal(p.evidence.strain_limited_runs, limited, `point ${p.id}: the count is its runs'`);
+    assert.equal(p.quality, limited ? "strain_limit" : "converged");
+    const key = `m1-${p.row}-${p.col}`;
+    assert.equal(await page.getAttribute(`#flowmap path.marker[data-key="${key}"]`, "data-quality"), p.quality);
+    assert.equal(await page.locator(`#flowmap circle.strain-limited[data-key="${key}"]`).count(), limited ? 1 : 0,
+      `${key}: a ring when strain-limited`);
+  }
+  const lim = limitedPts[0], limKey = `m1-${lim.row}-${lim.col}`;
+  await page.hover(`#flowmap path.marker[data-key="${limKey}"]`);
+  await page.waitForSelector("#tooltip:not([hidden])");
+  assert.match(await page.textContent("#tooltip"),
+    new RegExp(`strain-limited: ${lim.evidence.strain_limited_runs} of \\d+ runs stopped at the strain limit`));
+  await page.mouse.move(5, 5);
+  assert.match(await page.textContent("#legend"), /strain-limited/);
+  log(`strain-limited points flagged: ${limitedPts.map((p) => `(${p.row}, ${p.col}) ${p.evidence.strain_limited_runs}`).join(", ")}`);
+
   // ---- shaded regions: one cell per classified point, in its colour, under its marker; where
   // a boundary crosses a row, the cells of that row meet at the crossing ----
   const regionCells = () => page.locator("#flowmap rect.regime-region").evaluateAll((rs) => rs.map((r) => ({
@@ -275,6 +338,14 @@ try {
   await page.waitForFunction((k) => document.querySelectorAll(`#scaling path.scaling-marker.linked[data-key="${k}"]`).length >= 5,
     otherKey, { timeout: 3000 });
   assert.equal(await page.locator(`#flowmap path.marker.linked[data-key="${someKey}"]`).count(), 0, "the old link is cleared");
+  // the guide labels do not overlap one another (their bounding boxes)
+  for (const id of ["scaling-elastic-yy", "scaling-elastic-xy", "scaling-inertial-yy", "scaling-inertial-xy"]) {
+    const boxes = await page.locator(`#${id} g.scaling-guide text`).evaluateAll((ts) => ts.map((t) => {
+      const r = t.getBoundingClientRect();
+      return { text: t.textContent, x0: r.left, x1: r.right, y0: r.top, y1: r.bottom };
+    }));
+    assertNoOverlap(boxes, id);
+  }
   await page.mouse.move(0, 0);
   await page.locator("#scaling").screenshot({ path: path.join(ART, "scaling.png") });
   log("scaling plots checked; screenshot scaling.png");
@@ -301,6 +372,16 @@ try {
   assert.match(await dd("stress_elastic_scaled"), /\d.*, .*\d/);
   assert.match(await dd("stress_inertial_scaled"), /\d.*, .*\d/);
   assert.equal(await page.locator("#detail table.runs tbody tr").count(), point.runs.length);
+  for (const u of point.evidence.runs) {
+    const tr = page.locator(`#detail tr[data-key="${u.key}"]`).first();
+    assert.equal(await tr.getAttribute("data-quality"), u.status, `run ${u.key}: its summary's status`);
+    assert.match(await tr.locator('td[data-field="status"]').textContent(), new RegExp(`^${u.status.replace("_", " ")}`));
+    assert.equal(await tr.locator('td[data-field="strain"]').textContent(), `${num3(u.strain)} of ${num3(u.max_strain)}`);
+    assert.match(await tr.locator('td[data-field="relative_se"]').textContent(), /^[\d.]+ \(0\.03\)$/);
+    assert.match(await tr.locator('td[data-field="seed"]').textContent(), /^\d+$/);
+  }
+  if (point.quality === "strain_limit")
+    assert.match(await page.textContent('#detail [data-field="quality"]'), /^strain-limited: /);
   const centre = point.runs.find((r) => r.role === "center");
   const row = page.locator(`#detail tr[data-key="${centre.key}"]`);
   assert.equal(await row.locator("a.run-summary").getAttribute("href"), `/api/v1/runs/${centre.key}`);
@@ -327,15 +408,30 @@ try {
   const csv = fs.readFileSync(await download("#dl-csv"), "utf8").trim().split("\n");
   assert.equal(csv[0], CSV_HEADER);
   assert.equal(csv.length, 7);
+  const cols = CSV_HEADER.split(",");
   for (const line of csv.slice(1)) {
-    const [r, c, , , , status, regime] = line.split(",");
-    assert.equal(status, "done");
-    assert.equal(regime, await page.getAttribute(`path.marker[data-key="m1-${r}-${c}"]`, "data-regime"));
+    const f = Object.fromEntries(line.split(",").map((v, i) => [cols[i], v]));
+    assert.equal(f.status, "done");
+    assert.equal(f.regime, await page.getAttribute(`path.marker[data-key="m1-${f.row}-${f.col}"]`, "data-regime"));
+    const p = map.points.find((q) => q.row === Number(f.row) && q.col === Number(f.col));
+    assert.equal(f.quality, p.quality);
+    assert.equal(Number(f.strain_limited_runs), p.evidence.strain_limited_runs);
+    // to the CSV's 12 significant digits
+    const same12 = (a, b, what) => assert.ok(Math.abs(Number(a) - b) <= 1e-11 * Math.abs(b), `${what}: ${a} against ${b}`);
+    same12(f.coordination, p.evidence.coordination, "Z");
+    same12(f.inertial_number, p.evidence.inertial_number, "I");
+    same12(f.stress_elastic_scaled_yy, p.evidence.stress_elastic_scaled.yy, "τ_yy d/k");
+    assert.deepEqual([f.particles, f.max_strain, f.mu, f.eps, f.law, f.replicas, f.refine_levels],
+      ["100", "4", "0.5", "0.7", "linear", "2", "0"], "the run settings on each line");
   }
   const svg = fs.readFileSync(await download("#dl-svg"), "utf8");
   assert.match(svg, /^<svg[^>]*xmlns="http:\/\/www.w3.org\/2000\/svg"/);
   assert.equal((svg.match(/class="marker /g) ?? []).length, 6);
   assert.match(svg, /class="legend"/);
+  // the exported legend explains what the picture shows: a finished map has nothing queued or running
+  const legendText = [...svg.matchAll(/class="legend-text"[^>]*>([^<]*)</g)].map((m) => m[1]);
+  for (const word of ["queued", "running", "failed"]) assert.ok(!legendText.includes(word), `legend lists ${word}: ${legendText}`);
+  assert.ok(legendText.includes("regime boundary") === /class="boundary"/.test(svg), `legend: ${legendText}`);
   const png = fs.readFileSync(await download("#dl-png"));
   assert.equal(png.subarray(0, 8).toString("latin1"), "\x89PNG\r\n\x1a\n");
   assert.ok(png.length > 10000, `PNG of ${png.length} bytes`);
@@ -534,6 +630,18 @@ try {
   assert.ok(ds[0] < 1.5, `the I = 0.05 marker lies on its line: distances ${ds.map((d) => d.toFixed(1))}`);
   assert.ok(ds[1] > 5, `the other levels do not: ${ds.map((d) => d.toFixed(1))}`);
   await page.locator("#flowmap").screenshot({ path: path.join(ART, "stress-map.png") });
+  // its evidence plots: ν and τ_xy/τ_yy against k* (Campbell 2005), not the imposed τ_yy d/k
+  assert.equal(await page.locator("#scaling-elastic-yy").count(), 0, "no τ_yy d/k plot for a stress-mode map");
+  const rmap = await apiGet(`/api/v1/maps/${rid}`);
+  for (const [id, get] of [["scaling-nu", (e) => e.nu], ["scaling-stress-ratio", (e) => e.stress_ratio]]) {
+    const curves = await page.locator(`#${id} g.scaling-row`).evaluateAll((gs) => gs.map((g) => Number(g.querySelector("path").dataset.points)));
+    assert.deepEqual(curves, rmap.rows.map((v) => rmap.points.filter((p) => p.tstar === v && p.status === "done" &&
+      Number.isFinite(get(p.evidence))).length), `${id}: a point per finished level`);
+    assert.ok(curves[0] >= 2, `${id}: a curve`);
+  }
+  assert.equal(await page.textContent("#scaling-nu .axis-title-y"), "solid fraction ν");
+  assert.equal(await page.textContent("#scaling-stress-ratio .axis-title-y"), "τ_xy/τ_yy");
+  await page.locator("#scaling").screenshot({ path: path.join(ART, "stress-scaling.png") });
   await page.locator("#rheology").scrollIntoViewIfNeeded();
   await page.locator("#rheology").screenshot({ path: path.join(ART, "rheology.png") });
   log(`screenshot rheology.png`);
@@ -564,6 +672,17 @@ try {
     await c.setChecked((await c.getAttribute("value")) === "cohesion");
   await page.fill("#cal-particles", "100");
   await page.fill("#cal-max-strain", "4");
+  // before the click: the runs and the time it will take, from the server's estimate
+  await page.locator("#cal-max-strain").dispatchEvent("change");
+  await page.waitForFunction(() => document.querySelector("#cal-estimate").dataset.runs, null, { timeout: 10000 });
+  const estText = await page.textContent("#cal-estimate");
+  assert.match(estText, /^This starts about \d+ runs \(budget \d+; all candidates need about \d+, the least is \d+\): at most [\d.]+ CPU-hours, about .* min on \d+ workers?\.$/, estText);
+  // a bad budget is named with its range before anything starts
+  await page.fill("#cal-run-budget", "abc");
+  await page.locator("#cal-run-budget").dispatchEvent("change");
+  await page.waitForFunction(() => /^run_budget: /.test(document.querySelector("#cal-estimate").textContent), null, { timeout: 10000 });
+  assert.match(await page.textContent("#cal-estimate"), /^run_budget: run_budget must be an integer in \[1, 100000\], got "abc"$/);
+  await page.fill("#cal-run-budget", "");
   await page.click('#calibration-form button[type="submit"]');
   await page.waitForSelector("#calibrations li[data-status]", { timeout: 5000 });
   assert.equal(await page.locator("#cal-error").isHidden(), true, "the good CSV is accepted");
@@ -582,11 +701,49 @@ try {
   for (const t of await page.locator("#cal-measured .axis-x .tick text").allTextContents())
     assert.ok(!/e[+-]/.test(t), `tick ${t}`);
   assert.equal(await page.locator("#cal-report table.cal-candidates tbody tr").count(), cal.report.candidates.length);
+  // each candidate's reason, as the report gives it
+  for (const c of cal.report.candidates) {
+    const why = await page.textContent(`#cal-report tr[data-candidate="${c.name}"] td.cal-decided-by`);
+    assert.ok(c.decided_by, `report.json gives ${c.name} a reason`);
+    assert.equal(why, c.decided_by, `${c.name}: its reason`);
+  }
+  assert.ok(!(await page.textContent("#cal-report")).includes("(fixed)"), "no parameter is called fixed");
+  assert.match(await page.textContent("#cal-report .cal-budget"), new RegExp(`^Runs: ${cal.report.budget.total} of a budget of ${cal.report.run_budget} `));
   const dl = await apiGet(await page.getAttribute("#cal-report a.cal-json", "href"));
   assert.deepEqual(dl, cal.report, "report.json download is the report");
   assert.match(await page.getAttribute("#cal-report a.cal-md", "href"), /report\.md$/);
   await page.locator("#calibration").screenshot({ path: path.join(ART, "calibration.png") });
   log(`calibration ${calId} done: ${rowsN} rows, effect ${cal.report.effect ?? "none"}; screenshot calibration.png`);
+
+  // ---- Cancel ends a calibration's process and its runs ----
+  await page.fill("#cal-max-strain", "40");  // runs that last long enough to be cancelled
+  await page.click('#calibration-form button[type="submit"]');
+  await page.waitForFunction((prev) => document.querySelector("#calibrations li")?.dataset.id !== prev, calId, { timeout: 5000 });
+  const cancelId = await page.getAttribute("#calibrations li", "data-id");
+  // wait until it has sent runs to the queue
+  for (const until = Date.now() + 60000; ; await sleep(250)) {
+    const h = await apiGet("/api/v1/health");
+    if (h.runs.queued + h.runs.running > 0) break;
+    assert.ok(Date.now() < until, "the calibration queued no runs");
+  }
+  const cancelledBefore = (await apiGet("/api/v1/health")).runs.cancelled;
+  await page.click(`#calibrations li[data-id="${cancelId}"] .cancel`);
+  await page.waitForSelector(`#calibrations li[data-id="${cancelId}"][data-status="cancelled"]`, { timeout: 15000 });
+  assert.match(await page.textContent(`#calibrations li[data-id="${cancelId}"] .status`), /^cancelled: cancelled on request/);
+  assert.equal(await page.locator(`#calibrations li[data-id="${cancelId}"] .cancel`).count(), 0);
+  const cancelled = await apiGet(`/api/v1/calibrations/${cancelId}`);
+  assert.equal(cancelled.status, "cancelled");
+  // its runs leave the queue: none queued, the running ones stopped by their workers
+  for (const until = Date.now() + 20000; ; await sleep(250)) {
+    const h = await apiGet("/api/v1/health");
+    if (h.runs.queued + h.runs.running === 0) {
+      assert.ok(h.runs.cancelled > cancelledBefore, `its runs cancelled: ${JSON.stringify(h.runs)}`);
+      break;
+    }
+    assert.ok(Date.now() < until, `the cancelled calibration's runs still in the queue: ${JSON.stringify(h.runs)}`);
+  }
+  await page.fill("#cal-max-strain", "4");
+  log(`calibration ${cancelId} cancelled from the page: its runs left the queue`);
 
   // ---- 1280 x 800 and a narrow screen: no sideways scrolling ----
   await page.click('#maps li[data-id="1"] .open');
@@ -611,10 +768,12 @@ try {
   assert.deepEqual(external, [], "requests to anything but the server");
   assert.deepEqual(await page.evaluate(() => window.__blocked), [], "loads refused by the page's CSP");
   assert.deepEqual(pageErrors, [], "uncaught errors in the page");
+  assert.deepEqual(missing, [], "files of the page that were not found");
   log("PASS");
 } catch (err) {
   failed = true;
   console.error(err);
+  if (pageErrors.length) console.error(`errors in the page: ${pageErrors.join("; ")}`);
   await page.screenshot({ path: path.join(ART, "failure.png"), fullPage: true }).catch(() => {});
 } finally {
   await browser.close();
