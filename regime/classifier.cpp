@@ -429,6 +429,37 @@ void fill_centre(Classification& c, const Neighbourhood& n,
   e.stress_inertial_scaled_xy = mean(&RunSummary::stress_inertial_scaled_xy);
   e.nu = mean(&RunSummary::nu);
   e.stress_ratio = mean(&RunSummary::stress_ratio);
+  // the s.e. of those means: sqrt(sum of the runs' se^2) / runs, each run's from its batch means
+  // (a scaled stress has the relative s.e. of the stress, over n for tau^ = (tau/k)^(1/n))
+  auto se_of_mean = [&](auto se_of) {
+    double sum = 0;
+    int k = 0;
+    for (const RunSummary* r : cs) {
+      const double v = se_of(*r);
+      if (std::isfinite(v)) {
+        sum += v * v;
+        ++k;
+      }
+    }
+    return k ? std::sqrt(sum) / k : kNaN;
+  };
+  auto rel = [](double se, double v) { return v != 0 ? std::abs(se / v) : kNaN; };
+  auto expo = [](const RunSummary& r) { return r.exponent > 0 ? r.exponent : 1.0; };
+  e.stress_elastic_scaled_yy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_elastic_scaled_yy * rel(r.stress_se.yy, r.stress.yy) / expo(r);
+  });
+  e.stress_elastic_scaled_xy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_elastic_scaled_xy * rel(r.stress_se.xy, r.stress.xy) / expo(r);
+  });
+  e.stress_inertial_scaled_yy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_inertial_scaled_yy * rel(r.stress_se.yy, r.stress.yy);
+  });
+  e.stress_inertial_scaled_xy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_inertial_scaled_xy * rel(r.stress_se.xy, r.stress.xy);
+  });
+  e.nu_se = se_of_mean([](const RunSummary& r) { return r.nu_se; });
+  e.stress_ratio_se = se_of_mean([](const RunSummary& r) { return r.stress_ratio_se; });
+  e.coordination_se = se_of_mean([](const RunSummary& r) { return r.coordination_se; });
 }
 
 Classification fail(Classification c, const std::string& why) {

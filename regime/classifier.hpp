@@ -136,6 +136,11 @@ struct Evidence {
   double stress_elastic_scaled_yy = 0, stress_elastic_scaled_xy = 0;
   double stress_inertial_scaled_yy = 0, stress_inertial_scaled_xy = 0;
   double nu = 0, stress_ratio = 0;
+  // their standard errors (with replicas: of the mean, sqrt(sum se^2) / replicas), from each
+  // run's batch-means errors: error bars for plots of these values
+  double stress_elastic_scaled_yy_se = 0, stress_elastic_scaled_xy_se = 0;
+  double stress_inertial_scaled_yy_se = 0, stress_inertial_scaled_xy_se = 0;
+  double nu_se = 0, stress_ratio_se = 0, coordination_se = 0;
   std::vector<RunUse> runs;
   std::vector<std::string> notes;
 };

@@ -82,9 +82,16 @@ json classification_to_json(const Classification& c) {
   ev["nu"] = number(e.nu);
   ev["stress_ratio"] = number(e.stress_ratio);
   ev["stress_elastic_scaled"] = {{"yy", number(e.stress_elastic_scaled_yy)},
-                                 {"xy", number(e.stress_elastic_scaled_xy)}};
+                                 {"xy", number(e.stress_elastic_scaled_xy)},
+                                 {"yy_se", number(e.stress_elastic_scaled_yy_se)},
+                                 {"xy_se", number(e.stress_elastic_scaled_xy_se)}};
   ev["stress_inertial_scaled"] = {{"yy", number(e.stress_inertial_scaled_yy)},
-                                  {"xy", number(e.stress_inertial_scaled_xy)}};
+                                  {"xy", number(e.stress_inertial_scaled_xy)},
+                                  {"yy_se", number(e.stress_inertial_scaled_yy_se)},
+                                  {"xy_se", number(e.stress_inertial_scaled_xy_se)}};
+  ev["nu_se"] = number(e.nu_se);
+  ev["stress_ratio_se"] = number(e.stress_ratio_se);
+  ev["coordination_se"] = number(e.coordination_se);
   json runs = json::array();
   for (const RunUse& u : e.runs) runs.push_back(run_use_to_json(u, c.mode));
   ev["runs"] = runs;
