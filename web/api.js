@@ -64,6 +64,7 @@ export const api = {
 
 export const links = {
   mapCsv: (id) => `/api/v1/maps/${id}?format=csv`,
+  mapJson: (id) => `/api/v1/maps/${id}`,
   run: (key) => `/api/v1/runs/${key}`,
   h5: (key) => `/api/v1/runs/${key}/h5`,
   xdmf: (key) => `/api/v1/runs/${key}/xdmf`,

@@ -28,6 +28,7 @@ const state = {
   rheologyError: null,    // why that could not be fetched
   mode: "volume",         // of the plot when no map is shown
   hoverKey: null,         // the point hovered on the map or a scaling plot (linked in both)
+  engineVersion: null,    // GET /api/v1/health's, for the captions of exported figures
 };
 
 const storedPoints = () => JSON.parse(localStorage.getItem("regimemap-points") ?? "[]");
@@ -42,6 +43,24 @@ function exponentOf(req) {
   if (req.law === "hertz") return 1.5;
   if (req.law === "power") return Number(req.exponent ?? 1);
   return 1;
+}
+
+// The caption of an exported figure: what a reader needs to reproduce it (the map's run settings
+// as the server applied them, the classification rule, the engine's version).
+export function mapCaption(m, engineVersion) {
+  const st = m.settings ?? {};
+  const axis = m.axis === "tstar" ? "applied stress t*" : "solid fraction ν";
+  const rows = m.rows.map((v) => (m.axis === "tstar" ? sci(v) : num(v))).join(", ");
+  const k = m.kstar;
+  const levels = st.refine_levels ?? 0;
+  const limited = m.points.concat(m.refined ?? []).filter((p) => p.quality === "strain_limit").length;
+  return `Flow map ${m.id}: ${axis} ${rows} × stiffness k* ${sci(k[0])}–${sci(k[k.length - 1])} (${k.length} columns). ` +
+    `Soft-sphere DEM in steady simple shear, ${st.law ?? "linear"} contacts, μ = ${num(st.mu)}, ε = ${num(st.eps)}, ` +
+    `N = ${st.particles} particles, max strain ${num(st.max_strain)}, target relative s.e. ${num(st.target_se)}, ` +
+    `${st.replicas} replica${st.replicas === 1 ? "" : "s"} (seeds) per run, refinement ${levels} level${levels === 1 ? "" : "s"}. ` +
+    `Regimes from the local slope of the scaled stress against k* (${m.mode === "stress" ? "and ν, τ_xy/τ_yy at fixed t*" : "τ_yy d/k"}) ` +
+    `and t_c/T_bc; hollow: uncertain; ringed: ${limited} point${limited === 1 ? "" : "s"} whose runs stopped at the strain ` +
+    `limit above their s.e. target. regimemap engine ${engineVersion ?? "?"}.`;
 }
 
 function mapTitle(m) {
@@ -142,14 +161,16 @@ function draw() {
   drawFlowMap($("#flowmap"), m, { onHover: hover, onSelect: select, selectedKey: state.selected?.key });
   $("#plot-title").textContent = state.map ? mapTitle(state.map) : "Flow map";
   const has = !!state.map;
-  const csv = $("#dl-csv");
-  if (has) {
-    csv.href = links.mapCsv(state.map.id);
-    csv.download = `regimemap-map-${state.map.id}.csv`;
-    csv.removeAttribute("aria-disabled");
-  } else {
-    csv.removeAttribute("href");
-    csv.setAttribute("aria-disabled", "true");
+  for (const [sel, href, ext] of [["#dl-csv", links.mapCsv, "csv"], ["#dl-json", links.mapJson, "json"]]) {
+    const a = $(sel);
+    if (has) {
+      a.href = href(state.map.id);
+      a.download = `regimemap-map-${state.map.id}.${ext}`;
+      a.removeAttribute("aria-disabled");
+    } else {
+      a.removeAttribute("href");
+      a.setAttribute("aria-disabled", "true");
+    }
   }
   const stress = state.map?.mode === "stress";
   const rheo = stress && state.rheology?.id === state.map.id ? state.rheology : null;
@@ -337,6 +358,7 @@ async function start() {
     }
   }
   setupForm($("#request-form"), {
+    shownMap: () => state.map,
     onMap: (id) => showMap(id),
     onPoint: (p) => {
       rememberPoint(p.id);
@@ -349,8 +371,10 @@ async function start() {
   const title = () => (state.map ? mapTitle(state.map) : "regimemap points");
   const name = () => (state.map ? `regimemap-map-${state.map.id}` : "regimemap-points");
   const render = (svg, size) => drawFlowMap(svg, model(), { onHover() {}, onSelect() {}, selectedKey: null }, size);
-  $("#dl-svg").addEventListener("click", () => downloadSvg(render, `${name()}.svg`, title()));
-  $("#dl-png").addEventListener("click", () => downloadPng(render, `${name()}.png`, title()));
+  const caption = () => (state.map ? mapCaption(state.map, state.engineVersion) : "");
+  $("#dl-svg").addEventListener("click", () => downloadSvg(render, `${name()}.svg`, title(), caption()));
+  $("#dl-png").addEventListener("click", () => downloadPng(render, `${name()}.png`, title(), caption()));
+  api.health().then((h) => { state.engineVersion = h.engine_version; }).catch(() => {});
   // redraw at the new width (the plot keeps its text size rather than scaling)
   let pending = false;
   window.addEventListener("resize", () => {

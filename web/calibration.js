@@ -5,7 +5,7 @@
 // diagnosis named, the candidates table, and the report files to download.
 import { api, ApiError } from "./api.js";
 import { el, plotFrame } from "./dom.js";
-import { finite, num, sci } from "./format.js";
+import { finite, num, prettyText, sci } from "./format.js";
 import { logAxis } from "./rheology.js";
 
 const d3 = globalThis.d3;
@@ -178,7 +178,7 @@ function candidatesTable(report) {
     el("td", {}, num(c.rms_log_error, 3)),
     el("td", {}, num(c.heldout_rms_log_error, 3)),
     el("td", {}, c.supported ? "yes" : "no"),
-    el("td", { class: "cal-decided-by" }, c.decided_by ?? "—")));
+    el("td", { class: "cal-decided-by" }, prettyText(c.decided_by) ?? "—")));
   return el("table", { class: "cal-candidates" }, el("thead", {}, head), el("tbody", {}, ...body));
 }
 
@@ -213,7 +213,7 @@ function renderReport(box, cal) {
     el("p", { class: "cal-summary" },
       `rms log error ${num(rep.rms_log_error_before, 3)} → ${num(rep.rms_log_error_after, 3)} on ${rep.fit_rows} fitted rows; ` +
       `held out (${rep.heldout_rows} rows) ${num(rep.heldout_rms_log_error_before, 3)} → ${num(rep.heldout_rms_log_error_after, 3)}; ` +
-      `χ²/dof ${num(rep.chi2_per_dof_before, 3)} → ${num(rep.chi2_per_dof_after, 3)}. ${rep.diagnosis_before?.summary ?? ""}`),
+      `χ²/dof ${num(rep.chi2_per_dof_before, 3)} → ${num(rep.chi2_per_dof_after, 3)}. ${prettyText(rep.diagnosis_before?.summary ?? "")}`),
     rep.parameters ? el("p", {}, `Fitted: ${paramText(rep.parameters)}.`) : "",
     el("p", { class: "cal-budget" }, budgetText(rep)),
   );

@@ -3,7 +3,7 @@
 // window the means come from.
 import { api, links } from "./api.js";
 import { el } from "./dom.js";
-import { num, plusMinus, sci } from "./format.js";
+import { num, plusMinus, prettyText, sci } from "./format.js";
 import { markerStyle, qualityText, regimeLabel, runQuality } from "./regimes.js";
 
 const d3 = globalThis.d3;
@@ -31,7 +31,7 @@ export function renderDetail(panel, p, axisName) {
   badge.style.setProperty("--regime-colour", st.colour);
   badge.append(el("span", { class: "dot", "aria-hidden": "true" }), regimeText(p));
   panel.append(badge);
-  if (p.reason) panel.append(el("p", { class: "reason" }, p.reason));
+  if (p.reason) panel.append(el("p", { class: "reason" }, prettyText(p.reason)));
   const q = runQuality(p);
   if (q.state) panel.append(el("p", { class: `quality quality-${q.state}`, "data-field": "quality" }, qualityText(q)));
 
@@ -46,7 +46,7 @@ export function renderDetail(panel, p, axisName) {
   row(dl, "contact time t_c/T_bc", num(e.contact_time_ratio, 3), "contact_time_ratio");
   row(dl, "coordination Z", num(e.coordination, 3), "coordination");
   row(dl, "τ̂_yy, τ̂_xy = (τd²⁻ⁿ/kₙ)^(1/n)", `${sci(e.stress_elastic_scaled?.yy)}, ${sci(e.stress_elastic_scaled?.xy)}`, "stress_elastic_scaled");
-  row(dl, "τ_yy, τ_xy / (ρd²γ²)", `${sci(e.stress_inertial_scaled?.yy)}, ${sci(e.stress_inertial_scaled?.xy)}`, "stress_inertial_scaled");
+  row(dl, "τ_yy, τ_xy / (ρd²γ̇²)", `${sci(e.stress_inertial_scaled?.yy)}, ${sci(e.stress_inertial_scaled?.xy)}`, "stress_inertial_scaled");
   row(dl, "stress ratio τ_xy/τ_yy", num(e.stress_ratio, 3), "stress_ratio");
   row(dl, "inertial number I", num(e.inertial_number, 3), "inertial_number");
   if (p.mode === "stress") row(dl, "solid fraction ν", num(e.nu, 4), "nu");

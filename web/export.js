@@ -14,13 +14,16 @@ text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
 .constant-inertial path { fill: none; stroke: #8a8a8a; stroke-width: 1; stroke-dasharray: 5 4; }
 .constant-inertial-label { font-size: 11px; fill: #4a4a4a; }
 .marker.selected { stroke: #000; stroke-width: 3; }
+.region-label { font-size: 12px; font-style: italic; fill: #1a1a1a; paint-order: stroke; stroke: #fff; stroke-width: 3px; }
 .strain-limited { fill: none; stroke: #1a1a1a; stroke-width: 1.4; stroke-dasharray: 1.5 2.2; }
 .empty-note { fill: #666; }
 .map-title { font-size: 14px; font-weight: bold; }
+.caption { font-size: 11px; fill: #333; }
 `;
 
 // render(svg, size) draws the map into a fresh SVG element at the export size.
-export function svgMarkup(render, title) {
+// caption: a paragraph set under the legend, wrapped to the picture's width.
+export function svgMarkup(render, title, caption = "") {
   const copy = document.createElementNS("http://www.w3.org/2000/svg", "svg");
   const { width: WIDTH, height: HEIGHT } = EXPORT_SIZE;
   render(copy, EXPORT_SIZE);
@@ -45,7 +48,8 @@ export function svgMarkup(render, title) {
     copy.appendChild(t);
   }
   const legendH = appendSvgLegend(copy, HEIGHT + titleH, WIDTH);
-  const h = HEIGHT + titleH + legendH;
+  const captionH = appendCaption(copy, caption, HEIGHT + titleH + legendH, WIDTH);
+  const h = HEIGHT + titleH + legendH + captionH;
   copy.setAttribute("viewBox", `0 0 ${WIDTH} ${h}`);
   copy.setAttribute("width", String(WIDTH));
   copy.setAttribute("height", String(h));
@@ -55,6 +59,34 @@ export function svgMarkup(render, title) {
     el.removeAttribute("role");
   });
   return { text: new XMLSerializer().serializeToString(copy), width: WIDTH, height: h };
+}
+
+// The caption in lines of at most ~6 px a character at 11 px; returns its height.
+function appendCaption(svg, caption, top, width) {
+  if (!caption) return 0;
+  const perLine = Math.floor((width - 40) / 6);
+  const lines = [];
+  let line = "";
+  for (const word of caption.split(" ")) {
+    if (line && line.length + 1 + word.length > perLine) {
+      lines.push(line);
+      line = word;
+    } else {
+      line = line ? `${line} ${word}` : word;
+    }
+  }
+  if (line) lines.push(line);
+  const t = document.createElementNS("http://www.w3.org/2000/svg", "text");
+  t.setAttribute("class", "caption");
+  lines.forEach((l, i) => {
+    const span = document.createElementNS("http://www.w3.org/2000/svg", "tspan");
+    span.setAttribute("x", "20");
+    span.setAttribute("y", String(top + 14 + i * 15));
+    span.textContent = l;
+    t.appendChild(span);
+  });
+  svg.appendChild(t);
+  return lines.length * 15 + 12;
 }
 
 function save(blob, name) {
@@ -68,14 +100,14 @@ function save(blob, name) {
   setTimeout(() => URL.revokeObjectURL(url), 10000);
 }
 
-export function downloadSvg(render, name, title) {
-  const { text } = svgMarkup(render, title);
+export function downloadSvg(render, name, title, caption) {
+  const { text } = svgMarkup(render, title, caption);
   save(new Blob([text], { type: "image/svg+xml" }), name);
 }
 
 // Renders the SVG at twice its size so the PNG stays sharp on slides.
-export async function downloadPng(render, name, title) {
-  const { text, width, height } = svgMarkup(render, title);
+export async function downloadPng(render, name, title, caption) {
+  const { text, width, height } = svgMarkup(render, title, caption);
   const url = URL.createObjectURL(new Blob([text], { type: "image/svg+xml" }));
   try {
     const img = new Image();

@@ -1,7 +1,7 @@
 // The flow map: one marker per point in the (ν or t*) × k* plane, regime boundaries as lines.
 // d3 comes from vendor/d3.min.js (a classic script: d3's npm package ships no single-file ES
 // module), so it is read from the global here.
-import { markerStyle, qualityText, regimeLabel, runQuality } from "./regimes.js";
+import { markerStyle, qualityText, regimeInfo, regimeLabel, runQuality } from "./regimes.js";
 import { num, plusMinus, sci } from "./format.js";
 import { plotFrame } from "./dom.js";
 
@@ -15,7 +15,7 @@ const M = { top: 20, right: 24, bottom: 58, left: 84 };
 // Axis titles with the scalings (docs/RUNS.md, "What a run does": units); the general forms for a law with n ≠ 1.
 export function axisTitles(mode, exponent = 1) {
   const linear = Math.abs(exponent - 1) < 1e-12;
-  const kstar = linear ? "stiffness k* = k/(ρd³γ²)" : "stiffness k* = kₙ/(ρd⁴⁻ⁿγ²)";
+  const kstar = linear ? "stiffness k* = k/(ρd³γ̇²)" : "stiffness k* = kₙ/(ρd⁴⁻ⁿγ̇²)";
   if (mode === "stress")
     return { x: linear ? "applied stress t* = τ₀d/k" : "applied stress t* = τ₀d²⁻ⁿ/kₙ", y: kstar };
   return { x: "solid fraction ν", y: kstar };
@@ -153,12 +153,27 @@ export function regimeCells(model) {
     }
     return [Math.max(...ranges.map((r) => r[0])), Math.min(...ranges.map((r) => r[1]))];
   };
+  // a midpoint along ν next to the midpoints of the same ν at the neighbouring k* columns: its
+  // cell reaches to the crossing or half-way to them (the tighter grid neighbours would leave a
+  // hole between two such midpoints where the grid cells beside them were refined along k*)
+  const acrossColumn = (p) => {
+    const [lo, hi] = across(p, false);
+    const line = done.filter((q) => q.refined && q.along === "axis" && same(q.value, p.value));
+    const crossings = rowCross.filter(([v]) => same(v, p.value)).map(([, k]) => k);
+    const side = (dir) => {
+      const g = neighbour(ks, p.kstar, dir);
+      if (g === undefined || !line.some((q) => same(q.kstar, g))) return dir < 0 ? lo : hi;
+      const [a, b] = p.kstar < g ? [p.kstar, g] : [g, p.kstar];
+      return crossings.find((c) => c > a && c < b) ?? midK(p.kstar, g);
+    };
+    return [side(-1), side(1)];
+  };
   const cells = [];
   for (const p of done) {
     let x, k;
     if (!p.refined) ({ x, k } = cellOf.get(p));
     else if (p.along === "kstar") [x, k] = [across(p, true), along(p, true)];
-    else [x, k] = [along(p, false), across(p, false)];
+    else [x, k] = [along(p, false), acrossColumn(p)];
     const st = markerStyle(p);
     cells.push({
       key: p.key, regime: p.regime, colour: st.colour, opacity: st.state === "uncertain" ? 0.08 : 0.2,
@@ -166,6 +181,27 @@ export function regimeCells(model) {
     });
   }
   return cells;
+}
+
+// Where each regime's name goes: [{regime, text, x, y}] in pixels, one per regime with a cell
+// wide and tall enough for it (about 6.5 px a character at 12 px), at its largest such cell's
+// top-left corner.
+export function regionLabels(cells, x, y) {
+  const best = new Map();
+  for (const c of cells) {
+    const info = regimeInfo(c.regime);
+    if (!info) continue;  // uncertain cells carry no name
+    // the part of the cell inside the plot (outer cells reach past it and are clipped)
+    const [px0, px1] = d3.extent(x.range()), [py0, py1] = d3.extent(y.range());
+    const left = Math.max(px0, Math.min(x(c.x0), x(c.x1))), right = Math.min(px1, Math.max(x(c.x0), x(c.x1)));
+    const top = Math.max(py0, Math.min(y(c.k0), y(c.k1))), bottom = Math.min(py1, Math.max(y(c.k0), y(c.k1)));
+    const w = right - left, h = bottom - top;
+    if (w < info.label.length * 6.5 + 10 || h < 60) continue;
+    const area = w * h;
+    if (!best.has(c.regime) || best.get(c.regime).area < area)
+      best.set(c.regime, { regime: c.regime, text: info.label, x: left + 5, y: top + 15, area });
+  }
+  return [...best.values()];
 }
 
 // The grid value next to v (side -1 below, +1 above; sorted values), undefined past the end.
@@ -214,7 +250,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "quality", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "quality", "markers", "region-labels"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -223,8 +259,10 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   frame.select(".axis-title-x").attr("x", pw / 2).attr("y", ph + 46).attr("text-anchor", "middle").text(titles.x);
   frame.select(".axis-title-y").attr("transform", `translate(${-64},${ph / 2}) rotate(-90)`)
     .attr("text-anchor", "middle").text(titles.y);
-  frame.select(".empty-note").attr("x", pw / 2).attr("y", ph / 2).attr("text-anchor", "middle")
-    .text(model.points.length ? "" : "No map yet: request one with the form.");
+  // two short lines, so that the note stays clear of the axes on a narrow screen
+  frame.select(".empty-note").attr("text-anchor", "middle").selectAll("tspan")
+    .data(model.points.length ? [] : ["No map yet:", "request one with the form."]).join("tspan")
+    .attr("x", pw / 2).attr("y", (t, i) => ph / 2 - 8 + i * 18).text((t) => t);
 
   // lines with under 80 px inside the plot (a corner cut) would only carry an unreadable label
   // shaded regimes under everything else, clipped to the plot
@@ -239,6 +277,16 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
     .attr("x", (c) => Math.min(x(c.x0), x(c.x1))).attr("width", (c) => Math.abs(x(c.x1) - x(c.x0)))
     .attr("y", (c) => Math.min(y(c.k0), y(c.k1))).attr("height", (c) => Math.abs(y(c.k1) - y(c.k0)))
     .attr("fill", (c) => c.colour).attr("fill-opacity", (c) => c.opacity);
+
+  // each regime's name in the plot, as on Campbell's maps: in the top-left corner of its largest
+  // shaded cell that holds the text (away from the marker at the cell's centre); none where no
+  // cell is wide enough (the legend still names it)
+  const labels = regionLabels(regimeCells(model), x, y);
+  frame.select("g.region-labels").selectAll("text.region-label").data(labels, (l) => l.regime).join("text")
+    .attr("class", "region-label")
+    .attr("data-regime", (l) => l.regime)
+    .attr("x", (l) => l.x).attr("y", (l) => l.y)
+    .text((l) => l.text);
 
   const iLines = (stress ? constantInertialLines(x.domain(), y.domain()) : [])
     .filter((l) => Math.hypot(x(l.to[0]) - x(l.from[0]), y(l.to[1]) - y(l.from[1])) >= 80);

@@ -32,7 +32,7 @@ function fieldFor(apiField, kind) {
   return null;
 }
 
-export function setupForm(form, { onMap, onPoint }) {
+export function setupForm(form, { onMap, onPoint, shownMap }) {
   const $ = (name) => form.querySelector(`[name="${name}"]`);
   const kind = () => form.querySelector('[name="kind"]:checked').value;
   const mode = () => $("mode").value;
@@ -128,6 +128,33 @@ export function setupForm(form, { onMap, onPoint }) {
   form.addEventListener("input", estimate);
   form.addEventListener("change", estimate);
   estimate();
+
+  // the map on display, into the form: its rows, k* range and run settings as the server applied
+  // them, to repeat it or change one thing
+  form.querySelector("#fill-from-map").addEventListener("click", () => {
+    const m = shownMap?.();
+    const note = form.querySelector("#form-status");
+    if (!m) {
+      note.textContent = "No map on display to take settings from.";
+      return;
+    }
+    const st = m.settings ?? {};
+    form.querySelector('[name="kind"][value="map"]').checked = true;
+    $("mode").value = m.mode;
+    $("values").value = m.rows.join(", ");
+    $("kmin").value = String(m.kstar[0]);
+    $("kmax").value = String(m.kstar[m.kstar.length - 1]);
+    $("kcount").value = String(m.kstar.length);
+    for (const f of ["mu", "eps", "particles", "max_strain", "target_se", "seed", "replicas"])
+      if (st[f] !== undefined) $(f).value = String(st[f]);
+    for (const f of ["growth_strain", "min_blocks"]) $(f).value = m.request?.[f] !== undefined ? String(m.request[f]) : "";
+    $("law").value = st.law ?? "linear";
+    if (st.law === "power") $("exponent").value = String(st.exponent);
+    $("refine").value = String(st.refine_levels ?? 0);
+    sync();
+    estimate();
+    note.textContent = `The form holds map ${m.id}'s settings.`;
+  });
 
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();

@@ -26,3 +26,16 @@ export function plusMinus(v, se, digits = 3) {
   if (v === null || v === undefined || !Number.isFinite(v)) return "—";
   return `${num(v, digits)} ± ${se === null || se === undefined ? "—" : num(se, 2)}`;
 }
+
+// The server's plain-ASCII words (classifier reasons, calibration reasons and summaries) in the
+// page's notation: ±, τ, ν, χ², R², Δ, ln F; the numbers are left as they are.
+const NOTATION = [
+  [/ \+- /g, " ± "], [/\btau_(xx|yy|zz|xy)\b/g, "τ_$1"], [/\bd nu\//g, "dν/"], [/\bnu\b/g, "ν"],
+  [/\bchi2\b/g, "χ²"], [/\bR\^2\b/g, "R²"], [/\bdelta (Q?AICc)\b/g, "Δ$1"], [/\bmu\b/g, "μ"],
+  [/\bln_contact_force\b/g, "ln F (mean contact force)"], [/\bln_shear_rate\b/g, "ln γ̇"],
+  [/\bln_stress\b/g, "ln τ"], [/\bln_inertial_number\b/g, "ln I"], [/\bgamma_dot\b/g, "γ̇"],
+];
+export function prettyText(text) {
+  if (typeof text !== "string") return text;
+  return NOTATION.reduce((t, [re, to]) => t.replace(re, to), text);
+}

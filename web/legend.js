@@ -56,10 +56,10 @@ export function renderLegend(ul) {
   });
 }
 
-// Appends the legend below the plot of an exported SVG (rows of three): the entries for what the
+// Appends the legend below the plot of an exported SVG (rows of two): the entries for what the
 // picture shows (a finished map's has no queued or running entry); returns its height.
 export function appendSvgLegend(svgNode, top, width) {
-  const cols = 3, rowH = 22, colW = (width - 40) / cols;
+  const cols = 2, rowH = 22, colW = (width - 40) / cols;
   const shown = ENTRIES.filter((e) => svgNode.querySelector(e.shows));
   const g = d3.select(svgNode).append("g").attr("class", "legend").attr("transform", `translate(20,${top})`);
   shown.forEach((e, i) => {

@@ -1,5 +1,5 @@
 // The rheology of a stress-mode map (GET /api/v1/maps/{id}/rheology): μ = τ_xy/τ_yy and the
-// solid fraction φ against the inertial number I (log), one series per t* row, each level with
+// solid fraction ν (the φ of the μ(I) literature; ν on the whole page) against the inertial number I (log), one series per t* row, each level with
 // its ±1 s.e. error bar (the scatter between replicas) and the fitted law: Jop et al.'s μ(I) when
 // that fit is ok, else the linear one; φ = φ_c − b I^β when ok, else β = 1. The captions give the
 // law, its parameters ± s.e. and χ²/dof, or why a fit was not made.
@@ -8,8 +8,9 @@ import { el, plotFrame } from "./dom.js";
 
 const d3 = globalThis.d3;
 
-// one colour per t* row (Okabe–Ito); a one-row map (a rheology sweep) uses the first
-const ROW_COLOURS = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000"];
+// one colour per t* row (Okabe–Ito's reddish purple and sky blue, black, greys); a one-row map (a rheology sweep) uses the first
+// (not the four regime colours of the map: a row is not a regime)
+const ROW_COLOURS = ["#000000", "#CC79A7", "#56B4E9", "#7a7a7a", "#8c5a00", "#3d2b8f"];
 const M = { top: 12, right: 16, bottom: 44, left: 62 };
 
 // The laws as the page writes them, by the API's fit key (fits.{key}.law says the same in ASCII).
@@ -17,10 +18,10 @@ const LAWS = {
   mu: { text: "μ = μ_s + (μ₂ − μ_s)/(1 + I₀/I)", name: "Jop et al. 2006",
     f: (p) => (I) => p.mu_s + (p.mu_2 - p.mu_s) / (1 + p.I_0 / I) },
   mu_linear: { text: "μ = μ_s + a I", name: "linear", f: (p) => (I) => p.mu_s + p.a * I },
-  phi: { text: "φ = φ_c − b I^β", name: "β free", f: (p) => (I) => p.phi_c - p.b * I ** p.beta },
-  phi_linear: { text: "φ = φ_c − b I", name: "linear (β = 1)", f: (p) => (I) => p.phi_c - p.b * I },
+  phi: { text: "ν = ν_c − b I^β", name: "β free", f: (p) => (I) => p.phi_c - p.b * I ** p.beta },
+  phi_linear: { text: "ν = ν_c − b I", name: "linear (β = 1)", f: (p) => (I) => p.phi_c - p.b * I },
 };
-const PARAM_NAMES = { mu_s: "μ_s", mu_2: "μ₂", I_0: "I₀", a: "a", phi_c: "φ_c", b: "b", beta: "β" };
+const PARAM_NAMES = { mu_s: "μ_s", mu_2: "μ₂", I_0: "I₀", a: "a", phi_c: "ν_c", b: "b", beta: "β" };
 
 const minus = (s) => s.replace(/-/g, "−");
 
@@ -135,8 +136,16 @@ function drawPlot(svg, series, { yTitle, xValues, emptyRange }) {
   frame.select(".empty-note").attr("x", pw / 2).attr("y", ph / 2).attr("text-anchor", "middle")
     .text(pts.length ? "" : "No level has data yet.");
 
-  // the fitted curves, sampled evenly in log I across the plot, clipped to it
-  const grid = d3.range(121).map((i) => x.invert((pw * i) / 120));
+  // the fitted curves and bands over the series' own data (a fifth of a decade beyond it at
+  // most), not past it: a law is evidence only where it was fitted
+  const within = (sr) => {
+    const xs = sr.points.map((p) => p.x).filter((v) => finite(v) && v > 0);
+    return xs.length ? [d3.min(xs) / 10 ** 0.2, d3.max(xs) * 10 ** 0.2] : [0, 0];
+  };
+  const gridOf = (sr) => {
+    const [a, b] = within(sr);
+    return d3.range(121).map((i) => a * (b / a) ** (i / 120));
+  };
   const line = d3.line().defined((d) => finite(d[1])).x((d) => x(d[0])).y((d) => y(d[1]));
   const area = d3.area().x((b) => x(b[0])).y0((b) => y(b[1] - b[2])).y1((b) => y(b[1] + b[2]));
   frame.select("g.fits").selectAll("path.rheology-band").data(series.filter((s) => s.band.length > 1), (s) => s.row.tstar)
@@ -144,13 +153,16 @@ function drawPlot(svg, series, { yTitle, xValues, emptyRange }) {
     .attr("data-law", (s) => s.key)
     .attr("data-points", (s) => s.band.length)
     .attr("fill", (s) => s.colour)
-    .attr("d", (s) => area(s.band));
+    .attr("d", (s) => {
+      const [a, b] = within(s);
+      return area(s.band.filter((q) => q[0] >= a && q[0] <= b));
+    });
   frame.select("g.fits").attr("clip-path", `url(#${svg.id}-clip)`)
     .selectAll("path.rheology-fit").data(series.filter((s) => s.fn), (s) => s.row.tstar).join("path")
     .attr("class", "rheology-fit")
     .attr("data-law", (s) => s.key)
     .attr("stroke", (s) => s.colour)
-    .attr("d", (s) => line(grid.map((I) => [I, s.fn(I)])));
+    .attr("d", (s) => line(gridOf(s).map((I) => [I, s.fn(I)])));
 
   // error bars (±1 s.e., with caps) and points, one group per level with data
   const groups = frame.select("g.points").selectAll("g.rheology-level")
@@ -256,7 +268,7 @@ export function renderRheology(panel, view, error = null) {
 
   const plots = [
     { id: "rheology-mu", quantity: "mu", yTitle: "μ = τ_xy/τ_yy", emptyRange: [0, 0.8] },
-    { id: "rheology-phi", quantity: "phi", yTitle: "φ (solid fraction)", emptyRange: [0.5, 0.65] },
+    { id: "rheology-phi", quantity: "phi", yTitle: "solid fraction ν", emptyRange: [0.5, 0.65] },
   ];
   const xValues = rows.flatMap(nominalI);
   for (const p of plots) {

@@ -18,12 +18,12 @@ const M = { top: 12, right: 58, bottom: 44, left: 66 };
 // The plots of a volume-mode map: id, y title, the value of a point (from its evidence), log y,
 // guide slopes.
 export const SCALING_PLOTS = [
-  { id: "scaling-elastic-yy", title: "τ_yy d/k", get: (e) => e.stress_elastic_scaled?.yy, log: true, guides: [0, -0.5, -1] },
-  { id: "scaling-elastic-xy", title: "τ_xy d/k", get: (e) => e.stress_elastic_scaled?.xy, log: true, guides: [0, -0.5, -1] },
-  { id: "scaling-inertial-yy", title: "τ_yy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.yy, log: true, guides: [1, 0.5, 0] },
-  { id: "scaling-inertial-xy", title: "τ_xy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.xy, log: true, guides: [1, 0.5, 0] },
+  { id: "scaling-elastic-yy", title: "τ_yy d/k", get: (e) => e.stress_elastic_scaled?.yy, se: (e) => e.stress_elastic_scaled?.yy_se, log: true, guides: [0, -0.5, -1] },
+  { id: "scaling-elastic-xy", title: "τ_xy d/k", get: (e) => e.stress_elastic_scaled?.xy, se: (e) => e.stress_elastic_scaled?.xy_se, log: true, guides: [0, -0.5, -1] },
+  { id: "scaling-inertial-yy", title: "τ_yy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.yy, se: (e) => e.stress_inertial_scaled?.yy_se, log: true, guides: [1, 0.5, 0] },
+  { id: "scaling-inertial-xy", title: "τ_xy/(ρd²γ̇²)", get: (e) => e.stress_inertial_scaled?.xy, se: (e) => e.stress_inertial_scaled?.xy_se, log: true, guides: [1, 0.5, 0] },
   { id: "scaling-contact-time", title: "t_c/T_bc", get: (e) => e.contact_time_ratio, log: true, guides: [] },
-  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, log: false, guides: [], min: 0 },
+  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, se: (e) => e.coordination_se, log: false, guides: [], min: 0 },
 ];
 
 // A stress-mode map imposes τ_yy d/k = t*, so the elastic scaling is flat by construction and
@@ -32,23 +32,23 @@ export const SCALING_PLOTS = [
 // forgets the shear rate), changing with k* where it is rate dependent. Then the inertial
 // number I (I = (t* k*)^(−1/2) for rigid flow: slope −½), t_c/T_bc and Z.
 export const STRESS_SCALING_PLOTS = [
-  { id: "scaling-nu", title: "solid fraction ν", get: (e) => e.nu, log: false, guides: [] },
-  { id: "scaling-stress-ratio", title: "τ_xy/τ_yy", get: (e) => e.stress_ratio, log: false, guides: [] },
+  { id: "scaling-nu", title: "solid fraction ν", get: (e) => e.nu, se: (e) => e.nu_se, log: false, guides: [] },
+  { id: "scaling-stress-ratio", title: "τ_xy/τ_yy", get: (e) => e.stress_ratio, se: (e) => e.stress_ratio_se, log: false, guides: [] },
   { id: "scaling-inertial-number", title: "inertial number I", get: (e) => e.inertial_number, log: true, guides: [-0.5] },
   { id: "scaling-contact-time", title: "t_c/T_bc", get: (e) => e.contact_time_ratio, log: true, guides: [] },
-  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, log: false, guides: [], min: 0 },
+  { id: "scaling-coordination", title: "coordination Z", get: (e) => e.coordination, se: (e) => e.coordination_se, log: false, guides: [], min: 0 },
 ];
 
 const SLOPE_TEXT = { 0: "0", "-0.5": "−½", "-1": "−1", 1: "1", 0.5: "½" };
 
 // The curves of one plot: per map row, its finished points with a finite positive value, by k*.
 // points: [{key, row, value, kstar, status, regime, candidates, evidence}] (app.js model()).
-export function scalingCurves(points, rows, get, log) {
+export function scalingCurves(points, rows, get, log, seOf = () => undefined) {
   return rows.map((rowValue) => ({
     rowValue,
     points: points
       .filter((p) => p.value === rowValue && p.status === "done" && p.evidence)
-      .map((p) => ({ p, y: get(p.evidence) }))
+      .map((p) => ({ p, y: get(p.evidence), se: seOf(p.evidence) }))
       .filter(({ y }) => finite(y) && (!log || y > 0))
       .sort((a, b) => a.p.kstar - b.p.kstar),
   }));
@@ -76,12 +76,14 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   const pts = curves.flatMap((c) => c.points.map((q) => ({ ...q, c })));
   const ks = pts.map((q) => q.p.kstar);
   const x = d3.scaleLog(ks.length ? [d3.min(ks) / 1.5, d3.max(ks) * 1.5] : [1e2, 1e6], [0, pw]);
+  // ±1 s.e. of each point (its runs' batch-means errors), where the evidence has one
+  const bar = (q) => (finite(q.se) && q.se > 0 ? [plot.log ? Math.max(q.y - q.se, q.y / 10) : q.y - q.se, q.y + q.se] : null);
   let y;
   if (plot.log) {
-    const ys = pts.map((q) => q.y);
+    const ys = pts.flatMap((q) => bar(q) ?? [q.y]);
     y = d3.scaleLog(ys.length ? [d3.min(ys) / 1.6, d3.max(ys) * 1.6] : [1e-4, 1], [ph, 0]);
   } else {
-    const ys = pts.map((q) => q.y);
+    const ys = pts.flatMap((q) => bar(q) ?? [q.y]);
     const [a, b] = ys.length ? d3.extent(ys) : [0, 10];
     const pad = Math.max((b - a) * 0.12, Math.abs(b) * 0.01, 1e-3);
     // a quantity that cannot be negative (Z) never gets a negative axis
@@ -89,7 +91,7 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   }
   root.selectAll("defs").data([0]).join((e) => e.append("defs").call((d) => d.append("clipPath").append("rect")));
   root.select("defs clipPath").attr("id", `${svg.id}-clip`).select("rect").attr("width", pw).attr("height", ph);
-  const frame = plotFrame(root, ["guides", "curves", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["guides", "curves", "errorbars", "markers"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(logAxis(d3.axisBottom, x));
   frame.select(".axis-y").call(plot.log ? logAxis(d3.axisLeft, y) : d3.axisLeft(y).ticks(5));
@@ -135,6 +137,13 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
     .attr("y", (c) => (c.points.length ? y(c.points[c.points.length - 1].y) + 4 : 0))
     .text((c) => (c.points.length ? rowLabel(c.rowValue) : ""));
 
+  frame.select("g.errorbars").selectAll("path.scaling-errorbar").data(pts.filter((q) => bar(q)), (q) => q.p.key)
+    .join("path").attr("class", "scaling-errorbar")
+    .attr("data-key", (q) => q.p.key)
+    .attr("d", (q) => {
+      const [lo, hi] = bar(q), cx = x(q.p.kstar);
+      return `M${cx},${y(lo)}V${y(hi)}M${cx - 3},${y(lo)}H${cx + 3}M${cx - 3},${y(hi)}H${cx + 3}`;
+    });
   frame.select("g.markers").selectAll("path.scaling-marker").data(pts, (q) => q.p.key)
     .join((e) => e.append("path").attr("class", "scaling-marker")
       .on("mouseenter", (ev, q) => onHover(q.p))
@@ -151,7 +160,8 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
         .attr("fill", st.hollow ? "#ffffff" : st.colour)
         .attr("stroke", st.hollow ? st.colour : "#1a1a1a")
         .attr("stroke-width", st.hollow ? 2 : 0.8)
-        .select("title").text(`${rowLabel(q.c.rowValue)}, k* = ${sci(q.p.kstar, 3)}: ${plot.title} = ${num(q.y, 3)}; ` +
+        .select("title").text(`${rowLabel(q.c.rowValue)}, k* = ${sci(q.p.kstar, 3)}: ${plot.title} = ${num(q.y, 3)}` +
+          `${finite(q.se) ? ` ± ${num(q.se, 2)}` : ""}; ` +
           `${q.p.regime === "uncertain" ? `uncertain (${(q.p.candidates ?? []).map(regimeLabel).join(" or ")})` : regimeLabel(q.p.regime)}`);
     });
 }
@@ -186,7 +196,7 @@ export function renderScaling(panel, model, { onHover, highlighted } = {}) {
       box.append(fig);
     }
     box.append(svg.parentElement);
-    const curves = scalingCurves(mapPoints, rows, plot.get, plot.log);
+    const curves = scalingCurves(mapPoints, rows, plot.get, plot.log, plot.se);
     drawOne(svg, plot, curves, { rowLabel, onHover: onHover ?? (() => {}), highlighted });
     svg.setAttribute("aria-label", `${plot.title} against k*, one curve per ${stress ? "t*" : "ν"}`);
   }

@@ -15,6 +15,8 @@ import os from "node:os";
 import path from "node:path";
 import { chromium } from "playwright-core";
 
+const { prettyText } = await import(new URL(`file://${path.resolve(process.argv[process.argv.indexOf("--web") + 1], "format.js")}`).href);
+
 const arg = (name, fallback) => {
   const i = process.argv.indexOf(`--${name}`);
   return i > 0 ? process.argv[i + 1] : fallback;
@@ -133,6 +135,19 @@ function assertNoOverlap(boxes, what) {
   }
 }
 
+// No box of `a` overlaps a box of `b`.
+function assertApart(a, b, what) {
+  for (const p of a) for (const q of b) {
+    const ox = Math.min(p.x1, q.x1) - Math.max(p.x0, q.x0), oy = Math.min(p.y1, q.y1) - Math.max(p.y0, q.y0);
+    assert.ok(ox <= 1 || oy <= 1, `${what}: "${p.text}" and "${q.text}" overlap`);
+  }
+}
+
+// The elements that reach past the viewport's right edge (what makes a page scroll sideways).
+const tooWide = () => page.evaluate(() => [...document.querySelectorAll("body *")]
+  .filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1 && !e.closest(".table-scroll, .table-wrap"))
+  .slice(0, 8).map((e) => `${e.tagName.toLowerCase()}#${e.id}.${e.getAttribute("class") ?? ""} (${Math.round(e.getBoundingClientRect().right)} px)`).join(", "));
+
 async function fill(fields) {
   for (const [name, value] of Object.entries(fields)) await page.fill(`[name="${name}"]`, value);
 }
@@ -246,13 +261,29 @@ try {
   const polylines = map.boundary_lines.reduce((n, b) => n + b.polylines.length, 0);
   assert.equal(await page.locator("#flowmap path.boundary").count(), polylines, "one line per boundary polyline");
   assert.equal(await page.textContent(".axis-title-x"), "solid fraction ν");
-  assert.equal(await page.textContent(".axis-title-y"), "stiffness k* = k/(ρd³γ²)");
+  assert.equal(await page.textContent(".axis-title-y"), "stiffness k* = k/(ρd³γ̇²)");
   const item = page.locator('#maps li[data-id="1"][data-status="done"]');
   await item.waitFor({ timeout: 5000 });
   // 6 grid runs, each at the default 2 replicas (independent packings)
   assert.equal(await item.locator("progress").evaluate((p) => [p.value, p.max].join("/")), "12/12");
   assert.equal(await page.locator("#rheology").isHidden(), true, "no rheology panel for a volume-mode map");
   await shot("map-done-1280.png");
+  // regions are named in the plot, and no name covers another or a marker (bounding boxes)
+  const boxesOf = (sel) => page.locator(sel).evaluateAll((es) => es.map((e) => {
+    const r = e.getBoundingClientRect();
+    return { text: e.textContent || e.dataset.key, x0: r.left, x1: r.right, y0: r.top, y1: r.bottom };
+  }));
+  const regionNames = await boxesOf("#flowmap text.region-label");
+  const shownRegimes = new Set(map.points.filter((p) => p.regime && p.regime !== "uncertain").map((p) => p.regime));
+  const named = await page.locator("#flowmap text.region-label").evaluateAll((ts) => ts.map((t) => t.dataset.regime));
+  assert.ok(named.length >= 1, "at least one region named in the plot");
+  for (const r of named) assert.ok(shownRegimes.has(r), `a named region is one of the map's regimes: ${r}`);
+  assertNoOverlap(regionNames, "region names");
+  const [plotBox] = await boxesOf("#flowmap .plot-bg");
+  for (const n of regionNames)
+    assert.ok(n.x0 >= plotBox.x0 && n.x1 <= plotBox.x1 && n.y0 >= plotBox.y0 && n.y1 <= plotBox.y1, `"${n.text}" inside the plot`);
+  assertApart(regionNames, (await boxesOf("#flowmap path.marker")).concat(await boxesOf("#flowmap circle.strain-limited")),
+    "region names and markers");
 
   // ---- run quality: a point whose runs stopped at the strain limit (strain 4 is short of the
   // 3 % s.e. target at N = 100) is flagged on its marker, in its tooltip, detail and CSV ----
@@ -319,6 +350,9 @@ try {
     assert.match(curves[0].label, /^ν = /);
     assert.equal(await page.locator(`#${id} path.scaling-marker`).count(), rowsOf(get).reduce((a, b) => a + b, 0));
   }
+  // ±1 s.e. error bars where the evidence has an s.e.
+  assert.equal(await page.locator("#scaling-elastic-yy path.scaling-errorbar").count(),
+    map.points.filter((p) => p.status === "done" && p.evidence.stress_elastic_scaled?.yy_se > 0).length, "an error bar per point");
   assert.deepEqual(await page.locator("#scaling-elastic-yy g.scaling-guide").evaluateAll((gs) => gs.map((g) => g.dataset.slope)),
     ["0", "-0.5", "-1"], "elastic scaling guides: slopes 0, −½, −1");
   assert.deepEqual(await page.locator("#scaling-inertial-yy g.scaling-guide").evaluateAll((gs) => gs.map((g) => g.dataset.slope)),
@@ -432,10 +466,30 @@ try {
   const legendText = [...svg.matchAll(/class="legend-text"[^>]*>([^<]*)</g)].map((m) => m[1]);
   for (const word of ["queued", "running", "failed"]) assert.ok(!legendText.includes(word), `legend lists ${word}: ${legendText}`);
   assert.ok(legendText.includes("regime boundary") === /class="boundary"/.test(svg), `legend: ${legendText}`);
+  // a caption a journal figure needs: the run settings, the rule, the engine's version
+  const health = await apiGet("/api/v1/health");
+  const caption = [...svg.matchAll(/<tspan[^>]*>([^<]*)<\/tspan>/g)].map((m) => m[1]).join(" ");
+  for (const part of ["linear contacts, μ = 0.5, ε = 0.7", "N = 100 particles, max strain 4", "2 replicas (seeds) per run",
+    "refinement 0 levels", `regimemap engine ${health.engine_version}.`])
+    assert.ok(caption.includes(part), `the caption says "${part}": ${caption}`);
+  // the map as JSON: the API's own view
+  const json = JSON.parse(fs.readFileSync(await download("#dl-json"), "utf8"));
+  assert.equal(json.id, 1);
+  assert.deepEqual(json.points.map((p) => p.regime), map.points.map((p) => p.regime));
+  assert.equal(json.settings.particles, 100);
   const png = fs.readFileSync(await download("#dl-png"));
   assert.equal(png.subarray(0, 8).toString("latin1"), "\x89PNG\r\n\x1a\n");
   assert.ok(png.length > 10000, `PNG of ${png.length} bytes`);
   log(`downloads: CSV ${csv.length - 1} rows, SVG ${svg.length} B, PNG ${png.length} B`);
+
+  // ---- the form takes the settings of the map on display ----
+  await fill({ values: "0.1", particles: "999" });
+  await page.click("#fill-from-map");
+  assert.equal(await page.inputValue('[name="values"]'), "0.5, 0.6");
+  assert.equal(await page.inputValue('[name="particles"]'), "100");
+  assert.equal(await page.inputValue('[name="max_strain"]'), "4");
+  assert.equal(await page.inputValue('[name="replicas"]'), "2");
+  assert.match(await page.textContent("#form-status"), /map 1's settings/);
 
   // ---- a point through the form; it shares two runs with the map ----
   await page.check('[name="kind"][value="point"]');
@@ -705,7 +759,7 @@ try {
   for (const c of cal.report.candidates) {
     const why = await page.textContent(`#cal-report tr[data-candidate="${c.name}"] td.cal-decided-by`);
     assert.ok(c.decided_by, `report.json gives ${c.name} a reason`);
-    assert.equal(why, c.decided_by, `${c.name}: its reason`);
+    assert.equal(why, prettyText(c.decided_by), `${c.name}: its reason`);
   }
   assert.ok(!(await page.textContent("#cal-report")).includes("(fixed)"), "no parameter is called fixed");
   assert.match(await page.textContent("#cal-report .cal-budget"), new RegExp(`^Runs: ${cal.report.budget.total} of a budget of ${cal.report.run_budget} `));
@@ -755,7 +809,7 @@ try {
   await page.setViewportSize({ width: 390, height: 844 });
   await sleep(300);
   assert.ok(await page.evaluate(() => document.documentElement.scrollWidth <= window.innerWidth),
-    "no horizontal scrolling at 390 px");
+    `no horizontal scrolling at 390 px; too wide: ${await tooWide()}`);
   assert.ok((await page.locator("#flowmap").boundingBox()).width <= 390);
   await shot("narrow-390.png", { fullPage: true });
   await page.click(`#maps li[data-id="${rid}"] .open`);
