@@ -157,8 +157,9 @@ class Api {
                                           const std::map<std::string, std::string>& q);
   boost::asio::awaitable<Reply> get_map(Request& req, const std::string& id, const Query& q);
   boost::asio::awaitable<Reply> delete_map(Request& req, const std::string& id);
-  // calibration: the id whose process sent them (its prefix, Calibrations::record_runs)
-  boost::asio::awaitable<Reply> post_runs(Request& req, const std::string& calibration = "");
+  // calibration: the id whose process sent them (its prefix, Calibrations::record_runs); by
+  // value, as a coroutine parameter must be (a default argument's temporary dies at the call)
+  boost::asio::awaitable<Reply> post_runs(Request& req, std::string calibration = {});
   boost::asio::awaitable<Reply> get_run(Request& req, const std::string& key);
   boost::asio::awaitable<Reply> get_run_file(Request& req, const std::string& key,
                                              const std::string& kind);

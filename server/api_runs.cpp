@@ -34,7 +34,7 @@ using schema::Store;
 // A client's own runs (a calibration's): queued at their priority, joined or answered from the
 // cache like a point's runs; the answer gives each run's key and state, with the summary of the
 // ones already done. Polling GET /api/v1/runs/{key} follows the rest.
-boost::asio::awaitable<Reply> Api::post_runs(Request& req, const std::string& calibration) {
+boost::asio::awaitable<Reply> Api::post_runs(Request& req, std::string calibration) {
   // a calibration's process sends under its own prefix: refused once it is cancelled (or done),
   // so no run of a cancelled calibration is queued after its runs were cancelled
   if (!calibration.empty() && !(calibrations_ && calibrations_->accepting(calibration)))

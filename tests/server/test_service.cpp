@@ -2,6 +2,8 @@
 // file, real HTTP on loopback. Runs are tiny (100 particles, strain 2-3) so the suite stays
 // short; where a run must last long enough to be interrupted, the workers sleep in their
 // progress hook (REGIMEMAP_TEST_PROGRESS_DELAY_MS) instead of computing more.
+#include <signal.h>
+
 #include "calibrate/calibration.hpp"
 #include "service_fixture.hpp"
 
@@ -1191,6 +1193,86 @@ TEST(Service, ConnectionFloodDoesNotStarveHealth) {
   ASSERT_NE(at, std::string::npos);
   EXPECT_GT(std::stol(m.substr(at + 42)), 2000) << m.substr(at, 80);
   EXPECT_TRUE(s.running());
+}
+
+// Issue 36: a calibration is estimated before it starts (nothing started); DELETE ends its
+// process and the runs it sent to the queue, and refuses any run it sends later; one whose
+// process was killed says so in its status, not "failed" with nothing after it.
+TEST(Service, ACancelledCalibrationEndsItsProcessAndItsRunsAndAKilledOneSaysWhy) {
+  Server s("calcancel");
+  // runs that last long enough to be cancelled: the worker sleeps 200 ms per progress report
+  s.start({"--workers", "1"}, {"REGIMEMAP_TEST_PROGRESS_DELAY_MS=200"});
+  HttpClient c = s.client();
+  const json body = {{"data_csv", two_row_calibration_csv()},
+                     {"particles", 60},
+                     {"max_strain", 6},
+                     {"candidates", {"cohesion"}},
+                     {"run_budget", 12}};
+  const HttpResponse est = c.post("/api/v1/calibrations?estimate=1", body);
+  ASSERT_EQ(est.status, 200) << est.body;
+  EXPECT_EQ(est.json()["estimate"], true);
+  EXPECT_EQ(est.json()["budget"]["run_budget"], 12);
+  EXPECT_GT(est.json()["cost"]["dearest_row_cpu_hours"].get<double>(), 0);
+  EXPECT_EQ(c.get("/api/v1/calibrations/1").status, 404) << "an estimate starts nothing";
+  json bad = body;
+  bad["run_budget"] = "abc";
+  const HttpResponse b = c.post("/api/v1/calibrations?estimate=1", bad);
+  EXPECT_EQ(b.status, 400);
+  EXPECT_EQ(b.json().value("field", ""), "run_budget");
+  EXPECT_NE(b.json().value("detail", "").find("[1, 100000]"), std::string::npos) << b.body;
+
+  auto calibrate_child = [&]() -> pid_t {
+    for (pid_t p : s.workers())
+      if (read_text("/proc/" + std::to_string(p) + "/cmdline").find("calibrate") !=
+          std::string::npos)
+        return p;
+    return -1;
+  };
+  const HttpResponse r = c.post("/api/v1/calibrations", body);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const std::string id = r.json()["id"];
+  auto unfinished = [&] {
+    return sql_int(s.db(),
+                   "SELECT count(*) FROM runs WHERE priority = 5 AND status IN ('queued', "
+                   "'running')");
+  };
+  ASSERT_TRUE(eventually([&] { return unfinished() > 0; }, 60)) << "it queued no runs";
+  const pid_t child = calibrate_child();
+  ASSERT_GT(child, 0);
+  const HttpResponse del = c.request("DELETE", "/api/v1/calibrations/" + id);
+  ASSERT_EQ(del.status, 200) << del.body;
+  EXPECT_GT(del.json()["runs_sent"].get<int>(), 0);
+  EXPECT_GT(del.json()["runs_cancelled"].get<int>(), 0);
+  const json st = json::parse(c.get("/api/v1/calibrations/" + id).body);
+  EXPECT_EQ(st["status"], "cancelled");
+  EXPECT_NE(st.value("reason", "").find("cancelled"), std::string::npos) << st.dump();
+  EXPECT_EQ(calibrate_child(), -1) << "its process still runs";
+  // its runs leave the queue (the running one at its worker's next heartbeat)
+  EXPECT_TRUE(eventually([&] { return unfinished() == 0; }, 30)) << unfinished() << " left";
+  // a run it sends now is refused; a second DELETE says it was cancelled already
+  const HttpResponse late =
+      c.post("/api/v1/calibrations/" + id + "/api/v1/runs",
+             json{{"runs", json::array({json{{"nu", 0.6}, {"kstar", 1e4}, {"particles", 60}}})}});
+  EXPECT_EQ(late.status, 409) << late.body;
+  const HttpResponse again = c.request("DELETE", "/api/v1/calibrations/" + id);
+  EXPECT_EQ(again.status, 200);
+  EXPECT_EQ(again.json()["already"], true);
+
+  // a calibration whose process is killed: failed, and why
+  json other = body;
+  other["seed"] = 2;
+  const HttpResponse r2 = c.post("/api/v1/calibrations", other);
+  ASSERT_EQ(r2.status, 202) << r2.body;
+  const std::string id2 = r2.json()["id"];
+  pid_t child2 = -1;
+  ASSERT_TRUE(eventually([&] { return (child2 = calibrate_child()) > 0; }, 10));
+  kill(child2, SIGKILL);
+  const json failed = wait_status(c, "/api/v1/calibrations/" + id2, {"failed", "done"}, 30);
+  EXPECT_EQ(failed.value("status", ""), "failed") << failed.dump();
+  EXPECT_NE(failed.value("reason", "").find("killed by signal 9"), std::string::npos)
+      << failed.dump();
+  EXPECT_EQ(c.request("DELETE", "/api/v1/calibrations/" + id2).status, 409);
+  EXPECT_EQ(s.stop(), 0);
 }
 
 TEST(Service, CalibrationProcessesAreCappedAndReaped) {
