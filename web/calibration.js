@@ -166,7 +166,7 @@ export function drawResidual(svg, report) {
 // A parameter without a standard error was fitted but its s.e. could not be determined (e.g. at
 // a bound, or a flat direction of χ²): said so, not called fixed.
 const paramText = (ps) => Object.entries(ps ?? {})
-  .map(([n, p]) => `${n} = ${num(p.value, 4)}${finite(p.se) ? ` ± ${num(p.se, 2)}` : " (s.e. not determined)"}`).join(", ");
+  .map(([n, p]) => `${prettyText(n)} = ${num(p.value, 4)}${finite(p.se) ? ` ± ${num(p.se, 2)}` : " (s.e. not determined)"}`).join(", ");
 
 function candidatesTable(report) {
   const head = el("tr", {}, ...["candidate", "ΔAICc", "parameters", "rms log error (fit)", "held-out rms log error", "supported", "why (decided by)"]
@@ -358,6 +358,11 @@ export function setupCalibration(section) {
     }
   }
   form.addEventListener("change", refreshEstimate);
+  let typing = null;
+  form.addEventListener("input", () => {
+    clearTimeout(typing);
+    typing = setTimeout(refreshEstimate, 300);
+  });
 
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();

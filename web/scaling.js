@@ -118,7 +118,12 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   // the label where the line leaves the plot (or ends), kept inside the frame vertically
   const kEnd = k0 ? Math.min(x.invert(pw), k0 * 10) : 1;
   // the labels where the lines leave the plot (or end), pushed apart so that none overlaps
-  const labelY = spreadLabels(guides.map((s) => y(y0 * (kEnd / k0) ** s) + 4), 13, 8, ph - 2);
+  // the guides' labels and the curves' labels share the right margin: pushed apart together
+  const withPoints = curves.filter((c) => c.points.length);
+  const rowY = withPoints.map((c) => y(c.points[c.points.length - 1].y) + 4);
+  const allY = spreadLabels(guides.map((s) => y(y0 * (kEnd / k0) ** s) + 4).concat(rowY), 13, 8, ph - 2);
+  const labelY = allY.slice(0, guides.length);
+  const rowLabelY = new Map(withPoints.map((c, i) => [c.rowValue, allY[guides.length + i]]));
   g.select("text").attr("x", x(kEnd) + 3)
     .attr("y", (s, i) => labelY[i])
     .text((s) => `slope ${SLOPE_TEXT[s] ?? s}`);
@@ -134,7 +139,7 @@ function drawOne(svg, plot, curves, { rowLabel, onHover, highlighted }) {
   cg.select("path").attr("d", (c) => (c.points.length > 1 ? line(c.points) : null))
     .attr("data-points", (c) => c.points.length);
   cg.select("text").attr("x", (c) => (c.points.length ? x(c.points[c.points.length - 1].p.kstar) + 8 : 0))
-    .attr("y", (c) => (c.points.length ? y(c.points[c.points.length - 1].y) + 4 : 0))
+    .attr("y", (c) => rowLabelY.get(c.rowValue) ?? 0)
     .text((c) => (c.points.length ? rowLabel(c.rowValue) : ""));
 
   frame.select("g.errorbars").selectAll("path.scaling-errorbar").data(pts.filter((q) => bar(q)), (q) => q.p.key)

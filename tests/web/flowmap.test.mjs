@@ -170,6 +170,7 @@ try {
     const [fg, bg] = await page.$eval(sel, (b) => [getComputedStyle(b).color, getComputedStyle(b).backgroundColor]);
     const ratio = contrast(fg, bg);
     assert.ok(ratio >= 4.5, `${sel} hovered: ${fg} on ${bg} is ${ratio.toFixed(2)}:1`);
+    if (sel.startsWith("#request-form")) await page.locator("#request-form .actions").screenshot({ path: path.join(ART, "button-hover.png") });
   }
   await page.mouse.move(0, 0);
   log("page loaded");
@@ -300,10 +301,13 @@ try {
       `${key}: a ring when strain-limited`);
   }
   const lim = limitedPts[0], limKey = `m1-${lim.row}-${lim.col}`;
+  await page.evaluate(() => window.scrollTo(0, 0));
   await page.hover(`#flowmap path.marker[data-key="${limKey}"]`);
   await page.waitForSelector("#tooltip:not([hidden])");
   assert.match(await page.textContent("#tooltip"),
     new RegExp(`strain-limited: ${lim.evidence.strain_limited_runs} of \\d+ runs stopped at the strain limit`));
+  // the map with the tooltip up (a clip of the page: an element screenshot scrolls, which ends the hover)
+  await page.screenshot({ path: path.join(ART, "quality-map.png"), clip: await page.locator(".plot-wrap").boundingBox() });
   await page.mouse.move(5, 5);
   assert.match(await page.textContent("#legend"), /strain-limited/);
   log(`strain-limited points flagged: ${limitedPts.map((p) => `(${p.row}, ${p.col}) ${p.evidence.strain_limited_runs}`).join(", ")}`);
@@ -374,7 +378,7 @@ try {
   assert.equal(await page.locator(`#flowmap path.marker.linked[data-key="${someKey}"]`).count(), 0, "the old link is cleared");
   // the guide labels do not overlap one another (their bounding boxes)
   for (const id of ["scaling-elastic-yy", "scaling-elastic-xy", "scaling-inertial-yy", "scaling-inertial-xy"]) {
-    const boxes = await page.locator(`#${id} g.scaling-guide text`).evaluateAll((ts) => ts.map((t) => {
+    const boxes = await page.locator(`#${id} g.scaling-guide text, #${id} text.scaling-row-label`).evaluateAll((ts) => ts.map((t) => {
       const r = t.getBoundingClientRect();
       return { text: t.textContent, x0: r.left, x1: r.right, y0: r.top, y1: r.bottom };
     }));
@@ -429,6 +433,7 @@ try {
   assert.ok(Number(await win.getAttribute("width")) > 0, "the steady window is drawn");
   assert.ok(Number(await page.getAttribute("#detail path.ts-yy", "data-points")) > 100, "the stress series has its rows");
   await page.locator("#detail").scrollIntoViewIfNeeded();
+  await page.locator("#detail").screenshot({ path: path.join(ART, "quality-detail.png") });
   await shot("detail-1280.png", { fullPage: true });
   log(`detail of point ${target.id}: ${await dd("slope")}`);
 
@@ -736,7 +741,8 @@ try {
   await page.locator("#cal-run-budget").dispatchEvent("change");
   await page.waitForFunction(() => /^run_budget: /.test(document.querySelector("#cal-estimate").textContent), null, { timeout: 10000 });
   assert.match(await page.textContent("#cal-estimate"), /^run_budget: run_budget must be an integer in \[1, 100000\], got "abc"$/);
-  await page.fill("#cal-run-budget", "");
+  await page.fill("#cal-run-budget", "");  // typing is enough: the estimate follows the input
+  await page.waitForFunction(() => /^This starts/.test(document.querySelector("#cal-estimate").textContent), null, { timeout: 10000 });
   await page.click('#calibration-form button[type="submit"]');
   await page.waitForSelector("#calibrations li[data-status]", { timeout: 5000 });
   assert.equal(await page.locator("#cal-error").isHidden(), true, "the good CSV is accepted");
