@@ -30,6 +30,7 @@ std::string fmt(const char* f, double a) {
 // One measured value of a run on the fit's axes; dof: the degrees of freedom of sigma.
 struct Measured {
   double x = 0, y = 0, sigma = 0, dof = kInf;
+  bool strain_limited = false;  // its run stopped at the strain limit short of its s.e. target
 };
 
 // Degrees of freedom of a run's batch-means s.e.: its steady blocks - 1 (unknown: infinite).
@@ -184,7 +185,7 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
       }
       m.dof = block_dof(run);
       if (run.status == "strain_limit") {
-        m.sigma *= t.strain_limit_se_factor;
+        m.strain_limited = true;
         ++strain_limited;
       }
       ++runs_used;
@@ -255,20 +256,31 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
   }
   const double xm = swx / sw, sxx = 1 / (f.slope.se * f.slope.se);
   std::vector<std::pair<double, double>> parts;
+  // the slope's variance with the strain-limited runs' s.e. counted strain_limit_se_factor times
+  // (the same weights, so the same slope: only its error grows)
+  double var = 0, var_limited = 0;
+  const double f2 = t.strain_limit_se_factor * t.strain_limit_se_factor;
   for (std::size_t i = 0; i < x.size(); ++i)
     for (const Measured& m : *levels[i]) {
       const double c = (x[i] - xm) / (m.sigma * m.sigma) / sxx;
       parts.emplace_back(c * c * m.sigma * m.sigma, m.dof);
+      var += c * c * m.sigma * m.sigma;
+      var_limited += c * c * m.sigma * m.sigma * (m.strain_limited ? f2 : 1.0);
     }
   f.slope.dof = welch_dof(parts);
+  // the larger of the error scales: the replicas' scatter (Birge ratio) and the strain-limited
+  // runs' s.e. counted strain_limit_se_factor times (both say the batch-means s.e. is too small)
+  const double limited_ratio = var > 0 && var_limited > var ? std::sqrt(var_limited / var) : 1.0;
+  double scale = limited_ratio;
   if (between_dof > 0) {
     const double phi = chi2 / between_dof;
     f.scatter_ratio = std::sqrt(phi);
-    if (phi > 1) {
-      f.slope.se *= std::sqrt(phi);
+    if (phi > 1 && std::sqrt(phi) > limited_ratio) {
+      scale = std::sqrt(phi);
       f.slope.dof = between_dof;
     }
   }
+  f.slope.se *= scale;
   f.ok = true;
   f.method = x.size() == 3 ? "three_point" : have[0] ? "two_point_lower" : "two_point_upper";
   return f;

@@ -40,8 +40,10 @@
 // measured in ln units of a relative band (e.g. 10%), or of the replicas' s.e. of the mean of
 // ln x (Student-t, replicas - 1 dof) when that is wider. The confidence of a classification is
 // the smallest over the decisions it took. A run that stopped at its strain limit short of its
-// s.e. target enters every fit with its s.e. multiplied by Thresholds::strain_limit_se_factor,
-// so the same evidence from strain-limited runs is less confident than from converged ones.
+// s.e. target counts with its s.e. multiplied by Thresholds::strain_limit_se_factor in the error
+// of every fit it enters (not in its weights: the fitted value is unchanged), so the same evidence
+// from strain-limited runs is less confident than from converged ones. With replicas the larger of
+// that and the Birge ratio scales the s.e. (both say the batch-means errors are too small).
 #pragma once
 #include <cstdint>
 #include <limits>
@@ -90,9 +92,11 @@ struct Thresholds {
   double min_relative_se = 0.002;
   // A run that stopped at its strain limit (status "strain_limit") did not reach its s.e.
   // target: its batch-means s.e. rests on fewer blocks than asked for and may still hold a slow
-  // drift the transient detector did not remove, so its s.e. counts this many times in every fit
-  // it enters. Evidence that a converged run puts z s.e. from a threshold is then z / 2 s.e.
-  // away, and its confidence lower (a decision resting on it is uncertain sooner).
+  // drift the transient detector did not remove, so its s.e. counts this many times in the error
+  // of every fit it enters (the fit's weights, and so its value, stay those of the measured s.e.).
+  // Evidence that converged runs put z s.e. from a threshold is z / 2 s.e. away when all its
+  // runs are strain-limited, and its confidence lower (a decision resting on it is uncertain
+  // sooner).
   double strain_limit_se_factor = 2.0;
 };
 
