@@ -15,6 +15,7 @@ text { font: 12px "DejaVu Sans", Arial, sans-serif; fill: #1a1a1a; }
 .constant-inertial-label { font-size: 11px; fill: #4a4a4a; }
 .marker.selected { stroke: #000; stroke-width: 3; }
 .region-label { font-size: 12px; font-style: italic; fill: #1a1a1a; paint-order: stroke; stroke: #fff; stroke-width: 3px; }
+.boundary-label { font-size: 11px; font-weight: bold; fill: #1a1a1a; paint-order: stroke; stroke: #fff; stroke-width: 3px; }
 .strain-limited { fill: none; stroke: #1a1a1a; stroke-width: 1.4; stroke-dasharray: 1.5 2.2; }
 .empty-note { fill: #666; }
 .map-title { font-size: 14px; font-weight: bold; }

@@ -250,7 +250,7 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
   }
   const y = d3.scaleLog(kstars.length ? padLog(d3.extent(kstars), 1.8) : [1e2, 1e6], [ph, 0]);
 
-  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "quality", "markers", "region-labels"]).attr("transform", `translate(${M.left},${M.top})`);
+  const frame = plotFrame(root, ["regions", "inertial-lines", "boundaries", "brackets", "quality", "markers", "region-labels", "boundary-labels"]).attr("transform", `translate(${M.left},${M.top})`);
   frame.select(".plot-bg").attr("width", pw).attr("height", ph);
   const xa = stress ? logAxis(d3.axisBottom, x) : d3.axisBottom(x).ticks(6);
   frame.select(".axis-x").attr("transform", `translate(0,${ph})`).call(xa);
@@ -320,6 +320,24 @@ export function drawFlowMap(svg, model, { onHover, onSelect, selectedKey }, size
       d3.select(this).selectAll("title").data([0]).join("title")
         .text(`boundary: ${s.regimes.map(regimeLabel).join(" | ")}`);
     });
+
+  // each boundary polyline named by the regimes it parts (short names, as in the legend), beside
+  // the middle of its middle segment
+  const short = (id) => regimeInfo(id)?.short ?? id;
+  frame.select("g.boundary-labels").selectAll("text.boundary-label")
+    .data(segs.filter((sg) => sg.pl.length > 1).map((sg, i) => {
+      const pts = sg.pl.map(([v, k]) => [x(v), y(k)]);
+      const a = pts[Math.floor((pts.length - 1) / 2)], b = pts[Math.floor((pts.length - 1) / 2) + 1];
+      // off the segment's middle along its normal, on the right of it, so the line never runs
+      // through the text
+      const len = Math.hypot(b[0] - a[0], b[1] - a[1]) || 1;
+      let [nx, ny] = [-(b[1] - a[1]) / len, (b[0] - a[0]) / len];
+      if (nx < 0) [nx, ny] = [-nx, -ny];
+      const mx = (a[0] + b[0]) / 2, my = (a[1] + b[1]) / 2;
+      return { key: `${sg.regimes.join("|")}-${i}`, text: sg.regimes.map(short).join(" | "), x: mx + nx * 7, y: my + ny * 7 + (ny >= 0 ? 10 : 0) };
+    }), (l) => l.key)
+    .join("text").attr("class", "boundary-label")
+    .attr("x", (l) => l.x).attr("y", (l) => l.y).text((l) => l.text);
 
   // Brackets: where refinement (or the grid) located each boundary crossing, the two nearest
   // points that disagree, drawn as a capped bar between them along the edge it crosses.

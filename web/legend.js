@@ -6,13 +6,13 @@ const d3 = globalThis.d3;
 // Each entry with the selector of what it explains in a drawn map (an exported picture lists
 // only what it shows).
 const ENTRIES = [
-  ...REGIMES.map((r) => ({ label: r.label, shape: r.shape, fill: r.colour, stroke: "#1a1a1a", shows: `.marker[data-regime="${r.id}"], .marker[data-likely="${r.id}"]` })),
+  ...REGIMES.map((r) => ({ label: `${r.label} (${r.short})`, shape: r.shape, fill: r.colour, stroke: "#1a1a1a", shows: `.marker[data-regime="${r.id}"], .marker[data-likely="${r.id}"]` })),
   { label: "uncertain (hollow)", shape: "circle", fill: "#ffffff", stroke: "#444", width: 2.4, shows: ".marker.state-uncertain" },
   { label: "failed", shape: "cross", fill: FAILED_COLOUR, stroke: FAILED_COLOUR, shows: ".marker.state-failed" },
   { label: "queued", shape: "circle", fill: QUEUED_COLOUR, stroke: "#1a1a1a", dash: "2 2", shows: ".marker.state-queued" },
   { label: "running", shape: "circle", fill: RUNNING_COLOUR, stroke: "#1a1a1a", width: 2, cls: "state-running", shows: ".marker.state-running" },
   { label: "strain-limited: s.e. above target (ring)", ring: true, shows: "circle.strain-limited" },
-  { label: "regime boundary", line: true, shows: "path.boundary" },
+  { label: "regime boundary (labelled EQ | EI, …)", line: true, shows: "path.boundary" },
   { label: "boundary located between (bracket)", bracket: true, shows: "g.boundary-bracket" },
 ];
 

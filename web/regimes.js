@@ -3,10 +3,10 @@
 // colour blindness; each regime also has its own shape so colour is never the only cue.
 
 export const REGIMES = [
-  { id: "elastic_quasistatic", label: "elastic-quasistatic", colour: "#0072B2", shape: "square" },
-  { id: "elastic_inertial", label: "elastic-inertial", colour: "#009E73", shape: "diamond" },
-  { id: "inertial_collisional", label: "inertial, collisional", colour: "#E69F00", shape: "circle" },
-  { id: "inertial_noncollisional", label: "inertial, non-collisional", colour: "#D55E00", shape: "triangle" },
+  { id: "elastic_quasistatic", label: "elastic-quasistatic", short: "EQ", colour: "#0072B2", shape: "square" },
+  { id: "elastic_inertial", label: "elastic-inertial", short: "EI", colour: "#009E73", shape: "diamond" },
+  { id: "inertial_collisional", label: "inertial, collisional", short: "IC", colour: "#E69F00", shape: "circle" },
+  { id: "inertial_noncollisional", label: "inertial, non-collisional", short: "INC", colour: "#D55E00", shape: "triangle" },
 ];
 
 const BY_ID = new Map(REGIMES.map((r) => [r.id, r]));

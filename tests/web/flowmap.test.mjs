@@ -279,11 +279,15 @@ try {
   const named = await page.locator("#flowmap text.region-label").evaluateAll((ts) => ts.map((t) => t.dataset.regime));
   assert.ok(named.length >= 1, "at least one region named in the plot");
   for (const r of named) assert.ok(shownRegimes.has(r), `a named region is one of the map's regimes: ${r}`);
-  assertNoOverlap(regionNames, "region names");
+  // each boundary named by the regimes it parts (the legend's short names)
+  const bLabels = await boxesOf("#flowmap text.boundary-label");
+  assert.equal(bLabels.length, map.boundary_lines.reduce((n, b) => n + b.polylines.filter((pl) => pl.length > 1).length, 0));
+  for (const b of bLabels) assert.match(b.text, /^(EQ|EI|IC|INC) \| (EQ|EI|IC|INC)$/);
+  assertNoOverlap(regionNames.concat(bLabels), "region and boundary names");
   const [plotBox] = await boxesOf("#flowmap .plot-bg");
   for (const n of regionNames)
     assert.ok(n.x0 >= plotBox.x0 && n.x1 <= plotBox.x1 && n.y0 >= plotBox.y0 && n.y1 <= plotBox.y1, `"${n.text}" inside the plot`);
-  assertApart(regionNames, (await boxesOf("#flowmap path.marker")).concat(await boxesOf("#flowmap circle.strain-limited")),
+  assertApart(regionNames.concat(bLabels), (await boxesOf("#flowmap path.marker")).concat(await boxesOf("#flowmap circle.strain-limited")),
     "region names and markers");
 
   // ---- run quality: a point whose runs stopped at the strain limit (strain 4 is short of the
@@ -470,7 +474,7 @@ try {
   // the exported legend explains what the picture shows: a finished map has nothing queued or running
   const legendText = [...svg.matchAll(/class="legend-text"[^>]*>([^<]*)</g)].map((m) => m[1]);
   for (const word of ["queued", "running", "failed"]) assert.ok(!legendText.includes(word), `legend lists ${word}: ${legendText}`);
-  assert.ok(legendText.includes("regime boundary") === /class="boundary"/.test(svg), `legend: ${legendText}`);
+  assert.ok(legendText.some((t) => t.startsWith("regime boundary")) === /class="boundary"/.test(svg), `legend: ${legendText}`);
   // a caption a journal figure needs: the run settings, the rule, the engine's version
   const health = await apiGet("/api/v1/health");
   const caption = [...svg.matchAll(/<tspan[^>]*>([^<]*)<\/tspan>/g)].map((m) => m[1]).join(" ");
