@@ -3,7 +3,7 @@
 // fetched once), and redraws the flow map in place so markers change state without a reload.
 import { api, links } from "./api.js";
 import { renderDetail } from "./detail.js";
-import { downloadPng, downloadSvg } from "./export.js";
+import { downloadPng, downloadSvg, printFigure } from "./export.js";
 import { describe, drawFlowMap } from "./flowmap.js";
 import { setupForm } from "./form.js";
 import { num, sci } from "./format.js";
@@ -185,6 +185,7 @@ function draw() {
   highlightKey(state.hoverKey);
   $("#dl-svg").disabled = !m.points.length;
   $("#dl-png").disabled = !m.points.length;
+  $("#dl-pdf").disabled = !m.points.length;
   if (state.map) {
     const pr = state.map.progress;
     const refined = state.map.refined ?? [];
@@ -374,6 +375,7 @@ async function start() {
   const caption = () => (state.map ? mapCaption(state.map, state.engineVersion) : "");
   $("#dl-svg").addEventListener("click", () => downloadSvg(render, `${name()}.svg`, title(), caption()));
   $("#dl-png").addEventListener("click", () => downloadPng(render, `${name()}.png`, title(), caption()));
+  $("#dl-pdf").addEventListener("click", () => printFigure(render, title(), caption()));
   api.health().then((h) => { state.engineVersion = h.engine_version; }).catch(() => {});
   // redraw at the new width (the plot keeps its text size rather than scaling)
   let pending = false;

@@ -128,3 +128,21 @@ export async function downloadPng(render, name, title, caption) {
     URL.revokeObjectURL(url);
   }
 }
+
+// The figure (map, legend, caption) alone on the page for the print dialog, whose "Save as PDF"
+// gives a vector PDF: the page is hidden while it prints (style.css, @media print).
+export function printFigure(render, title, caption) {
+  const { text } = svgMarkup(render, title, caption);
+  const box = document.querySelector("#print-figure");
+  box.innerHTML = text;
+  box.hidden = false;
+  document.body.classList.add("printing-figure");
+  const done = () => {
+    document.body.classList.remove("printing-figure");
+    box.hidden = true;
+    box.replaceChildren();
+    window.removeEventListener("afterprint", done);
+  };
+  window.addEventListener("afterprint", done);
+  window.print();
+}

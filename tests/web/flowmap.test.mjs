@@ -489,7 +489,20 @@ try {
   const png = fs.readFileSync(await download("#dl-png"));
   assert.equal(png.subarray(0, 8).toString("latin1"), "\x89PNG\r\n\x1a\n");
   assert.ok(png.length > 10000, `PNG of ${png.length} bytes`);
-  log(`downloads: CSV ${csv.length - 1} rows, SVG ${svg.length} B, PNG ${png.length} B`);
+  // PDF: the figure alone goes to the print dialog (its "Save as PDF"); printed here as Chromium would
+  await page.evaluate(() => { window.__print = window.print; window.print = () => { window.__printed = true; }; });
+  await page.click("#dl-pdf");
+  assert.equal(await page.evaluate(() => window.__printed), true, "the print dialog was asked for");
+  assert.match(await page.textContent("#print-figure"), /regimemap engine /, "the printed figure has its caption");
+  await page.emulateMedia({ media: "print" });
+  assert.equal(await page.locator("#flowmap").isVisible(), false, "only the figure prints");
+  const pdf = await page.pdf({ landscape: true, format: "A4", printBackground: true });
+  fs.writeFileSync(path.join(ART, "regimemap-map-1.pdf"), pdf);
+  assert.equal(pdf.subarray(0, 5).toString("latin1"), "%PDF-");
+  await page.emulateMedia({ media: "screen" });
+  await page.evaluate(() => { window.dispatchEvent(new Event("afterprint")); window.print = window.__print; });
+  assert.equal(await page.locator("#print-figure").isHidden(), true);
+  log(`downloads: CSV ${csv.length - 1} rows, SVG ${svg.length} B, PNG ${png.length} B, PDF ${pdf.length} B`);
 
   // ---- the form takes the settings of the map on display ----
   await fill({ values: "0.1", particles: "999" });
