@@ -30,6 +30,7 @@ std::string fmt(const char* f, double a) {
 // One measured value of a run on the fit's axes; dof: the degrees of freedom of sigma.
 struct Measured {
   double x = 0, y = 0, sigma = 0, dof = kInf;
+  bool strain_limited = false;  // its run stopped at the strain limit short of its s.e. target
 };
 
 // Degrees of freedom of a run's batch-means s.e.: its steady blocks - 1 (unknown: infinite).
@@ -148,6 +149,11 @@ void record_use(Evidence& ev, const char* role, int replica, const RunSummary& s
   u.status = s.status;
   u.reason = reason;
   u.used = reason.empty();
+  u.seed = s.params.seed;
+  u.strain = s.strain;
+  u.max_strain = s.params.max_strain;
+  u.relative_se_yy = s.stress.yy != 0 ? std::abs(s.stress_se.yy / s.stress.yy) : kNaN;
+  u.target_se = s.params.target_se;
   ev.runs.push_back(u);
 }
 
@@ -161,6 +167,7 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
   bool have[3] = {false, false, false};
   std::string why[3];
   std::vector<Measured> got[3];
+  int strain_limited = 0, runs_used = 0;
   for (int i = 0; i < 3; ++i) {
     if (roles[i].runs.empty()) {
       why[i] = "no neighbour";
@@ -177,6 +184,11 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
         continue;
       }
       m.dof = block_dof(run);
+      if (run.status == "strain_limit") {
+        m.strain_limited = true;
+        ++strain_limited;
+      }
+      ++runs_used;
       got[i].push_back(m);
     }
     // a failed centre replica fails the point (the point's parameters are beyond what the
@@ -195,6 +207,12 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
     f.why_not = "centre run unusable: " + why[1];
     return f;
   }
+  if (strain_limited > 0)
+    ev.notes.push_back(std::string(what) + ": " + std::to_string(strain_limited) + " of " +
+                       std::to_string(runs_used) +
+                       " runs stopped at the strain limit short of their s.e. target: their s.e. "
+                       "counted x" +
+                       fmt("%g", t.strain_limit_se_factor));
   for (int i : {0, 2})
     if (!roles[i].runs.empty() && !have[i])
       ev.notes.push_back(std::string(what) + ": " + roles[i].name + " run (k* " +
@@ -238,20 +256,31 @@ Fit fit_along(const Role (&roles)[3], Extract extract, const Thresholds& t, Evid
   }
   const double xm = swx / sw, sxx = 1 / (f.slope.se * f.slope.se);
   std::vector<std::pair<double, double>> parts;
+  // the slope's variance with the strain-limited runs' s.e. counted strain_limit_se_factor times
+  // (the same weights, so the same slope: only its error grows)
+  double var = 0, var_limited = 0;
+  const double f2 = t.strain_limit_se_factor * t.strain_limit_se_factor;
   for (std::size_t i = 0; i < x.size(); ++i)
     for (const Measured& m : *levels[i]) {
       const double c = (x[i] - xm) / (m.sigma * m.sigma) / sxx;
       parts.emplace_back(c * c * m.sigma * m.sigma, m.dof);
+      var += c * c * m.sigma * m.sigma;
+      var_limited += c * c * m.sigma * m.sigma * (m.strain_limited ? f2 : 1.0);
     }
   f.slope.dof = welch_dof(parts);
+  // the larger of the error scales: the replicas' scatter (Birge ratio) and the strain-limited
+  // runs' s.e. counted strain_limit_se_factor times (both say the batch-means s.e. is too small)
+  const double limited_ratio = var > 0 && var_limited > var ? std::sqrt(var_limited / var) : 1.0;
+  double scale = limited_ratio;
   if (between_dof > 0) {
     const double phi = chi2 / between_dof;
     f.scatter_ratio = std::sqrt(phi);
-    if (phi > 1) {
-      f.slope.se *= std::sqrt(phi);
+    if (phi > 1 && std::sqrt(phi) > limited_ratio) {
+      scale = std::sqrt(phi);
       f.slope.dof = between_dof;
     }
   }
+  f.slope.se *= scale;
   f.ok = true;
   f.method = x.size() == 3 ? "three_point" : have[0] ? "two_point_lower" : "two_point_upper";
   return f;
@@ -412,6 +441,37 @@ void fill_centre(Classification& c, const Neighbourhood& n,
   e.stress_inertial_scaled_xy = mean(&RunSummary::stress_inertial_scaled_xy);
   e.nu = mean(&RunSummary::nu);
   e.stress_ratio = mean(&RunSummary::stress_ratio);
+  // the s.e. of those means: sqrt(sum of the runs' se^2) / runs, each run's from its batch means
+  // (a scaled stress has the relative s.e. of the stress, over n for tau^ = (tau/k)^(1/n))
+  auto se_of_mean = [&](auto se_of) {
+    double sum = 0;
+    int k = 0;
+    for (const RunSummary* r : cs) {
+      const double v = se_of(*r);
+      if (std::isfinite(v)) {
+        sum += v * v;
+        ++k;
+      }
+    }
+    return k ? std::sqrt(sum) / k : kNaN;
+  };
+  auto rel = [](double se, double v) { return v != 0 ? std::abs(se / v) : kNaN; };
+  auto expo = [](const RunSummary& r) { return r.exponent > 0 ? r.exponent : 1.0; };
+  e.stress_elastic_scaled_yy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_elastic_scaled_yy * rel(r.stress_se.yy, r.stress.yy) / expo(r);
+  });
+  e.stress_elastic_scaled_xy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_elastic_scaled_xy * rel(r.stress_se.xy, r.stress.xy) / expo(r);
+  });
+  e.stress_inertial_scaled_yy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_inertial_scaled_yy * rel(r.stress_se.yy, r.stress.yy);
+  });
+  e.stress_inertial_scaled_xy_se = se_of_mean([&](const RunSummary& r) {
+    return r.stress_inertial_scaled_xy * rel(r.stress_se.xy, r.stress.xy);
+  });
+  e.nu_se = se_of_mean([](const RunSummary& r) { return r.nu_se; });
+  e.stress_ratio_se = se_of_mean([](const RunSummary& r) { return r.stress_ratio_se; });
+  e.coordination_se = se_of_mean([](const RunSummary& r) { return r.coordination_se; });
 }
 
 Classification fail(Classification c, const std::string& why) {

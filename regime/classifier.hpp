@@ -39,8 +39,13 @@
 // likely first. t_c/T_bc and I carry no s.e. in the summary: their distance from a threshold is
 // measured in ln units of a relative band (e.g. 10%), or of the replicas' s.e. of the mean of
 // ln x (Student-t, replicas - 1 dof) when that is wider. The confidence of a classification is
-// the smallest over the decisions it took.
+// the smallest over the decisions it took. A run that stopped at its strain limit short of its
+// s.e. target counts with its s.e. multiplied by Thresholds::strain_limit_se_factor in the error
+// of every fit it enters (not in its weights: the fitted value is unchanged), so the same evidence
+// from strain-limited runs is less confident than from converged ones. With replicas the larger of
+// that and the Birge ratio scales the s.e. (both say the batch-means errors are too small).
 #pragma once
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
@@ -85,6 +90,14 @@ struct Thresholds {
   double uncertain_se = 1.0;
   // Floor on the relative s.e. of a run's measured value (keeps weights finite).
   double min_relative_se = 0.002;
+  // A run that stopped at its strain limit (status "strain_limit") did not reach its s.e.
+  // target: its batch-means s.e. rests on fewer blocks than asked for and may still hold a slow
+  // drift the transient detector did not remove, so its s.e. counts this many times in the error
+  // of every fit it enters (the fit's weights, and so its value, stay those of the measured s.e.).
+  // Evidence that converged runs put z s.e. from a threshold is z / 2 s.e. away when all its
+  // runs are strain-limited, and its confidence lower (a decision resting on it is uncertain
+  // sooner).
+  double strain_limit_se_factor = 2.0;
 };
 
 // One run that was looked at, whether or not it was used.
@@ -96,6 +109,10 @@ struct RunUse {
   std::string status;  // the run's status, or "missing"
   std::string reason;  // why it was not used (empty when used)
   bool used = false;
+  // its quality: the seed, the shear strain reached, the strain limit, the relative s.e. of
+  // tau_yy reached and the target it was run to (status "strain_limit": stopped short of it)
+  std::uint64_t seed = 0;
+  double strain = 0, max_strain = 0, relative_se_yy = 0, target_se = 0;
 };
 
 struct Evidence {
@@ -123,6 +140,11 @@ struct Evidence {
   double stress_elastic_scaled_yy = 0, stress_elastic_scaled_xy = 0;
   double stress_inertial_scaled_yy = 0, stress_inertial_scaled_xy = 0;
   double nu = 0, stress_ratio = 0;
+  // their standard errors (with replicas: of the mean, sqrt(sum se^2) / replicas), from each
+  // run's batch-means errors: error bars for plots of these values
+  double stress_elastic_scaled_yy_se = 0, stress_elastic_scaled_xy_se = 0;
+  double stress_inertial_scaled_yy_se = 0, stress_inertial_scaled_xy_se = 0;
+  double nu_se = 0, stress_ratio_se = 0, coordination_se = 0;
   std::vector<RunUse> runs;
   std::vector<std::string> notes;
 };

@@ -3,7 +3,7 @@
 // next to the field the API names.
 import { api, ApiError, setToken } from "./api.js";
 
-const OPTIONAL = ["particles", "max_strain", "target_se", "seed", "growth_strain", "min_blocks"];
+const OPTIONAL = ["particles", "max_strain", "target_se", "seed", "growth_strain", "min_blocks", "replicas"];
 
 // A typed value: a number when it reads as one, else the text itself; undefined when empty.
 function typed(text) {
@@ -32,7 +32,7 @@ function fieldFor(apiField, kind) {
   return null;
 }
 
-export function setupForm(form, { onMap, onPoint }) {
+export function setupForm(form, { onMap, onPoint, shownMap }) {
   const $ = (name) => form.querySelector(`[name="${name}"]`);
   const kind = () => form.querySelector('[name="kind"]:checked').value;
   const mode = () => $("mode").value;
@@ -129,6 +129,33 @@ export function setupForm(form, { onMap, onPoint }) {
   form.addEventListener("change", estimate);
   estimate();
 
+  // the map on display, into the form: its rows, k* range and run settings as the server applied
+  // them, to repeat it or change one thing
+  form.querySelector("#fill-from-map").addEventListener("click", () => {
+    const m = shownMap?.();
+    const note = form.querySelector("#form-status");
+    if (!m) {
+      note.textContent = "No map on display to take settings from.";
+      return;
+    }
+    const st = m.settings ?? {};
+    form.querySelector('[name="kind"][value="map"]').checked = true;
+    $("mode").value = m.mode;
+    $("values").value = m.rows.join(", ");
+    $("kmin").value = String(m.kstar[0]);
+    $("kmax").value = String(m.kstar[m.kstar.length - 1]);
+    $("kcount").value = String(m.kstar.length);
+    for (const f of ["mu", "eps", "particles", "max_strain", "target_se", "seed", "replicas"])
+      if (st[f] !== undefined) $(f).value = String(st[f]);
+    for (const f of ["growth_strain", "min_blocks"]) $(f).value = m.request?.[f] !== undefined ? String(m.request[f]) : "";
+    $("law").value = st.law ?? "linear";
+    if (st.law === "power") $("exponent").value = String(st.exponent);
+    $("refine").value = String(st.refine_levels ?? 0);
+    sync();
+    estimate();
+    note.textContent = `The form holds map ${m.id}'s settings.`;
+  });
+
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     clearErrors();
@@ -140,7 +167,9 @@ export function setupForm(form, { onMap, onPoint }) {
     try {
       if (kind() === "map") {
         const res = await api.createMap(body());
-        status.textContent = `Map ${res.id} queued: ${res.points} points, ${res.runs} runs.`;
+        // what the request started; the map's own status line (above the plot) follows its runs
+        status.textContent = `Map ${res.id} requested (${res.points} grid points, ${res.runs} runs to start` +
+          `${body().refine ? "; refinement adds runs where neighbours disagree" : ""}); shown above.`;
         onMap(res.id);
       } else {
         const res = await api.createPoint(body());
