@@ -102,6 +102,10 @@ void read_field(const engine::ParamSpec& s, const json& j, RunParams& p) {
   const char* f = s.name.c_str();
   switch (s.kind) {
     case engine::ParamKind::real:
+      // a field that is not a number at all is told its range too, as an out-of-range one is
+      if (!j.at(f).is_number())
+        throw ParamError(s.name, s.name + " must be a number in " + engine::range_text(s) +
+                                     ", got " + j.at(f).dump());
       engine::assign(s, p, get_number(j, f));
       return;
     case engine::ParamKind::choice:
@@ -112,6 +116,9 @@ void read_field(const engine::ParamSpec& s, const json& j, RunParams& p) {
       return;
     case engine::ParamKind::integer:
     case engine::ParamKind::seed: {
+      if (!j.at(f).is_number())  // "abc" for N: the range, not only the type
+        throw ParamError(s.name, s.name + " must be an integer in " + engine::range_text(s) +
+                                     ", got " + j.at(f).dump());
       const long long v = get_integer(j, f);
       if (v < s.lo || (s.hi_open ? v >= s.hi : v > s.hi))
         throw ParamError(

@@ -344,6 +344,27 @@ TEST(ParamTable, EveryValueTheEngineRefusesRequestsRefuseNamingTheField) {
       }
     }
   }
+  // a value of the wrong type ("abc" for N, issue 36): refused naming the field and its range,
+  // as an out-of-range number is
+  int typed = 0;
+  for (const ParamSpec& s : engine::param_table()) {
+    if (!s.in_requests ||
+        (s.kind != ParamKind::real && s.kind != ParamKind::integer && s.kind != ParamKind::seed))
+      continue;
+    json body = body_for(mode_for(s));
+    const json companions = companions_for(s);
+    for (auto it = companions.begin(); it != companions.end(); ++it) body[it.key()] = it.value();
+    body[s.name] = "abc";
+    try {
+      schema::params_from_json(body);
+      ADD_FAILURE() << s.name << " = \"abc\" accepted by requests";
+    } catch (const engine::ParamError& e) {
+      EXPECT_EQ(e.field, s.name) << e.what();
+      EXPECT_NE(std::string(e.what()).find(engine::range_text(s)), std::string::npos) << e.what();
+      ++typed;
+    }
+  }
+  EXPECT_GT(typed, 20);
   json b = body_for(engine::Mode::volume);
   b["mode"] = "fluid";
   EXPECT_THROW(schema::params_from_json(b), engine::ParamError);
