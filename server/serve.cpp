@@ -81,6 +81,32 @@ void remove_ended_uploads(schema::Store& s, const fs::path& dir) {
   }
 }
 
+// Lease folders, <results>/<key>/<token>/, that no run's result names and whose lease has ended:
+// a completion that moved its files there and died with its server before the transaction
+// recorded them (the run was handed back and done again under another lease). Nothing can
+// complete from them any more; left, they are a second file for one run.
+int remove_unclaimed_lease_folders(schema::Store& s, const fs::path& results) {
+  std::error_code ec;
+  int removed = 0;
+  for (fs::directory_iterator k(results, ec), end; !ec && k != end; k.increment(ec)) {
+    const std::string key = k->path().filename().string();
+    std::error_code kc;
+    if (!valid_run_key(key) || !k->is_directory(kc)) continue;
+    const auto r = s.run(key);
+    for (fs::directory_iterator t(k->path(), kc), tend; !kc && t != tend; t.increment(kc)) {
+      const std::string token = t->path().filename().string();
+      if (token.size() != 32 || token.find_first_not_of("0123456789abcdef") != std::string::npos)
+        continue;
+      const bool result = r && r->h5_path.rfind(key + "/" + token + "/", 0) == 0;
+      if (result || s.lease_valid(key, token)) continue;
+      std::error_code rm;
+      fs::remove_all(t->path(), rm);
+      if (!rm) ++removed;
+    }
+  }
+  return removed;
+}
+
 }  // namespace
 
 int run_serve(const ServeOptions& o) {
@@ -115,6 +141,13 @@ int run_serve(const ServeOptions& o) {
   if (orphans)
     std::fprintf(stderr, "regimemap serve: returned %d runs of a previous server to the queue\n",
                  orphans);
+  const int unclaimed = db.call(
+      [&](schema::Store& s) { return remove_unclaimed_lease_folders(s, fs::path(o.results)); });
+  if (unclaimed)
+    std::fprintf(stderr,
+                 "regimemap serve: removed %d result folders of completions a previous server "
+                 "did not record\n",
+                 unclaimed);
   const auto reap_every = std::chrono::milliseconds(
       static_cast<long>(std::clamp(o.lease_seconds * 250.0, 100.0, 1000.0)));
   db.every(reap_every, [](schema::Store& s) { s.reap(); });

@@ -576,6 +576,38 @@ TEST(Service, KilledWorkerRunIsReLeasedAfterExpiryAndCompletesOnce) {
   EXPECT_EQ(s.stop(), 0);
 }
 
+// A server killed between moving a completion's files into its lease folder and recording them
+// leaves that folder behind; the run is done again under another lease (CI saw 7 run files for
+// 6 runs once, 2026-12-24). The next server removes folders no result names and no lease holds,
+// and keeps the results.
+TEST(Service, AStartingServerRemovesResultFoldersNoRunNames) {
+  Server s("unclaimed");
+  const std::vector<std::string> args = {"--workers", "2"};
+  s.start(args);
+  HttpClient c = s.client();
+  HttpResponse r = c.post("/api/v1/maps", tiny_map({0.6}, 2));
+  ASSERT_EQ(r.status, 202) << r.body;
+  const std::string target = "/api/v1/maps/" + std::to_string(r.json()["id"].get<int>());
+  ASSERT_EQ(wait_status(c, target, {"done", "failed"}, 120)["status"], "done");
+  EXPECT_EQ(s.stop(), 0);
+  std::vector<fs::path> kept;  // the runs' own result files
+  for (auto it = fs::recursive_directory_iterator(s.results()); it != decltype(it)(); ++it)
+    if (it->path().extension() == ".h5" && it->path().string().find("/.") == std::string::npos)
+      kept.push_back(it->path());
+  ASSERT_FALSE(kept.empty());
+  // an unrecorded completion's folder beside the first run's result
+  const fs::path key_dir = kept[0].parent_path().parent_path();
+  const fs::path orphan = key_dir / "0123456789abcdef0123456789abcdef";
+  fs::create_directories(orphan);
+  fs::copy_file(kept[0], orphan / kept[0].filename());
+  s.start(args);
+  EXPECT_TRUE(eventually([&] { return !fs::exists(orphan); }, 30)) << orphan;
+  for (const fs::path& f : kept) EXPECT_TRUE(fs::exists(f)) << f;
+  const std::string log = read_text(s.log());
+  EXPECT_NE(log.find("removed 1 result folders"), std::string::npos) << log;
+  EXPECT_EQ(s.stop(), 0);
+}
+
 TEST(Service, KilledServerRestartsOnSameDatabaseAndFinishesTheMapExactlyOnce) {
   Server s("killserver");
   const std::vector<std::string> args = {"--workers", "2", "--lease-seconds", "3"};
