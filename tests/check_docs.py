@@ -40,7 +40,7 @@ LEAD_IN = re.compile(r"^\s*[-*]\s+\*\*(.+?)\*\*")
 
 
 def inside(path):
-    # only the repository's own files count: a path that leaves it (../shared/) exists on a
+    # only the repository's own files count: a path that leaves it (a sibling folder) exists on a
     # developer's machine and in CI but not in a user's clone
     return os.path.realpath(path).startswith(os.path.realpath(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))) + os.sep)
 
@@ -142,7 +142,7 @@ def check_references(root, files, texts):
                              if os.path.isfile(c) and inside(c)), None)
                 if full is None:
                     if path.split("/")[0] not in top or path.startswith(".."):
-                        continue  # not a repository path (OUT/summary.md, ../shared/)
+                        continue  # not a repository path (OUT/summary.md, a sibling folder)
                     problems.append(f"{f}:{i + 1}: reference to a missing file: {path}")
                     continue
                 if quoted:
