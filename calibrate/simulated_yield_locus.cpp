@@ -87,6 +87,11 @@ SimulatedYieldLocus assemble_yield_locus(const SimulatedYieldLocusRequest& rq,
     y.rho_b.se *= rq.particle_density_kg_m3;
     y.rho_b.half_width_95 *= rq.particle_density_kg_m3;
   }
+  std::vector<engine::FailurePoint*> level;  // every replica's points: one decision
+  for (auto& r : reps)
+    if (r.ok)
+      for (engine::FailurePoint& f : r.points) level.push_back(&f);
+  engine::find_peaks_of_level(level, rq.test.smoothing_strain, rq.test.peak_search_strain);
   for (std::size_t i = 0; i < rq.test.load_ratios.size(); ++i) {
     SimulatedPoint pt;
     pt.load_ratio = rq.test.load_ratios[i];
@@ -194,6 +199,8 @@ nlohmann::json simulated_yield_locus_json(const SimulatedYieldLocus& y, bool wit
                            {"status", f.status},
                            {"tau_y", f.tau_y * y.stress_scale},
                            {"peak", f.peak},
+                           {"tau_peak_search_max", f.tau_peak_search_max * y.stress_scale},
+                           {"peak_threshold", f.peak_threshold * y.stress_scale},
                            {"load_held", f.load_held},
                            {"strain_at_peak", f.strain_at_peak},
                            {"tau_steady", f.tau_steady * y.stress_scale},

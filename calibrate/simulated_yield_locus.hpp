@@ -37,7 +37,7 @@ ReplicaStat replica_stat(const std::vector<double>& values);
 struct SimulatedPoint {
   double load_ratio = 0, sigma_s = 0;  // applied [Pa or simulation units]
   ReplicaStat tau_y, sigma_at_peak, paused_sigma, tau_steady, nu_at_peak;
-  int peaks = 0;  // replicas in which tau_y was a peak (the others: the stage's maximum)
+  int peaks = 0;  // replicas in which tau_y was a peak (the others: their plateau)
   int load_missed = 0;  // replicas whose stage missed sigma_S by more than max(5%, 3 s.e.)
   std::vector<double> tau_y_values;
 };

@@ -56,6 +56,8 @@ json result_json(const engine::ShearTestResult& r, const std::string& key) {
                    {"sigma_at_peak", p.sigma_at_peak},
                    {"nu_at_peak", p.nu_at_peak},
                    {"peak", p.peak},
+                   {"tau_peak_search_max", p.tau_peak_search_max},
+                   {"peak_threshold", p.peak_threshold},
                    {"tau_steady", p.tau_steady},
                    {"tau_steady_se", p.tau_steady_se},
                    {"sigma_steady", p.sigma_steady},
@@ -88,6 +90,8 @@ engine::ShearTestResult result_from_json(const json& j) {
     f.sigma_at_peak = p.at("sigma_at_peak");
     f.nu_at_peak = p.at("nu_at_peak");
     f.peak = p.at("peak");
+    f.tau_peak_search_max = p.at("tau_peak_search_max");
+    f.peak_threshold = p.at("peak_threshold");
     f.tau_steady = p.at("tau_steady");
     f.tau_steady_se = p.at("tau_steady_se");
     f.sigma_steady = p.at("sigma_steady");

@@ -41,47 +41,171 @@ const std::vector<double>& column(const TimeSeries& ts, const char* name) {
 
 }  // namespace
 
+namespace {
+
+// The normal quantile z such that the largest of m independent standard normals exceeds z with
+// probability p_family (Sidak): m = the independent smoothing windows in the peak search.
+double family_wise_z(double m, double p_family) {
+  const double p_one = -std::expm1(std::log1p(-p_family) / std::max(1.0, m));
+  // bisection on the normal upper tail, erfc(z / sqrt 2) / 2 = p_one
+  double lo = 0, hi = 10;
+  for (int i = 0; i < 80; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (0.5 * std::erfc(mid / std::sqrt(2.0)) > p_one ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+}  // namespace
+
+namespace {
+
+long smoothing_half_width(const FailurePoint& pt, double smoothing_strain) {
+  const std::size_t n = pt.tau.size();
+  const double ds = n > 1 ? (pt.strain.back() - pt.strain.front()) / double(n - 1) : 0.01;
+  return std::max(0L, std::lround(0.5 * smoothing_strain / ds));
+}
+
+double smoothed_at(const std::vector<double>& v, std::size_t i, long half) {
+  const std::size_t lo = i >= std::size_t(half) ? i - half : 0;
+  const std::size_t hi = std::min(v.size() - 1, i + half);
+  double s = 0;
+  for (std::size_t k = lo; k <= hi; ++k) s += v[k];
+  return s / double(hi - lo + 1);
+}
+
+// the largest smoothed tau in the search window, sought where the smoothing window is whole
+// (at the stage's start it averages fewer samples and strays further); npos if none
+std::size_t search_window_max(const FailurePoint& pt, long half, double peak_search_strain,
+                              bool* interior) {
+  const std::size_t n = pt.tau_smoothed.size();
+  std::size_t search = 0;
+  while (search < n && pt.strain[search] <= peak_search_strain) ++search;
+  const std::size_t first = std::min<std::size_t>(std::size_t(half), n - 1);
+  const std::size_t at = static_cast<std::size_t>(
+      std::max_element(pt.tau_smoothed.begin() + long(first),
+                       pt.tau_smoothed.begin() + long(std::max(search, first + 1))) -
+      pt.tau_smoothed.begin());
+  *interior = search > 0 && at + std::size_t(half) + 1 < search;
+  return at;
+}
+
+void yield_at(FailurePoint& pt, bool peak, std::size_t at, long half) {
+  pt.peak = peak;
+  if (peak) {
+    const std::size_t n = pt.tau.size();
+    pt.tau_y = pt.tau_smoothed[at];
+    pt.strain_at_peak = pt.strain[at];
+    pt.sigma_at_peak = pt.sigma.size() == n ? smoothed_at(pt.sigma, at, half) : 0;
+    pt.nu_at_peak = pt.nu.size() == n ? smoothed_at(pt.nu, at, half) : 0;
+  } else {
+    // no peak: the sample yields at its plateau, the stage's steady flow at sigma_S (the
+    // largest excursion of the noise is not a yield point: it scatters 3-5x more between
+    // packings, calibrate/measurements/yield_point_scatter/)
+    pt.tau_y = pt.tau_steady;
+    pt.strain_at_peak = pt.steady_start_strain;
+    pt.sigma_at_peak = pt.sigma_steady;
+    pt.nu_at_peak = pt.nu_steady;
+  }
+}
+
+}  // namespace
+
 void find_peak(FailurePoint& pt, double smoothing_strain, double peak_search_strain) {
   const std::size_t n = pt.tau.size();
   pt.tau_smoothed.assign(n, 0.0);
   if (n == 0) return;
-  const double ds = n > 1 ? (pt.strain.back() - pt.strain.front()) / double(n - 1) : 0.01;
-  const long half = std::max(0L, std::lround(0.5 * smoothing_strain / ds));
-  auto smooth = [&](const std::vector<double>& v, std::size_t i) {
-    const std::size_t lo = i >= std::size_t(half) ? i - half : 0;
-    const std::size_t hi = std::min(v.size() - 1, i + half);
-    double s = 0;
-    for (std::size_t k = lo; k <= hi; ++k) s += v[k];
-    return s / double(hi - lo + 1);
-  };
-  for (std::size_t i = 0; i < n; ++i) pt.tau_smoothed[i] = smooth(pt.tau, i);
-  auto argmax = [&](std::size_t end) {
-    return static_cast<std::size_t>(
-        std::max_element(pt.tau_smoothed.begin(), pt.tau_smoothed.begin() + long(end)) -
-        pt.tau_smoothed.begin());
-  };
-  std::size_t search = 0;
-  while (search < n && pt.strain[search] <= peak_search_strain) ++search;
-  std::size_t at = argmax(std::max<std::size_t>(search, 1));
-  const bool interior = search > 0 && at + std::size_t(half) + 1 < search;
-  const double se = std::isfinite(pt.tau_steady_se) ? pt.tau_steady_se : 0.0;
-  pt.peak = interior && pt.tau_smoothed[at] > pt.tau_steady + 2.0 * se;
-  if (!pt.peak) at = argmax(n);  // no peak: the stage's maximum
-  pt.tau_y = pt.tau_smoothed[at];
-  pt.strain_at_peak = pt.strain[at];
-  pt.sigma_at_peak = pt.sigma.size() == n ? smooth(pt.sigma, at) : 0;
-  pt.nu_at_peak = pt.nu.size() == n ? smooth(pt.nu, at) : 0;
-  // the smoothed trace's scatter in the steady window: how far its maximum strays by chance
-  double m = 0, m2 = 0;
-  int cnt = 0;
+  const long half = smoothing_half_width(pt, smoothing_strain);
+  for (std::size_t i = 0; i < n; ++i) pt.tau_smoothed[i] = smoothed_at(pt.tau, i, half);
+  // the smoothed trace's scatter in the steady window, how far a smoothed value strays by
+  // chance: its sd over the values within 5 robust sd (1.4826 x the median absolute
+  // deviation) of the median, so that a rare excursion of the steady flow does not widen it
+  std::vector<double> steady;
   for (std::size_t i = 0; i < n; ++i)
-    if (pt.strain[i] >= pt.steady_start_strain) m += pt.tau_smoothed[i], ++cnt;
-  if (cnt > 1) {
-    m /= cnt;
-    for (std::size_t i = 0; i < n; ++i)
-      if (pt.strain[i] >= pt.steady_start_strain)
-        m2 += (pt.tau_smoothed[i] - m) * (pt.tau_smoothed[i] - m);
-    pt.smoothed_sd = std::sqrt(m2 / (cnt - 1));
+    if (pt.strain[i] >= pt.steady_start_strain) steady.push_back(pt.tau_smoothed[i]);
+  pt.smoothed_sd = 0;
+  if (steady.size() > 2) {
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    const double mid = median(steady);
+    std::vector<double> dev(steady);
+    for (double& v : dev) v = std::abs(v - mid);
+    const double robust_sd = 1.4826 * median(dev);
+    double m = 0, m2 = 0;
+    int cnt = 0;
+    for (double v : steady)
+      if (robust_sd == 0 || std::abs(v - mid) <= 5 * robust_sd) m += v, ++cnt;
+    m /= std::max(cnt, 1);
+    for (double v : steady)
+      if (robust_sd == 0 || std::abs(v - mid) <= 5 * robust_sd) m2 += (v - m) * (v - m);
+    pt.smoothed_sd = cnt > 1 ? std::sqrt(m2 / (cnt - 1)) : 0;
+  }
+  bool interior = false;
+  const std::size_t at = search_window_max(pt, half, peak_search_strain, &interior);
+  // a peak must stand out of the noise: above the plateau by more than the largest of the
+  // search window's smoothed values would stray by chance (family-wise 0.1%; the maximum of a
+  // smoothed, hence correlated, trace counted over half-overlapping windows), and by more
+  // than 2 s.e. of the plateau itself
+  const double ds = n > 1 ? (pt.strain.back() - pt.strain.front()) / double(n - 1) : 0.01;
+  const double windows = 2 * peak_search_strain / std::max(smoothing_strain, ds);
+  const double se = std::isfinite(pt.tau_steady_se) ? pt.tau_steady_se : 0.0;
+  pt.peak_threshold = std::max(family_wise_z(windows, 1e-3) * pt.smoothed_sd, 2.0 * se);
+  pt.tau_peak_search_max = pt.tau_smoothed[at];
+  yield_at(pt, interior && pt.tau_smoothed[at] > pt.tau_steady + pt.peak_threshold, at, half);
+}
+
+void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smoothing_strain,
+                         double peak_search_strain) {
+  std::vector<FailurePoint*> with_trace;
+  for (FailurePoint* p : points)
+    if (!p->tau_smoothed.empty()) with_trace.push_back(p);
+  if (with_trace.empty()) return;
+  // the decision's point: the lowest sigma_S, the most overconsolidated (the largest peak)
+  double lowest = with_trace.front()->load_ratio;
+  for (const FailurePoint* p : with_trace) lowest = std::min(lowest, p->load_ratio);
+  std::vector<FailurePoint*> replicas;
+  for (FailurePoint* p : with_trace)
+    if (p->load_ratio == lowest) replicas.push_back(p);
+  bool peak = replicas.front()->peak;
+  double threshold = replicas.front()->peak_threshold;
+  if (replicas.size() > 1) {
+    // their common stretch of strain (a stage may stop early once steady), sample by sample
+    // (a packing's time step sets its sampling interval: they differ by ~0.2%, so the i-th
+    // samples must lie within half an interval of each other)
+    const FailurePoint& first = *replicas.front();
+    std::size_t n = first.tau.size();
+    for (const FailurePoint* r : replicas) n = std::min(n, r->tau.size());
+    const double ds = n > 1 ? first.strain[1] - first.strain[0] : 0.0;
+    bool aligned = n >= 3;
+    for (const FailurePoint* r : replicas)
+      for (std::size_t i = 0; aligned && i < n; ++i)
+        aligned = r->strain.size() >= n && std::abs(r->strain[i] - first.strain[i]) <= 0.5 * ds;
+    if (aligned) {
+      FailurePoint mean;
+      mean.strain.assign(first.strain.begin(), first.strain.begin() + long(n));
+      mean.tau.assign(n, 0.0);
+      double se2 = 0;
+      const double k = double(replicas.size());
+      for (const FailurePoint* r : replicas) {
+        for (std::size_t i = 0; i < n; ++i) mean.tau[i] += r->tau[i] / k;
+        mean.steady_start_strain = std::max(mean.steady_start_strain, r->steady_start_strain);
+        mean.tau_steady += r->tau_steady / k;
+        se2 += r->tau_steady_se * r->tau_steady_se;
+      }
+      mean.tau_steady_se = std::sqrt(se2) / k;
+      find_peak(mean, smoothing_strain, peak_search_strain);
+      peak = mean.peak;
+      threshold = mean.peak_threshold;
+    }
+  }
+  for (FailurePoint* p : with_trace) {
+    const long half = smoothing_half_width(*p, smoothing_strain);
+    bool interior = false;
+    const std::size_t at = search_window_max(*p, half, peak_search_strain, &interior);
+    p->peak_threshold = threshold;
+    yield_at(*p, peak, at, half);
   }
 }
 
@@ -145,6 +269,9 @@ ShearTestResult run_shear_test(const ShearTestParams& t, const RunHooks& hooks) 
     }
     out.points.push_back(std::move(pt));
   }
+  std::vector<FailurePoint*> level;
+  for (FailurePoint& pt : out.points) level.push_back(&pt);
+  find_peaks_of_level(level, t.smoothing_strain, t.peak_search_strain);
   return out;
 }
 

@@ -4,8 +4,10 @@
 // cells (N = 200) at t* = 1e-2, I ~ 0.02, so each test stays under a minute; label calibration.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "calibrate/simulated_yield_locus.hpp"
 #include "engine/shear_test.hpp"
@@ -140,7 +142,7 @@ TEST(ShearTest, DrySampleHasNoCohesion) {
 }
 
 // The peak rule on made-up traces: a rise to a peak that falls to a plateau is a peak; a
-// monotone rise to the plateau is not (tau_y is then the stage's maximum, said so); a later
+// monotone rise to the plateau is not (tau_y is then the plateau, said so); a later
 // excursion of the steady flow is not the peak.
 TEST(ShearTestPeakRule, PeakAndNoPeak) {
   FailurePoint f;
@@ -168,5 +170,54 @@ TEST(ShearTestPeakRule, PeakAndNoPeak) {
     g.tau[i] = 1.0 - std::exp(-g.strain[i] / 0.05) + 0.01 * std::sin(37.0 * double(i + 1));
   engine::find_peak(g, 0.05, 0.3);
   EXPECT_FALSE(g.peak);
-  EXPECT_NEAR(g.tau_y, 1.0, 0.02);  // the maximum of the smoothed trace
+  EXPECT_DOUBLE_EQ(g.tau_y, g.tau_steady);  // the plateau
+}
+
+namespace {
+
+// A stage's trace: tau = 1 + bump (a peak of height `peak` at 0.1 strain) + white noise of
+// sd `noise` per 0.01-strain sample, from its own generator (Box-Muller on mt19937's words:
+// the same numbers under every standard library).
+FailurePoint noisy_trace(double peak, double noise, unsigned seed) {
+  std::mt19937 gen(seed);
+  auto uniform = [&] { return (double(gen()) + 0.5) / 4294967296.0; };
+  FailurePoint f;
+  for (int i = 1; i <= 200; ++i) {
+    const double g = 0.01 * i;
+    const double z = std::sqrt(-2 * std::log(uniform())) * std::cos(2 * M_PI * uniform());
+    f.strain.push_back(g);
+    f.tau.push_back(1.0 + peak * std::exp(-std::pow((g - 0.1) / 0.04, 2)) + noise * z);
+  }
+  f.steady_start_strain = 0.4;
+  f.tau_steady = 1.0;
+  f.tau_steady_se = 0.02;
+  return f;
+}
+
+}  // namespace
+
+// A small cell of stiff beads: tau_xy fluctuates by 0.4 of its mean in 0.05-strain windows
+// and has no peak (calibrate/measurements/yield_point_scatter/). The largest excursion of that
+// noise is not a yield point: over 20 packings (seeds) none is called a peak and tau_y is the
+// plateau; a real peak of twice the plateau in the same noise is found at its strain.
+TEST(ShearTestPeakRule, NoiseIsNotAPeak) {
+  int noise_peaks = 0, found = 0;
+  double sd_sum = 0, stage_max_sum = 0;
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    FailurePoint f = noisy_trace(0.0, 0.8, seed);
+    engine::find_peak(f, 0.05, 0.3);
+    noise_peaks += f.peak;
+    sd_sum += f.smoothed_sd;
+    stage_max_sum += *std::max_element(f.tau_smoothed.begin(), f.tau_smoothed.end());
+    EXPECT_DOUBLE_EQ(f.tau_y, f.peak ? f.tau_peak_search_max : 1.0);
+    FailurePoint p = noisy_trace(2.0, 0.8, seed);
+    engine::find_peak(p, 0.05, 0.3);
+    if (p.peak && std::abs(p.strain_at_peak - 0.1) < 0.05) ++found;
+  }
+  // smoothed over 7 samples the noise's sd is 0.8 / sqrt 7 = 0.30; its largest excursion over
+  // the stage (the old rule's tau_y) lies far above the plateau
+  EXPECT_NEAR(sd_sum / 20, 0.30, 0.04);
+  EXPECT_GT(stage_max_sum / 20, 1.6);
+  EXPECT_EQ(noise_peaks, 0);
+  EXPECT_GE(found, 18);
 }
