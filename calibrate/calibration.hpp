@@ -59,7 +59,8 @@ struct CalibrationOptions {
   // for the number of relations the strongest is taken from (Sidak: for one relation, this)
   double screen_min_t = 2.0;
   // adoption: information criterion better by at least this much than the base fit, and the
-  // held-out error at most this fraction of the base fit's
+  // held-out error at most this fraction of the base fit's (or its chi2's fall significant at
+  // adopt_min_parameter_z)
   double adopt_min_ic_gain = 10.0;
   double adopt_max_heldout_ratio = 0.75;
   double adopt_max_heldout_noise = 3.0;  // and at most this many times the held-out noise

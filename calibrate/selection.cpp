@@ -231,8 +231,17 @@ void Calibrator::choose(Loop& loop) {
     const double ratio_resolution =
         held[k].ok ? held_noise * std::sqrt(2.0 / std::max<long>(1, held[k].r.size())) : NAN;
     const bool ratio_abstains = std::isfinite(hr) && std::abs(hr - base_heldout) < ratio_resolution;
+    // The held-out rows' own evidence, as the second packing's: what the candidate's fit did to
+    // their chi2, a likelihood-ratio z. A fixed 25% cut in RMS asks more than the rows can show
+    // where their noise is comparable to the effect: the weak-rolling set's 0.105 -> 0.080 (3
+    // rows at noise 0.031) is a chi2 fall of ~14, z ~2 after overdispersion, and was vetoed.
+    const double d_chi2_held = hb.ok && held[k].ok ? hb.chi2 - held[k].chi2 : NAN;
+    const double z_held =
+        std::isfinite(d_chi2_held) ? std::sqrt(std::max(0.0, d_chi2_held) / c_hat) : NAN;
+    const bool held_significant = std::isfinite(z_held) && z_held >= opt_.adopt_min_parameter_z;
     const bool ratio_ok =
-        std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout || ratio_abstains);
+        std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout ||
+                              held_significant || ratio_abstains);
     const bool noise_ok = std::isfinite(hr) && hr <= opt_.adopt_max_heldout_noise * held_noise;
     const bool held_ok = heldout_rows_.empty() || (ratio_ok && noise_ok);
     // which rule decided, in words
@@ -254,7 +263,8 @@ void Calibrator::choose(Loop& loop) {
     else if (!heldout_rows_.empty() && !ratio_ok)
       decided = "rejected by the held-out rows: RMS " + fmt(hr) + " against the base fit's " +
                 fmt(base_heldout) + " (needs <= " + fmt(opt_.adopt_max_heldout_ratio) +
-                "x, resolvable to " + fmt(ratio_resolution, 2) + ")";
+                "x, resolvable to " + fmt(ratio_resolution, 2) + ", or a fall of their chi2 at z >= " +
+                fmt(opt_.adopt_min_parameter_z) + ": z " + fmt(z_held) + ")";
     else if (!heldout_rows_.empty() && !noise_ok)
       decided = "rejected by the held-out rows: RMS " + fmt(hr) + " is more than " +
                 fmt(opt_.adopt_max_heldout_noise) + "x their noise " + fmt(held_noise, 2);
@@ -264,7 +274,10 @@ void Calibrator::choose(Loop& loop) {
                  : ratio_abstains      ? "; the held-out ratio rule abstained: RMS " + fmt(hr) +
                                         " against " + fmt(base_heldout) +
                                         " is within their resolution " + fmt(ratio_resolution, 2)
-                                  : "; held-out RMS " + fmt(hr) + " against " + fmt(base_heldout));
+                                  : "; held-out RMS " + fmt(hr) + " against " + fmt(base_heldout) +
+                                        (hr <= opt_.adopt_max_heldout_ratio * base_heldout
+                                             ? std::string()
+                                             : " (their chi2 fell at z " + fmt(z_held) + ")"));
     json cj = {
         {"name", f.model.name},
         {"parameters", parameters_json(f)},
@@ -292,6 +305,7 @@ void Calibrator::choose(Loop& loop) {
         {"stop", f.stop},
         {"screening_pattern_t", screens[fit_screen[k]].pattern_t},
         {"heldout_noise_rms_log", std::isfinite(held_noise) ? json(held_noise) : json(nullptr)},
+        {"heldout_z", std::isfinite(z_held) ? json(z_held) : json(nullptr)},
         {"iterations", f.iterations},
         {"trace", f.trace}};
     if (!f.note.empty()) cj["note"] = f.note;
