@@ -1,6 +1,7 @@
 #include "engine/shear_test.hpp"
 
 #include <algorithm>
+#include <boost/math/distributions/normal.hpp>
 #include <cmath>
 
 namespace regimemap::engine {
@@ -47,13 +48,7 @@ namespace {
 // probability p_family (Sidak): m = the independent smoothing windows in the peak search.
 double family_wise_z(double m, double p_family) {
   const double p_one = -std::expm1(std::log1p(-p_family) / std::max(1.0, m));
-  // bisection on the normal upper tail, erfc(z / sqrt 2) / 2 = p_one
-  double lo = 0, hi = 10;
-  for (int i = 0; i < 80; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (0.5 * std::erfc(mid / std::sqrt(2.0)) > p_one ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
+  return boost::math::quantile(boost::math::complement(boost::math::normal(), p_one));
 }
 
 }  // namespace
