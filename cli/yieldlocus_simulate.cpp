@@ -14,6 +14,7 @@
 #include "engine/rate_independent_limit.hpp"
 #include "engine/shear_test.hpp"
 #include "engine/units.hpp"
+#include "schema/canonical.hpp"
 
 namespace regimemap::cli {
 
@@ -396,7 +397,20 @@ void run_yieldlocus_simulate(YieldLocusSimulateOptions& o) {
                     {"failure_rate", o.test.failure_rate},
                     {"particles", pre.particles},
                     {"replicas", o.replicas},
-                    {"first_seed", pre.seed}};
+                    {"first_seed", pre.seed},
+                    // what reproduces it: the engine, the preshear's every parameter (seed the
+                    // first replica's) and the protocol's stage-2 settings
+                    {"engine_version", engine::engine_version()},
+                    {"preshear", schema::canonical_params(pre)},
+                    {"protocol",
+                     {{"load_ratios", rq.test.load_ratios},
+                      {"pause_strain", rq.test.pause_strain},
+                      {"failure_strain", rq.test.failure_strain},
+                      {"failure_block_strain", rq.test.failure_block_strain},
+                      {"failure_min_blocks", rq.test.failure_min_blocks},
+                      {"stress_relax_collisions", rq.test.stress_relax_collisions},
+                      {"smoothing_strain", rq.test.smoothing_strain},
+                      {"peak_search_strain", rq.test.peak_search_strain}}}};
   if (physical)
     j["material"] = {{"name", ro.resolved->name},
                      {"tstar", ro.params.tstar},

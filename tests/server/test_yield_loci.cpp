@@ -268,6 +268,11 @@ TEST(YieldLoci, ASimulatedTestRunsAsItsOwnProcessAndSurvivesARestart) {
   const json& res = done["result"];
   EXPECT_EQ(res["simulated"]["replicas"], 2);
   EXPECT_EQ(res["simulated"]["particles"], 100);
+  // reproducible: the engine, every preshear parameter with its seed, the protocol
+  EXPECT_EQ(res["simulated"]["engine_version"].get<std::string>().rfind("0.1.0", 0), 0u);
+  EXPECT_EQ(res["simulated"]["preshear"]["particles"], 100);
+  EXPECT_TRUE(res["simulated"]["preshear"].contains("seed"));
+  EXPECT_TRUE(res["simulated"]["protocol"]["load_ratios"].is_array());
   const json& locus = res["locus"];
   ASSERT_TRUE(locus.is_object()) << res.dump();
   for (const char* k : {"tau_c", "sigma_c", "sigma_1", "ffc", "phi_lin", "phi_e"}) {
