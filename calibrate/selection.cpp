@@ -239,9 +239,8 @@ void Calibrator::choose(Loop& loop) {
     const double z_held =
         std::isfinite(d_chi2_held) ? std::sqrt(std::max(0.0, d_chi2_held) / c_hat) : NAN;
     const bool held_significant = std::isfinite(z_held) && z_held >= opt_.adopt_min_parameter_z;
-    const bool ratio_ok =
-        std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout ||
-                              held_significant || ratio_abstains);
+    const bool ratio_ok = std::isfinite(hr) && (hr <= opt_.adopt_max_heldout_ratio * base_heldout ||
+                                                held_significant || ratio_abstains);
     const bool noise_ok = std::isfinite(hr) && hr <= opt_.adopt_max_heldout_noise * held_noise;
     const bool held_ok = heldout_rows_.empty() || (ratio_ok && noise_ok);
     // which rule decided, in words
@@ -263,8 +262,9 @@ void Calibrator::choose(Loop& loop) {
     else if (!heldout_rows_.empty() && !ratio_ok)
       decided = "rejected by the held-out rows: RMS " + fmt(hr) + " against the base fit's " +
                 fmt(base_heldout) + " (needs <= " + fmt(opt_.adopt_max_heldout_ratio) +
-                "x, resolvable to " + fmt(ratio_resolution, 2) + ", or a fall of their chi2 at z >= " +
-                fmt(opt_.adopt_min_parameter_z) + ": z " + fmt(z_held) + ")";
+                "x, resolvable to " + fmt(ratio_resolution, 2) +
+                ", or a fall of their chi2 at z >= " + fmt(opt_.adopt_min_parameter_z) + ": z " +
+                fmt(z_held) + ")";
     else if (!heldout_rows_.empty() && !noise_ok)
       decided = "rejected by the held-out rows: RMS " + fmt(hr) + " is more than " +
                 fmt(opt_.adopt_max_heldout_noise) + "x their noise " + fmt(held_noise, 2);

@@ -40,20 +40,12 @@ const std::vector<double>& column(const TimeSeries& ts, const char* name) {
   return c ? *c : none;
 }
 
-}  // namespace
-
-namespace {
-
 // The normal quantile z such that the largest of m independent standard normals exceeds z with
 // probability p_family (Sidak): m = the independent smoothing windows in the peak search.
 double family_wise_z(double m, double p_family) {
   const double p_one = -std::expm1(std::log1p(-p_family) / std::max(1.0, m));
   return boost::math::quantile(boost::math::complement(boost::math::normal(), p_one));
 }
-
-}  // namespace
-
-namespace {
 
 long smoothing_half_width(const FailurePoint& pt, double smoothing_strain) {
   const std::size_t n = pt.tau.size();
@@ -70,7 +62,7 @@ double smoothed_at(const std::vector<double>& v, std::size_t i, long half) {
 }
 
 // the largest smoothed tau in the search window, sought where the smoothing window is whole
-// (at the stage's start it averages fewer samples and strays further); npos if none
+// (at the stage's start it averages fewer samples and strays further)
 std::size_t search_window_max(const FailurePoint& pt, long half, double peak_search_strain,
                               bool* interior) {
   const std::size_t n = pt.tau_smoothed.size();
