@@ -236,6 +236,7 @@ json Calibrator::parameters_json(const Fit& f) const {
     const Parameter& p = f.model.params[k];
     json e = {{"value", f.theta[k]}, {"se", f.se[k]}, {"meaning", p.meaning}};
     if (!p.unit.empty()) e["unit"] = p.unit;
+    if (k < f.se_from.size() && !f.se_from[k].empty()) e["se_from"] = f.se_from[k];
     const Candidate* c = find_candidate(f.model.name);
     if (k > 0 && c && engine::find_param(c->engine_row)->unit == "k_n d^n") {  // in newtons too
       e["value_n"] = f.theta[k] * engine::elastic_force_unit_n(mat);

@@ -191,6 +191,9 @@ class Calibrator {
   // chosen from them (see plan_rows)
   json plan(std::size_t n_rows, double noise);
   json declared_rows();  // evaluate_declared
+  // the last parameter's s.e. from the chi2 profile of the fit's evaluations (fitting.cpp; a
+  // pure function of the fit)
+  static double profile_se(const Fit& f, double scale);
 
  private:
   const Dataset& data_;
@@ -283,7 +286,6 @@ class Calibrator {
   std::vector<double> clamp(const Model& m, std::vector<double> th) const;
   Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0, int steps,
           Seen seen0 = {});
-  static double profile_se(const Fit& f, double scale);
   static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
                                  const Evaluation& e);
   static Eigen::ArrayXd run_noise_weights(const Evaluation& e);

@@ -304,7 +304,7 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
       f.se_from[kept[a]] = "sensitivities";
     }
   }
-  if (P > 1 && !std::isfinite(f.se.back())) {
+  if (!std::isfinite(f.se.back())) {
     const double sp = profile_se(f, scale);
     if (std::isfinite(sp)) {
       f.se.back() = sp;
@@ -314,8 +314,10 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
   return f;
 }
 
-// The effect parameter's s.e. from the chi2 profile over every evaluation of the fit (mu
-// profiled out along its sensitivity): a parabola through chi2_p(theta_1) by least squares,
+// The last parameter's s.e. from the chi2 profile over every evaluation of the fit (with an
+// effect, mu profiled out along its sensitivity; the base fit's mu alone, its chi2 itself: a
+// number printed without an error is what this replaces): a parabola through chi2_p(theta_last)
+// by least squares,
 // s.e. = sqrt(scale / c2) for chi2_p = c0 + c1 x + c2 x^2. The points span the screening's
 // probe and the LM steps, a baseline far longer than a probe step, so the run noise that
 // swamps a local difference is a small part of the curvature. Infinite when the parabola
@@ -328,7 +330,7 @@ double Calibrator::profile_se(const Fit& f, double scale) {
     const Eigen::VectorXd w = e.sigma.array().inverse().square();
     const Eigen::VectorXd jm = f.J.col(0);
     const double a = jm.dot(w.asDiagonal() * jm);
-    const double dmu = a > 0 ? -jm.dot(w.asDiagonal() * e.r) / a : 0.0;
+    const double dmu = P > 1 && a > 0 ? -jm.dot(w.asDiagonal() * e.r) / a : 0.0;
     const Eigen::VectorXd rp = e.r + dmu * jm;
     pts.push_back({th[P - 1] - f.theta[P - 1], rp.dot(w.asDiagonal() * rp)});
   }

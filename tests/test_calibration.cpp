@@ -13,6 +13,7 @@
 #include <set>
 
 #include "calibrate/calibration.hpp"
+#include "calibrate/calibrator.hpp"
 #include "calibrate/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -515,6 +516,54 @@ TEST(CalibrationBudget, RowsWhosePackingsScatterGetMoreParticlesOnlyWithinTheBud
     EXPECT_EQ(needs.least,
               2u * 3 + 3 * 2 + 3);  // baseline at 2 packings, mu's probe and step, 2nd packing
   }
+}
+
+// The base fit's mu carries an error where its local sensitivity drowned in the runs' noise
+// (the dry wet-bead set, calibrate/measurements/wet_beads/: mu 0.301 was printed with s.e.
+// null): the chi2 of its evaluations along mu is itself the profile. Here chi2(mu) =
+// sum_i ((r0_i + s_i (mu - mu_hat)) / sigma_i)^2 has curvature c2 = sum s_i^2 / sigma_i^2, so
+// the s.e. is sqrt(scale / c2); profiling mu out of its own profile (the effect fits' rule)
+// left a flat line and no error.
+TEST(CalibrationFit, TheBaseFitsMuGetsItsErrorFromItsChi2Profile) {
+  using calibrate::internal::Calibrator;
+  calibrate::internal::Fit f;
+  const double mu_hat = 0.3;
+  const Eigen::VectorXd s = (Eigen::VectorXd(4) << 2.0, -1.0, 0.5, 3.0).finished();
+  const Eigen::VectorXd r0 = (Eigen::VectorXd(4) << 0.01, -0.02, 0.03, 0.0).finished();
+  const Eigen::VectorXd sigma = Eigen::VectorXd::Constant(4, 0.05);
+  f.theta = {mu_hat};
+  f.J = s;
+  for (double mu : {0.25, 0.28, 0.3, 0.33, 0.36}) {
+    calibrate::internal::Evaluation e;
+    e.ok = true;
+    e.r = r0 + s * (mu - mu_hat);
+    e.sigma = sigma;
+    e.chi2 = (e.r.array() / sigma.array()).square().sum();
+    f.seen.push_back({{mu}, e});
+  }
+  const double c2 = (s.array() / sigma.array()).square().sum();
+  for (double scale : {1.0, 2.5}) {
+    const double se = Calibrator::profile_se(f, scale);
+    ASSERT_TRUE(std::isfinite(se));
+    EXPECT_NEAR(se, std::sqrt(scale / c2), 1e-9 * std::sqrt(scale / c2));
+  }
+  // with an effect (two parameters) mu is profiled out along its column: the effect's
+  // curvature is that of the part of its column mu cannot take up
+  const Eigen::VectorXd t = (Eigen::VectorXd(4) << 1.0, 1.0, -1.0, 0.5).finished();
+  f.theta = {mu_hat, 0.0};
+  f.J = Eigen::MatrixXd(4, 2);
+  f.J.col(0) = s;
+  f.J.col(1) = t;
+  for (auto& [th, e] : f.seen) {
+    const double x = th[0] - mu_hat;
+    th = {mu_hat, x};
+    e.r = r0 + t * x;
+  }
+  const Eigen::VectorXd w = sigma.array().inverse().square();
+  const Eigen::VectorXd t_perp = t - s * (s.dot(w.asDiagonal() * t) / s.dot(w.asDiagonal() * s));
+  const double c2_effect = t_perp.dot(w.asDiagonal() * t_perp);
+  EXPECT_NEAR(Calibrator::profile_se(f, 1.0), std::sqrt(1.0 / c2_effect),
+              1e-9 * std::sqrt(1.0 / c2_effect));
 }
 
 // The worked example's README states what its committed report says (issue 32: it stated an
