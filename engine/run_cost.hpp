@@ -11,13 +11,14 @@
 
 namespace regimemap::engine {
 
-// This build's speed, one thread: bench/README.md ("Steady-shear throughput") measured
-// 86.7-96.0 ns per particle-step at N = 8000 (2026-12-17) and 118-129 ns at N = 2000 (controlled
-// stress and volume, linear), on the project's 2-vCPU AMD EPYC VM with g++ 12 -O3. Small runs
-// are the slower ones per particle-step; the estimate takes the upper end.
-inline constexpr double kNsPerParticleStep = 130;
+// This build's speed, one thread: `regimemap bench --nu 0.6 --threads 1 --steps 2000` measured
+// 76-81 ns per particle-step at N = 2000-8000 and 85-98 ns at N = 250-500 (linear and Hertz,
+// 2026-12-24, bench/README.md "The divider does not bound the contact loop"), on the project's
+// 2-vCPU AMD EPYC VM with g++ 12 -O3. Small runs are the slower ones per particle-step, and the
+// calibration's are small: the estimate takes the upper end.
+inline constexpr double kNsPerParticleStep = 100;
 // The most steps any run may need (start-up and shear phase together): far beyond any run one
-// can wait for (1e15 steps of 50 spheres at 130 ns are 200 years), and well inside a long, so no
+// can wait for (1e15 steps of 50 spheres at 100 ns are 160 years), and well inside a long, so no
 // step count of the engine can overflow whatever the parameters.
 inline constexpr double kMaxRunSteps = 1e15;
 // A day of one core: the default of `--max-cpu-hours` (CLI) and `--max-run-cpu-hours` (serve).
@@ -48,7 +49,7 @@ class RunCostEstimator {
   std::map<std::pair<double, double>, double> duration_;  // (eps, n) -> collision duration
 };
 
-// "2.1e+09 particle-steps, 0.076 CPU-hours (at 130 ns per particle-step)"
+// "2.1e+09 particle-steps, 0.058 CPU-hours (at 100 ns per particle-step)"
 std::string cost_text(const RunCost& c);
 
 // Throws ParamError naming "cost" when the run needs more than kMaxRunSteps steps (or its step
