@@ -176,6 +176,18 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
       first_step = 1;
       if (es.ok) {
         seen.emplace_back(th, es);
+        // the scan found lower ground: the response surface and the steps go on from there (it
+        // used to stay in `seen` only: the worked example at N 250 left its scan's chi2 16.6,
+        // 65 and 129 at alpha 0.4 for the start's, and 3 of its 4 settings ended at "off")
+        if (es.chi2 < best.chi2) {
+          Eigen::VectorXd dth(P);
+          for (std::size_t k = 0; k < P; ++k) dth[k] = th[k] - theta[k];
+          J += ((es.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
+          const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
+          jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
+          theta = th;
+          best = es;
+        }
         if (response_surface()) first_step = 2;
         if (first_step == steps) {
           f.stop = "steps used up; ended at the response surface";
