@@ -289,7 +289,6 @@ class Calibrator {
   static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
                                  const Evaluation& e);
   static Eigen::ArrayXd run_noise_weights(const Evaluation& e);
-  static double chi2_rerun_sd(const Evaluation& e);
 
   // ---- the rate-independent limit (limit_probe.cpp) ----------------------------------------
   std::vector<std::pair<std::size_t, engine::LimitMapping>> mapped_rows() const;

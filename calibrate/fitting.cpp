@@ -149,11 +149,7 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
                        {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
                        {"response_surface", true}});
     if (es.ok) seen.emplace_back(th, es);
-    // the model's minimum stands unless its chi2 is above the best one's by more than a rerun
-    // at the same parameters would scatter (chi2_rerun_sd; "within 2x" let the worked example
-    // at N 250, seed 1, strain 30, leave chi2 49.9 at alpha 0.42 for 79.7 at 0.58 at its last
-    // step, a fit that then failed at its second packing)
-    if (es.ok && es.chi2 < best.chi2 + 2.0 * chi2_rerun_sd(best)) {
+    if (es.ok && es.chi2 < 2.0 * best.chi2) {
       theta = th;
       best = es;
       J = B;
@@ -379,15 +375,6 @@ Information Calibrator::information(const Eigen::MatrixXd& J, const Eigen::Array
     }
   }
   return info;
-}
-
-// The sd of an evaluation's chi2 between reruns at the same parameters: with n_i = w_i s_i^2
-// (run_noise_weights) and a rerun's r_i moved by e_i of variance 2 s_i^2, Var(delta chi2) =
-// sum 8 n_i (w_i r_i^2) + 8 n_i^2. Where the model misses, the residuals make it larger.
-double Calibrator::chi2_rerun_sd(const Evaluation& e) {
-  const Eigen::ArrayXd n = run_noise_weights(e);
-  const Eigen::ArrayXd wr2 = (e.r.array() / e.sigma.array()).square();
-  return std::sqrt((8.0 * n * wr2 + 8.0 * n.square()).sum());
 }
 
 // per quantity w_i s_i^2: the runs' variance (sigma^2 less the measurement's) in the weights
