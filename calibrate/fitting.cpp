@@ -98,17 +98,6 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
   }
   std::vector<double> theta = theta0;
   Evaluation best = e0;
-  // the fit goes on from an accepted point: J's secant update along the move (Broyden: the
-  // secant replaces J along u = dth / |dth| by a difference over |dth|, and its noise with it)
-  auto move_to = [&](const std::vector<double>& th, const Evaluation& e) {
-    Eigen::VectorXd dth(P);
-    for (std::size_t k = 0; k < P; ++k) dth[k] = th[k] - theta[k];
-    J += ((e.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();
-    const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
-    jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
-    theta = th;
-    best = e;
-  };
   double lambda = 1e-3, trust = 1.0;
   bool last_refused = false;
   const Eigen::VectorXd w = e0.sigma.array().inverse().square();
@@ -187,10 +176,6 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
       first_step = 1;
       if (es.ok) {
         seen.emplace_back(th, es);
-        // the scan found lower ground: the response surface and the steps go on from there (it
-        // used to stay in `seen` only: the worked example at N 250 left its scan's chi2 16.6,
-        // 65 and 129 at alpha 0.4 for the start's, and 3 of its 4 settings ended at "off")
-        if (es.chi2 < best.chi2) move_to(th, es);
         if (response_surface()) first_step = 2;
         if (first_step == steps) {
           f.stop = "steps used up; ended at the response surface";
@@ -245,7 +230,14 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
     if (et.ok) seen.emplace_back(trial, et);
     if (et.ok && et.chi2 < best.chi2) {
       const bool small_gain = best.chi2 - et.chi2 < 0.01 * best.chi2;
-      move_to(trial, et);
+      Eigen::VectorXd dth(P);
+      for (std::size_t k = 0; k < P; ++k) dth[k] = trial[k] - theta[k];
+      J += ((et.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
+      // the secant replaces J along u = dth / |dth| by a difference over |dth|
+      const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
+      jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
+      theta = trial;
+      best = et;
       lambda *= 0.1;
       trust = std::min(2.0, trust * 1.5);
       last_refused = false;
