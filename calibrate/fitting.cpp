@@ -314,14 +314,12 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
   return f;
 }
 
-// The last parameter's s.e. from the chi2 profile over every evaluation of the fit (with an
-// effect, mu profiled out along its sensitivity; the base fit's mu alone, its chi2 itself: a
-// number printed without an error is what this replaces): a parabola through chi2_p(theta_last)
-// by least squares,
-// s.e. = sqrt(scale / c2) for chi2_p = c0 + c1 x + c2 x^2. The points span the screening's
-// probe and the LM steps, a baseline far longer than a probe step, so the run noise that
-// swamps a local difference is a small part of the curvature. Infinite when the parabola
-// does not curve upwards or fewer than 3 distinct values were evaluated.
+// The last parameter's s.e. from the chi2 profile over every evaluation of the fit: with an
+// effect, mu profiled out along its sensitivity; for the base fit's mu alone, its chi2 itself.
+// A parabola through chi2_p(theta_last) by least squares, s.e. = sqrt(scale / c2) for chi2_p = c0 +
+// c1 x + c2 x^2. The points span the screening's probe and the LM steps, a baseline far longer than
+// a probe step, so the run noise that swamps a local difference is a small part of the curvature.
+// Infinite when the parabola does not curve upwards or fewer than 3 distinct values were evaluated.
 double Calibrator::profile_se(const Fit& f, double scale) {
   const long P = static_cast<long>(f.theta.size());
   std::vector<std::pair<double, double>> pts;  // (theta_1 - fitted, profiled chi2)
