@@ -84,6 +84,7 @@ void Calibrator::settle_baseline(Loop& loop) {
   Evaluation e_all = evaluate(base, {declared}, all)[0];
   if (!e_all.ok) throw std::runtime_error(declared_failure(e_all.failure));
   row_particles_.assign(R, opt_.particles);
+  row_packings_.assign(R, 1);
   Evaluation e_rep;
   std::vector<std::size_t> aside;
   // the error model may take what the budget leaves after the baseline's second packing and

@@ -16,6 +16,7 @@ json Calibrator::plan(std::size_t n_rows, double noise) {
   fit_rows_.resize(R);
   std::iota(fit_rows_.begin(), fit_rows_.end(), 0);
   row_particles_.assign(R, opt_.particles);
+  row_packings_.assign(R, 1);
   phase_ = "plan baseline";
   Model base = make_model("base");
   const double mu = data_.material.mu;

@@ -39,6 +39,11 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 constexpr std::uint64_t kReplicateSeedShift = 1000003;
 
+// The K a level's shear test is raised to where one packing's points scatter more than the data
+// allow (one step: at K 4 a point's structural scatter of ~0.15 in ln falls to ~0.075,
+// calibrate/measurements/yield_point_n/).
+constexpr int kShearTestPackings = 4;
+
 // One fitted parameter: value in its natural units, finite-difference step, bounds.
 struct Parameter {
   std::string name, unit, meaning;
@@ -194,6 +199,9 @@ class Calibrator {
   // the last parameter's s.e. from the chi2 profile of the fit's evaluations (fitting.cpp; a
   // pure function of the fit)
   static double profile_se(const Fit& f, double scale);
+  // why the error model set row i aside (its quantity `what`, simulated and stated noise)
+  std::string set_aside_reason(std::size_t i, const std::string& what, double sim_sd,
+                               double stated) const;
 
  private:
   const Dataset& data_;
@@ -202,6 +210,7 @@ class Calibrator {
   std::vector<std::size_t> fit_rows_, heldout_rows_;
   Scales scales_;
   std::vector<int> row_particles_;  // per data row: N (raised where packings disagree)
+  std::vector<int> row_packings_;   // per data row: K of its shear test (points of failure)
   std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
   std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
   std::map<std::string, std::size_t> shear_phase_tests_;   // of them, shear tests (one run each)

@@ -66,7 +66,8 @@ std::vector<Evaluation> Calibrator::evaluate(const Model& m,
       const std::size_t i = rows[r], k = t * rows.size() + r;
       RunParams p = params_for(i, m, thetas[t], seed_shift);
       if (is_failure_point(data_.rows[i])) {
-        at[k] = {true, plan.add(p, load_ratio(data_.rows[i]))};
+        at[k] = {true, plan.add(p, load_ratio(data_.rows[i]),
+                                row_packings_.empty() ? 1 : row_packings_[i])};
       } else {
         steady.push_back(std::move(p));
         steady_at.push_back(k);
@@ -119,29 +120,31 @@ batch::BatchResult Calibrator::run_all(const std::vector<RunParams>& runs) {
   return res;
 }
 
-// The plan's shear tests, in this process J at a time (their stages chain: not for a queue),
-// counted in the budget's phase as one run each (its 1 + points stages apart).
+// The plan's shear tests, in this process J packings at a time (their stages chain: not for a
+// queue), counted in the budget's phase as one run per packing (its 1 + points stages apart).
 std::vector<RunSummary> Calibrator::run_failure_points(const FailurePointPlan& plan) {
   if (plan.points() == 0) return {};
   const std::vector<engine::ShearTestParams> tests = plan.tests(opt_.shear_test);
   const std::size_t runs0 = runs_, ex0 = executed_, ca0 = cached_;
   const ShearTestBatch b = run_shear_tests(
-      tests, opt_.cache_dir, opt_.jobs, [&](std::size_t ran, std::size_t n_cached, std::size_t) {
+      tests, opt_.cache_dir, opt_.jobs,
+      [&](std::size_t ran, std::size_t n_cached, std::size_t) {
         if (!opt_.progress) return;
-        CalibrationProgress pr;
+        CalibrationProgress pr;  // (runs here count tests; the phase's total counts packings)
         pr.phase = (step_.empty() ? phase_ : phase_ + " " + step_) + " (shear tests)";
         pr.runs = runs0 + ran + n_cached;
         pr.executed = ex0 + ran;
         pr.cached = ca0 + n_cached;
         pr.elapsed_seconds = elapsed();
         opt_.progress(pr);
-      });
-  runs_ += b.tests;
-  phase_runs_[phase_] += b.tests;
+      },
+      plan.packings());
+  runs_ += b.runs;
+  phase_runs_[phase_] += b.runs;
   shear_phase_tests_[phase_] += b.tests;
   shear_phase_stages_[phase_] += b.stages;
-  executed_ += b.executed_tests;
-  cached_ += b.cached_tests;
+  executed_ += b.runs - b.cached_runs;
+  cached_ += b.cached_runs;
   failed_ += b.failed_tests;
   return plan.summaries(b.results);
 }

@@ -7,15 +7,38 @@
 
 namespace regimemap::calibrate::internal {
 
+namespace {
+
+bool raised_to_the_end(bool failure_point, int packings, int particles, int max_particles) {
+  return failure_point ? packings >= kShearTestPackings : particles >= max_particles;
+}
+
+}  // namespace
+
+std::string Calibrator::set_aside_reason(std::size_t i, const std::string& what, double sim_sd,
+                                         double stated) const {
+  const bool point = is_failure_point(data_.rows[i]);
+  const int K = row_packings_.empty() ? 1 : row_packings_[i];
+  const bool at_end = raised_to_the_end(point, K, row_particles_[i], opt_.max_particles);
+  return "its packings scatter by " + fmt(sim_sd, 2) + " in ln (" + what +
+         ") at N = " + std::to_string(row_particles_[i]) +
+         (point ? ", " + std::to_string(K) + " packings per shear test" : "") + ": stated noise " +
+         fmt(stated, 2) + " above the bound " + fmt(opt_.max_row_noise, 2) +
+         (at_end
+              ? (point ? " at the most packings a test gets" : " at --max-particles")
+              : (point ? " (more packings need more budget)" : " (a larger N needs more budget)"));
+}
+
 // Settled before any fit (no candidate is fitted against errors the loop knows are
 // unsettled). Every row at two packings (seed shifts 0 and 1); a row whose two disagree beyond
 // their batch-means errors (3 s.e. in some quantity) gets two more; a row whose packings
 // scatter by more than max_packing_sd in ln (bistable near jamming: one packing jams, the
 // other flows), or whose stated noise exceeds max_row_noise, is rerun at 4x N (two packings),
-// up to max_particles, in up to two rounds. All within `cap` runs (what the budget leaves after
-// the loop's least). A row whose stated noise stays above max_row_noise is set aside with its
-// reason (returned in `set_aside`). Sets scatter_, row_particles_; e_all and e_rep (packing
-// at shift 1) get the rows' new runs.
+// up to max_particles, in up to two rounds; a point of shear to failure, with its level, at
+// kShearTestPackings packings per shear test instead, once. All within `cap` runs (what the budget
+// leaves after the loop's least). A row whose stated noise stays above max_row_noise is set aside
+// with its reason (returned in `set_aside`). Sets scatter_, row_particles_; e_all and e_rep
+// (packing at shift 1) get the rows' new runs.
 json Calibrator::measure_scatter(const Model& base, const std::vector<double>& declared,
                                  const std::vector<std::size_t>& all, Evaluation& e_all,
                                  Evaluation& e_rep, long cap, std::vector<std::size_t>& set_aside) {
@@ -110,6 +133,7 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
     rows = json::array();
     for (std::size_t i : all) {
       json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
+      if (is_failure_point(data_.rows[i])) rj["packings_per_shear_test"] = row_packings_[i];
       double worst = 0;
       for (const Quantity& qq : q) {
         if (qq.row != i) continue;
@@ -155,7 +179,20 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
         rows_where([&](std::size_t i, const Quantity& qq, const auto& x) {
           return (x.size() >= 2 && ln_sd(x) > opt_.max_packing_sd) || too_noisy(i, qq);
         });
-    std::erase_if(bigger, [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; });
+    // a point of shear to failure gets more packings, not particles, and its whole level with it
+    // (one test): its packing scatter is structural (0.146 in ln at N 250, 0.164 at N 1000) and
+    // its peak moves with N (calibrate/measurements/yield_point_n/)
+    for (std::size_t n = 0, n0 = bigger.size(); n < n0; ++n)
+      if (is_failure_point(data_.rows[bigger[n]]))
+        for (std::size_t j : all)
+          if (is_failure_point(data_.rows[j]) &&
+              preshear_row_of(data_, j) == preshear_row_of(data_, bigger[n]) &&
+              std::find(bigger.begin(), bigger.end(), j) == bigger.end())
+            bigger.push_back(j);
+    std::erase_if(bigger, [&](std::size_t i) {
+      return raised_to_the_end(is_failure_point(data_.rows[i]), row_packings_[i], row_particles_[i],
+                               opt_.max_particles);
+    });
     if (bigger.empty()) break;
     // every later run at these rows is a larger one; the budget counts runs
     if (static_cast<long>(2 * bigger.size()) > cap_left()) {
@@ -166,7 +203,10 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
       break;
     }
     for (std::size_t i : bigger) {
-      row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
+      if (is_failure_point(data_.rows[i]))
+        row_packings_[i] = kShearTestPackings;
+      else
+        row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
       for (const Quantity& qq : q)
         if (qq.row == i) v[{i, qq.what}].clear();
     }
@@ -199,19 +239,13 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
     if (worst == 0) continue;
     set_aside.push_back(i);
     rows[k]["set_aside"] = true;
-    aside.push_back(
-        {{"line", data_.rows[i].line},
-         {"quantity", what},
-         {"stated_noise", worst},
-         {"sim_rel_sd", sim_worst},
-         {"measurement_rel_u", meas_of_worst},
-         {"particles", row_particles_[i]},
-         {"reason",
-          "its packings scatter by " + fmt(sim_worst, 2) + " in ln (" + what +
-              ") at N = " + std::to_string(row_particles_[i]) + ": stated noise " + fmt(worst, 2) +
-              " above the bound " + fmt(opt_.max_row_noise, 2) +
-              (row_particles_[i] >= opt_.max_particles ? " at --max-particles"
-                                                       : " (a larger N needs more budget)")}});
+    aside.push_back({{"line", data_.rows[i].line},
+                     {"quantity", what},
+                     {"stated_noise", worst},
+                     {"sim_rel_sd", sim_worst},
+                     {"measurement_rel_u", meas_of_worst},
+                     {"particles", row_particles_[i]},
+                     {"reason", set_aside_reason(i, what, sim_worst, worst)}});
   }
   double d2 = 0;
   for (auto& [key, x] : v)

@@ -63,7 +63,7 @@ Dataset synthesize(const SyntheticSpec& s, const batch::BatchOptions& batch) {
         throw engine::ParamError("conditions",
                                  "a point of shear to failure needs stress mode, sigma_S in (0, "
                                  "tau0) and its level's preshear among the conditions");
-      slot_of[i] = plan.add(p, c.sigma_s_pa / c.tau0_pa);
+      slot_of[i] = plan.add(p, c.sigma_s_pa / c.tau0_pa, std::max(1, s.packings));
     } else {
       run_of[i] = runs.size();
       runs.push_back(p);
@@ -103,15 +103,15 @@ Dataset synthesize(const SyntheticSpec& s, const batch::BatchOptions& batch) {
       pooled[q] += a.sd_ln * a.sd_ln / double(first);
     }
   for (double& p : pooled) p = std::sqrt(p);
-  const ShearTestBatch tests =
-      run_shear_tests(plan.tests(s.shear_test), batch.cache_dir, std::max(1, batch.jobs));
+  const ShearTestBatch tests = run_shear_tests(plan.tests(s.shear_test), batch.cache_dir,
+                                               std::max(1, batch.jobs), {}, plan.packings());
   const std::vector<engine::RunSummary> points = plan.summaries(tests.results);
   Dataset d;
   d.material = s.declared;
   d.geometry["source"] =
       "synthetic: regimemap synthesize, hidden " + (h.empty() ? "none" : h) + ", N " +
       std::to_string(s.particles) + ", seed " + std::to_string(s.seed) +
-      (K > 1 ? ", steady rows the mean of " + std::to_string(K) + " packings" : std::string()) +
+      (K > 1 ? ", each row the mean of " + std::to_string(K) + " packings" : std::string()) +
       ", noise " + std::to_string(s.noise) +
       (in_limit
            ? ", " + std::to_string(in_limit) + " rows simulated inside the rate-independent limit"

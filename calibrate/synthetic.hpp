@@ -38,7 +38,9 @@ struct SyntheticSpec {
   // (each row's own sd of ln, floored by the sd pooled over the set's rows of that quantity:
   // two packings give one degree of freedom) and the runs' mean s.e. over sqrt(packings).
   // 1: one packing, its scatter unstated (a row then claims less error than it carries:
-  // issue 32, the weak-rolling set's dilute rows). Points of shear to failure use the first.
+  // issue 32, the weak-rolling set's dilute rows). A level's points of shear to failure are one
+  // shear test of as many packings (seeds seed, seed + 1, ...; calibrate/yield_rows.hpp:
+  // decided on their mean trace, each point the mean, its error that of a mean).
   int packings = 1;
   double target_se = 0.03, max_strain = 30;
   // stress rows below the rate-independent limit are simulated inside it, as the calibration

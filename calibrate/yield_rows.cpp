@@ -120,13 +120,18 @@ std::string shear_test_key(const engine::ShearTestParams& t, const std::string& 
   return schema::sha256_hex(j.dump());
 }
 
-std::size_t FailurePointPlan::add(const engine::RunParams& preshear, double ratio) {
-  const std::string key = schema::canonical_params_string(preshear);
-  std::size_t level = std::find(level_keys_.begin(), level_keys_.end(), key) - level_keys_.begin();
+std::size_t FailurePointPlan::add(const engine::RunParams& preshear, double ratio, int packings) {
+  packings = std::max(1, packings);
+  const std::string canonical = schema::canonical_params_string(preshear);
+  std::size_t level = 0;
+  while (level < level_keys_.size() &&
+         !(level_keys_[level] == canonical && packings_[level] == packings))
+    ++level;
   if (level == level_keys_.size()) {
-    level_keys_.push_back(key);
+    level_keys_.push_back(canonical);
     preshear_.push_back(preshear);
     ratios_.emplace_back();
+    packings_.push_back(packings);
   }
   std::vector<double>& r = ratios_[level];
   std::size_t at = std::find(r.begin(), r.end(), ratio) - r.begin();
@@ -185,8 +190,7 @@ engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::
   // a point that only missed its load stands, marked (its run's "failed" is the load's)
   s.status = p.status == "failed" ? "load_missed" : p.status;
   s.reason = p.reason;
-  const double own_se =
-      std::max(p.smoothed_sd, std::isfinite(p.tau_steady_se) ? p.tau_steady_se : 0);
+  const double own_se = point_own_se(p);
   s.stress.xy = p.tau_y;
   s.stress_se.xy = own_se;
   s.stress.yy = p.sigma_at_peak;
@@ -199,18 +203,140 @@ engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::
   return s;
 }
 
+double point_own_se(const engine::FailurePoint& p) {
+  const double steady_se = std::isfinite(p.tau_steady_se) ? p.tau_steady_se : 0.0;
+  if (p.peak) return std::max(p.smoothed_sd, steady_se);
+  return steady_se > 0 ? steady_se : p.smoothed_sd;
+}
+
+namespace {
+
+// mean over packings and the error of that mean: the larger of their scatter's and their own
+// errors' (own: one per packing, may be empty)
+struct PackingMean {
+  double mean = 0, se = 0;
+};
+PackingMean packing_mean(const std::vector<double>& v, const std::vector<double>& own = {}) {
+  PackingMean m;
+  const double k = double(v.size());
+  for (double x : v) m.mean += x / k;
+  double ss = 0, own2 = 0;
+  for (double x : v) ss += (x - m.mean) * (x - m.mean);
+  for (double e : own) own2 += (std::isfinite(e) ? e * e : 0.0) / k;
+  const double spread_se = v.size() > 1 ? std::sqrt(ss / (k - 1) / k) : 0.0;
+  m.se = std::max(spread_se, std::sqrt(own2 / k));
+  return m;
+}
+
+}  // namespace
+
+engine::ShearTestResult combine_packings(std::vector<engine::ShearTestResult> packings,
+                                         const engine::ShearTestParams& protocol) {
+  if (packings.empty()) return {};
+  for (const engine::ShearTestResult& r : packings)
+    if (!r.ok) {
+      engine::ShearTestResult bad = r;
+      bad.reason = "packing of seed " + std::to_string(r.preshear.params.seed) + ": " + r.reason;
+      for (engine::FailurePoint& f : bad.points)
+        f.strain = f.tau = f.sigma = f.nu = f.tau_smoothed = {};
+      return bad;
+    }
+  std::vector<engine::FailurePoint*> level;  // one decision on the mean trace
+  for (auto& r : packings)
+    for (engine::FailurePoint& f : r.points) level.push_back(&f);
+  engine::find_peaks_of_level(level, protocol.smoothing_strain, protocol.peak_search_strain);
+  engine::ShearTestResult out = packings.front();
+  engine::RunSummary& s = out.preshear;
+  auto set = [&](double& value, double* se, auto get, auto get_se) {
+    std::vector<double> v, own;
+    for (const auto& r : packings) v.push_back(get(r.preshear)), own.push_back(get_se(r.preshear));
+    const PackingMean m = packing_mean(v, own);
+    value = m.mean;
+    if (se) *se = m.se;
+  };
+  using RS = engine::RunSummary;
+  auto none = [](const RS&) { return 0.0; };
+  set(
+      s.stress.xx, &s.stress_se.xx, [](const RS& r) { return r.stress.xx; },
+      [](const RS& r) { return r.stress_se.xx; });
+  set(
+      s.stress.yy, &s.stress_se.yy, [](const RS& r) { return r.stress.yy; },
+      [](const RS& r) { return r.stress_se.yy; });
+  set(
+      s.stress.zz, &s.stress_se.zz, [](const RS& r) { return r.stress.zz; },
+      [](const RS& r) { return r.stress_se.zz; });
+  set(
+      s.stress.xy, &s.stress_se.xy, [](const RS& r) { return r.stress.xy; },
+      [](const RS& r) { return r.stress_se.xy; });
+  set(
+      s.stress_ratio, &s.stress_ratio_se, [](const RS& r) { return r.stress_ratio; },
+      [](const RS& r) { return r.stress_ratio_se; });
+  set(
+      s.nu, &s.nu_se, [](const RS& r) { return r.nu; }, [](const RS& r) { return r.nu_se; });
+  set(
+      s.coordination, &s.coordination_se, [](const RS& r) { return r.coordination; },
+      [](const RS& r) { return r.coordination_se; });
+  set(
+      s.inertial_number, nullptr, [](const RS& r) { return r.inertial_number; }, none);
+  set(
+      s.contact_force_mean, nullptr, [](const RS& r) { return r.contact_force_mean; }, none);
+  set(
+      s.sliding_fraction, nullptr, [](const RS& r) { return r.sliding_fraction; }, none);
+  for (std::size_t i = 0; i < out.points.size(); ++i) {
+    engine::FailurePoint& f = out.points[i];
+    std::vector<const engine::FailurePoint*> at;
+    for (const auto& r : packings)
+      if (i < r.points.size()) at.push_back(&r.points[i]);
+    std::vector<double> tau_y, own;
+    for (const engine::FailurePoint* p : at) {
+      tau_y.push_back(p->tau_y);
+      own.push_back(point_own_se(*p));
+      f.load_held = f.load_held && p->load_held;
+      if (p->status == "failed") f.status = p->status, f.reason = p->reason;
+    }
+    const PackingMean ty = packing_mean(tau_y, own);
+    f.tau_y = ty.mean;
+    f.smoothed_sd = f.tau_steady_se = ty.se;  // the point's own error, peak or plateau
+    auto mean_of = [&](auto get) {
+      double m = 0;
+      for (const engine::FailurePoint* p : at) m += get(*p) / double(at.size());
+      return m;
+    };
+    using FP = engine::FailurePoint;
+    f.sigma_at_peak = mean_of([](const FP& p) { return p.sigma_at_peak; });
+    f.nu_at_peak = mean_of([](const FP& p) { return p.nu_at_peak; });
+    f.strain_at_peak = mean_of([](const FP& p) { return p.strain_at_peak; });
+    f.tau_steady = mean_of([](const FP& p) { return p.tau_steady; });
+    f.sigma_steady = mean_of([](const FP& p) { return p.sigma_steady; });
+    f.nu_steady = mean_of([](const FP& p) { return p.nu_steady; });
+    f.paused_sigma = mean_of([](const FP& p) { return p.paused_sigma; });
+    f.paused_tau = mean_of([](const FP& p) { return p.paused_tau; });
+    f.paused_nu = mean_of([](const FP& p) { return p.paused_nu; });
+    f.strain = f.tau = f.sigma = f.nu = f.tau_smoothed = {};
+  }
+  return out;
+}
+
 ShearTestBatch run_shear_tests(
     const std::vector<engine::ShearTestParams>& tests, const std::string& cache_dir, int jobs,
-    const std::function<void(std::size_t, std::size_t, std::size_t)>& progress) {
+    const std::function<void(std::size_t, std::size_t, std::size_t)>& progress,
+    const std::vector<int>& packings) {
   ShearTestBatch out;
   out.results.resize(tests.size());
   const std::string version = engine::engine_version();
   if (!cache_dir.empty()) std::filesystem::create_directories(cache_dir);
+  auto packings_of = [&](std::size_t k) {
+    return k < packings.size() ? std::max(1, packings[k]) : 1;
+  };
   std::vector<char> cached(tests.size(), 0), threw(tests.size(), 0);
-  std::vector<std::size_t> todo;
+  std::vector<std::pair<std::size_t, int>> todo;  // (test, packing)
   std::vector<std::string> keys;
+  std::vector<std::vector<engine::ShearTestResult>> parts(tests.size());
+  std::vector<int> parts_left(tests.size(), 0);
   for (std::size_t k = 0; k < tests.size(); ++k) {
-    keys.push_back(shear_test_key(tests[k], version));
+    const int K = packings_of(k);
+    const std::string one = shear_test_key(tests[k], version);
+    keys.push_back(K == 1 ? one : schema::sha256_hex(one + " packings " + std::to_string(K)));
     if (!cache_dir.empty()) {
       std::ifstream f(cache_file(cache_dir, keys[k]));
       if (f) {
@@ -222,24 +348,43 @@ ShearTestBatch run_shear_tests(
         }
       }
     }
-    todo.push_back(k);
+    parts[k].resize(K);
+    parts_left[k] = K;
+    for (int p = 0; p < K; ++p) todo.push_back({k, p});
   }
-  std::atomic<std::size_t> next{0}, ran{0};
-  const std::size_t n_cached = tests.size() - todo.size();
-  std::mutex mu;  // serialises progress and the cache's writes
+  std::atomic<std::size_t> next{0};
+  std::size_t ran = 0;
+  const std::size_t n_cached = std::count(cached.begin(), cached.end(), 1);
+  std::mutex mu;  // serialises the tests' completion, progress and the cache's writes
   auto worker = [&]() {
     for (std::size_t n; (n = next++) < todo.size();) {
-      const std::size_t k = todo[n];
+      const auto [k, p] = todo[n];
+      const int K = packings_of(k);
       engine::ShearTestParams t = tests[k];
-      t.preshear.threads = 1;  // J tests at a time, each on one core
+      t.preshear.threads = 1;  // J packings at a time, each on one core
+      t.preshear.seed += static_cast<std::uint64_t>(p);
+      t.preshear.target_se *= std::sqrt(double(K));  // their mean meets the targets
+      t.preshear.target_se_nu *= std::sqrt(double(K));
+      engine::ShearTestResult r;
+      bool failed_hard = false;
       try {
-        out.results[k] = engine::run_shear_test(t);
+        r = engine::run_shear_test(t);
       } catch (const std::exception& e) {
-        out.results[k] = engine::ShearTestResult{};
-        out.results[k].reason = std::string("the engine threw: ") + e.what();
-        threw[k] = 1;
+        r.reason = std::string("the engine threw: ") + e.what();
+        failed_hard = true;
       }
       std::lock_guard<std::mutex> lock(mu);
+      threw[k] = threw[k] || failed_hard;
+      parts[k][p] = std::move(r);
+      if (--parts_left[k] > 0) continue;
+      if (threw[k]) {
+        for (auto& x : parts[k])
+          if (!x.reason.empty() && x.reason.rfind("the engine threw", 0) == 0) out.results[k] = x;
+      } else {
+        out.results[k] =
+            K == 1 ? std::move(parts[k][0]) : combine_packings(std::move(parts[k]), tests[k]);
+      }
+      parts[k].clear();
       if (!cache_dir.empty() && !threw[k]) {
         const std::string path = cache_file(cache_dir, keys[k]);
         std::ofstream f(path + ".tmp");
@@ -258,7 +403,9 @@ ShearTestBatch run_shear_tests(
   for (std::thread& th : pool) th.join();
   out.tests = tests.size();
   for (std::size_t k = 0; k < tests.size(); ++k) {
-    out.stages += shear_test_stages(tests[k].load_ratios.size());
+    out.runs += static_cast<std::size_t>(packings_of(k));
+    if (cached[k]) out.cached_runs += static_cast<std::size_t>(packings_of(k));
+    out.stages += shear_test_stages(tests[k].load_ratios.size()) * packings_of(k);
     ++(cached[k] ? out.cached_tests : out.executed_tests);
     if (!out.results[k].ok) ++out.failed_tests;
   }

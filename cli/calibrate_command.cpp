@@ -272,7 +272,8 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--particles", spec->particles, "particles per run")->capture_default_str();
   c->add_option("--seed", spec->seed, "seed of the runs")->capture_default_str();
   c->add_option("--packings", spec->packings,
-                "steady rows: each the mean of this many packings (seeds seed, seed + 7919, ...), "
+                "each row the mean of this many packings (steady rows: seeds seed, seed + 7919, "
+                "...; a level's shear test: seed, seed + 1, ..., decided on their mean trace), "
                 "its stated uncertainty including their scatter over sqrt(packings)")
       ->capture_default_str()
       ->check(CLI::Range(1, 100));
@@ -281,58 +282,58 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--out", *out, "CSV to write (default: stdout)");
   c->add_option("--cache", *cache, "run summary cache directory");
   c->add_option("--jobs", *jobs, "concurrent runs (default: cores)");
-  c->callback([spec, material, nu, rates, hidden, out, cache, jobs, preshear, ratios,
-               tester_export]() {
-    auto m = engine::material_preset(*material);
-    if (!m)
-      throw engine::ParamError("material",
-                               "material must be one of " + engine::material_preset_names());
-    spec->declared = *m;
-    for (const std::string& h : split_list(*hidden)) {
-      const auto eq = h.find('=');
-      if (eq == std::string::npos)
-        throw engine::ParamError("hidden", "hidden must be NAME=VALUE, got '" + h + "'");
-      const std::string name = h.substr(0, eq);
-      const double v = numbers("hidden", h.substr(eq + 1))[0];
-      if (name == "mu")
-        spec->true_mu = v;
-      else
-        spec->hidden = name, spec->hidden_value = v;
-    }
-    if (nu->empty() && preshear->empty())
-      throw engine::ParamError("nu", "give --nu (volume rows) or --preshear-pa (yield loci)");
-    if (preshear->empty() != ratios->empty())
-      throw engine::ParamError("load-ratios", "--preshear-pa and --load-ratios go together");
-    if (!tester_export->empty() && preshear->empty())
-      throw engine::ParamError("tester-export", "--tester-export needs --preshear-pa");
-    for (double g : numbers("shear-rate", *rates)) {
-      if (!nu->empty())
-        for (double x : numbers("nu", *nu))
-          spec->conditions.push_back({engine::Mode::volume, x, 0, g});
-      if (!preshear->empty())
-        for (const calibrate::Condition& y : calibrate::yield_locus_conditions(
-                 numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
-          spec->conditions.push_back(y);
-    }
-    batch::BatchOptions bo;
-    bo.cache_dir = *cache;
-    bo.jobs = *jobs > 0 ? *jobs : default_jobs();
-    const calibrate::Dataset d = calibrate::synthesize(*spec, bo);
-    const std::string csv = calibrate::dataset_to_csv(d);
-    if (!tester_export->empty()) {
-      std::ofstream e(*tester_export);
-      e << calibrate::tester_export_text(d);
-      if (!e) throw engine::ParamError("tester-export", "cannot write " + *tester_export);
-    }
-    if (out->empty()) {
-      std::cout << csv;
-    } else {
-      FILE* f = std::fopen(out->c_str(), "w");
-      if (!f) throw engine::ParamError("out", "cannot write " + *out);
-      std::fputs(csv.c_str(), f);
-      std::fclose(f);
-    }
-  });
+  c->callback(
+      [spec, material, nu, rates, hidden, out, cache, jobs, preshear, ratios, tester_export]() {
+        auto m = engine::material_preset(*material);
+        if (!m)
+          throw engine::ParamError("material",
+                                   "material must be one of " + engine::material_preset_names());
+        spec->declared = *m;
+        for (const std::string& h : split_list(*hidden)) {
+          const auto eq = h.find('=');
+          if (eq == std::string::npos)
+            throw engine::ParamError("hidden", "hidden must be NAME=VALUE, got '" + h + "'");
+          const std::string name = h.substr(0, eq);
+          const double v = numbers("hidden", h.substr(eq + 1))[0];
+          if (name == "mu")
+            spec->true_mu = v;
+          else
+            spec->hidden = name, spec->hidden_value = v;
+        }
+        if (nu->empty() && preshear->empty())
+          throw engine::ParamError("nu", "give --nu (volume rows) or --preshear-pa (yield loci)");
+        if (preshear->empty() != ratios->empty())
+          throw engine::ParamError("load-ratios", "--preshear-pa and --load-ratios go together");
+        if (!tester_export->empty() && preshear->empty())
+          throw engine::ParamError("tester-export", "--tester-export needs --preshear-pa");
+        for (double g : numbers("shear-rate", *rates)) {
+          if (!nu->empty())
+            for (double x : numbers("nu", *nu))
+              spec->conditions.push_back({engine::Mode::volume, x, 0, g});
+          if (!preshear->empty())
+            for (const calibrate::Condition& y : calibrate::yield_locus_conditions(
+                     numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
+              spec->conditions.push_back(y);
+        }
+        batch::BatchOptions bo;
+        bo.cache_dir = *cache;
+        bo.jobs = *jobs > 0 ? *jobs : default_jobs();
+        const calibrate::Dataset d = calibrate::synthesize(*spec, bo);
+        const std::string csv = calibrate::dataset_to_csv(d);
+        if (!tester_export->empty()) {
+          std::ofstream e(*tester_export);
+          e << calibrate::tester_export_text(d);
+          if (!e) throw engine::ParamError("tester-export", "cannot write " + *tester_export);
+        }
+        if (out->empty()) {
+          std::cout << csv;
+        } else {
+          FILE* f = std::fopen(out->c_str(), "w");
+          if (!f) throw engine::ParamError("out", "cannot write " + *out);
+          std::fputs(csv.c_str(), f);
+          std::fclose(f);
+        }
+      });
 }
 
 void add_yieldlocus_command(CLI::App& app) {

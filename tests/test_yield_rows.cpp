@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <random>
 #include <string>
 
 #include "calibrate/calibration.hpp"
@@ -231,6 +232,7 @@ TEST(YieldRows, FailurePointSummaryStandsUnlessItsRunFailed) {
   missed.load_ratio = 0.25;
   missed.tau_y = 700;
   missed.sigma_at_peak = 750;
+  missed.peak = true;
   missed.smoothed_sd = 14;
   missed.tau_steady_se = 7;
   missed.status = "failed";
@@ -243,7 +245,7 @@ TEST(YieldRows, FailurePointSummaryStandsUnlessItsRunFailed) {
   const engine::RunSummary a = calibrate::failure_point_summary(r, 0);
   EXPECT_EQ(a.status, "load_missed");
   EXPECT_EQ(a.stress.xy, 700);
-  EXPECT_EQ(a.stress_se.xy, 14);  // the larger of the smoothed scatter and the batch-means s.e.
+  EXPECT_EQ(a.stress_se.xy, 14);  // a peak: the larger of the smoothed scatter and the s.e.
   EXPECT_EQ(a.stress.yy, 750);
   EXPECT_EQ(a.params.tstar * a.params.kstar, 2500);  // the preshear's stress unit
   EXPECT_DOUBLE_EQ(a.contact_force_mean, 0.5);       // scaled by sigma_S / sigma_p
@@ -251,6 +253,141 @@ TEST(YieldRows, FailurePointSummaryStandsUnlessItsRunFailed) {
   engine::ShearTestResult unsteady;
   unsteady.reason = "preshear did not reach steady flow";
   EXPECT_EQ(calibrate::failure_point_summary(unsteady, 0).status, "failed");
+}
+
+// A point's own error is what its tau_y is: a peak is one sample of the smoothed trace (its
+// scatter, 0.35-0.7 of tau at N 250), a plateau the stage's steady mean (its batch-means s.e.,
+// 0.06-0.17): calling a plateau as uncertain as one smoothed sample made the error model raise
+// N for rows whose packings agreed within 0.04 (calibrate/measurements/yield_point_n/).
+TEST(YieldRows, APlateauIsAsUncertainAsItsMeanAPeakAsOneSmoothedSample) {
+  engine::FailurePoint f;
+  f.tau_y = f.tau_steady = 100;
+  f.smoothed_sd = 40;
+  f.tau_steady_se = 8;
+  EXPECT_EQ(calibrate::point_own_se(f), 8);
+  f.tau_steady_se = NAN;  // no batch means: the smoothed scatter stands in
+  EXPECT_EQ(calibrate::point_own_se(f), 40);
+  f.peak = true;
+  f.tau_steady_se = 8;
+  EXPECT_EQ(calibrate::point_own_se(f), 40);
+  f.tau_steady_se = 50;
+  EXPECT_EQ(calibrate::point_own_se(f), 50);
+}
+
+namespace {
+
+// One packing's shear test of one point (sigma_S / sigma_p 0.25): a trace of 200 samples of
+// 0.01 strain, tau = 1 + a bump of height `peak` at 0.1 strain + white noise of sd 0.8 per
+// sample, 0.30 smoothed over 7 (mt19937 words through Box-Muller: the same numbers under every
+// library), then the peak rule as run_shear_test applies it to its own points.
+engine::ShearTestResult one_packing(double peak, unsigned seed) {
+  std::mt19937 gen(seed);
+  auto uniform = [&] { return (double(gen()) + 0.5) / 4294967296.0; };
+  engine::ShearTestResult r;
+  r.ok = true;
+  r.preshear.status = "converged";
+  r.preshear.params.seed = seed;
+  r.preshear.stress.xy = 2.0 + 0.1 * seed;
+  r.preshear.stress_se.xy = 0.01;
+  r.preshear.nu = 0.60 + 0.001 * seed;
+  r.preshear.nu_se = 0.0005;
+  engine::FailurePoint f;
+  f.load_ratio = 0.25;
+  f.status = "converged";
+  for (int i = 1; i <= 200; ++i) {
+    const double g = 0.01 * i;
+    const double z = std::sqrt(-2 * std::log(uniform())) * std::cos(2 * M_PI * uniform());
+    f.strain.push_back(g);
+    f.tau.push_back(1.0 + peak * std::exp(-std::pow((g - 0.1) / 0.04, 2)) + 0.8 * z);
+    f.sigma.push_back(4.0);
+    f.nu.push_back(0.6);
+  }
+  f.steady_start_strain = 0.4;
+  f.tau_steady = 1.0;
+  f.tau_steady_se = 0.02;
+  f.sigma_steady = 4.0;
+  f.nu_steady = 0.6;
+  engine::find_peak(f, 0.05, 0.3);
+  r.points.push_back(f);
+  engine::find_peaks_of_level({&r.points[0]}, 0.05, 0.3);
+  return r;
+}
+
+}  // namespace
+
+// K packings of a level are one test decided once on their mean trace, whose noise is 1/sqrt K
+// of one packing's: a peak of 0.8 (a trace's smoothed noise is 0.30, its 0.1% bar ~1.0) that
+// hides in most single packings stands out of the mean of 4 (bar ~0.5); each point
+// then reads its own window maximum and the test gives their mean, with the error of that mean
+// (their scatter's, at least their own errors' / sqrt K). A packing that failed fails the test,
+// named by its seed.
+TEST(YieldRows, KPackingsDecideOnTheirMeanTrace) {
+  engine::ShearTestParams protocol;  // smoothing 0.05, search 0.3
+  int single_peaks = 0, combined_peaks = 0;
+  for (unsigned set = 0; set < 10; ++set) {
+    std::vector<engine::ShearTestResult> k4;
+    for (unsigned j = 0; j < 4; ++j) {
+      k4.push_back(one_packing(0.8, 1 + 4 * set + j));
+      single_peaks += k4.back().points[0].peak;
+    }
+    const engine::ShearTestResult c = calibrate::combine_packings(k4, protocol);
+    ASSERT_TRUE(c.ok);
+    ASSERT_EQ(c.points.size(), 1u);
+    const engine::FailurePoint& f = c.points[0];
+    combined_peaks += f.peak;
+    EXPECT_TRUE(f.tau.empty());  // traces dropped
+    // the mean of what each packing reads after the one decision, with the error of a mean
+    std::vector<engine::ShearTestResult> decided = k4;
+    std::vector<engine::FailurePoint*> level;
+    for (auto& r : decided) level.push_back(&r.points[0]);
+    engine::find_peaks_of_level(level, 0.05, 0.3);
+    double mean = 0, ss = 0, own2 = 0;
+    for (auto* p : level) mean += p->tau_y / 4;
+    for (auto* p : level) {
+      EXPECT_EQ(p->peak, f.peak);
+      ss += (p->tau_y - mean) * (p->tau_y - mean);
+      own2 += std::pow(calibrate::point_own_se(*p), 2) / 4;
+    }
+    EXPECT_NEAR(f.tau_y, mean, 1e-12);
+    EXPECT_NEAR(f.smoothed_sd, std::max(std::sqrt(ss / 3 / 4), std::sqrt(own2 / 4)), 1e-12);
+    EXPECT_EQ(calibrate::point_own_se(f), f.smoothed_sd);
+    double tau_p = 0;
+    for (const auto& r : k4) tau_p += r.preshear.stress.xy / 4;
+    EXPECT_NEAR(c.preshear.stress.xy, tau_p, 1e-12);
+    // their spread (sd 0.13) over sqrt 4, not one packing's own 0.01
+    EXPECT_GT(c.preshear.stress_se.xy, 0.05);
+  }
+  EXPECT_LE(single_peaks, 12) << combined_peaks;  // of 40 (7 here)
+  EXPECT_GE(combined_peaks, 9) << single_peaks;   // of 10 (10 here)
+  std::vector<engine::ShearTestResult> with_failure = {one_packing(0.5, 1), one_packing(0.5, 2)};
+  with_failure[1].ok = false;
+  with_failure[1].reason = "preshear did not reach steady flow (strain_limit)";
+  const engine::ShearTestResult bad = calibrate::combine_packings(with_failure, protocol);
+  EXPECT_FALSE(bad.ok);
+  EXPECT_NE(bad.reason.find("seed 2"), std::string::npos) << bad.reason;
+  EXPECT_NE(bad.reason.find("strain_limit"), std::string::npos) << bad.reason;
+}
+
+// A level at K packings is its own test (its key and cost differ); a steady row at the level's
+// preshear is served by it whatever its K.
+TEST(YieldRows, APlanKeepsALevelsPackingsApart) {
+  engine::RunParams p;
+  p.mode = engine::Mode::stress;
+  p.tstar = 1e-3;
+  p.kstar = 1e5;
+  calibrate::FailurePointPlan plan;
+  plan.add(p, 0.25, 4);
+  plan.add(p, 0.45, 4);
+  plan.add(p, 0.65, 1);
+  engine::ShearTestParams protocol;
+  const auto tests = plan.tests(protocol);
+  ASSERT_EQ(tests.size(), 2u);
+  EXPECT_EQ(plan.packings(), (std::vector<int>{4, 1}));
+  EXPECT_EQ(tests[0].load_ratios, (std::vector<double>{0.25, 0.45}));
+  EXPECT_TRUE(plan.add_preshear(p).has_value());
+  engine::RunParams other = p;
+  other.tstar = 2e-3;
+  EXPECT_FALSE(plan.add_preshear(other).has_value());
 }
 
 namespace {
