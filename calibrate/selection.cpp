@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "calibrate/calibrator.hpp"
+#include "engine/sidak.hpp"
 
 namespace regimemap::calibrate::internal {
 
@@ -28,10 +29,8 @@ const std::vector<std::string>& signature(const std::string& candidate) {
 // rules decide those).
 double sidak_t(double t1, int m) {
   if (m <= 1) return t1;
-  const boost::math::normal z;
-  const double alpha1 = 2 * boost::math::cdf(boost::math::complement(z, t1));
-  const double alpha_m = -std::expm1(std::log1p(-alpha1) / m);
-  return boost::math::quantile(boost::math::complement(z, alpha_m / 2));
+  const double alpha1 = 2 * boost::math::cdf(boost::math::complement(boost::math::normal(), t1));
+  return engine::sidak_normal_quantile(alpha1, m, true);
 }
 
 }  // namespace

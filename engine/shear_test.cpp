@@ -1,8 +1,9 @@
 #include "engine/shear_test.hpp"
 
 #include <algorithm>
-#include <boost/math/distributions/normal.hpp>
 #include <cmath>
+
+#include "engine/sidak.hpp"
 
 namespace regimemap::engine {
 
@@ -40,11 +41,10 @@ const std::vector<double>& column(const TimeSeries& ts, const char* name) {
   return c ? *c : none;
 }
 
-// The normal quantile z such that the largest of m independent standard normals exceeds z with
-// probability p_family (Sidak): m = the independent smoothing windows in the peak search.
+// the noise's bar for a peak: the largest of m independent smoothing windows in the peak
+// search exceeds it with probability p_family
 double family_wise_z(double m, double p_family) {
-  const double p_one = -std::expm1(std::log1p(-p_family) / std::max(1.0, m));
-  return boost::math::quantile(boost::math::complement(boost::math::normal(), p_one));
+  return sidak_normal_quantile(p_family, m);
 }
 
 long smoothing_half_width(const FailurePoint& pt, double smoothing_strain) {
