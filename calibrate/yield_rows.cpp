@@ -11,6 +11,7 @@
 #include <system_error>
 #include <thread>
 
+#include "calibrate/simulated_yield_locus.hpp"
 #include "io/summary_json.hpp"
 #include "schema/canonical.hpp"
 
@@ -217,15 +218,10 @@ struct PackingMean {
   double mean = 0, se = 0;
 };
 PackingMean packing_mean(const std::vector<double>& v, const std::vector<double>& own = {}) {
-  PackingMean m;
-  const double k = double(v.size());
-  for (double x : v) m.mean += x / k;
-  double ss = 0, own2 = 0;
-  for (double x : v) ss += (x - m.mean) * (x - m.mean);
-  for (double e : own) own2 += (std::isfinite(e) ? e * e : 0.0) / k;
-  const double spread_se = v.size() > 1 ? std::sqrt(ss / (k - 1) / k) : 0.0;
-  m.se = std::max(spread_se, std::sqrt(own2 / k));
-  return m;
+  const ReplicaStat r = replica_stat(v);
+  double own2 = 0;
+  for (double e : own) own2 += (std::isfinite(e) ? e * e : 0.0) / double(v.size());
+  return {r.mean, std::max(std::isfinite(r.se) ? r.se : 0.0, std::sqrt(own2 / double(v.size())))};
 }
 
 }  // namespace
@@ -247,41 +243,31 @@ engine::ShearTestResult combine_packings(std::vector<engine::ShearTestResult> pa
   engine::find_peaks_of_level(level, protocol.smoothing_strain, protocol.peak_search_strain);
   engine::ShearTestResult out = packings.front();
   engine::RunSummary& s = out.preshear;
-  auto set = [&](double& value, double* se, auto get, auto get_se) {
+  // the preshear's quantities, each the mean over packings with the error of that mean
+  auto mean_over = [&](auto value_of, auto se_of) {
     std::vector<double> v, own;
-    for (const auto& r : packings) v.push_back(get(r.preshear)), own.push_back(get_se(r.preshear));
-    const PackingMean m = packing_mean(v, own);
-    value = m.mean;
-    if (se) *se = m.se;
+    for (const auto& r : packings)
+      v.push_back(value_of(r.preshear)), own.push_back(se_of(r.preshear));
+    return packing_mean(v, own);
   };
   using RS = engine::RunSummary;
-  auto none = [](const RS&) { return 0.0; };
-  set(
-      s.stress.xx, &s.stress_se.xx, [](const RS& r) { return r.stress.xx; },
-      [](const RS& r) { return r.stress_se.xx; });
-  set(
-      s.stress.yy, &s.stress_se.yy, [](const RS& r) { return r.stress.yy; },
-      [](const RS& r) { return r.stress_se.yy; });
-  set(
-      s.stress.zz, &s.stress_se.zz, [](const RS& r) { return r.stress.zz; },
-      [](const RS& r) { return r.stress_se.zz; });
-  set(
-      s.stress.xy, &s.stress_se.xy, [](const RS& r) { return r.stress.xy; },
-      [](const RS& r) { return r.stress_se.xy; });
-  set(
-      s.stress_ratio, &s.stress_ratio_se, [](const RS& r) { return r.stress_ratio; },
-      [](const RS& r) { return r.stress_ratio_se; });
-  set(
-      s.nu, &s.nu_se, [](const RS& r) { return r.nu; }, [](const RS& r) { return r.nu_se; });
-  set(
-      s.coordination, &s.coordination_se, [](const RS& r) { return r.coordination; },
-      [](const RS& r) { return r.coordination_se; });
-  set(
-      s.inertial_number, nullptr, [](const RS& r) { return r.inertial_number; }, none);
-  set(
-      s.contact_force_mean, nullptr, [](const RS& r) { return r.contact_force_mean; }, none);
-  set(
-      s.sliding_fraction, nullptr, [](const RS& r) { return r.sliding_fraction; }, none);
+  using SC = engine::StressComponents;
+  for (double SC::*c : {&SC::xx, &SC::yy, &SC::zz, &SC::xy}) {
+    const PackingMean m = mean_over([c](const RS& r) { return r.stress.*c; },
+                                    [c](const RS& r) { return r.stress_se.*c; });
+    s.stress.*c = m.mean;
+    s.stress_se.*c = m.se;
+  }
+  for (const auto& [v, e] :
+       {std::pair{&RS::stress_ratio, &RS::stress_ratio_se}, std::pair{&RS::nu, &RS::nu_se},
+        std::pair{&RS::coordination, &RS::coordination_se}}) {
+    const PackingMean m =
+        mean_over([v](const RS& r) { return r.*v; }, [e](const RS& r) { return r.*e; });
+    s.*v = m.mean;
+    s.*e = m.se;
+  }
+  for (double RS::*v : {&RS::inertial_number, &RS::contact_force_mean, &RS::sliding_fraction})
+    s.*v = mean_over([v](const RS& r) { return r.*v; }, [](const RS&) { return 0.0; }).mean;
   for (std::size_t i = 0; i < out.points.size(); ++i) {
     engine::FailurePoint& f = out.points[i];
     std::vector<const engine::FailurePoint*> at;
@@ -297,21 +283,14 @@ engine::ShearTestResult combine_packings(std::vector<engine::ShearTestResult> pa
     const PackingMean ty = packing_mean(tau_y, own);
     f.tau_y = ty.mean;
     f.smoothed_sd = f.tau_steady_se = ty.se;  // the point's own error, peak or plateau
-    auto mean_of = [&](auto get) {
-      double m = 0;
-      for (const engine::FailurePoint* p : at) m += get(*p) / double(at.size());
-      return m;
-    };
     using FP = engine::FailurePoint;
-    f.sigma_at_peak = mean_of([](const FP& p) { return p.sigma_at_peak; });
-    f.nu_at_peak = mean_of([](const FP& p) { return p.nu_at_peak; });
-    f.strain_at_peak = mean_of([](const FP& p) { return p.strain_at_peak; });
-    f.tau_steady = mean_of([](const FP& p) { return p.tau_steady; });
-    f.sigma_steady = mean_of([](const FP& p) { return p.sigma_steady; });
-    f.nu_steady = mean_of([](const FP& p) { return p.nu_steady; });
-    f.paused_sigma = mean_of([](const FP& p) { return p.paused_sigma; });
-    f.paused_tau = mean_of([](const FP& p) { return p.paused_tau; });
-    f.paused_nu = mean_of([](const FP& p) { return p.paused_nu; });
+    for (double FP::*q :
+         {&FP::sigma_at_peak, &FP::nu_at_peak, &FP::strain_at_peak, &FP::tau_steady,
+          &FP::sigma_steady, &FP::nu_steady, &FP::paused_sigma, &FP::paused_tau, &FP::paused_nu}) {
+      double m = 0;
+      for (const FP* p : at) m += p->*q / double(at.size());
+      f.*q = m;
+    }
     f.strain = f.tau = f.sigma = f.nu = f.tau_smoothed = {};
   }
   return out;
