@@ -199,6 +199,7 @@ nlohmann::json simulated_yield_locus_json(const SimulatedYieldLocus& y, bool wit
                            {"status", f.status},
                            {"tau_y", f.tau_y * y.stress_scale},
                            {"peak", f.peak},
+                           {"peak_weight", f.peak_weight},
                            {"tau_peak_search_max", f.tau_peak_search_max * y.stress_scale},
                            {"peak_threshold", f.peak_threshold * y.stress_scale},
                            {"load_held", f.load_held},

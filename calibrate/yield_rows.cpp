@@ -57,6 +57,7 @@ json result_json(const engine::ShearTestResult& r, const std::string& key) {
                    {"sigma_at_peak", p.sigma_at_peak},
                    {"nu_at_peak", p.nu_at_peak},
                    {"peak", p.peak},
+                   {"peak_weight", p.peak_weight},
                    {"tau_peak_search_max", p.tau_peak_search_max},
                    {"peak_threshold", p.peak_threshold},
                    {"tau_steady", p.tau_steady},
@@ -91,6 +92,7 @@ engine::ShearTestResult result_from_json(const json& j) {
     f.sigma_at_peak = p.at("sigma_at_peak");
     f.nu_at_peak = p.at("nu_at_peak");
     f.peak = p.at("peak");
+    f.peak_weight = p.at("peak_weight");
     f.tau_peak_search_max = p.at("tau_peak_search_max");
     f.peak_threshold = p.at("peak_threshold");
     f.tau_steady = p.at("tau_steady");
@@ -206,8 +208,9 @@ engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::
 
 double point_own_se(const engine::FailurePoint& p) {
   const double steady_se = std::isfinite(p.tau_steady_se) ? p.tau_steady_se : 0.0;
-  if (p.peak) return std::max(p.smoothed_sd, steady_se);
-  return steady_se > 0 ? steady_se : p.smoothed_sd;
+  const double plateau = steady_se > 0 ? steady_se : p.smoothed_sd;
+  const double peak = std::max(p.smoothed_sd, steady_se);
+  return plateau + p.peak_weight * (peak - plateau);  // between them as tau_y is
 }
 
 namespace {

@@ -91,8 +91,9 @@ engine::RunSummary failure_point_summary(const engine::ShearTestResult& r, std::
 // A point's own error: a peak is one sample of the smoothed trace, which strays by the smoothed
 // trace's scatter in the steady window (smoothed_sd; the batch-means s.e. where larger); a
 // plateau is the stage's steady mean, its batch-means s.e. (tau_steady_se; smoothed_sd where
-// that is not finite). At N 250 the smoothed scatter is 0.35-0.7 of a plateau, its s.e. 0.06-0.17
-// and the packings' scatter 0.04 (calibrate/measurements/yield_point_n/).
+// that is not finite); a point between them (0 < peak_weight < 1) has the error between theirs
+// as its tau_y lies between theirs. At N 250 the smoothed scatter is 0.35-0.7 of a plateau, its
+// s.e. 0.06-0.17 and the packings' scatter 0.04 (calibrate/measurements/yield_point_n/).
 double point_own_se(const engine::FailurePoint& p);
 
 // K packings of one level (seed order, each with its traces) as one test: peak or plateau

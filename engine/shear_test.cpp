@@ -77,26 +77,37 @@ std::size_t search_window_max(const FailurePoint& pt, long half, double peak_sea
   return at;
 }
 
-void yield_at(FailurePoint& pt, bool peak, std::size_t at, long half) {
-  pt.peak = peak;
-  if (peak) {
-    const std::size_t n = pt.tau.size();
-    pt.tau_y = pt.tau_smoothed[at];
-    pt.strain_at_peak = pt.strain[at];
-    pt.sigma_at_peak = pt.sigma.size() == n ? smoothed_at(pt.sigma, at, half) : 0;
-    pt.nu_at_peak = pt.nu.size() == n ? smoothed_at(pt.nu, at, half) : 0;
-  } else {
-    // no peak: the sample yields at its plateau, the stage's steady flow at sigma_S (the
-    // largest excursion of the noise is not a yield point: it scatters 3-5x more between
-    // packings, calibrate/measurements/yield_point_scatter/)
-    pt.tau_y = pt.tau_steady;
-    pt.strain_at_peak = pt.steady_start_strain;
-    pt.sigma_at_peak = pt.sigma_steady;
-    pt.nu_at_peak = pt.nu_steady;
-  }
+// tau_y and the "at peak" values between the plateau's (weight 0: the sample yields at its
+// steady flow at sigma_S; the largest excursion of the noise is not a yield point, it scatters
+// 3-5x more between packings, calibrate/measurements/yield_point_scatter/) and the peak's at
+// sample `at` (weight 1)
+void yield_at(FailurePoint& pt, double weight, std::size_t at, long half) {
+  pt.peak_weight = weight;
+  pt.peak = weight >= 0.5;
+  const std::size_t n = pt.tau.size();
+  const double sigma_peak = pt.sigma.size() == n ? smoothed_at(pt.sigma, at, half) : 0;
+  const double nu_peak = pt.nu.size() == n ? smoothed_at(pt.nu, at, half) : 0;
+  auto between = [weight](double plateau, double peak) {
+    return weight == 0 ? plateau : weight == 1 ? peak : plateau + weight * (peak - plateau);
+  };
+  pt.tau_y = between(pt.tau_steady, pt.tau_smoothed[at]);
+  pt.strain_at_peak = between(pt.steady_start_strain, pt.strain[at]);
+  pt.sigma_at_peak = between(pt.sigma_steady, sigma_peak);
+  pt.nu_at_peak = between(pt.nu_steady, nu_peak);
 }
 
 }  // namespace
+
+double peak_weight_of(double z) {
+  // centred on the yes/no rule's bar, half a bar wide: noise stays below 0.75 bars (its
+  // largest excursion in the window: 0.4 bars in the median), a peak that rule found at
+  // 1.25 bars or more keeps its whole height
+  const double from = 0.75, to = 1.25;
+  if (!(z > from)) return 0;  // (a NaN bar is no peak)
+  if (z >= to) return 1;
+  const double x = (z - from) / (to - from);
+  return x * x * (3 - 2 * x);
+}
 
 void find_peak(FailurePoint& pt, double smoothing_strain, double peak_search_strain) {
   const std::size_t n = pt.tau.size();
@@ -140,7 +151,11 @@ void find_peak(FailurePoint& pt, double smoothing_strain, double peak_search_str
   const double se = std::isfinite(pt.tau_steady_se) ? pt.tau_steady_se : 0.0;
   pt.peak_threshold = std::max(family_wise_z(windows, 1e-3) * pt.smoothed_sd, 2.0 * se);
   pt.tau_peak_search_max = pt.tau_smoothed[at];
-  yield_at(pt, interior && pt.tau_smoothed[at] > pt.tau_steady + pt.peak_threshold, at, half);
+  const double z = pt.peak_threshold > 0
+                       ? (pt.tau_peak_search_max - pt.tau_steady) / pt.peak_threshold
+                   : pt.tau_peak_search_max > pt.tau_steady ? 2.0
+                                                            : 0.0;
+  yield_at(pt, interior ? peak_weight_of(z) : 0.0, at, half);
 }
 
 void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smoothing_strain,
@@ -155,7 +170,7 @@ void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smooth
   std::vector<FailurePoint*> replicas;
   for (FailurePoint* p : with_trace)
     if (p->load_ratio == lowest) replicas.push_back(p);
-  bool peak = replicas.front()->peak;
+  double weight = replicas.front()->peak_weight;
   double threshold = replicas.front()->peak_threshold;
   if (replicas.size() > 1) {
     // their common stretch of strain (a stage may stop early once steady), sample by sample
@@ -183,7 +198,7 @@ void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smooth
       }
       mean.tau_steady_se = std::sqrt(se2) / k;
       find_peak(mean, smoothing_strain, peak_search_strain);
-      peak = mean.peak;
+      weight = mean.peak_weight;
       threshold = mean.peak_threshold;
     }
   }
@@ -192,7 +207,7 @@ void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smooth
     bool interior = false;
     const std::size_t at = search_window_max(*p, half, peak_search_strain, &interior);
     p->peak_threshold = threshold;
-    yield_at(*p, peak, at, half);
+    yield_at(*p, weight, at, half);
   }
 }
 

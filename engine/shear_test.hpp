@@ -46,13 +46,17 @@ struct FailurePoint {
   // at the pause's end, before shearing: the stage's load reached (tau_yy), the shear stress
   // the unloaded packing still holds, its solid fraction
   double paused_sigma = 0, paused_tau = 0, paused_nu = 0;
-  // peak: the maximum of the smoothed tau_xy in the first peak_search_strain lies inside the
-  // window (the curve falls after it, it is not still rising at the window's end) and above
-  // the stage's steady mean by more than peak_threshold, what the noise of the smoothed trace
-  // reaches by chance in that window (family-wise 0.1%, at least 2 s.e. of the mean); then
-  // tau_y is that maximum. Else there is no peak (peak false, say so): the sample yields at its
-  // plateau, tau_y = tau_steady, and the "at peak" values are the plateau's
+  // The yield point, between the plateau and the peak. M, the maximum of the smoothed tau_xy
+  // in the first peak_search_strain, stands z = (M - tau_steady) / peak_threshold bars above
+  // the plateau, the bar being what the noise of the smoothed trace reaches by chance in that
+  // window (family-wise 0.1%, at least 2 s.e. of the mean). tau_y = tau_steady + w (M -
+  // tau_steady), with the peak's weight w = 0 up to z = 0.75 (noise: the plateau), 1 from z =
+  // 1.25 (a peak: its maximum), smooth between, and 0 when M lies at the window's end (the
+  // curve still rising: no peak). A yes/no rule made tau_y jump by the peak's height between nearly
+  // equal parameters (a chi2 of 22 against 426 at mu 0.429 and 0.412); the weight makes it
+  // continuous. The "at peak" values are weighted alike; peak says w >= 1/2 (counted, reported)
   double tau_y = 0, strain_at_peak = 0, sigma_at_peak = 0, nu_at_peak = 0;
+  double peak_weight = 0;
   bool peak = false;
   double tau_peak_search_max = 0, peak_threshold = 0;  // the window's maximum, the bar it met
   // the stage's own steady state at sigma_S (its MSER-cut window), where it falls to
@@ -80,19 +84,24 @@ struct ShearTestResult {
 // anew before each point). hooks go to every stage's run.
 ShearTestResult run_shear_test(const ShearTestParams& params, const RunHooks& hooks = {});
 
+// The weight of a peak that stands z bars above the plateau: 0 to z = 0.75, 1 from z = 1.25,
+// a smoothstep (continuous in value and slope) between.
+double peak_weight_of(double z);
+
 // The peak rule on one stage's trace (exposed for tests): fills tau_smoothed, tau_y,
-// strain_at_peak, sigma_at_peak (smoothed), nu_at_peak, peak, tau_peak_search_max,
+// strain_at_peak, sigma_at_peak (smoothed), nu_at_peak, peak_weight, peak, tau_peak_search_max,
 // peak_threshold and smoothed_sd (the smoothed trace's robust scatter in the steady window) of
 // pt from its trace, steady_start_strain, tau_steady, tau_steady_se, sigma_steady, nu_steady.
 void find_peak(FailurePoint& pt, double smoothing_strain, double peak_search_strain);
 
-// Peak or plateau is one decision per preshear level, taken at its lowest sigma_S (the most
+// The peak's weight is one decision per preshear level, taken at its lowest sigma_S (the most
 // overconsolidated point, the largest peak): a material whose most overconsolidated sample
 // shows no peak has none at the higher loads either, and one that peaks there is read at every
 // load as a tester reads it, at the maximum of the search window (a locus of peaks at low and
 // plateaus at high loads would take a false cohesion). With several replicas (independent
-// packings) of that point the decision is taken on their mean trace, whose noise is 1/sqrt(K)
-// of one packing's. Each point then gets its own tau_y: its own peak or its own plateau.
+// packings) of that point the weight is taken on their mean trace, whose noise is 1/sqrt(K)
+// of one packing's. Each point then gets its own tau_y from its own peak and plateau, with the
+// level's weight.
 // points: every point of one level, of all replicas, each through find_peak; those without a
 // trace are left as they are. run_shear_test applies it to its own points.
 void find_peaks_of_level(const std::vector<FailurePoint*>& points, double smoothing_strain,

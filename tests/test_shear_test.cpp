@@ -199,17 +199,20 @@ FailurePoint noisy_trace(double peak, double noise, unsigned seed) {
 // A small cell of stiff beads: tau_xy fluctuates by 0.4 of its mean in 0.05-strain windows
 // and has no peak (calibrate/measurements/yield_point_scatter/). The largest excursion of that
 // noise is not a yield point: over 20 packings (seeds) none is called a peak and tau_y is the
-// plateau; a real peak of twice the plateau in the same noise is found at its strain.
+// plateau within 0.03; a real peak of twice the plateau in the same noise is found at its strain.
 TEST(ShearTestPeakRule, NoiseIsNotAPeak) {
-  int noise_peaks = 0, found = 0;
+  int noise_peaks = 0, noise_weighted = 0, found = 0;
+  double noise_bias = 0;
   double sd_sum = 0, stage_max_sum = 0;
   for (unsigned seed = 1; seed <= 20; ++seed) {
     FailurePoint f = noisy_trace(0.0, 0.8, seed);
     engine::find_peak(f, 0.05, 0.3);
     noise_peaks += f.peak;
+    noise_weighted += f.peak_weight > 0;
+    noise_bias += (f.tau_y - 1.0) / 20;
     sd_sum += f.smoothed_sd;
     stage_max_sum += *std::max_element(f.tau_smoothed.begin(), f.tau_smoothed.end());
-    EXPECT_DOUBLE_EQ(f.tau_y, f.peak ? f.tau_peak_search_max : 1.0);
+    EXPECT_DOUBLE_EQ(f.tau_y, 1.0 + f.peak_weight * (f.tau_peak_search_max - 1.0));
     FailurePoint p = noisy_trace(2.0, 0.8, seed);
     engine::find_peak(p, 0.05, 0.3);
     if (p.peak && std::abs(p.strain_at_peak - 0.1) < 0.05) ++found;
@@ -219,5 +222,59 @@ TEST(ShearTestPeakRule, NoiseIsNotAPeak) {
   EXPECT_NEAR(sd_sum / 20, 0.30, 0.04);
   EXPECT_GT(stage_max_sum / 20, 1.6);
   EXPECT_EQ(noise_peaks, 0);
+  // the ramp below the old bar lets noise in rarely and by little: 2 of these 20 traces get
+  // a weight above 0, and tau_y's mean lies 0.007 above the plateau (0.02 sd of the smoothed
+  // noise; the stage's largest excursion lies 0.6 above it)
+  EXPECT_LE(noise_weighted, 4);
+  EXPECT_LT(noise_bias, 0.03);
   EXPECT_GE(found, 18);
+}
+
+// The yield point moves continuously from the plateau to the peak as the peak grows out of the
+// noise: a bump raised from 0 to 3 plateaus in 0.01 steps in the same noise (one seed) moves
+// tau_y monotonically, each step by at most 5 times the step's rise of the window's maximum
+// (the smoothstep's steepest: 1/2 + 1 x 1.5 / 0.5 = 3.5), from tau_steady (weight 0 up to 0.75
+// bars) to the maximum (weight 1 from 1.25 bars). The yes/no rule it replaced jumped by a whole bar
+// at one bar while the maximum rose by 0.01.
+TEST(ShearTestPeakRule, TheYieldPointIsContinuousInThePeaksHeight) {
+  EXPECT_EQ(engine::peak_weight_of(0.5), 0.0);
+  EXPECT_EQ(engine::peak_weight_of(0.75), 0.0);
+  EXPECT_DOUBLE_EQ(engine::peak_weight_of(1.0), 0.5);
+  EXPECT_EQ(engine::peak_weight_of(1.25), 1.0);
+  EXPECT_EQ(engine::peak_weight_of(std::nan("")), 0.0);
+  double last_tau_y = 0, last_max = 0, largest_step = 0, bar = 0;
+  int plateaus = 0, peaks = 0, between = 0;
+  for (int i = 0; i <= 300; ++i) {
+    FailurePoint f = noisy_trace(0.01 * i, 0.8, 7);
+    engine::find_peak(f, 0.05, 0.3);
+    const double z = (f.tau_peak_search_max - f.tau_steady) / f.peak_threshold;
+    bar = f.peak_threshold;
+    if (z <= 0.75 || f.peak_weight == 0) {
+      EXPECT_DOUBLE_EQ(f.tau_y, f.tau_steady);
+      ++plateaus;
+    } else if (z >= 1.25) {
+      EXPECT_EQ(f.peak_weight, 1.0);
+      EXPECT_DOUBLE_EQ(f.tau_y, f.tau_peak_search_max);
+      EXPECT_TRUE(f.peak);
+      ++peaks;
+    } else {
+      EXPECT_GT(f.tau_y, f.tau_steady);
+      EXPECT_LT(f.tau_y, f.tau_peak_search_max);
+      EXPECT_EQ(f.peak, f.peak_weight >= 0.5);
+      ++between;
+    }
+    if (i > 0) {
+      EXPECT_GE(f.tau_y, last_tau_y - 1e-12) << "height " << 0.01 * i;
+      largest_step =
+          std::max(largest_step,
+                   (f.tau_y - last_tau_y) - 5.0 * std::max(0.0, f.tau_peak_search_max - last_max));
+    }
+    last_tau_y = f.tau_y;
+    last_max = f.tau_peak_search_max;
+  }
+  EXPECT_GT(plateaus, 10);
+  EXPECT_GT(peaks, 10);
+  EXPECT_GT(between, 10);
+  EXPECT_LE(largest_step, 0.0) << "bar " << bar;
+  EXPECT_GT(last_tau_y - 1.0, 1.5 * bar);
 }

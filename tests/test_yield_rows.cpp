@@ -233,6 +233,7 @@ TEST(YieldRows, FailurePointSummaryStandsUnlessItsRunFailed) {
   missed.tau_y = 700;
   missed.sigma_at_peak = 750;
   missed.peak = true;
+  missed.peak_weight = 1;
   missed.smoothed_sd = 14;
   missed.tau_steady_se = 7;
   missed.status = "failed";
@@ -268,10 +269,14 @@ TEST(YieldRows, APlateauIsAsUncertainAsItsMeanAPeakAsOneSmoothedSample) {
   f.tau_steady_se = NAN;  // no batch means: the smoothed scatter stands in
   EXPECT_EQ(calibrate::point_own_se(f), 40);
   f.peak = true;
+  f.peak_weight = 1;
   f.tau_steady_se = 8;
   EXPECT_EQ(calibrate::point_own_se(f), 40);
   f.tau_steady_se = 50;
   EXPECT_EQ(calibrate::point_own_se(f), 50);
+  f.peak_weight = 0.25;  // a quarter of the way from the plateau to the peak, as its tau_y
+  f.tau_steady_se = 8;
+  EXPECT_DOUBLE_EQ(calibrate::point_own_se(f), 8 + 0.25 * (40 - 8));
 }
 
 namespace {
