@@ -271,6 +271,7 @@ void Calibrator::fit_candidates(Loop& loop) {
                                        fmt(base_p, 2) + ")"
                                  : "fitted: the residual shows " + s.pattern + " (|t| " +
                                        fmt(s.pattern_t, 2) + ")";
+    if (!s.placed.empty()) s.reason += "; " + s.placed;
     step_.clear();
   }
 }

@@ -149,7 +149,19 @@ struct Screen {
   std::string pattern;
   bool fitted = false;
   std::string reason;
+  // why its place is not its pattern's: it cannot make the pattern where every row runs at one
+  // rate and stiffness (the rate-independent limit), or the material's liquid content
+  std::string placed;
+  bool preferred = false;  // first among equal patterns (a liquid-bridge effect, wet material)
+  bool excluded = false;   // not fitted whatever the residual shows (needs a liquid, dry)
 };
+
+// The screening's pieces (selection.cpp; exposed for tests): one candidate's place from the
+// base fit's diagnosis ({"relations": [{residual, covariate, t}], "offsets": [...]}), and the
+// order they are fitted in.
+Screen screen_candidate(const std::string& candidate, const json& diagnosis, double screen_min_t,
+                        bool one_rate_and_stiffness, double liquid);
+void order_screens(std::vector<Screen>& screens);
 
 // One calibration's state between the phases of Calibrator::run(), in the order they fill it.
 struct Loop {
@@ -185,6 +197,11 @@ struct Loop {
 
 class Calibrator {
  public:
+  static std::string fmt(double v, int p = 3) {  // "%.*g": the reports' numbers
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*g", p, v);
+    return b;
+  }
   Calibrator(const Dataset& d, const CalibrationOptions& o) : data_(d), opt_(o) {
     t0_ = std::chrono::steady_clock::now();
   }
@@ -326,11 +343,6 @@ class Calibrator {
   }
   static double bic(double chi2, double c, long n, long k) {
     return chi2 / c + k * std::log(static_cast<double>(n));
-  }
-  static std::string fmt(double v, int p = 3) {
-    char b[64];
-    std::snprintf(b, sizeof b, "%.*g", p, v);
-    return b;
   }
   // Why the declared model's runs fail, and where a run that only ran out of strain says what
   // would let it settle (on the wet-bead set the default strain limit 30 left one preshear at

@@ -20,8 +20,9 @@ const std::vector<Candidate>& candidate_table() {
     c.parameter_name = "alpha";
     c.meaning = "mu = mu0 (F_n/F_ref)^(alpha-1)";
     c.search_lo = 0.1, c.search_hi = 1.5;
-    c.search_why = "the asperity models' range (Archard: 2/3 to 1); beyond it the fit follows "
-                   "run noise";
+    c.search_why =
+        "the asperity models' range (Archard: 2/3 to 1); beyond it the fit follows "
+        "run noise";
     c.signature = {"ln_contact_force", "ln_stress", "nu", "ln_inertial_number"};
     t.push_back(c);
     c = Candidate{};
@@ -49,12 +50,14 @@ const std::vector<Candidate>& candidate_table() {
     c.sub_model = "cohesion capillary";
     c.parameter_name = "capillary_force";
     c.unit = "F_cap/(k_n d^n)";
-    c.meaning = "liquid-bridge force at contact 2 pi R gamma_s cos(theta); bridge volume and "
-                "contact angle at the engine's defaults";
+    c.meaning =
+        "liquid-bridge force at contact 2 pi R gamma_s cos(theta); bridge volume and "
+        "contact angle at the engine's defaults";
     c.search_hi_fraction = 0.9;
     c.search_why = "a margin inside the overlap bound, where a step would leave the range";
     c.signature = {"ln_contact_force",   "ln_stress",  "nu",
                    "ln_inertial_number", "load_ratio", "failure_point"};  // as cohesion's
+    c.needs_liquid = true;
     t.push_back(c);
     c = Candidate{};
     c.name = "rolling_resistance";
@@ -79,6 +82,7 @@ const std::vector<Candidate>& candidate_table() {
     c.search_why = "below 0.05 the dashpot is overdamped for the law's time step";
     c.signature = {"ln_inertial_number", "ln_contact_time_ratio", "ln_shear_rate", "nu"};
     c.hideable = false;
+    c.acts_through_rate_or_stiffness = true;
     t.push_back(c);
     c = Candidate{};
     c.name = "contact_exponent";
@@ -91,6 +95,7 @@ const std::vector<Candidate>& candidate_table() {
     c.search_why = "the laws of real contacts (linear to Hertz and rough-surface laws)";
     c.signature = {"ln_stress", "ln_contact_force", "ln_contact_time_ratio", "nu"};
     c.hideable = false;
+    c.acts_through_rate_or_stiffness = true;
     t.push_back(c);
     c = Candidate{};
     c.name = "polydispersity";
@@ -165,8 +170,7 @@ std::pair<double, double> candidate_bounds(const Candidate& c, const engine::Mat
   return {lo, hi * c.search_hi_fraction};
 }
 
-void apply_to_material(const Candidate& c, double value, engine::Material& m,
-                       double overlap_ref) {
+void apply_to_material(const Candidate& c, double value, engine::Material& m, double overlap_ref) {
   if (!c.sub_model.empty()) return;
   if (c.engine_row == "eps") {
     m.eps = value;

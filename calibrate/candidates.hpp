@@ -38,6 +38,12 @@ struct Candidate {
   // weighted mean), strongest first: the screening fits first what the residual points to
   std::vector<std::string> signature;
   bool hideable = true;  // synthesize can hide it in a data set
+  // its effect on the stress acts through the rate or the stiffness (the inertial number, t*):
+  // where every row runs inside the rate-independent limit at one (t*_sim, I_sim) it moves
+  // every row alike, as mu does, and the residual's patterns along the measured rate and
+  // stress are not its (selection.cpp puts it last there)
+  bool acts_through_rate_or_stiffness = false;
+  bool needs_liquid = false;  // a liquid-bridge effect: none in a material declared dry
 };
 
 const std::vector<Candidate>& candidate_table();
@@ -49,16 +55,14 @@ const Candidate* find_candidate(const std::string& name);
 // The parameter's value with the effect off (alpha 1, no pull-off, the declared eps, n or w).
 double candidate_off_value(const Candidate& c, const engine::Material& declared);
 // The first probe step (force_ref: the baseline's mean contact force / (k_n d^n)).
-double candidate_probe_step(const Candidate& c, const engine::Material& declared,
-                            double force_ref);
+double candidate_probe_step(const Candidate& c, const engine::Material& declared, double force_ref);
 // Its search bounds for this material: the engine's range (for the material's law), narrowed
 // where the candidate says.
 std::pair<double, double> candidate_bounds(const Candidate& c, const engine::Material& declared);
 
 // A material candidate changes the material before the run is made from it (contact_exponent
 // keeps the force at the typical overlap x = d * overlap_ref: k_n' x^n' = k_n x^n).
-void apply_to_material(const Candidate& c, double value, engine::Material& m,
-                       double overlap_ref);
+void apply_to_material(const Candidate& c, double value, engine::Material& m, double overlap_ref);
 // A sub-model candidate switches its sub-model on with the value (load-dependent friction also
 // takes its reference load F_ref / (k_n d^n)).
 void apply_to_run(const Candidate& c, double value, engine::RunParams& p, double friction_fref);

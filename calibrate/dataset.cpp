@@ -50,8 +50,8 @@ double number(int line, const std::string& field, const std::string& text) {
 
 // Header keys: material.* in SI units, geometry.* free text.
 const std::set<std::string> kMaterialKeys = {
-    "name", "diameter_m", "density_kg_m3", "exponent", "k_n",
-    "mu",   "eps",        "temperature_c", "preset",   "polydispersity"};
+    "name", "diameter_m",    "density_kg_m3", "exponent",       "k_n",           "mu",
+    "eps",  "temperature_c", "preset",        "polydispersity", "liquid_content"};
 const std::set<std::string> kColumns = {"mode",        "nu",          "tau0_pa",   "shear_rate_s",
                                         "tau_yy_pa",   "tau_yy_u_pa", "tau_xy_pa", "tau_xy_u_pa",
                                         "nu_measured", "nu_u",        "heldout",   "sigma_s_pa"};
@@ -91,7 +91,7 @@ Dataset parse_dataset(const std::string& text) {
         throw DatasetError(line, f[0],
                            "unknown material key '" + key +
                                "' (known: name, preset, diameter_m, density_kg_m3, exponent, k_n, "
-                               "mu, eps, polydispersity, temperature_c)");
+                               "mu, eps, polydispersity, liquid_content, temperature_c)");
       if (f.size() < 2 || f[1].empty()) throw DatasetError(line, f[0], f[0] + " needs a value");
       d.header[f[0]] = f[1];
       engine::Material& m = d.material;
@@ -123,6 +123,11 @@ Dataset parse_dataset(const std::string& text) {
         if (key == "polydispersity")
           positive(v >= 0 && v < 0.5, "in [0, 0.5) (half-width of the diameter distribution / d)"),
               m.polydispersity = v;
+        if (key == "liquid_content")
+          positive(v >= 0 && v <= kMaxLiquidContent,
+                   ("in [0, " + shortest(kMaxLiquidContent) + "] (liquid volume / solid volume)")
+                       .c_str()),
+              d.liquid_content = v;
       }
       continue;
     }
@@ -291,6 +296,8 @@ std::string dataset_to_csv(const Dataset& d) {
   o << "material.mu," << num(m.mu) << "\n";
   o << "material.eps," << num(m.eps) << "\n";
   if (m.polydispersity > 0) o << "material.polydispersity," << num(m.polydispersity) << "\n";
+  if (std::isfinite(d.liquid_content))
+    o << "material.liquid_content," << num(d.liquid_content) << "\n";
   for (const auto& [k, v] : d.geometry) o << "geometry." << k << ",\"" << v << "\"\n";
   std::set<std::string> cov;
   bool failure_points = false;

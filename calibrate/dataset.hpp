@@ -2,6 +2,7 @@
 // SI units and the geometry, then one row per measured condition). Pure parsing and checks;
 // errors name the line and the field.
 #pragma once
+#include <cmath>
 #include <cstddef>
 #include <map>
 #include <stdexcept>
@@ -43,10 +44,17 @@ struct MeasuredRow {
 
 struct Dataset {
   engine::Material material;
+  // material.liquid_content: the liquid's volume per volume of solid, as a wet powder's
+  // moisture is stated (NAN: not declared). 0 declares the material dry: no candidate that
+  // needs a liquid is fitted; above 0 such a candidate is fitted first among those the
+  // residual points to equally (selection.cpp)
+  double liquid_content = NAN;
   std::map<std::string, std::string> geometry;  // free-form description of the apparatus
   std::map<std::string, std::string> header;    // every header key as written
   std::vector<MeasuredRow> rows;
 };
+// past ~0.3 the pores fill (the capillary and slurry states): no pendular bridges
+inline constexpr double kMaxLiquidContent = 0.3;
 
 // At most kMaxCovariates covariate columns and kMaxRows rows (a covariate's value is kept per
 // row: 1.5 million cells of a 3 MB text once took 220 MB).

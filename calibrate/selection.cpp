@@ -35,6 +35,72 @@ double sidak_t(double t1, int m) {
 
 }  // namespace
 
+// One candidate's place in the screening (exposed for tests): its strongest |t| among the
+// relations of its signature in the base fit's diagnosis, and where the data put it otherwise
+// (every row at one rate and stiffness; the material's liquid content, NAN if undeclared).
+Screen screen_candidate(const std::string& candidate, const json& diagnosis, double screen_min_t,
+                        bool one_rate_and_stiffness, double liquid) {
+  Screen s;
+  s.name = candidate;
+  const Candidate* cand = find_candidate(candidate);
+  if (cand && cand->needs_liquid && liquid == 0) {
+    s.excluded = true;
+    s.placed = "the material is declared dry (material.liquid_content 0)";
+  } else if (cand && cand->needs_liquid && liquid > 0) {
+    s.preferred = true;
+    s.placed =
+        "first among the effects the residual points to equally: the material holds "
+        "liquid (material.liquid_content " +
+        Calibrator::fmt(liquid, 3) + ")";
+  }
+  const auto& sig = signature(candidate);
+  int looked_at = 0;  // relations whose largest |t| is taken
+  for (const json& rel : diagnosis["relations"]) {
+    if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) == sig.end())
+      continue;
+    ++looked_at;
+    if (std::abs(rel["t"].get<double>()) > s.pattern_t) {
+      s.pattern_t = std::abs(rel["t"].get<double>());
+      s.pattern = rel["residual"].get<std::string>() + " vs " + rel["covariate"].get<std::string>();
+    }
+  }
+  if (std::find(sig.begin(), sig.end(), "offset") != sig.end())
+    for (const json& off : diagnosis["offsets"]) {
+      if (off["residual"] != "stress_ratio") continue;
+      ++looked_at;
+      if (std::abs(off["t"].get<double>()) > s.pattern_t) {
+        s.pattern_t = std::abs(off["t"].get<double>());
+        s.pattern = "offset of " + off["residual"].get<std::string>();
+      }
+    }
+  s.relations = looked_at;
+  s.min_t = sidak_t(screen_min_t, looked_at);
+  if (cand && cand->acts_through_rate_or_stiffness && one_rate_and_stiffness) {
+    // its patterns along the measured rate and stress are the stress's own (at one shear
+    // rate ln I = -ln(sigma)/2 + const): the wet set's blind run fitted restitution and
+    // the contact exponent first on them, 18 of its 36 minutes for nothing
+    s.placed =
+        "last: every row runs inside the rate-independent limit at one t* and I, "
+        "where " +
+        cand->parameter_name +
+        " moves every row alike, as mu does (the "
+        "residual's " +
+        (s.pattern.empty() ? std::string("pattern") : s.pattern) + " at |t| " +
+        Calibrator::fmt(s.pattern_t, 3) + " is not its)";
+    s.pattern_t = 0;
+    s.pattern.clear();
+  }
+  return s;
+}
+
+// Strongest pattern first; among equal patterns (candidates of one signature) the preferred.
+void order_screens(std::vector<Screen>& screens) {
+  std::stable_sort(screens.begin(), screens.end(), [](const Screen& a, const Screen& b) {
+    if (a.pattern_t != b.pattern_t) return a.pattern_t > b.pattern_t;
+    return a.preferred && !b.preferred;
+  });
+}
+
 // 4. screening: the budget goes first to what the residual points to. The base fit's residual
 // (mu refit) is diagnosed; each candidate's signature (the covariates its effect moves the
 // residual along) gives its strongest |t|, and the candidates are fitted in that order, while
@@ -61,48 +127,31 @@ void Calibrator::screen(Loop& loop) {
                                   boost::math::chi_squared(base_dof), fb.eval.chi2))
                             : NAN;
   const bool base_consistent = std::isfinite(base_p) && base_p >= 0.05;
+  // every row inside the rate-independent limit: all run at one (t*_sim, I_sim)
+  const bool one_rate_and_stiffness =
+      !data_.rows.empty() && mapped_rows().size() == data_.rows.size();
+  const double liquid = data_.liquid_content;
   std::vector<Screen> screens;
-  for (const std::string& c : opt_.candidates) {
-    Screen s;
-    s.name = c;
-    const auto& sig = signature(c);
-    int looked_at = 0;  // relations whose largest |t| is taken
-    for (const json& rel : diagnosis_base["relations"]) {
-      if (std::find(sig.begin(), sig.end(), rel["covariate"].get<std::string>()) == sig.end())
-        continue;
-      ++looked_at;
-      if (std::abs(rel["t"].get<double>()) > s.pattern_t) {
-        s.pattern_t = std::abs(rel["t"].get<double>());
-        s.pattern =
-            rel["residual"].get<std::string>() + " vs " + rel["covariate"].get<std::string>();
-      }
-    }
-    if (std::find(sig.begin(), sig.end(), "offset") != sig.end())
-      for (const json& off : diagnosis_base["offsets"]) {
-        if (off["residual"] != "stress_ratio") continue;
-        ++looked_at;
-        if (std::abs(off["t"].get<double>()) > s.pattern_t) {
-          s.pattern_t = std::abs(off["t"].get<double>());
-          s.pattern = "offset of " + off["residual"].get<std::string>();
-        }
-      }
-    s.relations = looked_at;
-    s.min_t = sidak_t(opt_.screen_min_t, looked_at);
-    screens.push_back(s);
-  }
-  std::stable_sort(screens.begin(), screens.end(),
-                   [](const Screen& a, const Screen& b) { return a.pattern_t > b.pattern_t; });
+  for (const std::string& c : opt_.candidates)
+    screens.push_back(
+        screen_candidate(c, diagnosis_base, opt_.screen_min_t, one_rate_and_stiffness, liquid));
+  order_screens(screens);
   std::vector<std::size_t> fit_order;
   for (std::size_t k = 0; k < screens.size(); ++k) {
     Screen& s = screens[k];
-    if (base_consistent && s.pattern_t < s.min_t)
+    if (s.excluded)
+      s.reason = "not fitted: " + s.placed + "; a fit would cost " +
+                 std::to_string(candidate_fit_runs(lo_steps)) + "-" +
+                 std::to_string(candidate_fit_runs(hi_steps)) + " runs";
+    else if (base_consistent && s.pattern_t < s.min_t)
       s.reason = "not fitted: the base fit's residual is consistent with the errors (p " +
                  fmt(base_p, 2) + ") and shows no pattern this effect makes (strongest |t| " +
                  fmt(s.pattern_t, 3) + " of " + std::to_string(s.relations) + " relations, below " +
                  fmt(s.min_t, 3) + ": |t| " + fmt(opt_.screen_min_t, 2) +
                  " for one relation, corrected for the " + std::to_string(s.relations) +
                  " looked at); a fit would cost " + std::to_string(candidate_fit_runs(lo_steps)) +
-                 "-" + std::to_string(candidate_fit_runs(hi_steps)) + " runs";
+                 "-" + std::to_string(candidate_fit_runs(hi_steps)) + " runs" +
+                 (s.placed.empty() ? "" : "; " + s.placed);
     else
       fit_order.push_back(k);
   }

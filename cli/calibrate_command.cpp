@@ -222,6 +222,15 @@ void add_calibrate_command(CLI::App& app) {
   });
 }
 
+// material.liquid_content of the CSV written (docs/CALIBRATION.md)
+static void add_liquid_content_option(CLI::App* c, double& liquid) {
+  c->add_option("--liquid-content", liquid,
+                "the material's liquid volume per solid volume, written as "
+                "material.liquid_content (0: dry, no liquid-bridge candidate is fitted; above "
+                "0: capillary cohesion is fitted first among equals)")
+      ->check(CLI::Range(0.0, calibrate::kMaxLiquidContent));
+}
+
 // "load_dependent_friction=alpha (mu = mu0 (F_n/F_ref)^(alpha-1)), ..." from the table
 static std::string hideable_text() {
   std::string out;
@@ -244,6 +253,7 @@ void add_synthesize_command(CLI::App& app) {
   auto preshear = std::make_shared<std::string>();
   auto ratios = std::make_shared<std::string>();
   auto tester_export = std::make_shared<std::string>();
+  auto liquid = std::make_shared<double>(NAN);
   CLI::App* c = app.add_subcommand(
       "synthesize", "make a measured-data CSV with the engine and a hidden effect (for checks)");
   c->add_option("--material", *material, "declared material preset")->required();
@@ -261,6 +271,7 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--shear-rate", *rates,
                 "shear rates [1/s], comma-separated (every nu and yield locus at each)")
       ->required();
+  add_liquid_content_option(c, *liquid);
   c->add_option("--hidden", *hidden,
                 "hidden effect NAME=VALUE: " + hideable_text() +
                     ", wear_drift=relative mu change over the test order, mu=true mu; "
@@ -282,58 +293,59 @@ void add_synthesize_command(CLI::App& app) {
   c->add_option("--out", *out, "CSV to write (default: stdout)");
   c->add_option("--cache", *cache, "run summary cache directory");
   c->add_option("--jobs", *jobs, "concurrent runs (default: cores)");
-  c->callback(
-      [spec, material, nu, rates, hidden, out, cache, jobs, preshear, ratios, tester_export]() {
-        auto m = engine::material_preset(*material);
-        if (!m)
-          throw engine::ParamError("material",
-                                   "material must be one of " + engine::material_preset_names());
-        spec->declared = *m;
-        for (const std::string& h : split_list(*hidden)) {
-          const auto eq = h.find('=');
-          if (eq == std::string::npos)
-            throw engine::ParamError("hidden", "hidden must be NAME=VALUE, got '" + h + "'");
-          const std::string name = h.substr(0, eq);
-          const double v = numbers("hidden", h.substr(eq + 1))[0];
-          if (name == "mu")
-            spec->true_mu = v;
-          else
-            spec->hidden = name, spec->hidden_value = v;
-        }
-        if (nu->empty() && preshear->empty())
-          throw engine::ParamError("nu", "give --nu (volume rows) or --preshear-pa (yield loci)");
-        if (preshear->empty() != ratios->empty())
-          throw engine::ParamError("load-ratios", "--preshear-pa and --load-ratios go together");
-        if (!tester_export->empty() && preshear->empty())
-          throw engine::ParamError("tester-export", "--tester-export needs --preshear-pa");
-        for (double g : numbers("shear-rate", *rates)) {
-          if (!nu->empty())
-            for (double x : numbers("nu", *nu))
-              spec->conditions.push_back({engine::Mode::volume, x, 0, g});
-          if (!preshear->empty())
-            for (const calibrate::Condition& y : calibrate::yield_locus_conditions(
-                     numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
-              spec->conditions.push_back(y);
-        }
-        batch::BatchOptions bo;
-        bo.cache_dir = *cache;
-        bo.jobs = *jobs > 0 ? *jobs : default_jobs();
-        const calibrate::Dataset d = calibrate::synthesize(*spec, bo);
-        const std::string csv = calibrate::dataset_to_csv(d);
-        if (!tester_export->empty()) {
-          std::ofstream e(*tester_export);
-          e << calibrate::tester_export_text(d);
-          if (!e) throw engine::ParamError("tester-export", "cannot write " + *tester_export);
-        }
-        if (out->empty()) {
-          std::cout << csv;
-        } else {
-          FILE* f = std::fopen(out->c_str(), "w");
-          if (!f) throw engine::ParamError("out", "cannot write " + *out);
-          std::fputs(csv.c_str(), f);
-          std::fclose(f);
-        }
-      });
+  c->callback([spec, material, nu, rates, hidden, out, cache, jobs, preshear, ratios, tester_export,
+               liquid]() {
+    auto m = engine::material_preset(*material);
+    if (!m)
+      throw engine::ParamError("material",
+                               "material must be one of " + engine::material_preset_names());
+    spec->declared = *m;
+    for (const std::string& h : split_list(*hidden)) {
+      const auto eq = h.find('=');
+      if (eq == std::string::npos)
+        throw engine::ParamError("hidden", "hidden must be NAME=VALUE, got '" + h + "'");
+      const std::string name = h.substr(0, eq);
+      const double v = numbers("hidden", h.substr(eq + 1))[0];
+      if (name == "mu")
+        spec->true_mu = v;
+      else
+        spec->hidden = name, spec->hidden_value = v;
+    }
+    if (nu->empty() && preshear->empty())
+      throw engine::ParamError("nu", "give --nu (volume rows) or --preshear-pa (yield loci)");
+    if (preshear->empty() != ratios->empty())
+      throw engine::ParamError("load-ratios", "--preshear-pa and --load-ratios go together");
+    if (!tester_export->empty() && preshear->empty())
+      throw engine::ParamError("tester-export", "--tester-export needs --preshear-pa");
+    for (double g : numbers("shear-rate", *rates)) {
+      if (!nu->empty())
+        for (double x : numbers("nu", *nu))
+          spec->conditions.push_back({engine::Mode::volume, x, 0, g});
+      if (!preshear->empty())
+        for (const calibrate::Condition& y : calibrate::yield_locus_conditions(
+                 numbers("preshear-pa", *preshear), numbers("load-ratios", *ratios), g))
+          spec->conditions.push_back(y);
+    }
+    batch::BatchOptions bo;
+    bo.cache_dir = *cache;
+    bo.jobs = *jobs > 0 ? *jobs : default_jobs();
+    calibrate::Dataset d = calibrate::synthesize(*spec, bo);
+    d.liquid_content = *liquid;
+    const std::string csv = calibrate::dataset_to_csv(d);
+    if (!tester_export->empty()) {
+      std::ofstream e(*tester_export);
+      e << calibrate::tester_export_text(d);
+      if (!e) throw engine::ParamError("tester-export", "cannot write " + *tester_export);
+    }
+    if (out->empty()) {
+      std::cout << csv;
+    } else {
+      FILE* f = std::fopen(out->c_str(), "w");
+      if (!f) throw engine::ParamError("out", "cannot write " + *out);
+      std::fputs(csv.c_str(), f);
+      std::fclose(f);
+    }
+  });
 }
 
 void add_yieldlocus_command(CLI::App& app) {
@@ -357,10 +369,12 @@ void add_yieldlocus_command(CLI::App& app) {
                 "with --export, --material and --shear-rate: write every point as calibration "
                 "rows: each preshear a stress row, each shear to failure a row with sigma_s_pa "
                 "(docs/CALIBRATION.md)");
+  auto liquid = std::make_shared<double>(NAN);
+  add_liquid_content_option(c, *liquid);
   c->add_option("--rel-uncertainty", *rel_u,
                 "with --to-calibration-csv: the tester's relative repeatability, the standard "
                 "uncertainty of each tau_p, tau_y and bulk density (the export states none)");
-  c->callback([file, simulate, sim, to_csv, rel_u]() {
+  c->callback([file, simulate, sim, to_csv, rel_u, liquid]() {
     if (*simulate == !file->empty())
       throw engine::ParamError("export", "give --export FILE or --simulate, one of them");
     if (*simulate) return run_yieldlocus_simulate(*sim);
@@ -395,6 +409,7 @@ void add_yieldlocus_command(CLI::App& app) {
                                                                     : "export",
                                  w);
       }
+      d.liquid_content = *liquid;
       std::ofstream o(*to_csv);
       o << calibrate::dataset_to_csv(d);
       if (!o) throw engine::ParamError("to-calibration-csv", "cannot write " + *to_csv);

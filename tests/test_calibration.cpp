@@ -433,6 +433,79 @@ TEST(CalibrationData, BadRowsNameTheLineAndField) {
   }
 }
 
+// material.liquid_content: read, written back, refused out of [0, 0.3] naming its key.
+TEST(CalibrationData, LiquidContentIsDeclaredReadBackAndRangeChecked) {
+  const std::string head =
+      "material.diameter_m,0.001\nmaterial.density_kg_m3,1000\nmaterial.exponent,1\n"
+      "material.k_n,1\nmaterial.mu,0.5\nmaterial.eps,0.7\n";
+  const std::string rows =
+      "mode,nu,shear_rate_s,tau_yy_pa,tau_yy_u_pa,tau_xy_pa,tau_xy_u_pa\nvolume,0.6,10,5,0.2,2,"
+      "0.1\n";
+  EXPECT_TRUE(std::isnan(calibrate::parse_dataset(head + rows).liquid_content));  // undeclared
+  const calibrate::Dataset wet =
+      calibrate::parse_dataset(head + "material.liquid_content,0.006\n" + rows);
+  EXPECT_DOUBLE_EQ(wet.liquid_content, 0.006);
+  EXPECT_DOUBLE_EQ(calibrate::parse_dataset(calibrate::dataset_to_csv(wet)).liquid_content, 0.006);
+  EXPECT_EQ(calibrate::parse_dataset(head + "material.liquid_content,0\n" + rows).liquid_content,
+            0.0);
+  for (const char* bad : {"-0.01", "0.5", "wet"}) {
+    try {
+      calibrate::parse_dataset(head + "material.liquid_content," + bad + "\n" + rows);
+      FAIL() << bad;
+    } catch (const calibrate::DatasetError& e) {
+      EXPECT_EQ(e.field, "material.liquid_content");
+      EXPECT_EQ(e.line, 7);
+    }
+  }
+}
+
+// The screening's order on a made-up diagnosis of a yield-locus set at one shear rate, where
+// the residual's relations to ln I and ln sigma are one (ln I = -ln(sigma)/2 + const) and
+// equal: the table's order fits restitution and the contact exponent first (as the wet set's
+// blind run did, 18 of its 36 minutes). With every row inside the rate-independent limit they
+// go last, with the reason; a wet material puts capillary cohesion before the constant
+// pull-off (one signature, one |t|); a material declared dry leaves it out, with its cost.
+TEST(CalibrationScreening, RateEffectsGoLastInTheLimitAndLiquidBridgesFollowTheLiquid) {
+  const json diagnosis = {
+      {"relations",
+       {{{"residual", "tau_xy"}, {"covariate", "ln_inertial_number"}, {"t", 9.0}},
+        {{"residual", "tau_xy"}, {"covariate", "ln_stress"}, {"t", -9.0}},
+        {{"residual", "tau_xy"}, {"covariate", "failure_point"}, {"t", 5.7}}}},
+      {"offsets", json::array()}};
+  const std::vector<std::string> cands = {"restitution", "contact_exponent", "cohesion",
+                                          "capillary_cohesion"};
+  auto order = [&](bool in_limit, double liquid) {
+    std::vector<calibrate::internal::Screen> s;
+    for (const std::string& c : cands)
+      s.push_back(calibrate::internal::screen_candidate(c, diagnosis, 2.0, in_limit, liquid));
+    calibrate::internal::order_screens(s);
+    return s;
+  };
+  auto names = [](const std::vector<calibrate::internal::Screen>& s) {
+    std::vector<std::string> n;
+    for (const auto& x : s) n.push_back(x.name);
+    return n;
+  };
+  EXPECT_EQ(names(order(false, NAN)), cands);  // rows at their own rates: the table's order
+  const auto limit = order(true, NAN);
+  EXPECT_EQ(names(limit), (std::vector<std::string>{"cohesion", "capillary_cohesion", "restitution",
+                                                    "contact_exponent"}));
+  EXPECT_EQ(limit[2].pattern_t, 0.0);
+  EXPECT_NE(limit[2].placed.find("rate-independent limit"), std::string::npos);
+  EXPECT_NE(limit[2].placed.find("ln_inertial_number"), std::string::npos);  // what it had
+  EXPECT_DOUBLE_EQ(limit[0].pattern_t, 9.0);
+  EXPECT_FALSE(limit[0].excluded);
+  const auto wet = order(true, 0.006);
+  EXPECT_EQ(names(wet), (std::vector<std::string>{"capillary_cohesion", "cohesion", "restitution",
+                                                  "contact_exponent"}));
+  EXPECT_TRUE(wet[0].preferred);
+  const auto dry = order(true, 0.0);
+  EXPECT_TRUE(dry[1].excluded);  // capillary, after cohesion
+  EXPECT_EQ(dry[1].name, "capillary_cohesion");
+  EXPECT_NE(dry[1].placed.find("declared dry"), std::string::npos);
+  EXPECT_FALSE(dry[0].excluded);
+}
+
 // The unit conversion of DESIGN §2 against hand-computed numbers.
 TEST(Units, PhysicalToDimensionless) {
   const engine::Material m = *engine::material_preset("plastic-6mm-0.12g");
