@@ -8,9 +8,12 @@
 set -e
 B=${B:-../../../build/regimemap}
 for set in ${SETS:-wet dry}; do
-  hidden=(); [ $set = wet ] && hidden=(--hidden capillary_cohesion=2.05e-8)
+  # the liquid declared: the engine's bridge volume 1e-3 d^3 per bridge is a liquid content
+  # of 1e-3 x (Z/2 = 3) / (pi/6) = 0.0057 at Z 6 (engine/contact/cohesion_capillary.hpp)
+  extra=(--liquid-content 0)
+  [ $set = wet ] && extra=(--hidden capillary_cohesion=2.05e-8 --liquid-content 0.0057)
   /usr/bin/time -v $B synthesize --material glass-0.5mm --preshear-pa 2000,4000,6000,8000,10000 \
-    --load-ratios 0.25,0.45,0.65,0.85 --shear-rate 3e-3 "${hidden[@]}" --noise 0.03 \
+    --load-ratios 0.25,0.45,0.65,0.85 --shear-rate 3e-3 "${extra[@]}" --noise 0.03 \
     --particles 500 --seed 77 --packings 4 --jobs 2 --out $set.csv --tester-export $set.rheocompass.txt \
     > $set.synth.log 2>&1
 done
