@@ -219,6 +219,7 @@ void Calibrator::fit_candidates(Loop& loop) {
   std::vector<std::size_t>& fit_screen = loop.fit_screen;
   for (std::size_t pos = 0; pos < fit_order.size(); ++pos) {
     Screen& s = screens[fit_order[pos]];
+    if (!s.reason.empty()) continue;  // set aside by an effect fitted before (rescreen_after)
     // the steps the budget leaves this fit once the next candidate's least is kept for it
     // (reserved only where both fit: otherwise the next is not fitted anyway, and the runs
     // kept for it would only cut this fit short)
@@ -273,6 +274,7 @@ void Calibrator::fit_candidates(Loop& loop) {
                                        fmt(s.pattern_t, 2) + ")";
     if (!s.placed.empty()) s.reason += "; " + s.placed;
     step_.clear();
+    rescreen_after(loop, pos);
   }
 }
 

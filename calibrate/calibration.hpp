@@ -78,6 +78,9 @@ struct CalibrationOptions {
   // `elsewhere` is set (their stages chain), cached in cache_dir as shear-<key>.json.
   engine::ShearTestParams shear_test;
   std::function<void(const CalibrationProgress&)> progress;
+  // set: called once per evaluation as it is made (phase, model, its parameters, chi2, runs,
+  // elapsed seconds), so a calibration stopped part way keeps what its fits found
+  std::function<void(const nlohmann::json&)> evaluation_log;
   batch::Runner runner;  // empty: the engine
   // set: the runs go there instead (a server's queue: worker/service_runs.hpp), jobs unused
   batch::RunElsewhere elsewhere;

@@ -164,6 +164,13 @@ Screen screen_candidate(const std::string& candidate, const json& diagnosis, dou
 void order_screens(std::vector<Screen>& screens);
 
 // One calibration's state between the phases of Calibrator::run(), in the order they fill it.
+// The cohesion intercept of a least-squares line through (sigma_S, tau_y); NAN under 2 points.
+double cohesion_intercept(const std::vector<std::pair<double, double>>& points);
+// The s of (measured - off) = s (probe - off), least squares over the levels whose three
+// intercepts are finite; NAN where none is, or the probe moved none.
+double intercept_secant(const std::vector<double>& measured, const std::vector<double>& off,
+                        const std::vector<double>& probe);
+
 struct Loop {
   // 0. the budget
   int lo_steps = 1, hi_steps = 1;  // the LM steps a fit may take
@@ -180,7 +187,8 @@ struct Loop {
   Evaluation hb;  // its held-out rows
   // 4-5. screening and candidate fits
   json diagnosis_base;
-  double base_p = NAN;  // the base fit's chi2 p-value
+  double base_p = NAN;                  // the base fit's chi2 p-value
+  bool one_rate_and_stiffness = false;  // every row inside the limit at one (t*_sim, I_sim)
   std::vector<Screen> screens;
   std::vector<std::size_t> fit_order;  // indices into screens, in the order they are fitted
   std::vector<Fit> fits;
@@ -216,6 +224,10 @@ class Calibrator {
   // the last parameter's s.e. from the chi2 profile of the fit's evaluations (fitting.cpp; a
   // pure function of the fit)
   static double profile_se(const Fit& f, double scale);
+  std::vector<double> level_intercepts(const std::vector<std::size_t>& rows,
+                                       const Evaluation* e) const;  // fitting.cpp
+  double intercept_secant(const std::vector<std::size_t>& rows, const Evaluation& off,
+                          const Evaluation& probe) const;
   // why the error model set row i aside (its quantity `what`, simulated and stated noise)
   std::string set_aside_reason(std::size_t i, const std::string& what, double sim_sd,
                                double stated) const;
@@ -248,9 +260,10 @@ class Calibrator {
   void fit_base(Loop& loop);
   void screen(Loop& loop);  // selection.cpp
   void fit_candidates(Loop& loop);
-  void choose(Loop& loop);                      // selection.cpp
-  json report(const Loop& loop) const;          // calibration_report.cpp
-  json screening_json(const Loop& loop) const;  // selection.cpp
+  void rescreen_after(Loop& loop, std::size_t pos);  // selection.cpp
+  void choose(Loop& loop);                           // selection.cpp
+  json report(const Loop& loop) const;               // calibration_report.cpp
+  json screening_json(const Loop& loop) const;       // selection.cpp
   Evaluation subset(const Loop& loop, const Evaluation& e,
                     const std::vector<std::size_t>& rows) const;
   Evaluation heldout_eval(const Fit& f);

@@ -89,6 +89,21 @@ std::vector<Evaluation> Calibrator::evaluate(const Model& m,
     for (std::size_t k = t * rows.size(); k < (t + 1) * rows.size(); ++k)
       s.push_back(at[k].first ? points[at[k].second] : res.summaries[at[k].second]);
     out.push_back(compare(rows, std::move(s)));
+    if (opt_.evaluation_log) {
+      json th;
+      for (std::size_t k = 0; k < m.params.size(); ++k) th[m.params[k].name] = thetas[t][k];
+      const Evaluation& e = out.back();
+      opt_.evaluation_log({{"phase", phase_},
+                           {"model", m.name},
+                           {"theta", th},
+                           {"rows", rows.size()},
+                           {"seed_shift", seed_shift},
+                           {"ok", e.ok},
+                           {"chi2", e.ok && std::isfinite(e.chi2) ? json(e.chi2) : json(nullptr)},
+                           {"failure", e.failure},
+                           {"runs", runs_},
+                           {"elapsed_seconds", elapsed()}});
+    }
   }
   return out;
 }

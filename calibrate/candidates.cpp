@@ -41,6 +41,7 @@ const std::vector<Candidate>& candidate_table() {
     // and sets them apart from the steady rows (calibrate/yield_rows.hpp)
     c.signature = {"ln_contact_force",   "ln_stress",  "nu",
                    "ln_inertial_number", "load_ratio", "failure_point"};
+    c.pull_off = true;
     t.push_back(c);
     c = Candidate{};
     c.name = "capillary_cohesion";
@@ -58,6 +59,7 @@ const std::vector<Candidate>& candidate_table() {
     c.signature = {"ln_contact_force",   "ln_stress",  "nu",
                    "ln_inertial_number", "load_ratio", "failure_point"};  // as cohesion's
     c.needs_liquid = true;
+    c.pull_off = true;
     t.push_back(c);
     c = Candidate{};
     c.name = "rolling_resistance";

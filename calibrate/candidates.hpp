@@ -44,6 +44,10 @@ struct Candidate {
   // stress are not its (selection.cpp puts it last there)
   bool acts_through_rate_or_stiffness = false;
   bool needs_liquid = false;  // a liquid-bridge effect: none in a material declared dry
+  // a pull-off force between grains: it holds shear at zero load, so a yield locus's cohesion
+  // intercept tau_c grows with it nearly in proportion (Rumpf: tau_c ~ nu Z F tan(phi) /
+  // (pi d^2)); the fit's scan goes where the measured tau_c says (fitting.cpp)
+  bool pull_off = false;
 };
 
 const std::vector<Candidate>& candidate_table();

@@ -2,8 +2,10 @@
 // with the runs' noise taken out of the sensitivities.
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "calibrate/calibrator.hpp"
+#include "calibrate/candidates.hpp"
 
 namespace regimemap::calibrate::internal {
 
@@ -25,11 +27,11 @@ std::vector<double> Calibrator::clamp(const Model& m, std::vector<double> th) co
 // differences (one batch); later steps update J by Broyden's rule, so each step costs one run
 // per row. seen0: evaluations of this model made before (the screening's probe, the base
 // fit's points with the effect off), for the response surface and the chi2 profile.
-Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0,
-                    int steps, Seen seen0) {
+Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0,
+                    Eigen::MatrixXd J0, int steps, Seen seen0) {
+  Model m = m_in;  // a pull-off's step may shrink to the scale its scan finds
   const std::size_t P = m.params.size();
   Fit f;
-  f.model = m;
   std::vector<std::vector<double>> probes;
   std::vector<std::size_t> cols;
   // friction raises every stress: probe mu towards where the residual says it should go
@@ -156,12 +158,28 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
   // trials were refused on run noise alone (chi2 23 -> 48 at a 1e-2 change of mu) and the fit
   // ended at 0.020 +- 0.011, rejected at z 1.84. The scan's baseline, twice as long, is the
   // slope the steps need, and its point stays in the response surface after.
+  // A pull-off force (cohesion, liquid bridges) on yield loci scans where the measured cohesion
+  // intercept says instead: tau_c grows with the force nearly in proportion, so the secant
+  // through "off" and the probe, level by level, puts the scan near the force the data hold.
+  // On the wet-bead set the probe (half the mean contact force) stood at 3.6x the truth's
+  // force and the doubled scan at 7.2x; the fit went back to "off" and never came near it.
   int first_step = 0;
+  const Candidate* cand = find_candidate(m.name);
   if (P == 2 && steps >= 2 && probes.size() == 1 && cols[0] == 1 && J.col(1).norm() > 0) {
     const Parameter& ep = m.params[1];
     const double h = probes[0][1] - theta0[1];
-    double x = std::clamp(theta0[1] + 2.0 * h, ep.lo, ep.hi);
-    if (std::abs(x - theta0[1]) >= 1.5 * std::abs(h)) {
+    double scale = 2.0;
+    if (cand && cand->pull_off && seen.size() > 1 && seen.back().first == probes[0]) {
+      const double sc = intercept_secant(fit_rows_, e0, seen.back().second);
+      if (std::isfinite(sc) && sc > 0) {
+        scale = std::clamp(sc, 0.1, 4.0);
+        f.note += "scan at " + fmt(scale, 3) + "x the probe, where the measured cohesion " +
+                  "intercepts put the force (secant " + fmt(sc, 3) + "); ";
+        if (scale < 1.0) m.params[1].step = scale * h;  // the trust region at the data's scale
+      }
+    }
+    double x = std::clamp(theta0[1] + scale * h, ep.lo, ep.hi);
+    if (std::abs(x - theta0[1]) >= 0.75 * std::min(scale, 2.0) * std::abs(h)) {
       const Eigen::VectorXd jm = J.col(0), jx = J.col(1);
       const double a = jm.dot(w.asDiagonal() * jm);
       const Eigen::VectorXd r_at = e0.r + jx * (x - theta0[1]);
@@ -277,6 +295,7 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
       }
     }
   }
+  f.model = m;
   f.theta = theta;
   f.eval = best;
   f.J = J;
@@ -312,6 +331,62 @@ Fit Calibrator::fit(const Model& m, std::vector<double> theta0, Evaluation e0, E
     }
   }
   return f;
+}
+
+// Per level of points of shear to failure among `rows` (its preshear stress and rate), the
+// cohesion intercept [Pa] of a least-squares line through its (sigma_S, tau_y): measured where e
+// is null, else evaluation e's (one run per row, in the rows' order). NAN for a level under two
+// points or with a failed run.
+std::vector<double> Calibrator::level_intercepts(const std::vector<std::size_t>& rows,
+                                                 const Evaluation* e) const {
+  struct Level {
+    std::vector<std::pair<double, double>> points;
+    bool failed = false;
+  };
+  std::map<std::pair<double, double>, Level> levels;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const MeasuredRow& row = data_.rows[rows[r]];
+    if (!is_failure_point(row)) continue;
+    Level& l = levels[{row.tau0_pa, row.shear_rate}];
+    if (e && e->runs[r].status == "failed") {
+      l.failed = true;
+      continue;
+    }
+    l.points.push_back(
+        {row.sigma_s_pa, e ? simulated(e->runs[r], row, "tau_xy").first : row.tau_xy});
+  }
+  std::vector<double> c;
+  for (const auto& [key, l] : levels) c.push_back(l.failed ? NAN : cohesion_intercept(l.points));
+  return c;
+}
+
+double cohesion_intercept(const std::vector<std::pair<double, double>>& points) {
+  const double n = static_cast<double>(points.size());
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (const auto& [x, y] : points) sx += x, sy += y, sxx += x * x, sxy += x * y;
+  const double det = n * sxx - sx * sx;
+  return n < 2 || !(det > 0) ? NAN : (sy - (n * sxy - sx * sy) / det * sx) / n;
+}
+
+double intercept_secant(const std::vector<double>& measured, const std::vector<double>& off,
+                        const std::vector<double>& probe) {
+  double num = 0, den = 0;
+  for (std::size_t k = 0; k < measured.size() && k < off.size() && k < probe.size(); ++k) {
+    if (!std::isfinite(measured[k] + off[k] + probe[k])) continue;
+    num += (probe[k] - off[k]) * (measured[k] - off[k]);
+    den += (probe[k] - off[k]) * (probe[k] - off[k]);
+  }
+  return den > 0 ? num / den : NAN;
+}
+
+// How far along the probe the effect's force must go for the simulated cohesion intercepts to
+// meet the measured ones, each level's tau_c taken as linear in the force: the least-squares
+// s of (c_data - c_off) = s (c_probe - c_off) over the levels. NAN where no level has one.
+double Calibrator::intercept_secant(const std::vector<std::size_t>& rows, const Evaluation& off,
+                                    const Evaluation& probe) const {
+  if (!off.ok || !probe.ok) return NAN;
+  return internal::intercept_secant(level_intercepts(rows, nullptr), level_intercepts(rows, &off),
+                                    level_intercepts(rows, &probe));
 }
 
 // The last parameter's s.e. from the chi2 profile over every evaluation of the fit: with an

@@ -157,8 +157,54 @@ void Calibrator::screen(Loop& loop) {
   }
   loop.diagnosis_base = diagnosis_base;
   loop.base_p = base_p;
+  loop.one_rate_and_stiffness = one_rate_and_stiffness;
   loop.screens = std::move(screens);
   loop.fit_order = std::move(fit_order);
+}
+
+// Forward selection: once a fitted effect holds where its fit could not have chosen it (the
+// second packing's chi2 fell from the base fit's at z >= adopt_min_parameter_z, and the held-out
+// rows' chi2 fell), the candidates still to be fitted are screened again on its residual, as
+// the base fit's was: one whose pattern that residual no longer shows is not fitted (a fit costs
+// 10-20 minutes of shear tests on a yield-locus set), and one whose signature is the held
+// effect's, where the material's declaration preferred the held one (a liquid: bridges over a
+// constant pull-off), is not fitted either: the data cannot tell the two apart, the declaration
+// can. The adoption rules still decide whether the held effect is adopted.
+void Calibrator::rescreen_after(Loop& loop, std::size_t pos) {
+  const Fit& f = loop.fits.back();
+  const Evaluation& h = loop.held.back();
+  const Fit& fb = loop.fb;
+  if (!f.rejected_early.empty() || !f.second.ok || !fb.second.ok) return;
+  const double c = std::max(1.0, f.final.chi2 / std::max<long>(1, loop.n - 2));
+  const double z_second = std::sqrt(std::max(0.0, fb.second.chi2 - f.second.chi2) / c);
+  const bool held_fell = !loop.hb.ok || (h.ok && h.chi2 < loop.hb.chi2);
+  if (!(z_second >= opt_.adopt_min_parameter_z) || !held_fell) return;
+  std::vector<RunSummary> runs = f.eval.runs;
+  if (h.ok) runs.insert(runs.end(), h.runs.begin(), h.runs.end());
+  const json diagnosis = diagnose(compare(loop.all, runs), loop.all, loop.e_all.runs);
+  const Screen& held = loop.screens[loop.fit_screen.back()];
+  const Candidate* hc = find_candidate(held.name);
+  const std::string after =
+      "not fitted: " + held.name + ", fitted before it, holds (its second packing's chi2 fell " +
+      fmt(fb.second.chi2 - f.second.chi2) + " from the base fit's, z " + fmt(z_second) +
+      (loop.hb.ok ? "; its held-out rows' chi2 " + fmt(loop.hb.chi2) + " -> " + fmt(h.chi2) : "") +
+      ")";
+  for (std::size_t q = pos + 1; q < loop.fit_order.size(); ++q) {
+    Screen& s = loop.screens[loop.fit_order[q]];
+    const Candidate* sc = find_candidate(s.name);
+    if (held.preferred && hc && sc && sc->signature == hc->signature) {
+      s.reason = after + "; " + s.name + " makes the same residual pattern, which the data " +
+                 "cannot tell from " + held.name + "'s, and the declared material chose (" +
+                 held.placed + ")";
+      continue;
+    }
+    const Screen again = screen_candidate(s.name, diagnosis, opt_.screen_min_t,
+                                          loop.one_rate_and_stiffness, data_.liquid_content);
+    if (again.pattern_t < again.min_t)
+      s.reason = after + ", and its residual shows no pattern this effect makes (strongest |t| " +
+                 fmt(again.pattern_t, 3) + " of " + std::to_string(again.relations) +
+                 " relations, below " + fmt(again.min_t, 3) + ")";
+  }
 }
 
 // the screening in the report: every candidate in its order, fitted or not, and why

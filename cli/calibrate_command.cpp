@@ -185,6 +185,20 @@ void add_calibrate_command(CLI::App& app) {
         }
       }
     };
+    // every evaluation as it is made, one JSON line each (docs/CALIBRATION.md): a run stopped
+    // part way keeps its fits' trace
+    std::shared_ptr<std::FILE> log;
+    if (!*planning) {
+      std::filesystem::create_directories(*out);
+      log.reset(std::fopen((*out + "/evaluations.jsonl").c_str(), "w"), [](std::FILE* f) {
+        if (f) std::fclose(f);
+      });
+      if (!log) throw std::runtime_error("cannot write " + *out + "/evaluations.jsonl");
+      opt->evaluation_log = [log](const nlohmann::json& j) {
+        std::fputs((j.dump() + "\n").c_str(), log.get());
+        std::fflush(log.get());
+      };
+    }
     if (*planning) {
       const nlohmann::json p = calibrate::plan_rows(d, *opt, *plan);
       std::filesystem::create_directories(*out);

@@ -506,6 +506,31 @@ TEST(CalibrationScreening, RateEffectsGoLastInTheLimitAndLiquidBridgesFollowTheL
   EXPECT_FALSE(dry[0].excluded);
 }
 
+// A pull-off force's scan (fitting.cpp): each level's cohesion intercept from its points of
+// shear to failure, and the secant that puts the force where the measured intercepts are. The
+// wet-bead set's probe stood at 3.6x the truth's force: on intercepts linear in the force the
+// secant reads 1/3.6 of the probe, a level whose run failed (NAN) is left out, and a probe that
+// moved no intercept gives no secant (the fit then scans at twice the probe, as before).
+TEST(CalibrationScreening, APullOffsScanGoesWhereTheMeasuredCohesionInterceptsSay) {
+  using calibrate::internal::cohesion_intercept;
+  using calibrate::internal::intercept_secant;
+  EXPECT_NEAR(cohesion_intercept({{500, 550}, {900, 670}, {1300, 790}, {1700, 910}}), 400, 1e-9);
+  EXPECT_TRUE(std::isnan(cohesion_intercept({{500, 550}})));
+  EXPECT_TRUE(std::isnan(cohesion_intercept({{500, 550}, {500, 560}})));  // one sigma_S
+  const std::vector<double> off = {30, 45, 60, 80};
+  std::vector<double> measured, probe;
+  for (std::size_t k = 0; k < off.size(); ++k) {
+    measured.push_back(off[k] + 350 + 100 * k);
+    probe.push_back(off[k] + 3.6 * (350 + 100 * k));
+  }
+  EXPECT_NEAR(intercept_secant(measured, off, probe), 1 / 3.6, 1e-12);
+  probe[2] = NAN;
+  EXPECT_NEAR(intercept_secant(measured, off, probe), 1 / 3.6, 1e-12);
+  EXPECT_TRUE(std::isnan(intercept_secant(measured, off, off)));
+  // data below the model switched off: a negative secant, which the fit does not scan towards
+  EXPECT_LT(intercept_secant(off, measured, probe), 0);
+}
+
 // The unit conversion of DESIGN §2 against hand-computed numbers.
 TEST(Units, PhysicalToDimensionless) {
   const engine::Material m = *engine::material_preset("plastic-6mm-0.12g");
