@@ -23,6 +23,7 @@ RunParams Calibrator::params_for(std::size_t i, const Model& m, const std::vecto
   mat.mu = th[0];
   set_condition(p, mat, row.mode, row.nu, row.tau0_pa, row.shear_rate);
   if (c) apply_to_run(*c, th[1], p, scales_.force_ref);
+  if (c) apply_liquid(*c, data_.liquid_content, p);
   const engine::LimitMapping lm = into_limit(p, opt_);
   if (mapping) *mapping = lm;
   return p;

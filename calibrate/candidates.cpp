@@ -1,5 +1,6 @@
 #include "calibrate/candidates.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -52,8 +53,8 @@ const std::vector<Candidate>& candidate_table() {
     c.parameter_name = "capillary_force";
     c.unit = "F_cap/(k_n d^n)";
     c.meaning =
-        "liquid-bridge force at contact 2 pi R gamma_s cos(theta); bridge volume and "
-        "contact angle at the engine's defaults";
+        "liquid-bridge force at contact 2 pi R gamma_s cos(theta); bridge volume from "
+        "material.liquid_content (the engine's default where undeclared), contact angle 0";
     c.search_hi_fraction = 0.9;
     c.search_why = "a margin inside the overlap bound, where a step would leave the range";
     c.signature = {"ln_contact_force",   "ln_stress",  "nu",
@@ -201,6 +202,15 @@ void apply_to_run(const Candidate& c, double value, engine::RunParams& p, double
     throw std::logic_error("candidate " + c.name + ": no slot " + slot);
   p.set_coefficient(c.engine_row, value);
   if (c.engine_row == "friction_alpha") p.set_coefficient("friction_fref", friction_fref);
+}
+
+double bridge_volume_of_liquid(double liquid_content) {
+  return std::clamp(liquid_content * (M_PI / 6) / (kBridgesPerParticle / 2), 1e-4, 0.05);
+}
+
+void apply_liquid(const Candidate& c, double liquid_content, engine::RunParams& p) {
+  if (c.needs_liquid && liquid_content > 0)
+    p.set_coefficient("bridge_volume", bridge_volume_of_liquid(liquid_content));
 }
 
 }  // namespace regimemap::calibrate

@@ -71,4 +71,14 @@ void apply_to_material(const Candidate& c, double value, engine::Material& m, do
 // takes its reference load F_ref / (k_n d^n)).
 void apply_to_run(const Candidate& c, double value, engine::RunParams& p, double friction_fref);
 
+// A liquid-bridge candidate's bridge volume V/d^3 from the material's liquid content phi_l
+// (liquid per solid volume), each particle's liquid shared among its Z/2 bridges:
+// phi_l (pi/6) / (Z/2), Z = kBridgesPerParticle; clamped to the engine's pendular range
+// (1e-4 to 0.05 d^3: a liquid content of 0.29 fills it).
+constexpr double kBridgesPerParticle = 6;  // a random packing's neighbours within a bridge's reach
+double bridge_volume_of_liquid(double liquid_content);
+// Sets it where the candidate needs a liquid and the content is declared above 0; else the
+// engine's default bridge stays.
+void apply_liquid(const Candidate& c, double liquid_content, engine::RunParams& p);
+
 }  // namespace regimemap::calibrate

@@ -47,7 +47,7 @@ struct Dataset {
   // material.liquid_content: the liquid's volume per volume of solid, as a wet powder's
   // moisture is stated (NAN: not declared). 0 declares the material dry: no candidate that
   // needs a liquid is fitted; above 0 such a candidate is fitted first among those the
-  // residual points to equally (selection.cpp)
+  // residual points to equally (selection.cpp), with its bridge volume from it (apply_liquid)
   double liquid_content = NAN;
   std::map<std::string, std::string> geometry;  // free-form description of the apparatus
   std::map<std::string, std::string> header;    // every header key as written

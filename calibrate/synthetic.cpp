@@ -52,6 +52,7 @@ Dataset synthesize(const SyntheticSpec& s, const batch::BatchOptions& batch) {
     if (hidden) apply_to_material(*hidden, s.hidden_value, truth, 0.0);
     set_condition(p, truth, c.mode, c.nu, c.tau0_pa, c.shear_rate);
     if (hidden) apply_to_run(*hidden, s.hidden_value, p, s.friction_fref);
+    if (hidden) apply_liquid(*hidden, s.liquid_content, p);
     if (s.rate_independent_limit && engine::map_into_rate_independent_limit(p, s.limit).mapped)
       ++in_limit;
     if (c.sigma_s_pa > 0) {

@@ -28,6 +28,9 @@ struct SyntheticSpec {
   std::string hidden;
   double hidden_value = 0;  // alpha | F_c/(k_n d^n) | mu_r | relative mu drift over the test order
   double friction_fref = 1e-3;  // load_dependent_friction: F_ref / (k_n d^n)
+  // the material's liquid content (NAN: not declared): a hidden liquid-bridge effect's bridge
+  // volume follows it (apply_liquid), as the calibration's does
+  double liquid_content = NAN;
   std::vector<Condition> conditions;
   double noise = 0.04;  // relative standard deviation of the multiplicative noise
   std::uint64_t noise_seed = 5;

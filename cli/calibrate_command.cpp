@@ -241,7 +241,8 @@ static void add_liquid_content_option(CLI::App* c, double& liquid) {
   c->add_option("--liquid-content", liquid,
                 "the material's liquid volume per solid volume, written as "
                 "material.liquid_content (0: dry, no liquid-bridge candidate is fitted; above "
-                "0: capillary cohesion is fitted first among equals)")
+                "0: capillary cohesion is fitted first among equals, its bridges of volume "
+                "phi_l (pi/6) / 3 d^3, as synthesize hides them)")
       ->check(CLI::Range(0.0, calibrate::kMaxLiquidContent));
 }
 
@@ -343,6 +344,7 @@ void add_synthesize_command(CLI::App& app) {
     batch::BatchOptions bo;
     bo.cache_dir = *cache;
     bo.jobs = *jobs > 0 ? *jobs : default_jobs();
+    spec->liquid_content = *liquid;
     calibrate::Dataset d = calibrate::synthesize(*spec, bo);
     d.liquid_content = *liquid;
     const std::string csv = calibrate::dataset_to_csv(d);

@@ -14,6 +14,7 @@
 
 #include "calibrate/calibration.hpp"
 #include "calibrate/calibrator.hpp"
+#include "calibrate/candidates.hpp"
 #include "calibrate/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -529,6 +530,30 @@ TEST(CalibrationScreening, APullOffsScanGoesWhereTheMeasuredCohesionInterceptsSa
   EXPECT_TRUE(std::isnan(intercept_secant(measured, off, off)));
   // data below the model switched off: a negative secant, which the fit does not scan towards
   EXPECT_LT(intercept_secant(off, measured, probe), 0);
+}
+
+// The bridge volume from a declared liquid content (each particle's liquid over its Z/2 = 3
+// bridges): the wet-bead set's 0.0057 is the engine's default bridge of 1e-3 d^3 to 0.6%, 1%
+// is 1.7e-3 (engine/contact/cohesion_capillary.hpp); only a liquid-bridge candidate takes it,
+// and a dry or undeclared material keeps the engine's default.
+TEST(CalibrationData, TheBridgeVolumeFollowsTheDeclaredLiquidContent) {
+  EXPECT_NEAR(calibrate::bridge_volume_of_liquid(0.0057), 0.0057 * M_PI / 18, 1e-15);
+  EXPECT_NEAR(calibrate::bridge_volume_of_liquid(0.0057), 1e-3, 0.006e-3);
+  EXPECT_NEAR(calibrate::bridge_volume_of_liquid(0.01), 1.745e-3, 0.001e-3);
+  EXPECT_DOUBLE_EQ(calibrate::bridge_volume_of_liquid(0.3), 0.05);  // the pendular range's end
+  const calibrate::Candidate& cap = *calibrate::find_candidate("capillary_cohesion");
+  const calibrate::Candidate& coh = *calibrate::find_candidate("cohesion");
+  auto volume = [](const calibrate::Candidate& c, double liquid) {
+    engine::RunParams p;
+    p.cohesion = "capillary";
+    calibrate::apply_liquid(c, liquid, p);
+    return p.coefficient("bridge_volume");
+  };
+  const double engine_default = volume(cap, NAN);
+  EXPECT_DOUBLE_EQ(engine_default, 1e-3);
+  EXPECT_DOUBLE_EQ(volume(cap, 0.0), engine_default);
+  EXPECT_DOUBLE_EQ(volume(coh, 0.01), engine_default);
+  EXPECT_NEAR(volume(cap, 0.01), 1.745e-3, 0.001e-3);
 }
 
 // The unit conversion of DESIGN §2 against hand-computed numbers.
