@@ -261,9 +261,10 @@ class Calibrator {
   void screen(Loop& loop);  // selection.cpp
   void fit_candidates(Loop& loop);
   void rescreen_after(Loop& loop, std::size_t pos);  // selection.cpp
-  void choose(Loop& loop);                           // selection.cpp
-  json report(const Loop& loop) const;               // calibration_report.cpp
-  json screening_json(const Loop& loop) const;       // selection.cpp
+  json diagnose_fit(const Loop& loop, const Fit& f, const Evaluation& held) const;
+  void choose(Loop& loop);                      // selection.cpp
+  json report(const Loop& loop) const;          // calibration_report.cpp
+  json screening_json(const Loop& loop) const;  // selection.cpp
   Evaluation subset(const Loop& loop, const Evaluation& e,
                     const std::vector<std::size_t>& rows) const;
   Evaluation heldout_eval(const Fit& f);

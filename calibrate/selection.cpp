@@ -111,16 +111,8 @@ void Calibrator::screen(Loop& loop) {
   const int lo_steps = loop.lo_steps, hi_steps = loop.hi_steps;
   const Fit& fb = loop.fb;
   const Evaluation& hb = loop.hb;
-  const std::vector<std::size_t>& all = loop.all;
-  const Evaluation& e_all = loop.e_all;
   const long n = loop.n;
-  Evaluation fb_all;
-  {
-    std::vector<RunSummary> s = fb.eval.runs;
-    if (hb.ok) s.insert(s.end(), hb.runs.begin(), hb.runs.end());
-    fb_all = compare(all, s);
-  }
-  const json diagnosis_base = diagnose(fb_all, all, e_all.runs);
+  const json diagnosis_base = diagnose_fit(loop, fb, hb);
   const double base_dof = static_cast<double>(n - 1);
   const double base_p = base_dof > 0 && std::isfinite(fb.eval.chi2)
                             ? boost::math::cdf(boost::math::complement(
@@ -162,6 +154,14 @@ void Calibrator::screen(Loop& loop) {
   loop.fit_order = std::move(fit_order);
 }
 
+// A fit's residual at every kept row (its fitted rows, then its held-out ones), diagnosed
+// against the covariates: what the screening reads.
+json Calibrator::diagnose_fit(const Loop& loop, const Fit& f, const Evaluation& held) const {
+  std::vector<RunSummary> runs = f.eval.runs;
+  if (held.ok) runs.insert(runs.end(), held.runs.begin(), held.runs.end());
+  return diagnose(compare(loop.all, runs), loop.all, loop.e_all.runs);
+}
+
 // Forward selection: once a fitted effect holds where its fit could not have chosen it (the
 // second packing's chi2 fell from the base fit's at z >= adopt_min_parameter_z, and the held-out
 // rows' chi2 fell), the candidates still to be fitted are screened again on its residual, as
@@ -179,9 +179,7 @@ void Calibrator::rescreen_after(Loop& loop, std::size_t pos) {
   const double z_second = std::sqrt(std::max(0.0, fb.second.chi2 - f.second.chi2) / c);
   const bool held_fell = !loop.hb.ok || (h.ok && h.chi2 < loop.hb.chi2);
   if (!(z_second >= opt_.adopt_min_parameter_z) || !held_fell) return;
-  std::vector<RunSummary> runs = f.eval.runs;
-  if (h.ok) runs.insert(runs.end(), h.runs.begin(), h.runs.end());
-  const json diagnosis = diagnose(compare(loop.all, runs), loop.all, loop.e_all.runs);
+  const json diagnosis = diagnose_fit(loop, f, h);
   const Screen& held = loop.screens[loop.fit_screen.back()];
   const Candidate* hc = find_candidate(held.name);
   const std::string after =
