@@ -59,12 +59,13 @@ json Calibrator::run() {
   split_rows();
   reserved_ = probe_runs();
   Loop loop;
-  plan_budget(loop);      // 0. the budget, planned before any run (calibration_budget.cpp)
-  settle_baseline(loop);  // 1. the declared properties at every row; 2. the error model
-  fit_base(loop);         // 3. mu alone
-  screen(loop);           // 4. which candidates the residual points to (selection.cpp)
-  fit_candidates(loop);   // 5. mu and each screened candidate's parameter
-  choose(loop);           // 6. the adoption rules (selection.cpp)
+  plan_budget(loop);            // 0. the budget, planned before any run (calibration_budget.cpp)
+  settle_baseline(loop);        // 1. the declared properties at every row; 2. the error model
+  fit_base(loop);               // 3. mu alone
+  rescatter_at_base_fit(loop);  // the error model again where the fits start (error_model.cpp)
+  screen(loop);                 // 4. which candidates the residual points to (selection.cpp)
+  fit_candidates(loop);         // 5. mu and each screened candidate's parameter
+  choose(loop);                 // 6. the adoption rules (selection.cpp)
   // the probe of the rate-independent limit, at the chosen model (its run was kept since the plan)
   loop.limit = limit_report(loop.chosen >= 0 ? loop.fits[loop.chosen] : loop.fb);
   return report(loop);  // 7. the verdict on what is left (calibration_report.cpp)
@@ -182,17 +183,21 @@ void Calibrator::fit_base(Loop& loop) {
   loop.base_steps = base_steps;
   loop.n = e0.r.size();
   final_eval(fb);
-  loop.hb = heldout_eval(fb);
+  loop.hb = heldout_eval(fb, &loop.hb_a, &loop.hb_b);
   loop.fb = std::move(fb);
 }
 
 // held-out rows at two packings (the same two for every model): a choice that rests on a
 // few rows must not rest on one chaotic realisation of each
-Evaluation Calibrator::heldout_eval(const Fit& f) {
+Evaluation Calibrator::heldout_eval(const Fit& f, Evaluation* a, Evaluation* b) {
   if (heldout_rows_.empty()) return Evaluation{};
   phase_ = "held-out";
-  return pair_mean(evaluate(f.model, {f.theta}, heldout_rows_)[0],
-                   evaluate(f.model, {f.theta}, heldout_rows_, kReplicateSeedShift)[0]);
+  Evaluation one = evaluate(f.model, {f.theta}, heldout_rows_)[0];
+  Evaluation two = evaluate(f.model, {f.theta}, heldout_rows_, kReplicateSeedShift)[0];
+  Evaluation mean = pair_mean(one, two);
+  if (a) *a = std::move(one);
+  if (b) *b = std::move(two);
+  return mean;
 }
 
 // The fit's own evaluation is the best of its trials, so the luckiest realisation of the

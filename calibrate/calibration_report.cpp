@@ -80,7 +80,9 @@ json Calibrator::report(const Loop& loop) const {
   j["chi2_per_dof_after"] = chi2_dof;
   j["candidates"] = candidates;
   j["overdispersion"] = c_hat;
-  j["replicate"] = scatter_report;  // the simulation's scatter between packings, per row
+  j["replicate"] = scatter_report;          // the simulation's scatter between packings, per row
+  if (!loop.scatter_at_base_fit.is_null())  // and again where the fits start
+    j["replicate"]["at_base_fit"] = loop.scatter_at_base_fit;
   j["power"] = power;
   j["unexplained_residual"] = {
       {"flag", unexplained},

@@ -180,11 +180,13 @@ struct Loop {
   Evaluation e_all, e_rep;       // the declared properties at every kept row, two packings
   Evaluation e0, h0;             // of them: the fitted rows; the held-out rows (their mean)
   json scatter_report, diagnosis_before;
-  // 3. base fit
+  // 3. base fit, and the error model again at its parameters (rescatter_at_base_fit)
   int base_steps = 0;
   long n = 0;  // quantities fitted
   Fit fb;
-  Evaluation hb;  // its held-out rows
+  Evaluation hb;             // its held-out rows (the mean of its two packings)
+  Evaluation hb_a, hb_b;     // the two
+  json scatter_at_base_fit;  // the packings' scatter there, per row (replicate.at_base_fit)
   // 4-5. screening and candidate fits
   json diagnosis_base;
   double base_p = NAN;                  // the base fit's chi2 p-value
@@ -241,7 +243,11 @@ class Calibrator {
   std::vector<int> row_particles_;  // per data row: N (raised where packings disagree)
   std::vector<int> row_packings_;   // per data row: K of its shear test (points of failure)
   std::map<std::pair<std::size_t, std::string>, Scatter> scatter_;  // per (row, quantity)
-  std::map<std::string, std::size_t> phase_runs_;                   // where the runs went
+  // the error model's packings at the declared properties: per (row, quantity), each packing's
+  // ln value and its run's relative s.e. (measure_scatter)
+  std::map<std::pair<std::size_t, std::string>, std::vector<std::pair<double, double>>>
+      declared_packings_;
+  std::map<std::string, std::size_t> phase_runs_;          // where the runs went
   std::map<std::string, std::size_t> shear_phase_tests_;   // of them, shear tests (one run each)
   std::map<std::string, std::size_t> shear_phase_stages_;  // their stages (1 + points each)
   std::size_t runs_ = 0, executed_ = 0, cached_ = 0, failed_ = 0;
@@ -267,7 +273,8 @@ class Calibrator {
   json screening_json(const Loop& loop) const;  // selection.cpp
   Evaluation subset(const Loop& loop, const Evaluation& e,
                     const std::vector<std::size_t>& rows) const;
-  Evaluation heldout_eval(const Fit& f);
+  // the held-out rows' pair mean; a and b, when given, get its two packings
+  Evaluation heldout_eval(const Fit& f, Evaluation* a = nullptr, Evaluation* b = nullptr);
   void final_eval(Fit& f);
 
   // ---- parameters -> runs (calibrator_runs.cpp) --------------------------------------------
@@ -320,12 +327,21 @@ class Calibrator {
   json measure_scatter(const Model& base, const std::vector<double>& declared,
                        const std::vector<std::size_t>& all, Evaluation& e_all, Evaluation& e_rep,
                        long cap, std::vector<std::size_t>& set_aside);
+  // 3b. the scatter measured again where the fits start, from the runs the base fit made there
+  // anyway, and every evaluation so far weighed with it
+  void rescatter_at_base_fit(Loop& loop);
+  // kappa of one (row, quantity) from `dof` degrees of freedom of ln scatter (sum of squares ss
+  // about the packing groups' means) against the runs' mean squared relative s.e. b2, shrunk
+  // towards the median of all quantities' (kappa_pool) with 2 degrees of freedom of prior
+  static Scatter shrunk_scatter(double ss, int dof, double b2, double kappa_pool, int packings);
 
   // ---- fitting (fitting.cpp) ---------------------------------------------------------------
   static OwnVerdict own_verdict(const Fit& f);
   std::vector<double> clamp(const Model& m, std::vector<double> th) const;
   Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0, int steps,
           Seen seen0 = {});
+  // f.se, f.se_from and f.resolved from f.J, f.J_noise and f.eval's weights (end of fit)
+  static void standard_errors(Fit& f);
   static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,
                                  const Evaluation& e);
   static Eigen::ArrayXd run_noise_weights(const Evaluation& e);

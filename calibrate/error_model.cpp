@@ -129,7 +129,6 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
       std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
       kappa_pool = raw[raw.size() / 2];
     }
-    constexpr double prior_dof = 2;
     rows = json::array();
     for (std::size_t i : all) {
       json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
@@ -140,13 +139,11 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
         auto it = est.find({i, qq.what});
         if (it == est.end()) continue;
         const auto [k, n] = it->second;
-        Scatter sc;
-        sc.packings = n;
-        sc.kappa = std::max(1.0, ((n - 1) * k + prior_dof * kappa_pool) / (n - 1 + prior_dof));
         const auto& x = v[{i, qq.what}];
         double b2 = 0;
         for (auto& [_, b] : x) b2 += b * b / x.size();
-        sc.rel_sd = std::sqrt(sc.kappa * b2);
+        const double sd = ln_sd(x);
+        const Scatter sc = shrunk_scatter(sd * sd * (n - 1), n - 1, b2, kappa_pool, n);
         scatter_[{i, qq.what}] = sc;
         const double meas = qq.u / qq.measured;
         const double stated = std::hypot(meas, sc.rel_sd);
@@ -259,9 +256,155 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
   out["max_row_noise"] = opt_.max_row_noise;
   out["quantities_with_sim_error_above_measurement"] = above_measurement;
   out["notes"] = notes;
+  declared_packings_ = v;
   e_all = compare(all, e_all.runs);  // weights with the measured scatter
   e_rep = compare(all, e_rep.runs);
   return out;
+}
+
+Scatter Calibrator::shrunk_scatter(double ss, int dof, double b2, double kappa_pool, int packings) {
+  constexpr double prior_dof = 2;
+  const double k = b2 > 0 && dof > 0 ? ss / dof / b2 : 1.0;
+  Scatter sc;
+  sc.packings = packings;
+  sc.kappa = std::max(1.0, (dof * k + prior_dof * kappa_pool) / (dof + prior_dof));
+  sc.rel_sd = std::sqrt(sc.kappa * b2);
+  return sc;
+}
+
+// The error model was measured at the declared properties, but the fits work where the base fit
+// went, and a row can scatter there as it did not at the declared ones: on the worked example two
+// evaluations 3e-4 apart in alpha gave chi2 10 and 1278 (a row near jamming flowed in one run and
+// jammed in the next), on the wet-bead set two 2e-6 apart in mu gave 466 and 30.6 (a level's
+// peak weight 0.59 against 0). The base fit has run every row there twice already (its second
+// packing and the held-out pair), and its trials a step's hundredth or less from its result are
+// other realisations of the same point: each row's kappa is pooled from the packings at both
+// places (the scatter about each place's own mean), and every evaluation so far, the baseline's
+// included, is weighed again with it, so that the fits and the criterion use one error model.
+// No run is added.
+void Calibrator::rescatter_at_base_fit(Loop& loop) {
+  Fit& fb = loop.fb;
+  if (!fb.eval.ok || !fb.second.ok) return;
+  using Key = std::pair<std::size_t, std::string>;
+  std::map<Key, std::vector<std::pair<double, double>>> at_fit;  // (ln value, run rel s.e.)
+  auto add = [&](const Evaluation& e, const std::vector<std::size_t>& rows) {
+    if (!e.ok) return;
+    const std::vector<Quantity> q = quantities(rows);
+    for (std::size_t k = 0; k < q.size(); ++k)
+      at_fit[{q[k].row, q[k].what}].push_back({e.r[k], e.sim_rel_se[k]});
+  };
+  add(fb.eval, fit_rows_);
+  add(fb.second, fit_rows_);
+  std::size_t near_trials = 0;
+  for (const auto& [th, e] : fb.seen) {
+    bool near = th != fb.theta;  // (the result itself is fb.eval)
+    for (std::size_t p = 0; near && p < th.size(); ++p)
+      near = std::abs(th[p] - fb.theta[p]) <= 0.01 * fb.model.params[p].step;
+    if (near && e.ok) add(e, fit_rows_), ++near_trials;
+  }
+  add(loop.hb_a, heldout_rows_);
+  add(loop.hb_b, heldout_rows_);
+  // per quantity: the pooled sum of squares about each place's mean, its degrees of freedom and
+  // mean squared run s.e.
+  struct Pooled {
+    double ss = 0, b2_sum = 0, ss_declared = 0, ss_fit = 0;
+    int dof = 0, n = 0, dof_declared = 0, dof_fit = 0;
+  };
+  auto group = [](const std::vector<std::pair<double, double>>& x, double& ss, int& dof,
+                  double& b2_sum) {
+    if (x.size() < 2) return;
+    double m = 0;
+    for (auto& [r, _] : x) m += r / x.size();
+    for (auto& [r, b] : x) ss += (r - m) * (r - m), b2_sum += b * b;
+    dof += static_cast<int>(x.size()) - 1;
+  };
+  std::map<Key, Pooled> pooled;
+  std::vector<double> raw;
+  for (const auto& [key, x] : at_fit) {
+    if (x.size() < 2) continue;
+    Pooled p;
+    double b2_fit = 0;
+    group(x, p.ss_fit, p.dof_fit, b2_fit);
+    p.n = static_cast<int>(x.size());
+    p.ss = p.ss_fit, p.dof = p.dof_fit, p.b2_sum = b2_fit;
+    const auto d = declared_packings_.find(key);
+    if (d != declared_packings_.end() && d->second.size() >= 2) {
+      double b2_declared = 0;
+      group(d->second, p.ss_declared, p.dof_declared, b2_declared);
+      p.ss += p.ss_declared, p.dof += p.dof_declared, p.b2_sum += b2_declared;
+      p.n += static_cast<int>(d->second.size());
+    }
+    const double b2 = p.b2_sum / p.n;
+    raw.push_back(std::max(1.0, b2 > 0 ? p.ss / p.dof / b2 : 1.0));
+    pooled[key] = p;
+  }
+  if (pooled.empty()) return;
+  std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
+  const double kappa_pool = raw[raw.size() / 2];
+  json rows = json::array();
+  std::map<std::size_t, json> by_row;
+  std::size_t wider = 0, above_bound = 0;
+  for (const auto& [key, p] : pooled) {
+    const Scatter before = scatter_.count(key) ? scatter_[key] : Scatter{};
+    const Scatter now = shrunk_scatter(p.ss, p.dof, p.b2_sum / p.n, kappa_pool, p.n);
+    scatter_[key] = now;
+    const double sd_fit = p.dof_fit > 0 ? std::sqrt(p.ss_fit / p.dof_fit) : NAN;
+    const double sd_declared = p.dof_declared > 0 ? std::sqrt(p.ss_declared / p.dof_declared) : NAN;
+    if (now.rel_sd > before.rel_sd) ++wider;
+    json& rj = by_row[key.first];
+    rj["line"] = data_.rows[key.first].line;
+    rj[key.second] = {{"packing_ln_sd_at_fit", sd_fit},
+                      {"packing_ln_sd_declared", sd_declared},
+                      {"packings_at_fit", p.dof_fit + 1},
+                      {"kappa_before", before.kappa},
+                      {"kappa", now.kappa},
+                      {"sim_rel_sd_before", before.rel_sd},
+                      {"sim_rel_sd", now.rel_sd}};
+  }
+  for (const Quantity& qq : quantities(loop.all)) {
+    const auto it = scatter_.find({qq.row, qq.what});
+    if (it == scatter_.end() || !by_row.count(qq.row)) continue;
+    const double stated = std::hypot(qq.u / qq.measured, it->second.rel_sd);
+    json& rj = by_row[qq.row];
+    rj["stated_noise"] = std::max(rj.value("stated_noise", 0.0), stated);
+  }
+  for (auto& [i, rj] : by_row) {
+    if (rj.value("stated_noise", 0.0) > opt_.max_row_noise) ++above_bound;
+    rows.push_back(rj);
+  }
+  // every evaluation weighed again: the baseline, the base fit's trials, result and pairs
+  std::vector<std::size_t> held = heldout_rows_;
+  loop.e_all = compare(loop.all, loop.e_all.runs);
+  if (loop.e_rep.ok) loop.e_rep = compare(loop.all, loop.e_rep.runs);
+  loop.e0 = subset(loop, loop.e_all, fit_rows_);
+  if (!held.empty())
+    loop.h0 = pair_mean(subset(loop, loop.e_all, held),
+                        loop.e_rep.ok ? subset(loop, loop.e_rep, held) : Evaluation{});
+  auto again = [&](Evaluation& e, const std::vector<std::size_t>& rows) {
+    if (e.ok) e = compare(rows, e.runs);
+  };
+  const double chi2_before = fb.eval.chi2;
+  again(fb.eval, fit_rows_);
+  again(fb.second, fit_rows_);
+  fb.final = pair_mean(fb.eval, fb.second);
+  for (auto& [th, e] : fb.seen) again(e, fit_rows_);
+  again(loop.hb_a, held);
+  again(loop.hb_b, held);
+  if (!held.empty()) loop.hb = pair_mean(loop.hb_a, loop.hb_b);
+  standard_errors(fb);
+  loop.scatter_at_base_fit = {
+      {"theta", fb.theta},
+      {"trials_as_packings", near_trials},
+      {"kappa_median", kappa_pool},
+      {"quantities_wider", wider},
+      {"rows_above_max_row_noise", above_bound},
+      {"base_fit_chi2_before", chi2_before},
+      {"base_fit_chi2", fb.eval.chi2},
+      {"rows", rows},
+      {"note",
+       "each quantity's kappa pooled from its packings at the declared properties and at the "
+       "base fit's (its second packing, the held-out pair, and its trials within 1% of a "
+       "step); every evaluation weighed again with it; no run added"}};
 }
 
 }  // namespace regimemap::calibrate::internal

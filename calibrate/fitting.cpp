@@ -301,11 +301,18 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
   f.J = J;
   f.J_noise = jn;
   f.seen = seen;
-  // covariance (J' W J)^-1 with the runs' noise taken out of J (information()), inflated by
-  // the misfit when chi2/dof > 1. A parameter whose local sensitivity is all run noise gets
-  // its s.e. from the chi2 profile of every evaluation instead (profile_se).
+  standard_errors(f);
+  return f;
+}
+
+// covariance (J' W J)^-1 with the runs' noise taken out of J (information()), inflated by
+// the misfit when chi2/dof > 1. A parameter whose local sensitivity is all run noise gets
+// its s.e. from the chi2 profile of every evaluation instead (profile_se).
+void Calibrator::standard_errors(Fit& f) {
+  const Evaluation& best = f.eval;
+  const std::size_t P = f.theta.size();
   const long n = best.r.size();
-  const Information info = information(J, jn, best);
+  const Information info = information(f.J, f.J_noise, best);
   const double scale = std::max(1.0, best.chi2 / std::max<long>(1, n - static_cast<long>(P)));
   f.se.assign(P, kInf);
   f.se_from.assign(P, "");
@@ -330,7 +337,6 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
       f.se_from.back() = "chi2 profile";
     }
   }
-  return f;
 }
 
 // Per level of points of shear to failure among `rows` (its preshear stress and rate), the
