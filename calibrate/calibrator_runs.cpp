@@ -146,7 +146,7 @@ std::vector<RunSummary> Calibrator::run_failure_points(const FailurePointPlan& p
       tests, opt_.cache_dir, opt_.jobs,
       [&](std::size_t ran, std::size_t n_cached, std::size_t) {
         if (!opt_.progress) return;
-        CalibrationProgress pr;  // (runs here count tests; the phase's total counts packings)
+        CalibrationProgress pr;  // (in packings, as the budget counts runs)
         pr.phase = (step_.empty() ? phase_ : phase_ + " " + step_) + " (shear tests)";
         pr.runs = runs0 + ran + n_cached;
         pr.executed = ex0 + ran;

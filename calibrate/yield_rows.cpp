@@ -335,8 +335,11 @@ ShearTestBatch run_shear_tests(
     for (int p = 0; p < K; ++p) todo.push_back({k, p});
   }
   std::atomic<std::size_t> next{0};
-  std::size_t ran = 0;
-  const std::size_t n_cached = std::count(cached.begin(), cached.end(), 1);
+  std::size_t ran = 0, n_cached = 0, total = 0;  // in packings
+  for (std::size_t k = 0; k < tests.size(); ++k) {
+    total += static_cast<std::size_t>(packings_of(k));
+    if (cached[k]) n_cached += static_cast<std::size_t>(packings_of(k));
+  }
   std::mutex mu;  // serialises the tests' completion, progress and the cache's writes
   auto worker = [&]() {
     for (std::size_t n; (n = next++) < todo.size();) {
@@ -358,6 +361,8 @@ ShearTestBatch run_shear_tests(
       std::lock_guard<std::mutex> lock(mu);
       threw[k] = threw[k] || failed_hard;
       parts[k][p] = std::move(r);
+      ++ran;
+      if (progress) progress(ran, n_cached, total);
       if (--parts_left[k] > 0) continue;
       if (threw[k]) {
         for (auto& x : parts[k])
@@ -375,8 +380,6 @@ ShearTestBatch run_shear_tests(
         std::error_code ec;  // a cache that cannot be written costs a rerun, not the result
         if (f) std::filesystem::rename(path + ".tmp", path, ec);
       }
-      ++ran;
-      if (progress) progress(ran, n_cached, tests.size());
     }
   };
   std::vector<std::thread> pool;

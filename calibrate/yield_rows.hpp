@@ -116,8 +116,10 @@ struct ShearTestBatch {
 // writing cache_dir/shear-<key>.json (empty: no cache). A failed test is cached too (the engine
 // is deterministic); one whose engine threw is not. packings: per test its K (empty: 1 each);
 // packing j has seed + j, and each packing's preshear is averaged to sqrt(K) times the targets'
-// s.e. (their mean meets the targets). progress(executed, cached, total) after each test run
-// (cached: read from the cache before any ran).
+// s.e. (their mean meets the targets). progress(executed, cached, total) after each packing's
+// run, all three in packings, the budget's runs (cached: read from the cache before any ran).
+// (Counted in tests, the calibration's progress line rose by one per level of 4 packings and
+// then jumped to the packings' count: 51 to 67 on the wet-bead set.)
 ShearTestBatch run_shear_tests(
     const std::vector<engine::ShearTestParams>& tests, const std::string& cache_dir, int jobs,
     const std::function<void(std::size_t, std::size_t, std::size_t)>& progress = {},

@@ -7,6 +7,7 @@
 // calibration.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -510,6 +511,40 @@ TEST(YieldRowsSim, PredictionIsTheShearTestAndResidualIsLnTau) {
   for (std::size_t k = 0; k < 4; ++k)
     EXPECT_EQ(again["rows"][k]["simulated"], rows[k]["simulated"]);
   std::filesystem::remove_all(c.cache_dir);
+}
+
+// The progress of a batch of shear tests counts packings, as the budget counts runs: one call
+// per packing run, rising by one each time, the last at the batch's runs; a batch read from the
+// cache reports no run and counts them cached. (Counted in tests it rose by one per level of 4
+// packings and then jumped to the packings' count: 51 to 67 on the wet-bead set.)
+TEST(YieldRowsSim, ProgressCountsPackingsAsTheBudgetDoes) {
+  const calibrate::CalibrationOptions o = small_options();
+  const std::vector<engine::ShearTestParams> tests = {level_test(o, {0.5})};
+  const std::string cache =
+      (std::filesystem::temp_directory_path() / "regimemap_progress_cache").string();
+  std::filesystem::remove_all(cache);
+  std::filesystem::create_directories(cache);
+  std::vector<std::array<std::size_t, 3>> calls;
+  auto record = [&](std::size_t ran, std::size_t cached, std::size_t total) {
+    calls.push_back({ran, cached, total});
+  };
+  const calibrate::ShearTestBatch b = calibrate::run_shear_tests(tests, cache, 2, record, {3});
+  ASSERT_EQ(b.results.size(), 1u);
+  EXPECT_TRUE(b.results[0].ok) << b.results[0].reason;
+  EXPECT_EQ(b.tests, 1u);
+  EXPECT_EQ(b.runs, 3u);
+  ASSERT_EQ(calls.size(), 3u);  // one per packing, not one per test
+  for (std::size_t k = 0; k < calls.size(); ++k) {
+    EXPECT_EQ(calls[k][0], k + 1);
+    EXPECT_EQ(calls[k][1], 0u);
+    EXPECT_EQ(calls[k][2], 3u);
+  }
+  calls.clear();
+  const calibrate::ShearTestBatch again = calibrate::run_shear_tests(tests, cache, 2, record, {3});
+  EXPECT_TRUE(calls.empty());
+  EXPECT_EQ(again.cached_runs, 3u);
+  EXPECT_EQ(again.results[0].points.at(0).tau_y, b.results[0].points.at(0).tau_y);
+  std::filesystem::remove_all(cache);
 }
 
 // A level whose preshear cannot settle within the strain limit stops the calibration before
