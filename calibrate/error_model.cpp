@@ -307,8 +307,10 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
   // per quantity: the pooled sum of squares about each place's mean, its degrees of freedom and
   // mean squared run s.e.
   struct Pooled {
-    double ss = 0, b2_sum = 0, ss_declared = 0, ss_fit = 0;
-    int dof = 0, n = 0, dof_declared = 0, dof_fit = 0;
+    double ss_declared = 0, ss_fit = 0, b2_sum = 0;
+    int dof_declared = 0, dof_fit = 0, n = 0;
+    double ss() const { return ss_fit + ss_declared; }
+    int dof() const { return dof_fit + dof_declared; }
   };
   auto group = [](const std::vector<std::pair<double, double>>& x, double& ss, int& dof,
                   double& b2_sum) {
@@ -323,19 +325,17 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
   for (const auto& [key, x] : at_fit) {
     if (x.size() < 2) continue;
     Pooled p;
-    double b2_fit = 0;
-    group(x, p.ss_fit, p.dof_fit, b2_fit);
+    group(x, p.ss_fit, p.dof_fit, p.b2_sum);
     p.n = static_cast<int>(x.size());
-    p.ss = p.ss_fit, p.dof = p.dof_fit, p.b2_sum = b2_fit;
     const auto d = declared_packings_.find(key);
     if (d != declared_packings_.end() && d->second.size() >= 2) {
-      double b2_declared = 0;
+      double b2_declared = 0;  // (summed apart, then added: the digits of the pooled sum)
       group(d->second, p.ss_declared, p.dof_declared, b2_declared);
-      p.ss += p.ss_declared, p.dof += p.dof_declared, p.b2_sum += b2_declared;
+      p.b2_sum += b2_declared;
       p.n += static_cast<int>(d->second.size());
     }
     const double b2 = p.b2_sum / p.n;
-    raw.push_back(std::max(1.0, b2 > 0 ? p.ss / p.dof / b2 : 1.0));
+    raw.push_back(std::max(1.0, b2 > 0 ? p.ss() / p.dof() / b2 : 1.0));
     pooled[key] = p;
   }
   if (pooled.empty()) return;
@@ -346,7 +346,7 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
   std::size_t wider = 0, above_bound = 0;
   for (const auto& [key, p] : pooled) {
     const Scatter before = scatter_.count(key) ? scatter_[key] : Scatter{};
-    const Scatter now = shrunk_scatter(p.ss, p.dof, p.b2_sum / p.n, kappa_pool, p.n);
+    const Scatter now = shrunk_scatter(p.ss(), p.dof(), p.b2_sum / p.n, kappa_pool, p.n);
     scatter_[key] = now;
     const double sd_fit = p.dof_fit > 0 ? std::sqrt(p.ss_fit / p.dof_fit) : NAN;
     const double sd_declared = p.dof_declared > 0 ? std::sqrt(p.ss_declared / p.dof_declared) : NAN;
@@ -373,7 +373,7 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
     rows.push_back(rj);
   }
   // every evaluation weighed again: the baseline, the base fit's trials, result and pairs
-  std::vector<std::size_t> held = heldout_rows_;
+  const std::vector<std::size_t>& held = heldout_rows_;
   loop.e_all = compare(loop.all, loop.e_all.runs);
   if (loop.e_rep.ok) loop.e_rep = compare(loop.all, loop.e_rep.runs);
   loop.e0 = subset(loop, loop.e_all, fit_rows_);
