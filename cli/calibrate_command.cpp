@@ -1,8 +1,10 @@
 // regimemap calibrate: measured data -> residual -> candidate effects -> report (calibrate/).
 // regimemap synthesize: a measured-data file made by the engine with a hidden effect (tests,
 // examples), so the calibration can be checked against a known answer.
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -31,6 +33,21 @@ std::vector<std::string> split_list(const std::string& s) {
   while (std::getline(in, item, ','))
     if (!item.empty()) out.push_back(item);
   return out;
+}
+
+// UTC to the microsecond, e.g. 2026-12-25T03:40:12.123456Z
+std::string utc_now_iso() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const long long us =
+      std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() %
+      1000000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[40];
+  const std::size_t n = std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  std::snprintf(buf + n, sizeof buf - n, ".%06lldZ", us);
+  return buf;
 }
 
 std::vector<double> numbers(const std::string& field, const std::string& s) {
@@ -186,16 +203,20 @@ void add_calibrate_command(CLI::App& app) {
       }
     };
     // every evaluation as it is made, one JSON line each (docs/CALIBRATION.md): a run stopped
-    // part way keeps its fits' trace
+    // part way keeps its fits' trace. Appended, each line naming its calibration's start, so a
+    // calibration started again into the same --out (a replay of a stopped one from the cache)
+    // keeps the first one's trace instead of replacing it.
     std::shared_ptr<std::FILE> log;
     if (!*planning) {
       std::filesystem::create_directories(*out);
-      log.reset(std::fopen((*out + "/evaluations.jsonl").c_str(), "w"), [](std::FILE* f) {
+      log.reset(std::fopen((*out + "/evaluations.jsonl").c_str(), "a"), [](std::FILE* f) {
         if (f) std::fclose(f);
       });
       if (!log) throw std::runtime_error("cannot write " + *out + "/evaluations.jsonl");
-      opt->evaluation_log = [log](const nlohmann::json& j) {
-        std::fputs((j.dump() + "\n").c_str(), log.get());
+      opt->evaluation_log = [log, started = utc_now_iso()](const nlohmann::json& j) {
+        nlohmann::json line = j;
+        line["calibration_started"] = started;
+        std::fputs((line.dump() + "\n").c_str(), log.get());
         std::fflush(log.get());
       };
     }

@@ -1065,6 +1065,28 @@ TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
                           "candidates", "base_fit", "runs"})
       EXPECT_EQ((*other)[k], rep[k]) << k;
   EXPECT_EQ(sql_int(s.db(), "SELECT count(*) FROM runs WHERE priority = 5"), executed);
+  // started again into the same --out (a replay from its cache): the first start's trace of
+  // evaluations is kept and the second's follows it, each line naming its start
+  const json again = calibrate("alone", {"--jobs", "2"});
+  EXPECT_EQ(again.value("runs_executed", -1), 0);
+  std::vector<json> lines;
+  {
+    std::ifstream in(s.dir() / "alone" / "evaluations.jsonl");
+    for (std::string l; std::getline(in, l);) lines.push_back(json::parse(l));
+  }
+  ASSERT_GE(lines.size(), 2u);
+  ASSERT_EQ(lines.size() % 2, 0u);
+  const std::size_t half = lines.size() / 2;
+  const std::string first = lines.front().value("calibration_started", "");
+  const std::string second = lines[half].value("calibration_started", "");
+  EXPECT_FALSE(first.empty());
+  EXPECT_NE(first, second);
+  for (std::size_t i = 0; i < half; ++i) {
+    EXPECT_EQ(lines[i].value("calibration_started", ""), first) << i;
+    EXPECT_EQ(lines[half + i].value("calibration_started", ""), second) << i;
+    for (const char* k : {"phase", "model", "theta", "chi2", "ok"})
+      EXPECT_EQ(lines[half + i][k], lines[i][k]) << "evaluation " << i << " " << k;
+  }
   // a server that is not there is named at once, and nothing is run here instead
   const fs::path err = s.dir() / "nowhere.err";
   const std::string cmd = "timeout 20 " + std::string(REGIMEMAP_EXE) + " calibrate " + csv_path +
