@@ -261,14 +261,17 @@ void Calibrator::fit_candidates(Loop& loop) {
     else if (std::isfinite(own.z_off) && own.z_off < opt_.adopt_min_parameter_z)
       f.rejected_early = "its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
                          " s.e. of the effect switched off (z " + fmt(own.z_off) + ")";
+    Evaluation a, b;
     if (f.rejected_early.empty()) {
       final_eval(f);
-      held.push_back(heldout_eval(f));
+      held.push_back(heldout_eval(f, &a, &b));
     } else {
       f.rejected_early += "; its second packing and held-out rows were not run (" +
                           std::to_string(nf() + 2 * nh()) + " runs left to the next candidate)";
       held.push_back(Evaluation{});
     }
+    loop.held_a.push_back(std::move(a));
+    loop.held_b.push_back(std::move(b));
     fits.push_back(std::move(f));
     fit_screen.push_back(fit_order[pos]);
     s.fitted = true;

@@ -194,8 +194,9 @@ struct Loop {
   std::vector<Screen> screens;
   std::vector<std::size_t> fit_order;  // indices into screens, in the order they are fitted
   std::vector<Fit> fits;
-  std::vector<Evaluation> held;         // per fit: its held-out rows
-  std::vector<std::size_t> fit_screen;  // fits[k] is screens[fit_screen[k]]
+  std::vector<Evaluation> held;            // per fit: its held-out rows (the mean of two packings)
+  std::vector<Evaluation> held_a, held_b;  // per fit: the two (not run: not ok)
+  std::vector<std::size_t> fit_screen;     // fits[k] is screens[fit_screen[k]]
   // 6. the choice
   json candidates, alternatives, bistable_at_fit;
   std::string choice_note;

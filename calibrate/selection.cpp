@@ -33,6 +33,23 @@ double sidak_t(double t1, int m) {
   return engine::sidak_normal_quantile(alpha1, m, true);
 }
 
+// The two packings' squared difference per quantity, folded into spread2 (the largest so far);
+// packings not run (rejected early) add nothing.
+void widen_spread(Eigen::ArrayXd& spread2, const Evaluation& a, const Evaluation& b) {
+  if (a.ok && b.ok && a.r.size() == spread2.size() && b.r.size() == spread2.size())
+    spread2 = spread2.max((a.r - b.r).array().square());
+}
+
+// Each quantity's simulation variance at least share * spread2 (d^2 / 2 for one packing,
+// d^2 / 4 for the mean of two), beside the measurement's own.
+void reweigh(Evaluation& e, const Eigen::ArrayXd& spread2, double share) {
+  if (!e.ok || e.r.size() != spread2.size()) return;
+  for (long k = 0; k < spread2.size(); ++k)
+    e.sigma[k] = std::sqrt(
+        std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
+  e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
+}
+
 }  // namespace
 
 // One candidate's place in the screening (exposed for tests): its strongest |t| among the
@@ -172,12 +189,21 @@ json Calibrator::diagnose_fit(const Loop& loop, const Fit& f, const Evaluation& 
 // can. The adoption rules still decide whether the held effect is adopted.
 void Calibrator::rescreen_after(Loop& loop, std::size_t pos) {
   const Fit& f = loop.fits.back();
-  const Evaluation& h = loop.held.back();
   const Fit& fb = loop.fb;
   if (!f.rejected_early.empty() || !f.second.ok || !fb.second.ok) return;
   const double c = std::max(1.0, f.final.chi2 / std::max<long>(1, loop.n - 2));
   const double z_second = std::sqrt(std::max(0.0, fb.second.chi2 - f.second.chi2) / c);
-  const bool held_fell = !loop.hb.ok || (h.ok && h.chi2 < loop.hb.chi2);
+  // the held-out rows weighed as choose() weighs them, with the packings' differences known
+  // so far (the base fit's pair and this fit's)
+  Evaluation hb = loop.hb, h = loop.held.back();
+  if (hb.ok) {
+    Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(hb.r.size());
+    widen_spread(spread2, loop.hb_a, loop.hb_b);
+    widen_spread(spread2, loop.held_a.back(), loop.held_b.back());
+    reweigh(hb, spread2, 0.25);
+    reweigh(h, spread2, 0.25);
+  }
+  const bool held_fell = !hb.ok || (h.ok && h.chi2 < hb.chi2);
   if (!(z_second >= opt_.adopt_min_parameter_z) || !held_fell) return;
   const json diagnosis = diagnose_fit(loop, f, h);
   const Screen& held = loop.screens[loop.fit_screen.back()];
@@ -185,8 +211,7 @@ void Calibrator::rescreen_after(Loop& loop, std::size_t pos) {
   const std::string after =
       "not fitted: " + held.name + ", fitted before it, holds (its second packing's chi2 fell " +
       fmt(fb.second.chi2 - f.second.chi2) + " from the base fit's, z " + fmt(z_second) +
-      (loop.hb.ok ? "; its held-out rows' chi2 " + fmt(loop.hb.chi2) + " -> " + fmt(h.chi2) : "") +
-      ")";
+      (hb.ok ? "; its held-out rows' chi2 " + fmt(hb.chi2) + " -> " + fmt(h.chi2) : "") + ")";
   for (std::size_t q = pos + 1; q < loop.fit_order.size(); ++q) {
     Screen& s = loop.screens[loop.fit_order[q]];
     const Candidate* sc = find_candidate(s.name);
@@ -239,44 +264,47 @@ json Calibrator::screening_json(const Loop& loop) const {
 // Each quantity's simulation variance in the comparison is at least what the two packings'
 // difference d at the same parameters shows (d^2 / 2 for one packing, d^2 / 4 for their mean),
 // the largest over the models compared, so that one row's bistability decides no choice.
+// The held-out rows alike, from the two packings each model's held-out prediction is the mean
+// of: on the worked example (N 250, seed 2) one held-out row of the friction fit came out 3.4x
+// the measurement against a stated 0.05 in ln, and its chi2 of 1058 outweighed everything the
+// fit had shown.
 void Calibrator::choose(Loop& loop) {
   Fit& fb = loop.fb;
   std::vector<Fit>& fits = loop.fits;
-  const std::vector<Evaluation>& held = loop.held;
-  const Evaluation& hb = loop.hb;
+  std::vector<Evaluation>& held = loop.held;
+  Evaluation& hb = loop.hb;
   const long n = loop.n;
   const std::vector<Screen>& screens = loop.screens;
   const std::vector<std::size_t>& fit_screen = loop.fit_screen;
   Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(n);
-  auto widen_spread = [&](const Fit& f) {
-    if (f.eval.ok && f.second.ok && f.second.r.size() == n)
-      spread2 = spread2.max((f.eval.r - f.second.r).array().square());
-  };
-  widen_spread(fb);
-  for (const Fit& f : fits) widen_spread(f);
-  auto reweigh = [&](Evaluation& e, double share) {
-    if (!e.ok || e.r.size() != n) return;
-    for (long k = 0; k < n; ++k)
-      e.sigma[k] = std::sqrt(
-          std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
-    e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
-  };
+  widen_spread(spread2, fb.eval, fb.second);
+  for (const Fit& f : fits) widen_spread(spread2, f.eval, f.second);
   auto reweigh_fit = [&](Fit& f) {
-    reweigh(f.final, 0.25);
-    reweigh(f.second, 0.5);
+    reweigh(f.final, spread2, 0.25);
+    reweigh(f.second, spread2, 0.5);
   };
   reweigh_fit(fb);
   for (Fit& f : fits) reweigh_fit(f);
+  const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
+  Eigen::ArrayXd held_spread2 = Eigen::ArrayXd::Zero(n_held);
+  widen_spread(held_spread2, loop.hb_a, loop.hb_b);
+  for (std::size_t k = 0; k < held.size(); ++k)
+    widen_spread(held_spread2, loop.held_a[k], loop.held_b[k]);
+  reweigh(hb, held_spread2, 0.25);
+  for (Evaluation& h : held) reweigh(h, held_spread2, 0.25);
   json bistable_at_fit = json::array();
-  {
-    const std::vector<Quantity> q = quantities(fit_rows_);
-    for (long k = 0; k < n; ++k)
-      if (std::sqrt(spread2[k]) > 3.0 * std::sqrt(2.0) * fb.eval.sigma[k])
+  auto list_bistable = [&](const std::vector<std::size_t>& rows, const Eigen::ArrayXd& s2,
+                           const Evaluation& at, bool held_out) {
+    const std::vector<Quantity> q = quantities(rows);
+    for (long k = 0; k < s2.size(); ++k)
+      if (at.ok && std::sqrt(s2[k]) > 3.0 * std::sqrt(2.0) * at.sigma[k])
         bistable_at_fit.push_back({{"line", data_.rows[q[k].row].line},
                                    {"quantity", q[k].what},
-                                   {"packing_difference_ln", std::sqrt(spread2[k])}});
-  }
-  const long n_held = hb.ok ? static_cast<long>(hb.r.size()) : 0;
+                                   {"held_out", held_out},
+                                   {"packing_difference_ln", std::sqrt(s2[k])}});
+  };
+  list_bistable(fit_rows_, spread2, fb.eval, false);
+  list_bistable(heldout_rows_, held_spread2, loop.hb_a, true);
   const long n_ic = n + n_held;
   auto chi2_ic = [&](const Fit& f, const Evaluation& h) {
     if (!f.final.ok) return kInf;  // rejected by its own fit, never evaluated at two packings
