@@ -3,6 +3,7 @@
 // points of shear to failure.
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 #include "calibrate/calibrator.hpp"
 #include "calibrate/candidates.hpp"
@@ -94,6 +95,23 @@ std::vector<Evaluation> Calibrator::evaluate(const Model& m,
       json th;
       for (std::size_t k = 0; k < m.params.size(); ++k) th[m.params[k].name] = thetas[t][k];
       const Evaluation& e = out.back();
+      // the quantities that carry its chi2: one bistable row (a packing that jammed where the
+      // other flows) shows as two quantities far above every other
+      json largest = json::array();
+      if (e.ok) {
+        const std::vector<Quantity> q = quantities(rows);
+        std::vector<long> order(e.r.size());
+        std::iota(order.begin(), order.end(), 0L);
+        auto z = [&](long k) { return std::abs(e.r[k] / e.sigma[k]); };
+        std::sort(order.begin(), order.end(), [&](long a, long b) { return z(a) > z(b); });
+        for (std::size_t u = 0; u < std::min<std::size_t>(3, order.size()); ++u) {
+          const long k = order[u];
+          largest.push_back({{"line", data_.rows[q[k].row].line},
+                             {"quantity", q[k].what},
+                             {"residual_ln", e.r[k]},
+                             {"z", e.r[k] / e.sigma[k]}});
+        }
+      }
       opt_.evaluation_log({{"phase", phase_},
                            {"model", m.name},
                            {"theta", th},
@@ -102,6 +120,7 @@ std::vector<Evaluation> Calibrator::evaluate(const Model& m,
                            {"ok", e.ok},
                            {"chi2", e.ok && std::isfinite(e.chi2) ? json(e.chi2) : json(nullptr)},
                            {"failure", e.failure},
+                           {"largest_residuals", largest},
                            {"runs", runs_},
                            {"elapsed_seconds", elapsed()}});
     }

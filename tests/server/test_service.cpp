@@ -1084,8 +1084,20 @@ TEST(Service, CalibrationRunsAsItsOwnProcessAndReportsOverHttp) {
   for (std::size_t i = 0; i < half; ++i) {
     EXPECT_EQ(lines[i].value("calibration_started", ""), first) << i;
     EXPECT_EQ(lines[half + i].value("calibration_started", ""), second) << i;
-    for (const char* k : {"phase", "model", "theta", "chi2", "ok"})
+    for (const char* k : {"phase", "model", "theta", "chi2", "ok", "largest_residuals"})
       EXPECT_EQ(lines[half + i][k], lines[i][k]) << "evaluation " << i << " " << k;
+    // the quantities that carry the chi2, largest |z| first, each no more than the whole
+    const json& big = lines[i]["largest_residuals"];
+    if (!lines[i].value("ok", false)) continue;
+    ASSERT_TRUE(big.is_array() && !big.empty() && big.size() <= 3) << big.dump();
+    double last = INFINITY;
+    for (const json& b : big) {
+      const double z = std::abs(b.at("z").get<double>());
+      EXPECT_LE(z, last);
+      EXPECT_LE(z * z, lines[i]["chi2"].get<double>() * (1 + 1e-9));
+      EXPECT_GT(b.at("line").get<int>(), 0);
+      last = z;
+    }
   }
   // a server that is not there is named at once, and nothing is run here instead
   const fs::path err = s.dir() / "nowhere.err";
