@@ -259,8 +259,7 @@ void Calibrator::fit_candidates(Loop& loop) {
     if (own.at_bound)
       f.rejected_early = "its parameter ends on a bound of its range";
     else if (std::isfinite(own.z_off) && own.z_off < opt_.adopt_min_parameter_z)
-      f.rejected_early = "its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
-                         " s.e. of the effect switched off (z " + fmt(own.z_off) + ")";
+      f.rejected_early = own.off_reason(opt_.adopt_min_parameter_z);
     Evaluation a, b;
     if (f.rejected_early.empty()) {
       final_eval(f);

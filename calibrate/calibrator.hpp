@@ -129,6 +129,9 @@ struct Fit {
 struct OwnVerdict {
   bool at_bound = false;
   double z_off = NAN;
+  bool no_se = false;  // the parameter's s.e. could not be taken (z_off is then 0)
+  // why it is not min_z s.e. from "off", in words
+  std::string off_reason(double min_z) const;
 };
 
 // The sensitivities in J are differences of runs a probe step h apart. The runs share their

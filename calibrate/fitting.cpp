@@ -13,7 +13,16 @@ OwnVerdict Calibrator::own_verdict(const Fit& f) {
   const Parameter& ep = f.model.params.back();
   const double ev = f.theta.back();
   return {std::abs(ev - ep.lo) < 1e-9 || std::abs(ev - ep.hi) < 1e-9,
-          std::abs(ev - ep.start) / f.se.back()};
+          std::abs(ev - ep.start) / f.se.back(), !std::isfinite(f.se.back())};
+}
+
+std::string OwnVerdict::off_reason(double min_z) const {
+  if (no_se)
+    return "its parameter has no standard error (its sensitivity stands below the runs' noise "
+           "and its chi2 profile has no minimum), so it cannot stand " +
+           Calibrator::fmt(min_z) + " s.e. from the effect switched off";
+  return "its parameter lies within " + Calibrator::fmt(min_z) +
+         " s.e. of the effect switched off (z " + Calibrator::fmt(z_off) + ")";
 }
 
 std::vector<double> Calibrator::clamp(const Model& m, std::vector<double> th) const {

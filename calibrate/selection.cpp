@@ -370,8 +370,7 @@ void Calibrator::choose(Loop& loop) {
                 fmt(d_chi2_second) + " from the effect switched off, z " + fmt(z_second) +
                 "; needs " + fmt(opt_.adopt_min_parameter_z) + ")";
     else if (!significant)
-      decided = "rejected: its parameter lies within " + fmt(opt_.adopt_min_parameter_z) +
-                " s.e. of the effect switched off (z " + fmt(z_off) + ")";
+      decided = "rejected: " + own.off_reason(opt_.adopt_min_parameter_z);
     else if (!(ic <= base_ic - opt_.adopt_min_ic_gain))
       decided = "rejected by the criterion: delta QAICc " + fmt(ic - base_ic) + " (needs <= -" +
                 fmt(opt_.adopt_min_ic_gain) + ")";
