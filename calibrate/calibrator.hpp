@@ -92,10 +92,6 @@ struct Evaluation {
 
 using Seen = std::vector<std::pair<std::vector<double>, Evaluation>>;  // (theta, evaluation)
 
-// Each quantity's simulation variance at least share * d2 (a packing difference or a flip's
-// jump d: d^2 / 2 for one packing, d^2 / 4 for the mean of two), beside the measurement's own.
-void widen_by(Evaluation& e, const Eigen::ArrayXd& d2, double share);
-
 struct Fit {
   Model model;
   std::vector<double> theta, se;
@@ -106,9 +102,6 @@ struct Fit {
   Evaluation final;        // mean of eval and second: the criterion's
   Eigen::MatrixXd J;       // d r / d theta at theta
   Eigen::ArrayXd J_noise;  // per column: Var(J_ik) / (run variance of quantity i)
-  // per quantity: the squared jump (ln) of a row whose run flipped between flowing and jammed
-  // during the fit (fitting.cpp, "bistable rows"); 0 where none was seen
-  Eigen::ArrayXd flip2;
   int iterations = 0;
   bool converged = false;
   std::string stop;  // why the steps ended

@@ -31,14 +31,6 @@ std::vector<double> Calibrator::clamp(const Model& m, std::vector<double> th) co
   return th;
 }
 
-void widen_by(Evaluation& e, const Eigen::ArrayXd& d2, double share) {
-  if (!e.ok || e.r.size() != d2.size()) return;
-  for (long k = 0; k < d2.size(); ++k)
-    e.sigma[k] =
-        std::sqrt(std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * d2[k]));
-  e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
-}
-
 // Levenberg-Marquardt from theta0 (evaluated: e0), `steps` evaluations at most, the last of
 // them at the minimum of a response surface. Columns of J0 that are NaN are found by forward
 // differences (one batch); later steps update J by Broyden's rule, so each step costs one run
@@ -119,53 +111,8 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
   Evaluation best = e0;
   double lambda = 1e-3, trust = 1.0;
   bool last_refused = false;
-  Eigen::VectorXd w = e0.sigma.array().inverse().square();
+  const Eigen::VectorXd w = e0.sigma.array().inverse().square();
   f.stop = "steps used up";
-  // Bistable rows. A row near jamming flows in one run and jams in the next: its stresses jump
-  // by a factor of 5-10 between nearly equal parameters while every other row follows the
-  // linear model. On the worked example at N 250 every trial the fits refused (chi2 1128-3259
-  // against 65-239) was one row's two quantities at z 18-36, the other twelve within z 4. Such
-  // a trial says nothing about the parameters, but its chi2 decided the step. So when a trial
-  // departs from best + J dtheta by more than kFlipZ combined errors at one row (or one in 8)
-  // and within kFollowZ everywhere else, that row's quantities are widened by the jump d
-  // (d^2 / 2, as one packing of a pair that disagrees; docs/CALIBRATION.md), in this and every
-  // evaluation of the fit, before the trial is compared; the jump leaves J as it was.
-  constexpr double kFlipZ = 10.0, kFollowZ = 5.0;
-  const std::vector<Quantity> qs = quantities(fit_rows_);
-  std::size_t n_rows = 0;
-  for (std::size_t k = 0; k < qs.size(); ++k) n_rows += k == 0 || qs[k].row != qs[k - 1].row;
-  Eigen::ArrayXd flip2 = Eigen::ArrayXd::Zero(e0.r.size());
-  // returns the lines of the rows that flipped in e (at th) against best, widened
-  auto bistable_rows = [&](Evaluation& e, const std::vector<double>& th) {
-    json lines = json::array();
-    if (!e.ok || !best.ok || e.r.size() != best.r.size() ||
-        static_cast<std::size_t>(e.r.size()) != qs.size())
-      return lines;
-    Eigen::VectorXd dth(P);
-    for (std::size_t k = 0; k < P; ++k) dth[k] = th[k] - theta[k];
-    const Eigen::VectorXd jump = e.r - best.r - J * dth;
-    const Eigen::ArrayXd z =
-        jump.array().abs() / (e.sigma.array().square() + best.sigma.array().square()).sqrt();
-    std::vector<std::size_t> rows;
-    for (long k = 0; k < z.size(); ++k)
-      if (z[k] > kFlipZ && std::find(rows.begin(), rows.end(), qs[k].row) == rows.end())
-        rows.push_back(qs[k].row);
-    if (rows.empty() || rows.size() > std::max<std::size_t>(1, n_rows / 8)) return lines;
-    auto in_rows = [&](long k) {
-      return std::find(rows.begin(), rows.end(), qs[k].row) != rows.end();
-    };
-    for (long k = 0; k < z.size(); ++k)
-      if (!in_rows(k) && z[k] > kFollowZ) return lines;
-    for (long k = 0; k < z.size(); ++k)
-      if (in_rows(k)) flip2[k] = std::max(flip2[k], jump[k] * jump[k]);
-    for (std::size_t r : rows) lines.push_back(data_.rows[r].line);
-    widen_by(e, flip2, 0.5);
-    widen_by(best, flip2, 0.5);
-    for (auto& [t, s] : seen) widen_by(s, flip2, 0.5);
-    w = best.sigma.array().inverse().square();
-    f.note += "line(s) " + lines.dump() + " flipped at " + json(th).dump() + "; ";
-    return lines;
-  };
   // the response surface: a linear model of r(theta) fitted to every evaluation near the best
   // one. Runs at nearly equal parameters differ by their chaotic noise, so the minimum of the
   // model is a better estimate than the luckiest run. Returns false when too few points.
@@ -196,12 +143,11 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
     for (std::size_t k = 0; k < P; ++k)
       th[k] += std::clamp(d[k], -2 * std::abs(m.params[k].step), 2 * std::abs(m.params[k].step));
     th = clamp(m, th);
-    Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+    const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
     ++f.iterations;
     f.trace.push_back({{"theta", th},
                        {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
                        {"response_surface", true}});
-    if (const json b = bistable_rows(es, th); !b.empty()) f.trace.back()["bistable_lines"] = b;
     if (es.ok) seen.emplace_back(th, es);
     if (es.ok && es.chi2 < 2.0 * best.chi2) {
       theta = th;
@@ -250,11 +196,10 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
       const double mu_step = std::abs(m.params[0].step);
       dmu = std::clamp(dmu, -2.0 * mu_step, 2.0 * mu_step);  // within the response surface
       const std::vector<double> th = clamp(m, {theta0[0] + dmu, x});
-      Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+      const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
       ++f.iterations;
       f.trace.push_back(
           {{"theta", th}, {"chi2", es.ok ? json(es.chi2) : json(nullptr)}, {"scan", true}});
-      if (const json b = bistable_rows(es, th); !b.empty()) f.trace.back()["bistable_lines"] = b;
       first_step = 1;
       if (es.ok) {
         seen.emplace_back(th, es);
@@ -306,19 +251,15 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
       }
       break;
     }
-    Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
+    const Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
     ++f.iterations;
     f.trace.push_back({{"theta", trial}, {"chi2", et.ok ? json(et.chi2) : json(nullptr)}});
-    if (const json b = bistable_rows(et, trial); !b.empty()) f.trace.back()["bistable_lines"] = b;
     if (et.ok) seen.emplace_back(trial, et);
     if (et.ok && et.chi2 < best.chi2) {
       const bool small_gain = best.chi2 - et.chi2 < 0.01 * best.chi2;
       Eigen::VectorXd dth(P);
       for (std::size_t k = 0; k < P; ++k) dth[k] = trial[k] - theta[k];
-      Eigen::VectorXd miss = (et.r - best.r) - J * dth;
-      for (long k = 0; k < miss.size(); ++k)
-        if (flip2[k] > 0) miss[k] = 0;                  // a flip is no slope
-      J += miss * dth.transpose() / dth.squaredNorm();  // Broyden
+      J += ((et.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
       // the secant replaces J along u = dth / |dth| by a difference over |dth|
       const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
       jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
@@ -369,7 +310,6 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
   f.J = J;
   f.J_noise = jn;
   f.seen = seen;
-  f.flip2 = flip2;
   standard_errors(f);
   return f;
 }
