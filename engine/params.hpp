@@ -13,16 +13,16 @@ enum class Mode { volume, stress };
 
 struct RunParams {
   Mode mode = Mode::volume;
-  double nu = 0.6;             // solid fraction (volume mode)
-  double tstar = 0.0;          // tau0 d^(2-n) / k_n (stress mode)
-  double kstar = 1e5;          // k_n / (rho d^(4-n) gamma^2); equals k_n in simulation units
-  double mu = 0.5;             // surface friction coefficient
-  double eps = 0.7;            // normal restitution coefficient
-  std::string law = "linear";  // normal sub-model: linear | hertz | power
-  double exponent = 1.0;       // n in F_n = k_n delta^n (fixed by law except for power)
-  std::string damping = "";    // linear | tsuji ("" = linear for n = 1, tsuji otherwise)
-  std::string tangential =
-      "";  // linear_history | mindlin ("" = linear_history for n = 1, else mindlin)
+  double nu = 0.6;              // solid fraction (volume mode)
+  double tstar = 0.0;           // tau0 d^(2-n) / k_n (stress mode)
+  double kstar = 1e5;           // k_n / (rho d^(4-n) gamma^2); equals k_n in simulation units
+  double mu = 0.5;              // surface friction coefficient
+  double eps = 0.7;             // normal restitution coefficient
+  std::string law = "linear";   // normal sub-model: linear | hertz | power
+  double exponent = 1.0;        // n in F_n = k_n delta^n (fixed by law except for power)
+  std::string damping = "";     // linear | tsuji ("" = linear for n = 1, tsuji otherwise)
+  std::string tangential = "";  // linear_history | mindlin | mindlin_rescale_force ("" =
+                                // linear_history for n = 1, else mindlin)
   std::string friction = "coulomb";          // coulomb | load_dependent
   std::string torque_arm = "contact_point";  // contact_point (R - delta/2) | radius (R)
   std::string coulomb_cap = "abs";  // coulomb: slider load |F_n| (LAMMPS) | positive: max(F_n, 0)

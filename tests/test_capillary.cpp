@@ -6,18 +6,24 @@
 // (1 + 2.1 S + 10 S^2), S = (s/2) sqrt(R/V); Lian, Thornton & Adams, J. Colloid Interface Sci.
 // 161, 138 (1993): s_rup = (1 + theta/2) V^(1/3).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <string>
+#include <typeinfo>
+#include <variant>
 #include <vector>
 
 #include "engine/param_table.hpp"
 #include "engine/params.hpp"
 #include "engine/random.hpp"
 #include "engine/run.hpp"
+#include "io/checkpoint.hpp"
 #include "test_support.hpp"
 
 using namespace regimemap::test;
@@ -66,6 +72,10 @@ std::pair<double, double> pull_at(ShearSimulation<Model>& sim, double s) {
   const double gap = std::sqrt(norm2(sim.p.pos[0] - sim.p.pos[1])) - 1.0;
   return {sim.p.force[0].x, gap};
 }
+
+// the relative energy error an elastic collision at dt = T_bc/250 may carry (Verlet's shadow
+// energy and the open/close step's first-order window; measured at most 6e-6, test below)
+constexpr double kElasticTolerance = 2e-5;
 
 double kinetic(const Particles& p) {
   double e = 0;
@@ -162,50 +172,70 @@ TEST(Capillary, RuptureCostsTheBridgeWork) {
 
 namespace {
 
+struct Combination {
+  std::string law, damping, tangential, friction, cohesion, rolling;
+  std::string name() const {
+    return law + "/" + damping + "/" + tangential + "/" + friction + "/" + cohesion + "/" + rolling;
+  }
+};
+
 // A run's parameters with every slot's sub-model named; coefficients at their declared
-// defaults except where a default gives no effect (a zero force), set to a clear one.
-RunParams params_with(const std::string& law, const std::string& friction,
-                      const std::string& cohesion, const std::string& rolling) {
+// defaults except where a default gives no effect (a zero force), set to a clear one. The
+// power law gets n = 1.25 (n = 1 compiles as the linear law, NormalPower::pick).
+RunParams params_with(const Combination& c) {
   RunParams p;
-  p.law = law;
+  p.law = c.law;
+  p.exponent = c.law == "power" ? 1.25 : c.law == "hertz" ? 1.5 : 1.0;
+  p.damping = c.damping;
+  p.tangential = c.tangential;
   p.kstar = 1e5;
   p.mu = 0.5;
-  p.friction = friction;
-  p.cohesion = cohesion;
-  p.rolling = rolling;
+  p.friction = c.friction;
+  p.cohesion = c.cohesion;
+  p.rolling = c.rolling;
   p.set_coefficient("cohesion_force", 2e-4);
   p.set_coefficient("capillary_force", 2e-4);
   p.set_coefficient("bridge_volume", 2e-3);
+  p.set_coefficient("contact_angle", 0.3);
   p.set_coefficient("rolling_mu", 0.05);
   p.set_coefficient("friction_alpha", 0.8);
   return p;
 }
 
-struct Combination {
-  std::string law, friction, cohesion, rolling;
-  std::string name() const { return law + "/" + friction + "/" + cohesion + "/" + rolling; }
-};
-
+// Every combination of every slot's registered names that validate() accepts. At n = 1 the
+// Tsuji dashpot and the Mindlin spring compile as the linear ones (their pick()), so the linear
+// law runs with its own two names only; test AliasesAtLinearLawCompileAsTheLinearSubModels
+// holds them to it (mindlin_rescale_force is refused at n = 1: its header). Linear damping with
+// n != 1 is refused (restitution would depend on speed).
 std::vector<Combination> every_combination() {
   std::vector<Combination> out;
-  for (const std::string& n : contact::NormalModels::names()) {
-    if (n == "power") continue;  // a law with a free exponent: hertz and linear cover both ends
-    for (const std::string& f : contact::FrictionModels::names())
-      for (const std::string& c : contact::CohesionModels::names())
-        for (const std::string& r : contact::RollingModels::names()) out.push_back({n, f, c, r});
-  }
+  for (const std::string& n : contact::NormalModels::names())
+    for (const std::string& d : contact::DampingModels::names())
+      for (const std::string& t : contact::TangentialModels::names())
+        for (const std::string& f : contact::FrictionModels::names())
+          for (const std::string& c : contact::CohesionModels::names())
+            for (const std::string& r : contact::RollingModels::names()) {
+              const Combination combo{n, d, t, f, c, r};
+              if (n == "linear" && (d != "linear" || t != "linear_history")) continue;
+              try {
+                validate(params_with(combo));
+              } catch (const ParamError&) {
+                continue;
+              }
+              out.push_back(combo);
+            }
   return out;
 }
 
-// Calls fn(model, params, name) for every combination.
+// Calls fn(model, name, params) for every combination, its model made at restitution eps.
 template <class Fn>
 void for_every_model(double eps, Fn&& fn) {
   for (const Combination& c : every_combination()) {
-    const RunParams p = params_with(c.law, c.friction, c.cohesion, c.rolling);
+    const RunParams p = params_with(c);
     const contact::ContactSpec s =
         resolve_contact(p, damping_alpha_for_restitution(eps, law_exponent(p)));
     contact::with_contact_model(s, [&](const auto& model) {
-      fn(model, c.name());
+      fn(model, c.name(), p);
       return 0;
     });
   }
@@ -255,7 +285,7 @@ ShearSimulation<Model> gas_sim(const Model& model, int sort_min) {
 
 TEST(EveryContactModel, PairForcesAreAntisymmetricAndConserveMomentum) {
   int models = 0;
-  for_every_model(0.7, [&](const auto& model, const std::string& name) {
+  for_every_model(0.7, [&](const auto& model, const std::string& name, const RunParams&) {
     // two spheres, an oblique spinning impact: F_j = -F_i at every step
     Particles two = spheres({{-0.51, -0.2, 0}, {0.51, 0.2, 0}}, {{1.0, 0.3, 0}, {-1.0, -0.3, 0}});
     two.omega[0] = {0, 0, 3.0};
@@ -284,14 +314,97 @@ TEST(EveryContactModel, PairForcesAreAntisymmetricAndConserveMomentum) {
     ++models;
   });
   EXPECT_EQ(models, int(every_combination().size()));
-  EXPECT_GE(models, 24);
+  EXPECT_EQ(models, 84);  // linear 1 x 1 x 12, hertz and power 1 x 3 x 12 each
+}
+
+// The combinations are every registered name of every slot, and the only ones left out are
+// refused for their physics (linear damping with n != 1, named in the error) or are the linear
+// law's aliases (next test).
+TEST(EveryContactModel, CoverEveryRegisteredName) {
+  const std::vector<Combination> all = every_combination();
+  auto covered = [&](std::string Combination::*slot, const std::vector<std::string>& names) {
+    for (const std::string& n : names) {
+      const bool found =
+          std::any_of(all.begin(), all.end(), [&](const Combination& c) { return c.*slot == n; });
+      EXPECT_TRUE(found) << n << " is never run";
+    }
+  };
+  covered(&Combination::law, contact::NormalModels::names());
+  covered(&Combination::damping, contact::DampingModels::names());
+  covered(&Combination::tangential, contact::TangentialModels::names());
+  covered(&Combination::friction, contact::FrictionModels::names());
+  covered(&Combination::cohesion, contact::CohesionModels::names());
+  covered(&Combination::rolling, contact::RollingModels::names());
+  // every coefficient a chosen sub-model declares with a zero default (no effect: a force, a
+  // torque coefficient) is given a value here, so no sub-model runs switched off
+  int set_here = 0;
+  for (const Combination& c : all) {
+    const RunParams p = params_with(c);
+    auto acts = [&](const std::vector<ParamSpec>& declared, const std::string& slot,
+                    const std::string& chosen) {
+      for (const ParamSpec& d : declared)
+        if (d.owner == slot + " " + chosen && std::holds_alternative<StoredCoefficient>(d.field) &&
+            d.default_value == 0.0) {
+          EXPECT_NE(p.coefficient(d.name), 0.0) << c.name() << ": " << d.name << " left at 0";
+          ++set_here;
+        }
+    };
+    acts(contact::NormalModels::coefficients("normal"), "normal", c.law);
+    acts(contact::DampingModels::coefficients("damping"), "damping", c.damping);
+    acts(contact::TangentialModels::coefficients("tangential"), "tangential", c.tangential);
+    acts(contact::FrictionModels::coefficients("friction"), "friction", c.friction);
+    acts(contact::CohesionModels::coefficients("cohesion"), "cohesion", c.cohesion);
+    acts(contact::RollingModels::coefficients("rolling"), "rolling", c.rolling);
+  }
+  EXPECT_GT(set_here, 0);
+  // the incremental Mindlin spring is the linear one at n = 1, and refused there (its header)
+  for (const double n : {1.0, 1.25}) {
+    RunParams p =
+        params_with({"power", "tsuji", "mindlin_rescale_force", "coulomb", "none", "none"});
+    p.exponent = n;
+    try {
+      validate(p);
+      EXPECT_NE(n, 1.0) << "mindlin_rescale_force at n = 1 was accepted";
+    } catch (const ParamError& e) {
+      EXPECT_EQ(n, 1.0) << e.what();
+      EXPECT_EQ(e.field, "tangential") << e.what();
+    }
+  }
+  for (const char* law : {"hertz", "power"}) {
+    RunParams p = params_with({law, "linear", "mindlin", "coulomb", "none", "none"});
+    try {
+      validate(p);
+      ADD_FAILURE() << law << " with linear damping was accepted";
+    } catch (const ParamError& e) {
+      EXPECT_EQ(e.field, "damping") << e.what();
+    }
+  }
+}
+
+// At n = 1 the Tsuji dashpot's delta^0 and Mindlin's kappa k_n delta^0 are the linear dashpot
+// and spring: the registry compiles them as those types (the same force loop, not a copy).
+TEST(EveryContactModel, AliasesAtLinearLawCompileAsTheLinearSubModels) {
+  auto type_of = [](const Combination& c) {
+    const RunParams p = params_with(c);
+    return contact::with_contact_model(resolve_contact(p, 0.3), [](const auto& model) {
+      return std::string(typeid(model).name());
+    });
+  };
+  for (const char* f : {"coulomb", "load_dependent"}) {
+    const std::string linear = type_of({"linear", "linear", "linear_history", f, "none", "none"});
+    EXPECT_EQ(type_of({"linear", "tsuji", "linear_history", f, "none", "none"}), linear);
+    EXPECT_EQ(type_of({"linear", "linear", "mindlin", f, "none", "none"}), linear);
+    EXPECT_EQ(type_of({"linear", "tsuji", "mindlin", f, "none", "none"}), linear);
+    EXPECT_NE(type_of({"hertz", "tsuji", "linear_history", f, "none", "none"}),
+              type_of({"hertz", "tsuji", "mindlin", f, "none", "none"}));
+  }
 }
 
 // A dissipative contact (eps = 0.7) cannot create energy: a head-on and an oblique collision of
 // two spheres end with no more kinetic energy than they began with (capillary: less still, the
 // bridge's work is lost at rupture).
 TEST(EveryContactModel, DissipativeCollisionCreatesNoEnergy) {
-  for_every_model(0.7, [&](const auto& model, const std::string& name) {
+  for_every_model(0.7, [&](const auto& model, const std::string& name, const RunParams&) {
     using Model = std::decay_t<decltype(model)>;
     for (double offset : {0.0, 0.3}) {
       Particles two =
@@ -309,17 +422,96 @@ TEST(EveryContactModel, DissipativeCollisionCreatesNoEnergy) {
   });
 }
 
+// At eps = 1 the normal law stores and gives back: a head-on collision (no tangential motion,
+// no spin) keeps its kinetic energy to the integrator's error, and a bridge's rupture only
+// takes some away; an oblique spinning one may lose energy to the slider and rolling
+// resistance, and must not gain any beyond the same error (both pairs have parted at the end,
+// so the kinetic energy is all of it). Measured 2026-12-25 at dt = T_bc/250: head-on at most
+// 1.6e-6 (power law), oblique gains at most 6.0e-6 (linear) for every model but one:
+//
+// Mindlin's total form (tangential "mindlin", F_t = -k_t(delta) xi; LAMMPS pair granular's
+// mindlin is the same) gives a spring loaded at a small overlap back at a larger overlap's
+// stiffness, and so creates energy: +1.69% (Hertz) and +0.58% (n = 1.25) with a constant
+// pull-off, +1.7e-4 (n = 1.25, load-dependent friction) without. It stays the default for
+// n != 1 because the peer checks (docs/PEER.md) run LAMMPS's mindlin; mindlin_rescale_force is
+// the energy-safe one. The test holds that exception to what it is: if "mindlin" stops
+// creating energy here, kCreatesEnergy must lose it.
+TEST(EveryContactModel, ElasticCollisionCreatesNoEnergy) {
+  const std::vector<std::string> kCreatesEnergy = {"mindlin"};
+  std::map<std::string, double> worst_gain;  // by tangential spring
+  double worst_head_on = 0;
+  for_every_model(1.0, [&](const auto& model, const std::string& name, const RunParams& params) {
+    using Model = std::decay_t<decltype(model)>;
+    SimulationSettings set;
+    set.dt = 2e-5;
+    auto parted = [&](const Particles& p) {
+      return std::sqrt(norm2(p.pos[0] - p.pos[1])) - 1.0 > model.bond_reach();
+    };
+    {
+      Particles two = spheres({{-0.52, 0, 0}, {0.52, 0, 0}}, {{1.5, 0, 0}, {-1.5, 0, 0}});
+      ShearSimulation<Model> pair(model, two, still_box(10.0), set);
+      const double before = kinetic(pair.p);
+      for (int n = 0; n < 20000; ++n) pair.step();
+      const double change = kinetic(pair.p) / before - 1.0;
+      EXPECT_LT(pair.p.vel[0].x, 0.0) << name << ": rebounds";
+      EXPECT_TRUE(parted(pair.p)) << name << ": head-on";
+      if (Model::has_bonds) {  // the bridge's work is lost (Capillary.RuptureCostsTheBridgeWork)
+        EXPECT_LT(change, -kElasticTolerance) << name << ": head-on";
+      } else {
+        EXPECT_LE(std::abs(change), kElasticTolerance) << name << ": head-on";
+        worst_head_on = std::max(worst_head_on, std::abs(change));
+      }
+    }
+    Particles two = spheres({{-0.52, -0.3, 0}, {0.52, 0.3, 0}}, {{1.5, 0.2, 0}, {-1.5, -0.2, 0}});
+    two.omega[1] = {0, 0, -2.0};
+    ShearSimulation<Model> pair(model, two, still_box(10.0), set);
+    const double before = kinetic(pair.p);
+    for (int n = 0; n < 20000; ++n) pair.step();
+    const double gain = kinetic(pair.p) / before - 1.0;
+    EXPECT_TRUE(parted(pair.p)) << name << ": oblique";
+    const std::string spring = tangential_name(params);
+    if (worst_gain.count(spring) == 0) worst_gain[spring] = gain;
+    worst_gain[spring] = std::max(worst_gain[spring], gain);
+    const bool known = std::count(kCreatesEnergy.begin(), kCreatesEnergy.end(), spring) > 0;
+    if (!known) {
+      EXPECT_LE(gain, kElasticTolerance) << name << ": oblique";
+    }
+  });
+  std::printf("eps = 1: largest |change| head-on %.3g; largest gain oblique", worst_head_on);
+  for (const auto& [spring, gain] : worst_gain) std::printf(", %s %.3g", spring.c_str(), gain);
+  std::printf("\n");
+  for (const std::string& spring : kCreatesEnergy)
+    EXPECT_GT(worst_gain.at(spring), 1e-3) << spring << " no longer creates energy";
+}
+
 // History (the spring, the contact times, the bonds) is carried through the spatial sort, and a
-// saved state goes on bit for bit: a run cut in two equals the uninterrupted one.
-TEST(EveryContactModel, HistorySurvivesSortAndSavedStateToTheLastDigit) {
-  for_every_model(0.7, [&](const auto& model, const std::string& name) {
+// state saved to a checkpoint file (io/checkpoint.hpp, as a worker writes it) goes on bit for
+// bit: a run cut in two equals the uninterrupted one.
+TEST(EveryContactModel, HistorySurvivesSortAndCheckpointFileToTheLastDigit) {
+  const std::filesystem::path file = std::filesystem::temp_directory_path() /
+                                     ("regimemap-every-model-" + std::to_string(getpid()) + ".h5");
+  for_every_model(0.7, [&](const auto& model, const std::string& name, const RunParams& params) {
     using Model = std::decay_t<decltype(model)>;
     auto whole = gas_sim(model, 0);  // sorted at every build
     for (int n = 0; n < 3000; ++n) whole.step();
     auto first = gas_sim(model, 0);
     for (int n = 0; n < 1500; ++n) first.step();
     ASSERT_GT(first.nl.builds, 3) << name;
-    ShearSimulation<Model> second(model, first.state(), first.set);
+    RunCheckpoint saved;
+    saved.params = params;
+    saved.params.particles = int(first.p.size());
+    saved.engine_version = engine_version();
+    saved.simulation = first.state();
+    saved.quantities = {"tau_xy"};  // no blocks recorded: the state alone is under test
+    saved.block_means = saved.samples = {{}};
+    saved.block_first_row = {0};
+    regimemap::io::write_checkpoint(file.string(), saved);
+    const regimemap::io::CheckpointFile back = regimemap::io::read_checkpoint(file.string());
+    std::filesystem::remove(file);
+    EXPECT_EQ(back.checkpoint.simulation.neighbors.bond_fields,
+              contact::bond_fields(Model::history()))
+        << name;
+    ShearSimulation<Model> second(model, back.checkpoint.simulation, first.set);
     second.nl.sort_min_particles = 0;
     for (int n = 0; n < 1500; ++n) second.step();
     for (std::size_t i = 0; i < whole.p.size(); ++i) {
@@ -397,7 +589,7 @@ TEST(BondBlock, CarriedAcrossBuildsByDeclaredSignRule) {
 
 // The declared history is what the model stores: the bond block is as wide as its fields.
 TEST(EveryContactModel, DeclaredBondFieldsAreTheBondBlock) {
-  for_every_model(0.7, [&](const auto& model, const std::string& name) {
+  for_every_model(0.7, [&](const auto& model, const std::string& name, const RunParams&) {
     using Model = std::decay_t<decltype(model)>;
     const auto bonds = contact::bond_fields(Model::history());
     EXPECT_EQ(contact::width_of(bonds), Model::bond_width) << name;

@@ -178,8 +178,21 @@ struct ContactModel {
     xi -= xn * n;
     xi = (1.0 + 0.5 * xn * xn / (old2 > 0.0 ? old2 : 1.0)) * xi;
     const Vec3 vt = vrel - vn_half * n;  // midpoint velocity: second-order spring increment
-    xi += dt * vt;
-    const double kt = tangential.stiffness(ns);
+    double kt;                           // ft = -kt xi
+    if constexpr (requires { Tangential::incremental; }) {
+      // xi is F_t / k_ref (tangential_mindlin_rescale_force.hpp): it grows at the stiffness of
+      // the moment and shrinks with it while the overlap falls (delta a step ago: delta + dt vn)
+      const double k_ref = tangential.kappa * normal.k;
+      const double delta_before = delta + dt * vn_half;
+      const double ks_before =
+          normal.evaluate(delta_before > delta ? delta_before : delta).k_secant;
+      xi = (ks_before > 0.0 ? ns.k_secant / ks_before : 1.0) * xi;
+      xi += (tangential.stiffness(ns) / k_ref) * dt * vt;
+      kt = k_ref;
+    } else {
+      xi += dt * vt;
+      kt = tangential.stiffness(ns);
+    }
     Vec3 ft = (-kt) * xi;
     const double limit = friction.limit(fn_load, ns);
     const double ft2 = norm2(ft);

@@ -27,6 +27,7 @@
 #include "engine/contact/rolling_none.hpp"
 #include "engine/contact/tangential_linear_history.hpp"
 #include "engine/contact/tangential_mindlin.hpp"
+#include "engine/contact/tangential_mindlin_rescale_force.hpp"
 #include "engine/param_spec.hpp"
 #include "engine/params.hpp"
 
@@ -182,7 +183,8 @@ struct SubModels {
 // The registry: each slot's sub-models, in the order users see them.
 using NormalModels = SubModels<NormalLinear, NormalHertz, NormalPower>;
 using DampingModels = SubModels<DampingLinear, DampingTsuji>;
-using TangentialModels = SubModels<TangentialLinearHistory, TangentialMindlin>;
+using TangentialModels =
+    SubModels<TangentialLinearHistory, TangentialMindlin, TangentialMindlinRescaleForce>;
 using FrictionModels = SubModels<FrictionCoulomb, FrictionLoadDependent>;
 using CohesionModels = SubModels<CohesionNone, CohesionConstant, CohesionCapillary>;
 using RollingModels = SubModels<RollingNone, RollingConstantTorque>;
