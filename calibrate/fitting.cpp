@@ -160,7 +160,8 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
     return true;
   };
   // A coarse scan before the local steps (a candidate's fit: mu and the effect): one
-  // evaluation at twice the probe's distance from "off", mu moved along its sensitivity to
+  // evaluation at twice the probe's distance from "off" (or where the probe's Gauss-Newton step
+  // points, when that is 0.5x to 2x the probe: below), mu moved along its sensitivity to
   // keep the mean stress, then the response surface through it, the probe, the start and the
   // base fit's points. One probe's difference is a noisy slope: on the weak-rolling set the
   // first Gauss-Newton step from it went to mu_r 0.011 (truth 0.04, probe 0.05), the next
@@ -185,6 +186,17 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
         f.note += "scan at " + fmt(scale, 3) + "x the probe, where the measured cohesion " +
                   "intercepts put the force (secant " + fmt(sc, 3) + "); ";
         if (scale < 1.0) m.params[1].step = scale * h;  // the trust region at the data's scale
+      }
+    } else {
+      // where the probe's Gauss-Newton step points, when that lies between 0.5x and 2x the
+      // probe on its side of "off": the probe's slope is noisy, but a step it puts near the
+      // probe is where the data are; further out (or back towards "off") the doubled scan
+      const Eigen::MatrixXd A = J.transpose() * w.asDiagonal() * J;
+      const Eigen::VectorXd gn = A.ldlt().solve(-(J.transpose() * w.asDiagonal() * e0.r));
+      const double ratio = gn.allFinite() && h != 0.0 ? gn[1] / h : NAN;
+      if (ratio >= 0.5 && ratio <= 2.0) {
+        scale = ratio;
+        f.note += "scan at " + fmt(scale, 3) + "x the probe, where its Gauss-Newton step points; ";
       }
     }
     double x = std::clamp(theta0[1] + scale * h, ep.lo, ep.hi);
