@@ -137,9 +137,11 @@ TEST(Service, OpenApiDescribesEveryRunParameterTheServerTakes) {
   std::set<std::string> documented;
   for (auto it = props.begin(); it != props.end(); ++it) documented.insert(it.key());
   EXPECT_EQ(documented, regimemap::schema::run_param_fields());
-  // a choice may need its companions (Mindlin and Tsuji are Hertzian sub-models)
+  // a choice may need its companions (Mindlin and Tsuji are Hertzian sub-models; the rescaled
+  // Mindlin spring is refused at n = 1)
   const std::map<std::string, json> companions = {{"power", {{"exponent", 1.3}}},
                                                   {"mindlin", {{"law", "hertz"}}},
+                                                  {"mindlin_rescale_force", {{"law", "hertz"}}},
                                                   {"tsuji", {{"law", "hertz"}}},
                                                   {"stress", {{"tstar", 1e-3}}}};
   int accepted = 0;
