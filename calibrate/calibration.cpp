@@ -59,16 +59,20 @@ json Calibrator::run() {
   split_rows();
   reserved_ = probe_runs();
   Loop loop;
-  plan_budget(loop);            // 0. the budget, planned before any run (calibration_budget.cpp)
-  settle_baseline(loop);        // 1. the declared properties at every row; 2. the error model
-  fit_base(loop);               // 3. mu alone
+  loop_ = &loop;          // a row raised within a fit patches what the loop holds (raise_rows)
+  plan_budget(loop);      // 0. the budget, planned before any run (calibration_budget.cpp)
+  settle_baseline(loop);  // 1. the declared properties at every row; 2. the error model
+  fit_base(loop);         // 3. mu alone
   rescatter_at_base_fit(loop);  // the error model again where the fits start (error_model.cpp)
   screen(loop);                 // 4. which candidates the residual points to (selection.cpp)
   fit_candidates(loop);         // 5. mu and each screened candidate's parameter
+  refit_after_raises(loop);     // a step at the new N for each model fitted before a raise
   choose(loop);                 // 6. the adoption rules (selection.cpp)
   // the probe of the rate-independent limit, at the chosen model (its run was kept since the plan)
   loop.limit = limit_report(loop.chosen >= 0 ? loop.fits[loop.chosen] : loop.fb);
-  return report(loop);  // 7. the verdict on what is left (calibration_report.cpp)
+  json out = report(loop);  // 7. the verdict on what is left (calibration_report.cpp)
+  loop_ = nullptr;
+  return out;
 }
 
 // 1. baseline: the declared properties at every row, at two packings; 2. the error model
@@ -185,6 +189,79 @@ void Calibrator::fit_base(Loop& loop) {
   final_eval(fb);
   loop.hb = heldout_eval(fb, &loop.hb_a, &loop.hb_b);
   loop.fb = std::move(fb);
+  settle_pairs(loop.fb, loop.hb_a, loop.hb_b);  // rows bistable at its result (error_model.cpp)
+}
+
+// A fitted row raised after a model's fit (it flipped within a later fit, or its packings
+// disagreed at a model's result) leaves that model's parameters fitted at the row's old N,
+// while the models fitted after the raise saw the new one: those would gain over it what its
+// own parameters would have gained too (on the +-30% size-spread set the friction fit's raise
+// of line 12 gave load-dependent friction delta QAICc -16.2 against a base fit refitted
+// nowhere; on the worked example, N 250 seed 2, the raise of lines 13 and 14 at the friction
+// fit's result left it at -4.6 against a base fit that had not moved either). So each such
+// model takes one Gauss-Newton step from its result at the new N, after the candidates; it
+// replaces the result where its chi2 is lower, with its second packing and held-out pair. The
+// base fit's runs for it are kept from the raise on (every candidate is compared with it);
+// a candidate's are taken where the budget leaves them, and the note says what happened.
+bool Calibrator::refit_at_new_n(Fit& f, Evaluation& held, Evaluation& held_a, Evaluation& held_b) {
+  f.rows_raised_after = false;
+  if (!f.eval.ok || f.J.cols() != static_cast<long>(f.theta.size())) return false;
+  const std::string who = f.model.name == "base" ? "base fit again" : "candidate fits again";
+  phase_ = who + " (rows raised after it)";
+  const Eigen::VectorXd w = f.eval.sigma.array().inverse().square();
+  const Eigen::MatrixXd A = f.J.transpose() * w.asDiagonal() * f.J;
+  const Eigen::VectorXd d = A.ldlt().solve(-(f.J.transpose() * w.asDiagonal() * f.eval.r));
+  std::vector<double> th = f.theta;
+  for (std::size_t k = 0; k < th.size(); ++k)
+    if (std::isfinite(d[k]) && A(k, k) > 0)
+      th[k] += std::clamp(d[k], -2 * std::abs(f.model.params[k].step),
+                          2 * std::abs(f.model.params[k].step));
+  th = clamp(f.model, th);
+  bool moved = false;
+  for (std::size_t k = 0; k < th.size(); ++k) moved = moved || std::abs(th[k] - f.theta[k]) > 1e-9;
+  if (!moved) {
+    f.note += "rows raised after it: its Gauss-Newton step at the new N is zero; ";
+    return false;
+  }
+  Evaluation e = evaluate(f.model, {th}, fit_rows_)[0];
+  ++f.iterations;
+  f.trace.push_back(
+      {{"theta", th}, {"chi2", e.ok ? json(e.chi2) : json(nullptr)}, {"after_rows_raised", true}});
+  if (e.ok) f.seen.emplace_back(th, e);
+  if (!e.ok || e.chi2 >= f.eval.chi2) {
+    f.note += "rows raised after it: its step to " + json(th).dump() + " at the new N did not " +
+              "lower chi2 (" + (e.ok ? fmt(e.chi2, 4) : e.failure) + " against " +
+              fmt(f.eval.chi2, 4) + "); ";
+    return false;
+  }
+  f.note += "rows raised after it: refitted at the new N, " + json(f.theta).dump() + " -> " +
+            json(th).dump() + " (chi2 " + fmt(f.eval.chi2, 4) + " -> " + fmt(e.chi2, 4) + "); ";
+  f.theta = th;
+  f.eval = std::move(e);
+  final_eval(f);
+  held = heldout_eval(f, &held_a, &held_b);
+  standard_errors(f);
+  return true;
+}
+
+void Calibrator::refit_after_raises(Loop& loop) {
+  if (base_refit_due_) {
+    base_refit_due_ = false;
+    reserved_ -= base_refit_runs();
+  }
+  if (loop.fb.rows_raised_after) refit_at_new_n(loop.fb, loop.hb, loop.hb_a, loop.hb_b);
+  for (std::size_t k = 0; k < loop.fits.size(); ++k) {
+    Fit& f = loop.fits[k];
+    if (!f.rows_raised_after || !f.rejected_early.empty()) continue;
+    if (budget_left() < static_cast<long>(base_refit_runs())) {
+      f.note += "rows raised after it: not refitted at the new N (needs " +
+                std::to_string(base_refit_runs()) + " runs, " +
+                std::to_string(std::max(0L, budget_left())) + " left); ";
+      f.rows_raised_after = false;
+      continue;
+    }
+    refit_at_new_n(f, loop.held[k], loop.held_a[k], loop.held_b[k]);
+  }
 }
 
 // held-out rows at two packings (the same two for every model): a choice that rests on a
@@ -273,6 +350,7 @@ void Calibrator::fit_candidates(Loop& loop) {
     loop.held_b.push_back(std::move(b));
     fits.push_back(std::move(f));
     fit_screen.push_back(fit_order[pos]);
+    settle_pairs(fits.back(), loop.held_a.back(), loop.held_b.back());
     s.fitted = true;
     s.reason = s.pattern.empty() ? "fitted: the base fit's residual is not consistent with the "
                                    "errors (p " +

@@ -65,6 +65,9 @@ struct CalibrationOptions {
   double adopt_max_heldout_ratio = 0.75;
   double adopt_max_heldout_noise = 3.0;  // and at most this many times the held-out noise
   double adopt_min_parameter_z = 2.0;    // and the effect's parameter this many s.e. from "off"
+  // two supported candidates within this much QAICc of each other both have substantial
+  // support (Burnham & Anderson 2002, sec. 2.6): neither is adopted, both are named
+  double adopt_min_ic_separation = 2.0;
   // stress rows whose t* and I both lie below the rate-independent limit (a powder tester's
   // t* ~ 1e-7, I ~ 1e-6) are simulated inside it, each effect's force kept at its Bond number
   // (engine/rate_independent_limit.hpp); false: every row at its own values

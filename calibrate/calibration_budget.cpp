@@ -82,10 +82,13 @@ void Calibrator::plan_budget(Loop& loop) {
               std::to_string(full) + " (--run-budget " + std::to_string(full) +
               "): the screening decides which are fitted";
     const json cost = calibration_cost(data_, opt_);
-    char cb[160];
+    char cb[240];
     std::snprintf(cb, sizeof cb,
-                  "; estimated at most %.3g CPU-hours (%.3g per run at the dearest row)",
-                  cost["cpu_hours"].get<double>(), cost["dearest_row_cpu_hours"].get<double>());
+                  "; estimated %.3g CPU-hours at N %d (%.3g per run at the dearest row), at most "
+                  "%.3g where rows are raised to --max-particles %d",
+                  cost["cpu_hours"].get<double>(), opt_.particles,
+                  cost["dearest_row_cpu_hours"].get<double>(),
+                  cost["cpu_hours_at_most"].get<double>(), opt_.max_particles);
     note += cb;
     budget["cost_estimate"] = cost;
     budget["plan_note"] = note;
@@ -115,42 +118,49 @@ BudgetNeeds budget_needs(const Dataset& data, const CalibrationOptions& options)
 
 nlohmann::json calibration_cost(const Dataset& data, const CalibrationOptions& options) {
   engine::RunCostEstimator estimate;
-  auto row_params = [&](const MeasuredRow& row) {
-    RunParams p = run_settings(options);
-    set_condition(p, data.material, row.mode, row.nu, row.tau0_pa, row.shear_rate);
-    into_limit(p, options);
-    return p;
+  // per run at N particles: a level's shear test (its preshear and every point's stage 2, at
+  // sigma_S for the protocol's strain), which also serves the level's preshear row, or another
+  // steady row's; returns (dearest, mean) in CPU-hours
+  auto per_run = [&](int particles) {
+    auto row_params = [&](const MeasuredRow& row) {
+      RunParams p = run_settings(options);
+      p.particles = particles;
+      set_condition(p, data.material, row.mode, row.nu, row.tau0_pa, row.shear_rate);
+      into_limit(p, options);
+      return p;
+    };
+    std::map<std::size_t, double> test_cpu_hours;  // by the level's preshear row
+    for (std::size_t i = 0; i < data.rows.size(); ++i) {
+      const MeasuredRow& row = data.rows[i];
+      if (!is_failure_point(row)) continue;
+      RunParams p = row_params(row);
+      const std::size_t level = preshear_row_of(data, i);
+      if (!test_cpu_hours.count(level)) test_cpu_hours[level] = estimate(p).cpu_hours;
+      p.tstar *= load_ratio(row);
+      p.max_strain = options.shear_test.failure_strain;
+      test_cpu_hours[level] += estimate(p).cpu_hours;
+    }
+    std::vector<double> run_cpu_hours;
+    for (const auto& [level, h] : test_cpu_hours) run_cpu_hours.push_back(h);
+    for (std::size_t i = 0; i < data.rows.size(); ++i)
+      if (!is_failure_point(data.rows[i]) && !test_cpu_hours.count(i))
+        run_cpu_hours.push_back(estimate(row_params(data.rows[i])).cpu_hours);
+    double dearest = 0, mean = 0;
+    for (double h : run_cpu_hours) dearest = std::max(dearest, h), mean += h;
+    if (!run_cpu_hours.empty()) mean /= static_cast<double>(run_cpu_hours.size());
+    return std::pair<double, double>{dearest, mean};
   };
-  // per run: a level's shear test (its preshear and every point's stage 2, at sigma_S for the
-  // protocol's strain), which also serves the level's preshear row, or another steady row's
-  std::map<std::size_t, double> test_cpu_hours;  // by the level's preshear row
-  for (std::size_t i = 0; i < data.rows.size(); ++i) {
-    const MeasuredRow& row = data.rows[i];
-    if (!is_failure_point(row)) continue;
-    RunParams p = row_params(row);
-    const std::size_t level = preshear_row_of(data, i);
-    if (!test_cpu_hours.count(level)) test_cpu_hours[level] = estimate(p).cpu_hours;
-    p.tstar *= load_ratio(row);
-    p.max_strain = options.shear_test.failure_strain;
-    test_cpu_hours[level] += estimate(p).cpu_hours;
-  }
-  std::vector<double> run_cpu_hours;
-  for (const auto& [level, h] : test_cpu_hours) run_cpu_hours.push_back(h);
-  for (std::size_t i = 0; i < data.rows.size(); ++i)
-    if (!is_failure_point(data.rows[i]) && !test_cpu_hours.count(i))
-      run_cpu_hours.push_back(estimate(row_params(data.rows[i])).cpu_hours);
-  double dearest = 0, mean = 0;
-  std::size_t n = 0;
-  for (double h : run_cpu_hours) {
-    dearest = std::max(dearest, h);
-    mean += h;
-    ++n;
-  }
-  if (n > 0) mean /= static_cast<double>(n);
+  const auto [dearest, mean] = per_run(options.particles);
+  // the error model (and a row that turns bistable later) may run a row at up to 4x N per
+  // raise, to max_particles: every run at that N bounds the cost
+  const double dearest_at_most = per_run(std::max(options.particles, options.max_particles)).first;
   return {{"runs", options.run_budget},
           {"cpu_hours", dearest * static_cast<double>(options.run_budget)},
+          {"cpu_hours_at_most", dearest_at_most * static_cast<double>(options.run_budget)},
           {"mean_row_cpu_hours", mean},
           {"dearest_row_cpu_hours", dearest},
+          {"particles", options.particles},
+          {"max_particles", options.max_particles},
           {"ns_per_particle_step", engine::kNsPerParticleStep}};
 }
 

@@ -92,6 +92,11 @@ struct Evaluation {
 
 using Seen = std::vector<std::pair<std::vector<double>, Evaluation>>;  // (theta, evaluation)
 
+// Each quantity's simulation variance at least share * d2 (a packing difference or a flip's
+// jump d: d^2 / 2 for one packing, d^2 / 4 for the mean of two), beside the measurement's own
+// (comparison.cpp).
+void widen_by(Evaluation& e, const Eigen::ArrayXd& d2, double share);
+
 struct Fit {
   Model model;
   std::vector<double> theta, se;
@@ -102,6 +107,12 @@ struct Fit {
   Evaluation final;        // mean of eval and second: the criterion's
   Eigen::MatrixXd J;       // d r / d theta at theta
   Eigen::ArrayXd J_noise;  // per column: Var(J_ik) / (run variance of quantity i)
+  // per quantity: the squared jump (ln) of a row that flipped within the fit at --max-particles,
+  // where no larger N is left (its errors widened by it, fitting.cpp); 0 elsewhere
+  Eigen::ArrayXd flip2;
+  // fitted rows were raised to a larger N after this fit ended: its result was rerun there, its
+  // parameters not yet (refit_after_raises)
+  bool rows_raised_after = false;
   int iterations = 0;
   bool converged = false;
   std::string stop;  // why the steps ended
@@ -165,6 +176,13 @@ struct Screen {
 Screen screen_candidate(const std::string& candidate, const json& diagnosis, double screen_min_t,
                         bool one_rate_and_stiffness, double liquid);
 void order_screens(std::vector<Screen>& screens);
+
+// The rows of a trial that jumped from the linear model: z per quantity (q's order) is its
+// departure from best + J dtheta in combined errors; the rows of the quantities above flip_z
+// where they are one or two (at three or more the step itself moved the data: the fit's trust
+// region, not the error model, answers that). Empty: none (fitting.cpp).
+std::vector<std::size_t> flipped_rows(const Eigen::ArrayXd& z, const std::vector<Quantity>& q,
+                                      double flip_z);
 
 // One calibration's state between the phases of Calibrator::run(), in the order they fill it.
 // The cohesion intercept of a least-squares line through (sigma_S, tau_y); NAN under 2 points.
@@ -270,6 +288,11 @@ class Calibrator {
   void fit_base(Loop& loop);
   void screen(Loop& loop);  // selection.cpp
   void fit_candidates(Loop& loop);
+  // one Gauss-Newton step at the new N (its second packing and held-out pair) for every model
+  // whose fitted rows were raised after its fit (Fit::rows_raised_after), the base fit first
+  void refit_after_raises(Loop& loop);
+  bool refit_at_new_n(Fit& f, Evaluation& held, Evaluation& held_a, Evaluation& held_b);
+  std::size_t base_refit_runs() const { return 2 * nf() + 2 * nh(); }
   void rescreen_after(Loop& loop, std::size_t pos);  // selection.cpp
   json diagnose_fit(const Loop& loop, const Fit& f, const Evaluation& held) const;
   void choose(Loop& loop);                      // selection.cpp
@@ -338,6 +361,31 @@ class Calibrator {
   // about the packing groups' means) against the runs' mean squared relative s.e. b2, shrunk
   // towards the median of all quantities' (kappa_pool) with 2 degrees of freedom of prior
   static Scatter shrunk_scatter(double ss, int dof, double b2, double kappa_pool, int packings);
+
+  // ---- rows raised after the error model (error_model.cpp) -------------------------------
+  Loop* loop_ = nullptr;   // the calibration in progress (run()), whose evaluations a raise patches
+  double kappa_pool_ = 1;  // the error model's median kappa (measure_scatter)
+  // fitted rows were raised after the base fit: its refit is due, its runs kept in reserved_
+  bool base_refit_due_ = false;
+  // e (over `rows_of_e`) with its runs at `rows` replaced by model m's at th (seed shift), and
+  // compared again; not ok where a new run failed
+  Evaluation patched(const Model& m, const std::vector<double>& th, const Evaluation& e,
+                     const std::vector<std::size_t>& rows_of_e,
+                     const std::vector<std::size_t>& rows, std::uint64_t seed_shift);
+  // runs a raise of these rows costs outside the fit in progress: the declared properties at
+  // two packings, and every finished evaluation of them (each fit's result and second packing,
+  // each model's held-out pair)
+  std::size_t raise_cost_outside(const std::vector<std::size_t>& rows) const;
+  // rows whose runs flipped between flowing and jammed within a fit, or whose two packings at a
+  // model's result disagree as the error model's bistable rows do: each to 4x N (up to
+  // max_particles), its scatter measured again at the declared properties there, and every
+  // finished evaluation of it rerun; `why` goes to the report (replicate.rows_raised_after_it).
+  // false (nothing changed) where a run at the larger N failed.
+  bool raise_rows(const std::vector<std::size_t>& rows, json why);
+  // after a model's result is run at two packings (f.eval and f.second; its held-out pair ha,
+  // hb): the rows whose packings lie more than max_packing_sd apart in ln, raised where the
+  // budget covers it
+  void settle_pairs(const Fit& f, const Evaluation& ha, const Evaluation& hb);
 
   // ---- fitting (fitting.cpp) ---------------------------------------------------------------
   static OwnVerdict own_verdict(const Fit& f);

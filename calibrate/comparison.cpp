@@ -56,6 +56,14 @@ double Calibrator::kappa(std::size_t row, const std::string& what) const {
   return it == scatter_.end() ? 1.0 : it->second.kappa;
 }
 
+void widen_by(Evaluation& e, const Eigen::ArrayXd& d2, double share) {
+  if (!e.ok || e.r.size() != d2.size()) return;
+  for (long k = 0; k < d2.size(); ++k)
+    e.sigma[k] =
+        std::sqrt(std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * d2[k]));
+  e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
+}
+
 // The same rows at two packings (seed shifts 0 and 1, the same for every model: common random
 // numbers across candidates kept): mean residual, simulation variance halved.
 Evaluation Calibrator::pair_mean(const Evaluation& a, const Evaluation& b) const {

@@ -129,6 +129,7 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
       std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
       kappa_pool = raw[raw.size() / 2];
     }
+    kappa_pool_ = kappa_pool;
     rows = json::array();
     for (std::size_t i : all) {
       json rj = {{"line", data_.rows[i].line}, {"particles", row_particles_[i]}};
@@ -341,6 +342,7 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
   if (pooled.empty()) return;
   std::nth_element(raw.begin(), raw.begin() + raw.size() / 2, raw.end());
   const double kappa_pool = raw[raw.size() / 2];
+  kappa_pool_ = kappa_pool;
   json rows = json::array();
   std::map<std::size_t, json> by_row;
   std::size_t wider = 0, above_bound = 0;
@@ -405,6 +407,230 @@ void Calibrator::rescatter_at_base_fit(Loop& loop) {
        "each quantity's kappa pooled from its packings at the declared properties and at the "
        "base fit's (its second packing, the held-out pair, and its trials within 1% of a "
        "step); every evaluation weighed again with it; no run added"}};
+}
+
+// Rows raised after the error model. Near jamming a row flows in one run and jams in the next
+// at parameters equal to three digits: on the worked example at N 250 every trial the fits
+// refused with chi2 above 500 was one row's two quantities at z 18-36, every other quantity
+// within z 4 (worked_example_settings/bistable_row_N250/), at rows whose two packings agreed at
+// the declared properties and at the base fit; and one held-out row's two packings at the
+// friction fit differed by 2.4 in ln. Such a row is the error model's unfinished business
+// (issue 32, ask 1), not evidence about the parameters: it is given the larger N the error
+// model gives a bistable row, and everything compared so far is rerun there, so that every
+// model is judged at one N per row. No row is discounted (discounting one invented an effect
+// on the size-spread set); a false alarm costs runs, not a verdict.
+Evaluation Calibrator::patched(const Model& m, const std::vector<double>& th, const Evaluation& e,
+                               const std::vector<std::size_t>& rows_of_e,
+                               const std::vector<std::size_t>& rows, std::uint64_t seed_shift) {
+  if (!e.ok) return e;
+  const Evaluation n = evaluate(m, {th}, rows, seed_shift)[0];
+  if (!n.ok) return n;
+  std::vector<RunSummary> runs = e.runs;
+  for (std::size_t k = 0; k < rows.size(); ++k)
+    runs[std::find(rows_of_e.begin(), rows_of_e.end(), rows[k]) - rows_of_e.begin()] = n.runs[k];
+  return compare(rows_of_e, std::move(runs));
+}
+
+std::size_t Calibrator::raise_cost_outside(const std::vector<std::size_t>& rows) const {
+  std::size_t k_fit = 0, k_held = 0;
+  for (std::size_t i : rows)
+    (std::find(fit_rows_.begin(), fit_rows_.end(), i) != fit_rows_.end() ? k_fit : k_held) += 1;
+  std::size_t fit_evals = 0, held_evals = 0;
+  if (loop_) {
+    fit_evals += loop_->fb.eval.ok + loop_->fb.second.ok;
+    held_evals += loop_->hb_a.ok + loop_->hb_b.ok;
+    for (const Fit& f : loop_->fits) fit_evals += f.eval.ok + f.second.ok;
+    for (std::size_t k = 0; k < loop_->held_a.size(); ++k)
+      held_evals += loop_->held_a[k].ok + loop_->held_b[k].ok;
+  }
+  // fitted rows raised after the base fit make its refit due (refit_after_raises): kept from now on
+  const bool refit = k_fit > 0 && loop_ && loop_->fb.eval.ok && !base_refit_due_;
+  return 2 * rows.size() + k_fit * fit_evals + k_held * held_evals +
+         (refit ? base_refit_runs() : 0);
+}
+
+bool Calibrator::raise_rows(const std::vector<std::size_t>& rows, json why) {
+  const std::string phase_before = phase_;
+  phase_ = "error model (rows raised after it)";
+  const std::size_t runs_before = runs_;
+  const std::vector<int> n_before = row_particles_;
+  const auto scatter_before = scatter_;
+  const auto packings_before = declared_packings_;
+  for (std::size_t i : rows)
+    row_particles_[i] = std::min(opt_.max_particles, 4 * row_particles_[i]);
+  auto give_up = [&](const std::string& failure) {
+    row_particles_ = n_before;
+    scatter_ = scatter_before;
+    declared_packings_ = packings_before;
+    why["failure"] = failure;
+    why["runs"] = runs_ - runs_before;
+    if (loop_) loop_->scatter_report["rows_raised_after_it"].push_back(why);
+    phase_ = phase_before;
+    return false;
+  };
+  const Model base = make_model("base");
+  const std::vector<double> declared = {data_.material.mu};
+  const Evaluation d0 = evaluate(base, {declared}, rows)[0];
+  const Evaluation d1 = evaluate(base, {declared}, rows, kReplicateSeedShift)[0];
+  if (!d0.ok || !d1.ok) return give_up(d0.ok ? d1.failure : d0.failure);
+  // the row's scatter from its two packings there, shrunk to the error model's median kappa
+  const std::vector<Quantity> q = quantities(rows);
+  json noise = json::object();
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const std::pair<std::size_t, std::string> key{q[k].row, q[k].what};
+    const double d = d0.r[k] - d1.r[k];
+    const double b2 =
+        0.5 * (d0.sim_rel_se[k] * d0.sim_rel_se[k] + d1.sim_rel_se[k] * d1.sim_rel_se[k]);
+    scatter_[key] = shrunk_scatter(0.5 * d * d, 1, b2, kappa_pool_, 2);
+    declared_packings_[key] = {{d0.r[k], d0.sim_rel_se[k]}, {d1.r[k], d1.sim_rel_se[k]}};
+    noise[std::to_string(data_.rows[q[k].row].line) + " " + q[k].what] = {
+        {"packing_ln_difference", d},
+        {"stated_noise", std::hypot(q[k].u / q[k].measured, scatter_[key].rel_sd)}};
+  }
+  if (loop_) {
+    Loop& L = *loop_;
+    std::vector<std::size_t> at_fit, at_held;
+    for (std::size_t i : rows)
+      (std::find(fit_rows_.begin(), fit_rows_.end(), i) != fit_rows_.end() ? at_fit : at_held)
+          .push_back(i);
+    // every finished evaluation of these rows at the new N, all run before any is kept (a
+    // failed run leaves everything as it was): each fit's result and second packing, each
+    // model's held-out pair. A fit's other trials stay as they were (its s.e. came from them)
+    // but leave the next fits' response surfaces.
+    struct Target {
+      Evaluation* e;
+      const Fit* f;
+      const std::vector<std::size_t>* rows_of_e;
+      const std::vector<std::size_t>* rows;
+      std::uint64_t shift;
+    };
+    std::vector<Target> targets;
+    std::vector<Fit*> fits;
+    if (L.fb.eval.ok) fits.push_back(&L.fb);
+    for (Fit& f : L.fits)
+      if (f.eval.ok) fits.push_back(&f);
+    if (!at_fit.empty())
+      for (Fit* f : fits) {
+        targets.push_back({&f->eval, f, &fit_rows_, &at_fit, 0});
+        if (f->second.ok)
+          targets.push_back({&f->second, f, &fit_rows_, &at_fit, kReplicateSeedShift});
+      }
+    if (!at_held.empty()) {
+      auto pair = [&](Evaluation& a, Evaluation& b, const Fit& f) {
+        if (a.ok) targets.push_back({&a, &f, &heldout_rows_, &at_held, 0});
+        if (b.ok) targets.push_back({&b, &f, &heldout_rows_, &at_held, kReplicateSeedShift});
+      };
+      pair(L.hb_a, L.hb_b, L.fb);
+      for (std::size_t k = 0; k < L.held_a.size() && k < L.fits.size(); ++k)
+        pair(L.held_a[k], L.held_b[k], L.fits[k]);
+    }
+    std::vector<Evaluation> now;
+    for (const Target& t : targets) {
+      now.push_back(patched(t.f->model, t.f->theta, *t.e, *t.rows_of_e, *t.rows, t.shift));
+      if (!now.back().ok) return give_up(now.back().failure);
+    }
+    for (std::size_t k = 0; k < targets.size(); ++k) *targets[k].e = std::move(now[k]);
+    auto replace = [&](Evaluation& target, const Evaluation& e) {
+      if (!target.ok) return;
+      std::vector<RunSummary> runs = target.runs;
+      for (std::size_t k = 0; k < rows.size(); ++k)
+        runs[std::find(L.all.begin(), L.all.end(), rows[k]) - L.all.begin()] = e.runs[k];
+      target = compare(L.all, std::move(runs));
+    };
+    if (!at_fit.empty() && L.fb.eval.ok && !base_refit_due_) {
+      base_refit_due_ = true;  // the runs it needs are kept until then (refit_after_raises)
+      reserved_ += base_refit_runs();
+    }
+    replace(L.e_all, d0);
+    replace(L.e_rep, d1);
+    L.e0 = subset(L, L.e_all, fit_rows_);
+    if (!heldout_rows_.empty())
+      L.h0 = pair_mean(subset(L, L.e_all, heldout_rows_),
+                       L.e_rep.ok ? subset(L, L.e_rep, heldout_rows_) : Evaluation{});
+    for (Fit* f : fits) {
+      if (f->final.ok) f->final = pair_mean(f->eval, f->second);
+      if (!at_fit.empty()) {
+        f->rows_raised_after = true;
+        std::erase_if(f->seen, [&](const auto& s) { return s.first != f->theta; });
+        for (auto& [th, e] : f->seen) e = f->eval;
+      }
+    }
+    if (L.hb_a.ok) L.hb = pair_mean(L.hb_a, L.hb_b);
+    for (std::size_t k = 0; k < L.held.size() && k < L.held_a.size(); ++k)
+      if (L.held_a[k].ok) L.held[k] = pair_mean(L.held_a[k], L.held_b[k]);
+  }
+  json lines = json::array(), from = json::array(), to = json::array();
+  for (std::size_t i : rows)
+    lines.push_back(data_.rows[i].line), from.push_back(n_before[i]),
+        to.push_back(row_particles_[i]);
+  why["lines"] = lines;
+  why["particles_before"] = from;
+  why["particles"] = to;
+  why["noise_at_the_new_n"] = noise;
+  why["runs"] = runs_ - runs_before;
+  if (loop_) {
+    loop_->scatter_report["rows_raised_after_it"].push_back(why);
+    // the row's entry in replicate.rows states what it is run with from now on
+    for (json& rj : loop_->scatter_report["rows"])
+      for (std::size_t i : rows) {
+        if (rj.value("line", -1) != data_.rows[i].line) continue;
+        rj["particles"] = row_particles_[i];
+        rj["packings"] = 2;
+        rj["raised_at"] = why.value("model", "");
+        double worst = 0;
+        for (const Quantity& qq : q) {
+          if (qq.row != i) continue;
+          const Scatter& sc = scatter_[{i, qq.what}];
+          const double stated = std::hypot(qq.u / qq.measured, sc.rel_sd);
+          worst = std::max(worst, stated);
+          rj[qq.what] = {{"kappa", sc.kappa},
+                         {"sim_rel_sd", sc.rel_sd},
+                         {"measurement_rel_u", qq.u / qq.measured},
+                         {"stated_noise", stated}};
+        }
+        rj["stated_noise"] = worst;
+      }
+  }
+  phase_ = phase_before;
+  return true;
+}
+
+// The error model's rule for bistable rows (packings more than max_packing_sd apart in ln),
+// applied again wherever a model's result has been run at two packings: its fitted rows (its
+// result and second packing) and its held-out pair. On the worked example at N 250 (seed 2,
+// strain 30) held-out line 15's two packings at the friction fit differed by 2.4 in ln, where
+// at the declared properties they agreed; its held-out RMS then rejected the hidden effect.
+void Calibrator::settle_pairs(const Fit& f, const Evaluation& ha, const Evaluation& hb) {
+  std::vector<std::size_t> rows;
+  double worst = 0;
+  auto look = [&](const Evaluation& a, const Evaluation& b, const std::vector<std::size_t>& of) {
+    if (!a.ok || !b.ok || a.r.size() != b.r.size()) return;
+    const std::vector<Quantity> q = quantities(of);
+    for (std::size_t k = 0; k < q.size(); ++k) {
+      const double sd = std::abs(a.r[k] - b.r[k]) / std::sqrt(2.0);
+      if (sd <= opt_.max_packing_sd || row_particles_[q[k].row] >= opt_.max_particles) continue;
+      worst = std::max(worst, sd);
+      if (std::find(rows.begin(), rows.end(), q[k].row) == rows.end()) rows.push_back(q[k].row);
+    }
+  };
+  look(f.eval, f.second, fit_rows_);
+  look(ha, hb, heldout_rows_);
+  if (rows.empty()) return;
+  json why = {{"model", f.model.name},
+              {"theta", f.theta},
+              {"seen", "its two packings at the model's result"},
+              {"packing_ln_sd", worst}};
+  const long cost = static_cast<long>(raise_cost_outside(rows));
+  if (budget_left() < cost) {
+    json lines = json::array();
+    for (std::size_t i : rows) lines.push_back(data_.rows[i].line);
+    why["lines"] = lines;
+    why["failure"] = "no budget: " + std::to_string(cost) + " runs needed, " +
+                     std::to_string(std::max(0L, budget_left())) + " left";
+    if (loop_) loop_->scatter_report["rows_raised_after_it"].push_back(why);
+    return;
+  }
+  raise_rows(rows, why);
 }
 
 }  // namespace regimemap::calibrate::internal

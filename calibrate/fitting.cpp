@@ -31,6 +31,16 @@ std::vector<double> Calibrator::clamp(const Model& m, std::vector<double> th) co
   return th;
 }
 
+std::vector<std::size_t> flipped_rows(const Eigen::ArrayXd& z, const std::vector<Quantity>& q,
+                                      double flip_z) {
+  std::vector<std::size_t> rows;
+  for (long k = 0; k < z.size(); ++k)
+    if (z[k] > flip_z && std::find(rows.begin(), rows.end(), q[k].row) == rows.end())
+      rows.push_back(q[k].row);
+  if (rows.size() > 2) return {};
+  return rows;
+}
+
 // Levenberg-Marquardt from theta0 (evaluated: e0), `steps` evaluations at most, the last of
 // them at the minimum of a response surface. Columns of J0 that are NaN are found by forward
 // differences (one batch); later steps update J by Broyden's rule, so each step costs one run
@@ -111,8 +121,131 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
   Evaluation best = e0;
   double lambda = 1e-3, trust = 1.0;
   bool last_refused = false;
-  const Eigen::VectorXd w = e0.sigma.array().inverse().square();
+  Eigen::VectorXd w = e0.sigma.array().inverse().square();
   f.stop = "steps used up";
+  // Rows that flip between flowing and jammed (error_model.cpp, "rows raised after the error
+  // model"): a trial e at th that departs from best + J dtheta by more than kFlipZ combined
+  // errors at one or two rows, whose second packing there disagrees (below), has those rows run
+  // at 4x N, and this fit's best, its trials near it (within the response surface's reach) and
+  // e rerun there before e is compared; trials farther away leave the response surface. Where the
+  // budget cannot cover it and this fit's remaining steps and ends, the note says so and nothing
+  // changes. Returns the lines raised (null: none).
+  constexpr double kFlipZ = 10.0;  // (z 14-38 on the worked example at N 250)
+  const std::vector<Quantity> qs = quantities(fit_rows_);
+  Eigen::ArrayXd flip2 = Eigen::ArrayXd::Zero(e0.r.size());
+  auto settle_flips = [&](Evaluation& e, const std::vector<double>& th, int steps_planned) -> json {
+    auto widen_all = [&]() {
+      widen_by(e, flip2, 0.5);
+      widen_by(best, flip2, 0.5);
+      for (auto& [t, s] : seen) widen_by(s, flip2, 0.5);
+      w = best.sigma.array().inverse().square();
+    };
+    if (!e.ok || !best.ok || e.r.size() != best.r.size() ||
+        static_cast<std::size_t>(e.r.size()) != qs.size())
+      return nullptr;
+    Eigen::VectorXd dth(P);
+    for (std::size_t k = 0; k < P; ++k) dth[k] = th[k] - theta[k];
+    const Eigen::VectorXd jump = e.r - best.r - J * dth;
+    const Eigen::ArrayXd z =
+        jump.array().abs() / (e.sigma.array().square() + best.sigma.array().square()).sqrt();
+    std::vector<std::size_t> rows = flipped_rows(z, qs, kFlipZ);
+    if (rows.empty()) return nullptr;
+    const double z_max = z.maxCoeff();
+    json lines = json::array();
+    for (std::size_t i : rows) lines.push_back(data_.rows[i].line);
+    const std::string at =
+        "line(s) " + lines.dump() + " flipped at " + json(th).dump() + " (z " + fmt(z_max, 3) + ")";
+    const long need =
+        static_cast<long>(std::max(0, steps_planned - f.iterations) * nf() + nf() + 2 * nh());
+    // A jump is a flip only where the row is bistable there, by the error model's own rule: its
+    // second packing at th lies more than max_packing_sd from this one in ln sd. A row whose two
+    // packings agree responded to the step itself (the cohesion scan's pull-off clustering the
+    // dilute row of the weak-rolling set), and its runs at a larger N would buy nothing.
+    {
+      if (budget_left() - static_cast<long>(rows.size()) < need) {
+        f.note += at + "; no budget to run its second packing there; ";
+        return nullptr;
+      }
+      const std::string phase_before = phase_;
+      phase_ = "error model (rows raised after it)";
+      const Evaluation e2 = evaluate(m, {th}, rows, kReplicateSeedShift)[0];
+      phase_ = phase_before;
+      if (!e2.ok) {
+        f.note += at + "; its second packing there failed (" + e2.failure + "); ";
+        return nullptr;
+      }
+      const std::vector<Quantity> q2 = quantities(rows);
+      std::vector<std::size_t> bistable;
+      double sd_max = 0;
+      for (std::size_t k2 = 0; k2 < q2.size(); ++k2)
+        for (std::size_t k = 0; k < qs.size(); ++k)
+          if (qs[k].row == q2[k2].row && qs[k].what == q2[k2].what) {
+            const double sd = std::abs(e.r[k] - e2.r[k2]) / std::sqrt(2.0);
+            sd_max = std::max(sd_max, sd);
+            if (sd > opt_.max_packing_sd &&
+                std::find(bistable.begin(), bistable.end(), qs[k].row) == bistable.end())
+              bistable.push_back(qs[k].row);
+          }
+      if (bistable.empty()) {
+        f.note += at + ", but its two packings there agree (ln sd " + fmt(sd_max, 2) +
+                  "): a response to the step, not a flip; ";
+        return nullptr;
+      }
+      rows = bistable;
+    }
+    // a row at --max-particles has no larger N left: it stays in the fit, its errors widened
+    // by its jump (d^2 / 2, as one packing of a pair that disagrees) in every evaluation of the
+    // fit and in the comparison of models, and its jump is no slope for J (Broyden)
+    auto at_max = [&](std::size_t i) { return row_particles_[i] >= opt_.max_particles; };
+    if (std::any_of(rows.begin(), rows.end(), at_max)) {
+      for (long k = 0; k < z.size(); ++k)
+        if (at_max(qs[k].row) && std::find(rows.begin(), rows.end(), qs[k].row) != rows.end())
+          flip2[k] = std::max(flip2[k], jump[k] * jump[k]);
+      widen_all();
+      f.note += at + ", already at --max-particles: its errors widened by the jump; ";
+    }
+    std::erase_if(rows, at_max);
+    if (rows.empty()) return nullptr;
+    auto near = [&](const std::vector<double>& t) {
+      bool in = true;
+      for (std::size_t k = 0; k < P; ++k)
+        in = in && std::abs(t[k] - theta[k]) <= 2.5 * std::abs(m.params[k].step);
+      return in;
+    };
+    std::size_t n_near = 0;
+    for (const auto& [t, s] : seen) n_near += s.ok && near(t);
+    const long cost = static_cast<long>(raise_cost_outside(rows) + rows.size() * (n_near + 1));
+    if (budget_left() - cost < need) {
+      f.note += at + "; rerunning it at a larger N needs " + std::to_string(cost) +
+                " runs, and the budget left (" + std::to_string(std::max(0L, budget_left())) +
+                ") must keep " + std::to_string(need) + " for this fit; ";
+      return nullptr;
+    }
+    if (!raise_rows(rows, {{"model", m.name},
+                           {"theta", th},
+                           {"seen", "a trial of its fit that jumped from the linear model"},
+                           {"largest_z", z_max}})) {
+      f.note += at + "; a run at the larger N failed, the rows stay at their N; ";
+      return nullptr;
+    }
+    const std::string phase_before = phase_;
+    phase_ = "error model (rows raised after it)";
+    Seen kept;
+    for (auto& [t, s] : seen) {
+      if (!s.ok || !near(t)) continue;
+      Evaluation p = patched(m, t, s, fit_rows_, rows, 0);
+      if (t == theta && p.ok) best = p;
+      if (p.ok) kept.emplace_back(t, std::move(p));
+    }
+    seen = std::move(kept);
+    e = patched(m, th, e, fit_rows_, rows, 0);
+    phase_ = phase_before;
+    widen_all();  // (a patched evaluation is compared afresh)
+    json raised = json::array();
+    for (std::size_t i : rows) raised.push_back(data_.rows[i].line);
+    f.note += at + ": rerun at N " + std::to_string(row_particles_[rows[0]]) + "; ";
+    return raised;
+  };
   // the response surface: a linear model of r(theta) fitted to every evaluation near the best
   // one. Runs at nearly equal parameters differ by their chaotic noise, so the minimum of the
   // model is a better estimate than the luckiest run. Returns false when too few points.
@@ -143,11 +276,13 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
     for (std::size_t k = 0; k < P; ++k)
       th[k] += std::clamp(d[k], -2 * std::abs(m.params[k].step), 2 * std::abs(m.params[k].step));
     th = clamp(m, th);
-    const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+    Evaluation es = evaluate(m, {th}, fit_rows_)[0];
     ++f.iterations;
+    const json raised = settle_flips(es, th, steps);
     f.trace.push_back({{"theta", th},
                        {"chi2", es.ok ? json(es.chi2) : json(nullptr)},
                        {"response_surface", true}});
+    if (!raised.is_null()) f.trace.back()["raised_lines"] = raised;
     if (es.ok) seen.emplace_back(th, es);
     if (es.ok && es.chi2 < 2.0 * best.chi2) {
       theta = th;
@@ -208,10 +343,12 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
       const double mu_step = std::abs(m.params[0].step);
       dmu = std::clamp(dmu, -2.0 * mu_step, 2.0 * mu_step);  // within the response surface
       const std::vector<double> th = clamp(m, {theta0[0] + dmu, x});
-      const Evaluation es = evaluate(m, {th}, fit_rows_)[0];
+      Evaluation es = evaluate(m, {th}, fit_rows_)[0];
       ++f.iterations;
+      const json raised = settle_flips(es, th, steps);
       f.trace.push_back(
           {{"theta", th}, {"chi2", es.ok ? json(es.chi2) : json(nullptr)}, {"scan", true}});
+      if (!raised.is_null()) f.trace.back()["raised_lines"] = raised;
       first_step = 1;
       if (es.ok) {
         seen.emplace_back(th, es);
@@ -263,15 +400,20 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
       }
       break;
     }
-    const Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
+    Evaluation et = evaluate(m, {trial}, fit_rows_)[0];
     ++f.iterations;
+    const json raised = settle_flips(et, trial, steps);
     f.trace.push_back({{"theta", trial}, {"chi2", et.ok ? json(et.chi2) : json(nullptr)}});
+    if (!raised.is_null()) f.trace.back()["raised_lines"] = raised;
     if (et.ok) seen.emplace_back(trial, et);
     if (et.ok && et.chi2 < best.chi2) {
       const bool small_gain = best.chi2 - et.chi2 < 0.01 * best.chi2;
       Eigen::VectorXd dth(P);
       for (std::size_t k = 0; k < P; ++k) dth[k] = trial[k] - theta[k];
-      J += ((et.r - best.r) - J * dth) * dth.transpose() / dth.squaredNorm();  // Broyden
+      Eigen::VectorXd miss = (et.r - best.r) - J * dth;
+      for (long k = 0; k < miss.size(); ++k)
+        if (flip2[k] > 0) miss[k] = 0;                  // a flip is no slope
+      J += miss * dth.transpose() / dth.squaredNorm();  // Broyden
       // the secant replaces J along u = dth / |dth| by a difference over |dth|
       const Eigen::ArrayXd u2 = dth.array().square() / dth.squaredNorm();
       jn = jn * (1.0 - u2).square() + u2 * 2.0 / dth.squaredNorm();
@@ -321,6 +463,7 @@ Fit Calibrator::fit(const Model& m_in, std::vector<double> theta0, Evaluation e0
   f.eval = best;
   f.J = J;
   f.J_noise = jn;
+  f.flip2 = flip2;
   f.seen = seen;
   standard_errors(f);
   return f;

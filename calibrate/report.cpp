@@ -355,6 +355,16 @@ void write_report(const json& rep, const std::string& dir) {
          << g(r.value("stated_noise", json(nullptr)), 2)
          << (r.value("set_aside", false) ? " (set aside)" : "") << " |\n";
     }
+    for (const json& a : rp.value("rows_raised_after_it", json::array())) {
+      md << "\nRaised after the error model: line(s) " << a.value("lines", json::array()).dump()
+         << " (" << a.value("seen", std::string()) << ", " << a.value("model", std::string())
+         << " at " << a.value("theta", json::array()).dump() << ")";
+      if (a.contains("failure"))
+        md << " not raised: " << a["failure"].get<std::string>() << ".\n";
+      else
+        md << " from N " << a.value("particles_before", json::array()).dump() << " to N "
+           << a["particles"].dump() << ", " << a.value("runs", 0) << " runs.\n";
+    }
     for (const json& a : rp.value("rows_set_aside", json::array()))
       md << "\nSet aside: line " << a["line"] << ", " << a["reason"].get<std::string>() << ".\n";
     for (const json& n : rp.value("notes", json::array()))

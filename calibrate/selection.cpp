@@ -40,16 +40,6 @@ void widen_spread(Eigen::ArrayXd& spread2, const Evaluation& a, const Evaluation
     spread2 = spread2.max((a.r - b.r).array().square());
 }
 
-// Each quantity's simulation variance at least share * spread2 (d^2 / 2 for one packing,
-// d^2 / 4 for the mean of two), beside the measurement's own.
-void reweigh(Evaluation& e, const Eigen::ArrayXd& spread2, double share) {
-  if (!e.ok || e.r.size() != spread2.size()) return;
-  for (long k = 0; k < spread2.size(); ++k)
-    e.sigma[k] = std::sqrt(
-        std::max(e.sigma[k] * e.sigma[k], e.meas_rel[k] * e.meas_rel[k] + share * spread2[k]));
-  e.chi2 = (e.r.array() / e.sigma.array()).square().sum();
-}
-
 }  // namespace
 
 // One candidate's place in the screening (exposed for tests): its strongest |t| among the
@@ -200,8 +190,8 @@ void Calibrator::rescreen_after(Loop& loop, std::size_t pos) {
     Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(hb.r.size());
     widen_spread(spread2, loop.hb_a, loop.hb_b);
     widen_spread(spread2, loop.held_a.back(), loop.held_b.back());
-    reweigh(hb, spread2, 0.25);
-    reweigh(h, spread2, 0.25);
+    widen_by(hb, spread2, 0.25);
+    widen_by(h, spread2, 0.25);
   }
   const bool held_fell = !hb.ok || (h.ok && h.chi2 < hb.chi2);
   if (!(z_second >= opt_.adopt_min_parameter_z) || !held_fell) return;
@@ -279,9 +269,15 @@ void Calibrator::choose(Loop& loop) {
   Eigen::ArrayXd spread2 = Eigen::ArrayXd::Zero(n);
   widen_spread(spread2, fb.eval, fb.second);
   for (const Fit& f : fits) widen_spread(spread2, f.eval, f.second);
+  // and a row that flipped at --max-particles within any fit, by its jump (fitting.cpp)
+  auto add_flips = [&](const Fit& f) {
+    if (f.flip2.size() == n) spread2 = spread2.max(f.flip2);
+  };
+  add_flips(fb);
+  for (const Fit& f : fits) add_flips(f);
   auto reweigh_fit = [&](Fit& f) {
-    reweigh(f.final, spread2, 0.25);
-    reweigh(f.second, spread2, 0.5);
+    widen_by(f.final, spread2, 0.25);
+    widen_by(f.second, spread2, 0.5);
   };
   reweigh_fit(fb);
   for (Fit& f : fits) reweigh_fit(f);
@@ -290,8 +286,8 @@ void Calibrator::choose(Loop& loop) {
   widen_spread(held_spread2, loop.hb_a, loop.hb_b);
   for (std::size_t k = 0; k < held.size(); ++k)
     widen_spread(held_spread2, loop.held_a[k], loop.held_b[k]);
-  reweigh(hb, held_spread2, 0.25);
-  for (Evaluation& h : held) reweigh(h, held_spread2, 0.25);
+  widen_by(hb, held_spread2, 0.25);
+  for (Evaluation& h : held) widen_by(h, held_spread2, 0.25);
   json bistable_at_fit = json::array();
   auto list_bistable = [&](const std::vector<std::size_t>& rows, const Eigen::ArrayXd& s2,
                            const Evaluation& at, bool held_out) {
@@ -450,6 +446,32 @@ void Calibrator::choose(Loop& loop) {
     choice_note = "within " + fmt(opt_.adopt_min_ic_gain) +
                   " of the chosen QAICc: " + alternatives.dump() +
                   "; the data barely tell them apart";
+  // a rival within adopt_min_ic_separation: the data support both about equally, and naming
+  // one would be a coin toss between effects of different physics (on the +-30% size-spread
+  // set, whose true effect the budget left unfitted, load-dependent friction and cohesion
+  // gained 15.4 and 15.0 on the same residual)
+  if (chosen >= 0) {
+    json tied = json::array();
+    for (std::size_t k : supported)
+      if (static_cast<int>(k) != chosen &&
+          candidates[k]["aicc"].get<double>() - chosen_ic < opt_.adopt_min_ic_separation)
+        tied.push_back(candidates[k]["name"]);
+    if (!tied.empty()) {
+      tied.insert(tied.begin(), candidates[chosen]["name"]);
+      choice_note = "none adopted: " + tied.dump() + " lie within " +
+                    fmt(opt_.adopt_min_ic_separation) +
+                    " of each other in QAICc, so the data support them about equally; rows "
+                    "that separate them: calibrate --plan";
+      for (std::size_t k : supported)
+        for (const json& t : tied)
+          if (candidates[k]["name"] == t)
+            candidates[k]["decided_by"] =
+                candidates[k]["decided_by"].get<std::string>() + "; not adopted: within " +
+                fmt(opt_.adopt_min_ic_separation) + " of " + tied.dump() + " in QAICc";
+      alternatives = tied;
+      chosen = -1;
+    }
+  }
   loop.bistable_at_fit = bistable_at_fit;
   loop.n_ic = n_ic;
   loop.base_chi2_ic = base_chi2_ic;

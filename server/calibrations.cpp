@@ -116,6 +116,7 @@ json Calibrations::start(const json& body, bool estimate_only) {
       throw ApiError(400, "invalid_data", "data_csv", e.what());
     }
     o.particles = static_cast<int>(particles);
+    o.max_particles = static_cast<int>(max_particles);
     o.max_strain = max_strain;
     o.target_se = target_se;
     o.run_budget = static_cast<std::size_t>(run_budget);

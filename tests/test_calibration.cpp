@@ -689,6 +689,35 @@ TEST(CalibrationFit, TheBaseFitsMuGetsItsErrorFromItsChi2Profile) {
               1e-9 * std::sqrt(1.0 / c2_effect));
 }
 
+// A row near jamming flows in one run and jams in the next at nearly equal parameters (on the
+// worked example at N 250: one row's two quantities at z 14-38 from the linear model, every
+// other within z 4 to 9). The rows of such a trial go to a larger N; a trial whose departures
+// spread over three rows or more moved the data itself and is left to the fit.
+TEST(CalibrationFit, OneOrTwoRowsThatJumpFromTheLinearModelAreRaised) {
+  using calibrate::internal::flipped_rows;
+  using calibrate::internal::Quantity;
+  std::vector<Quantity> q;
+  for (std::size_t row : {0, 1, 2, 3, 4, 5})
+    for (const char* what : {"tau_yy", "tau_xy"}) q.push_back({row, what, 1.0, 0.05});
+  auto z_with = [&](std::vector<std::pair<std::size_t, double>> big) {
+    Eigen::ArrayXd z = Eigen::ArrayXd::Constant(q.size(), 1.5);
+    for (auto [k, v] : big) z[k] = v;
+    return z;
+  };
+  // row 3's two quantities jump
+  EXPECT_EQ(flipped_rows(z_with({{6, 35.8}, {7, 34.5}}), q, 10), std::vector<std::size_t>{3});
+  // one of its quantities jumps, the other only follows loosely: still row 3
+  EXPECT_EQ(flipped_rows(z_with({{6, 27.0}, {7, 4.0}}), q, 10), std::vector<std::size_t>{3});
+  // two rows at once (setting 5 of the worked example: lines 20 and 14 at z 38 and 14), with a
+  // third row at z 8.8
+  EXPECT_EQ(flipped_rows(z_with({{2, 38.0}, {9, 14.0}, {0, 8.8}}), q, 10),
+            (std::vector<std::size_t>{1, 4}));
+  // three rows: the step moved the data
+  EXPECT_TRUE(flipped_rows(z_with({{0, 12.0}, {4, 15.0}, {10, 11.0}}), q, 10).empty());
+  // nothing beyond z 10
+  EXPECT_TRUE(flipped_rows(z_with({{6, 9.9}}), q, 10).empty());
+}
+
 // The worked example's README states what its committed report says (issue 32: it stated an
 // adopted effect the current code no longer found). The README's result line names the effect
 // and its parameter in a fixed form, read here and compared with report/report.json.

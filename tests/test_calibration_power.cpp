@@ -7,6 +7,7 @@
 // where it moves the stresses more than the design resolves; see below).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -168,6 +169,23 @@ TEST_P(WorkedExample, FindsTheLoadDependentFrictionItHides) {
                 c["delta_aicc"].is_number() ? c["delta_aicc"].get<double>() : NAN,
                 c["decided_by"].get<std::string>().c_str());
   EXPECT_LE(rep["runs"].get<int>(), 200);
+  // a row raised after the error model (it flipped within a fit, or its packings disagreed at a
+  // model's result) ran at 4x N from then on: the report's row says so, its runs are counted
+  int used = 0;
+  for (auto& [phase, runs] : rep["budget"]["used"].items()) used += runs.get<int>();
+  EXPECT_EQ(used, rep["runs"].get<int>()) << rep["budget"].dump();
+  for (const json& r : rep["replicate"].value("rows_raised_after_it", json::array())) {
+    std::printf("  raised %s\n", r.dump().c_str());
+    if (r.contains("failure")) continue;
+    for (std::size_t k = 0; k < r["lines"].size(); ++k) {
+      EXPECT_EQ(r["particles"][k],
+                std::min(o.max_particles, 4 * r["particles_before"][k].get<int>()));
+      for (const json& row : rep["replicate"]["rows"])
+        if (row["line"] == r["lines"][k]) {
+          EXPECT_EQ(row["particles"], r["particles"][k]) << row.dump();
+        }
+    }
+  }
   ASSERT_TRUE(rep["effect"].is_string()) << name;
   EXPECT_EQ(rep["effect"], "load_dependent_friction") << name;
   if (rep["effect"] == "load_dependent_friction") {

@@ -195,11 +195,14 @@ export function estimateText(est, workers) {
   const b = est.budget, c = est.cost;
   const runs = Math.min(b.run_budget, b.full);
   const cpuH = c.dearest_row_cpu_hours * runs;
+  // rows the error model raises run at up to max_particles: the bound
+  const atMostH = c.cpu_hours_at_most != null && c.runs ? (c.cpu_hours_at_most / c.runs) * runs : cpuH;
   const w = Math.max(1, workers || 1);
   const minutes = (cpuH * 60) / w;
   return `This starts about ${runs} runs (budget ${b.run_budget}; all candidates need about ${b.full}, ` +
-    `the least is ${b.least}): at most ${num(cpuH, 2)} CPU-hours, about ${minutes < 1 ? "< 1" : num(minutes, 2)} min ` +
-    `on ${w} worker${w === 1 ? "" : "s"}.`;
+    `the least is ${b.least}): about ${num(cpuH, 2)} CPU-hours, about ${minutes < 1 ? "< 1" : num(minutes, 2)} min ` +
+    `on ${w} worker${w === 1 ? "" : "s"}; at most ${num(atMostH, 2)} CPU-hours where rows are raised to ` +
+    `${c.max_particles ?? "max"} particles.`;
 }
 
 function renderReport(box, cal) {

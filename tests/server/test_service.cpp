@@ -1293,6 +1293,10 @@ TEST(Service, ACancelledCalibrationEndsItsProcessAndItsRunsAndAKilledOneSaysWhy)
   EXPECT_EQ(est.json()["estimate"], true);
   EXPECT_EQ(est.json()["budget"]["run_budget"], 12);
   EXPECT_GT(est.json()["cost"]["dearest_row_cpu_hours"].get<double>(), 0);
+  // the bound where rows are raised to max_particles (the default 1000 against 60 here)
+  EXPECT_GT(est.json()["cost"]["cpu_hours_at_most"].get<double>(),
+            10 * est.json()["cost"]["cpu_hours"].get<double>())
+      << est.body;
   EXPECT_EQ(c.get("/api/v1/calibrations/1").status, 404) << "an estimate starts nothing";
   json bad = body;
   bad["run_budget"] = "abc";

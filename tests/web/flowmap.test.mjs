@@ -752,7 +752,7 @@ try {
   await page.locator("#cal-max-strain").dispatchEvent("change");
   await page.waitForFunction(() => document.querySelector("#cal-estimate").dataset.runs, null, { timeout: 10000 });
   const estText = await page.textContent("#cal-estimate");
-  assert.match(estText, /^This starts about \d+ runs \(budget \d+; all candidates need about \d+, the least is \d+\): at most [\d.]+ CPU-hours, about .* min on \d+ workers?\.$/, estText);
+  assert.match(estText, /^This starts about \d+ runs \(budget \d+; all candidates need about \d+, the least is \d+\): about [\d.]+ CPU-hours, about .* min on \d+ workers?; at most [\d.]+ CPU-hours where rows are raised to \d+ particles\.$/, estText);
   // a bad budget is named with its range before anything starts
   await page.fill("#cal-run-budget", "abc");
   await page.locator("#cal-run-budget").dispatchEvent("change");
