@@ -245,11 +245,10 @@ bool Calibrator::refit_at_new_n(Fit& f, Evaluation& held, Evaluation& held_a, Ev
 }
 
 void Calibrator::refit_after_raises(Loop& loop) {
-  if (base_refit_due_) {
-    base_refit_due_ = false;
-    reserved_ -= base_refit_runs();
+  if (loop.fb.rows_raised_after) {
+    reserved_ -= base_refit_runs();  // kept since the raise (raise_rows)
+    refit_at_new_n(loop.fb, loop.hb, loop.hb_a, loop.hb_b);
   }
-  if (loop.fb.rows_raised_after) refit_at_new_n(loop.fb, loop.hb, loop.hb_a, loop.hb_b);
   for (std::size_t k = 0; k < loop.fits.size(); ++k) {
     Fit& f = loop.fits[k];
     if (!f.rows_raised_after || !f.rejected_early.empty()) continue;

@@ -365,13 +365,15 @@ class Calibrator {
   // ---- rows raised after the error model (error_model.cpp) -------------------------------
   Loop* loop_ = nullptr;   // the calibration in progress (run()), whose evaluations a raise patches
   double kappa_pool_ = 1;  // the error model's median kappa (measure_scatter)
-  // fitted rows were raised after the base fit: its refit is due, its runs kept in reserved_
-  bool base_refit_due_ = false;
   // e (over `rows_of_e`) with its runs at `rows` replaced by model m's at th (seed shift), and
   // compared again; not ok where a new run failed
   Evaluation patched(const Model& m, const std::vector<double>& th, const Evaluation& e,
                      const std::vector<std::size_t>& rows_of_e,
                      const std::vector<std::size_t>& rows, std::uint64_t seed_shift);
+  // target (over rows_of_target) with its runs at `rows` taken from src (one run per row of
+  // `rows`, in order), compared again
+  Evaluation with_runs(const Evaluation& target, const std::vector<std::size_t>& rows_of_target,
+                       const std::vector<std::size_t>& rows, const Evaluation& src) const;
   // runs a raise of these rows costs outside the fit in progress: the declared properties at
   // two packings, and every finished evaluation of them (each fit's result and second packing,
   // each model's held-out pair)

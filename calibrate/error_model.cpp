@@ -51,13 +51,6 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
     for (std::size_t k = 0; k < qq.size(); ++k)
       v[{qq[k].row, qq[k].what}].push_back({e.r[k], e.sim_rel_se[k]});
   };
-  auto replace_runs = [&](Evaluation& target, const Evaluation& e,
-                          const std::vector<std::size_t>& rows) {
-    std::vector<RunSummary> runs = target.runs;
-    for (std::size_t k = 0; k < rows.size(); ++k)
-      runs[std::find(all.begin(), all.end(), rows[k]) - all.begin()] = e.runs[k];
-    target = compare(all, runs);
-  };
   add(e_all, all);
   e_rep = evaluate(base, {declared}, all, kReplicateSeedShift)[0];
   json out = {{"seeds", {opt_.seed, opt_.seed + kReplicateSeedShift}}};
@@ -214,8 +207,8 @@ json Calibrator::measure_scatter(const Model& base, const std::vector<double>& d
       throw std::runtime_error(declared_failure(b0.ok ? b1.failure : b0.failure));
     add(b0, bigger);
     add(b1, bigger);
-    replace_runs(e_all, b0, bigger);
-    replace_runs(e_rep, b1, bigger);
+    e_all = with_runs(e_all, all, bigger, b0);
+    e_rep = with_runs(e_rep, all, bigger, b1);
     more_particles += bigger.size();
     settle();
   }
@@ -424,11 +417,18 @@ Evaluation Calibrator::patched(const Model& m, const std::vector<double>& th, co
                                const std::vector<std::size_t>& rows, std::uint64_t seed_shift) {
   if (!e.ok) return e;
   const Evaluation n = evaluate(m, {th}, rows, seed_shift)[0];
-  if (!n.ok) return n;
-  std::vector<RunSummary> runs = e.runs;
+  return n.ok ? with_runs(e, rows_of_e, rows, n) : n;
+}
+
+Evaluation Calibrator::with_runs(const Evaluation& target,
+                                 const std::vector<std::size_t>& rows_of_target,
+                                 const std::vector<std::size_t>& rows,
+                                 const Evaluation& src) const {
+  std::vector<RunSummary> runs = target.runs;
   for (std::size_t k = 0; k < rows.size(); ++k)
-    runs[std::find(rows_of_e.begin(), rows_of_e.end(), rows[k]) - rows_of_e.begin()] = n.runs[k];
-  return compare(rows_of_e, std::move(runs));
+    runs[std::find(rows_of_target.begin(), rows_of_target.end(), rows[k]) -
+         rows_of_target.begin()] = src.runs[k];
+  return compare(rows_of_target, std::move(runs));
 }
 
 std::size_t Calibrator::raise_cost_outside(const std::vector<std::size_t>& rows) const {
@@ -444,7 +444,7 @@ std::size_t Calibrator::raise_cost_outside(const std::vector<std::size_t>& rows)
       held_evals += loop_->held_a[k].ok + loop_->held_b[k].ok;
   }
   // fitted rows raised after the base fit make its refit due (refit_after_raises): kept from now on
-  const bool refit = k_fit > 0 && loop_ && loop_->fb.eval.ok && !base_refit_due_;
+  const bool refit = k_fit > 0 && loop_ && loop_->fb.eval.ok && !loop_->fb.rows_raised_after;
   return 2 * rows.size() + k_fit * fit_evals + k_held * held_evals +
          (refit ? base_refit_runs() : 0);
 }
@@ -530,19 +530,10 @@ bool Calibrator::raise_rows(const std::vector<std::size_t>& rows, json why) {
       if (!now.back().ok) return give_up(now.back().failure);
     }
     for (std::size_t k = 0; k < targets.size(); ++k) *targets[k].e = std::move(now[k]);
-    auto replace = [&](Evaluation& target, const Evaluation& e) {
-      if (!target.ok) return;
-      std::vector<RunSummary> runs = target.runs;
-      for (std::size_t k = 0; k < rows.size(); ++k)
-        runs[std::find(L.all.begin(), L.all.end(), rows[k]) - L.all.begin()] = e.runs[k];
-      target = compare(L.all, std::move(runs));
-    };
-    if (!at_fit.empty() && L.fb.eval.ok && !base_refit_due_) {
-      base_refit_due_ = true;  // the runs it needs are kept until then (refit_after_raises)
-      reserved_ += base_refit_runs();
-    }
-    replace(L.e_all, d0);
-    replace(L.e_rep, d1);
+    // the base fit's refit becomes due (refit_after_raises): its runs are kept from now on
+    if (!at_fit.empty() && L.fb.eval.ok && !L.fb.rows_raised_after) reserved_ += base_refit_runs();
+    if (L.e_all.ok) L.e_all = with_runs(L.e_all, L.all, rows, d0);
+    if (L.e_rep.ok) L.e_rep = with_runs(L.e_rep, L.all, rows, d1);
     L.e0 = subset(L, L.e_all, fit_rows_);
     if (!heldout_rows_.empty())
       L.h0 = pair_mean(subset(L, L.e_all, heldout_rows_),
