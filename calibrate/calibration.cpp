@@ -209,11 +209,10 @@ bool Calibrator::refit_at_new_n(Fit& f, Evaluation& held, Evaluation& held_a, Ev
   const std::string who = f.model.name == "base" ? "base fit again" : "candidate fits again";
   phase_ = who + " (rows raised after it)";
   const Eigen::VectorXd w = f.eval.sigma.array().inverse().square();
-  const Eigen::MatrixXd A = f.J.transpose() * w.asDiagonal() * f.J;
-  const Eigen::VectorXd d = A.ldlt().solve(-(f.J.transpose() * w.asDiagonal() * f.eval.r));
+  const Eigen::VectorXd d = gauss_newton_step(f.J, w, f.eval.r);
   std::vector<double> th = f.theta;
   for (std::size_t k = 0; k < th.size(); ++k)
-    if (std::isfinite(d[k]) && A(k, k) > 0)
+    if (std::isfinite(d[k]) && (w.array() * f.J.col(k).array().square()).sum() > 0)
       th[k] += std::clamp(d[k], -2 * std::abs(f.model.params[k].step),
                           2 * std::abs(f.model.params[k].step));
   th = clamp(f.model, th);

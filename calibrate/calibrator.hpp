@@ -177,6 +177,20 @@ Screen screen_candidate(const std::string& candidate, const json& diagnosis, dou
                         bool one_rate_and_stiffness, double liquid);
 void order_screens(std::vector<Screen>& screens);
 
+// The choice among the supported candidates (indices into ic, their QAICc): the lowest, with
+// those within min_ic_gain of it as alternatives; where any lies within min_ic_separation of it,
+// none (chosen -1) and the tied named, the lowest first (selection.cpp).
+struct IcChoice {
+  int chosen = -1;
+  std::vector<std::size_t> alternatives, tied;
+};
+IcChoice choose_by_ic(const std::vector<double>& ic, const std::vector<std::size_t>& supported,
+                      double min_ic_gain, double min_ic_separation);
+
+// The Gauss-Newton step d that minimises |W^1/2 (r + J d)|^2 (w: the weights W's diagonal)
+Eigen::VectorXd gauss_newton_step(const Eigen::MatrixXd& J, const Eigen::VectorXd& w,
+                                  const Eigen::VectorXd& r);
+
 // The rows of a trial that jumped from the linear model: z per quantity (q's order) is its
 // departure from best + J dtheta in combined errors; the rows of the quantities above flip_z
 // where they are one or two (at three or more the step itself moved the data: the fit's trust
@@ -184,7 +198,6 @@ void order_screens(std::vector<Screen>& screens);
 std::vector<std::size_t> flipped_rows(const Eigen::ArrayXd& z, const std::vector<Quantity>& q,
                                       double flip_z);
 
-// One calibration's state between the phases of Calibrator::run(), in the order they fill it.
 // The cohesion intercept of a least-squares line through (sigma_S, tau_y); NAN under 2 points.
 double cohesion_intercept(const std::vector<std::pair<double, double>>& points);
 // The s of (measured - off) = s (probe - off), least squares over the levels whose three
@@ -192,6 +205,7 @@ double cohesion_intercept(const std::vector<std::pair<double, double>>& points);
 double intercept_secant(const std::vector<double>& measured, const std::vector<double>& off,
                         const std::vector<double>& probe);
 
+// One calibration's state between the phases of Calibrator::run(), in the order they fill it.
 struct Loop {
   // 0. the budget
   int lo_steps = 1, hi_steps = 1;  // the LM steps a fit may take
@@ -276,7 +290,20 @@ class Calibrator {
   std::size_t error_model_shortfall_ = 0;  // runs the error model needed beyond its share
   std::size_t reserved_ = 0;               // kept for the end: the probe of the limit
   std::string phase_;                      // the budget's phase the runs go to
-  std::string step_;                       // what in it (a candidate's name), for the progress
+  // the runs made while it lives go to `phase`, then the phase before is restored
+  class PhaseScope {
+   public:
+    PhaseScope(Calibrator& c, std::string phase)
+        : c_(c), before_(std::exchange(c.phase_, std::move(phase))) {}
+    ~PhaseScope() { c_.phase_ = std::move(before_); }
+    PhaseScope(const PhaseScope&) = delete;
+    PhaseScope& operator=(const PhaseScope&) = delete;
+
+   private:
+    Calibrator& c_;
+    std::string before_;
+  };
+  std::string step_;  // what in it (a candidate's name), for the progress
 
   double elapsed() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
@@ -394,6 +421,7 @@ class Calibrator {
   std::vector<double> clamp(const Model& m, std::vector<double> th) const;
   Fit fit(const Model& m, std::vector<double> theta0, Evaluation e0, Eigen::MatrixXd J0, int steps,
           Seen seen0 = {});
+  class FitInProgress;  // one fit's state and its parts (fitting.cpp)
   // f.se, f.se_from and f.resolved from f.J, f.J_noise and f.eval's weights (end of fit)
   static void standard_errors(Fit& f);
   static Information information(const Eigen::MatrixXd& J, const Eigen::ArrayXd& jn,

@@ -450,8 +450,7 @@ std::size_t Calibrator::raise_cost_outside(const std::vector<std::size_t>& rows)
 }
 
 bool Calibrator::raise_rows(const std::vector<std::size_t>& rows, json why) {
-  const std::string phase_before = phase_;
-  phase_ = "error model (rows raised after it)";
+  const PhaseScope phase(*this, "error model (rows raised after it)");
   const std::size_t runs_before = runs_;
   const std::vector<int> n_before = row_particles_;
   const auto scatter_before = scatter_;
@@ -465,7 +464,6 @@ bool Calibrator::raise_rows(const std::vector<std::size_t>& rows, json why) {
     why["failure"] = failure;
     why["runs"] = runs_ - runs_before;
     if (loop_) loop_->scatter_report["rows_raised_after_it"].push_back(why);
-    phase_ = phase_before;
     return false;
   };
   const Model base = make_model("base");
@@ -582,7 +580,6 @@ bool Calibrator::raise_rows(const std::vector<std::size_t>& rows, json why) {
         rj["stated_noise"] = worst;
       }
   }
-  phase_ = phase_before;
   return true;
 }
 

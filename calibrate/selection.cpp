@@ -258,6 +258,32 @@ json Calibrator::screening_json(const Loop& loop) const {
 // of: on the worked example (N 250, seed 2) one held-out row of the friction fit came out 3.4x
 // the measurement against a stated 0.05 in ln, and its chi2 of 1058 outweighed everything the
 // fit had shown.
+// Of the supported candidates the best by QAICc. One within min_ic_gain is named as an
+// alternative the data cannot rule out. (The held-out RMS used to break such ties: an
+// unweighted statistic of 3 rows whose weighted chi2 is already in the criterion, it flipped
+// with the run noise, 0.067 against 0.071, and named cohesion for hidden friction.) A rival
+// within min_ic_separation: the data support both about equally, and naming one would be a
+// coin toss between effects of different physics (on the +-30% size-spread set, whose true
+// effect the budget left unfitted, load-dependent friction and cohesion gained 15.4 and 15.0
+// on the same residual), so none is chosen and the tied are named.
+IcChoice choose_by_ic(const std::vector<double>& ic, const std::vector<std::size_t>& supported,
+                      double min_ic_gain, double min_ic_separation) {
+  IcChoice c;
+  for (std::size_t k : supported)
+    if (c.chosen < 0 || ic[k] < ic[c.chosen]) c.chosen = static_cast<int>(k);
+  if (c.chosen < 0) return c;
+  const double best = ic[c.chosen];
+  for (std::size_t k : supported)
+    if (static_cast<int>(k) != c.chosen && ic[k] - best < min_ic_gain) c.alternatives.push_back(k);
+  for (std::size_t k : supported)
+    if (static_cast<int>(k) != c.chosen && ic[k] - best < min_ic_separation) c.tied.push_back(k);
+  if (!c.tied.empty()) {
+    c.tied.insert(c.tied.begin(), static_cast<std::size_t>(c.chosen));
+    c.chosen = -1;
+  }
+  return c;
+}
+
 void Calibrator::choose(Loop& loop) {
   Fit& fb = loop.fb;
   std::vector<Fit>& fits = loop.fits;
@@ -316,7 +342,6 @@ void Calibrator::choose(Loop& loop) {
   json candidates = json::array();
   std::vector<std::size_t> supported;
   int chosen = -1;
-  double chosen_ic = base_ic;
   for (std::size_t k = 0; k < fits.size(); ++k) {
     const Fit& f = fits[k];
     const double chi2_all = chi2_ic(f, held[k]);
@@ -431,47 +456,31 @@ void Calibrator::choose(Loop& loop) {
   // alternative the data cannot rule out. (The held-out RMS used to break such ties: an
   // unweighted statistic of 3 rows whose weighted chi2 is already in the criterion, it flipped
   // with the run noise, 0.067 against 0.071, and named cohesion for hidden friction.)
+  std::vector<double> ics(candidates.size(), kInf);
+  for (std::size_t k : supported) ics[k] = candidates[k]["aicc"].get<double>();
+  const IcChoice pick =
+      choose_by_ic(ics, supported, opt_.adopt_min_ic_gain, opt_.adopt_min_ic_separation);
   std::string choice_note;
-  for (std::size_t k : supported) {
-    const double ic = candidates[k]["aicc"].get<double>();
-    if (chosen < 0 || ic < chosen_ic) chosen = static_cast<int>(k), chosen_ic = ic;
-  }
   json alternatives = json::array();
-  for (std::size_t k : supported)
-    if (static_cast<int>(k) != chosen &&
-        candidates[k]["aicc"].get<double>() - candidates[chosen]["aicc"].get<double>() <
-            opt_.adopt_min_ic_gain)
-      alternatives.push_back(candidates[k]["name"]);
-  if (!alternatives.empty())
+  for (std::size_t k : pick.alternatives) alternatives.push_back(candidates[k]["name"]);
+  if (!pick.tied.empty()) {
+    json tied = json::array();
+    for (std::size_t k : pick.tied) tied.push_back(candidates[k]["name"]);
+    choice_note = "none adopted: " + tied.dump() + " lie within " +
+                  fmt(opt_.adopt_min_ic_separation) +
+                  " of each other in QAICc, so the data support them about equally; rows "
+                  "that separate them: calibrate --plan";
+    for (std::size_t k : pick.tied)
+      candidates[k]["decided_by"] = candidates[k]["decided_by"].get<std::string>() +
+                                    "; not adopted: within " + fmt(opt_.adopt_min_ic_separation) +
+                                    " of " + tied.dump() + " in QAICc";
+    alternatives = tied;
+  } else if (!alternatives.empty()) {
     choice_note = "within " + fmt(opt_.adopt_min_ic_gain) +
                   " of the chosen QAICc: " + alternatives.dump() +
                   "; the data barely tell them apart";
-  // a rival within adopt_min_ic_separation: the data support both about equally, and naming
-  // one would be a coin toss between effects of different physics (on the +-30% size-spread
-  // set, whose true effect the budget left unfitted, load-dependent friction and cohesion
-  // gained 15.4 and 15.0 on the same residual)
-  if (chosen >= 0) {
-    json tied = json::array();
-    for (std::size_t k : supported)
-      if (static_cast<int>(k) != chosen &&
-          candidates[k]["aicc"].get<double>() - chosen_ic < opt_.adopt_min_ic_separation)
-        tied.push_back(candidates[k]["name"]);
-    if (!tied.empty()) {
-      tied.insert(tied.begin(), candidates[chosen]["name"]);
-      choice_note = "none adopted: " + tied.dump() + " lie within " +
-                    fmt(opt_.adopt_min_ic_separation) +
-                    " of each other in QAICc, so the data support them about equally; rows "
-                    "that separate them: calibrate --plan";
-      for (std::size_t k : supported)
-        for (const json& t : tied)
-          if (candidates[k]["name"] == t)
-            candidates[k]["decided_by"] =
-                candidates[k]["decided_by"].get<std::string>() + "; not adopted: within " +
-                fmt(opt_.adopt_min_ic_separation) + " of " + tied.dump() + " in QAICc";
-      alternatives = tied;
-      chosen = -1;
-    }
   }
+  chosen = pick.chosen;
   loop.bistable_at_fit = bistable_at_fit;
   loop.n_ic = n_ic;
   loop.base_chi2_ic = base_chi2_ic;

@@ -143,6 +143,9 @@ gtest_discover_tests(regimemap_candidates_tests DISCOVERY_TIMEOUT 60 PROPERTIES 
 add_executable(regimemap_calibration_tests test_calibration.cpp)
 target_link_libraries(regimemap_calibration_tests PRIVATE regimemap_calibrate GTest::gtest
                       GTest::gtest_main)
+# (it includes Eigen through calibrate/calibrator.hpp: GCC 12's AVX-512 false warning,
+# calibrate/CMakeLists.txt)
+target_compile_options(regimemap_calibration_tests PRIVATE -Wno-maybe-uninitialized)
 target_compile_definitions(regimemap_calibration_tests PRIVATE
   REGIMEMAP_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   REGIMEMAP_TEST_CACHE="${CMAKE_BINARY_DIR}/test-cache/calibration"

@@ -460,6 +460,33 @@ TEST(CalibrationData, LiquidContentIsDeclaredReadBackAndRangeChecked) {
   }
 }
 
+// The choice by QAICc among the supported candidates: the lowest, those within the gain (10)
+// named beside it, and none where a rival lies within the separation (2): the data support
+// both about equally. An unsupported candidate's QAICc counts for nothing, however low.
+TEST(CalibrationChoice, ARivalWithinTwoQaiccLeavesNoneAdoptedAndBothNamed) {
+  using calibrate::internal::choose_by_ic;
+  using V = std::vector<std::size_t>;
+  const double gain = 10.0, sep = 2.0;
+  auto c = choose_by_ic({-30.0, -50.0, -22.0}, {0, 2}, gain, sep);
+  EXPECT_EQ(c.chosen, 0);  // -50 is not supported
+  EXPECT_EQ(c.alternatives, V{2});
+  EXPECT_TRUE(c.tied.empty());
+  c = choose_by_ic({-29.0, -30.0}, {0, 1}, gain, sep);
+  EXPECT_EQ(c.chosen, -1);
+  EXPECT_EQ(c.tied, (V{1, 0}));                         // the lowest first
+  c = choose_by_ic({-30.0, -28.0}, {0, 1}, gain, sep);  // 2 apart: told apart, barely
+  EXPECT_EQ(c.chosen, 0);
+  EXPECT_EQ(c.alternatives, V{1});
+  EXPECT_TRUE(c.tied.empty());
+  c = choose_by_ic({-30.0, -17.0, -29.5}, {0, 1, 2}, gain, sep);
+  EXPECT_EQ(c.chosen, -1);
+  EXPECT_EQ(c.tied, (V{0, 2}));  // -17 is neither tied nor an alternative
+  c = choose_by_ic({-30.0, -17.0}, {0, 1}, gain, sep);
+  EXPECT_EQ(c.chosen, 0);
+  EXPECT_TRUE(c.alternatives.empty());
+  EXPECT_EQ(choose_by_ic({-30.0}, {}, gain, sep).chosen, -1);
+}
+
 // The screening's order on a made-up diagnosis of a yield-locus set at one shear rate, where
 // the residual's relations to ln I and ln sigma are one (ln I = -ln(sigma)/2 + const) and
 // equal: the table's order fits restitution and the contact exponent first (as the wet set's
